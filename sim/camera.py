@@ -1,0 +1,422 @@
+"""Calibrated cameras and stereo rigs in the OpenCV convention.
+
+Conventions (see ARCHITECTURE.md):
+- Camera frame: x right, y down, z forward (OpenCV). ``world_from_cam`` is the 4x4 pose of
+  the camera in the world; ``cam_from_world`` its inverse.
+- Pixels: (u, v) = (column, row) with pixel *centres* at integer coordinates, so the centre
+  of a W x H image is ((W-1)/2, (H-1)/2).
+- Distortion: OpenCV's five-parameter model (k1, k2, p1, p2, k3) applied to normalised
+  coordinates, exactly as ``cv2.projectPoints`` does.
+
+MuJoCo renders only ideal pinhole images (square pixels, principal point at the image
+centre, no distortion). A real camera that differs from that is produced by rendering an
+*ideal render camera* with the same pose (:func:`render_camera_for`) and resampling it with
+:func:`distortion_maps`. The conversion between a :class:`Camera` and a MuJoCo camera lives
+in exactly two functions, :func:`camera_to_mujoco` and :func:`camera_from_mujoco`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+#: Rotation taking MuJoCo camera axes (x right, y up, looking down -z) to OpenCV camera
+#: axes (x right, y down, looking down +z); it is its own inverse.
+CV_FROM_MJ_CAM = np.diag([1.0, -1.0, -1.0])
+
+
+def _frozen(a, shape=None, dtype=float) -> np.ndarray:
+    out = np.array(a, dtype=dtype, copy=True)
+    if shape is not None and out.shape != shape:
+        raise ValueError(f"expected shape {shape}, got {out.shape}")
+    out.setflags(write=False)
+    return out
+
+
+def look_at(eye_m, target_m, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """``world_from_cam`` (4x4) of an OpenCV camera at ``eye_m`` looking at ``target_m``.
+
+    The image's down direction (+y) is the projection of ``-up``. Raises ValueError when the
+    viewing direction is parallel to ``up`` or eye and target coincide.
+    """
+    eye = np.asarray(eye_m, float)
+    z = np.asarray(target_m, float) - eye
+    n = np.linalg.norm(z)
+    if n < 1e-12:
+        raise ValueError("look_at: eye and target coincide")
+    z /= n
+    x = np.cross(z, np.asarray(up, float))
+    nx = np.linalg.norm(x)
+    if nx < 1e-9:
+        raise ValueError("look_at: viewing direction is parallel to the up vector")
+    x /= nx
+    y = np.cross(z, x)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, eye
+    return T
+
+
+def rotation_about(axis, angle_rad: float) -> np.ndarray:
+    """3x3 rotation by ``angle_rad`` about unit ``axis`` (right-handed)."""
+    rvec = np.asarray(axis, float) / np.linalg.norm(axis) * angle_rad
+    R, _ = cv2.Rodrigues(rvec)
+    return R
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A calibrated camera.
+
+    Attributes:
+        name: camera name (``left``, ``right``, ...).
+        K: (3, 3) intrinsic matrix in pixels, ``[[fx, s, cx], [0, fy, cy], [0, 0, 1]]``.
+        dist: (5,) distortion ``k1 k2 p1 p2 k3`` (OpenCV order).
+        world_from_cam: (4, 4) rigid pose of the camera frame in the world, metres.
+        size_px: (width, height) in pixels.
+    """
+
+    name: str
+    K: np.ndarray
+    dist: np.ndarray
+    world_from_cam: np.ndarray
+    size_px: tuple[int, int]
+    cam_from_world: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        K = _frozen(self.K, (3, 3))
+        dist = _frozen(self.dist if self.dist is not None else np.zeros(5))
+        if dist.shape != (5,):
+            raise ValueError(f"camera {self.name}: distortion must have 5 values (k1 k2 p1 p2 k3)")
+        T = _frozen(self.world_from_cam, (4, 4))
+        w, h = (int(v) for v in self.size_px)
+        if w <= 0 or h <= 0:
+            raise ValueError(f"camera {self.name}: image size must be positive, got {self.size_px}")
+        if not (K[0, 0] > 0 and K[1, 1] > 0):
+            raise ValueError(f"camera {self.name}: focal lengths must be positive")
+        R = T[:3, :3]
+        if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise ValueError(f"camera {self.name}: world_from_cam rotation is not a rotation")
+        inv = np.eye(4)
+        inv[:3, :3] = R.T
+        inv[:3, 3] = -R.T @ T[:3, 3]
+        object.__setattr__(self, "K", K)
+        object.__setattr__(self, "dist", dist)
+        object.__setattr__(self, "world_from_cam", T)
+        object.__setattr__(self, "size_px", (w, h))
+        object.__setattr__(self, "cam_from_world", _frozen(inv))
+
+    # -- basic properties -------------------------------------------------------------
+    @property
+    def width(self) -> int:
+        return self.size_px[0]
+
+    @property
+    def height(self) -> int:
+        return self.size_px[1]
+
+    @property
+    def center_m(self) -> np.ndarray:
+        return self.world_from_cam[:3, 3]
+
+    @property
+    def has_distortion(self) -> bool:
+        return bool(np.any(self.dist != 0))
+
+    @property
+    def is_ideal(self) -> bool:
+        """True when MuJoCo can render this camera directly (see module docstring)."""
+        K = self.K
+        w, h = self.size_px
+        return (
+            not self.has_distortion
+            and K[0, 1] == 0
+            and abs(K[0, 0] - K[1, 1]) <= 1e-9 * K[0, 0]
+            and abs(K[0, 2] - (w - 1) / 2) <= 1e-9
+            and abs(K[1, 2] - (h - 1) / 2) <= 1e-9
+        )
+
+    def with_pose(self, world_from_cam) -> "Camera":
+        return dataclasses.replace(self, world_from_cam=world_from_cam)
+
+    def rvec_tvec(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rvec, tvec) of ``cam_from_world`` as ``cv2.projectPoints`` takes them."""
+        rvec, _ = cv2.Rodrigues(self.cam_from_world[:3, :3])
+        return rvec.ravel(), self.cam_from_world[:3, 3].copy()
+
+    # -- projection -------------------------------------------------------------------
+    def to_cam(self, points_world) -> np.ndarray:
+        """(N, 3) world points -> (N, 3) camera-frame points, metres."""
+        p = np.asarray(points_world, float).reshape(-1, 3)
+        return p @ self.cam_from_world[:3, :3].T + self.cam_from_world[:3, 3]
+
+    def distort_normalized(self, xy) -> np.ndarray:
+        """Apply the lens model to (N, 2) ideal normalised coordinates (x/z, y/z)."""
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        k1, k2, p1, p2, k3 = self.dist
+        x, y = xy[:, 0], xy[:, 1]
+        r2 = x * x + y * y
+        radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+        yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+        return np.stack([xd, yd], axis=1)
+
+    def undistort_normalized(self, xy_d, iterations: int = 30) -> np.ndarray:
+        """Invert :meth:`distort_normalized` by Newton iteration (to ~1e-12 in normalised
+        units inside the image for the presets)."""
+        xy_d = np.asarray(xy_d, float).reshape(-1, 2)
+        if not self.has_distortion:
+            return xy_d.copy()
+        xy = xy_d.copy()
+        eps = 1e-7
+        for _ in range(iterations):
+            f = self.distort_normalized(xy) - xy_d
+            if np.max(np.abs(f)) < 1e-14:
+                break
+            jx = (self.distort_normalized(xy + [eps, 0]) - self.distort_normalized(xy - [eps, 0])) / (2 * eps)
+            jy = (self.distort_normalized(xy + [0, eps]) - self.distort_normalized(xy - [0, eps])) / (2 * eps)
+            a, b, c, d = jx[:, 0], jy[:, 0], jx[:, 1], jy[:, 1]
+            det = a * d - b * c
+            xy = xy - np.stack([(d * f[:, 0] - b * f[:, 1]) / det, (-c * f[:, 0] + a * f[:, 1]) / det], 1)
+        return xy
+
+    def normalized_to_pixels(self, xy) -> np.ndarray:
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        K = self.K
+        u = K[0, 0] * xy[:, 0] + K[0, 1] * xy[:, 1] + K[0, 2]
+        v = K[1, 1] * xy[:, 1] + K[1, 2]
+        return np.stack([u, v], axis=1)
+
+    def pixels_to_normalized(self, uv) -> np.ndarray:
+        uv = np.asarray(uv, float).reshape(-1, 2)
+        K = self.K
+        y = (uv[:, 1] - K[1, 2]) / K[1, 1]
+        x = (uv[:, 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
+        return np.stack([x, y], axis=1)
+
+    def project(self, points_world, distorted: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Project (N, 3) world points.
+
+        Returns ``(uv, z)``: (N, 2) pixel coordinates (distorted by the lens model unless
+        ``distorted=False``, which gives the ideal pinhole pixel with the same K) and (N,)
+        depth along the optical axis in metres. Points behind the camera (z <= 0) get NaN
+        pixel coordinates.
+        """
+        pc = self.to_cam(points_world)
+        z = pc[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xy = pc[:, :2] / z[:, None]
+        xy[z <= 0] = np.nan
+        if distorted and self.has_distortion:
+            xy = self.distort_normalized(xy)
+        return self.normalized_to_pixels(xy), z
+
+    def in_image(self, uv) -> np.ndarray:
+        """(N,) bool: pixel coordinates inside the image (pixel centres 0..W-1, so the image
+        spans [-0.5, W-0.5) x [-0.5, H-0.5))."""
+        uv = np.asarray(uv, float).reshape(-1, 2)
+        w, h = self.size_px
+        with np.errstate(invalid="ignore"):
+            return (uv[:, 0] >= -0.5) & (uv[:, 0] < w - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < h - 0.5)
+
+    def undistort_pixels(self, uv) -> np.ndarray:
+        """Distorted pixel coordinates -> ideal pinhole pixel coordinates (same K)."""
+        return self.normalized_to_pixels(self.undistort_normalized(self.pixels_to_normalized(uv)))
+
+
+def render_camera_for(cam: Camera, margin_px: int = 2) -> Camera:
+    """The ideal pinhole camera MuJoCo renders so that ``cam``'s image can be resampled
+    from it: same pose, focal length ``min(fx, fy)``, principal point at its own image
+    centre, and an image just large enough (plus ``margin_px``) to cover every pixel of
+    ``cam`` after undistortion. Returns ``cam`` itself when it is already ideal."""
+    if cam.is_ideal:
+        return cam
+    w, h = cam.size_px
+    u = np.arange(-0.5, w, 0.5)
+    v = np.arange(-0.5, h, 0.5)
+    border = np.concatenate([
+        np.stack([u, np.full_like(u, -0.5)], 1), np.stack([u, np.full_like(u, h - 0.5)], 1),
+        np.stack([np.full_like(v, -0.5), v], 1), np.stack([np.full_like(v, w - 0.5), v], 1),
+    ])
+    xy = cam.undistort_normalized(cam.pixels_to_normalized(border))
+    f = float(min(cam.K[0, 0], cam.K[1, 1]))
+    half_w = f * np.max(np.abs(xy[:, 0])) + margin_px
+    half_h = f * np.max(np.abs(xy[:, 1])) + margin_px
+    rw, rh = int(2 * math.ceil(half_w)), int(2 * math.ceil(half_h))
+    K = np.array([[f, 0, (rw - 1) / 2], [0, f, (rh - 1) / 2], [0, 0, 1.0]])
+    return Camera(cam.name + "_render", K, np.zeros(5), cam.world_from_cam, (rw, rh))
+
+
+def distortion_maps(cam: Camera, render_cam: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """``cv2.remap`` tables (float32, shape (H, W)) giving, for every pixel of ``cam``, where
+    to sample the ideal image rendered by ``render_cam`` (same pose)."""
+    w, h = cam.size_px
+    uu, vv = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+    uv = np.stack([uu.ravel(), vv.ravel()], 1)
+    xy = cam.undistort_normalized(cam.pixels_to_normalized(uv))
+    src = render_cam.normalized_to_pixels(xy)
+    return src[:, 0].reshape(h, w).astype(np.float32), src[:, 1].reshape(h, w).astype(np.float32)
+
+
+# -- the one conversion to and from MuJoCo ------------------------------------------------
+def camera_to_mujoco(cam: Camera) -> dict:
+    """MuJoCo camera attributes (world frame) rendering the ideal camera ``cam``.
+
+    Returns ``{"pos": (3,), "quat": (4,) w x y z, "fovy": degrees, "resolution": (w, h)}``.
+    MuJoCo's symmetric frustum puts the optical axis at the image centre, which is pixel
+    ((W-1)/2, (H-1)/2) in the pixel-centre convention, and its vertical field of view spans
+    the full image height H: ``fovy = 2 atan(H / (2 fy))``.
+    """
+    if not cam.is_ideal:
+        raise ValueError(f"camera {cam.name}: MuJoCo renders ideal cameras only; use render_camera_for")
+    R_mj = cam.world_from_cam[:3, :3] @ CV_FROM_MJ_CAM
+    quat = np.zeros(4)
+    import mujoco
+
+    mujoco.mju_mat2Quat(quat, R_mj.ravel())
+    fovy = math.degrees(2 * math.atan(cam.height / (2 * cam.K[1, 1])))
+    return {"pos": cam.world_from_cam[:3, 3].copy(), "quat": quat, "fovy": fovy, "resolution": cam.size_px}
+
+
+def camera_from_mujoco(model, data, cam_id: int, size_px, name: str | None = None) -> Camera:
+    """The ideal :class:`Camera` that MuJoCo camera ``cam_id`` renders at ``size_px`` in the
+    current ``data`` (uses ``data.cam_xpos``/``cam_xmat``, so run kinematics first)."""
+    w, h = size_px
+    fovy = float(model.cam_fovy[cam_id])
+    f = h / (2 * math.tan(math.radians(fovy) / 2))
+    K = np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1.0]])
+    T = np.eye(4)
+    T[:3, :3] = data.cam_xmat[cam_id].reshape(3, 3) @ CV_FROM_MJ_CAM
+    T[:3, 3] = data.cam_xpos[cam_id]
+    import mujoco
+
+    nm = name or mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, cam_id)
+    return Camera(nm, K, np.zeros(5), T, (w, h))
+
+
+# -- stereo ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Rectification:
+    """What ``cv2.stereoRectify`` returns (alpha=0, CALIB_ZERO_DISPARITY)."""
+
+    R1: np.ndarray
+    R2: np.ndarray
+    P1: np.ndarray
+    P2: np.ndarray
+    Q: np.ndarray
+
+
+@dataclass(frozen=True)
+class StereoRig:
+    """Two cameras of the same image size; ``left`` is the reference camera."""
+
+    left: Camera
+    right: Camera
+
+    def __post_init__(self):
+        if self.left.size_px != self.right.size_px:
+            raise ValueError("stereo rig: left and right image sizes differ")
+
+    @property
+    def cameras(self) -> tuple[Camera, Camera]:
+        return (self.left, self.right)
+
+    @property
+    def right_from_left(self) -> np.ndarray:
+        return self.right.cam_from_world @ self.left.world_from_cam
+
+    @property
+    def baseline_m(self) -> float:
+        return float(np.linalg.norm(self.right.center_m - self.left.center_m))
+
+    def rectification(self) -> Rectification:
+        T = self.right_from_left
+        R1, R2, P1, P2, Q, _, _ = cv2.stereoRectify(
+            self.left.K, self.left.dist.reshape(1, 5), self.right.K, self.right.dist.reshape(1, 5), self.left.size_px,
+            T[:3, :3].copy(), T[:3, 3].reshape(3, 1).copy(), flags=cv2.CALIB_ZERO_DISPARITY, alpha=0,
+        )
+        return Rectification(*(_frozen(m) for m in (R1, R2, P1, P2, Q)))
+
+    def rectify_points(self, uv_left, uv_right, rect: Rectification | None = None):
+        """Distorted pixel coordinates -> rectified pixel coordinates in each camera."""
+        rect = rect or self.rectification()
+        out = []
+        for cam, uv, R, P in ((self.left, uv_left, rect.R1, rect.P1), (self.right, uv_right, rect.R2, rect.P2)):
+            xy = cam.undistort_normalized(cam.pixels_to_normalized(uv))
+            ray = np.column_stack([xy, np.ones(len(xy))]) @ R.T
+            p = ray @ P[:, :3].T
+            out.append(p[:, :2] / p[:, 2:3])
+        return out[0], out[1]
+
+    def triangulate(self, uv_left, uv_right) -> np.ndarray:
+        """Linear (DLT) triangulation of (N, 2) distorted pixel pairs -> (N, 3) world points."""
+        P = []
+        for cam in self.cameras:
+            P.append(cam.cam_from_world[:3, :])
+        xl = self.left.undistort_normalized(self.left.pixels_to_normalized(uv_left))
+        xr = self.right.undistort_normalized(self.right.pixels_to_normalized(uv_right))
+        X = cv2.triangulatePoints(P[0], P[1], xl.T, xr.T)
+        return (X[:3] / X[3]).T
+
+
+# -- presets from the report ----------------------------------------------------------------
+#: Robot head of the attached ICRA paper (section 2.1): two Point Grey Dragonfly cameras,
+#: 640x480, 4 mm M12 micro lenses "with significant radial distortion" that show a whole
+#: person at 2-3 m. Dragonfly pixels are 7.4 um, so f = 4 mm / 7.4 um = 540.5 px (a 61 x 48
+#: degree field of view). The baseline is that of the ARMAR-III head's wide-angle pair, 90 mm.
+#: The distortion coefficients are typical of a 4 mm M12 lens on a 1/3" sensor (about 13 %
+#: barrel at the image corners); the paper does not publish its calibration.
+ROBOT_HEAD = {
+    "size_px": (640, 480),
+    "focal_px": 540.5,
+    "principal_offset_px": (3.2, -2.4),
+    "distortion": (-0.32, 0.12, 0.0005, -0.0003, -0.02),
+    "baseline_m": 0.09,
+    "toe_in_deg": 0.0,
+}
+#: External binocular pair of the grasp study (section 3.3, Figures 3.21-3.22): 30 fps,
+#: looking at the table from an observation point "similar to the viewpoint of a humanoid
+#: robot". The report gives no optics; we choose an 8 mm-class lens (f = 800 px at 640x480,
+#: a 44 x 33 degree view), a 0.20 m baseline converging by 3 degrees per camera on the
+#: workspace, and negligible distortion (ideal pinhole), which makes it render without a remap.
+GRASP_LAB = {
+    "size_px": (640, 480),
+    "focal_px": 800.0,
+    "principal_offset_px": (0.0, 0.0),
+    "distortion": (0.0, 0.0, 0.0, 0.0, 0.0),
+    "baseline_m": 0.20,
+    "toe_in_deg": 3.0,
+}
+RIG_PRESETS = {"robot-head": ROBOT_HEAD, "grasp-lab": GRASP_LAB}
+
+
+def make_stereo_rig(
+    world_from_rig,
+    size_px,
+    focal_px: float,
+    baseline_m: float,
+    distortion=(0, 0, 0, 0, 0),
+    principal_offset_px=(0.0, 0.0),
+    toe_in_deg: float = 0.0,
+) -> StereoRig:
+    """Build a stereo rig whose frame ``world_from_rig`` (OpenCV axes: x to the right camera,
+    y down, z forward) sits midway between the two optical centres. Each camera turns
+    inwards by ``toe_in_deg`` about the rig's y axis. Both cameras share the intrinsics."""
+    w, h = (int(v) for v in size_px)
+    K = np.array([
+        [focal_px, 0, (w - 1) / 2 + principal_offset_px[0]],
+        [0, focal_px, (h - 1) / 2 + principal_offset_px[1]],
+        [0, 0, 1.0],
+    ])
+    world_from_rig = np.asarray(world_from_rig, float)
+    cams = []
+    for name, sign in (("left", -1.0), ("right", 1.0)):
+        rig_from_cam = np.eye(4)
+        # the left camera turns right (towards +x), the right one left
+        rig_from_cam[:3, :3] = rotation_about([0, 1, 0], -sign * math.radians(toe_in_deg))
+        rig_from_cam[0, 3] = sign * baseline_m / 2
+        cams.append(Camera(name, K, np.asarray(distortion, float), world_from_rig @ rig_from_cam, (w, h)))
+    return StereoRig(*cams)

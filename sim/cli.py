@@ -1,0 +1,149 @@
+"""The ``grasp-testbed`` command line.
+
+Errors a user can cause (a bad scenario, a missing file, unstable physics, a folder in the
+way) print one line ``grasp-testbed: error: ...`` and exit with status 2; nothing is traced.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+SCENARIOS_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def _setup_gl():
+    # MuJoCo and PyOpenGL must agree on the platform, and both read it at import time.
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+
+
+class Progress:
+    """A one-line progress bar on stderr (plain lines when stderr is not a terminal)."""
+
+    def __init__(self, label: str, stream=sys.stderr):
+        self.label, self.stream, self.t0 = label, stream, time.perf_counter()
+        self.tty = stream.isatty()
+        self.last = -1.0
+
+    def __call__(self, done: int, total: int):
+        now = time.perf_counter()
+        if not self.tty and done < total and now - self.last < 5:
+            return
+        self.last = now
+        el = now - self.t0
+        rate = done / el if el > 0 else 0.0
+        eta = (total - done) / rate if rate > 0 else 0.0
+        bar = "#" * int(30 * done / total)
+        line = f"{self.label} [{bar:<30}] {done}/{total} frames  {rate:.1f} fps  eta {eta:.0f} s"
+        self.stream.write(("\r" + line) if self.tty else line + "\n")
+        if self.tty and done == total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def cmd_generate(a):
+    from . import scenario
+    from .simulate import generate
+
+    scn = scenario.load(a.scenario, overrides=a.set, seed=a.seed)
+    out = generate(scn, a.output, progress=None if a.quiet else Progress(scn.name), log=lambda s: print(s, file=sys.stderr))
+    print(out)
+
+
+def cmd_info(a):
+    from .dataset import Sequence
+
+    seq = Sequence(a.sequence)
+    m = seq.meta
+    gt = seq.groundtruth
+    print(f"sequence   {seq.path}")
+    print(f"scenario   {m['scenario']['name']} (from {m['scenario_source']}), seed {m['seed']}")
+    print(f"frames     {len(seq)} at {m['camera_fps']:g} fps, cameras {', '.join(seq.camera_names)}, "
+          f"{seq.rig.left.width}x{seq.rig.left.height}, baseline {seq.rig.baseline_m * 1000:.1f} mm")
+    print(f"images     {', '.join(m['images'])}; renderer {m['render_backend']} ({m['render_quality']}), GL {m['gl_backend']}")
+    print(f"objects    {', '.join(gt['object_names']) or '-'}")
+    print(f"keypoints  {len(gt['keypoint_names'])}, parts {len(gt['part_names'])}, contacts {len(gt['contact_frame'])}")
+    print(f"versions   " + ", ".join(f"{k} {v}" for k, v in m["versions"].items() if k != "platform"))
+    seq.close()
+
+
+def cmd_verify(a):
+    from .dataset import verify
+
+    problems = verify(Path(a.sequence))
+    if problems:
+        for p in problems[:20]:
+            print(p, file=sys.stderr)
+        raise _Fail(f"{a.sequence}: {len(problems)} problem(s); the sequence is not complete and intact")
+    print(f"{a.sequence}: OK")
+
+
+def cmd_scenarios(a):
+    from .scenario import describe
+
+    root = Path(a.dir) if a.dir else SCENARIOS_DIR
+    for p in sorted(root.rglob("*.yaml")):
+        if "tests" in p.relative_to(root).parts:
+            continue
+        print(f"{str(p.relative_to(root)):40s} {describe(p)}")
+
+
+def cmd_preview(a):
+    from .preview import write_preview
+
+    print(write_preview(a.sequence, a.output, a.frame))
+
+
+class _Fail(Exception):
+    pass
+
+
+def main(argv=None):
+    _setup_gl()
+    p = argparse.ArgumentParser(prog="grasp-testbed", description="Synthetic stereo sequences with exact ground truth.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    g = sub.add_parser("generate", help="generate (or resume) a sequence from a scenario file")
+    g.add_argument("scenario")
+    g.add_argument("-o", "--output", required=True, help="sequence folder to create")
+    g.add_argument("--seed", type=int, help="replace the scenario's seed")
+    g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario field")
+    g.add_argument("-q", "--quiet", action="store_true")
+    g.set_defaults(fn=cmd_generate)
+    i = sub.add_parser("info", help="describe a sequence")
+    i.add_argument("sequence")
+    i.set_defaults(fn=cmd_info)
+    v = sub.add_parser("verify", help="re-hash a sequence against its manifest")
+    v.add_argument("sequence")
+    v.set_defaults(fn=cmd_verify)
+    s = sub.add_parser("scenarios", help="list scenario files with their descriptions")
+    s.add_argument("--dir", help="folder to list (default: the package's scenarios/)")
+    s.set_defaults(fn=cmd_scenarios)
+    pv = sub.add_parser("preview", help="draw a frame with its ground truth")
+    pv.add_argument("sequence")
+    pv.add_argument("-o", "--output", help="PNG to write (default: SEQUENCE_preview.png)")
+    pv.add_argument("--frame", type=int, help="frame index (default: the last)")
+    pv.set_defaults(fn=cmd_preview)
+    a = p.parse_args(argv)
+
+    from .dataset import DatasetError
+    from .scenario import ScenarioError
+    from .simulate import SimulationError
+
+    try:
+        a.fn(a)
+    except (ScenarioError, SimulationError, DatasetError, _Fail, FileNotFoundError, ValueError, OSError) as e:
+        msg = str(e).splitlines()[0] if str(e) else e.__class__.__name__
+        print(f"grasp-testbed: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("grasp-testbed: interrupted; run the same command again to resume", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,293 @@
+"""The sequence folder: writing (atomic, resumable), reading (lazy), verifying.
+
+Layout (FORMAT.md is the full description, enough to read a sequence without this package)::
+
+    SEQ/
+      meta.json            resolved scenario, seed, versions, GL backend, part table, ...
+      scenario.yaml        the fully resolved scenario (re-runnable)
+      calib.yaml           OpenCV FileStorage: K, D, R, T, R1, R2, P1, P2, Q, poses
+      groundtruth.npz      arrays, np.load(..., allow_pickle=False)
+      left/rgb/000000.png  8-bit RGB              (and right/...)
+      left/depth/000000.png  uint16, depth along the optical axis in units of 0.1 mm
+      left/parts/000000.png  uint8 part ids (meta.json "part_names")
+      manifest.json        SHA-256 of every other file
+
+Atomicity. A sequence is generated in a hidden sibling folder ``.SEQ.partial`` and renamed
+to ``SEQ`` only once the manifest is written, so a folder named ``SEQ`` is always complete.
+Every file is written to a temporary name and renamed, and a frame counts as done only when
+its ground-truth chunk ``gt/NNNNNN.npz`` (written after its images) exists. Running the same
+command again resumes: finished frames are kept and only the rest is rendered.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import yaml
+
+from .camera import Camera, StereoRig
+
+DEPTH_UNIT_M = 1e-4  # one uint16 step of a depth PNG
+DEPTH_MAX_M = 65535 * DEPTH_UNIT_M  # deeper surfaces saturate at 65535
+KINDS = ("rgb", "depth", "parts")
+FORMAT_VERSION = 1
+
+
+class DatasetError(RuntimeError):
+    """A sequence folder is missing, incomplete, corrupt or in the way."""
+
+
+def depth_to_png(depth_m: np.ndarray) -> np.ndarray:
+    """float32 metres -> uint16 in 0.1 mm units (0 = no surface, 65535 = >= 6.5535 m)."""
+    return np.clip(np.rint(depth_m / DEPTH_UNIT_M), 0, 65535).astype(np.uint16)
+
+
+def depth_from_png(raw: np.ndarray) -> np.ndarray:
+    return raw.astype(np.float32) * np.float32(DEPTH_UNIT_M)
+
+
+def _atomic_write_bytes(path: Path, data: bytes):
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+    os.replace(tmp, path)
+
+
+def _write_png(path: Path, img: np.ndarray):
+    if img.ndim == 3:
+        img = img[..., ::-1]  # RGB -> OpenCV's BGR
+    ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    if not ok:
+        raise DatasetError(f"{path}: PNG encoding failed")
+    _atomic_write_bytes(path, buf.tobytes())
+
+
+def _save_npz(path: Path, arrays: dict):
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def frame_name(i: int) -> str:
+    return f"{i:06d}"
+
+
+def write_calib(path: Path, rig: StereoRig):
+    """calib.yaml via cv2.FileStorage (readable by OpenCV in any language)."""
+    rect = rig.rectification()
+    T = rig.right_from_left
+    tmp = str(path) + ".tmp.yaml"
+    fs = cv2.FileStorage(tmp, cv2.FILE_STORAGE_WRITE)
+    fs.write("image_width", rig.left.width)
+    fs.write("image_height", rig.left.height)
+    for cam in rig.cameras:
+        fs.write(f"K_{cam.name}", np.asarray(cam.K))
+        fs.write(f"D_{cam.name}", np.asarray(cam.dist).reshape(1, 5))
+        fs.write(f"world_from_{cam.name}", np.asarray(cam.world_from_cam))
+    fs.write("R", T[:3, :3])
+    fs.write("T", T[:3, 3].reshape(3, 1))
+    for k in ("R1", "R2", "P1", "P2", "Q"):
+        fs.write(k, np.asarray(getattr(rect, k)))
+    fs.release()
+    os.replace(tmp, path)
+
+
+def read_calib(path: Path) -> StereoRig:
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    if not fs.isOpened():
+        raise DatasetError(f"{path}: cannot read calibration")
+    w, h = int(fs.getNode("image_width").real()), int(fs.getNode("image_height").real())
+    cams = []
+    for name in ("left", "right"):
+        cams.append(Camera(name, fs.getNode(f"K_{name}").mat(), fs.getNode(f"D_{name}").mat().ravel(),
+                           fs.getNode(f"world_from_{name}").mat(), (w, h)))
+    fs.release()
+    return StereoRig(*cams)
+
+
+def sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+class SequenceWriter:
+    """Writes one sequence into ``.NAME.partial`` and publishes it as ``NAME``.
+
+    ``resolved_yaml`` identifies the job: a partial folder left by the same resolved scenario
+    is resumed; one left by a different scenario is an error (nothing is deleted).
+    """
+
+    def __init__(self, out_dir: Path, resolved_yaml: str, camera_names, outputs: dict, workers: int = 2):
+        self.out_dir = Path(out_dir)
+        self.partial = self.out_dir.parent / f".{self.out_dir.name}.partial"
+        self.cameras = list(camera_names)
+        self.kinds = [k for k, key in (("rgb", "rgb"), ("depth", "depth"), ("parts", "segmentation")) if outputs[key]]
+        if self.out_dir.exists():
+            raise DatasetError(f"{self.out_dir}: already exists (delete it or choose another -o)")
+        job = self.partial / "scenario.yaml"
+        if self.partial.exists():
+            if not job.is_file() or job.read_text() != resolved_yaml:
+                raise DatasetError(f"{self.partial}: an unfinished generation of a different scenario is in the way; "
+                                   "delete it or choose another -o")
+        else:
+            self.partial.mkdir(parents=True)
+        for cam in self.cameras:
+            for kind in self.kinds:
+                (self.partial / cam / kind).mkdir(parents=True, exist_ok=True)
+        (self.partial / "gt").mkdir(exist_ok=True)
+        if not job.is_file():
+            _atomic_write_bytes(job, resolved_yaml.encode())
+        self._pool = ThreadPoolExecutor(max_workers=workers)
+        self._pending: list[Future] = []
+        self.max_pending = 4 * workers
+
+    def frame_done(self, i: int) -> bool:
+        return (self.partial / "gt" / f"{frame_name(i)}.npz").is_file()
+
+    def write_frame(self, i: int, views, gt: dict):
+        """Queue the images of frame ``i`` (one View per camera) and then its ground truth;
+        encoding runs on worker threads (OpenCV releases the GIL)."""
+        self._pending = [f for f in self._pending if not f.done() or f.result() is not None]
+        while len(self._pending) >= self.max_pending:
+            self._pending.pop(0).result()
+        self._pending.append(self._pool.submit(self._write_frame, i, views, gt))
+
+    def _write_frame(self, i, views, gt):
+        name = frame_name(i)
+        for cam, v in zip(self.cameras, views):
+            for kind in self.kinds:
+                img = v.rgb if kind == "rgb" else depth_to_png(v.depth_m) if kind == "depth" else v.parts
+                _write_png(self.partial / cam / kind / f"{name}.png", img)
+        _save_npz(self.partial / "gt" / f"{name}.npz", gt)
+
+    def flush(self):
+        for f in self._pending:
+            f.result()
+        self._pending = []
+
+    def close(self):
+        try:
+            self.flush()
+        finally:
+            self._pool.shutdown(wait=True)
+
+    def finish(self, n_frames: int, static_gt: dict, meta: dict, rig: StereoRig, stack) -> Path:
+        """Assemble ground truth, write meta, calibration and manifest, and publish."""
+        self.close()
+        chunks = []
+        for i in range(n_frames):
+            p = self.partial / "gt" / f"{frame_name(i)}.npz"
+            with np.load(p, allow_pickle=False) as z:
+                chunks.append({k: z[k] for k in z.files})
+        _save_npz(self.partial / "groundtruth.npz", stack(chunks, static_gt))
+        write_calib(self.partial / "calib.yaml", rig)
+        meta = dict(meta, format_version=FORMAT_VERSION, frame_count=n_frames, cameras=self.cameras, images=self.kinds,
+                    depth_unit_m=DEPTH_UNIT_M)
+        _atomic_write_bytes(self.partial / "meta.json", json.dumps(meta, indent=2, sort_keys=False).encode())
+        shutil.rmtree(self.partial / "gt")
+        files = sorted(p for p in self.partial.rglob("*") if p.is_file())
+        manifest = {str(p.relative_to(self.partial)): sha256(p) for p in files}
+        _atomic_write_bytes(self.partial / "manifest.json", json.dumps({"sha256": manifest}, indent=1).encode())
+        os.replace(self.partial, self.out_dir)
+        return self.out_dir
+
+
+def verify(path: Path) -> list[str]:
+    """Problems found in a sequence folder (empty list: complete and intact)."""
+    path = Path(path)
+    if not path.is_dir():
+        return [f"{path}: not a folder"]
+    mpath = path / "manifest.json"
+    if not mpath.is_file():
+        return [f"{path}: no manifest.json (an incomplete or interrupted sequence)"]
+    try:
+        manifest = json.loads(mpath.read_text())["sha256"]
+    except (ValueError, KeyError):
+        return [f"{mpath}: unreadable manifest"]
+    problems = []
+    present = {str(p.relative_to(path)) for p in path.rglob("*") if p.is_file()} - {"manifest.json"}
+    for rel in sorted(set(manifest) - present):
+        problems.append(f"{rel}: missing")
+    for rel in sorted(present - set(manifest)):
+        problems.append(f"{rel}: not in the manifest")
+    for rel in sorted(set(manifest) & present):
+        if sha256(path / rel) != manifest[rel]:
+            problems.append(f"{rel}: SHA-256 differs from the manifest")
+    return problems
+
+
+@dataclass(frozen=True)
+class Frame:
+    """What a tracker sees at one camera tick: images per camera (``{"left": rgb, ...}``)."""
+
+    index: int
+    time_s: float
+    images: dict
+
+
+class Sequence:
+    """A sequence folder, opened lazily: images are read when asked for."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        if not (self.path / "manifest.json").is_file():
+            raise DatasetError(f"{self.path}: not a complete sequence (no manifest.json)")
+        self.meta = json.loads((self.path / "meta.json").read_text())
+        self.rig = read_calib(self.path / "calib.yaml")
+        self._gt = None
+
+    def __len__(self):
+        return int(self.meta["frame_count"])
+
+    @property
+    def camera_names(self) -> list[str]:
+        return list(self.meta["cameras"])
+
+    @property
+    def scenario(self) -> dict:
+        return yaml.safe_load((self.path / "scenario.yaml").read_text())
+
+    @property
+    def groundtruth(self):
+        """The ground-truth arrays (an ``NpzFile``; arrays load on first access)."""
+        if self._gt is None:
+            self._gt = np.load(self.path / "groundtruth.npz", allow_pickle=False)
+        return self._gt
+
+    def image(self, camera: str, kind: str, index: int) -> np.ndarray:
+        """``rgb`` (H, W, 3) uint8, ``depth`` (H, W) float32 metres, ``parts`` (H, W) uint8."""
+        if kind not in self.meta["images"]:
+            raise DatasetError(f"{self.path}: this sequence has no {kind} images")
+        p = self.path / camera / kind / f"{frame_name(index)}.png"
+        img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+        if img is None:
+            raise DatasetError(f"{p}: missing or unreadable")
+        if kind == "rgb":
+            return np.ascontiguousarray(img[..., ::-1])
+        if kind == "depth":
+            return depth_from_png(img)
+        return img
+
+    def frame(self, index: int, kind: str = "rgb") -> Frame:
+        t = float(self.groundtruth["time_s"][index])
+        return Frame(index, t, {c: self.image(c, kind, index) for c in self.camera_names})
+
+    def frames(self, kind: str = "rgb"):
+        for i in range(len(self)):
+            yield self.frame(i, kind)
+
+    def close(self):
+        if self._gt is not None:
+            self._gt.close()
+            self._gt = None

@@ -1,0 +1,179 @@
+"""Ground truth per camera tick, computed from the simulator state and the camera model.
+
+Geometric truth (poses, 3D keypoints, their 2D projections, depths) comes from MuJoCo's
+state and :meth:`sim.camera.Camera.project`, never from OpenGL. Image-space truth comes from
+the rendered buffers:
+
+- ``keypoints_visible``: a depth test. The keypoint is in the image, in front of the camera,
+  and at its (distorted, rounded) pixel the rendered surface is not nearer than the keypoint
+  by more than :data:`VISIBILITY_TOL_M` (or nothing is rendered there). A point inside a
+  solid (an object's centre) is therefore never visible, and a box corner on the far side
+  of its own box is occluded by that box.
+- ``keypoints_unoccluded``: the same test, except that the keypoint's own part does not
+  occlude it: true when the pixel shows the keypoint's own part or passes the depth test.
+  This is the flag to use for interior points such as centres and joints.
+- ``keypoints_rendered_depth_m``: the rendered depth at the keypoint's pixel (0 where the
+  keypoint is outside the image), so users can apply their own rule.
+- ``part_pixel_count`` / ``part_bbox_px``: from the part-id image, boxes as
+  ``[u_min, v_min, u_max, v_max]`` in inclusive pixel indices, -1 where a part is absent.
+- ``object_box_px``: the 2D box of the projected corners of each object's 3D bounding box
+  (a geometric truth, clipped to nothing: it may extend beyond the image).
+
+Contacts are stored flat (variable count per frame) with ``contact_frame`` giving the frame.
+Array names, shapes and units are listed in FORMAT.md.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+#: Depth-test tolerance. Rendered depth is float32 from a reversed-Z buffer (error < 0.1 mm
+#: at 3 m) but triangles approximate curved surfaces: MuJoCo's default tessellation of a
+#: 4 cm radius cylinder departs by up to ~0.2 mm, and a point on a surface seen at a grazing
+#: angle shifts by up to half a pixel's footprint (~2 mm at 1.5 m, f = 800 px). 5 mm covers
+#: both without letting a 1 cm thick occluder pass.
+VISIBILITY_TOL_M = 0.005
+
+
+def static_truth(scene) -> dict:
+    """Arrays that do not change over time (names and ids)."""
+    m = scene.model
+    bodies = [m.body(i).name for i in range(1, m.nbody)]
+    joints = [m.joint(i).name for i in range(m.njnt)]
+    return {
+        "camera_names": np.array([c.name for c in scene.cameras]),
+        "body_names": np.array(bodies),
+        "joint_names": np.array(joints),
+        "object_names": np.array(scene.object_names, dtype="<U64") if scene.object_names else np.zeros(0, "<U1"),
+        "keypoint_names": np.array(scene.keypoint_names),
+        "keypoint_part": scene.keypoint_part.astype(np.int32),
+        "part_names": np.array(scene.part_names),
+    }
+
+
+def frame_truth(scene, data, views, frame_index: int) -> dict:
+    """Ground truth of one camera tick. ``views`` are the rendered :class:`sim.render.View`
+    of each camera (None to skip image-space truth)."""
+    m = scene.model
+    out = {
+        "frame_index": np.int64(frame_index),
+        "time_s": np.float64(data.time),
+        "qpos": data.qpos.copy(),
+        "qvel": data.qvel.copy(),
+        "body_pos_m": data.xpos[1:].copy(),
+        "body_quat_wxyz": data.xquat[1:].copy(),
+    }
+    ob = scene.object_body_ids
+    out["object_pos_m"] = data.xpos[ob].copy()
+    out["object_quat_wxyz"] = data.xquat[ob].copy()
+    kp = data.site_xpos[scene.keypoint_site_ids].copy()
+    out["keypoints_world_m"] = kp
+    C, K, P = len(scene.cameras), len(kp), len(scene.part_names)
+    uv = np.zeros((C, K, 2))
+    uv_ideal = np.zeros((C, K, 2))
+    z = np.zeros((C, K))
+    inside = np.zeros((C, K), bool)
+    visible = np.zeros((C, K), bool)
+    unoccluded = np.zeros((C, K), bool)
+    rdepth = np.zeros((C, K), np.float32)
+    counts = np.zeros((C, P), np.int64)
+    boxes = np.full((C, P, 4), -1, np.int32)
+    obox = np.full((C, len(ob), 4), np.nan)
+    corners_w = _object_corners_world(scene, data)
+    for c, cam in enumerate(scene.cameras):
+        uv[c], z[c] = cam.project(kp)
+        uv_ideal[c], _ = cam.project(kp, distorted=False)
+        inside[c] = cam.in_image(uv[c]) & (z[c] > 0)
+        if len(ob):
+            cuv, cz = cam.project(corners_w.reshape(-1, 3))
+            cuv = cuv.reshape(len(ob), 8, 2)
+            ok = (cz.reshape(len(ob), 8) > 0).all(axis=1)
+            obox[c, ok] = np.concatenate([cuv[ok].min(axis=1), cuv[ok].max(axis=1)], axis=1)
+        if views is None:
+            continue
+        v = views[c]
+        counts[c], boxes[c] = part_stats(v.parts, P)
+        idx = np.flatnonzero(inside[c])
+        if len(idx):
+            col = np.clip(np.rint(uv[c, idx, 0]).astype(int), 0, cam.width - 1)
+            row = np.clip(np.rint(uv[c, idx, 1]).astype(int), 0, cam.height - 1)
+            d = v.depth_m[row, col]
+            rdepth[c, idx] = d
+            passes = (d == 0) | (z[c, idx] <= d + VISIBILITY_TOL_M)
+            visible[c, idx] = passes
+            unoccluded[c, idx] = passes | (v.parts[row, col] == scene.keypoint_part[idx])
+    out.update({
+        "keypoints_uv_px": uv,
+        "keypoints_uv_undistorted_px": uv_ideal,
+        "keypoints_depth_m": z,
+        "keypoints_in_image": inside,
+        "keypoints_visible": visible,
+        "keypoints_unoccluded": unoccluded,
+        "keypoints_rendered_depth_m": rdepth,
+        "part_pixel_count": counts,
+        "part_bbox_px": boxes,
+        "object_box_px": obox,
+    })
+    out.update(contacts(m, data, frame_index))
+    return out
+
+
+def part_stats(parts: np.ndarray, n_parts: int) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel count (P,) and inclusive box (P, 4) ``[u0, v0, u1, v1]`` of every part id."""
+    counts = np.bincount(parts.ravel(), minlength=n_parts)[:n_parts].astype(np.int64)
+    boxes = np.full((n_parts, 4), -1, np.int32)
+    for p in np.flatnonzero(counts):
+        mask = parts == p
+        r, c = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+        boxes[p] = (c[0], r[0], c[-1], r[-1])
+    return counts, boxes
+
+
+def _object_corners_world(scene, data) -> np.ndarray:
+    ob = scene.object_body_ids
+    if not len(ob):
+        return np.zeros((0, 8, 3))
+    R = data.xmat[ob].reshape(-1, 3, 3)
+    return np.einsum("oij,okj->oki", R, scene.object_local_corners) + data.xpos[ob][:, None, :]
+
+
+def contacts(model, data, frame_index: int) -> dict:
+    """Active contacts: the two bodies (ids into ``body_names``, i.e. MuJoCo body id - 1,
+    -1 for the world), position, normal (from body1 to body2) and normal force in newtons."""
+    n = data.ncon
+    b = np.zeros((n, 2), np.int32)
+    pos = np.zeros((n, 3))
+    normal = np.zeros((n, 3))
+    force = np.zeros(n)
+    f6 = np.zeros(6)
+    for i in range(n):
+        con = data.contact[i]
+        b[i] = model.geom_bodyid[con.geom1] - 1, model.geom_bodyid[con.geom2] - 1
+        pos[i] = con.pos
+        normal[i] = con.frame[:3]
+        mujoco.mj_contactForce(model, data, i, f6)
+        force[i] = f6[0]
+    return {
+        "contact_frame": np.full(n, frame_index, np.int64),
+        "contact_bodies": b,
+        "contact_pos_m": pos,
+        "contact_normal": normal,
+        "contact_normal_force_n": force,
+    }
+
+
+PER_FRAME_FLAT = ("contact_frame", "contact_bodies", "contact_pos_m", "contact_normal", "contact_normal_force_n")
+
+
+def stack(frames: list[dict], static: dict) -> dict:
+    """Per-frame dicts -> one dict of arrays: per-frame arrays get a leading frame axis,
+    contact arrays are concatenated."""
+    out = dict(static)
+    keys = frames[0].keys()
+    for k in keys:
+        if k in PER_FRAME_FLAT:
+            out[k] = np.concatenate([f[k] for f in frames], axis=0)
+        else:
+            out[k] = np.stack([np.asarray(f[k]) for f in frames])
+    return out

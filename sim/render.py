@@ -1,0 +1,190 @@
+"""Rendering: per camera an RGB image, metric depth along the optical axis, and part ids.
+
+Two backends draw the same :class:`~sim.scene.Scene` with the same calibration:
+:class:`MujocoRenderer` (default, MuJoCo's OpenGL renderer) here and
+:class:`sim.render_pyrender.PyrenderRenderer`, an independent rasteriser used to cross-check.
+
+Both render the camera's ideal *render camera* (``sim.camera.render_camera_for``) and, when
+the real camera has lens distortion or an off-centre principal point, resample with one
+``cv2.remap``: bilinear for RGB, nearest-neighbour for depth and part ids (so no depth or id
+is ever invented between two surfaces).
+
+Quality presets:
+- ``fast``: no anti-aliasing (offsamples 0), no shadows, no reflections. RGB and
+  segmentation are two render passes; depth is read from the segmentation pass.
+- ``high``: 4x multisample anti-aliasing and shadows for RGB; depth and segmentation still
+  come from a separate non-multisampled pass, because averaged id colours at edges would
+  be wrong ids.
+
+Depth images are float32 metres along the optical axis; 0 means no surface (beyond zfar).
+Part images are uint8 part ids (see ``Scene.part_names``); 0 means no surface.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import cv2
+import mujoco
+import numpy as np
+
+from .camera import distortion_maps, render_camera_for
+
+
+@dataclass
+class View:
+    """One camera's rendered buffers (row 0 is the top of the image)."""
+
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth_m: np.ndarray  # (H, W) float32, 0 = no surface
+    parts: np.ndarray  # (H, W) uint8 part ids, 0 = none
+
+
+def gl_backend() -> str:
+    return os.environ.get("MUJOCO_GL", "")
+
+
+class _Lens:
+    """Resampling from a camera's render camera to the camera itself (or nothing)."""
+
+    def __init__(self, cam):
+        self.cam = cam
+        self.render_cam = render_camera_for(cam)
+        self.maps = None if self.render_cam is cam else distortion_maps(cam, self.render_cam)
+
+    def apply(self, rgb, depth, parts) -> View:
+        if self.maps is None:
+            return View(rgb, depth, parts)
+        mx, my = self.maps
+        return View(
+            cv2.remap(rgb, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
+            cv2.remap(depth, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE),
+            cv2.remap(parts, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE),
+        )
+
+
+class MujocoRenderer:
+    """Renders the scene's stereo cameras with MuJoCo. Use as a context manager (MuJoCo's GL
+    resources must be released explicitly, see ../shared/NOTES.md)."""
+
+    def __init__(self, scene, quality: str = "fast"):
+        if quality not in ("fast", "high"):
+            raise ValueError(f"unknown render quality {quality!r} (fast or high)")
+        self.scene, self.quality = scene, quality
+        model = scene.model
+        self.lenses = [_Lens(c) for c in scene.cameras]
+        w = max(l.render_cam.width for l in self.lenses)
+        h = max(l.render_cam.height for l in self.lenses)
+        self._gl = mujoco.GLContext(w, h)
+        self._gl.make_current()
+        saved = model.vis.quality.offsamples
+        model.vis.quality.offsamples = 0
+        self._ctx_exact = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        self._ctx_aa = None
+        if quality == "high":
+            model.vis.quality.offsamples = 4
+            self._ctx_aa = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        model.vis.quality.offsamples = saved
+        for ctx in (self._ctx_exact, self._ctx_aa):
+            if ctx is not None:
+                mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
+                ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+        self._scn = mujoco.MjvScene(model, maxgeom=max(1000, 4 * model.ngeom))
+        self._opt = mujoco.MjvOption()
+        self._opt.sitegroup[:] = 0  # keypoint sites are ground truth, not scenery
+        self._cams = []
+        for cid in scene.camera_ids:
+            c = mujoco.MjvCamera()
+            c.type, c.fixedcamid = mujoco.mjtCamera.mjCAMERA_FIXED, cid
+            self._cams.append(c)
+        self._geom_part = np.asarray(scene.geom_part, np.uint8)
+        zn = np.float32(model.vis.map.znear * model.stat.extent)
+        zf = np.float32(model.vis.map.zfar * model.stat.extent)
+        # reversed-Z depth buffer -> metric depth (as mujoco.Renderer does it)
+        c_coef = -(zf + zn) / (zf - zn)
+        d_coef = -(np.float32(2) * zf * zn) / (zf - zn)
+        self._c = float(np.float32(-0.5) * c_coef - np.float32(0.5))
+        self._d = float(np.float32(-0.5) * d_coef)
+        self._zfar = float(zf)
+        self._closed = False
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        if self._closed:
+            return
+        self._closed = True
+        self._gl.make_current()
+        for ctx in (self._ctx_exact, self._ctx_aa):
+            if ctx is not None:
+                ctx.free()
+        self._gl.free()
+
+    def _update(self, data, index: int, segment: bool):
+        mujoco.mjv_updateScene(self.scene.model, data, self._opt, None, self._cams[index],
+                               mujoco.mjtCatBit.mjCAT_ALL, self._scn)
+        f = self._scn.flags
+        f[mujoco.mjtRndFlag.mjRND_SEGMENT] = segment
+        f[mujoco.mjtRndFlag.mjRND_IDCOLOR] = segment
+        f[mujoco.mjtRndFlag.mjRND_SHADOW] = self.quality == "high" and not segment
+        f[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        f[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
+
+    def render(self, data, index: int) -> View:
+        """Render camera ``index`` (0 left, 1 right) for the current ``data`` state."""
+        if self._closed:
+            raise RuntimeError("renderer is closed")
+        lens = self.lenses[index]
+        w, h = lens.render_cam.size_px
+        rect = mujoco.MjrRect(0, 0, w, h)
+        self._gl.make_current()
+        # pass 1: colour
+        ctx = self._ctx_aa or self._ctx_exact
+        self._update(data, index, segment=False)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
+        mujoco.mjr_render(rect, self._scn, ctx)
+        rgb = np.empty((h, w, 3), np.uint8)
+        mujoco.mjr_readPixels(rgb, None, rect, ctx)
+        # pass 2: ids and depth, never multisampled
+        self._update(data, index, segment=True)
+        ctx = self._ctx_exact
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
+        mujoco.mjr_render(rect, self._scn, ctx)
+        ids = np.empty((h, w, 3), np.uint8)
+        zbuf = np.empty((h, w), np.float32)
+        mujoco.mjr_readPixels(ids, zbuf, rect, ctx)
+        parts = self._decode_ids(ids)
+        with np.errstate(divide="ignore"):
+            depth = (self._d / (zbuf.astype(np.float64) + self._c)).astype(np.float32)
+        depth[(depth >= self._zfar * 0.999) | (parts == 0)] = 0
+        rgb, depth, parts = np.flipud(rgb), np.flipud(depth), np.flipud(parts)
+        return lens.apply(np.ascontiguousarray(rgb), np.ascontiguousarray(depth), np.ascontiguousarray(parts))
+
+    def _decode_ids(self, ids: np.ndarray) -> np.ndarray:
+        """Segmentation colours -> part ids. MuJoCo writes segid+1 of each scene geom as a
+        colour (red = low byte); scene geoms map to model geoms through objid."""
+        n = self._scn.ngeom
+        lut = np.zeros(max(n + 1, 256 * 256 if n >= 255 else 256), np.uint8)
+        for g in self._scn.geoms[:n]:
+            if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.objid >= 0:
+                lut[g.segid + 1] = self._geom_part[g.objid]
+        if n < 255:
+            return lut[ids[..., 0]]
+        seg = ids[..., 0].astype(np.int32) | (ids[..., 1].astype(np.int32) << 8)
+        return lut[np.minimum(seg, len(lut) - 1)]
+
+
+def make_renderer(scene, backend: str = "mujoco", quality: str = "fast"):
+    """The renderer for ``backend`` (``mujoco`` or ``pyrender``)."""
+    if backend == "mujoco":
+        return MujocoRenderer(scene, quality)
+    if backend == "pyrender":
+        from .render_pyrender import PyrenderRenderer
+
+        return PyrenderRenderer(scene, quality)
+    raise ValueError(f"unknown render backend {backend!r} (mujoco or pyrender)")

@@ -1,0 +1,420 @@
+"""Scenario files: YAML in, a validated and fully resolved scenario out.
+
+A scenario is a YAML mapping with ``schema_version: 1``. Every field is declared in
+:data:`SCHEMA` below (type, default, bounds, one-line meaning); ``grasp-testbed scenarios``
+and FORMAT.md describe them for users.
+
+Randomness. A numeric field marked *random* may be given as a distribution instead of a
+value: ``{uniform: [lo, hi]}`` (scalars, or vectors drawn element-wise), ``{normal: [mean,
+sd]}``, or ``{choice: [a, b, ...]}``. All draws come from one ``np.random.Generator`` seeded
+with the scenario's ``seed`` (seed 0 is a seed like any other), in the fixed order of the
+schema, so a scenario and seed always resolve to the same values. The resolved scenario,
+with every draw replaced by its value, is stored with the sequence.
+
+Errors. Anything wrong raises :class:`ScenarioError` whose message names the file and the
+dotted field (``objects[1].type``) and what was expected.
+
+Overrides. ``--set rig.baseline_m=0.12`` (see :func:`apply_overrides`) changes the raw
+document before validation; values are parsed as YAML, list items are addressed by index
+(``objects.0.type=box``).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+SCHEMA_VERSION = 1
+REQUIRED = object()
+OBJECT_TYPES = ("cup", "cylinder", "box", "matchbox", "mjcf")
+
+
+class ScenarioError(ValueError):
+    """A scenario is malformed. ``str(err)`` is one line: ``FILE: FIELD: what is wrong``."""
+
+    def __init__(self, source: str, field: str, message: str):
+        self.source, self.field, self.message = source, field, message
+        super().__init__(f"{source}: {field}: {message}" if field else f"{source}: {message}")
+
+
+# -- schema description ------------------------------------------------------------------------
+@dataclass(frozen=True)
+class F:
+    """One field: ``kind`` is int, float, str, bool, enum, vec, rate, section, list."""
+
+    kind: str
+    default: Any = REQUIRED
+    doc: str = ""
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    choices: tuple = ()
+    length: int | None = None
+    random: bool = False
+    fields: dict | None = None  # for section / list-of-section
+    pattern: str | None = None
+
+
+def _vec(n, default=REQUIRED, doc="", lo=None, hi=None, random=False):
+    return F("vec", default, doc, lo=lo, hi=hi, length=n, random=random)
+
+
+RIG = {
+    "preset": F("enum", REQUIRED, "camera preset: robot-head or grasp-lab", choices=("robot-head", "grasp-lab")),
+    "size_px": F("vec", None, "image [width, height] (default: the preset's)", lo=16, hi=4096, length=2),
+    "focal_px": F("float", None, "focal length in pixels (default: the preset's)", lo=1.0, hi=1e5, lo_open=True),
+    "principal_offset_px": _vec(2, None, "principal point offset from the image centre, px", -1000, 1000),
+    "distortion": _vec(5, None, "k1 k2 p1 p2 k3 (default: the preset's)", -5, 5),
+    "baseline_m": F("float", None, "distance between the optical centres, m", 0.0, 2.0, lo_open=True, random=True),
+    "toe_in_deg": F("float", None, "each camera turned inwards by this angle", -30, 30, random=True),
+    "position_m": _vec(3, REQUIRED, "rig centre (midway between the cameras) in the world, m", -20, 20, random=True),
+    "look_at_m": _vec(3, REQUIRED, "point the rig looks at, m", -20, 20, random=True),
+}
+TABLE = {
+    "enabled": F("bool", True, "put a table in the scene"),
+    "top_size_m": _vec(2, [1.2, 0.8], "table top length (x) and width (y), m", 0.1, 5),
+    "height_m": F("float", 0.75, "height of the table top above the floor, m", 0.1, 2.0, random=True),
+    "color_rgb": _vec(3, [0.55, 0.42, 0.30], "table colour, 0..1", 0, 1, random=True),
+}
+BACKGROUND = {
+    "type": F("enum", "plain", "plain wall, procedural texture, or texture plus clutter", choices=("plain", "texture", "clutter")),
+    "color_rgb": _vec(3, [0.85, 0.85, 0.82], "wall colour (first texture colour), 0..1", 0, 1, random=True),
+    "color2_rgb": _vec(3, [0.45, 0.5, 0.6], "second texture colour, 0..1", 0, 1, random=True),
+    "distance_m": F("float", 1.5, "wall distance behind the look-at point, m", 0.2, 15, random=True),
+    "clutter_count": F("int", 8, "number of static clutter objects (type clutter)", 0, 60),
+}
+LIGHTING = {
+    "ambient": F("float", 0.25, "ambient light, 0..1", 0, 1, random=True),
+    "diffuse": F("float", 0.6, "diffuse intensity of each light, 0..1", 0, 1, random=True),
+    "count": F("int", 2, "number of overhead lights", 1, 4),
+}
+OBJECT = {
+    "type": F("enum", REQUIRED, "cup, cylinder, box, matchbox, or mjcf (a user's file)", choices=OBJECT_TYPES),
+    "name": F("str", None, "unique object name (default: type and index)", pattern=r"^[A-Za-z][A-Za-z0-9_]*$"),
+    "file": F("str", None, "MJCF file of a type: mjcf object, relative to the scenario file"),
+    "position_m": _vec(3, REQUIRED, "initial position of the object frame, m", -20, 20, random=True),
+    "euler_deg": _vec(3, [0.0, 0.0, 0.0], "initial orientation, intrinsic x-y-z Euler angles, degrees", -360, 360, random=True),
+    "color_rgb": _vec(3, None, "override the object's colour, 0..1", 0, 1, random=True),
+}
+SCHEMA = {
+    "schema_version": F("int", REQUIRED, f"must be {SCHEMA_VERSION}", SCHEMA_VERSION, SCHEMA_VERSION),
+    "name": F("str", REQUIRED, "scenario name", pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"),
+    "description": F("str", "", "one line shown by 'grasp-testbed scenarios'"),
+    "seed": F("int", 0, "the only seed: every random value is drawn from it", 0, 2**63 - 1),
+    "duration_s": F("float", REQUIRED, "simulated duration, s", 0, 3600, lo_open=True),
+    "camera_fps": F("rate", 30, "camera frame rate, Hz", 0, 1000, lo_open=True),
+    "physics_dt_s": F("rate", "1/960", "physics time step, s (a number or a fraction like 1/960)", 0, 0.05, lo_open=True),
+    "rig": F("section", fields=RIG, doc="the stereo rig"),
+    "scene": F("section", fields={
+        "table": F("section", fields=TABLE),
+        "background": F("section", fields=BACKGROUND),
+        "lighting": F("section", fields=LIGHTING),
+        "floor_color_rgb": _vec(3, [0.5, 0.5, 0.5], "floor colour, 0..1", 0, 1, random=True),
+    }, doc="table, background, lighting"),
+    "objects": F("list", [], "objects placed in the scene", fields=OBJECT),
+    "subject": F("section", fields={
+        "type": F("enum", "none", "who is in the scene (hand and humanoid subjects come with their models)", choices=("none",)),
+    }),
+    "noise": F("section", fields={
+        "pixel_sigma": F("float", 0.0, "Gaussian pixel noise, sd in 8-bit grey levels", 0, 100),
+        "blur_sigma_px": F("float", 0.0, "Gaussian blur sd, px (0: none)", 0, 20),
+    }),
+    "render": F("section", fields={
+        "backend": F("enum", "mujoco", "renderer: mujoco or pyrender", choices=("mujoco", "pyrender")),
+        "quality": F("enum", "fast", "fast: no anti-aliasing or shadows; high: 4x AA and shadows", choices=("fast", "high")),
+    }),
+    "outputs": F("section", fields={
+        "rgb": F("bool", True, "write colour images"),
+        "depth": F("bool", True, "write depth images"),
+        "segmentation": F("bool", True, "write part segmentation images"),
+    }),
+}
+
+
+# -- validation and resolution -------------------------------------------------------------------
+class _Resolver:
+    def __init__(self, source: str, rng: np.random.Generator):
+        self.source, self.rng = source, rng
+
+    def fail(self, path, msg):
+        raise ScenarioError(self.source, path, msg)
+
+    def section(self, spec: dict, value, path: str) -> dict:
+        if value is None:
+            value = {}
+        if not isinstance(value, dict):
+            self.fail(path or "(top level)", f"expected a mapping, got {type(value).__name__}")
+        for key in value:
+            if key not in spec:
+                close = ", ".join(spec)
+                self.fail(_join(path, key), f"unknown key (expected one of: {close})")
+        return {key: self.field(f, value.get(key, _MISSING), _join(path, key)) for key, f in spec.items()}
+
+    def field(self, f: F, value, path: str):
+        if value is _MISSING:
+            if f.kind == "section":
+                return self.section(f.fields, {}, path)
+            if f.default is REQUIRED:
+                self.fail(path, "required field is missing")
+            if f.default is None:
+                return None
+            value = copy.deepcopy(f.default)
+        if f.kind == "section":
+            return self.section(f.fields, value, path)
+        if f.kind == "list":
+            if not isinstance(value, list):
+                self.fail(path, f"expected a list, got {type(value).__name__}")
+            return [self.section(f.fields, item, f"{path}[{i}]") for i, item in enumerate(value)]
+        if value is None and f.default is None:
+            return None
+        if f.random and isinstance(value, dict):
+            value = self.draw(f, value, path)
+        return self.scalar(f, value, path)
+
+    def draw(self, f: F, spec: dict, path: str):
+        if len(spec) != 1 or next(iter(spec)) not in ("uniform", "normal", "choice"):
+            self.fail(path, "a random value is {uniform: [lo, hi]}, {normal: [mean, sd]} or {choice: [...]}")
+        kind, args = next(iter(spec.items()))
+        if not isinstance(args, list) or (kind != "choice" and len(args) != 2) or (kind == "choice" and not args):
+            self.fail(f"{path}.{kind}", "expected a list ([lo, hi], [mean, sd] or the choices)")
+        if kind == "choice":
+            return copy.deepcopy(args[int(self.rng.integers(len(args)))])
+        a = [self.scalar(F("vec" if f.kind == "vec" else "float", length=f.length), x, f"{path}.{kind}[{i}]") for i, x in enumerate(args)]
+        lo, hi = np.asarray(a[0], float), np.asarray(a[1], float)
+        if kind == "uniform":
+            if np.any(hi < lo):
+                self.fail(f"{path}.uniform", "upper bound is below the lower bound")
+            out = self.rng.uniform(lo, hi)
+        else:
+            if np.any(hi < 0):
+                self.fail(f"{path}.normal", "standard deviation must be >= 0")
+            out = self.rng.normal(lo, hi)
+        if f.kind == "int":
+            return int(np.round(out))
+        return out.tolist() if f.kind == "vec" else float(out)
+
+    def scalar(self, f: F, value, path: str):
+        k = f.kind
+        if k == "bool":
+            if not isinstance(value, bool):
+                self.fail(path, f"expected true or false, got {value!r}")
+            return value
+        if k == "str":
+            if not isinstance(value, str):
+                self.fail(path, f"expected a string, got {type(value).__name__}")
+            if f.pattern and not re.match(f.pattern, value):
+                self.fail(path, f"{value!r} is not a valid name (letters, digits, '_', '-', '.')")
+            return value
+        if k == "enum":
+            if value not in f.choices:
+                self.fail(path, f"{value!r} is not one of: {', '.join(map(str, f.choices))}")
+            return value
+        if k == "vec":
+            if not isinstance(value, (list, tuple)) or (f.length and len(value) != f.length):
+                self.fail(path, f"expected a list of {f.length} numbers, got {value!r}")
+            return [self.number(f, x, f"{path}[{i}]") for i, x in enumerate(value)]
+        if k == "rate":
+            if isinstance(value, str):
+                try:
+                    value = float(Fraction(value.replace(" ", "")))
+                except (ValueError, ZeroDivisionError):
+                    self.fail(path, f"expected a number or a fraction like 1/960, got {value!r}")
+            return self.number(F("float", lo=f.lo, hi=f.hi, lo_open=f.lo_open), value, path)
+        return self.number(f, value, path)
+
+    def number(self, f: F, value, path: str):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(path, f"expected a number, got {value!r}")
+        if f.kind == "int":
+            if isinstance(value, float) and not value.is_integer():
+                self.fail(path, f"expected an integer, got {value!r}")
+            value = int(value)
+        else:
+            value = float(value)
+        if not math.isfinite(value):
+            self.fail(path, f"expected a finite number, got {value!r}")
+        if f.lo is not None and (value < f.lo or (f.lo_open and value == f.lo)):
+            self.fail(path, f"{value!r} is out of range (must be {'>' if f.lo_open else '>='} {f.lo:g})")
+        if f.hi is not None and value > f.hi:
+            self.fail(path, f"{value!r} is out of range (must be <= {f.hi:g})")
+        return value
+
+
+class _Missing:
+    pass
+
+
+_MISSING = _Missing()
+
+
+def _join(path, key):
+    return f"{path}.{key}" if path else str(key)
+
+
+# -- the scenario object ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario. ``resolved`` holds every field with defaults filled in and every
+    random draw replaced by its value; ``source`` is the file it came from."""
+
+    source: str
+    resolved: dict
+    base_dir: Path
+
+    @property
+    def name(self) -> str:
+        return self.resolved["name"]
+
+    @property
+    def seed(self) -> int:
+        return self.resolved["seed"]
+
+    def __getitem__(self, key):
+        return self.resolved[key]
+
+    @property
+    def frame_count(self) -> int:
+        return int(math.floor(self["duration_s"] * self["camera_fps"] + 1e-9))
+
+    @property
+    def steps_per_frame(self) -> int:
+        return int(round(1.0 / (self["camera_fps"] * self["physics_dt_s"])))
+
+    def object_file(self, index: int) -> Path:
+        return (self.base_dir / self["objects"][index]["file"]).resolve()
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.resolved, sort_keys=False)
+
+
+def _check_semantics(res: dict, source: str, base_dir: Path):
+    def fail(field, msg):
+        raise ScenarioError(source, field, msg)
+
+    ratio = 1.0 / (res["camera_fps"] * res["physics_dt_s"])
+    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        fail("physics_dt_s", f"the camera period 1/{res['camera_fps']:g} s must be a whole number of physics steps "
+             f"(it is {ratio:.4g} steps of {res['physics_dt_s']:.6g} s)")
+    if res["duration_s"] * res["camera_fps"] < 1 - 1e-9:
+        fail("duration_s", "shorter than one camera frame")
+    rig = res["rig"]
+    from .camera import RIG_PRESETS
+
+    preset = RIG_PRESETS[rig["preset"]]
+    for key in ("size_px", "focal_px", "principal_offset_px", "distortion", "baseline_m", "toe_in_deg"):
+        if rig[key] is None:
+            rig[key] = list(preset[key]) if isinstance(preset[key], tuple) else preset[key]
+    if any(float(v) != int(v) for v in rig["size_px"]):
+        fail("rig.size_px", f"width and height must be whole pixels, got {rig['size_px']}")
+    rig["size_px"] = [int(v) for v in rig["size_px"]]
+    if np.linalg.norm(np.subtract(rig["look_at_m"], rig["position_m"])) < 1e-6:
+        fail("rig.look_at_m", "the rig cannot look at its own position")
+    d = np.subtract(rig["look_at_m"], rig["position_m"])
+    if np.linalg.norm(d[:2]) < 1e-6 * np.linalg.norm(d):
+        fail("rig.look_at_m", "the rig cannot look straight up or down (its image 'down' is undefined)")
+    names = set()
+    for i, obj in enumerate(res["objects"]):
+        if obj["name"] is None:
+            obj["name"] = f"{obj['type']}{i}"
+        if obj["name"] in names or obj["name"] in ("table", "floor", "wall", "world"):
+            fail(f"objects[{i}].name", f"{obj['name']!r} is already used")
+        names.add(obj["name"])
+        if obj["type"] == "mjcf":
+            if not obj["file"]:
+                fail(f"objects[{i}].file", "a type: mjcf object needs a file")
+            p = (base_dir / obj["file"])
+            if not p.is_file():
+                fail(f"objects[{i}].file", f"file not found: {p}")
+        elif obj["file"] is not None:
+            fail(f"objects[{i}].file", f"only type: mjcf objects take a file (this one is {obj['type']})")
+
+
+def resolve(raw: Any, source: str = "<scenario>", base_dir: Path | str = ".", seed: int | None = None) -> Scenario:
+    """Validate a parsed YAML document and resolve its random values.
+
+    ``seed`` (the CLI's ``--seed``) replaces the document's seed before any draw.
+    """
+    if not isinstance(raw, dict):
+        raise ScenarioError(source, "", f"a scenario is a YAML mapping, got {type(raw).__name__}")
+    raw = copy.deepcopy(raw)
+    if seed is not None:
+        raw["seed"] = seed
+    # the seed must be known before anything is drawn
+    seed_value = _Resolver(source, np.random.default_rng(0)).field(SCHEMA["seed"], raw.get("seed", _MISSING), "seed")
+    if "schema_version" in raw and raw["schema_version"] != SCHEMA_VERSION:
+        raise ScenarioError(source, "schema_version", f"this testbed reads schema version {SCHEMA_VERSION}, got {raw['schema_version']!r}")
+    r = _Resolver(source, np.random.default_rng(seed_value))
+    res = r.section(SCHEMA, raw, "")
+    _check_semantics(res, source, Path(base_dir))
+    return Scenario(source, res, Path(base_dir).resolve())
+
+
+def apply_overrides(raw: dict, overrides: list[str], source: str = "--set") -> dict:
+    """Apply ``key.path=value`` overrides to a raw scenario document (a deep copy)."""
+    raw = copy.deepcopy(raw) if raw is not None else {}
+    for item in overrides or []:
+        if "=" not in item:
+            raise ScenarioError(source, item, "an override is KEY.PATH=VALUE")
+        key, text = item.split("=", 1)
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError as e:
+            raise ScenarioError(source, key, f"value is not valid YAML: {e.__class__.__name__}") from None
+        parts = key.strip().split(".")
+        node = raw
+        for j, part in enumerate(parts):
+            last = j == len(parts) - 1
+            if isinstance(node, list):
+                if not part.isdigit() or int(part) >= len(node):
+                    raise ScenarioError(source, key, f"{part!r} is not an index of a list of {len(node)}")
+                idx = int(part)
+                if last:
+                    node[idx] = value
+                else:
+                    node = node[idx]
+            elif isinstance(node, dict):
+                if last:
+                    node[part] = value
+                else:
+                    node = node.setdefault(part, {})
+                    if node is None:
+                        node = {}
+            else:
+                raise ScenarioError(source, key, f"{'.'.join(parts[:j])} is not a mapping or list")
+    return raw
+
+
+def load(path: str | Path, overrides: list[str] | None = None, seed: int | None = None) -> Scenario:
+    """Read, override, validate and resolve a scenario file."""
+    path = Path(path)
+    source = str(path)
+    if not path.is_file():
+        raise ScenarioError(source, "", "scenario file not found")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(unknown position)"
+        problem = getattr(e, "problem", None) or e.__class__.__name__
+        raise ScenarioError(source, where, f"not valid YAML: {problem}") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(source, "", "not a text file") from None
+    raw = apply_overrides(raw, overrides or [], source=f"{source} (--set)") if overrides else raw
+    return resolve(raw, source, path.parent, seed=seed)
+
+
+def describe(path: str | Path) -> str:
+    """The one-line description of a scenario file (for ``grasp-testbed scenarios``)."""
+    try:
+        raw = yaml.safe_load(Path(path).read_text())
+        return str(raw.get("description", "")).strip().splitlines()[0] if raw.get("description") else ""
+    except Exception as e:  # a listing must not die on one bad file
+        return f"(unreadable: {e.__class__.__name__})"

@@ -1,0 +1,338 @@
+"""Scene assembly: a resolved scenario becomes a MuJoCo model (through ``mujoco.MjSpec``).
+
+What is built: a floor, a back wall behind the look-at point facing the rig (plain colour,
+a procedural texture, or texture plus static clutter), a table, the scenario's objects from
+``models/objects/``, overhead lights, and the two stereo cameras as fixed MuJoCo cameras.
+
+Parts. Every geom belongs to one named *part*; segmentation images store part ids and
+the ground truth counts pixels per part. Part 0 is ``none`` (no surface rendered). Then
+come ``floor``, ``wall``, ``clutter`` (all clutter items together), ``table`` and one part
+per object, named after the object.
+
+Keypoints. Every site of an object file becomes a keypoint named ``OBJECT/SITE``; the
+table contributes its four top corners. A keypoint belongs to its object's part.
+
+Clip planes and the depth buffer: the model's extent is fixed to 1 m so that znear = 1 cm
+and zfar = 50 m are exactly the values set here (see ../shared/NOTES.md).
+
+Randomness: the clutter layout and the procedural wall texture are drawn from generators
+derived from the scenario seed (streams 2 and 3, see :func:`sim.scenario` docs), and the
+drawn clutter layout is returned in :attr:`Scene.extras` so it is stored with the sequence.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import mujoco
+import numpy as np
+
+from .camera import StereoRig, camera_to_mujoco, look_at, make_stereo_rig, render_camera_for
+from .scenario import Scenario, ScenarioError
+
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+OBJECTS_DIR = MODELS_DIR / "objects"
+ZNEAR_M, ZFAR_M = 0.01, 50.0
+FIXED_PARTS = ("none", "floor", "wall", "clutter", "table")
+
+
+def rng_stream(seed: int, stream: int, *more: int) -> np.random.Generator:
+    """A generator for one named use of the scenario seed (stream 1: pixel noise, 2: clutter,
+    3: wall texture). Derived with ``SeedSequence([seed, stream, ...])`` so each frame's
+    draws can be reproduced on resume without replaying earlier frames."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(stream), *map(int, more)]))
+
+
+def euler_xyz_to_quat(euler_deg) -> np.ndarray:
+    """Intrinsic x-y-z Euler angles (degrees) -> unit quaternion (w, x, y, z)."""
+    q = np.array([1.0, 0, 0, 0])
+    for axis, ang in zip(np.eye(3), np.radians(euler_deg)):
+        qa = np.concatenate([[math.cos(ang / 2)], math.sin(ang / 2) * axis])
+        out = np.zeros(4)
+        mujoco.mju_mulQuat(out, q, qa)
+        q = out
+    return q
+
+
+@dataclass
+class Scene:
+    """A compiled scene. Arrays index the model's geoms/sites/bodies."""
+
+    scenario: Scenario
+    spec: mujoco.MjSpec
+    model: mujoco.MjModel
+    rig: StereoRig
+    camera_ids: tuple[int, int]
+    part_names: list[str]
+    geom_part: np.ndarray  # (ngeom,) part id of every geom
+    keypoint_names: list[str]
+    keypoint_site_ids: np.ndarray  # (K,)
+    keypoint_part: np.ndarray  # (K,)
+    object_names: list[str]
+    object_body_ids: np.ndarray  # (O,)
+    object_local_corners: np.ndarray  # (O, 8, 3) bounding box corners in the object frame
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def cameras(self):
+        return self.rig.cameras
+
+
+def _texture(rng, size, c1, c2) -> np.ndarray:
+    """Procedural wall texture: two colours mixed by multi-octave value noise plus a faint
+    tile grid, uint8 (size, size, 3)."""
+    acc = np.zeros((size, size))
+    amp, total = 1.0, 0.0
+    for cells in (4, 8, 16, 32):
+        coarse = rng.random((cells + 1, cells + 1))
+        acc += amp * cv2.resize(coarse, (size, size), interpolation=cv2.INTER_CUBIC)
+        total += amp
+        amp *= 0.55
+    t = np.clip(acc / total, 0, 1)[..., None]
+    img = (1 - t) * np.asarray(c1) + t * np.asarray(c2)
+    grid = np.zeros((size, size), bool)
+    grid[:: size // 4, :] = True
+    grid[:, :: size // 4] = True
+    img[grid] *= 0.8
+    return np.clip(img * 255 + 0.5, 0, 255).astype(np.uint8)
+
+
+def _add_box(parent, name, half, pos, rgba, quat=None, material=None, **kw):
+    g = parent.add_geom()
+    g.name, g.type = name, mujoco.mjtGeom.mjGEOM_BOX
+    g.size, g.pos, g.rgba = list(half), list(pos), list(rgba)
+    if quat is not None:
+        g.quat = list(quat)
+    if material:
+        g.material = material
+    for k, v in kw.items():
+        setattr(g, k, v)
+    return g
+
+
+def rig_from_scenario(scn: Scenario) -> StereoRig:
+    r = scn["rig"]
+    try:
+        world_from_rig = look_at(r["position_m"], r["look_at_m"])
+        return make_stereo_rig(world_from_rig, r["size_px"], r["focal_px"], r["baseline_m"], r["distortion"],
+                               r["principal_offset_px"], r["toe_in_deg"])
+    except ValueError as e:
+        raise ScenarioError(scn.source, "rig", str(e)) from None
+
+
+def build_scene(scn: Scenario) -> Scene:
+    """Assemble and compile the MuJoCo model of a resolved scenario."""
+    rig = rig_from_scenario(scn)
+    spec = mujoco.MjSpec()
+    spec.modelname = scn.name
+    spec.option.timestep = scn["physics_dt_s"]
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    spec.stat.extent = 1.0
+    spec.stat.center = [0, 0, 0]
+    spec.visual.map.znear, spec.visual.map.zfar = ZNEAR_M, ZFAR_M
+    rcams = [render_camera_for(c) for c in rig.cameras]
+    spec.visual.global_.offwidth = max(c.width for c in rcams)
+    spec.visual.global_.offheight = max(c.height for c in rcams)
+    spec.visual.quality.shadowsize = 2048
+    spec.visual.headlight.active = 0
+    sc = scn["scene"]
+    world = spec.worldbody
+    extras: dict = {}
+    parts = {name: [] for name in FIXED_PARTS}  # part name -> list of geom names
+
+    # floor
+    floor = world.add_geom()
+    floor.name, floor.type = "floor", mujoco.mjtGeom.mjGEOM_PLANE
+    floor.size = [30, 30, 0.1]
+    floor.rgba = list(sc["floor_color_rgb"]) + [1]
+    parts["floor"].append("floor")
+
+    # back wall, perpendicular to the horizontal viewing direction, behind the look-at point
+    rigcfg = scn["rig"]
+    view = np.subtract(rigcfg["look_at_m"], rigcfg["position_m"])[:2]
+    view /= np.linalg.norm(view)
+    bg = sc["background"]
+    wall_center = np.array(rigcfg["look_at_m"][:2]) + view * bg["distance_m"]
+    yaw = math.atan2(view[1], view[0])
+    wall_quat = euler_xyz_to_quat([0, 0, math.degrees(yaw)])
+    material = None
+    if bg["type"] in ("texture", "clutter"):
+        tex = spec.add_texture()
+        tex.name, tex.type = "wall_tex", mujoco.mjtTexture.mjTEXTURE_2D
+        img = _texture(rng_stream(scn.seed, 3), 256, bg["color_rgb"], bg["color2_rgb"])
+        tex.width, tex.height, tex.nchannel = 256, 256, 3
+        tex.data = img.tobytes()
+        mat = spec.add_material()
+        mat.name = "wall_mat"
+        mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "wall_tex"
+        mat.texrepeat = [4, 2]
+        mat.texuniform = False
+        material = "wall_mat"
+    _add_box(world, "wall", (0.02, 4.0, 1.6), (*wall_center, 1.6), list(bg["color_rgb"]) + [1] if material is None else [1, 1, 1, 1],
+             quat=wall_quat, material=material)
+    parts["wall"].append("wall")
+
+    # table
+    tab = sc["table"]
+    table_kps = []
+    if tab["enabled"]:
+        body = world.add_body()
+        body.name = "table"
+        h, (lx, ly) = tab["height_m"], tab["top_size_m"]
+        body.pos = list(rigcfg["look_at_m"][:2]) + [0]
+        body.quat = list(wall_quat)
+        rgba = list(tab["color_rgb"]) + [1]
+        top = 0.03
+        parts["table"].append(_add_box(body, "table_top", (lx / 2, ly / 2, top / 2), (0, 0, h - top / 2), rgba).name)
+        for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
+            g = _add_box(body, f"table_leg{i}", (0.025, 0.025, (h - top) / 2),
+                         (sx * (lx / 2 - 0.06), sy * (ly / 2 - 0.06), (h - top) / 2), [c * 0.7 for c in rgba[:3]] + [1])
+            parts["table"].append(g.name)
+        for sx, sy, tag in ((1, 1, "far_left"), (1, -1, "far_right"), (-1, 1, "near_left"), (-1, -1, "near_right")):
+            s = body.add_site()
+            s.name, s.pos = f"table/corner_{tag}", [sx * lx / 2, sy * ly / 2, h]
+            table_kps.append(s.name)
+
+    # clutter: static boxes, cylinders and spheres between the table and the wall
+    if bg["type"] == "clutter":
+        rng = rng_stream(scn.seed, 2)
+        items = []
+        side = np.array([-view[1], view[0]])
+        for i in range(bg["clutter_count"]):
+            kind = ["box", "cylinder", "sphere"][int(rng.integers(3))]
+            along = rng.uniform(0.45, max(0.5, bg["distance_m"] - 0.15))
+            across = rng.uniform(-1.6, 1.6)
+            size = rng.uniform(0.05, 0.25, 3)
+            rgba = list(rng.uniform(0.1, 0.95, 3)) + [1.0]
+            xy = np.array(rigcfg["look_at_m"][:2]) + view * along + side * across
+            g = world.add_geom()
+            g.name = f"clutter{i}"
+            g.rgba = rgba
+            yaw_c = rng.uniform(0, 360)
+            if kind == "box":
+                g.type, g.size = mujoco.mjtGeom.mjGEOM_BOX, list(size)
+                g.pos = [*xy, size[2]]
+            elif kind == "cylinder":
+                g.type, g.size = mujoco.mjtGeom.mjGEOM_CYLINDER, [size[0] / 1.5, size[2] * 2, 0]
+                g.pos = [*xy, size[2] * 2]
+            else:
+                g.type, g.size = mujoco.mjtGeom.mjGEOM_SPHERE, [size[0], 0, 0]
+                g.pos = [*xy, size[0]]
+            g.quat = list(euler_xyz_to_quat([0, 0, yaw_c]))
+            parts["clutter"].append(g.name)
+            items.append({"name": g.name, "kind": kind, "pos_m": [float(v) for v in g.pos],
+                          "size_m": [float(v) for v in g.size], "yaw_deg": float(yaw_c), "rgba": [float(v) for v in rgba]})
+        extras["clutter"] = items
+
+    # lights: `count` lights on a line above the table, pointing down
+    light_cfg = sc["lighting"]
+    spec.visual.headlight.ambient = [light_cfg["ambient"]] * 3
+    spec.visual.headlight.diffuse = [0, 0, 0]
+    spec.visual.headlight.specular = [0, 0, 0]
+    spec.visual.headlight.active = 1  # carries only the ambient term
+    n = light_cfg["count"]
+    for i in range(n):
+        off = (i - (n - 1) / 2) * 1.2
+        lt = world.add_light()
+        lt.name = f"light{i}"
+        pos = np.array(rigcfg["look_at_m"][:2]) + np.array([-view[1], view[0]]) * off - view * 0.4
+        lt.pos = [*pos, 3.0]
+        lt.dir = list(np.array([rigcfg["look_at_m"][0], rigcfg["look_at_m"][1], 0.7]) - lt.pos)
+        lt.diffuse = [light_cfg["diffuse"]] * 3
+        lt.specular = [0.15] * 3
+        lt.castshadow = True
+        lt.type = mujoco.mjtLightType.mjLIGHT_SPOT
+        lt.cutoff = 50
+
+    # objects
+    object_names, kp_names, kp_part_names = [], list(table_kps), ["table"] * len(table_kps)
+    corners_local = []
+    for i, obj in enumerate(scn["objects"]):
+        path = scn.object_file(i) if obj["type"] == "mjcf" else OBJECTS_DIR / f"{obj['type']}.xml"
+        field_name = f"objects[{i}].file" if obj["type"] == "mjcf" else f"objects[{i}].type"
+        try:
+            child = mujoco.MjSpec.from_file(str(path))
+        except Exception as e:
+            raise ScenarioError(scn.source, field_name, f"cannot load MJCF {path}: {str(e).splitlines()[0]}") from None
+        bodies = [b for b in child.worldbody.bodies]
+        if len(bodies) != 1:
+            raise ScenarioError(scn.source, field_name, f"{path} must have exactly one top-level body, has {len(bodies)}")
+        frame = world.add_frame()
+        frame.pos = list(obj["position_m"])
+        frame.quat = list(euler_xyz_to_quat(obj["euler_deg"]))
+        prefix = obj["name"] + "/"
+        site_names = [s.name for s in child.sites]  # before attach renames them
+        if obj["color_rgb"] is not None:
+            for g in child.geoms:
+                g.rgba = list(obj["color_rgb"]) + [1]
+        spec.attach(child, prefix=prefix, frame=frame)
+        object_names.append(obj["name"])
+        parts[obj["name"]] = []
+        for s in site_names:
+            kp_names.append(prefix + s)
+            kp_part_names.append(obj["name"])
+
+    # stereo cameras (fixed, in the world); MuJoCo renders their ideal render cameras
+    for cam, rcam in zip(rig.cameras, rcams):
+        mj = camera_to_mujoco(rcam)
+        c = world.add_camera()
+        c.name, c.pos, c.quat, c.fovy = cam.name, list(mj["pos"]), list(mj["quat"]), mj["fovy"]
+
+    try:
+        model = spec.compile()
+    except Exception as e:
+        raise ScenarioError(scn.source, "objects", f"MuJoCo cannot compile the scene: {str(e).splitlines()[0]}") from None
+
+    part_names = list(parts)
+    geom_part = np.zeros(model.ngeom, np.int32)
+    name_to_part = {g: part_names.index(p) for p, gs in parts.items() for g in gs}
+    obj_body_ids = []
+    for name in object_names:
+        bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{name}/{_root_body_name(model, name)}")
+        obj_body_ids.append(bid)
+    for gid in range(model.ngeom):
+        gname = model.geom(gid).name
+        if gname in name_to_part:
+            geom_part[gid] = name_to_part[gname]
+            continue
+        root = model.body_rootid[model.geom_bodyid[gid]]
+        rname = model.body(root).name
+        owner = rname.split("/", 1)[0]
+        if owner not in part_names:
+            raise RuntimeError(f"geom {gname!r} belongs to no part")
+        geom_part[gid] = part_names.index(owner)
+
+    site_ids = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, n) for n in kp_names], np.int64)
+    kp_part = np.array([part_names.index(p) for p in kp_part_names], np.int32)
+    cam_ids = tuple(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, c.name) for c in rig.cameras)
+    corners = np.stack([_body_local_box(model, b) for b in obj_body_ids]) if obj_body_ids else np.zeros((0, 8, 3))
+    return Scene(scn, spec, model, rig, cam_ids, part_names, geom_part, kp_names, site_ids, kp_part,
+                 object_names, np.array(obj_body_ids, np.int64), corners, extras)
+
+
+def _root_body_name(model, object_name: str) -> str:
+    for b in range(model.nbody):
+        n = model.body(b).name
+        if n.startswith(object_name + "/") and model.body_parentid[b] == 0:
+            return n.split("/", 1)[1]
+    raise RuntimeError(f"object {object_name} has no body")
+
+
+def _body_local_box(model, body_id: int) -> np.ndarray:
+    """(8, 3) corners of the axis-aligned box (in the body frame) around the body's geoms."""
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for g in range(model.ngeom):
+        if model.geom_bodyid[g] != body_id:
+            continue
+        # geom_aabb: centre and half sizes in the geom frame
+        c, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, model.geom_quat[g])
+        R = R.reshape(3, 3)
+        for s in np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3):
+            p = model.geom_pos[g] + R @ (c + s * half)
+            lo, hi = np.minimum(lo, p), np.maximum(hi, p)
+    return np.array(np.meshgrid([lo[0], hi[0]], [lo[1], hi[1]], [lo[2], hi[2]])).T.reshape(-1, 3)

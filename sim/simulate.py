@@ -1,0 +1,153 @@
+"""Simulation on one clock, and the generation job (scenario -> sequence folder).
+
+Clock. Physics advances with the scenario's fixed ``physics_dt_s``; the camera period is a
+whole number of physics steps (the scenario checks it), so camera tick ``i`` is at exactly
+``i * steps_per_frame`` steps, time ``i / camera_fps``. Frame 0 is the initial state.
+
+Failure. MuJoCo's automatic reset on bad accelerations is disabled in the model; after
+every step the warning counters and the state are checked, and a warning or a non-finite
+value stops the job with :class:`SimulationError` naming the scenario file and the time.
+Nothing already written is lost: the partial folder stays for inspection.
+
+Image noise (scenario ``noise``): Gaussian blur first (optics), then additive Gaussian
+pixel noise (sensor), both after the lens remap. Each frame and camera draws its noise from
+its own generator derived from the seed (stream 1), so a resumed job draws the same noise.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import mujoco
+import numpy as np
+
+from . import groundtruth
+from .dataset import SequenceWriter
+from .render import View, gl_backend, make_renderer
+from .scene import Scene, build_scene, rng_stream
+
+_WARNINGS = [w for w in mujoco.mjtWarning.__members__.values() if w.name != "mjNWARNING"]
+
+
+class SimulationError(RuntimeError):
+    """The physics went wrong (a MuJoCo warning, NaN or divergence)."""
+
+
+class Simulation:
+    """Steps a scene's physics and stops on the first sign of trouble."""
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        self.model = scene.model
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_forward(self.model, self.data)
+        self.steps = 0
+
+    def _fail(self, what: str):
+        scn = self.scene.scenario
+        raise SimulationError(f"{scn.source}: t={self.data.time:.4f} s (step {self.steps}): {what}")
+
+    def step(self, n: int = 1):
+        m, d = self.model, self.data
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+            self.steps += 1
+            for w in _WARNINGS:
+                if d.warning[w].number:
+                    self._fail(f"MuJoCo warning {w.name} (info {d.warning[w].lastinfo}); the physics is unstable")
+            if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+                self._fail("the state became NaN or infinite")
+            if np.abs(d.qvel).max(initial=0) > 1e4:
+                self._fail(f"a velocity reached {np.abs(d.qvel).max():.3g}; the physics diverged")
+
+    def frames(self, n_frames: int, steps_per_frame: int):
+        """Yield frame indices with ``self.data`` at each camera tick."""
+        for i in range(n_frames):
+            if i:
+                self.step(steps_per_frame)
+            yield i
+
+
+def apply_noise(rgb: np.ndarray, noise: dict, seed: int, frame: int, cam: int) -> np.ndarray:
+    if noise["blur_sigma_px"] > 0:
+        rgb = cv2.GaussianBlur(rgb, (0, 0), noise["blur_sigma_px"])
+    if noise["pixel_sigma"] > 0:
+        rng = rng_stream(seed, 1, frame, cam)
+        n = rng.normal(0.0, noise["pixel_sigma"], rgb.shape)
+        rgb = np.clip(rgb + n, 0, 255).round().astype(np.uint8)
+    return rgb
+
+
+def versions() -> dict:
+    import importlib.metadata as md
+
+    def v(pkg):
+        try:
+            return md.version(pkg)
+        except md.PackageNotFoundError:
+            return None
+
+    return {"grasp-testbed": v("grasp-testbed"), "mujoco": mujoco.__version__, "numpy": np.__version__,
+            "opencv": cv2.__version__, "python": sys.version.split()[0], "pyrender": v("pyrender-maintained"),
+            "platform": platform.platform()}
+
+
+def generate(scn, out_dir, progress=None, log=print) -> Path:
+    """Generate (or resume) the sequence of resolved scenario ``scn`` into ``out_dir``.
+
+    ``progress(done, total)`` is called after each frame. Returns the published folder.
+    """
+    out_dir = Path(out_dir)
+    scene = build_scene(scn)
+    n, spf = scn.frame_count, scn.steps_per_frame
+    writer = SequenceWriter(out_dir, scn.to_yaml(), [c.name for c in scene.cameras], scn["outputs"])
+    timing = {"physics_s": 0.0, "render_s": 0.0, "groundtruth_s": 0.0}
+    resumed = sum(writer.frame_done(i) for i in range(n))
+    if resumed:
+        log(f"resuming {out_dir}: {resumed} of {n} frames already written")
+    sim = Simulation(scene)
+    try:
+        with make_renderer(scene, scn["render"]["backend"], scn["render"]["quality"]) as renderer:
+            t0 = time.perf_counter()
+            for i in sim.frames(n, spf):
+                t1 = time.perf_counter()
+                timing["physics_s"] += t1 - t0
+                if not writer.frame_done(i):
+                    views = []
+                    for c in range(len(scene.cameras)):
+                        v = renderer.render(sim.data, c)
+                        views.append(View(apply_noise(v.rgb, scn["noise"], scn.seed, i, c), v.depth_m, v.parts))
+                    t2 = time.perf_counter()
+                    gt = groundtruth.frame_truth(scene, sim.data, views, i)
+                    timing["render_s"] += t2 - t1
+                    timing["groundtruth_s"] += time.perf_counter() - t2
+                    writer.write_frame(i, views, gt)
+                if progress:
+                    progress(i + 1, n)
+                t0 = time.perf_counter()
+        writer.flush()
+    finally:
+        writer.close()
+    meta = {
+        "scenario": scn.resolved,
+        "scenario_source": scn.source,
+        "seed": scn.seed,
+        "versions": versions(),
+        "gl_backend": gl_backend(),
+        "render_backend": scn["render"]["backend"],
+        "render_quality": scn["render"]["quality"],
+        "camera_fps": scn["camera_fps"],
+        "physics_dt_s": scn["physics_dt_s"],
+        "steps_per_frame": spf,
+        "part_names": scene.part_names,
+        "visibility_tol_m": groundtruth.VISIBILITY_TOL_M,
+        "scene_extras": scene.extras,
+        "resumed_frames": resumed,
+    }
+    json.dumps(meta)  # fail before publishing if anything is not serialisable
+    return writer.finish(n, groundtruth.static_truth(scene), meta, scene.rig, groundtruth.stack)
