@@ -4,10 +4,12 @@ Two backends draw the same :class:`~sim.scene.Scene` with the same calibration:
 :class:`MujocoRenderer` (default, MuJoCo's OpenGL renderer) here and
 :class:`sim.render_pyrender.PyrenderRenderer`, an independent rasteriser used to cross-check.
 
-Both render the camera's ideal *render camera* (``sim.camera.render_camera_for``) and, when
-the real camera has lens distortion or an off-centre principal point, resample with one
-``cv2.remap``: bilinear for RGB, nearest-neighbour for depth and part ids (so no depth or id
-is ever invented between two surfaces).
+Both render the camera's distortion-free *render camera* (``sim.camera.render_camera_for``)
+and, when the real camera has lens distortion, resample with ``cv2.remap``: bilinear for
+RGB; nearest-neighbour for part ids (an id cannot be interpolated; measured: silhouette
+centroids within 0.25 px of the closed form); for depth, bilinear where the 2x2 source
+pixels lie within :data:`DEPTH_BLEND_MAX_M` of each other (one smooth surface) and nearest
+elsewhere, so no depth is ever invented between two surfaces.
 
 Quality presets:
 - ``fast``: no anti-aliasing (offsamples 0), no shadows, no reflections. RGB and
@@ -32,6 +34,10 @@ import numpy as np
 from .camera import distortion_maps, render_camera_for
 
 
+#: Largest depth spread of the 2x2 source pixels across which distorted depth is interpolated.
+DEPTH_BLEND_MAX_M = 0.01
+
+
 @dataclass
 class View:
     """One camera's rendered buffers (row 0 is the top of the image)."""
@@ -52,15 +58,27 @@ class _Lens:
         self.cam = cam
         self.render_cam = render_camera_for(cam)
         self.maps = None if self.render_cam is cam else distortion_maps(cam, self.render_cam)
+        if self.maps is not None:
+            # top-left pixel of each bilinear 2x2 footprint (nearest of map - 0.5 = floor)
+            self.maps_floor = (self.maps[0] - 0.5, self.maps[1] - 0.5)
+            self._kernel = np.ones((2, 2), np.uint8)
 
     def apply(self, rgb, depth, parts) -> View:
         if self.maps is None:
             return View(rgb, depth, parts)
         mx, my = self.maps
+        fx, fy = self.maps_floor
+        rep = cv2.BORDER_REPLICATE
+        near = cv2.remap(depth, mx, my, cv2.INTER_NEAREST, borderMode=rep)
+        lin = cv2.remap(depth, mx, my, cv2.INTER_LINEAR, borderMode=rep)
+        # 2x2 max/min anchored at the top-left pixel: dilate/erode with the anchor at (0, 0)
+        hi = cv2.remap(cv2.dilate(depth, self._kernel, anchor=(0, 0), borderType=rep), fx, fy, cv2.INTER_NEAREST, borderMode=rep)
+        lo = cv2.remap(cv2.erode(depth, self._kernel, anchor=(0, 0), borderType=rep), fx, fy, cv2.INTER_NEAREST, borderMode=rep)
+        smooth = (lo > 0) & (hi - lo <= DEPTH_BLEND_MAX_M)
         return View(
-            cv2.remap(rgb, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
-            cv2.remap(depth, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE),
-            cv2.remap(parts, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE),
+            cv2.remap(rgb, mx, my, cv2.INTER_LINEAR, borderMode=rep),
+            np.where(smooth, lin, near).astype(np.float32),
+            cv2.remap(parts, mx, my, cv2.INTER_NEAREST, borderMode=rep),
         )
 
 

@@ -137,6 +137,9 @@ def build_scene(scn: Scenario) -> Scene:
     spec.visual.global_.offwidth = max(c.width for c in rcams)
     spec.visual.global_.offheight = max(c.height for c in rcams)
     spec.visual.quality.shadowsize = 2048
+    # MuJoCo's default sphere/cylinder tessellation (28 slices, 16 stacks) puts facets up to
+    # 4 mm inside a 5 cm sphere's true surface near its outline; 96 x 48 brings that under 0.1 mm
+    spec.visual.quality.numslices, spec.visual.quality.numstacks = 96, 48
     spec.visual.headlight.active = 0
     sc = scn["scene"]
     world = spec.worldbody
@@ -275,11 +278,13 @@ def build_scene(scn: Scenario) -> Scene:
             kp_names.append(prefix + s)
             kp_part_names.append(obj["name"])
 
-    # stereo cameras (fixed, in the world); MuJoCo renders their ideal render cameras
+    # stereo cameras (fixed, in the world); MuJoCo renders their distortion-free render cameras
     for cam, rcam in zip(rig.cameras, rcams):
         mj = camera_to_mujoco(rcam)
         c = world.add_camera()
-        c.name, c.pos, c.quat, c.fovy = cam.name, list(mj["pos"]), list(mj["quat"]), mj["fovy"]
+        c.name, c.pos, c.quat = cam.name, list(mj["pos"]), list(mj["quat"])
+        c.resolution, c.sensor_size = mj["resolution"], mj["sensor_size"]
+        c.focal_pixel, c.principal_pixel = mj["focal_pixel"], mj["principal_pixel"]
 
     try:
         model = spec.compile()

@@ -1,0 +1,44 @@
+"""Shared fixtures. The GL platform must be chosen before anything imports mujoco or OpenGL."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+
+import copy  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
+import yaml  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+
+#: A small, fast scenario: 160x120 images, 6 frames, two objects on the table.
+TINY = {
+    "schema_version": 1,
+    "name": "tiny",
+    "description": "test scene",
+    "seed": 0,
+    "duration_s": 0.2,
+    "camera_fps": 30,
+    "physics_dt_s": "1/960",
+    "rig": {"preset": "grasp-lab", "size_px": [160, 120], "focal_px": 200.0,
+            "position_m": [-0.95, 0.0, 1.30], "look_at_m": [0.0, 0.0, 0.80]},
+    "scene": {"background": {"type": "texture"}},
+    "objects": [
+        {"type": "box", "position_m": {"uniform": [[-0.1, -0.1, 0.76], [0.0, 0.0, 0.80]]}},
+        {"type": "cup", "position_m": [0.05, 0.12, 0.80], "euler_deg": [0, 0, 30]},
+    ],
+    "noise": {"pixel_sigma": 2.0},
+}
+
+
+@pytest.fixture
+def tiny():
+    """A deep copy of the tiny scenario document (edit freely)."""
+    return copy.deepcopy(TINY)
+
+
+def write_scenario(path: Path, doc) -> Path:
+    path.write_text(yaml.safe_dump(doc, sort_keys=False) if not isinstance(doc, str) else doc)
+    return path

@@ -1,0 +1,157 @@
+"""Camera model against OpenCV, MuJoCo's camera, rectification and triangulation."""
+
+import math
+
+import cv2
+import mujoco
+import numpy as np
+import pytest
+
+from sim.camera import (GRASP_LAB, ROBOT_HEAD, Camera, camera_from_mujoco, camera_to_mujoco, distortion_maps,
+                        look_at, make_stereo_rig, render_camera_for)
+
+
+def preset_rig(preset):
+    T = look_at([-1.0, 0.2, 1.3], [0.1, 0.0, 0.8])
+    return make_stereo_rig(T, preset["size_px"], preset["focal_px"], preset["baseline_m"], preset["distortion"],
+                           preset["principal_offset_px"], preset["toe_in_deg"] + 2.0)
+
+
+def points_in_view(cam, rng, n=500, zmin=0.5, zmax=4.0):
+    """World points whose projection lies inside ``cam``'s image (by construction)."""
+    w, h = cam.size_px
+    uv = rng.uniform([0, 0], [w - 1, h - 1], (n, 2))
+    xy = cam.undistort_normalized(cam.pixels_to_normalized(uv))
+    z = rng.uniform(zmin, zmax, n)
+    pc = np.column_stack([xy * z[:, None], z])
+    return pc @ cam.world_from_cam[:3, :3].T + cam.world_from_cam[:3, 3]
+
+
+@pytest.mark.parametrize("preset", [ROBOT_HEAD, GRASP_LAB], ids=["robot-head", "grasp-lab"])
+def test_projection_equals_opencv(preset):
+    rng = np.random.default_rng(1)
+    for cam in preset_rig(preset).cameras:
+        X = points_in_view(cam, rng)
+        rvec, tvec = cam.rvec_tvec()
+        ref, _ = cv2.projectPoints(X, rvec, tvec, cam.K, cam.dist)
+        uv, z = cam.project(X)
+        # both evaluate the same polynomial in float64: 1e-6 px leaves a 1e3 margin over rounding
+        assert np.abs(uv - ref.reshape(-1, 2)).max() < 1e-6
+        ref0, _ = cv2.projectPoints(X, rvec, tvec, cam.K, np.zeros(5))
+        uv0, _ = cam.project(X, distorted=False)
+        assert np.abs(uv0 - ref0.reshape(-1, 2)).max() < 1e-6
+        assert np.allclose(z, cam.to_cam(X)[:, 2])
+
+
+def test_robot_head_distortion_is_noticeable_and_invertible():
+    cam = preset_rig(ROBOT_HEAD).left
+    corner = np.array([[0.0, 0.0]])
+    ideal = cam.undistort_pixels(corner)
+    # "significant radial distortion": the image corner is tens of pixels from its pinhole position
+    assert np.linalg.norm(ideal - corner) > 30
+    xy = np.random.default_rng(2).uniform(-0.6, 0.6, (1000, 2))
+    back = cam.undistort_normalized(cam.distort_normalized(xy))
+    assert np.abs(back - xy).max() < 1e-12  # Newton converges to machine precision
+
+
+def test_behind_camera_is_nan_and_in_image_bounds():
+    cam = preset_rig(GRASP_LAB).left
+    behind = cam.world_from_cam[:3, 3] - cam.world_from_cam[:3, 2]
+    uv, z = cam.project(behind[None])
+    assert z[0] < 0 and np.isnan(uv).all() and not cam.in_image(uv)[0]
+    w, h = cam.size_px
+    inside = cam.in_image([[-0.5, -0.5], [w - 0.51, h - 0.51], [w - 0.5, 0], [0, -0.51]])
+    assert inside.tolist() == [True, True, False, False]
+
+
+def test_mujoco_round_trip():
+    # unequal focal lengths and an off-centre principal point exercise every intrinsic
+    base = preset_rig(GRASP_LAB).right
+    cam = Camera("c", [[810.0, 0, 330.2], [0, 790.0, 231.7], [0, 0, 1]], np.zeros(5), base.world_from_cam, (640, 480))
+    mj = camera_to_mujoco(cam)
+    spec = mujoco.MjSpec()
+    body = spec.worldbody.add_body()
+    body.pos, body.quat = [0.3, -0.2, 0.1], [0.9, 0.1, 0.3, -0.2]  # cameras may sit in a moving body
+    body.quat = list(np.array(body.quat) / np.linalg.norm(body.quat))
+    c = spec.worldbody.add_camera()
+    c.pos, c.quat = list(mj["pos"]), list(mj["quat"])
+    c.resolution, c.sensor_size, c.focal_pixel, c.principal_pixel = (
+        mj["resolution"], mj["sensor_size"], mj["focal_pixel"], mj["principal_pixel"])
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    back = camera_from_mujoco(model, data, 0, name=cam.name)
+    # MuJoCo stores intrinsics as float32 lengths: 1e-4 px is float32 precision at f = 800 px
+    assert np.allclose(back.K, cam.K, atol=1e-4)
+    assert np.allclose(back.world_from_cam, cam.world_from_cam, atol=1e-9)
+    with pytest.raises(ValueError, match="distortion"):
+        camera_to_mujoco(preset_rig(ROBOT_HEAD).left)
+
+
+def test_render_camera_and_maps_cover_the_distorted_image():
+    cam = preset_rig(ROBOT_HEAD).left
+    rc = render_camera_for(cam)
+    assert rc.is_renderable and rc.width > cam.width
+    # the render camera differs from the camera by a whole-pixel shift of the principal point
+    shift = rc.K[:2, 2] - cam.K[:2, 2]
+    assert np.allclose(shift, np.round(shift)) and np.allclose(rc.K[[0, 1], [0, 1]], cam.K[[0, 1], [0, 1]])
+    mx, my = distortion_maps(cam, rc)
+    assert mx.min() >= 0 and my.min() >= 0 and mx.max() <= rc.width - 1 and my.max() <= rc.height - 1
+    # a world point lands where the map says: project it in both cameras
+    X = points_in_view(cam, np.random.default_rng(3), 200)
+    uv, _ = cam.project(X)
+    uvr, _ = rc.project(X)
+    col, row = np.rint(uv).astype(int).T
+    ok = (col >= 0) & (col < cam.width) & (row >= 0) & (row < cam.height)
+    # sample the map at the nearest pixel; the map is smooth, so the error is < 1 px of offset
+    err = np.hypot(mx[row[ok], col[ok]] - uvr[ok, 0], my[row[ok], col[ok]] - uvr[ok, 1])
+    assert err.max() < 1.0
+    lab = preset_rig(GRASP_LAB).left
+    assert render_camera_for(lab) is lab
+
+
+@pytest.mark.parametrize("preset", [ROBOT_HEAD, GRASP_LAB], ids=["robot-head", "grasp-lab"])
+def test_rectification_rows_disparity_and_triangulation(preset):
+    rig = preset_rig(preset)
+    rect = rig.rectification()
+    rng = np.random.default_rng(4)
+    X = points_in_view(rig.left, rng, 300, 0.8, 3.0)
+    uvl, _ = rig.left.project(X)
+    uvr, _ = rig.right.project(X)
+    rl, rr = rig.rectify_points(uvl, uvr, rect)
+    assert np.abs(rl[:, 1] - rr[:, 1]).max() < 1e-6  # exact geometry: only rounding remains
+    # disparity = f B / Z with Z the depth in the rectified left frame
+    Z = (rig.left.to_cam(X) @ rect.R1.T)[:, 2]
+    f = rect.P1[0, 0]
+    B = -rect.P2[0, 3] / rect.P2[0, 0]
+    assert np.isclose(B, rig.baseline_m, rtol=1e-12)
+    assert np.abs((rl[:, 0] - rr[:, 0]) - f * B / Z).max() < 1e-6
+    # OpenCV's own rectified projection agrees with ours (its iterative undistortion is looser)
+    cvl = cv2.undistortPoints(uvl.reshape(-1, 1, 2), rig.left.K, rig.left.dist, R=rect.R1, P=rect.P1,
+                              criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14))
+    assert np.abs(cvl.reshape(-1, 2) - rl).max() < 1e-3
+    Xt = rig.triangulate(uvl, uvr)
+    assert np.abs(Xt - X).max() < 1e-7
+
+
+def test_stereo_rig_geometry():
+    rig = preset_rig(ROBOT_HEAD)
+    assert math.isclose(rig.baseline_m, 0.09, rel_tol=1e-12)
+    # both cameras share the rig's up direction (image y is world-down-ish) and look forward
+    assert rig.left.world_from_cam[2, 1] < 0 and rig.right.world_from_cam[2, 1] < 0
+
+
+def test_invalid_cameras_raise():
+    K = np.array([[500, 0, 319.5], [0, 500, 239.5], [0, 0, 1.0]])
+    with pytest.raises(ValueError, match="size"):
+        Camera("c", K, np.zeros(5), np.eye(4), (0, 480))
+    with pytest.raises(ValueError, match="focal"):
+        Camera("c", np.diag([-1.0, 500, 1]), np.zeros(5), np.eye(4), (640, 480))
+    bad = np.eye(4)
+    bad[0, 0] = 2
+    with pytest.raises(ValueError, match="rotation"):
+        Camera("c", K, np.zeros(5), bad, (640, 480))
+    with pytest.raises(ValueError, match="parallel"):
+        look_at([0, 0, 1], [0, 0, 0])
+    with pytest.raises(ValueError, match="coincide"):
+        look_at([0, 0, 1], [0, 0, 1])
