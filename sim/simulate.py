@@ -32,6 +32,12 @@ from .render import View, gl_backend, make_renderer
 from .scene import Scene, build_scene, rng_stream
 
 _WARNINGS = [w for w in mujoco.mjtWarning.__members__.values() if w.name != "mjNWARNING"]
+_last_warning: list[str] = []
+
+
+def _on_mujoco_warning(msg: str):
+    # MuJoCo would print its warning to stderr; keep it for the one-line error instead
+    _last_warning[:] = [" ".join(str(msg).split())]
 
 
 class SimulationError(RuntimeError):
@@ -45,21 +51,27 @@ class Simulation:
         self.scene = scene
         self.model = scene.model
         self.data = mujoco.MjData(self.model)
+        mujoco.set_mju_user_warning(_on_mujoco_warning)
         mujoco.mj_forward(self.model, self.data)
         self.steps = 0
+        self._t_step = 0.0
 
     def _fail(self, what: str):
         scn = self.scene.scenario
-        raise SimulationError(f"{scn.source}: t={self.data.time:.4f} s (step {self.steps}): {what}")
+        raise SimulationError(f"{scn.source}: t={self._t_step:.4f} s (physics step {self.steps}): {what}")
 
     def step(self, n: int = 1):
+        """Advance ``n`` physics steps; errors name the time at which the failing step began."""
         m, d = self.model, self.data
         for _ in range(n):
+            self._t_step = d.time
+            _last_warning.clear()
             mujoco.mj_step(m, d)
             self.steps += 1
             for w in _WARNINGS:
                 if d.warning[w].number:
-                    self._fail(f"MuJoCo warning {w.name} (info {d.warning[w].lastinfo}); the physics is unstable")
+                    said = f" ({_last_warning[0]})" if _last_warning else ""
+                    self._fail(f"MuJoCo warning {w.name}{said}; the physics is unstable")
             if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
                 self._fail("the state became NaN or infinite")
             if np.abs(d.qvel).max(initial=0) > 1e4:

@@ -1,0 +1,207 @@
+"""Generation end to end: format, ground truth against OpenCV, determinism, interruption
+and resume, integrity checks, and physics failures."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import cv2
+import mujoco
+import numpy as np
+import pytest
+
+from conftest import REPO, write_scenario
+from sim import scenario
+from sim.dataset import Sequence, verify
+from sim.scene import build_scene
+from sim.simulate import Simulation, SimulationError, generate
+
+
+def gen(tmp_path, doc, name="seq", **kw):
+    p = write_scenario(tmp_path / f"{name}.yaml", doc)
+    return generate(scenario.load(p, **kw), tmp_path / name, log=lambda s: None)
+
+
+def image_files(seq_dir):
+    return sorted(p.relative_to(seq_dir) for p in seq_dir.rglob("*.png"))
+
+
+@pytest.fixture(scope="module")
+def robot_head_seq(tmp_path_factory):
+    """A short robot-head sequence (distorted lenses) with the tiny scene."""
+    from conftest import TINY
+    import copy
+
+    doc = copy.deepcopy(TINY)
+    doc["rig"].update(preset="robot-head", focal_px=None)
+    doc["rig"].pop("focal_px")
+    doc["rig"]["size_px"] = [160, 120]
+    doc["rig"]["focal_px"] = 135.0  # 540.5 px scaled to 160 px wide
+    doc["duration_s"] = 0.1
+    tmp = tmp_path_factory.mktemp("rh")
+    return gen(tmp, doc, "rh")
+
+
+def test_format_is_readable_without_the_package(robot_head_seq):
+    d = robot_head_seq
+    meta = json.loads((d / "meta.json").read_text())
+    assert meta["frame_count"] == 3 and meta["cameras"] == ["left", "right"]
+    assert meta["versions"]["mujoco"] == mujoco.__version__ and meta["gl_backend"]
+    with np.load(d / "groundtruth.npz", allow_pickle=False) as gt:
+        assert gt["keypoints_uv_px"].shape == (3, 2, len(gt["keypoint_names"]), 2)
+        assert gt["time_s"].tolist() == pytest.approx([0, 1 / 30, 2 / 30], abs=1e-12)
+        parts = list(gt["part_names"])
+    fs = cv2.FileStorage(str(d / "calib.yaml"), cv2.FILE_STORAGE_READ)
+    K = fs.getNode("K_left").mat()
+    assert K.shape == (3, 3) and fs.getNode("P2").mat().shape == (3, 4) and fs.getNode("Q").mat().shape == (4, 4)
+    fs.release()
+    rgb = cv2.imread(str(d / "left/rgb/000002.png"), cv2.IMREAD_UNCHANGED)
+    depth = cv2.imread(str(d / "left/depth/000002.png"), cv2.IMREAD_UNCHANGED)
+    ids = cv2.imread(str(d / "left/parts/000002.png"), cv2.IMREAD_UNCHANGED)
+    assert rgb.shape == (120, 160, 3) and depth.dtype == np.uint16 and ids.dtype == np.uint8
+    assert ids.max() < len(parts) and (depth > 0).mean() > 0.99
+
+
+def test_ground_truth_projection_equals_opencv_with_stored_calibration(robot_head_seq):
+    seq = Sequence(robot_head_seq)
+    gt = seq.groundtruth
+    fs = cv2.FileStorage(str(robot_head_seq / "calib.yaml"), cv2.FILE_STORAGE_READ)
+    for c, name in enumerate(seq.camera_names):
+        K, D = fs.getNode(f"K_{name}").mat(), fs.getNode(f"D_{name}").mat()
+        assert np.abs(D).max() > 0.1  # the robot head's lenses are distorted
+        T = np.linalg.inv(fs.getNode(f"world_from_{name}").mat())
+        rvec, _ = cv2.Rodrigues(T[:3, :3])
+        for f in range(len(seq)):
+            X = gt["keypoints_world_m"][f]
+            ref, _ = cv2.projectPoints(X, rvec, T[:3, 3], K, D)
+            front = gt["keypoints_depth_m"][f, c] > 0
+            assert np.abs(gt["keypoints_uv_px"][f, c][front] - ref.reshape(-1, 2)[front]).max() < 1e-6
+            ref0, _ = cv2.projectPoints(X, rvec, T[:3, 3], K, None)
+            assert np.abs(gt["keypoints_uv_undistorted_px"][f, c][front] - ref0.reshape(-1, 2)[front]).max() < 1e-6
+    fs.release()
+    seq.close()
+
+
+def test_image_truth_agrees_with_the_pixels(robot_head_seq):
+    seq = Sequence(robot_head_seq)
+    gt = seq.groundtruth
+    f = len(seq) - 1
+    for c, cam in enumerate(seq.camera_names):
+        parts = seq.image(cam, "parts", f)
+        depth = seq.image(cam, "depth", f)
+        counts = np.bincount(parts.ravel(), minlength=len(gt["part_names"]))
+        assert np.array_equal(counts, gt["part_pixel_count"][f, c])
+        for p in np.flatnonzero(counts):
+            v, u = np.nonzero(parts == p)
+            assert gt["part_bbox_px"][f, c, p].tolist() == [u.min(), v.min(), u.max(), v.max()]
+        # stored rendered depth at keypoints equals the depth PNG within its 0.1 mm step
+        inside = gt["keypoints_in_image"][f, c]
+        uv = np.rint(gt["keypoints_uv_px"][f, c][inside]).astype(int)
+        assert np.abs(depth[uv[:, 1], uv[:, 0]] - gt["keypoints_rendered_depth_m"][f, c][inside]).max() <= 0.5e-4 + 1e-7
+        vis = gt["keypoints_visible"][f, c]
+        assert not vis[~inside].any() and (gt["keypoints_unoccluded"][f, c] >= vis).all()
+        # an object's centre is inside the object: never visible by the depth test
+        names = list(gt["keypoint_names"])
+        assert not vis[names.index("box0/center")]
+    seq.close()
+
+
+def test_determinism_and_resume_give_identical_sequences(tmp_path, tiny):
+    a = gen(tmp_path, tiny, "a")
+    b = gen(tmp_path, tiny, "b")
+    with np.load(a / "groundtruth.npz") as ga, np.load(b / "groundtruth.npz") as gb:
+        assert ga.files == gb.files
+        for k in ga.files:
+            assert ga[k].tobytes() == gb[k].tobytes(), k
+    files = image_files(a)
+    assert files == image_files(b) and len(files) == 6 * 2 * 3
+    for rel in files:
+        assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
+    # a different seed moves the randomly placed box
+    c = gen(tmp_path, tiny, "c", seed=5)
+    with np.load(a / "groundtruth.npz") as ga, np.load(c / "groundtruth.npz") as gc:
+        assert not np.array_equal(ga["object_pos_m"][0], gc["object_pos_m"][0])
+
+
+def test_interrupted_generation_is_invisible_and_resumes(tmp_path, tiny):
+    tiny["duration_s"] = 1.5  # 45 frames
+    p = write_scenario(tmp_path / "long.yaml", tiny)
+    out = tmp_path / "long"
+    partial = tmp_path / ".long.partial"
+    cmd = [sys.executable, "-m", "sim.cli", "generate", str(p), "-o", str(out), "-q"]
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+
+    def frames_done():
+        return len(list((partial / "gt").glob("*.npz"))) if (partial / "gt").exists() else 0
+
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None and frames_done() < 8:
+        time.sleep(0.02)
+    assert proc.poll() is None, "generation finished before it could be interrupted"
+    os.killpg(proc.pid, signal.SIGKILL)  # as hard as a power cut: no cleanup runs
+    proc.wait()
+    done = frames_done()
+    assert 8 <= done < 45
+    assert not out.exists()
+    assert verify(partial) and verify(out)  # neither is a complete sequence
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "resuming" in r.stderr
+    assert verify(out) == [] and not partial.exists()
+    assert json.loads((out / "meta.json").read_text())["resumed_frames"] >= 8
+    ref = gen(tmp_path, tiny, "ref")
+    with np.load(out / "groundtruth.npz") as g1, np.load(ref / "groundtruth.npz") as g2:
+        for k in g2.files:
+            assert g1[k].tobytes() == g2[k].tobytes(), k
+    for rel in image_files(ref):
+        assert (out / rel).read_bytes() == (ref / rel).read_bytes(), rel
+
+
+def test_verify_detects_a_flipped_byte_and_cli(tmp_path, tiny):
+    tiny["duration_s"] = 0.05
+    d = gen(tmp_path, tiny, "v")
+    assert verify(d) == []
+    target = d / "right/depth/000000.png"
+    raw = bytearray(target.read_bytes())
+    raw[len(raw) // 2] ^= 0x01
+    target.write_bytes(bytes(raw))
+    problems = verify(d)
+    assert problems == ["right/depth/000000.png: SHA-256 differs from the manifest"]
+    r = subprocess.run([sys.executable, "-m", "sim.cli", "verify", str(d)], cwd=REPO, capture_output=True, text=True)
+    assert r.returncode == 2 and "1 problem" in r.stderr
+    (d / "stray.txt").write_text("x")
+    assert "stray.txt: not in the manifest" in verify(d)
+
+
+def test_existing_output_and_foreign_partial_are_refused(tmp_path, tiny):
+    tiny["duration_s"] = 0.05
+    gen(tmp_path, tiny, "x")
+    with pytest.raises(Exception, match="already exists"):
+        gen(tmp_path, tiny, "x")
+    partial = tmp_path / ".y.partial"
+    partial.mkdir()
+    (partial / "scenario.yaml").write_text("name: other\n")
+    with pytest.raises(Exception, match="different scenario"):
+        gen(tmp_path, tiny, "y")
+    assert (partial / "scenario.yaml").read_text() == "name: other\n"  # nothing was deleted
+
+
+def test_reader_iterates_frames(robot_head_seq):
+    seq = Sequence(robot_head_seq)
+    frames = list(seq.frames())
+    assert [f.index for f in frames] == [0, 1, 2]
+    assert set(frames[0].images) == {"left", "right"} and frames[0].images["left"].shape == (120, 160, 3)
+    assert seq.image("left", "depth", 0).dtype == np.float32
+    seq.close()
+
+
+def test_physics_failure_names_scenario_and_time(tmp_path, tiny):
+    scn = scenario.load(write_scenario(tmp_path / "boom.yaml", tiny))
+    sim = Simulation(build_scene(scn))
+    sim.step(10)
+    sim.data.qvel[:] = 1e30  # as if a solver blew up
+    with pytest.raises(SimulationError, match=r"boom.yaml: t=0\.0104 s \(physics step 11\): MuJoCo warning mjWARN_BADQVEL"):
+        sim.step(1)
