@@ -25,6 +25,8 @@ import hashlib
 import json
 import os
 import shutil
+import threading
+import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,10 +63,20 @@ def _atomic_write_bytes(path: Path, data: bytes):
     os.replace(tmp, path)
 
 
-def _write_png(path: Path, img: np.ndarray):
+#: zlib settings per image kind, measured on demo frames (bench/): level 1 with Huffman-only
+#: coding for noisy colour (14 ms, 300 KB at 640x480, against 18 ms and 386 KB for the default
+#: strategy), the 'filtered' strategy for smooth depth, run-length coding for part ids.
+PNG_PARAMS = {
+    "rgb": [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY],
+    "depth": [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_FILTERED],
+    "parts": [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE],
+}
+
+
+def _write_png(path: Path, img: np.ndarray, kind: str = "rgb"):
     if img.ndim == 3:
         img = img[..., ::-1]  # RGB -> OpenCV's BGR
-    ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    ok, buf = cv2.imencode(".png", img, PNG_PARAMS[kind])
     if not ok:
         raise DatasetError(f"{path}: PNG encoding failed")
     _atomic_write_bytes(path, buf.tobytes())
@@ -151,6 +163,9 @@ class SequenceWriter:
         self._pool = ThreadPoolExecutor(max_workers=workers)
         self._pending: list[Future] = []
         self.max_pending = 4 * workers
+        self.encode_s = 0.0  # encoding and writing time summed over worker threads
+        self.wait_s = 0.0  # time the caller waited for a free slot
+        self._lock = threading.Lock()
 
     def frame_done(self, i: int) -> bool:
         return (self.partial / "gt" / f"{frame_name(i)}.npz").is_file()
@@ -158,17 +173,31 @@ class SequenceWriter:
     def write_frame(self, i: int, views, gt: dict):
         """Queue the images of frame ``i`` (one View per camera) and then its ground truth;
         encoding runs on worker threads (OpenCV releases the GIL)."""
-        self._pending = [f for f in self._pending if not f.done() or f.result() is not None]
+        t0 = time.perf_counter()
+        still = []
+        for f in self._pending:
+            if f.done():
+                f.result()  # re-raise a worker's error here
+            else:
+                still.append(f)
+        self._pending = still
         while len(self._pending) >= self.max_pending:
             self._pending.pop(0).result()
+        self.wait_s += time.perf_counter() - t0
         self._pending.append(self._pool.submit(self._write_frame, i, views, gt))
 
     def _write_frame(self, i, views, gt):
+        t0 = time.perf_counter()
+        self._write_frame_files(i, views, gt)
+        with self._lock:
+            self.encode_s += time.perf_counter() - t0
+
+    def _write_frame_files(self, i, views, gt):
         name = frame_name(i)
         for cam, v in zip(self.cameras, views):
             for kind in self.kinds:
                 img = v.rgb if kind == "rgb" else depth_to_png(v.depth_m) if kind == "depth" else v.parts
-                _write_png(self.partial / cam / kind / f"{name}.png", img)
+                _write_png(self.partial / cam / kind / f"{name}.png", img, kind)
         _save_npz(self.partial / "gt" / f"{name}.npz", gt)
 
     def flush(self):

@@ -45,6 +45,8 @@ def static_truth(scene) -> dict:
         "camera_names": np.array([c.name for c in scene.cameras]),
         "body_names": np.array(bodies),
         "joint_names": np.array(joints),
+        "joint_qpos_adr": m.jnt_qposadr.astype(np.int32),  # first qpos index of each joint
+        "joint_type": m.jnt_type.astype(np.int32),  # MuJoCo mjtJoint: 0 free, 1 ball, 2 slide, 3 hinge
         "object_names": np.array(scene.object_names, dtype="<U64") if scene.object_names else np.zeros(0, "<U1"),
         "keypoint_names": np.array(scene.keypoint_names),
         "keypoint_part": scene.keypoint_part.astype(np.int32),

@@ -37,9 +37,8 @@ pyrender's linearised depth buffer (metres along the optical axis, 0 where nothi
 drawn), zeroed where the part id is 0 or beyond 0.999 * zfar, as in the MuJoCo backend.
 
 Colour comes from a second pass. Lights follow the model: spot lights become
-``pyrender.SpotLight`` (outer cone = MuJoCo's cutoff, intensity compensated for pyrender's
-1/d^2 fall-off at the distance from the light to the point of its axis nearest
-``model.stat.center``), directional lights ``DirectionalLight``, point lights
+``pyrender.SpotLight`` (outer cone = MuJoCo's cutoff; intensity compensated for pyrender's
+1/d^2 fall-off at the first surface on the light's axis, found with ``mj_ray``), directional lights ``DirectionalLight``, point lights
 ``PointLight``; ``vis.headlight.ambient`` plus each light's ambient becomes the ambient term,
 and a headlight diffuse term a directional light along the view. Because pyrender shades
 in linear space and gamma-encodes its output, base colours are converted with x**2.2 and
@@ -132,7 +131,7 @@ def _orient(pos, nrm, tri):
     p0, p1, p2 = pos[tri[:, 0]], pos[tri[:, 1]], pos[tri[:, 2]]
     cr = np.cross(p1 - p0, p2 - p0)
     area = np.linalg.norm(cr, axis=1)
-    keep = area > 1e-12 * max(1.0, float(np.max(area, initial=0.0)))
+    keep = area > 1e-9 * float(np.max(area, initial=0.0))
     flip = np.einsum("ij,ij->i", cr, nrm[tri].sum(1)) < 0
     tri = tri.copy()
     tri[flip] = tri[flip][:, [0, 2, 1]]
@@ -198,6 +197,14 @@ def _shape(model, gid: int, size):
         pos = model.mesh_vert[va + faces.ravel()].astype(float)
         na = model.mesh_normaladr[mid]
         nrm = model.mesh_normal[na + model.mesh_facenormal[fa:fa + fn].ravel()].astype(float)
+        # as MuJoCo's renderer: a vertex normal more than ~37 degrees off the face normal is
+        # replaced by the face normal (this also covers meshes given without normals)
+        p = pos.reshape(-1, 3, 3)
+        face = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        face /= np.maximum(np.linalg.norm(face, axis=1, keepdims=True), 1e-30)
+        face = np.repeat(face, 3, axis=0)
+        bad = np.einsum("ij,ij->i", nrm, face) < 0.8
+        nrm[bad] = face[bad]
         uv = None
         ta = model.mesh_texcoordadr[mid]
         if ta >= 0:
@@ -321,6 +328,34 @@ def _frame_looking_along(direction) -> np.ndarray:
     return np.column_stack([x, np.cross(z, x), z])
 
 
+def _keep_display_alive(renderer) -> None:
+    """Make this pyrender renderer destroy only its own EGL context when deleted.
+
+    pyrender's ``EGLPlatform.delete_context`` calls ``eglTerminate`` on the device display.
+    EGL hands out one display per device, and MuJoCo's EGL backend initialises that display
+    once per process and caches it (``mujoco.egl.EGL_DISPLAY``), so terminating it breaks
+    every MuJoCo context that is open *and* every one created later in the process
+    (measured: ``eglChooseConfig`` fails). Patched on this instance only; the display is
+    left to MuJoCo's own ``atexit`` handler (or process exit)."""
+    platform = getattr(renderer, "_platform", None)
+    if type(platform).__name__ != "EGLPlatform":
+        return
+
+    def delete_context():
+        from OpenGL import EGL
+
+        if platform._egl_display is not None and platform._egl_context is not None:
+            # pyrender made its context current before freeing its GL objects; release it
+            # (MuJoCo makes its own context current before every use)
+            EGL.eglMakeCurrent(platform._egl_display, EGL.EGL_NO_SURFACE, EGL.EGL_NO_SURFACE,
+                               EGL.EGL_NO_CONTEXT)
+            EGL.eglDestroyContext(platform._egl_display, platform._egl_context)
+        platform._egl_context = None
+        platform._egl_display = None
+
+    platform.delete_context = delete_context
+
+
 class PyrenderRenderer:
     """Renders the scene's stereo cameras with pyrender; same interface as
     :class:`sim.render.MujocoRenderer`. Close MuJoCo renderers of the same process *before*
@@ -387,6 +422,8 @@ class PyrenderRenderer:
                 light = pyrender.PointLight(color=color, intensity=strength)
             node = self._scene.add(light, pose=np.eye(4))
             self._lights.append((i, node, light, strength, center))
+        self._groups = np.array(mujoco.MjvOption().geomgroup, np.uint8)
+        self._ray_geom = np.zeros(1, np.int32)
         self._headlight = None
         if head_diff > 0:
             self._headlight = self._scene.add(
@@ -406,6 +443,7 @@ class PyrenderRenderer:
         w = max(l.render_cam.width for l in self.lenses)
         h = max(l.render_cam.height for l in self.lenses)
         self._r = pyrender.OffscreenRenderer(w, h)
+        _keep_display_alive(self._r)
         self._closed = False
         self._flags_rgb = RenderFlags.NONE
         if quality == "high":
@@ -493,12 +531,14 @@ class PyrenderRenderer:
             p, d = np.asarray(data.light_xpos[i]), np.asarray(data.light_xdir[i])
             sc.set_pose(node, _pose(_frame_looking_along(d), p))
             if isinstance(light, (pyrender.SpotLight, pyrender.PointLight)):
-                # MuJoCo's default lights do not fall off with distance, pyrender's do
+                # MuJoCo's default lights do not fall off with distance, pyrender's do (1/d^2):
+                # match the strength where the light's axis meets the first surface
                 dn = d / max(np.linalg.norm(d), 1e-12)
-                along = float(np.dot(center - p, dn))
-                if along <= 0.1:
-                    along = float(np.linalg.norm(center - p))
-                light.intensity = strength * max(along, 0.1) ** 2
+                dist = mujoco.mj_ray(self.scene.model, data, p.astype(float), dn.astype(float),
+                                     self._groups, True, -1, self._ray_geom)
+                if dist <= 0:
+                    dist = float(np.linalg.norm(center - p))
+                light.intensity = strength * max(dist, 0.1) ** 2
         cam_node = self._cam_nodes[index]
         sc.main_camera_node = cam_node
         if self._headlight is not None:

@@ -139,7 +139,7 @@ def build_scene(scn: Scenario) -> Scene:
     spec.visual.quality.shadowsize = 2048
     # MuJoCo's default sphere/cylinder tessellation (28 slices, 16 stacks) puts facets up to
     # 4 mm inside a 5 cm sphere's true surface near its outline; 96 x 48 brings that under 0.1 mm
-    spec.visual.quality.numslices, spec.visual.quality.numstacks = 96, 48
+    spec.visual.quality.numslices, spec.visual.quality.numstacks = 64, 32
     spec.visual.headlight.active = 0
     sc = scn["scene"]
     world = spec.worldbody

@@ -16,6 +16,7 @@ its own generator derived from the seed (stream 1), so a resumed job draws the s
 
 from __future__ import annotations
 
+import functools
 import json
 import platform
 import sys
@@ -25,6 +26,7 @@ from pathlib import Path
 import cv2
 import mujoco
 import numpy as np
+import scipy.special
 
 from . import groundtruth
 from .dataset import SequenceWriter
@@ -85,13 +87,29 @@ class Simulation:
             yield i
 
 
+@functools.lru_cache(maxsize=8)
+def _rounded_gaussian_table(sigma: float) -> np.ndarray:
+    """Inverse CDF of ``round(N(0, sigma))`` tabulated on 65536 equal-probability steps.
+
+    Adding Gaussian noise to an 8-bit image and rounding gives ``x + round(n)`` for integer
+    ``x``, so drawing ``round(n)`` directly is the same distribution (to 1/65536 in
+    probability) at a fraction of the cost of 900,000 normal draws per view."""
+    kmax = int(np.ceil(8 * sigma)) + 1
+    k = np.arange(-kmax, kmax + 1)
+    cdf = scipy.special.ndtr((k + 0.5) / sigma)  # P(round(n) <= k)
+    u = (np.arange(65536) + 0.5) / 65536
+    return k[np.searchsorted(cdf, u)].astype(np.int16)
+
+
 def apply_noise(rgb: np.ndarray, noise: dict, seed: int, frame: int, cam: int) -> np.ndarray:
+    """Blur, then additive Gaussian pixel noise rounded to grey levels (see module docstring)."""
     if noise["blur_sigma_px"] > 0:
         rgb = cv2.GaussianBlur(rgb, (0, 0), noise["blur_sigma_px"])
     if noise["pixel_sigma"] > 0:
         rng = rng_stream(seed, 1, frame, cam)
-        n = rng.normal(0.0, noise["pixel_sigma"], rgb.shape)
-        rgb = np.clip(rgb + n, 0, 255).round().astype(np.uint8)
+        table = _rounded_gaussian_table(float(noise["pixel_sigma"]))
+        n = table[rng.integers(0, 65536, size=rgb.shape, dtype=np.uint16)]
+        rgb = np.clip(rgb.astype(np.int16) + n, 0, 255).astype(np.uint8)
     return rgb
 
 
@@ -109,10 +127,12 @@ def versions() -> dict:
             "platform": platform.platform()}
 
 
-def generate(scn, out_dir, progress=None, log=print) -> Path:
+def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) -> Path:
     """Generate (or resume) the sequence of resolved scenario ``scn`` into ``out_dir``.
 
-    ``progress(done, total)`` is called after each frame. Returns the published folder.
+    ``progress(done, total)`` is called after each frame. ``stats``, when given, receives
+    per-stage seconds (physics, render, groundtruth, encode_write summed over writer threads,
+    write_wait, finish) and the frame counts. Returns the published folder.
     """
     out_dir = Path(out_dir)
     scene = build_scene(scn)
@@ -162,4 +182,9 @@ def generate(scn, out_dir, progress=None, log=print) -> Path:
         "resumed_frames": resumed,
     }
     json.dumps(meta)  # fail before publishing if anything is not serialisable
-    return writer.finish(n, groundtruth.static_truth(scene), meta, scene.rig, groundtruth.stack)
+    t0 = time.perf_counter()
+    out = writer.finish(n, groundtruth.static_truth(scene), meta, scene.rig, groundtruth.stack)
+    if stats is not None:
+        stats.update(timing, encode_write_s=writer.encode_s, write_wait_s=writer.wait_s,
+                     finish_s=time.perf_counter() - t0, frames=n, rendered_frames=n - resumed)
+    return out

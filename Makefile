@@ -1,0 +1,47 @@
+# Two commands do everything on a fresh Debian machine:
+#   make demo   set up (system packages, .venv, editable install) and generate the demo sequence
+#   make test   set up and run the whole test suite
+# make bench writes BENCHMARKS.md.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := .make
+DEMO := output/drop_objects
+export MUJOCO_GL ?= egl
+export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
+
+.PHONY: setup demo test bench clean
+
+$(STAMP)/system: scripts/install-system-packages.sh
+	@mkdir -p $(STAMP)
+	scripts/install-system-packages.sh
+	@touch $@
+
+$(STAMP)/venv: pyproject.toml $(STAMP)/system
+	@mkdir -p $(STAMP)
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -m pip check
+	@touch $@
+
+setup: $(STAMP)/venv
+
+demo: setup
+	@if [ -d $(DEMO) ] && $(BIN)/grasp-testbed verify $(DEMO) >/dev/null 2>&1; then \
+	  echo "$(DEMO) is already complete and intact"; \
+	else \
+	  $(BIN)/grasp-testbed generate scenarios/demo/drop_objects.yaml -o $(DEMO); \
+	fi
+	$(BIN)/grasp-testbed verify $(DEMO)
+	$(BIN)/grasp-testbed info $(DEMO)
+	$(BIN)/grasp-testbed preview $(DEMO) -o $(DEMO)_preview.png
+
+test: setup
+	$(BIN)/python -m pytest -q
+
+bench: setup
+	$(BIN)/python bench/bench_generate.py --output BENCHMARKS.md
+
+clean:
+	rm -rf $(STAMP) output
