@@ -205,3 +205,15 @@ def test_physics_failure_names_scenario_and_time(tmp_path, tiny):
     sim.data.qvel[:] = 1e30  # as if a solver blew up
     with pytest.raises(SimulationError, match=r"boom.yaml: t=0\.0104 s \(physics step 11\): MuJoCo warning mjWARN_BADQVEL"):
         sim.step(1)
+
+
+def test_format_md_example_runs(robot_head_seq, capsys):
+    """FORMAT.md's reading example works on a real sequence without importing this package."""
+    text = (REPO / "FORMAT.md").read_text()
+    code = text.split("```python\n", 1)[1].split("```", 1)[0]
+    code = code.replace('seq = "output/drop_objects"', f'seq = "{robot_head_seq}"')
+    code = code.replace('"cup0"', '"cup1"').replace("000010", "000002").replace("[10, 0, cup]", "[2, 0, cup]")
+    assert "import sim" not in code and "from sim" not in code
+    exec(compile(code, "FORMAT.md", "exec"), {})
+    a, b = capsys.readouterr().out.split()
+    assert a == b and int(a) > 0
