@@ -28,11 +28,12 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-#: Depth-test tolerance. Rendered depth is float32 from a reversed-Z buffer (error < 0.1 mm
-#: at 3 m) but triangles approximate curved surfaces: MuJoCo's default tessellation of a
-#: 4 cm radius cylinder departs by up to ~0.2 mm, and a point on a surface seen at a grazing
-#: angle shifts by up to half a pixel's footprint (~2 mm at 1.5 m, f = 800 px). 5 mm covers
-#: both without letting a 1 cm thick occluder pass.
+#: Depth-test tolerance. Rendered depth is float32 from a reversed-Z buffer (error < 0.01 mm
+#: at 3 m, measured on a plane) but triangles approximate curved surfaces: with the scene's
+#: 64 x 32 tessellation a 4 cm radius cylinder's facets lie up to 0.2 mm inside it, and a
+#: point on a surface seen at a grazing angle sits up to half a pixel's footprint from the
+#: pixel centre (~2 mm at 1.5 m, f = 800 px). 5 mm covers both without letting a 1 cm thick
+#: occluder pass.
 VISIBILITY_TOL_M = 0.005
 
 

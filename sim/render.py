@@ -11,7 +11,7 @@ centroids within 0.25 px of the closed form); for depth, bilinear where the 2x2 
 pixels lie within :data:`DEPTH_BLEND_MAX_M` of each other (one smooth surface) and nearest
 elsewhere, so no depth is ever invented between two surfaces.
 
-Quality presets:
+Quality presets (for MuJoCo; pyrender always anti-aliases colour, see its module):
 - ``fast``: no anti-aliasing (offsamples 0), no shadows, no reflections. RGB and
   segmentation are two render passes; depth is read from the segmentation pass.
 - ``high``: 4x multisample anti-aliasing and shadows for RGB; depth and segmentation still
@@ -94,16 +94,24 @@ class MujocoRenderer:
         self.lenses = [_Lens(c) for c in scene.cameras]
         w = max(l.render_cam.width for l in self.lenses)
         h = max(l.render_cam.height for l in self.lenses)
+        if len(scene.part_names) > 256:
+            raise ValueError(f"{len(scene.part_names)} parts do not fit the uint8 part images (at most 256)")
+        self._closed = True  # until every resource exists
+        self._ctx_exact = self._ctx_aa = None
         self._gl = mujoco.GLContext(w, h)
-        self._gl.make_current()
-        saved = model.vis.quality.offsamples
-        model.vis.quality.offsamples = 0
-        self._ctx_exact = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
-        self._ctx_aa = None
-        if quality == "high":
-            model.vis.quality.offsamples = 4
-            self._ctx_aa = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
-        model.vis.quality.offsamples = saved
+        try:
+            self._gl.make_current()
+            saved = model.vis.quality.offsamples
+            model.vis.quality.offsamples = 0
+            self._ctx_exact = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+            if quality == "high":
+                model.vis.quality.offsamples = 4
+                self._ctx_aa = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+            model.vis.quality.offsamples = saved
+        except Exception:
+            self._closed = False
+            self.close()
+            raise
         for ctx in (self._ctx_exact, self._ctx_aa):
             if ctx is not None:
                 mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)

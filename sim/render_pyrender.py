@@ -9,58 +9,72 @@ Geometry. Meshes are built once from the compiled model's geoms, in each geom's 
 and posed per frame from ``data.geom_xpos`` / ``data.geom_xmat``. Curved primitives use
 exactly MuJoCo's tessellation (``model.vis.quality.numslices`` azimuth steps starting at
 azimuth 0, ``numstacks // 2`` elevation steps per hemisphere, vertices on the surface), so
-silhouettes match MuJoCo's polygons rather than the true curves. Planes of size 0 (infinite)
-get a finite quad of half-size 1.05 * zfar. Mesh geoms use ``mesh_vert`` / ``mesh_face`` and
-MuJoCo's normals. Height fields, SDF, flex and skin geoms are not drawn. As in
+silhouettes match MuJoCo's polygons rather than the true curves (whatever ``sim.scene`` sets
+there; MuJoCo's defaults are 28 and 16). Planes of size 0 (infinite) get a finite quad of half-size 1.05 * zfar. Mesh
+geoms use ``mesh_vert`` / ``mesh_face`` and MuJoCo's normals, replaced by the face normal
+where they are more than 37 degrees off it, as MuJoCo's renderer does. Height fields, SDF, flex and skin geoms are not drawn. As in
 ``mjv_updateScene`` with MuJoCo's default ``MjvOption``, only geom groups 0-2 are drawn,
 geoms whose final alpha is 0 are skipped, and sites are never drawn.
 
-Camera and the half-pixel convention. Each camera's ideal render camera
-(``_Lens(cam).render_cam``) is drawn with ``pyrender.IntrinsicsCamera`` posed at
-``world_from_cam @ diag(1, -1, -1, 1)`` (pyrender looks down -z with y up), clip planes
-``sim.scene.ZNEAR_M`` / ``ZFAR_M``. pyrender's projection maps a camera-frame point with
-normalised coordinates (x, y) to OpenGL window coordinates ``fx * x + cx`` (and, after its
-row flip, ``fy * y + cy`` from the top), and OpenGL samples pixel *centres* at window
-coordinates i + 0.5. So a pyrender camera given OpenCV's ``cx`` renders the image shifted
-by half a pixel: pixel i would hold what OpenCV puts at i + 0.5. This module therefore
-passes ``cx + 0.5`` and ``cy + 0.5`` (i.e. ``W/2``, ``H/2`` for a render camera, a symmetric
-frustum like MuJoCo's). Measured: a sphere's mask centroid agrees with
-``Camera.project`` of its centre to about 0.02 px with the offset and is off by
-0.5 px in u and v without it (see ``tests/test_render_pyrender.py``, which checks it).
-Distorted or off-centre cameras are then resampled with the same ``_Lens.apply`` remap as
-the MuJoCo backend.
+Camera and the half-pixel convention. Each camera's distortion-free render camera
+(``_Lens(cam).render_cam``: any fx, fy, cx, cy, no skew) is drawn with
+``pyrender.IntrinsicsCamera`` posed at ``world_from_cam @ diag(1, -1, -1, 1)`` (pyrender looks
+down -z with y up), clip planes ``sim.scene.ZNEAR_M`` / ``ZFAR_M``. pyrender's projection
+matrix maps normalised camera coordinates (x, y) to OpenGL window coordinates
+``fx * x + cx`` and (after its row flip, from the top) ``fy * y + cy``, and OpenGL samples
+pixel *centres* at window coordinates i + 0.5, whereas OpenCV pixel centres are the integers.
+Given OpenCV's ``cx, cy`` unchanged, pyrender therefore renders every pixel i with what
+OpenCV puts at i + 0.5: the image content moves half a pixel up and to the left. This module
+passes ``cx + 0.5`` and ``cy + 0.5`` (:data:`HALF_PIXEL`; for a centred principal point that
+is ``W/2, H/2``, a symmetric frustum like MuJoCo's). Measured (320x240, f = 600 px, a
+2700 px sphere near the axis, tests/test_render_pyrender.py): the mask centroid lies within
+0.03 px of the closed-form centre of the sphere's outline ellipse and within 0.13 px of
+``Camera.project`` of its centre (the outline of an off-axis sphere is not centred on the
+projected centre), identical to MuJoCo's centroid; without the offset it lies
+(-0.49, -0.48) px from the ellipse centre. Cameras with lens distortion are then
+resampled with the same ``_Lens.apply`` as the MuJoCo backend.
 
 Segmentation and depth come from one ``RenderFlags.SEG`` pass: every geom node is drawn in
-the flat colour (part id, 0, 0) (``scene.geom_part``), which decodes exactly to uint8 part ids
-because segmentation passes are drawn without multisampling; 0 is no surface. Depth is
-pyrender's linearised depth buffer (metres along the optical axis, 0 where nothing was
-drawn), zeroed where the part id is 0 or beyond 0.999 * zfar, as in the MuJoCo backend.
+the flat colour (part id, 0, 0) (``scene.geom_part``), which decodes exactly to uint8 part
+ids because pyrender draws segmentation with multisampling disabled; 0 is no surface. Depth
+is pyrender's linearised depth buffer (metres along the optical axis, 0 where nothing was
+drawn), zeroed where the part id is 0 or at 0.999 * zfar and beyond, as in the MuJoCo
+backend. Measured against MuJoCo (same scenes): part-mask IoU 0.998-1.000 per part, median
+depth difference 0.002-0.05 mm away from part edges.
 
-Colour comes from a second pass. Lights follow the model: spot lights become
-``pyrender.SpotLight`` (outer cone = MuJoCo's cutoff; intensity compensated for pyrender's
-1/d^2 fall-off at the first surface on the light's axis, found with ``mj_ray``), directional lights ``DirectionalLight``, point lights
-``PointLight``; ``vis.headlight.ambient`` plus each light's ambient becomes the ambient term,
-and a headlight diffuse term a directional light along the view. Because pyrender shades
-in linear space and gamma-encodes its output, base colours are converted with x**2.2 and
-light strengths are chosen so that an unshadowed surface lit at normal incidence comes out
-about as bright as in MuJoCo. 2D textures on boxes and finite planes are mapped as MuJoCo
-4.0 maps them (measured: the whole texture once per face, times ``texrepeat``, scaled by
-``size[0]``/``size[1]`` when ``texuniform``); meshes with texture coordinates use them;
-other textured geoms get the texture's mean colour.
+Colour comes from a second pass and matches MuJoCo only roughly. Lights follow the model:
+spot lights become ``pyrender.SpotLight`` (outer cone = MuJoCo's cutoff; pyrender's light
+falls off as 1/d^2 and MuJoCo's default one does not, so the intensity is matched at the
+first surface on the light's axis, found with ``mj_ray``), directional lights
+``DirectionalLight``, point lights ``PointLight`` (pyrender uses at most 4 of each);
+``vis.headlight.ambient`` plus each light's ambient becomes the ambient term, and a headlight
+diffuse term a directional light along the view. pyrender shades in linear space and
+gamma-encodes its output, so base colours are converted with x**2.2 and light strengths are
+chosen so that an unshadowed surface lit at normal incidence comes out about as bright as in
+MuJoCo. 2D textures on boxes and finite planes are mapped as MuJoCo 4.0 maps them (measured:
+the whole texture once per face, times ``texrepeat``, times ``size[0]``/``size[1]`` when
+``texuniform``; faces normal to x use (y, z), to y (x, z), to z (x, y)); meshes with texture
+coordinates use them; other textured geoms get the texture's mean colour.
 
 Quality. ``fast``: no shadows. ``high``: shadows from directional and spot lights
-(``RenderFlags.SHADOWS_DIRECTIONAL | SHADOWS_SPOT``; the shadow cameras are sized from the
-non-plane geoms, not from the huge floor). pyrender's offscreen framebuffer is always 4x
-multisampled and it enables multisampling for every colour pass, so colour images are
-anti-aliased in both presets (there is no switch for it); segmentation and depth never are.
+(``RenderFlags.SHADOWS_DIRECTIONAL | SHADOWS_SPOT``; shadow cameras sized from the non-plane
+geoms, not from the 60 m floor). pyrender's offscreen framebuffer is always 4x multisampled
+and multisampling is enabled for every colour pass, so colour images are anti-aliased in
+both presets (pyrender has no switch for it); segmentation and depth never are. Speed
+(640x480, demo scene, Mesa llvmpipe on 2 cores, medians of 20 views): about 80-90 ms per
+view ``fast`` and 200 ms ``high``, against MuJoCo's 19 ms and 80 ms; most of pyrender's time
+is the rasterisation it waits for when resolving its multisampled framebuffer.
 
-Closing and EGL. ``pyrender.OffscreenRenderer.delete()`` calls ``eglTerminate`` on the EGL
-display, which on EGL is the same display MuJoCo's ``GLContext`` uses (see
-../shared/NOTES.md). When both backends live in one process, close every
-:class:`~sim.render.MujocoRenderer` *before* closing a :class:`PyrenderRenderer` (or render
-with MuJoCo, close it, then create and close the pyrender one). ``close()`` is idempotent;
-use the renderer as a context manager so that it is not left to garbage collection, which
-would call ``delete()`` at an unpredictable moment.
+Closing and EGL. pyrender's own ``OffscreenRenderer.delete()`` calls ``eglTerminate`` on the
+device's EGL display, and on EGL that is the display MuJoCo's ``GLContext`` initialises once
+per process and caches (see ../shared/NOTES.md). Terminating it breaks every open MuJoCo
+context and, measured, every MuJoCo context created later in the process too, so "close
+MuJoCo renderers first" alone is not enough. :class:`PyrenderRenderer` therefore makes its
+pyrender renderer destroy only its own EGL context (``_keep_display_alive``); with that,
+MuJoCo and pyrender renderers may be created and closed in any order (tested). The safe
+order for code that uses pyrender directly remains: close MuJoCo renderers first, and
+render nothing with MuJoCo afterwards. ``close()`` is idempotent; use the renderer as a
+context manager rather than leaving it to garbage collection.
 """
 
 from __future__ import annotations
@@ -76,7 +90,7 @@ from pyrender.constants import GLTF, RenderFlags
 from .render import View, _Lens
 from .scene import ZFAR_M, ZNEAR_M
 
-#: Horizontal offset (px) added to OpenCV's principal point for pyrender (see module doc).
+#: Added to OpenCV's cx and cy for pyrender: OpenGL pixel centres are at i + 0.5 (module doc).
 HALF_PIXEL = 0.5
 
 _GAMMA = 2.2
@@ -103,8 +117,8 @@ def _revolution(strips, nslice: int):
 
     ``strips`` is a list of ring sequences; a ring is ``(z, r, nz, nr)``: height and radius
     of the ring and the (z, radial) components of its normal. Consecutive rings of a strip
-    are joined by quads. Returns positions, normals (N, 3) and triangle indices (M, 3) with
-    faces wound counter-clockwise seen from the side the normals point to.
+    are joined by quads. Returns positions, normals (N, 3) and triangle indices (M, 3), not
+    yet consistently wound (see :func:`_orient`).
     """
     az = 2.0 * np.pi * np.arange(nslice) / nslice
     ca, sa = np.cos(az), np.sin(az)
@@ -390,7 +404,6 @@ class PyrenderRenderer:
         # geoms
         self._geom_nodes: list[tuple[int, pyrender.Node]] = []
         self._seg_map = {}
-        self._plane_geoms = []
         cache = {}
         for gid in visible_geoms(model):
             mesh = self._mesh(model, gid, cache)
@@ -399,8 +412,6 @@ class PyrenderRenderer:
             node = self._scene.add(mesh, pose=np.eye(4))
             self._geom_nodes.append((gid, node))
             self._seg_map[node] = (int(self._geom_part[gid]), 0, 0)
-            if model.geom_type[gid] == _G.mjGEOM_PLANE:
-                self._plane_geoms.append(gid)
         self._geom_ids = np.array([g for g, _ in self._geom_nodes], np.int64)
         self._solid = np.array([model.geom_type[g] != _G.mjGEOM_PLANE for g in self._geom_ids], bool)
 

@@ -129,7 +129,7 @@ SCHEMA = {
     }),
     "render": F("section", fields={
         "backend": F("enum", "mujoco", "renderer: mujoco or pyrender", choices=("mujoco", "pyrender")),
-        "quality": F("enum", "fast", "fast: no anti-aliasing or shadows; high: 4x AA and shadows", choices=("fast", "high")),
+        "quality": F("enum", "fast", "fast: no shadows (MuJoCo: no anti-aliasing either); high: shadows and 4x anti-aliasing", choices=("fast", "high")),
     }),
     "outputs": F("section", fields={
         "rgb": F("bool", True, "write colour images"),

@@ -137,8 +137,9 @@ def build_scene(scn: Scenario) -> Scene:
     spec.visual.global_.offwidth = max(c.width for c in rcams)
     spec.visual.global_.offheight = max(c.height for c in rcams)
     spec.visual.quality.shadowsize = 2048
-    # MuJoCo's default sphere/cylinder tessellation (28 slices, 16 stacks) puts facets up to
-    # 4 mm inside a 5 cm sphere's true surface near its outline; 96 x 48 brings that under 0.1 mm
+    # MuJoCo's default sphere/cylinder tessellation (28 slices, 16 stacks) puts a 5 cm sphere's
+    # facets up to 4 mm inside its true surface near the outline (measured); 64 x 32 gives a
+    # sagitta of r (1 - cos(pi/32)) = 0.24 mm and costs about 2 ms more per 640x480 view
     spec.visual.quality.numslices, spec.visual.quality.numstacks = 64, 32
     spec.visual.headlight.active = 0
     sc = scn["scene"]

@@ -93,8 +93,8 @@ def test_sphere_silhouette_centroid_and_depth(tmp_path, preset):
             core = mask & ref_mask & (np.arccos(np.clip(cosang, -1, 1)) < 0.7 * np.arcsin(R_M / np.linalg.norm(c_cam)))
             assert core.sum() > 100
             err = np.abs(v.depth_m[core] - ref_depth[core])
-            # tessellation: with the scene's 96 x 48 facets a sphere's facets sit inside the
-            # surface by <= r (1 - cos(pi/48)) = 0.1 mm; the goal is 1 mm at 1 m
+            # tessellation: with the scene's 64 x 32 facets a sphere's facets sit inside the
+            # surface by <= r (1 - cos(pi/32)) = 0.24 mm; the goal is 1 mm at 1 m
             assert err.max() < 1e-3, err.max()
             # no depth is invented between surfaces: every sphere pixel lies on the sphere's
             # depth range, every other pixel behind it (the wall is 3 m away)

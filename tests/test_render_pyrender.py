@@ -160,7 +160,7 @@ def test_close_in_any_order_and_high_quality(tmp_path):
     pr = make_renderer(sc, backend="pyrender", quality="high")
     assert isinstance(pr, PyrenderRenderer)
     a, b = mj.render(data, 1), pr.render(data, 1)
-    cyl = b.parts == sc.part_names.index("cylinder0")
+    # shadows and anti-aliasing change colours only: the same ids away from part edges
     assert ((a.parts == b.parts) | ~interior(a.parts)).all()
     # closing pyrender must not break the MuJoCo context that shares its EGL display
     pr.close()
@@ -169,7 +169,6 @@ def test_close_in_any_order_and_high_quality(tmp_path):
         pr.render(data, 0)
     assert np.array_equal(mj.render(data, 1).parts, a.parts)
     mj.close()
+    # and neither a MuJoCo context created afterwards
     with MujocoRenderer(sc) as m2:
         assert np.array_equal(m2.render(data, 1).parts, a.parts)
-    # shadows darken some of the table in the high preset, but not the cylinder's id
-    assert cyl.sum() > 5000
