@@ -25,6 +25,7 @@ Array names, shapes and units are listed in FORMAT.md.
 
 from __future__ import annotations
 
+import cv2
 import mujoco
 import numpy as np
 
@@ -124,12 +125,14 @@ def frame_truth(scene, data, views, frame_index: int) -> dict:
 
 def part_stats(parts: np.ndarray, n_parts: int) -> tuple[np.ndarray, np.ndarray]:
     """Pixel count (P,) and inclusive box (P, 4) ``[u0, v0, u1, v1]`` of every part id."""
-    counts = np.bincount(parts.ravel(), minlength=n_parts)[:n_parts].astype(np.int64)
+    # OpenCV's histogram is ~10x faster than np.bincount on uint8 (float32 counts are exact
+    # below 2**24 pixels)
+    hist = cv2.calcHist([parts], [0], None, [256], [0, 256]).ravel()
+    counts = hist[:n_parts].astype(np.int64)
     boxes = np.full((n_parts, 4), -1, np.int32)
-    for p in np.flatnonzero(counts):
-        mask = parts == p
-        r, c = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-        boxes[p] = (c[0], r[0], c[-1], r[-1])
+    for q in np.flatnonzero(counts):
+        x, y, w, h = cv2.boundingRect((parts == q).view(np.uint8))
+        boxes[q] = (x, y, x + w - 1, y + h - 1)
     return counts, boxes
 
 

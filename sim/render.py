@@ -151,9 +151,7 @@ class MujocoRenderer:
                 ctx.free()
         self._gl.free()
 
-    def _update(self, data, index: int, segment: bool):
-        mujoco.mjv_updateScene(self.scene.model, data, self._opt, None, self._cams[index],
-                               mujoco.mjtCatBit.mjCAT_ALL, self._scn)
+    def _set_flags(self, segment: bool):
         f = self._scn.flags
         f[mujoco.mjtRndFlag.mjRND_SEGMENT] = segment
         f[mujoco.mjtRndFlag.mjRND_IDCOLOR] = segment
@@ -171,13 +169,15 @@ class MujocoRenderer:
         self._gl.make_current()
         # pass 1: colour
         ctx = self._ctx_aa or self._ctx_exact
-        self._update(data, index, segment=False)
+        mujoco.mjv_updateScene(self.scene.model, data, self._opt, None, self._cams[index],
+                               mujoco.mjtCatBit.mjCAT_ALL, self._scn)
+        self._set_flags(segment=False)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
         mujoco.mjr_render(rect, self._scn, ctx)
         rgb = np.empty((h, w, 3), np.uint8)
         mujoco.mjr_readPixels(rgb, None, rect, ctx)
         # pass 2: ids and depth, never multisampled
-        self._update(data, index, segment=True)
+        self._set_flags(segment=True)
         ctx = self._ctx_exact
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
         mujoco.mjr_render(rect, self._scn, ctx)

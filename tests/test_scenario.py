@@ -134,3 +134,12 @@ def test_every_shipped_scenario_is_valid():
     assert files
     for f in files:
         scenario.load(f)
+
+
+def test_broken_object_model_names_the_field(tmp_path, tiny):
+    (tmp_path / "broken.xml").write_text("<mujoco><worldbody><body><geom type='sphere' size='-1'/>")
+    tiny["objects"] = [{"type": "mjcf", "file": "broken.xml", "position_m": [0, 0, 1]}]
+    p = write_scenario(tmp_path / "s.yaml", tiny)
+    r = run_cli("generate", p, "-o", tmp_path / "out")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert f"{p}: objects[0].file: cannot load MJCF" in r.stderr
