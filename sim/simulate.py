@@ -80,10 +80,16 @@ class Simulation:
                 self._fail(f"a velocity reached {np.abs(d.qvel).max():.3g}; the physics diverged")
 
     def frames(self, n_frames: int, steps_per_frame: int):
-        """Yield frame indices with ``self.data`` at each camera tick."""
+        """Yield frame indices with ``self.data`` at each camera tick.
+
+        ``mj_step`` leaves positions, contacts and forces computed for the state *before* its
+        integration; ``mj_forward`` at each tick makes every derived quantity (body and site
+        poses, contacts, contact forces, what the renderer draws) match ``qpos`` at
+        ``data.time``."""
         for i in range(n_frames):
             if i:
                 self.step(steps_per_frame)
+                mujoco.mj_forward(self.model, self.data)
             yield i
 
 

@@ -46,3 +46,17 @@ def test_noise_clips_and_blur_smooths():
     assert out.dtype == np.uint8 and out[:, :20].min() == 0 and out[:, 30:].max() == 255
     blurred = apply_noise(img, {"pixel_sigma": 0.0, "blur_sigma_px": 2.0}, 0, 0, 0)
     assert 0 < blurred[25, 25, 0] < 255 and blurred[25, 0, 0] == 0
+
+
+def test_frame_state_is_consistent(tmp_path, tiny):
+    """At every tick the poses (what is rendered and stored) belong to the stored qpos."""
+    import mujoco
+
+    scn = scenario.load(write_scenario(tmp_path / "s.yaml", tiny))
+    scene = build_scene(scn)
+    sim = Simulation(scene)
+    check = mujoco.MjData(scene.model)
+    for i in sim.frames(4, scn.steps_per_frame):
+        check.qpos[:] = sim.data.qpos
+        mujoco.mj_kinematics(scene.model, check)
+        assert np.array_equal(check.xpos, sim.data.xpos) and np.array_equal(check.site_xpos, sim.data.site_xpos)
