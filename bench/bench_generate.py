@@ -148,7 +148,7 @@ def write_report(path: Path, results, frames, repeats):
         "",
         "## Time per stereo frame by stage (ms)",
         "",
-        "| backend | quality | physics | render (2 views) | ground truth | encode + write (writer threads) | main thread waiting for writers | finish (npz, manifest) per job | MB per frame |",
+        "| backend | quality | physics | render (2 views, with lens remap and noise) | ground truth | encode + write (writer threads) | main thread waiting for writers | finish (npz, manifest) per job | MB per frame |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in results:

@@ -127,6 +127,38 @@ class Camera:
         return bool(np.any(self.dist != 0))
 
     @property
+    def max_radius(self) -> float:
+        """Largest ideal normalised radius the lens images: where the radial distortion
+        ``r (1 + k1 r^2 + k2 r^4 + k3 r^6)`` stops increasing (inf for no radial terms).
+        Beyond it the polynomial folds back and would put far off-axis points inside the
+        image; :meth:`project` returns NaN for them. Tangential terms are not considered."""
+        k1, k2, _, _, k3 = self.dist
+        if k1 == 0 and k2 == 0 and k3 == 0:
+            return math.inf
+        r = np.linspace(0, 4, 40001)[1:]
+        r2 = r * r
+        slope = 1 + 3 * k1 * r2 + 5 * k2 * r2 * r2 + 7 * k3 * r2 ** 3  # d/dr of the distorted radius
+        bad = np.flatnonzero(slope <= 0)
+        return float(r[bad[0] - 1]) if len(bad) else math.inf
+
+    def check_lens(self):
+        """Raise ValueError unless the lens model is one-to-one over the whole image, so that
+        every pixel has a unique viewing ray (undistortion converges to it)."""
+        if not self.has_distortion:
+            return
+        w, h = self.size_px
+        border = np.array([[u, v] for u in (-0.5, (w - 1) / 2, w - 0.5) for v in (-0.5, (h - 1) / 2, h - 0.5)])
+        xy_d = self.pixels_to_normalized(border)
+        xy = self.undistort_normalized(xy_d)
+        ok = np.all(np.isfinite(xy)) and np.abs(self.distort_normalized(xy) - xy_d).max() < 1e-9
+        if not ok or np.hypot(xy[:, 0], xy[:, 1]).max() >= self.max_radius:
+            raise ValueError(f"camera {self.name}: the lens distortion folds back inside the image "
+                             "(the image corners have no unique viewing ray)")
+        # each ray must be the one before the fold, and on the same side as its pixel
+        if np.any(np.sign(np.round(xy, 12)) != np.sign(np.round(xy_d, 12))):
+            raise ValueError(f"camera {self.name}: the lens distortion maps image corners to the wrong side")
+
+    @property
     def is_renderable(self) -> bool:
         """True when MuJoCo can render this camera directly: no distortion, no skew."""
         return not self.has_distortion and self.K[0, 1] == 0
@@ -195,7 +227,8 @@ class Camera:
         Returns ``(uv, z)``: (N, 2) pixel coordinates (distorted by the lens model unless
         ``distorted=False``, which gives the ideal pinhole pixel with the same K) and (N,)
         depth along the optical axis in metres. Points behind the camera (z <= 0) get NaN
-        pixel coordinates.
+        pixel coordinates; so do, when distorted, points beyond the lens's
+        :attr:`max_radius` (the lens does not image them).
         """
         pc = self.to_cam(points_world)
         z = pc[:, 2]
@@ -203,7 +236,9 @@ class Camera:
             xy = pc[:, :2] / z[:, None]
         xy[z <= 0] = np.nan
         if distorted and self.has_distortion:
+            beyond = np.hypot(xy[:, 0], xy[:, 1]) > self.max_radius
             xy = self.distort_normalized(xy)
+            xy[beyond] = np.nan
         return self.normalized_to_pixels(xy), z
 
     def in_image(self, uv) -> np.ndarray:
@@ -217,6 +252,10 @@ class Camera:
     def undistort_pixels(self, uv) -> np.ndarray:
         """Distorted pixel coordinates -> ideal pinhole pixel coordinates (same K)."""
         return self.normalized_to_pixels(self.undistort_normalized(self.pixels_to_normalized(uv)))
+
+
+#: Largest render, in pixels a side (llvmpipe's framebuffer limit is 16384).
+MAX_RENDER_PX = 8192
 
 
 def render_camera_for(cam: Camera, margin_px: int = 2) -> Camera:
@@ -233,6 +272,7 @@ def render_camera_for(cam: Camera, margin_px: int = 2) -> Camera:
         return cam
     if cam.K[0, 1] != 0:
         raise ValueError(f"camera {cam.name}: skewed pixels cannot be rendered")
+    cam.check_lens()
     w, h = cam.size_px
     u = np.arange(-0.5, w, 0.5)
     v = np.arange(-0.5, h, 0.5)
@@ -245,6 +285,9 @@ def render_camera_for(cam: Camera, margin_px: int = 2) -> Camera:
     top = int(math.ceil(-ideal[:, 1].min())) + margin_px
     rw = left + int(math.ceil(ideal[:, 0].max())) + margin_px + 1
     rh = top + int(math.ceil(ideal[:, 1].max())) + margin_px + 1
+    if rw > MAX_RENDER_PX or rh > MAX_RENDER_PX or rw * rh > 16 * w * h:
+        raise ValueError(f"camera {cam.name}: the lens needs a {rw}x{rh} undistorted render to cover its image "
+                         f"(at most {MAX_RENDER_PX} px a side and 16 times the image); the field of view is too wide")
     K = cam.K.copy()
     K[0, 2] += left
     K[1, 2] += top
@@ -401,15 +444,16 @@ ROBOT_HEAD = {
 #: External binocular pair of the grasp study (section 3.3, Figures 3.21-3.22): 30 fps,
 #: looking at the table from an observation point "similar to the viewpoint of a humanoid
 #: robot". The report gives no optics; we choose an 8 mm-class lens (f = 800 px at 640x480,
-#: a 44 x 33 degree view), a 0.20 m baseline converging by 3 degrees per camera on the
-#: workspace, and negligible distortion (a pinhole), which makes it render without a remap.
+#: a 44 x 33 degree view), a 0.20 m baseline whose optical axes converge on the scenario's
+#: look-at point (``toe_in_deg: converge``), and negligible distortion (a pinhole), which
+#: makes it render without a remap.
 GRASP_LAB = {
     "size_px": (640, 480),
     "focal_px": 800.0,
     "principal_offset_px": (0.0, 0.0),
     "distortion": (0.0, 0.0, 0.0, 0.0, 0.0),
     "baseline_m": 0.20,
-    "toe_in_deg": 3.0,
+    "toe_in_deg": "converge",
 }
 RIG_PRESETS = {"robot-head": ROBOT_HEAD, "grasp-lab": GRASP_LAB}
 

@@ -10,6 +10,7 @@ import argparse
 import os
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 SCENARIOS_DIR = Path(__file__).resolve().parent.parent / "scenarios"
@@ -102,6 +103,12 @@ class _Fail(Exception):
     pass
 
 
+def mujoco_fatal():
+    import mujoco
+
+    return mujoco.FatalError
+
+
 def main(argv=None):
     _setup_gl()
     p = argparse.ArgumentParser(prog="grasp-testbed", description="Synthetic stereo sequences with exact ground truth.")
@@ -135,9 +142,12 @@ def main(argv=None):
 
     try:
         a.fn(a)
-    except (ScenarioError, SimulationError, DatasetError, _Fail, FileNotFoundError, ValueError, OSError) as e:
+    except (ScenarioError, SimulationError, DatasetError, _Fail, OSError, KeyError, ValueError, zipfile.BadZipFile) as e:
         msg = str(e).splitlines()[0] if str(e) else e.__class__.__name__
         print(f"grasp-testbed: error: {msg}", file=sys.stderr)
+        return 2
+    except mujoco_fatal() as e:
+        print(f"grasp-testbed: error: MuJoCo failed: {str(e).splitlines()[0] if str(e) else e.__class__.__name__}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("grasp-testbed: interrupted; run the same command again to resume", file=sys.stderr)

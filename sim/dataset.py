@@ -27,6 +27,7 @@ import os
 import shutil
 import threading
 import time
+import zipfile
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -113,15 +114,18 @@ def write_calib(path: Path, rig: StereoRig):
 
 
 def read_calib(path: Path) -> StereoRig:
-    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    if not fs.isOpened():
-        raise DatasetError(f"{path}: cannot read calibration")
-    w, h = int(fs.getNode("image_width").real()), int(fs.getNode("image_height").real())
-    cams = []
-    for name in ("left", "right"):
-        cams.append(Camera(name, fs.getNode(f"K_{name}").mat(), fs.getNode(f"D_{name}").mat().ravel(),
-                           fs.getNode(f"world_from_{name}").mat(), (w, h)))
-    fs.release()
+    try:
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+        if not fs.isOpened():
+            raise DatasetError(f"{path}: cannot read calibration")
+        w, h = int(fs.getNode("image_width").real()), int(fs.getNode("image_height").real())
+        cams = []
+        for name in ("left", "right"):
+            cams.append(Camera(name, fs.getNode(f"K_{name}").mat(), fs.getNode(f"D_{name}").mat().ravel(),
+                               fs.getNode(f"world_from_{name}").mat(), (w, h)))
+        fs.release()
+    except (cv2.error, SystemError, ValueError, TypeError, AttributeError) as e:
+        raise DatasetError(f"{path}: not a valid calibration file ({e.__class__.__name__})") from None
     return StereoRig(*cams)
 
 
@@ -225,6 +229,9 @@ class SequenceWriter:
                     depth_unit_m=DEPTH_UNIT_M)
         _atomic_write_bytes(self.partial / "meta.json", json.dumps(meta, indent=2, sort_keys=False).encode())
         shutil.rmtree(self.partial / "gt")
+        # a run that died between writing the manifest and the rename left a stale one
+        for stale in [self.partial / "manifest.json", *self.partial.rglob("*.tmp*")]:
+            stale.unlink(missing_ok=True)
         files = sorted(p for p in self.partial.rglob("*") if p.is_file())
         manifest = {str(p.relative_to(self.partial)): sha256(p) for p in files}
         _atomic_write_bytes(self.partial / "manifest.json", json.dumps({"sha256": manifest}, indent=1).encode())
@@ -272,7 +279,11 @@ class Sequence:
         self.path = Path(path)
         if not (self.path / "manifest.json").is_file():
             raise DatasetError(f"{self.path}: not a complete sequence (no manifest.json)")
-        self.meta = json.loads((self.path / "meta.json").read_text())
+        try:
+            self.meta = json.loads((self.path / "meta.json").read_text())
+            self.meta["frame_count"], self.meta["cameras"], self.meta["images"]
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise DatasetError(f"{self.path / 'meta.json'}: missing or not valid ({e.__class__.__name__})") from None
         self.rig = read_calib(self.path / "calib.yaml")
         self._gt = None
 
@@ -291,7 +302,11 @@ class Sequence:
     def groundtruth(self):
         """The ground-truth arrays (an ``NpzFile``; arrays load on first access)."""
         if self._gt is None:
-            self._gt = np.load(self.path / "groundtruth.npz", allow_pickle=False)
+            p = self.path / "groundtruth.npz"
+            try:
+                self._gt = np.load(p, allow_pickle=False)
+            except (OSError, ValueError, zipfile.BadZipFile) as e:
+                raise DatasetError(f"{p}: missing or not a valid .npz file ({e.__class__.__name__})") from None
         return self._gt
 
     def image(self, camera: str, kind: str, index: int) -> np.ndarray:

@@ -16,8 +16,9 @@ the rendered buffers:
   keypoint is outside the image), so users can apply their own rule.
 - ``part_pixel_count`` / ``part_bbox_px``: from the part-id image, boxes as
   ``[u_min, v_min, u_max, v_max]`` in inclusive pixel indices, -1 where a part is absent.
-- ``object_box_px``: the 2D box of the projected corners of each object's 3D bounding box
-  (a geometric truth, clipped to nothing: it may extend beyond the image).
+- ``object_box_px``: the 2D box around the projected corners of the bounding boxes of all
+  the object's geoms (a geometric truth, not clipped: it may extend beyond the image; with
+  lens distortion it bounds the corners, not the curved edges between them).
 
 Contacts are stored flat (variable count per frame) with ``contact_frame`` giving the frame.
 Array names, shapes and units are listed in FORMAT.md.
@@ -89,11 +90,10 @@ def frame_truth(scene, data, views, frame_index: int) -> dict:
         uv[c], z[c] = cam.project(kp)
         uv_ideal[c], _ = cam.project(kp, distorted=False)
         inside[c] = cam.in_image(uv[c]) & (z[c] > 0)
-        if len(ob):
-            cuv, cz = cam.project(corners_w.reshape(-1, 3))
-            cuv = cuv.reshape(len(ob), 8, 2)
-            ok = (cz.reshape(len(ob), 8) > 0).all(axis=1)
-            obox[c, ok] = np.concatenate([cuv[ok].min(axis=1), cuv[ok].max(axis=1)], axis=1)
+        for o, corners in enumerate(corners_w):
+            cuv, cz = cam.project(corners)
+            if len(corners) and (cz > 0).all() and np.isfinite(cuv).all():
+                obox[c, o] = (*cuv.min(axis=0), *cuv.max(axis=0))
         if views is None:
             continue
         v = views[c]
@@ -136,12 +136,18 @@ def part_stats(parts: np.ndarray, n_parts: int) -> tuple[np.ndarray, np.ndarray]
     return counts, boxes
 
 
-def _object_corners_world(scene, data) -> np.ndarray:
-    ob = scene.object_body_ids
-    if not len(ob):
-        return np.zeros((0, 8, 3))
-    R = data.xmat[ob].reshape(-1, 3, 3)
-    return np.einsum("oij,okj->oki", R, scene.object_local_corners) + data.xpos[ob][:, None, :]
+_UNIT_CORNERS = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3).astype(float)
+
+
+def _object_corners_world(scene, data) -> list[np.ndarray]:
+    """Per object, the (8 G, 3) world corners of the boxes around its G geoms."""
+    m = scene.model
+    out = []
+    for geoms in scene.object_geoms:
+        c = m.geom_aabb[geoms, :3][:, None, :] + _UNIT_CORNERS[None] * m.geom_aabb[geoms, 3:][:, None, :]
+        R = data.geom_xmat[geoms].reshape(-1, 3, 3)
+        out.append((np.einsum("gij,gkj->gki", R, c) + data.geom_xpos[geoms][:, None, :]).reshape(-1, 3))
+    return out
 
 
 def contacts(model, data, frame_index: int) -> dict:

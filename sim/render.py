@@ -24,7 +24,6 @@ Part images are uint8 part ids (see ``Scene.part_names``); 0 means no surface.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import cv2
@@ -48,7 +47,8 @@ class View:
 
 
 def gl_backend() -> str:
-    return os.environ.get("MUJOCO_GL", "")
+    """The OpenGL platform MuJoCo renders with (``egl``, ``osmesa`` or ``glfw``)."""
+    return mujoco.GLContext.__module__.rsplit(".", 1)[-1] if hasattr(mujoco, "GLContext") else "none"
 
 
 class _Lens:

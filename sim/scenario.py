@@ -6,9 +6,11 @@ and FORMAT.md describe them for users.
 
 Randomness. A numeric field marked *random* may be given as a distribution instead of a
 value: ``{uniform: [lo, hi]}`` (scalars, or vectors drawn element-wise), ``{normal: [mean,
-sd]}``, or ``{choice: [a, b, ...]}``. All draws come from one ``np.random.Generator`` seeded
-with the scenario's ``seed`` (seed 0 is a seed like any other), in the fixed order of the
-schema, so a scenario and seed always resolve to the same values. The resolved scenario,
+sd]}``, or ``{choice: [a, b, ...]}``. Every draw is derived from the scenario's ``seed``
+alone (seed 0 is a seed like any other): each field has its own generator,
+``SeedSequence([seed, crc32("objects[1].position_m")])``, so a scenario and seed always
+resolve to the same values, and changing one field leaves every other draw as it was (a
+sweep over one parameter holds the rest fixed). The resolved scenario,
 with every draw replaced by its value, is stored with the sequence.
 
 Errors. Anything wrong raises :class:`ScenarioError` whose message names the file and the
@@ -24,6 +26,7 @@ from __future__ import annotations
 import copy
 import math
 import re
+import zlib
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -35,6 +38,8 @@ import yaml
 SCHEMA_VERSION = 1
 REQUIRED = object()
 OBJECT_TYPES = ("cup", "cylinder", "box", "matchbox", "mjcf")
+#: Part and body names the scene itself uses; objects may not take them.
+RESERVED_NAMES = ("none", "floor", "wall", "clutter", "table", "world")
 
 
 class ScenarioError(ValueError):
@@ -74,7 +79,8 @@ RIG = {
     "principal_offset_px": _vec(2, None, "principal point offset from the image centre, px", -1000, 1000),
     "distortion": _vec(5, None, "k1 k2 p1 p2 k3 (default: the preset's)", -5, 5),
     "baseline_m": F("float", None, "distance between the optical centres, m", 0.0, 2.0, lo_open=True, random=True),
-    "toe_in_deg": F("float", None, "each camera turned inwards by this angle", -30, 30, random=True),
+    "toe_in_deg": F("float", None, "each camera turned inwards by this angle (default: the preset's; the grasp-lab "
+                    "pair converges on look_at_m)", -30, 30, random=True),
     "position_m": _vec(3, REQUIRED, "rig centre (midway between the cameras) in the world, m", -20, 20, random=True),
     "look_at_m": _vec(3, REQUIRED, "point the rig looks at, m", -20, 20, random=True),
 }
@@ -98,7 +104,7 @@ LIGHTING = {
 }
 OBJECT = {
     "type": F("enum", REQUIRED, "cup, cylinder, box, matchbox, or mjcf (a user's file)", choices=OBJECT_TYPES),
-    "name": F("str", None, "unique object name (default: type and index)", pattern=r"^[A-Za-z][A-Za-z0-9_]*$"),
+    "name": F("str", None, "unique object name (default: type and index)", pattern=r"[A-Za-z][A-Za-z0-9_]*"),
     "file": F("str", None, "MJCF file of a type: mjcf object, relative to the scenario file"),
     "position_m": _vec(3, REQUIRED, "initial position of the object frame, m", -20, 20, random=True),
     "euler_deg": _vec(3, [0.0, 0.0, 0.0], "initial orientation, intrinsic x-y-z Euler angles, degrees", -360, 360, random=True),
@@ -106,7 +112,7 @@ OBJECT = {
 }
 SCHEMA = {
     "schema_version": F("int", REQUIRED, f"must be {SCHEMA_VERSION}", SCHEMA_VERSION, SCHEMA_VERSION),
-    "name": F("str", REQUIRED, "scenario name", pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"),
+    "name": F("str", REQUIRED, "scenario name", pattern=r"[A-Za-z0-9][A-Za-z0-9_.-]*"),
     "description": F("str", "", "one line shown by 'grasp-testbed scenarios'"),
     "seed": F("int", 0, "the only seed: every random value is drawn from it", 0, 2**63 - 1),
     "duration_s": F("float", REQUIRED, "simulated duration, s", 0, 3600, lo_open=True),
@@ -141,8 +147,15 @@ SCHEMA = {
 
 # -- validation and resolution -------------------------------------------------------------------
 class _Resolver:
-    def __init__(self, source: str, rng: np.random.Generator):
-        self.source, self.rng = source, rng
+    """Validates a document against the schema and draws its random values. Each field draws
+    from its own generator, ``SeedSequence([seed, crc32(field path)])``, so changing one
+    field (or making it random) never moves the values drawn for the others."""
+
+    def __init__(self, source: str, seed: int):
+        self.source, self.seed = source, seed
+
+    def rng(self, path: str) -> np.random.Generator:
+        return np.random.default_rng(np.random.SeedSequence([self.seed, zlib.crc32(path.encode())]))
 
     def fail(self, path, msg):
         raise ScenarioError(self.source, path, msg)
@@ -185,18 +198,19 @@ class _Resolver:
         kind, args = next(iter(spec.items()))
         if not isinstance(args, list) or (kind != "choice" and len(args) != 2) or (kind == "choice" and not args):
             self.fail(f"{path}.{kind}", "expected a list ([lo, hi], [mean, sd] or the choices)")
+        rng = self.rng(path)
         if kind == "choice":
-            return copy.deepcopy(args[int(self.rng.integers(len(args)))])
+            return copy.deepcopy(args[int(rng.integers(len(args)))])
         a = [self.scalar(F("vec" if f.kind == "vec" else "float", length=f.length), x, f"{path}.{kind}[{i}]") for i, x in enumerate(args)]
         lo, hi = np.asarray(a[0], float), np.asarray(a[1], float)
         if kind == "uniform":
             if np.any(hi < lo):
                 self.fail(f"{path}.uniform", "upper bound is below the lower bound")
-            out = self.rng.uniform(lo, hi)
+            out = rng.uniform(lo, hi)
         else:
             if np.any(hi < 0):
                 self.fail(f"{path}.normal", "standard deviation must be >= 0")
-            out = self.rng.normal(lo, hi)
+            out = rng.normal(lo, hi)
         if f.kind == "int":
             return int(np.round(out))
         return out.tolist() if f.kind == "vec" else float(out)
@@ -210,7 +224,7 @@ class _Resolver:
         if k == "str":
             if not isinstance(value, str):
                 self.fail(path, f"expected a string, got {type(value).__name__}")
-            if f.pattern and not re.match(f.pattern, value):
+            if f.pattern and not re.fullmatch(f.pattern, value):
                 self.fail(path, f"{value!r} is not a valid name (letters, digits, '_', '-', '.')")
             return value
         if k == "enum":
@@ -312,6 +326,10 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
     for key in ("size_px", "focal_px", "principal_offset_px", "distortion", "baseline_m", "toe_in_deg"):
         if rig[key] is None:
             rig[key] = list(preset[key]) if isinstance(preset[key], tuple) else preset[key]
+    if rig["toe_in_deg"] == "converge":
+        # both optical axes cross at the look-at point
+        dist = float(np.linalg.norm(np.subtract(rig["look_at_m"], rig["position_m"])))
+        rig["toe_in_deg"] = math.degrees(math.atan2(rig["baseline_m"] / 2, max(dist, 1e-9)))
     if any(float(v) != int(v) for v in rig["size_px"]):
         fail("rig.size_px", f"width and height must be whole pixels, got {rig['size_px']}")
     rig["size_px"] = [int(v) for v in rig["size_px"]]
@@ -324,8 +342,10 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
     for i, obj in enumerate(res["objects"]):
         if obj["name"] is None:
             obj["name"] = f"{obj['type']}{i}"
-        if obj["name"] in names or obj["name"] in ("table", "floor", "wall", "world"):
+        if obj["name"] in names:
             fail(f"objects[{i}].name", f"{obj['name']!r} is already used")
+        if obj["name"] in RESERVED_NAMES:
+            fail(f"objects[{i}].name", f"{obj['name']!r} is reserved (the names {', '.join(RESERVED_NAMES)} are the scene's own parts)")
         names.add(obj["name"])
         if obj["type"] == "mjcf":
             if not obj["file"]:
@@ -333,6 +353,7 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
             p = (base_dir / obj["file"])
             if not p.is_file():
                 fail(f"objects[{i}].file", f"file not found: {p}")
+            obj["file"] = str(p.resolve())  # resolved: the stored scenario reruns from anywhere
         elif obj["file"] is not None:
             fail(f"objects[{i}].file", f"only type: mjcf objects take a file (this one is {obj['type']})")
 
@@ -348,10 +369,10 @@ def resolve(raw: Any, source: str = "<scenario>", base_dir: Path | str = ".", se
     if seed is not None:
         raw["seed"] = seed
     # the seed must be known before anything is drawn
-    seed_value = _Resolver(source, np.random.default_rng(0)).field(SCHEMA["seed"], raw.get("seed", _MISSING), "seed")
+    seed_value = _Resolver(source, 0).field(SCHEMA["seed"], raw.get("seed", _MISSING), "seed")
     if "schema_version" in raw and raw["schema_version"] != SCHEMA_VERSION:
         raise ScenarioError(source, "schema_version", f"this testbed reads schema version {SCHEMA_VERSION}, got {raw['schema_version']!r}")
-    r = _Resolver(source, np.random.default_rng(seed_value))
+    r = _Resolver(source, seed_value)
     res = r.section(SCHEMA, raw, "")
     _check_semantics(res, source, Path(base_dir))
     return Scenario(source, res, Path(base_dir).resolve())
@@ -384,9 +405,9 @@ def apply_overrides(raw: dict, overrides: list[str], source: str = "--set") -> d
                 if last:
                     node[part] = value
                 else:
-                    node = node.setdefault(part, {})
-                    if node is None:
-                        node = {}
+                    if node.get(part) is None:
+                        node[part] = {}
+                    node = node[part]
             else:
                 raise ScenarioError(source, key, f"{'.'.join(parts[:j])} is not a mapping or list")
     return raw

@@ -73,7 +73,7 @@ class Scene:
     keypoint_part: np.ndarray  # (K,)
     object_names: list[str]
     object_body_ids: np.ndarray  # (O,)
-    object_local_corners: np.ndarray  # (O, 8, 3) bounding box corners in the object frame
+    object_geoms: list  # per object, the ids of all its geoms (any body of the object)
     extras: dict = field(default_factory=dict)
 
     @property
@@ -114,13 +114,21 @@ def _add_box(parent, name, half, pos, rgba, quat=None, material=None, **kw):
 
 
 def rig_from_scenario(scn: Scenario) -> StereoRig:
+    """The scenario's stereo rig; raises ScenarioError for a rig that cannot be rendered."""
     r = scn["rig"]
     try:
         world_from_rig = look_at(r["position_m"], r["look_at_m"])
-        return make_stereo_rig(world_from_rig, r["size_px"], r["focal_px"], r["baseline_m"], r["distortion"],
-                               r["principal_offset_px"], r["toe_in_deg"])
+        rig = make_stereo_rig(world_from_rig, r["size_px"], r["focal_px"], r["baseline_m"], r["distortion"],
+                              r["principal_offset_px"], r["toe_in_deg"])
     except ValueError as e:
         raise ScenarioError(scn.source, "rig", str(e)) from None
+    for cam in rig.cameras:
+        try:
+            render_camera_for(cam)
+        except ValueError as e:
+            raise ScenarioError(scn.source, "rig.distortion", f"{e} (with size_px, focal_px and principal_offset_px "
+                                f"as given)") from None
+    return rig
 
 
 def build_scene(scn: Scenario) -> Scene:
@@ -314,9 +322,12 @@ def build_scene(scn: Scenario) -> Scene:
     site_ids = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, n) for n in kp_names], np.int64)
     kp_part = np.array([part_names.index(p) for p in kp_part_names], np.int32)
     cam_ids = tuple(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, c.name) for c in rig.cameras)
-    corners = np.stack([_body_local_box(model, b) for b in obj_body_ids]) if obj_body_ids else np.zeros((0, 8, 3))
+    obj_geoms = [np.flatnonzero(model.body_rootid[model.geom_bodyid] == b) for b in obj_body_ids]
+    for i, g in enumerate(obj_geoms):
+        if not len(g):
+            raise ScenarioError(scn.source, f"objects[{i}].file", f"object {object_names[i]} has no geoms")
     return Scene(scn, spec, model, rig, cam_ids, part_names, geom_part, kp_names, site_ids, kp_part,
-                 object_names, np.array(obj_body_ids, np.int64), corners, extras)
+                 object_names, np.array(obj_body_ids, np.int64), obj_geoms, extras)
 
 
 def _root_body_name(model, object_name: str) -> str:
@@ -325,20 +336,3 @@ def _root_body_name(model, object_name: str) -> str:
         if n.startswith(object_name + "/") and model.body_parentid[b] == 0:
             return n.split("/", 1)[1]
     raise RuntimeError(f"object {object_name} has no body")
-
-
-def _body_local_box(model, body_id: int) -> np.ndarray:
-    """(8, 3) corners of the axis-aligned box (in the body frame) around the body's geoms."""
-    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
-    for g in range(model.ngeom):
-        if model.geom_bodyid[g] != body_id:
-            continue
-        # geom_aabb: centre and half sizes in the geom frame
-        c, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, model.geom_quat[g])
-        R = R.reshape(3, 3)
-        for s in np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3):
-            p = model.geom_pos[g] + R @ (c + s * half)
-            lo, hi = np.minimum(lo, p), np.maximum(hi, p)
-    return np.array(np.meshgrid([lo[0], hi[0]], [lo[1], hi[1]], [lo[2], hi[2]])).T.reshape(-1, 3)

@@ -29,9 +29,9 @@ import numpy as np
 import scipy.special
 
 from . import groundtruth
-from .dataset import SequenceWriter
+from .dataset import SequenceWriter, sha256
 from .render import View, gl_backend, make_renderer
-from .scene import Scene, build_scene, rng_stream
+from .scene import OBJECTS_DIR, Scene, build_scene, rng_stream
 
 _WARNINGS = [w for w in mujoco.mjtWarning.__members__.values() if w.name != "mjNWARNING"]
 _last_warning: list[str] = []
@@ -185,6 +185,9 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
         "part_names": scene.part_names,
         "visibility_tol_m": groundtruth.VISIBILITY_TOL_M,
         "scene_extras": scene.extras,
+        "object_files": {o["name"]: {"path": str(p), "sha256": sha256(p)} for o, p in
+                         ((o, Path(o["file"]) if o["type"] == "mjcf" else OBJECTS_DIR / f"{o['type']}.xml")
+                          for o in scn["objects"])},
         "resumed_frames": resumed,
     }
     json.dumps(meta)  # fail before publishing if anything is not serialisable

@@ -14,7 +14,7 @@ from sim.camera import (GRASP_LAB, ROBOT_HEAD, Camera, camera_from_mujoco, camer
 def preset_rig(preset):
     T = look_at([-1.0, 0.2, 1.3], [0.1, 0.0, 0.8])
     return make_stereo_rig(T, preset["size_px"], preset["focal_px"], preset["baseline_m"], preset["distortion"],
-                           preset["principal_offset_px"], preset["toe_in_deg"] + 2.0)
+                           preset["principal_offset_px"], 2.0)
 
 
 def points_in_view(cam, rng, n=500, zmin=0.5, zmax=4.0):
@@ -155,3 +155,33 @@ def test_invalid_cameras_raise():
         look_at([0, 0, 1], [0, 0, 0])
     with pytest.raises(ValueError, match="coincide"):
         look_at([0, 0, 1], [0, 0, 1])
+
+
+def test_points_beyond_the_lens_fold_are_not_imaged():
+    cam = preset_rig(ROBOT_HEAD).left
+    assert 1.0 < cam.max_radius < 3.0  # the polynomial of the preset turns around near 60 degrees
+    # a point 66 degrees off axis: OpenCV's polynomial folds it back into the image
+    ang = np.radians(66)
+    pc = np.array([[np.sin(ang), 0, np.cos(ang)]])
+    X = pc @ cam.world_from_cam[:3, :3].T + cam.world_from_cam[:3, 3]
+    rvec, tvec = cam.rvec_tvec()
+    folded, _ = cv2.projectPoints(X, rvec, tvec, cam.K, cam.dist)
+    assert 0 <= folded[0, 0, 0] < cam.width  # what the bare polynomial would claim
+    uv, _ = cam.project(X)
+    assert np.isnan(uv).all() and not cam.in_image(uv).any()
+    with pytest.raises(ValueError, match="folds back"):
+        Camera("wide", np.array([[250.0, 0, 319.5], [0, 250, 239.5], [0, 0, 1]]), cam.dist, np.eye(4), (640, 480)).check_lens()
+
+
+def test_converging_pair_centres_the_look_at_point(tmp_path):
+    from sim import scenario
+    from sim.scene import rig_from_scenario
+
+    doc = {"schema_version": 1, "name": "c", "duration_s": 0.1,
+           "rig": {"preset": "grasp-lab", "position_m": [-0.95, 0, 1.3], "look_at_m": [0, 0, 0.8]}}
+    scn = scenario.resolve(doc, "c", tmp_path)
+    rig = rig_from_scenario(scn)
+    for cam in rig.cameras:
+        uv, _ = cam.project(np.array([[0, 0, 0.8]]))
+        # the look-at point lies on both optical axes: it projects to the principal point
+        assert np.allclose(uv[0], cam.K[:2, 2], atol=1e-9)

@@ -217,3 +217,41 @@ def test_format_md_example_runs(robot_head_seq, capsys):
     exec(compile(code, "FORMAT.md", "exec"), {})
     a, b = capsys.readouterr().out.split()
     assert a == b and int(a) > 0
+
+
+def test_stale_manifest_from_a_crash_before_rename(tmp_path, tiny):
+    import shutil
+
+    tiny["duration_s"] = 0.05
+    done = gen(tmp_path, tiny, "z")
+    # a run that died after writing its manifest but before renaming the folder leaves this
+    shutil.copytree(done, tmp_path / ".z2.partial")
+    out = gen(tmp_path, tiny, "z2")
+    assert verify(out) == []
+
+
+def test_object_box_covers_geoms_on_child_bodies(tmp_path, tiny):
+    (tmp_path / "twig.xml").write_text(
+        "<mujoco><worldbody><body name='twig'><freejoint/><body name='leaf' pos='0 0 0.05'>"
+        "<geom type='box' size='0.04 0.04 0.04'/></body></body></worldbody></mujoco>")
+    tiny["objects"] = [{"type": "mjcf", "name": "twig", "file": "twig.xml", "position_m": [0, 0, 0.8]}]
+    tiny["duration_s"] = 0.05
+    d = gen(tmp_path, tiny, "t")
+    seq = Sequence(d)
+    gt = seq.groundtruth
+    box = gt["object_box_px"][0, 0, 0]
+    pbox = gt["part_bbox_px"][0, 0, list(gt["part_names"]).index("twig")]
+    assert np.isfinite(box).all()
+    # the projected geom box encloses the rendered pixels (to half a pixel)
+    assert box[0] <= pbox[0] + 0.5 and box[1] <= pbox[1] + 0.5 and box[2] >= pbox[2] - 0.5 and box[3] >= pbox[3] - 0.5
+    seq.close()
+
+
+@pytest.mark.parametrize("damage", ["calib.yaml", "groundtruth.npz", "meta.json"])
+def test_damaged_sequence_is_a_one_line_error(tmp_path, tiny, damage):
+    tiny["duration_s"] = 0.05
+    d = gen(tmp_path, tiny, "dmg")
+    (d / damage).write_bytes(b"\x00garbage{")
+    r = subprocess.run([sys.executable, "-m", "sim.cli", "info", str(d)], cwd=REPO, capture_output=True, text=True)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.startswith("grasp-testbed: error: ") and damage in r.stderr

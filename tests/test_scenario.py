@@ -143,3 +143,50 @@ def test_broken_object_model_names_the_field(tmp_path, tiny):
     r = run_cli("generate", p, "-o", tmp_path / "out")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     assert f"{p}: objects[0].file: cannot load MJCF" in r.stderr
+
+
+def test_each_field_draws_from_its_own_stream(tmp_path, tiny):
+    p = write_scenario(tmp_path / "s.yaml", tiny)
+    a = scenario.load(p)
+    b = scenario.load(p, overrides=["rig.baseline_m={uniform: [0.1, 0.3]}"])
+    assert 0.1 <= b["rig"]["baseline_m"] <= 0.3
+    # making the baseline random leaves the object's draw where it was
+    assert a["objects"][0]["position_m"] == b["objects"][0]["position_m"]
+
+
+def test_override_into_an_empty_section(tmp_path, tiny):
+    tiny["noise"] = None
+    p = write_scenario(tmp_path / "s.yaml", tiny)
+    assert scenario.load(p, overrides=["noise.pixel_sigma=20"])["noise"]["pixel_sigma"] == 20.0
+
+
+@pytest.mark.parametrize("name,words", [("none", "reserved"), ("clutter", "reserved"), ("cupA\n", "not a valid name")])
+def test_object_names_cannot_shadow_scene_parts(tmp_path, tiny, name, words):
+    tiny["objects"][0]["name"] = name
+    with pytest.raises(ScenarioError, match=words) as e:
+        scenario.load(write_scenario(tmp_path / "s.yaml", tiny))
+    assert e.value.field == "objects[0].name"
+
+
+def test_lens_that_folds_inside_the_image_is_refused(tmp_path, tiny):
+    from sim.scene import build_scene
+
+    tiny["rig"].update(preset="robot-head", size_px=[640, 480], focal_px=250.0)
+    scn = scenario.load(write_scenario(tmp_path / "s.yaml", tiny))
+    with pytest.raises(ScenarioError, match="folds back") as e:
+        build_scene(scn)
+    assert e.value.field == "rig.distortion"
+
+
+def test_resolved_object_file_is_absolute_and_reruns(tmp_path, tiny):
+    sub = tmp_path / "models"
+    sub.mkdir()
+    (sub / "ball.xml").write_text("<mujoco><worldbody><body name='ball'><freejoint/>"
+                                  "<geom type='sphere' size='0.03'/></body></worldbody></mujoco>")
+    tiny["objects"] = [{"type": "mjcf", "file": "models/ball.xml", "position_m": [0, 0, 1]}]
+    s = scenario.load(write_scenario(tmp_path / "s.yaml", tiny))
+    assert s["objects"][0]["file"] == str((sub / "ball.xml").resolve())
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    again = scenario.load(write_scenario(elsewhere / "resolved.yaml", s.to_yaml()))
+    assert again.resolved == s.resolved
