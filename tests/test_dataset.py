@@ -198,7 +198,8 @@ def test_reader_iterates_frames(robot_head_seq):
     seq.close()
 
 
-def test_physics_failure_names_scenario_and_time(tmp_path, tiny):
+def test_physics_failure_names_scenario_and_time(tmp_path, tiny, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo appends warnings to MUJOCO_LOG.TXT in the working folder
     scn = scenario.load(write_scenario(tmp_path / "boom.yaml", tiny))
     sim = Simulation(build_scene(scn))
     sim.step(10)
