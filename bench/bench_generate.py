@@ -131,7 +131,7 @@ def write_report(path: Path, results, frames, repeats):
         f"- OpenGL: {gl_renderer()} (MUJOCO_GL={os.environ.get('MUJOCO_GL', 'egl')})",
         "- Job: the demo scenario `scenarios/demo/drop_objects.yaml` at 640x480, both cameras, RGB + depth + "
         f"part ids as PNG plus ground truth, written to disk; {frames} stereo frames; best of {repeats} runs per row, "
-        "each in a fresh process. Rendering runs on the main thread, PNG encoding on two writer threads.",
+        "each in a fresh process. The main thread steps the physics, draws and reads back both views and computes the geometric ground truth; two writer threads decode the buffers, apply the lens and noise, compute the image-space ground truth and encode the PNGs.",
         "",
         "## Generation speed (stereo frames per second)",
         "",
@@ -148,7 +148,7 @@ def write_report(path: Path, results, frames, repeats):
         "",
         "## Time per stereo frame by stage (ms)",
         "",
-        "| backend | quality | physics | render (2 views, with lens remap and noise) | ground truth | encode + write (writer threads) | main thread waiting for writers | finish (npz, manifest) per job | MB per frame |",
+        "| backend | quality | physics | render: GL draw + read-back, 2 views | geometric ground truth | writer threads: develop, noise, image truth, PNG encode, write | main thread waiting for writers | finish (npz, manifest) per job | MB per frame |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in results:
@@ -158,9 +158,10 @@ def write_report(path: Path, results, frames, repeats):
     goal = next(r for r in results if r["backend"] == "mujoco" and r["quality"] == "fast")
     lines += [
         "",
-        "Encoding runs on two threads while the main thread renders, so the stage times of a row add up to more "
-        "than its wall time per frame. 'Main thread waiting' is time the renderer sat idle because the writers "
-        "were behind: where it is large, encoding, not rendering, limits the rate.",
+        "The writer threads work while the main thread renders the next frame, so the stage times of a row add up "
+        "to more than its wall time per frame. 'Main thread waiting' is time the renderer sat idle because the "
+        "writers were behind: where it is large, the writers, not rendering, limit the rate. The pyrender backend "
+        "has no separate read-back step, so its whole rendering counts as 'render'.",
         "",
         f"Goal (issue 2): at least 15 stereo frames per second with the default MuJoCo backend. Reached: "
         f"{goal['fps_total']:.1f} fps for the whole job, {goal['fps_loop']:.1f} fps in the frame loop.",

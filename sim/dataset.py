@@ -64,13 +64,18 @@ def _atomic_write_bytes(path: Path, data: bytes):
     os.replace(tmp, path)
 
 
-#: zlib settings per image kind, measured on demo frames (bench/): level 1 with Huffman-only
-#: coding for noisy colour (14 ms, 300 KB at 640x480, against 18 ms and 386 KB for the default
-#: strategy), the 'filtered' strategy for smooth depth, run-length coding for part ids.
+#: zlib level, strategy and one fixed PNG row filter per image kind, measured on demo frames
+#: at 640x480 (fixing the filter skips libpng's per-row filter search, which costs more than
+#: the compression): noisy colour Huffman-only with the 'average' filter, 7 ms and 300 KB
+#: (libpng's defaults: 18 ms, 386 KB); smooth depth 'filtered' with 'sub', 2.5 ms and 60 KB;
+#: part ids run-length with 'up', 0.5 ms and 2 KB.
 PNG_PARAMS = {
-    "rgb": [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY],
-    "depth": [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_FILTERED],
-    "parts": [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE],
+    "rgb": [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
+            cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_AVG],
+    "depth": [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_FILTERED,
+              cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB],
+    "parts": [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE,
+              cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP],
 }
 
 
@@ -167,16 +172,18 @@ class SequenceWriter:
         self._pool = ThreadPoolExecutor(max_workers=workers)
         self._pending: list[Future] = []
         self.max_pending = 4 * workers
-        self.encode_s = 0.0  # encoding and writing time summed over worker threads
+        self.encode_s = 0.0  # develop, image truth, encode and write, summed over worker threads
         self.wait_s = 0.0  # time the caller waited for a free slot
         self._lock = threading.Lock()
 
     def frame_done(self, i: int) -> bool:
         return (self.partial / "gt" / f"{frame_name(i)}.npz").is_file()
 
-    def write_frame(self, i: int, views, gt: dict):
-        """Queue the images of frame ``i`` (one View per camera) and then its ground truth;
-        encoding runs on worker threads (OpenCV releases the GIL)."""
+    def write_frame(self, i: int, make):
+        """Queue frame ``i``: on a worker thread, ``make()`` returns ``(views, gt)`` (one View
+        per camera and the ground-truth dict), whose images are then written and, last, the
+        ground truth. OpenCV and NumPy release the GIL, so this overlaps the caller's
+        rendering."""
         t0 = time.perf_counter()
         still = []
         for f in self._pending:
@@ -188,10 +195,11 @@ class SequenceWriter:
         while len(self._pending) >= self.max_pending:
             self._pending.pop(0).result()
         self.wait_s += time.perf_counter() - t0
-        self._pending.append(self._pool.submit(self._write_frame, i, views, gt))
+        self._pending.append(self._pool.submit(self._write_frame, i, make))
 
-    def _write_frame(self, i, views, gt):
+    def _write_frame(self, i, make):
         t0 = time.perf_counter()
+        views, gt = make()
         self._write_frame_files(i, views, gt)
         with self._lock:
             self.encode_s += time.perf_counter() - t0

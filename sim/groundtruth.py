@@ -60,6 +60,16 @@ def static_truth(scene) -> dict:
 def frame_truth(scene, data, views, frame_index: int) -> dict:
     """Ground truth of one camera tick. ``views`` are the rendered :class:`sim.render.View`
     of each camera (None to skip image-space truth)."""
+    out = geometric_truth(scene, data, frame_index)
+    if views is not None:
+        image_truth(scene, out, views)
+    return out
+
+
+def geometric_truth(scene, data, frame_index: int) -> dict:
+    """The part of a tick's truth that comes from the simulator state and the cameras alone
+    (call it while ``data`` holds the tick's state). Image-space arrays are filled with
+    their 'absent' values until :func:`image_truth` runs."""
     m = scene.model
     out = {
         "frame_index": np.int64(frame_index),
@@ -79,11 +89,6 @@ def frame_truth(scene, data, views, frame_index: int) -> dict:
     uv_ideal = np.zeros((C, K, 2))
     z = np.zeros((C, K))
     inside = np.zeros((C, K), bool)
-    visible = np.zeros((C, K), bool)
-    unoccluded = np.zeros((C, K), bool)
-    rdepth = np.zeros((C, K), np.float32)
-    counts = np.zeros((C, P), np.int64)
-    boxes = np.full((C, P, 4), -1, np.int32)
     obox = np.full((C, len(ob), 4), np.nan)
     corners_w = _object_corners_world(scene, data)
     for c, cam in enumerate(scene.cameras):
@@ -94,32 +99,40 @@ def frame_truth(scene, data, views, frame_index: int) -> dict:
             cuv, cz = cam.project(corners)
             if len(corners) and (cz > 0).all() and np.isfinite(cuv).all():
                 obox[c, o] = (*cuv.min(axis=0), *cuv.max(axis=0))
-        if views is None:
-            continue
-        v = views[c]
-        counts[c], boxes[c] = part_stats(v.parts, P)
-        idx = np.flatnonzero(inside[c])
-        if len(idx):
-            col = np.clip(np.rint(uv[c, idx, 0]).astype(int), 0, cam.width - 1)
-            row = np.clip(np.rint(uv[c, idx, 1]).astype(int), 0, cam.height - 1)
-            d = v.depth_m[row, col]
-            rdepth[c, idx] = d
-            passes = (d == 0) | (z[c, idx] <= d + VISIBILITY_TOL_M)
-            visible[c, idx] = passes
-            unoccluded[c, idx] = passes | (v.parts[row, col] == scene.keypoint_part[idx])
     out.update({
         "keypoints_uv_px": uv,
         "keypoints_uv_undistorted_px": uv_ideal,
         "keypoints_depth_m": z,
         "keypoints_in_image": inside,
-        "keypoints_visible": visible,
-        "keypoints_unoccluded": unoccluded,
-        "keypoints_rendered_depth_m": rdepth,
-        "part_pixel_count": counts,
-        "part_bbox_px": boxes,
+        "keypoints_visible": np.zeros((C, K), bool),
+        "keypoints_unoccluded": np.zeros((C, K), bool),
+        "keypoints_rendered_depth_m": np.zeros((C, K), np.float32),
+        "part_pixel_count": np.zeros((C, P), np.int64),
+        "part_bbox_px": np.full((C, P, 4), -1, np.int32),
         "object_box_px": obox,
     })
     out.update(contacts(m, data, frame_index))
+    return out
+
+
+def image_truth(scene, out: dict, views) -> dict:
+    """Fill the image-space arrays of ``out`` (from :func:`geometric_truth`) from the rendered
+    views of its tick. Needs no simulator state, so it may run on another thread."""
+    P = len(scene.part_names)
+    for c, cam in enumerate(scene.cameras):
+        v = views[c]
+        out["part_pixel_count"][c], out["part_bbox_px"][c] = part_stats(v.parts, P)
+        idx = np.flatnonzero(out["keypoints_in_image"][c])
+        if not len(idx):
+            continue
+        uv, z = out["keypoints_uv_px"][c, idx], out["keypoints_depth_m"][c, idx]
+        col = np.clip(np.rint(uv[:, 0]).astype(int), 0, cam.width - 1)
+        row = np.clip(np.rint(uv[:, 1]).astype(int), 0, cam.height - 1)
+        d = v.depth_m[row, col]
+        out["keypoints_rendered_depth_m"][c, idx] = d
+        passes = (d == 0) | (z <= d + VISIBILITY_TOL_M)
+        out["keypoints_visible"][c, idx] = passes
+        out["keypoints_unoccluded"][c, idx] = passes | (v.parts[row, col] == scene.keypoint_part[idx])
     return out
 
 

@@ -161,6 +161,12 @@ class MujocoRenderer:
 
     def render(self, data, index: int) -> View:
         """Render camera ``index`` (0 left, 1 right) for the current ``data`` state."""
+        return self.develop(self.capture(data, index))
+
+    def capture(self, data, index: int) -> "_Capture":
+        """The GL part of :meth:`render`: draw and read back the raw buffers. Must run on the
+        thread that owns the renderer; :meth:`develop` may then run on any thread, which
+        lets generation overlap rendering with decoding and encoding."""
         if self._closed:
             raise RuntimeError("renderer is closed")
         lens = self.lenses[index]
@@ -184,25 +190,45 @@ class MujocoRenderer:
         ids = np.empty((h, w, 3), np.uint8)
         zbuf = np.empty((h, w), np.float32)
         mujoco.mjr_readPixels(ids, zbuf, rect, ctx)
-        parts = self._decode_ids(ids)
-        with np.errstate(divide="ignore"):
-            depth = (self._d / (zbuf.astype(np.float64) + self._c)).astype(np.float32)
-        depth[(depth >= self._zfar * 0.999) | (parts == 0)] = 0
-        rgb, depth, parts = np.flipud(rgb), np.flipud(depth), np.flipud(parts)
-        return lens.apply(np.ascontiguousarray(rgb), np.ascontiguousarray(depth), np.ascontiguousarray(parts))
+        return _Capture(index, rgb, ids, zbuf, self._id_table())
 
-    def _decode_ids(self, ids: np.ndarray) -> np.ndarray:
-        """Segmentation colours -> part ids. MuJoCo writes segid+1 of each scene geom as a
-        colour (red = low byte); scene geoms map to model geoms through objid."""
+    def develop(self, cap: "_Capture") -> View:
+        """Raw buffers -> :class:`View`: decode part ids, metric depth, flip to row 0 at the
+        top, and apply the lens. Pure NumPy/OpenCV; thread-safe."""
+        ids, lut = cap.ids, cap.lut
+        if len(lut) <= 256:
+            parts = lut[ids[..., 0]]
+        else:
+            seg = ids[..., 0].astype(np.int32) | (ids[..., 1].astype(np.int32) << 8)
+            parts = lut[np.minimum(seg, len(lut) - 1)]
+        with np.errstate(divide="ignore"):
+            depth = (self._d / (cap.zbuf.astype(np.float64) + self._c)).astype(np.float32)
+        depth[(depth >= self._zfar * 0.999) | (parts == 0)] = 0
+        rgb, depth, parts = np.flipud(cap.rgb), np.flipud(depth), np.flipud(parts)
+        return self.lenses[cap.index].apply(np.ascontiguousarray(rgb), np.ascontiguousarray(depth),
+                                            np.ascontiguousarray(parts))
+
+    def _id_table(self) -> np.ndarray:
+        """Segmentation colour -> part id for the scene just drawn. MuJoCo writes segid+1 of
+        each scene geom as a colour (red = low byte); scene geoms map to model geoms through
+        objid."""
         n = self._scn.ngeom
-        lut = np.zeros(max(n + 1, 256 * 256 if n >= 255 else 256), np.uint8)
+        lut = np.zeros(256 * 256 if n >= 255 else 256, np.uint8)
         for g in self._scn.geoms[:n]:
             if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.objid >= 0:
                 lut[g.segid + 1] = self._geom_part[g.objid]
-        if n < 255:
-            return lut[ids[..., 0]]
-        seg = ids[..., 0].astype(np.int32) | (ids[..., 1].astype(np.int32) << 8)
-        return lut[np.minimum(seg, len(lut) - 1)]
+        return lut
+
+
+@dataclass
+class _Capture:
+    """Raw MuJoCo buffers of one view (bottom row first), before :meth:`MujocoRenderer.develop`."""
+
+    index: int
+    rgb: np.ndarray
+    ids: np.ndarray
+    zbuf: np.ndarray
+    lut: np.ndarray
 
 
 def make_renderer(scene, backend: str = "mujoco", quality: str = "fast"):

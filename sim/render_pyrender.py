@@ -561,6 +561,14 @@ class PyrenderRenderer:
                 c = xpos[ids]
                 sc.fixed_bounds = np.array([np.min(c - r, 0), np.max(c + r, 0)])
 
+    def capture(self, data, index: int) -> View:
+        """Same interface as ``MujocoRenderer.capture``: pyrender does its work here."""
+        return self.render(data, index)
+
+    @staticmethod
+    def develop(view: View) -> View:
+        return view
+
     def render(self, data, index: int) -> View:
         """Render camera ``index`` (0 left, 1 right) for the current ``data`` state."""
         if self._closed:

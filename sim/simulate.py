@@ -119,6 +119,15 @@ def apply_noise(rgb: np.ndarray, noise: dict, seed: int, frame: int, cam: int) -
     return rgb
 
 
+def _develop(renderer, caps, gt, scene, scn, i):
+    """Worker-thread half of a frame: raw buffers -> views with noise, image-space truth."""
+    views = []
+    for c, cap in enumerate(caps):
+        v = renderer.develop(cap)
+        views.append(View(apply_noise(v.rgb, scn["noise"], scn.seed, i, c), v.depth_m, v.parts))
+    return views, groundtruth.image_truth(scene, gt, views)
+
+
 def versions() -> dict:
     import importlib.metadata as md
 
@@ -137,8 +146,9 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
     """Generate (or resume) the sequence of resolved scenario ``scn`` into ``out_dir``.
 
     ``progress(done, total)`` is called after each frame. ``stats``, when given, receives
-    per-stage seconds (physics, render, groundtruth, encode_write summed over writer threads,
-    write_wait, finish) and the frame counts. Returns the published folder.
+    per-stage seconds (main thread: physics, render (GL capture), groundtruth (geometric);
+    writer threads, summed: encode_write (develop buffers, noise, image truth, PNG encode,
+    write); write_wait, finish) and the frame counts. Returns the published folder.
     """
     out_dir = Path(out_dir)
     scene = build_scene(scn)
@@ -156,15 +166,12 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
                 t1 = time.perf_counter()
                 timing["physics_s"] += t1 - t0
                 if not writer.frame_done(i):
-                    views = []
-                    for c in range(len(scene.cameras)):
-                        v = renderer.render(sim.data, c)
-                        views.append(View(apply_noise(v.rgb, scn["noise"], scn.seed, i, c), v.depth_m, v.parts))
+                    caps = [renderer.capture(sim.data, c) for c in range(len(scene.cameras))]
                     t2 = time.perf_counter()
-                    gt = groundtruth.frame_truth(scene, sim.data, views, i)
+                    gt = groundtruth.geometric_truth(scene, sim.data, i)
                     timing["render_s"] += t2 - t1
                     timing["groundtruth_s"] += time.perf_counter() - t2
-                    writer.write_frame(i, views, gt)
+                    writer.write_frame(i, functools.partial(_develop, renderer, caps, gt, scene, scn, i))
                 if progress:
                     progress(i + 1, n)
                 t0 = time.perf_counter()
