@@ -68,7 +68,7 @@ def cmd_info(a):
     print(f"images     {', '.join(m['images'])}; renderer {m['render_backend']} ({m['render_quality']}), GL {m['gl_backend']}")
     print(f"objects    {', '.join(gt['object_names']) or '-'}")
     print(f"keypoints  {len(gt['keypoint_names'])}, parts {len(gt['part_names'])}, contacts {len(gt['contact_frame'])}")
-    print(f"versions   " + ", ".join(f"{k} {v}" for k, v in m["versions"].items() if k != "platform"))
+    print("versions   " + ", ".join(f"{k} {v}" for k, v in m["versions"].items() if k != "platform"))
     seq.close()
 
 

@@ -16,7 +16,7 @@ Clip planes and the depth buffer: the model's extent is fixed to 1 m so that zne
 and zfar = 50 m are exactly the values set here (see ../shared/NOTES.md).
 
 Randomness: the clutter layout and the procedural wall texture are drawn from generators
-derived from the scenario seed (streams 2 and 3, see :func:`sim.scenario` docs), and the
+derived from the scenario seed (streams 2 and 3 of :func:`rng_stream`), and the
 drawn clutter layout is returned in :attr:`Scene.extras` so it is stored with the sequence.
 """
 
@@ -261,7 +261,6 @@ def build_scene(scn: Scenario) -> Scene:
 
     # objects
     object_names, kp_names, kp_part_names = [], list(table_kps), ["table"] * len(table_kps)
-    corners_local = []
     for i, obj in enumerate(scn["objects"]):
         path = scn.object_file(i) if obj["type"] == "mjcf" else OBJECTS_DIR / f"{obj['type']}.xml"
         field_name = f"objects[{i}].file" if obj["type"] == "mjcf" else f"objects[{i}].type"
