@@ -54,7 +54,16 @@ def static_truth(scene) -> dict:
         "keypoint_names": np.array(scene.keypoint_names),
         "keypoint_part": scene.keypoint_part.astype(np.int32),
         "part_names": np.array(scene.part_names),
+        **_hand_static(scene),
     }
+
+
+def _hand_static(scene) -> dict:
+    if scene.hand is None:
+        return {}
+    from .hand.spec import JOINT_NAMES
+
+    return {"hand_joint_names": np.array(JOINT_NAMES), "hand_participant": np.int64(scene.hand.spec.participant)}
 
 
 def frame_truth(scene, data, views, frame_index: int) -> dict:
@@ -82,6 +91,11 @@ def geometric_truth(scene, data, frame_index: int) -> dict:
     ob = scene.object_body_ids
     out["object_pos_m"] = data.xpos[ob].copy()
     out["object_quat_wxyz"] = data.xquat[ob].copy()
+    if scene.hand is not None:
+        h = scene.hand
+        out["hand_joints_rad"] = data.qpos[h.qpos_adr].copy()
+        out["hand_palm_pos_m"] = data.xpos[h.palm_body].copy()
+        out["hand_palm_quat_wxyz"] = data.xquat[h.palm_body].copy()
     kp = data.site_xpos[scene.keypoint_site_ids].copy()
     out["keypoints_world_m"] = kp
     C, K, P = len(scene.cameras), len(kp), len(scene.part_names)

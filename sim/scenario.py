@@ -39,7 +39,7 @@ SCHEMA_VERSION = 1
 REQUIRED = object()
 OBJECT_TYPES = ("cup", "cylinder", "box", "matchbox", "mjcf")
 #: Part and body names the scene itself uses; objects may not take them.
-RESERVED_NAMES = ("none", "floor", "wall", "clutter", "table", "world")
+RESERVED_NAMES = ("none", "floor", "wall", "clutter", "table", "world", "hand")
 
 
 class ScenarioError(ValueError):
@@ -127,7 +127,13 @@ SCHEMA = {
     }, doc="table, background, lighting"),
     "objects": F("list", [], "objects placed in the scene", fields=OBJECT),
     "subject": F("section", fields={
-        "type": F("enum", "none", "who is in the scene (hand and humanoid subjects come with their models)", choices=("none",)),
+        "type": F("enum", "none", "who is in the scene: none, or hand (the 26-DOF hand of models/hand/)", choices=("none", "hand")),
+        "participant": F("int", 1, "synthetic participant 1..5 (1 is the nominal hand, the tracker's model)", 1, 5),
+        "position_m": _vec(3, [0.0, 0.0, 1.0], "hand frame origin (wrist end of the palm) in the world, m", -20, 20, random=True),
+        "euler_deg": _vec(3, [0.0, 0.0, 0.0], "hand orientation, intrinsic x-y-z Euler angles, degrees "
+                          "(hand frame: x to the fingers, y to the thumb, z out of the back)", -360, 360, random=True),
+        "posture": F("enum", "relaxed", "joint angles to start from: open, relaxed or fist", choices=("open", "relaxed", "fist")),
+        "joints_deg": F("mapping", {}, "joint angles (degrees) that replace the posture's, by joint name"),
     }),
     "noise": F("section", fields={
         "pixel_sigma": F("float", 0.0, "Gaussian pixel noise, sd in 8-bit grey levels", 0, 100),
@@ -235,6 +241,10 @@ class _Resolver:
             if not isinstance(value, (list, tuple)) or (f.length and len(value) != f.length):
                 self.fail(path, f"expected a list of {f.length} numbers, got {value!r}")
             return [self.number(f, x, f"{path}[{i}]") for i, x in enumerate(value)]
+        if k == "mapping":
+            if not isinstance(value, dict):
+                self.fail(path, f"expected a mapping of names to numbers, got {value!r}")
+            return {str(key): self.number(F("float"), v, f"{path}.{key}") for key, v in value.items()}
         if k == "rate":
             if isinstance(value, str):
                 try:
@@ -338,6 +348,23 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
     d = np.subtract(rig["look_at_m"], rig["position_m"])
     if np.linalg.norm(d[:2]) < 1e-6 * np.linalg.norm(d):
         fail("rig.look_at_m", "the rig cannot look straight up or down (its image 'down' is undefined)")
+    subj = res["subject"]
+    if subj["type"] == "hand":
+        from .hand.spec import JOINT_NAMES, HandSpecError, participant_spec
+
+        try:
+            limits = participant_spec(subj["participant"]).limits_rad
+        except HandSpecError as e:
+            fail("subject.participant", str(e))
+        for name, deg in subj["joints_deg"].items():
+            if name not in JOINT_NAMES:
+                fail(f"subject.joints_deg.{name}", f"no such hand joint (joints are DIGIT_DOF with DIGIT one of "
+                     "thumb, index, middle, ring, little and DOF one of abduction, flexion0, flexion1, flexion2)")
+            lo, hi = np.degrees(limits[JOINT_NAMES.index(name)])
+            if not lo - 1e-9 <= deg <= hi + 1e-9:
+                fail(f"subject.joints_deg.{name}", f"{deg:g} is outside the joint's range [{lo:g}, {hi:g}] degrees")
+    elif subj["joints_deg"]:
+        fail("subject.joints_deg", "joint angles need a subject of type hand")
     names = set()
     for i, obj in enumerate(res["objects"]):
         if obj["name"] is None:

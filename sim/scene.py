@@ -31,6 +31,10 @@ import mujoco
 import numpy as np
 
 from .camera import StereoRig, camera_to_mujoco, look_at, make_stereo_rig, render_camera_for
+from .hand.kinematics import BODY_NAMES
+from .hand.mjcf import hand_xml
+from .hand.postures import posture_rad
+from .hand.spec import JOINT_NAMES, load_spec, participant_spec
 from .scenario import Scenario, ScenarioError
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
@@ -75,10 +79,33 @@ class Scene:
     object_body_ids: np.ndarray  # (O,)
     object_geoms: list  # per object, the ids of all its geoms (any body of the object)
     extras: dict = field(default_factory=dict)
+    hand: "HandState | None" = None
 
     @property
     def cameras(self):
         return self.rig.cameras
+
+    def initialize(self, data):
+        """Put the model's initial state into ``data``: the hand's posture (joints and their
+        position actuators' targets) and its mocap target on the palm. Call before mj_forward."""
+        if self.hand is not None:
+            h = self.hand
+            data.qpos[h.qpos_adr] = h.initial_joints_rad
+            data.ctrl[h.actuator_ids] = h.initial_joints_rad
+            data.mocap_pos[h.mocap_id] = self.model.body_pos[h.palm_body]
+            data.mocap_quat[h.mocap_id] = self.model.body_quat[h.palm_body]
+
+
+@dataclass(frozen=True)
+class HandState:
+    """Where the hand lives in a compiled scene."""
+
+    spec: object  # the participant's sim.hand.spec.HandSpec
+    initial_joints_rad: np.ndarray  # (20,) JOINT_NAMES order
+    qpos_adr: np.ndarray  # (20,) qpos index of each joint
+    actuator_ids: np.ndarray  # (20,) position actuator of each joint
+    mocap_id: int  # the palm's drive target
+    palm_body: int
 
 
 def _texture(rng, size, c1, c2) -> np.ndarray:
@@ -113,6 +140,11 @@ def _add_box(parent, name, half, pos, rgba, quat=None, material=None, **kw):
     return g
 
 
+def hand_spec_for(scn: Scenario):
+    """The simulated hand of a scenario: its participant's (the tracker keeps the nominal)."""
+    return participant_spec(scn["subject"]["participant"])
+
+
 def rig_from_scenario(scn: Scenario) -> StereoRig:
     """The scenario's stereo rig; raises ScenarioError for a rig that cannot be rendered."""
     r = scn["rig"]
@@ -138,6 +170,7 @@ def build_scene(scn: Scenario) -> Scene:
     spec.modelname = scn.name
     spec.option.timestep = scn["physics_dt_s"]
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST  # stiff hand actuators
     spec.stat.extent = 1.0
     spec.stat.center = [0, 0, 0]
     spec.visual.map.znear, spec.visual.map.zfar = ZNEAR_M, ZFAR_M
@@ -286,6 +319,23 @@ def build_scene(scn: Scenario) -> Scene:
             kp_names.append(prefix + s)
             kp_part_names.append(obj["name"])
 
+    # the subject: the participant's hand, its palm welded to a mocap target at the given pose
+    hand = None
+    subj = scn["subject"]
+    if subj["type"] == "hand":
+        hand = hand_spec_for(scn)
+        child = mujoco.MjSpec.from_string(hand_xml(hand))
+        frame = world.add_frame()
+        frame.pos = list(subj["position_m"])
+        frame.quat = list(euler_xyz_to_quat(subj["euler_deg"]))
+        site_names = [s.name for s in child.sites]
+        spec.attach(child, prefix="hand/", frame=frame)
+        for body in BODY_NAMES:
+            parts[f"hand/{body}"] = []
+        for s_name in site_names:
+            kp_names.append("hand/" + s_name)
+            kp_part_names.append(None)  # the part of the site's body, filled in after compiling
+
     # stereo cameras (fixed, in the world); MuJoCo renders their distortion-free render cameras
     for cam, rcam in zip(rig.cameras, rcams):
         mj = camera_to_mujoco(rcam)
@@ -311,6 +361,10 @@ def build_scene(scn: Scenario) -> Scene:
         if gname in name_to_part:
             geom_part[gid] = name_to_part[gname]
             continue
+        body_name = model.body(model.geom_bodyid[gid]).name
+        if body_name in parts:  # bodies that are parts of their own (the hand's segments)
+            geom_part[gid] = part_names.index(body_name)
+            continue
         root = model.body_rootid[model.geom_bodyid[gid]]
         rname = model.body(root).name
         owner = rname.split("/", 1)[0]
@@ -319,14 +373,24 @@ def build_scene(scn: Scenario) -> Scene:
         geom_part[gid] = part_names.index(owner)
 
     site_ids = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, n) for n in kp_names], np.int64)
+    kp_part_names = [p if p is not None else model.body(model.site_bodyid[sid]).name
+                     for p, sid in zip(kp_part_names, site_ids)]
     kp_part = np.array([part_names.index(p) for p in kp_part_names], np.int32)
     cam_ids = tuple(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, c.name) for c in rig.cameras)
     obj_geoms = [np.flatnonzero(model.body_rootid[model.geom_bodyid] == b) for b in obj_body_ids]
     for i, g in enumerate(obj_geoms):
         if not len(g):
             raise ScenarioError(scn.source, f"objects[{i}].file", f"object {object_names[i]} has no geoms")
+    hand_state = None
+    if hand is not None:
+        q0 = posture_rad(subj["posture"], hand.limits_rad, subj["joints_deg"])
+        qadr = np.array([model.jnt_qposadr[model.joint(f"hand/{n}").id] for n in JOINT_NAMES])
+        act = np.array([model.actuator(f"hand/act_{n}").id for n in JOINT_NAMES])
+        hand_state = HandState(hand, q0, qadr, act, model.body("hand/hand_target").mocapid[0],
+                               model.body("hand/palm").id)
+        extras["hand"] = hand.summary() | {"nominal": load_spec().summary(), "initial_joints_rad": q0.tolist()}
     return Scene(scn, spec, model, rig, cam_ids, part_names, geom_part, kp_names, site_ids, kp_part,
-                 object_names, np.array(obj_body_ids, np.int64), obj_geoms, extras)
+                 object_names, np.array(obj_body_ids, np.int64), obj_geoms, extras, hand_state)
 
 
 def _root_body_name(model, object_name: str) -> str:

@@ -53,6 +53,7 @@ class Simulation:
         self.scene = scene
         self.model = scene.model
         self.data = mujoco.MjData(self.model)
+        scene.initialize(self.data)
         mujoco.set_mju_user_warning(_on_mujoco_warning)
         mujoco.mj_forward(self.model, self.data)
         self.steps = 0

@@ -37,7 +37,13 @@ BAD = [
     ("list expected", lambda d: d.update(objects={"type": "cup"}), "objects", "expected a list"),
     ("bool expected", lambda d: d["outputs"].update(rgb="yes") if "outputs" in d else d.update(outputs={"rgb": "yes"}),
      "outputs.rgb", "true or false"),
-    ("unsupported subject", lambda d: d.update(subject={"type": "hand"}), "subject.type", "not one of"),
+    ("unsupported subject", lambda d: d.update(subject={"type": "humanoid"}), "subject.type", "not one of"),
+    ("unknown participant", lambda d: d.update(subject={"type": "hand", "participant": 6}), "subject.participant", "out of range"),
+    ("unknown hand joint", lambda d: d.update(subject={"type": "hand", "joints_deg": {"index_twist": 3}}),
+     "subject.joints_deg.index_twist", "no such hand joint"),
+    ("joint beyond its limit", lambda d: d.update(subject={"type": "hand", "joints_deg": {"index_flexion1": 150}}),
+     "subject.joints_deg.index_flexion1", "outside the joint's range"),
+    ("joints without a hand", lambda d: d.update(subject={"joints_deg": {"index_flexion1": 10}}), "subject.joints_deg", "need a subject"),
 ]
 
 

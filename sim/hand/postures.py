@@ -1,0 +1,43 @@
+"""Named hand postures (joint angles in degrees, :data:`sim.hand.spec.JOINT_NAMES` order).
+
+``open``: digits straight, the thumb abducted away from the palm (the start posture of the
+grasp protocol, report section 3.3). ``relaxed``: the resting hand, digits slightly flexed
+[est]. ``fist``: every digit flexed close to its limit. Angles beyond a participant's limits
+are clipped to them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .spec import DIGITS, JOINT_NAMES
+
+_DEG = {
+    "open": {"thumb": (40, 0, 0, 0), "finger": (0, 0, 0, 0)},
+    "relaxed": {"thumb": (25, 15, 10, 10), "finger": (0, 20, 25, 10)},
+    "fist": {"thumb": (10, 45, 55, 70), "finger": (0, 85, 100, 70)},
+}
+#: finger splay (abduction, degrees) in the open posture, thumb side positive
+_SPLAY = {"index": 8, "middle": 0, "ring": -6, "little": -14}
+
+
+def posture_deg(name: str) -> dict:
+    """Joint name -> angle in degrees for a named posture."""
+    if name not in _DEG:
+        raise ValueError(f"unknown posture {name!r} (one of {', '.join(_DEG)})")
+    out = {}
+    for d in DIGITS:
+        vals = list(_DEG[name]["thumb" if d == "thumb" else "finger"])
+        if d != "thumb" and name == "open":
+            vals[0] = _SPLAY[d]
+        for j, v in zip(("abduction", "flexion0", "flexion1", "flexion2"), vals):
+            out[f"{d}_{j}"] = float(v)
+    return out
+
+
+def posture_rad(name: str, limits_rad, overrides_deg: dict | None = None) -> np.ndarray:
+    """(20,) radians: the named posture, ``overrides_deg`` applied, clipped to the limits."""
+    deg = posture_deg(name)
+    deg.update(overrides_deg or {})
+    q = np.radians([deg[n] for n in JOINT_NAMES])
+    return np.clip(q, limits_rad[:, 0], limits_rad[:, 1])

@@ -1,0 +1,76 @@
+"""A hand subject in a generated sequence: joint truth, per-segment parts, kinematic consistency."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from conftest import TINY, write_scenario
+from sim import scenario
+from sim.dataset import Sequence
+from sim.hand.kinematics import BODY_NAMES, POINT_NAMES, forward_kinematics
+from sim.hand.spec import participant_spec
+from sim.simulate import generate
+
+
+@pytest.fixture(scope="module")
+def hand_seq(tmp_path_factory):
+    doc = copy.deepcopy(TINY)
+    doc["objects"] = [{"type": "cup", "position_m": [0.12, 0.0, 0.75]}]
+    doc["rig"].update(size_px=[200, 150], focal_px=400.0, look_at_m=[-0.05, 0.05, 0.82])
+    doc["subject"] = {"type": "hand", "participant": 3, "position_m": [-0.12, 0.06, 0.82], "euler_deg": [180, 0, 0],
+                      "posture": "relaxed", "joints_deg": {"index_flexion1": 40}}
+    doc["duration_s"] = 0.3
+    tmp = tmp_path_factory.mktemp("hand")
+    p = write_scenario(tmp / "hand.yaml", doc)
+    return generate(scenario.load(p), tmp / "seq", log=lambda s: None)
+
+
+def test_joint_truth_within_limits_and_posture_held(hand_seq):
+    seq = Sequence(hand_seq)
+    gt = seq.groundtruth
+    spec = participant_spec(3)
+    q = gt["hand_joints_rad"]
+    assert q.shape == (len(seq), 20) and int(gt["hand_participant"]) == 3
+    lim = spec.limits_rad
+    assert (q >= lim[:, 0] - 1e-3).all() and (q <= lim[:, 1] + 1e-3).all()  # MuJoCo limits are soft: 1 mrad
+    names = list(gt["hand_joint_names"])
+    # the position actuators hold the requested angle against gravity to within 1 degree
+    assert abs(np.degrees(q[-1, names.index("index_flexion1")]) - 40) < 1.0
+    # the mocap weld holds the palm where the scenario put it (to 1 mm)
+    assert np.abs(gt["hand_palm_pos_m"] - [-0.12, 0.06, 0.82]).max() < 1e-3
+    seq.close()
+
+
+def test_keypoints_follow_the_spec_kinematics(hand_seq):
+    """Joint centres in the ground truth = NumPy forward kinematics of the stored angles and
+    palm pose, from the participant's spec alone."""
+    seq = Sequence(hand_seq)
+    gt = seq.groundtruth
+    spec = participant_spec(3)
+    names = list(gt["keypoint_names"])
+    idx = [names.index(f"hand/{p}") for p in POINT_NAMES]
+    for f in range(len(seq)):
+        W = np.eye(4)
+        w, x, y, z = gt["hand_palm_quat_wxyz"][f]
+        W[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+        W[:3, 3] = gt["hand_palm_pos_m"][f]
+        fk = forward_kinematics(spec, gt["hand_joints_rad"][f], W)
+        assert np.abs(fk["points"] - gt["keypoints_world_m"][f][idx]).max() < 1e-9
+    seq.close()
+
+
+def test_every_segment_is_a_part_with_pixels(hand_seq):
+    seq = Sequence(hand_seq)
+    gt = seq.groundtruth
+    parts = list(gt["part_names"])
+    for b in BODY_NAMES:
+        assert f"hand/{b}" in parts
+    counts = gt["part_pixel_count"][-1, 0]
+    seen = [b for b in BODY_NAMES if counts[parts.index(f"hand/{b}")] > 0]
+    assert "palm" in seen and len(seen) >= 10, seen
+    img = seq.image("left", "parts", len(seq) - 1)
+    assert np.array_equal(np.bincount(img.ravel(), minlength=len(parts)), counts)
+    seq.close()
