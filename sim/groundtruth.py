@@ -63,7 +63,10 @@ def _hand_static(scene) -> dict:
         return {}
     from .hand.spec import JOINT_NAMES
 
-    return {"hand_joint_names": np.array(JOINT_NAMES), "hand_participant": np.int64(scene.hand.spec.participant)}
+    from .hand.sensors import SENSOR_NAMES
+
+    return {"hand_joint_names": np.array(JOINT_NAMES), "hand_participant": np.int64(scene.hand.spec.participant),
+            "sensor_names": np.array(SENSOR_NAMES)}
 
 
 def frame_truth(scene, data, views, frame_index: int) -> dict:
@@ -202,7 +205,24 @@ def contacts(model, data, frame_index: int) -> dict:
     }
 
 
-PER_FRAME_FLAT = ("contact_frame", "contact_bodies", "contact_pos_m", "contact_normal", "contact_normal_force_n")
+def sensor_truth(samples, frame_index: int) -> dict:
+    """The tracker-sensor samples since the previous camera tick, up to and including this
+    tick's (which triggers the cameras): truth and the noisy 'measured' stream."""
+    k = np.array([s[0] for s in samples], np.int64)
+    return {
+        "sensor_sample": k,
+        "sensor_time_s": np.array([s[1] for s in samples]),
+        "sensor_frame": np.full(len(k), -1, np.int64) if not len(k) else np.where(k == k.max(), frame_index, -1),
+        "sensor_pos_m": np.array([s[2] for s in samples]).reshape(-1, 8, 3),
+        "sensor_quat_wxyz": np.array([s[3] for s in samples]).reshape(-1, 8, 4),
+        "sensor_measured_pos_m": np.array([s[4] for s in samples]).reshape(-1, 8, 3),
+        "sensor_measured_quat_wxyz": np.array([s[5] for s in samples]).reshape(-1, 8, 4),
+    }
+
+
+PER_FRAME_FLAT = ("contact_frame", "contact_bodies", "contact_pos_m", "contact_normal", "contact_normal_force_n",
+                  "sensor_sample", "sensor_time_s", "sensor_frame", "sensor_pos_m", "sensor_quat_wxyz",
+                  "sensor_measured_pos_m", "sensor_measured_quat_wxyz")
 
 
 def stack(frames: list[dict], static: dict) -> dict:

@@ -117,6 +117,8 @@ SCHEMA = {
     "seed": F("int", 0, "the only seed: every random value is drawn from it", 0, 2**63 - 1),
     "duration_s": F("float", REQUIRED, "simulated duration, s", 0, 3600, lo_open=True),
     "camera_fps": F("rate", 30, "camera frame rate, Hz", 0, 1000, lo_open=True),
+    "sensor_hz": F("rate", 240, "tracker sensor rate with a hand subject (the report's Polhemus: 240 Hz); the camera "
+                   "period must be a whole number of sensor periods", 0, 10000, lo_open=True),
     "physics_dt_s": F("rate", "1/960", "physics time step, s (a number or a fraction like 1/960)", 0, 0.05, lo_open=True),
     "rig": F("section", fields=RIG, doc="the stereo rig"),
     "scene": F("section", fields={
@@ -312,6 +314,12 @@ class Scenario:
     def steps_per_frame(self) -> int:
         return int(round(1.0 / (self["camera_fps"] * self["physics_dt_s"])))
 
+    @property
+    def steps_per_sample(self) -> int:
+        """Physics steps per tracker-sensor sample (the camera triggers every
+        ``steps_per_frame // steps_per_sample``-th sample)."""
+        return int(round(1.0 / (self["sensor_hz"] * self["physics_dt_s"])))
+
     def object_file(self, index: int) -> Path:
         return (self.base_dir / self["objects"][index]["file"]).resolve()
 
@@ -327,6 +335,14 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
     if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
         fail("physics_dt_s", f"the camera period 1/{res['camera_fps']:g} s must be a whole number of physics steps "
              f"(it is {ratio:.4g} steps of {res['physics_dt_s']:.6g} s)")
+    per_sample = 1.0 / (res["sensor_hz"] * res["physics_dt_s"])
+    per_frame = res["sensor_hz"] / res["camera_fps"]
+    if abs(per_sample - round(per_sample)) > 1e-6 or round(per_sample) < 1:
+        fail("sensor_hz", f"the sensor period 1/{res['sensor_hz']:g} s must be a whole number of physics steps "
+             f"(it is {per_sample:.4g} steps of {res['physics_dt_s']:.6g} s)")
+    if abs(per_frame - round(per_frame)) > 1e-6 or round(per_frame) < 1:
+        fail("sensor_hz", f"the camera must trigger on a sensor sample: {res['sensor_hz']:g} Hz is not a whole "
+             f"multiple of {res['camera_fps']:g} fps")
     if res["duration_s"] * res["camera_fps"] < 1 - 1e-9:
         fail("duration_s", "shorter than one camera frame")
     rig = res["rig"]

@@ -34,6 +34,7 @@ from .camera import StereoRig, camera_to_mujoco, look_at, make_stereo_rig, rende
 from .hand.kinematics import BODY_NAMES
 from .hand.mjcf import hand_xml
 from .hand.postures import posture_rad
+from .hand.sensors import SENSOR_NAMES
 from .hand.spec import JOINT_NAMES, load_spec, participant_spec
 from .scenario import Scenario, ScenarioError
 
@@ -106,6 +107,7 @@ class HandState:
     actuator_ids: np.ndarray  # (20,) position actuator of each joint
     mocap_id: int  # the palm's drive target
     palm_body: int
+    sensor_site_ids: np.ndarray  # (8,) sites of the tracker sensors, SENSOR_NAMES order
 
 
 def _texture(rng, size, c1, c2) -> np.ndarray:
@@ -386,8 +388,9 @@ def build_scene(scn: Scenario) -> Scene:
         q0 = posture_rad(subj["posture"], hand.limits_rad, subj["joints_deg"])
         qadr = np.array([model.jnt_qposadr[model.joint(f"hand/{n}").id] for n in JOINT_NAMES])
         act = np.array([model.actuator(f"hand/act_{n}").id for n in JOINT_NAMES])
+        sensor_ids = np.array([model.site(f"hand/sensor_{n}").id for n in SENSOR_NAMES])
         hand_state = HandState(hand, q0, qadr, act, model.body("hand/hand_target").mocapid[0],
-                               model.body("hand/palm").id)
+                               model.body("hand/palm").id, sensor_ids)
         extras["hand"] = hand.summary() | {"nominal": load_spec().summary(), "initial_joints_rad": q0.tolist()}
     return Scene(scn, spec, model, rig, cam_ids, part_names, geom_part, kp_names, site_ids, kp_part,
                  object_names, np.array(obj_body_ids, np.int64), obj_geoms, extras, hand_state)

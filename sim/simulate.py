@@ -29,6 +29,7 @@ import numpy as np
 import scipy.special
 
 from . import groundtruth
+from .hand import sensors
 from .dataset import SequenceWriter, sha256
 from .render import View, gl_backend, make_renderer
 from .scene import OBJECTS_DIR, Scene, build_scene, rng_stream
@@ -80,16 +81,29 @@ class Simulation:
             if np.abs(d.qvel).max(initial=0) > 1e4:
                 self._fail(f"a velocity reached {np.abs(d.qvel).max():.3g}; the physics diverged")
 
-    def frames(self, n_frames: int, steps_per_frame: int):
+    def frames(self, n_frames: int, steps_per_frame: int, steps_per_sample: int | None = None, on_sample=None):
         """Yield frame indices with ``self.data`` at each camera tick.
+
+        With ``on_sample``, ``on_sample(k)`` is called at every sensor sample ``k`` (every
+        ``steps_per_sample`` steps, sample 0 at t = 0, after ``mj_kinematics`` so positions
+        match ``qpos``), before the frame whose tick it shares is yielded.
 
         ``mj_step`` leaves positions, contacts and forces computed for the state *before* its
         integration; ``mj_forward`` at each tick makes every derived quantity (body and site
         poses, contacts, contact forces, what the renderer draws) match ``qpos`` at
         ``data.time``."""
+        per = steps_per_sample or steps_per_frame
+        sample = 0
+        if on_sample:
+            on_sample(0)
         for i in range(n_frames):
             if i:
-                self.step(steps_per_frame)
+                for _ in range(steps_per_frame // per):
+                    self.step(per)
+                    sample += 1
+                    if on_sample:
+                        mujoco.mj_kinematics(self.model, self.data)
+                        on_sample(sample)
                 mujoco.mj_forward(self.model, self.data)
             yield i
 
@@ -160,19 +174,29 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
     if resumed:
         log(f"resuming {out_dir}: {resumed} of {n} frames already written")
     sim = Simulation(scene)
+    sensor_buf: list = []
+    on_sample = None
+    if scene.hand is not None:
+        def on_sample(k):
+            pos, quat = sensors.read_sensors(sim.data, scene.hand.sensor_site_ids)
+            mpos, mquat = sensors.measure(pos, quat, rng_stream(scn.seed, 4, k))
+            sensor_buf.append((k, sim.data.time, pos, quat, mpos, mquat))
     try:
         with make_renderer(scene, scn["render"]["backend"], scn["render"]["quality"]) as renderer:
             t0 = time.perf_counter()
-            for i in sim.frames(n, spf):
+            for i in sim.frames(n, spf, scn.steps_per_sample, on_sample):
                 t1 = time.perf_counter()
                 timing["physics_s"] += t1 - t0
                 if not writer.frame_done(i):
                     caps = [renderer.capture(sim.data, c) for c in range(len(scene.cameras))]
                     t2 = time.perf_counter()
                     gt = groundtruth.geometric_truth(scene, sim.data, i)
+                    if scene.hand is not None:
+                        gt.update(groundtruth.sensor_truth(sensor_buf, i))
                     timing["render_s"] += t2 - t1
                     timing["groundtruth_s"] += time.perf_counter() - t2
                     writer.write_frame(i, functools.partial(_develop, renderer, caps, gt, scene, scn, i))
+                sensor_buf.clear()
                 if progress:
                     progress(i + 1, n)
                 t0 = time.perf_counter()

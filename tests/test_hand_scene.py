@@ -74,3 +74,36 @@ def test_every_segment_is_a_part_with_pixels(hand_seq):
     img = seq.image("left", "parts", len(seq) - 1)
     assert np.array_equal(np.bincount(img.ravel(), minlength=len(parts)), counts)
     seq.close()
+
+
+def test_sensor_stream_is_240_hz_and_triggers_the_cameras(hand_seq):
+    seq = Sequence(hand_seq)
+    gt = seq.groundtruth
+    k, t = gt["sensor_sample"], gt["sensor_time_s"]
+    n = len(seq)
+    assert k.tolist() == list(range(8 * (n - 1) + 1))  # every sample from t = 0 to the last frame
+    # on one clock: sample k at k / 240 s (MuJoCo's running sum of the step: 1e-12 s)
+    assert np.abs(t - k / 240.0).max() < 1e-12
+    trig = np.flatnonzero(gt["sensor_frame"] >= 0)
+    assert k[trig].tolist() == [8 * i for i in range(n)] and gt["sensor_frame"][trig].tolist() == list(range(n))
+    assert np.array_equal(t[trig], gt["time_s"])
+    # at a trigger the sensor truth is the keypoint of the same site in that frame
+    names = list(gt["keypoint_names"])
+    idx = [names.index(f"hand/sensor_{s}") for s in gt["sensor_names"]]
+    assert np.array_equal(gt["sensor_pos_m"][trig], gt["keypoints_world_m"][:, idx])
+    # the measured stream: Liberty-like noise, 0.76 mm RMS overall (Monte-Carlo: 8 x 17 x 3 draws)
+    err = gt["sensor_measured_pos_m"] - gt["sensor_pos_m"]
+    rms = np.sqrt((err ** 2).sum(-1).mean())
+    assert 0.6e-3 < rms < 0.92e-3, rms
+    q, qm = gt["sensor_quat_wxyz"], gt["sensor_measured_quat_wxyz"]
+    ang = 2 * np.degrees(np.arccos(np.clip(np.abs((q * qm).sum(-1)), 0, 1)))
+    assert 0.08 < np.sqrt((ang ** 2).mean()) < 0.22
+    seq.close()
+
+
+def test_sensor_rate_must_divide_the_frame_period(tmp_path):
+    doc = copy.deepcopy(TINY)
+    doc["sensor_hz"] = 250
+    with pytest.raises(scenario.ScenarioError, match="sensor_hz") as e:
+        scenario.load(write_scenario(tmp_path / "s.yaml", doc))
+    assert "physics steps" in str(e.value)  # 1/250 s is 3.84 steps of 1/960 s

@@ -31,6 +31,8 @@
   <worldbody>
     <body name="hand_target" mocap="true"/>
     <body name="palm" childclass="hand">
+      <site name="sensor_palm" pos="0.042500000000000003 0 0.014999999999999999"/>
+      <site name="sensor_wrist" pos="0 0 0.014999999999999999"/>
       <freejoint name="palm_free"/>
       <inertial pos="0.042500000000000003 0 0" mass="0.29999999999999999" diaginertia="0.00014917500000000001 0.0001975 0.00031292500000000003"/>
       <geom name="palm_cylinder" type="mesh" mesh="palm_cylinder"/>
@@ -46,12 +48,14 @@
         <geom name="thumb_cone0" type="mesh" mesh="thumb_cone0"/>
         <site name="thumb_base"/>
         <body name="thumb_1" pos="0.046399999999999997 0 0">
+          <site name="sensor_thumb" pos="0.018149999999999999 0 0.010999999999999999"/>
           <joint name="thumb_flexion1" axis="0 1 0" range="-0.17453292519943295 1.0471975511965976"/>
           <inertial pos="0.018149999999999999 0 0" mass="0.0050000000000000001" diaginertia="3.0249999999999996e-07 7.0028749999999996e-07 7.0028749999999996e-07"/>
           <geom name="thumb_joint1_sphere" type="sphere" size="0.010999999999999999"/>
           <geom name="thumb_cone1" type="mesh" mesh="thumb_cone1"/>
           <site name="thumb_joint1"/>
           <body name="thumb_2" pos="0.036299999999999999 0 0">
+            <site name="sensor_thumb_tip" pos="0.017520000000000001 0 0.0090000000000000011"/>
             <joint name="thumb_flexion2" axis="0 1 0" range="-0.26179938779914941 1.3962634015954636"/>
             <inertial pos="0.0146 0 0" mass="0.0050000000000000001" diaginertia="2.5000000000000004e-07 4.8026666666666657e-07 4.8026666666666657e-07"/>
             <geom name="thumb_joint2_sphere" type="sphere" size="0.01"/>
@@ -76,6 +80,7 @@
           <geom name="index_cone1" type="mesh" mesh="index_cone1"/>
           <site name="index_joint1"/>
           <body name="index_2" pos="0.026499999999999999 0 0">
+            <site name="sensor_index_tip" pos="0.01074 0 0.0076500000000000005"/>
             <joint name="index_flexion2" axis="0 1 0" range="-0.087266462599716474 1.5707963267948966"/>
             <inertial pos="0.0089499999999999996 0 0" mass="0.0050000000000000001" diaginertia="1.8062500000000002e-07 2.2381666666666668e-07 2.2381666666666668e-07"/>
             <geom name="index_joint2_sphere" type="sphere" size="0.0085000000000000006"/>
@@ -100,6 +105,7 @@
           <geom name="middle_cone1" type="mesh" mesh="middle_cone1"/>
           <site name="middle_joint1"/>
           <body name="middle_2" pos="0.0315 0 0">
+            <site name="sensor_middle_tip" pos="0.012 0 0.00792"/>
             <joint name="middle_flexion2" axis="0 1 0" range="-0.087266462599716474 1.5707963267948966"/>
             <inertial pos="0.01 0 0" mass="0.0050000000000000001" diaginertia="1.9360000000000001e-07 2.634666666666667e-07 2.634666666666667e-07"/>
             <geom name="middle_joint2_sphere" type="sphere" size="0.0088000000000000005"/>
@@ -124,6 +130,7 @@
           <geom name="ring_cone1" type="mesh" mesh="ring_cone1"/>
           <site name="ring_joint1"/>
           <body name="ring_2" pos="0.030499999999999999 0 0">
+            <site name="sensor_ring_tip" pos="0.01188 0 0.0073800000000000011"/>
             <joint name="ring_flexion2" axis="0 1 0" range="-0.087266462599716474 1.5707963267948966"/>
             <inertial pos="0.0099000000000000008 0 0" mass="0.0050000000000000001" diaginertia="1.6810000000000003e-07 2.4740000000000006e-07 2.4740000000000006e-07"/>
             <geom name="ring_joint2_sphere" type="sphere" size="0.0082000000000000007"/>
@@ -148,6 +155,7 @@
           <geom name="little_cone1" type="mesh" mesh="little_cone1"/>
           <site name="little_joint1"/>
           <body name="little_2" pos="0.021600000000000001 0 0">
+            <site name="sensor_little_tip" pos="0.010319999999999999 0 0.0065700000000000003"/>
             <joint name="little_flexion2" axis="0 1 0" range="-0.087266462599716474 1.5707963267948966"/>
             <inertial pos="0.0086 0 0" mass="0.0050000000000000001" diaginertia="1.33225e-07 1.8987916666666667e-07 1.8987916666666667e-07"/>
             <geom name="little_joint2_sphere" type="sphere" size="0.0073000000000000001"/>

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .kinematics import cone_between
+from .sensors import sensor_sites
 from .spec import DIGITS, DOF_NAMES, SPEC_PATH, HandSpec, load_spec
 
 HAND_XML = SPEC_PATH.parent / "hand.xml"
@@ -191,6 +192,12 @@ def hand_xml(spec: HandSpec) -> str:
             pad = pad[:-2]
             lines.append(f"{pad}</body>")
     lines.append("    </body>")
+    # the tracker sensors: sites named sensor_NAME inside their bodies
+    for name, body, pos in sensor_sites(spec):
+        tag = f'<body name="{body}"'
+        i = next(k for k, line in enumerate(lines) if tag in line)
+        indent = lines[i][: len(lines[i]) - len(lines[i].lstrip())] + "  "
+        lines.insert(i + 1, f'{indent}<site name="sensor_{name}" pos="{_fmt(pos)}"/>')
     worst = max(errors.values())
     excludes = [f'    <exclude body1="{a}_0" body2="{b}_0"/>' for a, b in KNUCKLE_NEIGHBOURS]
     header = [
