@@ -182,17 +182,20 @@ def _object_corners_world(scene, data) -> list[np.ndarray]:
 
 def contacts(model, data, frame_index: int) -> dict:
     """Active contacts: the two bodies (ids into ``body_names``, i.e. MuJoCo body id - 1,
-    -1 for the world), position, normal (from body1 to body2) and normal force in newtons."""
+    -1 for the world), position, normal (from body1 to body2), normal force in newtons and
+    signed distance (negative: penetration depth)."""
     n = data.ncon
     b = np.zeros((n, 2), np.int32)
     pos = np.zeros((n, 3))
     normal = np.zeros((n, 3))
     force = np.zeros(n)
+    dist = np.zeros(n)
     f6 = np.zeros(6)
     for i in range(n):
         con = data.contact[i]
         b[i] = model.geom_bodyid[con.geom1] - 1, model.geom_bodyid[con.geom2] - 1
         pos[i] = con.pos
+        dist[i] = con.dist
         normal[i] = con.frame[:3]
         mujoco.mj_contactForce(model, data, i, f6)
         force[i] = f6[0]
@@ -202,6 +205,7 @@ def contacts(model, data, frame_index: int) -> dict:
         "contact_pos_m": pos,
         "contact_normal": normal,
         "contact_normal_force_n": force,
+        "contact_dist_m": dist,
     }
 
 
@@ -220,7 +224,7 @@ def sensor_truth(samples, frame_index: int) -> dict:
     }
 
 
-PER_FRAME_FLAT = ("contact_frame", "contact_bodies", "contact_pos_m", "contact_normal", "contact_normal_force_n",
+PER_FRAME_FLAT = ("contact_frame", "contact_bodies", "contact_pos_m", "contact_normal", "contact_normal_force_n", "contact_dist_m",
                   "sensor_sample", "sensor_time_s", "sensor_frame", "sensor_pos_m", "sensor_quat_wxyz",
                   "sensor_measured_pos_m", "sensor_measured_quat_wxyz")
 

@@ -136,6 +136,15 @@ SCHEMA = {
                           "(hand frame: x to the fingers, y to the thumb, z out of the back)", -360, 360, random=True),
         "posture": F("enum", "relaxed", "joint angles to start from: open, relaxed or fist", choices=("open", "relaxed", "fist")),
         "joints_deg": F("mapping", {}, "joint angles (degrees) that replace the posture's, by joint name"),
+        "grasp": F("section", fields={
+            "type": F("enum", "none", "grasp program: none (the hand holds its pose), cylindrical, spherical or pinch",
+                      choices=("none", "cylindrical", "spherical", "pinch")),
+            "object": F("str", None, "name of the object to grasp (default: the first object)"),
+            "trial": F("int", 0, "trial number: selects the trial-to-trial variability (with the seed)", 0, 10**6),
+            "go_time_s": F("float", 0.3, "time of the go signal", 0, 60, random=True),
+            "lift_m": F("float", 0.05, "how far the palm lifts after closing", 0.0, 0.3),
+            "approach_deg": F("float", 90.0, "horizontal direction the hand comes from (90: from +y)", -360, 360, random=True),
+        }),
     }),
     "noise": F("section", fields={
         "pixel_sigma": F("float", 0.0, "Gaussian pixel noise, sd in 8-bit grey levels", 0, 100),
@@ -381,6 +390,23 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
                 fail(f"subject.joints_deg.{name}", f"{deg:g} is outside the joint's range [{lo:g}, {hi:g}] degrees")
     elif subj["joints_deg"]:
         fail("subject.joints_deg", "joint angles need a subject of type hand")
+    g = subj["grasp"]
+    if g["type"] != "none":
+        from .motion.grasp import GRASPS
+
+        if subj["type"] != "hand":
+            fail("subject.grasp.type", "a grasp needs a subject of type hand")
+        objs = {o["name"] if o["name"] else f"{o['type']}{i}": o for i, o in enumerate(res["objects"])}
+        if not objs:
+            fail("subject.grasp.object", "there is no object to grasp")
+        if g["object"] is None:
+            g["object"] = next(iter(objs))
+        if g["object"] not in objs:
+            fail("subject.grasp.object", f"no object named {g['object']!r} (objects: {', '.join(objs)})")
+        otype = objs[g["object"]]["type"]
+        if g["type"] not in GRASPS.get(otype, ()):
+            fail("subject.grasp.type", f"a {g['type']} grasp does not apply to a {otype} "
+                 f"(it takes: {', '.join(GRASPS.get(otype, ())) or 'none'})")
     names = set()
     for i, obj in enumerate(res["objects"]):
         if obj["name"] is None:

@@ -22,6 +22,7 @@ drawn clutter layout is returned in :attr:`Scene.extras` so it is stored with th
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,7 +36,8 @@ from .hand.kinematics import BODY_NAMES
 from .hand.mjcf import hand_xml
 from .hand.postures import posture_rad
 from .hand.sensors import SENSOR_NAMES
-from .hand.spec import JOINT_NAMES, load_spec, participant_spec
+from .hand.spec import DIGITS, JOINT_NAMES, load_spec, participant_spec
+from .motion.grasp import plan
 from .scenario import Scenario, ScenarioError
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
@@ -95,6 +97,17 @@ class Scene:
             data.ctrl[h.actuator_ids] = h.initial_joints_rad
             data.mocap_pos[h.mocap_id] = self.model.body_pos[h.palm_body]
             data.mocap_quat[h.mocap_id] = self.model.body_quat[h.palm_body]
+            if h.program is not None:  # start where the program starts, palm and digits
+                h.program.apply(self, data)
+                adr = self.model.jnt_qposadr[self.model.body_jntadr[h.palm_body]]
+                data.qpos[adr:adr + 3] = data.mocap_pos[h.mocap_id]
+                data.qpos[adr + 3:adr + 7] = data.mocap_quat[h.mocap_id]
+                data.qpos[h.qpos_adr] = data.ctrl[h.actuator_ids]
+
+    def control(self, data):
+        """Set the drives for ``data.time`` (called before every physics step)."""
+        if self.hand is not None and self.hand.program is not None:
+            self.hand.program.apply(self, data)
 
 
 @dataclass(frozen=True)
@@ -108,6 +121,9 @@ class HandState:
     mocap_id: int  # the palm's drive target
     palm_body: int
     sensor_site_ids: np.ndarray  # (8,) sites of the tracker sensors, SENSOR_NAMES order
+    program: object = None  # sim.motion.grasp.GraspProgram driving the hand, or None
+    grasp_object_body: int = -1
+    digit_bodies: dict = field(default_factory=dict)  # digit (and "palm") -> body ids
 
 
 def _texture(rng, size, c1, c2) -> np.ndarray:
@@ -392,6 +408,16 @@ def build_scene(scn: Scenario) -> Scene:
         hand_state = HandState(hand, q0, qadr, act, model.body("hand/hand_target").mocapid[0],
                                model.body("hand/palm").id, sensor_ids)
         extras["hand"] = hand.summary() | {"nominal": load_spec().summary(), "initial_joints_rad": q0.tolist()}
+        g = subj["grasp"]
+        if g["type"] != "none":
+            o = next(o for o in scn["objects"] if o["name"] == g["object"])
+            program = plan(g["type"], o["type"], o["name"], o["position_m"], math.radians(o["euler_deg"][2]), hand,
+                           rng_stream(scn.seed, 5, g["trial"]), g["go_time_s"], g["lift_m"], g["approach_deg"])
+            oid = object_names.index(o["name"])
+            hand_state = dataclasses.replace(hand_state, program=program, grasp_object_body=int(obj_body_ids[oid]),
+                                             digit_bodies={d: {model.body(f"hand/{d}_{k}").id for k in range(3)}
+                                                           for d in DIGITS} | {"palm": {model.body("hand/palm").id}})
+            extras["grasp"] = program.summary() | {"trial": g["trial"], "participant": subj["participant"]}
     return Scene(scn, spec, model, rig, cam_ids, part_names, geom_part, kp_names, site_ids, kp_part,
                  object_names, np.array(obj_body_ids, np.int64), obj_geoms, extras, hand_state)
 

@@ -70,6 +70,7 @@ class Simulation:
         for _ in range(n):
             self._t_step = d.time
             _last_warning.clear()
+            self.scene.control(d)
             mujoco.mj_step(m, d)
             self.steps += 1
             for w in _WARNINGS:
@@ -174,6 +175,7 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
     if resumed:
         log(f"resuming {out_dir}: {resumed} of {n} frames already written")
     sim = Simulation(scene)
+    track = {"t": [], "obj": [], "palm": [], "palm_q": []}  # for judging a grasp
     sensor_buf: list = []
     on_sample = None
     if scene.hand is not None:
@@ -197,12 +199,29 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
                     timing["groundtruth_s"] += time.perf_counter() - t2
                     writer.write_frame(i, functools.partial(_develop, renderer, caps, gt, scene, scn, i))
                 sensor_buf.clear()
+                if scene.hand is not None and scene.hand.program is not None:
+                    h = scene.hand
+                    track["t"].append(sim.data.time)
+                    track["obj"].append(sim.data.xipos[h.grasp_object_body].copy())
+                    track["palm"].append(sim.data.xpos[h.palm_body].copy())
+                    track["palm_q"].append(sim.data.xquat[h.palm_body].copy())
                 if progress:
                     progress(i + 1, n)
                 t0 = time.perf_counter()
         writer.flush()
     finally:
         writer.close()
+    static = groundtruth.static_truth(scene)
+    if scene.hand is not None and scene.hand.program is not None:
+        from .motion.grasp import digits_touching, judge
+
+        h = scene.hand
+        touching = digits_touching(scene.model, sim.data, h.grasp_object_body, h.digit_bodies)
+        verdict = judge(h.program, track["t"], track["obj"], track["palm"], track["palm_q"], touching)
+        scene.extras["grasp"].update(verdict)
+        static["grasp_success"] = np.bool_(verdict["success"])
+        log(f"grasp {h.program.grasp} of {h.program.object_name}: "
+            + ("success" if verdict["success"] else "failed: " + "; ".join(verdict["failure"])))
     meta = {
         "scenario": scn.resolved,
         "scenario_source": scn.source,
@@ -224,7 +243,7 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
     }
     json.dumps(meta)  # fail before publishing if anything is not serialisable
     t0 = time.perf_counter()
-    out = writer.finish(n, groundtruth.static_truth(scene), meta, scene.rig, groundtruth.stack)
+    out = writer.finish(n, static, meta, scene.rig, groundtruth.stack)
     if stats is not None:
         stats.update(timing, encode_write_s=writer.encode_s, write_wait_s=writer.wait_s,
                      finish_s=time.perf_counter() - t0, frames=n, rendered_frames=n - resumed)

@@ -5,7 +5,7 @@ import copy
 import numpy as np
 import pytest
 
-from conftest import TINY, write_scenario
+from conftest import REPO, TINY, write_scenario
 from sim import scenario
 from sim.dataset import Sequence
 from sim.hand.kinematics import BODY_NAMES, POINT_NAMES, forward_kinematics
@@ -107,3 +107,30 @@ def test_sensor_rate_must_divide_the_frame_period(tmp_path):
     with pytest.raises(scenario.ScenarioError, match="sensor_hz") as e:
         scenario.load(write_scenario(tmp_path / "s.yaml", doc))
     assert "physics steps" in str(e.value)  # 1/250 s is 3.84 steps of 1/960 s
+
+
+def test_a_physics_grasp_succeeds_and_respects_the_body(tmp_path):
+    """One trial of the study, executed by actuators and contacts: cylinder, cylindrical grasp."""
+    import json
+
+    src = write_scenario(tmp_path / "g.yaml", (REPO / "scenarios/grasp/cylinder_cylindrical.yaml").read_text())
+    scn = scenario.load(src, overrides=["rig.size_px=[128,96]", "rig.focal_px=160", "noise.pixel_sigma=0"])
+    out = generate(scn, tmp_path / "g", log=lambda s: None)
+    meta = json.loads((out / "meta.json").read_text())
+    g = meta["scene_extras"]["grasp"]
+    assert g["success"], g["failure"]
+    assert g["lift_m"] >= 0.03 and g["slip_m"] <= 0.005 and len(g["digits_in_contact"]) >= 3
+    seq = Sequence(out)
+    gt = seq.groundtruth
+    assert bool(gt["grasp_success"])
+    lim = participant_spec(1).limits_rad
+    q = gt["hand_joints_rad"]
+    assert (q >= lim[:, 0] - 2e-3).all() and (q <= lim[:, 1] + 2e-3).all()  # soft limits: 2 mrad
+    # no contact between the hand and the object, or between digits, deeper than 2 mm
+    bodies = list(gt["body_names"])
+    hand_ids = {i for i, b in enumerate(bodies) if b.startswith("hand/")}
+    obj = bodies.index("cylinder/cylinder")
+    b = gt["contact_bodies"]
+    sel = np.array([(x in hand_ids and y in hand_ids) or obj in (x, y) and (x in hand_ids or y in hand_ids) for x, y in b])
+    assert sel.any() and gt["contact_dist_m"][sel].min() > -0.002
+    seq.close()

@@ -1,0 +1,1 @@
+"""Motion programs: what drives a subject over time (grasps now; body motions later)."""

@@ -1,0 +1,223 @@
+"""Grasp programs: the trial protocol of the grasp study (report section 3.3), executed by
+the physics.
+
+Protocol of one trial. The hand waits open, palm up, in front of the object (``go_time_s``),
+then reaches along a minimum-jerk path through a raised via-point to a pre-grasp pose 4 cm
+short of the grasp, pre-shaping the digits on the way; approaches; closes the digits (their
+position targets go beyond the object, so the actuators press on it with the remaining
+error); lifts the palm by ``lift_m``; and holds. The object is held by contacts and friction
+only: nothing attaches it to the hand.
+
+Grasp types and where they apply (:data:`GRASPS`):
+
+======== ==================================================================
+cup       cylindrical (around the body, handle away), spherical (over the rim)
+cylinder  cylindrical (around the side), spherical (over the top)
+box       spherical (over the top, across its 80 mm width)
+matchbox  pinch (thumb and index across its 36 mm width)
+======== ==================================================================
+
+Trial-to-trial variability, drawn from the trial's generator: via-point offsets (sd 1.5 cm),
+phase durations (+-10 %), grasp height (sd 4 mm) and approach direction (sd 6 degrees).
+
+Success (:func:`judge`) is checked, not assumed: the object rises at least 3 cm, stays within
+5 mm of where it sat relative to the palm over the last 0.5 s, and at least three digits
+(two for a pinch) touch it at the end.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from ..hand.spec import DIGITS, JOINT_NAMES
+from .trajectory import JointPath, PosePath
+
+GRASPS = {"cup": ("cylindrical", "spherical"), "cylinder": ("cylindrical", "spherical"),
+          "box": ("spherical",), "matchbox": ("pinch",)}
+GRASP_TYPES = ("cylindrical", "spherical", "pinch")
+LIFT_MIN_M, SLIP_MAX_M, HOLD_S = 0.03, 0.005, 0.5
+
+#: Object extents the planner needs: (radius or half-width across the grasp, height), metres,
+#: matching models/objects/.
+_OBJECT_SIZE = {"cup": (0.040, 0.095), "cylinder": (0.030, 0.120), "box": (0.040, 0.060), "matchbox": (0.018, 0.016)}
+
+
+def _quat_from_axes(x, y, z) -> np.ndarray:
+    R = np.column_stack([x, y, z])
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, R.ravel())
+    return q
+
+
+def _deg(d: dict) -> np.ndarray:
+    return np.radians([d.get(n, 0.0) for n in JOINT_NAMES])
+
+
+def _shape(thumb, fingers, splay=(8, 0, -6, -14)) -> dict:
+    out = {}
+    for k, j in enumerate(("abduction", "flexion0", "flexion1", "flexion2")):
+        out[f"thumb_{j}"] = thumb[k]
+    for d, s in zip(DIGITS[1:], splay):
+        out[f"{d}_abduction"] = s
+        for k, j in enumerate(("flexion0", "flexion1", "flexion2")):
+            out[f"{d}_{j}"] = fingers[k]
+    return out
+
+
+#: Joint targets in degrees: pre-shape (open for the grasp) and closed (beyond contact).
+SHAPES = {
+    "cylindrical": (_shape((55, -12, 0, 0), (0, 5, 5)), _shape((35, 40, 60, 60), (75, 95, 70), (4, 0, -3, -6))),
+    "spherical": (_shape((55, 0, 0, 0), (10, 10, 5), (14, 2, -10, -22)), _shape((40, 45, 50, 60), (60, 80, 60), (12, 2, -8, -18))),
+    "pinch": (_shape((50, 10, 0, 0), (10, 15, 10), (5, 0, -5, -10)), _shape((30, 40, 45, 50), (35, 50, 40), (0, 0, 0, 0))),
+}
+
+
+@dataclass(frozen=True)
+class GraspProgram:
+    """What the hand does over time: palm pose path and joint targets."""
+
+    grasp: str
+    object_name: str
+    go_time_s: float
+    close_start_s: float
+    lift_start_s: float
+    hold_start_s: float
+    palm: PosePath  # pose of the hand frame (the palm body) in the world
+    joints: JointPath  # targets of the 20 position actuators
+
+    def apply(self, scene, data):
+        """Set the mocap target and the actuator targets for time ``data.time``."""
+        h = scene.hand
+        p, q = self.palm.at(data.time)
+        data.mocap_pos[h.mocap_id] = p
+        data.mocap_quat[h.mocap_id] = q
+        data.ctrl[h.actuator_ids] = np.clip(self.joints.at(data.time), h.spec.limits_rad[:, 0], h.spec.limits_rad[:, 1])
+
+    def summary(self) -> dict:
+        return {"grasp": self.grasp, "object": self.object_name, "go_time_s": self.go_time_s,
+                "close_start_s": self.close_start_s, "lift_start_s": self.lift_start_s,
+                "hold_start_s": self.hold_start_s}
+
+
+def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_rad: float, hand_spec,
+         rng: np.random.Generator, go_time_s: float = 0.3, lift_m: float = 0.05,
+         approach_deg: float = 90.0) -> GraspProgram:
+    """Plan one trial of ``grasp`` on an object standing at ``object_pos`` (base centre).
+
+    ``approach_deg``: the horizontal direction the hand comes from, measured like a yaw
+    (90: from +y, the subject sitting on the +y side of the table)."""
+    if grasp not in GRASPS.get(object_type, ()):
+        raise ValueError(f"a {grasp} grasp does not apply to a {object_type} "
+                         f"(it takes: {', '.join(GRASPS.get(object_type, ())) or 'none'})")
+    radius, height = _OBJECT_SIZE[object_type]
+    ang = math.radians(approach_deg + rng.normal(0, 6))
+    a = -np.array([math.cos(ang), math.sin(ang), 0.0])  # direction of travel, towards the object
+    up = np.array([0.0, 0, 1])
+    base = np.asarray(object_pos, float)
+    p = hand_spec.palm
+    jit = lambda sd: rng.normal(0, sd)  # noqa: E731
+    dur = lambda t: t * rng.uniform(0.9, 1.1)  # noqa: E731
+
+    # grasp pose of the hand frame
+    if grasp == "cylindrical":
+        z_h = -a  # palm (-z) faces the object
+        y_h = up  # thumb up
+        x_h = np.cross(y_h, z_h)
+        grip = base + up * (0.45 * height + jit(0.004))
+        palm_point = np.array([0.65 * p.length_m, 0.0, -p.half_thickness_m])  # contact patch on the palm
+        target = grip - a * (radius + 0.004)
+    elif grasp == "spherical":
+        z_h = up  # palm faces down onto the object
+        x_h = a  # fingers point on across it
+        y_h = np.cross(z_h, x_h)
+        palm_point = np.array([p.length_m, 0.0, -p.half_thickness_m])
+        target = base + up * (height + 0.012 + jit(0.002))
+    else:  # pinch from above: thumb and index meet across the object's width
+        z_h = up
+        x_h = a
+        y_h = np.cross(z_h, x_h)
+        palm_point = np.array([p.length_m + 0.02, 0.0, -p.half_thickness_m])
+        target = base + up * (height + 0.045 + jit(0.002))
+    Rg = np.column_stack([x_h, y_h, z_h])
+    q_grasp = _quat_from_axes(x_h, y_h, z_h)
+    pos_grasp = target - Rg @ palm_point
+    pos_pre = pos_grasp - a * 0.04 + up * (0.02 if grasp != "cylindrical" else 0.0)
+
+    # start: open, palm up, fingers pointing at the object, 25 cm back and 6 cm above the table top
+    z_s = -up
+    x_s = a
+    y_s = np.cross(z_s, x_s)
+    q_start = _quat_from_axes(x_s, y_s, z_s)
+    pos_start = base - a * 0.25 + up * 0.06 - np.column_stack([x_s, y_s, z_s]) @ np.array([p.length_m / 2, 0, 0])
+    via = (pos_start + pos_pre) / 2 + up * (0.05 + jit(0.015)) + np.array([jit(0.015), jit(0.015), 0.0])
+    q_via = _slerp_mid(q_start, q_grasp)
+
+    t0 = go_time_s
+    t_via = t0 + dur(0.5)
+    t_pre = t_via + dur(0.5)
+    t_grasp = t_pre + dur(0.35)
+    t_closed = t_grasp + dur(0.7)
+    t_lifted = t_closed + dur(0.6)
+    t_end = t_lifted + 5.0
+    palm = PosePath((0.0, t0, t_via, t_pre, t_grasp, t_closed, t_lifted, t_end),
+                    (pos_start, pos_start, via, pos_pre, pos_grasp, pos_grasp, pos_grasp + up * lift_m, pos_grasp + up * lift_m),
+                    (q_start, q_start, q_via, q_grasp, q_grasp, q_grasp, q_grasp, q_grasp))
+    open_q = _deg(_shape((40, 0, 0, 0), (0, 0, 0)))
+    pre, closed = (_deg(s) for s in SHAPES[grasp])
+    joints = JointPath((0.0, t0, t_pre, t_grasp, t_closed, t_end), (open_q, open_q, pre, pre, closed, closed))
+    return GraspProgram(grasp, object_name, t0, t_grasp, t_closed, t_lifted, palm, joints)
+
+
+def _slerp_mid(q0, q1):
+    from .trajectory import slerp
+
+    return slerp(q0, q1, 0.5)
+
+
+def digits_touching(model, data, object_body: int, digit_bodies: dict) -> list[str]:
+    """Digits with at least one segment in contact with the object (and the palm as 'palm')."""
+    touching = set()
+    for i in range(data.ncon):
+        c = data.contact[i]
+        b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
+        other = b2 if b1 == object_body else b1 if b2 == object_body else None
+        if other is None:
+            continue
+        for name, bodies in digit_bodies.items():
+            if other in bodies:
+                touching.add(name)
+    return sorted(touching)
+
+
+def judge(program: GraspProgram, times, object_pos, palm_pos, palm_quat, touching_end: list[str]) -> dict:
+    """Success of a trial from per-frame object and palm poses (see the module docstring).
+    ``object_pos`` is the object's centre of mass (``data.xipos``): an object knocked over
+    is not 'lifted' even though its base rises."""
+    times = np.asarray(times)
+    object_pos, palm_pos = np.asarray(object_pos), np.asarray(palm_pos)
+    z0 = object_pos[0, 2]
+    lift = float(object_pos[-1, 2] - z0)
+    hold = times >= times[-1] - HOLD_S
+    rel = []
+    for p_o, p_p, q in zip(object_pos[hold], palm_pos[hold], np.asarray(palm_quat)[hold]):
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, q)
+        rel.append(R.reshape(3, 3).T @ (p_o - p_p))
+    rel = np.array(rel)
+    slip = float(np.linalg.norm(rel - rel[0], axis=1).max()) if len(rel) else math.inf
+    digits = [d for d in touching_end if d != "palm"]
+    need = 2 if program.grasp == "pinch" else 3
+    reasons = []
+    if lift < LIFT_MIN_M:
+        reasons.append(f"lifted {lift * 100:.1f} cm < {LIFT_MIN_M * 100:.0f} cm")
+    if slip > SLIP_MAX_M:
+        reasons.append(f"slipped {slip * 1000:.1f} mm > {SLIP_MAX_M * 1000:.0f} mm relative to the palm")
+    if len(digits) < need:
+        reasons.append(f"{len(digits)} digits in contact < {need}")
+    if times[-1] - program.hold_start_s < HOLD_S - 1e-9:
+        reasons.append(f"the sequence ends {times[-1] - program.hold_start_s:.2f} s into the hold (< {HOLD_S} s)")
+    return {"success": not reasons, "lift_m": lift, "slip_m": slip, "digits_in_contact": digits, "failure": reasons}

@@ -1,0 +1,66 @@
+"""Minimum-jerk paths and grasp programs."""
+
+import numpy as np
+import pytest
+
+from sim.motion.grasp import GRASPS, judge, plan
+from sim.motion.trajectory import JointPath, PosePath, min_jerk, slerp
+from sim.hand.spec import load_spec
+
+
+def test_min_jerk_profile():
+    u = np.linspace(0, 1, 1001)
+    s = min_jerk(u)
+    assert s[0] == 0 and s[-1] == 1 and np.all(np.diff(s) >= 0)
+    # zero velocity and acceleration at both ends (finite differences, h = 1e-3)
+    v = np.gradient(s, u)
+    a = np.gradient(v, u)
+    assert abs(v[0]) < 1e-5 and abs(v[-1]) < 1e-5 and abs(a[1]) < 1e-1 and abs(a[-2]) < 1e-1
+    assert np.isclose(v.max(), 15 / 8, atol=1e-4)  # closed-form peak speed of the quintic
+
+
+def test_pose_path_passes_through_via_points_and_holds():
+    q0 = np.array([1.0, 0, 0, 0])
+    q1 = np.array([np.cos(0.5), 0, 0, np.sin(0.5)])
+    path = PosePath((0.0, 1.0, 2.0), ([0, 0, 0], [1, 0, 0], [1, 1, 0]), (q0, q1, q0))
+    for t, p in ((0.0, [0, 0, 0]), (1.0, [1, 0, 0]), (2.0, [1, 1, 0]), (5.0, [1, 1, 0]), (-1.0, [0, 0, 0])):
+        assert np.allclose(path.at(t)[0], p)
+    assert np.allclose(path.at(1.0)[1], q1)
+    mid = slerp(q0, q1, 0.5)
+    assert np.isclose(np.linalg.norm(mid), 1) and np.isclose(mid[3], np.sin(0.25))
+    jp = JointPath((0.0, 1.0), (np.zeros(3), np.ones(3)))
+    assert np.allclose(jp.at(0.5), 0.5) and np.allclose(jp.at(9), 1)
+    with pytest.raises(ValueError):
+        PosePath((0.0, 0.0), ([0, 0, 0], [1, 0, 0]), (q0, q0))
+
+
+def test_plan_refuses_a_grasp_the_object_does_not_take():
+    spec = load_spec()
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValueError, match="pinch grasp does not apply to a cylinder"):
+        plan("pinch", "cylinder", "c", [0, 0, 0.75], 0.0, spec, rng)
+    assert set(GRASPS) == {"cup", "cylinder", "box", "matchbox"}
+
+
+def test_trial_variability_comes_from_the_generator():
+    spec = load_spec()
+    a = plan("cylindrical", "cylinder", "c", [0, 0, 0.75], 0.0, spec, np.random.default_rng(1))
+    b = plan("cylindrical", "cylinder", "c", [0, 0, 0.75], 0.0, spec, np.random.default_rng(1))
+    c = plan("cylindrical", "cylinder", "c", [0, 0, 0.75], 0.0, spec, np.random.default_rng(2))
+    assert a.summary() == b.summary() and np.allclose(a.palm.at(1.0)[0], b.palm.at(1.0)[0])
+    assert not np.allclose(a.palm.at(1.0)[0], c.palm.at(1.0)[0])
+
+
+def test_judge_fails_a_dropped_object_and_passes_a_held_one():
+    spec = load_spec()
+    prog = plan("cylindrical", "cylinder", "c", [0, 0, 0.75], 0.0, spec, np.random.default_rng(0))
+    t = np.arange(0, 4.0, 1 / 30)
+    palm = np.array([[0, 0.1, 0.8 + 0.05 * (ti > prog.lift_start_s)] for ti in t])
+    q = np.tile([1.0, 0, 0, 0], (len(t), 1))
+    held = palm + [0, -0.1, -0.04]
+    ok = judge(prog, t, held, palm, q, ["index", "middle", "ring", "thumb"])
+    assert ok["success"], ok
+    dropped = held.copy()
+    dropped[t > t[-1] - 0.3, 2] -= 0.05  # falls out during the hold
+    bad = judge(prog, t, dropped, palm, q, ["thumb"])
+    assert not bad["success"] and len(bad["failure"]) == 3
