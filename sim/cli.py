@@ -55,6 +55,12 @@ def cmd_generate(a):
     print(out)
 
 
+def cmd_generate_set(a):
+    from .studyset import generate_set
+
+    print(generate_set(a.set_file, a.output, jobs=a.jobs, trials=a.trials, log=lambda s: print(s, file=sys.stderr)))
+
+
 def cmd_info(a):
     from .dataset import Sequence
 
@@ -88,8 +94,6 @@ def cmd_scenarios(a):
 
     root = Path(a.dir) if a.dir else SCENARIOS_DIR
     for p in sorted(root.rglob("*.yaml")):
-        if "tests" in p.relative_to(root).parts:
-            continue
         print(f"{str(p.relative_to(root)):40s} {describe(p)}")
 
 
@@ -120,6 +124,12 @@ def main(argv=None):
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario field")
     g.add_argument("-q", "--quiet", action="store_true")
     g.set_defaults(fn=cmd_generate)
+    gs = sub.add_parser("generate-set", help="generate every sequence of a set file (a study or a sweep)")
+    gs.add_argument("set_file")
+    gs.add_argument("-o", "--output", required=True, help="folder for the set's sequences")
+    gs.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (default 1)")
+    gs.add_argument("--trials", type=int, help="replace the set's trial axis by range(TRIALS)")
+    gs.set_defaults(fn=cmd_generate_set)
     i = sub.add_parser("info", help="describe a sequence")
     i.add_argument("sequence")
     i.set_defaults(fn=cmd_info)

@@ -383,7 +383,7 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
             fail("subject.participant", str(e))
         for name, deg in subj["joints_deg"].items():
             if name not in JOINT_NAMES:
-                fail(f"subject.joints_deg.{name}", f"no such hand joint (joints are DIGIT_DOF with DIGIT one of "
+                fail(f"subject.joints_deg.{name}", "no such hand joint (joints are DIGIT_DOF with DIGIT one of "
                      "thumb, index, middle, ring, little and DOF one of abduction, flexion0, flexion1, flexion2)")
             lo, hi = np.degrees(limits[JOINT_NAMES.index(name)])
             if not lo - 1e-9 <= deg <= hi + 1e-9:
@@ -505,6 +505,7 @@ def describe(path: str | Path) -> str:
     """The one-line description of a scenario file (for ``grasp-testbed scenarios``)."""
     try:
         raw = yaml.safe_load(Path(path).read_text())
-        return str(raw.get("description", "")).strip().splitlines()[0] if raw.get("description") else ""
+        kind = "[set] " if raw.get("kind") == "set" else ""
+        return kind + (str(raw.get("description", "")).strip().splitlines()[0] if raw.get("description") else "")
     except Exception as e:  # a listing must not die on one bad file
         return f"(unreadable: {e.__class__.__name__})"

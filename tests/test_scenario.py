@@ -136,10 +136,17 @@ def test_cli_lists_scenarios():
 
 
 def test_every_shipped_scenario_is_valid():
+    from sim.studyset import expand
+
     files = sorted((REPO / "scenarios").rglob("*.yaml"))
     assert files
     for f in files:
-        scenario.load(f)
+        if yaml.safe_load(f.read_text()).get("kind") == "set":
+            _, jobs = expand(f, trials=1)
+            for job in jobs:
+                scenario.load(job["base"], overrides=job["overrides"])
+        else:
+            scenario.load(f)
 
 
 def test_broken_object_model_names_the_field(tmp_path, tiny):

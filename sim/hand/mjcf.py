@@ -31,7 +31,7 @@ import numpy as np
 
 from .kinematics import cone_between
 from .sensors import sensor_sites
-from .spec import DIGITS, DOF_NAMES, SPEC_PATH, HandSpec, load_spec
+from .spec import DOF_NAMES, SPEC_PATH, HandSpec, load_spec
 
 HAND_XML = SPEC_PATH.parent / "hand.xml"
 F_GRASP_LAB_PX, Z_MIN_M, OUTLINE_TOL_PX = 800.0, 0.3, 0.1
@@ -209,7 +209,7 @@ def hand_xml(spec: HandSpec) -> str:
         "  <default>",
         '    <default class="hand">',
         '      <joint damping="0.01" armature="0.0002" solreflimit="0.005 1"/>',
-        f'      <geom rgba="{rgba}" friction="1.0 0.02 0.001" condim="4" solref="0.003 1" solimp="0.97 0.995 0.0005"/>',
+        f'      <geom rgba="{rgba}" friction="1.3 0.02 0.001" condim="4" solref="0.003 1" solimp="0.97 0.995 0.0005"/>',
         '      <site size="0.002" rgba="0 0 0 0"/>',
         "    </default>",
         "  </default>",

@@ -128,7 +128,7 @@ def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_
         y_h = up  # thumb up
         x_h = np.cross(y_h, z_h)
         grip = base + up * (0.45 * height + jit(0.004))
-        palm_point = np.array([0.65 * p.length_m, 0.0, -p.half_thickness_m])  # contact patch on the palm
+        palm_point = np.array([(0.8 if object_type == 'cup' else 0.65) * p.length_m, 0.0, -p.half_thickness_m])
         target = grip - a * (radius + 0.004)
     elif grasp == "spherical":
         z_h = up  # palm faces down onto the object

@@ -1,0 +1,178 @@
+"""Sets of sequences: a study file expands into one scenario per case, generated in parallel.
+
+A set file (YAML, ``kind: set``)::
+
+    schema_version: 1
+    kind: set
+    name: grasp_study
+    description: one line
+    base: cylinder_cylindrical.yaml       # scenario every case starts from (relative path)
+    cases:                                # alternatives: a name and --set style overrides
+      - name: cylinder_cylindrical
+        set: {objects.0.type: cylinder, subject.grasp.type: cylindrical}
+    grid:                                 # applied to every case: the cartesian product
+      subject.participant: [1, 2, 3, 4, 5]
+      subject.grasp.trial: {range: 20}    # --trials N replaces this axis by range(N)
+
+Every case x grid point becomes one sequence folder ``OUT/<case>__<key>-<value>...``; all are
+validated before anything is generated, so a bad case fails the whole set at once with its
+name. Generation runs ``-j`` worker processes (each with its own OpenGL context); a
+sequence that is already complete and intact is skipped and a half-written one resumes, so
+the same command finishes an interrupted set. When all are done, ``OUT/set.json`` lists
+every sequence with the SHA-256 of its manifest and its outcome (grasp success where there
+is one), and ``OUT/summary.csv`` has one row per sequence.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import itertools
+import json
+import multiprocessing as mp
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import yaml
+
+from . import scenario as scenario_mod
+from .scenario import ScenarioError
+
+
+def _short(key: str) -> str:
+    return {"subject.participant": "p", "subject.grasp.trial": "t"}.get(key, key.split(".")[-1])
+
+
+def _values(src: str, key: str, spec):
+    if isinstance(spec, dict) and set(spec) == {"range"} and isinstance(spec["range"], int) and spec["range"] >= 1:
+        return list(range(spec["range"]))
+    if isinstance(spec, list) and spec:
+        return spec
+    raise ScenarioError(src, f"grid.{key}", "expected a non-empty list of values or {range: N}")
+
+
+def expand(path, trials: int | None = None) -> tuple[dict, list[dict]]:
+    """Read a set file; returns (header, jobs) where each job has name, base and overrides."""
+    path = Path(path)
+    src = str(path)
+    if not path.is_file():
+        raise ScenarioError(src, "", "set file not found")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ScenarioError(src, "", f"not valid YAML ({e.__class__.__name__})") from None
+    if not isinstance(raw, dict) or raw.get("kind") != "set":
+        raise ScenarioError(src, "kind", "a set file has kind: set")
+    for key in raw:
+        if key not in ("schema_version", "kind", "name", "description", "base", "cases", "grid"):
+            raise ScenarioError(src, key, "unknown key (expected schema_version, kind, name, description, base, cases, grid)")
+    if raw.get("schema_version") != 1:
+        raise ScenarioError(src, "schema_version", "expected 1")
+    base = path.parent / str(raw.get("base", ""))
+    if not base.is_file():
+        raise ScenarioError(src, "base", f"scenario file not found: {base}")
+    cases = raw.get("cases") or [{"name": raw.get("name", "case"), "set": {}}]
+    grid = raw.get("grid") or {}
+    if not isinstance(grid, dict):
+        raise ScenarioError(src, "grid", "expected a mapping of scenario keys to value lists")
+    axes = {k: _values(src, k, v) for k, v in grid.items()}
+    if trials is not None:
+        if trials < 1:
+            raise ScenarioError("--trials", "", "must be at least 1")
+        axes["subject.grasp.trial"] = list(range(trials))
+    jobs, names = [], set()
+    for i, case in enumerate(cases):
+        if not isinstance(case, dict) or "name" not in case or not isinstance(case.get("set", {}), dict):
+            raise ScenarioError(src, f"cases[{i}]", "a case is {name: ..., set: {key: value, ...}}")
+        for combo in itertools.product(*axes.values()) if axes else [()]:
+            over = dict(case.get("set", {}))
+            over.update(zip(axes, combo))
+            name = "__".join([str(case["name"])] + [f"{_short(k)}{v}" for k, v in zip(axes, combo)])
+            if name in names:
+                raise ScenarioError(src, f"cases[{i}].name", f"sequence name {name!r} occurs twice")
+            names.add(name)
+            jobs.append({"name": name, "case": case["name"], "base": str(base),
+                         "overrides": [f"{k}={json.dumps(v)}" for k, v in over.items()], "values": dict(zip(axes, combo))})
+    header = {"name": raw.get("name", path.stem), "description": raw.get("description", ""), "source": src}
+    return header, jobs
+
+
+def _run_one(job: dict, out_dir: str) -> dict:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+    from .dataset import verify
+    from .simulate import generate
+
+    dest = Path(out_dir) / job["name"]
+    t0 = time.perf_counter()
+    if dest.is_dir() and not verify(dest):
+        status = "kept"
+    else:
+        scn = scenario_mod.load(job["base"], overrides=job["overrides"])
+        generate(scn, dest, log=lambda s: None)
+        status = "generated"
+    meta = json.loads((dest / "meta.json").read_text())
+    digest = hashlib.sha256((dest / "manifest.json").read_bytes()).hexdigest()
+    grasp = meta.get("scene_extras", {}).get("grasp")
+    return {"name": job["name"], "status": status, "seconds": time.perf_counter() - t0,
+            "frames": meta["frame_count"], "manifest_sha256": digest, "grasp": grasp, "values": job["values"],
+            "case": job["case"]}
+
+
+def generate_set(set_file, out_dir, jobs: int = 1, trials: int | None = None, log=print) -> Path:
+    header, todo = expand(set_file, trials)
+    out = Path(out_dir)
+    # validate every case before generating anything
+    for job in todo:
+        try:
+            scenario_mod.load(job["base"], overrides=job["overrides"])
+        except ScenarioError as e:
+            raise ScenarioError(f"{set_file} (case {job['name']})", e.field, e.message) from None
+    out.mkdir(parents=True, exist_ok=True)
+    results, t0 = [], time.perf_counter()
+    ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no GL state is inherited
+    with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx) as pool:
+        futures = {pool.submit(_run_one, j, str(out)): j for j in todo}
+        for n, fut in enumerate(as_completed(futures), 1):
+            r = fut.result()
+            results.append(r)
+            el = time.perf_counter() - t0
+            g = r["grasp"]
+            outcome = "" if g is None else (" success" if g["success"] else " FAILED: " + "; ".join(g["failure"]))
+            log(f"[{n}/{len(todo)}] {r['name']} {r['status']}{outcome}  (eta {el / n * (len(todo) - n):.0f} s)")
+    results.sort(key=lambda r: r["name"])
+    summary = success_table(results)
+    doc = {"set": header, "sequences": results, "success": summary}
+    tmp = out / "set.json.tmp"
+    tmp.write_text(json.dumps(doc, indent=1))
+    os.replace(tmp, out / "set.json")
+    with open(out / "summary.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        keys = sorted({k for r in results for k in r["values"]})
+        w.writerow(["name", "case", *keys, "frames", "grasp", "object", "success", "lift_m", "slip_m", "digits_in_contact"])
+        for r in results:
+            g = r["grasp"] or {}
+            w.writerow([r["name"], r["case"], *[r["values"].get(k, "") for k in keys], r["frames"], g.get("grasp", ""),
+                        g.get("object", ""), g.get("success", ""), g.get("lift_m", ""), g.get("slip_m", ""),
+                        " ".join(g.get("digits_in_contact", []))])
+    for case, s in summary.items():
+        log(f"{case}: {s['succeeded']}/{s['trials']} grasps succeeded ({100 * s['rate']:.0f} %)")
+    return out
+
+
+def success_table(results) -> dict:
+    """Grasp success rate per case (object x grasp type)."""
+    table: dict = {}
+    for r in results:
+        if r["grasp"] is None:
+            continue
+        s = table.setdefault(r["case"], {"trials": 0, "succeeded": 0})
+        s["trials"] += 1
+        s["succeeded"] += bool(r["grasp"]["success"])
+    for s in table.values():
+        s["rate"] = s["succeeded"] / s["trials"]
+    return table
+
+
