@@ -61,6 +61,12 @@ def cmd_generate_set(a):
     print(generate_set(a.set_file, a.output, jobs=a.jobs, trials=a.trials, log=lambda s: print(s, file=sys.stderr)))
 
 
+def cmd_analyze_grasps(a):
+    from .analysis import analyze
+
+    print(analyze(a.set_dir, a.output, log=lambda s: print(s, file=sys.stderr)))
+
+
 def cmd_info(a):
     from .dataset import Sequence
 
@@ -130,6 +136,10 @@ def main(argv=None):
     gs.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (default 1)")
     gs.add_argument("--trials", type=int, help="replace the set's trial axis by range(TRIALS)")
     gs.set_defaults(fn=cmd_generate_set)
+    an = sub.add_parser("analyze-grasps", help="grand-averaged sensor trajectories, via-points and variability of a grasp set")
+    an.add_argument("set_dir")
+    an.add_argument("-o", "--output", help="folder for CSV and PNG (default: SET_DIR/analysis)")
+    an.set_defaults(fn=cmd_analyze_grasps)
     i = sub.add_parser("info", help="describe a sequence")
     i.add_argument("sequence")
     i.set_defaults(fn=cmd_info)

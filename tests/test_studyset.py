@@ -64,3 +64,27 @@ def test_generate_set_in_parallel_and_resume(tmp_path):
                         str(tmp_path / "bad")], cwd=REPO, capture_output=True, text=True)
     assert r.returncode == 2 and "case drop__seed0" in r.stderr and "camera_fps" in r.stderr
     assert not (tmp_path / "bad").exists()
+
+
+def test_analyze_grasps_recovers_the_programs_via_points(tmp_path):
+    import csv
+
+    doc = {"schema_version": 1, "kind": "set", "name": "mini",
+           "base": str(REPO / "scenarios/grasp/cylinder_cylindrical.yaml"),
+           "cases": [{"name": "cyl", "set": {"rig.size_px": [48, 36], "rig.focal_px": 60, "noise.pixel_sigma": 0}}],
+           "grid": {"subject.participant": [1, 4], "subject.grasp.trial": {"range": 2}}}
+    out = tmp_path / "set"
+    from sim.studyset import generate_set
+    from sim.analysis import analyze
+
+    generate_set(write_set(tmp_path, doc), out, jobs=2, log=lambda s: None)
+    res = analyze(out, log=lambda s: None)
+    rows = list(csv.DictReader(open(res / "via_points.csv")))
+    assert rows, "no via-point found"
+    # the raised via-point and the pre-grasp stop of the programs are where the average slows
+    found = sorted(float(r["t_norm"]) for r in rows)
+    via, pre = float(rows[0]["program_via_t_norm"]), float(rows[0]["program_pregrasp_t_norm"])
+    assert min(abs(f - via) for f in found) < 0.04 and min(abs(f - pre) for f in found) < 0.04
+    var = list(csv.DictReader(open(res / "variability.csv")))
+    assert len(var) == 8 and all(float(v["mean_sd_within_m"]) > 0 for v in var)
+    assert (res / "cylinder_cylindrical.png").stat().st_size > 10_000

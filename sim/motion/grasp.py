@@ -88,6 +88,8 @@ class GraspProgram:
     hold_start_s: float
     palm: PosePath  # pose of the hand frame (the palm body) in the world
     joints: JointPath  # targets of the 20 position actuators
+    via_time_s: float = math.nan  # when the palm passes the raised via-point
+    pregrasp_time_s: float = math.nan  # when it reaches the pre-grasp pose
 
     def apply(self, scene, data):
         """Set the mocap target and the actuator targets for time ``data.time``."""
@@ -100,7 +102,8 @@ class GraspProgram:
     def summary(self) -> dict:
         return {"grasp": self.grasp, "object": self.object_name, "go_time_s": self.go_time_s,
                 "close_start_s": self.close_start_s, "lift_start_s": self.lift_start_s,
-                "hold_start_s": self.hold_start_s}
+                "hold_start_s": self.hold_start_s, "via_time_s": self.via_time_s,
+                "pregrasp_time_s": self.pregrasp_time_s}
 
 
 def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_rad: float, hand_spec,
@@ -169,7 +172,7 @@ def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_
     open_q = _deg(_shape((40, 0, 0, 0), (0, 0, 0)))
     pre, closed = (_deg(s) for s in SHAPES[grasp])
     joints = JointPath((0.0, t0, t_pre, t_grasp, t_closed, t_end), (open_q, open_q, pre, pre, closed, closed))
-    return GraspProgram(grasp, object_name, t0, t_grasp, t_closed, t_lifted, palm, joints)
+    return GraspProgram(grasp, object_name, t0, t_grasp, t_closed, t_lifted, palm, joints, t_via, t_pre)
 
 
 def _slerp_mid(q0, q1):
