@@ -2,8 +2,9 @@
 the physics.
 
 Protocol of one trial. The hand waits open, palm up, in front of the object (``go_time_s``),
-then reaches along a minimum-jerk path through a raised via-point to a pre-grasp pose 4 cm
-short of the grasp, pre-shaping the digits on the way; approaches; closes the digits (their
+then reaches along a minimum-jerk path through a raised via-point to a pre-grasp pose (4 cm
+short of the object for the side grasp, 6 cm above it for grasps from above), pre-shaping
+the digits on the way; approaches; closes the digits (their
 position targets go beyond the object, so the actuators press on it with the remaining
 error); lifts the palm by ``lift_m``; and holds. The object is held by contacts and friction
 only: nothing attaches it to the hand.
@@ -137,18 +138,19 @@ def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_
         z_h = up  # palm faces down onto the object
         x_h = a  # fingers point on across it
         y_h = np.cross(z_h, x_h)
-        palm_point = np.array([p.length_m, 0.0, -p.half_thickness_m])
+        palm_point = np.array([(0.75 if object_type == "box" else 1.0) * p.length_m, 0.0, -p.half_thickness_m])
         target = base + up * (height + 0.012 + jit(0.002))
     else:  # pinch from above: thumb and index meet across the object's width
         z_h = up
         x_h = a
         y_h = np.cross(z_h, x_h)
         palm_point = np.array([p.length_m + 0.02, 0.0, -p.half_thickness_m])
-        target = base + up * (height + 0.045 + jit(0.002))
+        target = base + up * (height + 0.030 + jit(0.002))
     Rg = np.column_stack([x_h, y_h, z_h])
     q_grasp = _quat_from_axes(x_h, y_h, z_h)
     pos_grasp = target - Rg @ palm_point
-    pos_pre = pos_grasp - a * 0.04 + up * (0.02 if grasp != "cylindrical" else 0.0)
+    # side grasps approach horizontally, grasps from above come down onto the object
+    pos_pre = pos_grasp - a * 0.04 if grasp == "cylindrical" else pos_grasp + up * 0.06
 
     # start: open, palm up, fingers pointing at the object, 25 cm back and 6 cm above the table top
     z_s = -up
@@ -157,6 +159,8 @@ def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_
     q_start = _quat_from_axes(x_s, y_s, z_s)
     pos_start = base - a * 0.25 + up * 0.06 - np.column_stack([x_s, y_s, z_s]) @ np.array([p.length_m / 2, 0, 0])
     via = (pos_start + pos_pre) / 2 + up * (0.05 + jit(0.015)) + np.array([jit(0.015), jit(0.015), 0.0])
+    if grasp != "cylindrical":  # pass above the object's top
+        via[2] = max(via[2], pos_pre[2] + 0.02)
     q_via = _slerp_mid(q_start, q_grasp)
 
     t0 = go_time_s

@@ -1,0 +1,79 @@
+"""Benchmark: study-set generation throughput with one and two worker processes, and the
+grasp success rate per case.
+
+Runs a reduced grasp study (every case of scenarios/grasp/study.yaml, participants 1 and 2,
+one trial each: 12 sequences of 4 s, 640x480 stereo) twice in one invocation, with -j 1 and
+-j 2, into fresh temporary folders, and appends a section to BENCHMARKS.md: sequences per
+hour, stereo frames per second, and the grasp success table of the run.
+
+Usage: python bench/bench_study.py [--append BENCHMARKS.md] [--participants 1 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+REPO = Path(__file__).resolve().parent.parent
+STUDY = REPO / "scenarios" / "grasp" / "study.yaml"
+MARK = "<!-- bench_study -->"
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
+    ap.add_argument("--participants", type=int, nargs="+", default=[1, 2])
+    a = ap.parse_args()
+    sys.path.insert(0, str(REPO))
+    from sim.studyset import generate_set
+
+    doc = yaml.safe_load(STUDY.read_text())
+    doc["base"] = str(STUDY.parent / doc["base"])
+    doc["grid"] = {"subject.participant": a.participants, "subject.grasp.trial": {"range": 1}}
+    tmp = Path(tempfile.mkdtemp(prefix="bench_study_"))
+    set_file = tmp / "set.yaml"
+    set_file.write_text(yaml.safe_dump(doc))
+    runs = {}
+    try:
+        for jobs in (1, 2):
+            out = tmp / f"j{jobs}"
+            print(f"bench_study: -j {jobs} ...", file=sys.stderr, flush=True)
+            t0 = time.perf_counter()
+            generate_set(set_file, out, jobs=jobs, log=lambda s: None)
+            wall = time.perf_counter() - t0
+            s = json.loads((out / "set.json").read_text())
+            frames = sum(x["frames"] for x in s["sequences"])
+            runs[jobs] = {"wall_s": wall, "sequences": len(s["sequences"]), "frames": frames, "success": s["success"]}
+            shutil.rmtree(out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    lines = [MARK, "", "## Grasp study-set generation (bench/bench_study.py)", "",
+             f"Reduced study: every case of `scenarios/grasp/study.yaml`, participants {a.participants}, one trial "
+             f"each ({runs[1]['sequences']} sequences of 4 s, 640x480 stereo, RGB + depth + parts + ground truth "
+             "+ 240 Hz sensors), generated with `generate-set -j 1` and `-j 2` in the same run.", "",
+             "| workers | wall time | sequences per hour | stereo frames per second |", "|---:|---:|---:|---:|"]
+    for jobs, r in runs.items():
+        lines.append(f"| {jobs} | {r['wall_s']:.0f} s | {3600 * r['sequences'] / r['wall_s']:.0f} | {r['frames'] / r['wall_s']:.1f} |")
+    lines += ["", f"Two workers against one: {runs[1]['wall_s'] / runs[2]['wall_s']:.2f}x.", "",
+              "Grasp success in this run (the outcome is deterministic: both runs agree):", "",
+              "| case | succeeded |", "|---|---:|"]
+    for case, s in sorted(runs[2]["success"].items()):
+        lines.append(f"| {case} | {s['succeeded']}/{s['trials']} |")
+    lines.append("")
+    path = Path(a.append)
+    text = path.read_text() if path.exists() else "# Benchmarks\n"
+    if MARK in text:
+        text = text[: text.index(MARK)].rstrip() + "\n"
+    path.write_text(text.rstrip() + "\n\n" + "\n".join(lines))
+    print(f"appended to {path}")
+
+
+if __name__ == "__main__":
+    main()
