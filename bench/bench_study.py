@@ -61,8 +61,12 @@ def main():
              "| workers | wall time | sequences per hour | stereo frames per second |", "|---:|---:|---:|---:|"]
     for jobs, r in runs.items():
         lines.append(f"| {jobs} | {r['wall_s']:.0f} s | {3600 * r['sequences'] / r['wall_s']:.0f} | {r['frames'] / r['wall_s']:.1f} |")
-    lines += ["", f"Two workers against one: {runs[1]['wall_s'] / runs[2]['wall_s']:.2f}x.", "",
-              "Grasp success in this run (the outcome is deterministic: both runs agree):", "",
+    same = runs[1]["success"] == runs[2]["success"]
+    lines += ["", f"Two workers against one: {runs[1]['wall_s'] / runs[2]['wall_s']:.2f}x. A single worker already keeps "
+              "both cores busy (llvmpipe renders on two threads, PNG encoding runs on two writer threads), so a "
+              "second worker adds little.", "",
+              "Grasp success in this run " + ("(identical with one and with two workers):" if same else
+                                              "(THE TWO RUNS DIFFER; the -j 2 run is shown):"), "",
               "| case | succeeded |", "|---|---:|"]
     for case, s in sorted(runs[2]["success"].items()):
         lines.append(f"| {case} | {s['succeeded']}/{s['trials']} |")

@@ -43,6 +43,11 @@ BAD = [
      "subject.joints_deg.index_twist", "no such hand joint"),
     ("joint beyond its limit", lambda d: d.update(subject={"type": "hand", "joints_deg": {"index_flexion1": 150}}),
      "subject.joints_deg.index_flexion1", "outside the joint's range"),
+    ("impossible grasp for the object", lambda d: d.update(subject={"type": "hand", "grasp": {"type": "pinch", "object": "cup1"}}),
+     "subject.grasp.type", "does not apply to a cup"),
+    ("grasp of a missing object", lambda d: d.update(subject={"type": "hand", "grasp": {"type": "pinch", "object": "teapot"}}),
+     "subject.grasp.object", "no object named"),
+    ("grasp without a hand", lambda d: d.update(subject={"grasp": {"type": "cylindrical"}}), "subject.grasp.type", "needs a subject"),
     ("joints without a hand", lambda d: d.update(subject={"joints_deg": {"index_flexion1": 10}}), "subject.joints_deg", "need a subject"),
 ]
 
