@@ -497,6 +497,8 @@ def load(path: str | Path, overrides: list[str] | None = None, seed: int | None 
         raise ScenarioError(source, where, f"not valid YAML: {problem}") from None
     except UnicodeDecodeError:
         raise ScenarioError(source, "", "not a text file") from None
+    if isinstance(raw, dict) and raw.get("kind") == "set":
+        raise ScenarioError(source, "kind", "this is a set file of many scenarios: use 'grasp-testbed generate-set'")
     raw = apply_overrides(raw, overrides or [], source=f"{source} (--set)") if overrides else raw
     return resolve(raw, source, path.parent, seed=seed)
 
