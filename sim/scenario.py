@@ -482,14 +482,15 @@ def apply_overrides(raw: dict, overrides: list[str], source: str = "--set") -> d
     return raw
 
 
-def load(path: str | Path, overrides: list[str] | None = None, seed: int | None = None) -> Scenario:
-    """Read, override, validate and resolve a scenario file."""
+def read_yaml(path: str | Path, what: str = "scenario file"):
+    """Parse a YAML file; a missing file or a syntax error raises ScenarioError naming the
+    file (and the line and column of the error)."""
     path = Path(path)
     source = str(path)
     if not path.is_file():
-        raise ScenarioError(source, "", "scenario file not found")
+        raise ScenarioError(source, "", f"{what} not found")
     try:
-        raw = yaml.safe_load(path.read_text())
+        return yaml.safe_load(path.read_text())
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(unknown position)"
@@ -497,6 +498,13 @@ def load(path: str | Path, overrides: list[str] | None = None, seed: int | None 
         raise ScenarioError(source, where, f"not valid YAML: {problem}") from None
     except UnicodeDecodeError:
         raise ScenarioError(source, "", "not a text file") from None
+
+
+def load(path: str | Path, overrides: list[str] | None = None, seed: int | None = None) -> Scenario:
+    """Read, override, validate and resolve a scenario file."""
+    path = Path(path)
+    source = str(path)
+    raw = read_yaml(path)
     if isinstance(raw, dict) and raw.get("kind") == "set":
         raise ScenarioError(source, "kind", "this is a set file of many scenarios: use 'grasp-testbed generate-set'")
     raw = apply_overrides(raw, overrides or [], source=f"{source} (--set)") if overrides else raw

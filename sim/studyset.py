@@ -35,7 +35,6 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-import yaml
 
 from . import scenario as scenario_mod
 from .scenario import ScenarioError
@@ -57,12 +56,7 @@ def expand(path, trials: int | None = None) -> tuple[dict, list[dict]]:
     """Read a set file; returns (header, jobs) where each job has name, base and overrides."""
     path = Path(path)
     src = str(path)
-    if not path.is_file():
-        raise ScenarioError(src, "", "set file not found")
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        raise ScenarioError(src, "", f"not valid YAML ({e.__class__.__name__})") from None
+    raw = scenario_mod.read_yaml(path, "set file")
     if not isinstance(raw, dict) or raw.get("kind") != "set":
         raise ScenarioError(src, "kind", "a set file has kind: set")
     for key in raw:
