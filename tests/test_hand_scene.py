@@ -109,17 +109,29 @@ def test_sensor_rate_must_divide_the_frame_period(tmp_path):
     assert "physics steps" in str(e.value)  # 1/250 s is 3.84 steps of 1/960 s
 
 
-def test_a_physics_grasp_succeeds_and_respects_the_body(tmp_path):
-    """One trial of the study, executed by actuators and contacts: cylinder, cylindrical grasp."""
+GRASP_MATRIX = [
+    ("cylinder", "cylindrical"),
+    ("cup", "spherical"),
+    pytest.param("matchbox", "pinch", marks=pytest.mark.xfail(
+        strict=True, reason="known: the grasp succeeds, but the thumb tip presses 2.8 mm into the matchbox's edge")),
+]
+
+
+@pytest.mark.parametrize("obj,grasp", GRASP_MATRIX, ids=["cylinder-cylindrical", "cup-spherical", "matchbox-pinch"])
+def test_a_physics_grasp_succeeds_and_respects_the_body(tmp_path, obj, grasp):
+    """One trial of the study per object (participant 1, trial 0), executed by actuators and
+    contacts. The box's grasp does not succeed yet and is not in this matrix."""
     import json
 
     src = write_scenario(tmp_path / "g.yaml", (REPO / "scenarios/grasp/cylinder_cylindrical.yaml").read_text())
-    scn = scenario.load(src, overrides=["rig.size_px=[128,96]", "rig.focal_px=160", "noise.pixel_sigma=0"])
+    scn = scenario.load(src, overrides=["rig.size_px=[128,96]", "rig.focal_px=160", "noise.pixel_sigma=0",
+                                        f"objects.0.type={obj}", f"objects.0.name={obj}",
+                                        f"subject.grasp.type={grasp}", f"subject.grasp.object={obj}"])
     out = generate(scn, tmp_path / "g", log=lambda s: None)
     meta = json.loads((out / "meta.json").read_text())
     g = meta["scene_extras"]["grasp"]
     assert g["success"], g["failure"]
-    assert g["lift_m"] >= 0.03 and g["slip_m"] <= 0.005 and len(g["digits_in_contact"]) >= 3
+    assert g["lift_m"] >= 0.03 and g["slip_m"] <= 0.005 and len(g["digits_in_contact"]) >= (2 if grasp == "pinch" else 3)
     seq = Sequence(out)
     gt = seq.groundtruth
     assert bool(gt["grasp_success"])
@@ -129,7 +141,7 @@ def test_a_physics_grasp_succeeds_and_respects_the_body(tmp_path):
     # no contact between the hand and the object, or between digits, deeper than 2 mm
     bodies = list(gt["body_names"])
     hand_ids = {i for i, b in enumerate(bodies) if b.startswith("hand/")}
-    obj = bodies.index("cylinder/cylinder")
+    obj = bodies.index(f"{obj}/{obj}")
     b = gt["contact_bodies"]
     sel = np.array([(x in hand_ids and y in hand_ids) or obj in (x, y) and (x in hand_ids or y in hand_ids) for x, y in b])
     assert sel.any() and gt["contact_dist_m"][sel].min() > -0.002

@@ -5,7 +5,7 @@
   <compiler angle="radian" autolimits="true"/>
   <default>
     <default class="hand">
-      <joint damping="0.01" armature="0.0002" solreflimit="0.005 1"/>
+      <joint damping="0.01" armature="0.0002" solreflimit="0.0025 1" solimplimit="0.99 0.999 0.001"/>
       <geom rgba="0.87 0.68000000000000005 0.56999999999999995 1" friction="1.3 0.02 0.001" condim="4" solref="0.003 1" solimp="0.97 0.995 0.0005"/>
       <site size="0.002" rgba="0 0 0 0"/>
     </default>
