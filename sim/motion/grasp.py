@@ -18,6 +18,14 @@ box       spherical (over the top, across its 80 mm width)
 matchbox  pinch (thumb and index across its 36 mm width)
 ======== ==================================================================
 
+Placement. Side (cylindrical) grasps put the object against the palm at 65 % of its length
+(80 % for the wider cup) and at 45 % of the object's height; grasps from above put the
+palm's distal end (75 % of its length for the wide box) 12 mm above the top; the pinch comes
+down to 30 mm above the top with the fingertips beyond the palm. These placements and the
+joint shapes in :data:`SHAPES` were tuned by hand against the physics: with them the cup's
+side grasp and the box's grasp do not yet succeed (the thumb of this model cannot oppose
+the fingers behind a wide object), which the success check records.
+
 Trial-to-trial variability, drawn from the trial's generator: via-point offsets (sd 1.5 cm),
 phase durations (+-10 %), grasp height (sd 4 mm) and approach direction (sd 6 degrees).
 
