@@ -69,19 +69,11 @@ def _hand_static(scene) -> dict:
             "sensor_names": np.array(SENSOR_NAMES)}
 
 
-def frame_truth(scene, data, views, frame_index: int) -> dict:
-    """Ground truth of one camera tick. ``views`` are the rendered :class:`sim.render.View`
-    of each camera (None to skip image-space truth)."""
-    out = geometric_truth(scene, data, frame_index)
-    if views is not None:
-        image_truth(scene, out, views)
-    return out
-
-
 def geometric_truth(scene, data, frame_index: int) -> dict:
     """The part of a tick's truth that comes from the simulator state and the cameras alone
     (call it while ``data`` holds the tick's state). Image-space arrays are filled with
-    their 'absent' values until :func:`image_truth` runs."""
+    their 'absent' values until :func:`image_truth` runs (on a writer thread, from the
+    rendered views of the same tick)."""
     m = scene.model
     out = {
         "frame_index": np.int64(frame_index),

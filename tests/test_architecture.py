@@ -32,5 +32,5 @@ def test_trackers_never_import_sim():
 def test_the_import_check_catches_a_leak(tmp_path):
     pkg = tmp_path / "trackers"
     pkg.mkdir()
-    (pkg / "leaky.py").write_text("import numpy\nfrom sim.groundtruth import frame_truth\n")
+    (pkg / "leaky.py").write_text("import numpy\nfrom sim.groundtruth import geometric_truth\n")
     assert sim_imports(pkg) == ["trackers/leaky.py imports sim.groundtruth"]

@@ -43,7 +43,7 @@ import mujoco
 import numpy as np
 
 from ..hand.spec import DIGITS, JOINT_NAMES
-from .trajectory import JointPath, PosePath
+from .trajectory import JointPath, PosePath, slerp
 
 GRASPS = {"cup": ("cylindrical", "spherical"), "cylinder": ("cylindrical", "spherical"),
           "box": ("spherical",), "matchbox": ("pinch",)}
@@ -169,7 +169,7 @@ def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_
     via = (pos_start + pos_pre) / 2 + up * (0.05 + jit(0.015)) + np.array([jit(0.015), jit(0.015), 0.0])
     if grasp != "cylindrical":  # pass above the object's top
         via[2] = max(via[2], pos_pre[2] + 0.02)
-    q_via = _slerp_mid(q_start, q_grasp)
+    q_via = slerp(q_start, q_grasp, 0.5)
 
     t0 = go_time_s
     t_via = t0 + dur(0.5)
@@ -185,12 +185,6 @@ def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_
     pre, closed = (_deg(s) for s in SHAPES[grasp])
     joints = JointPath((0.0, t0, t_pre, t_grasp, t_closed, t_end), (open_q, open_q, pre, pre, closed, closed))
     return GraspProgram(grasp, object_name, t0, t_grasp, t_closed, t_lifted, palm, joints, t_via, t_pre)
-
-
-def _slerp_mid(q0, q1):
-    from .trajectory import slerp
-
-    return slerp(q0, q1, 0.5)
 
 
 def digits_touching(model, data, object_body: int, digit_bodies: dict) -> list[str]:
