@@ -46,6 +46,10 @@ ZNEAR_M, ZFAR_M = 0.01, 50.0
 FIXED_PARTS = ("none", "floor", "wall", "clutter", "table")
 
 
+#: Iterations of MuJoCo's no-slip solver (see build_scene).
+NOSLIP_ITERATIONS = 5
+
+
 def rng_stream(seed: int, stream: int, *more: int) -> np.random.Generator:
     """A generator for one named use of the scenario seed (stream 1: pixel noise, 2: clutter,
     3: wall texture). Derived with ``SeedSequence([seed, stream, ...])`` so each frame's
@@ -189,6 +193,9 @@ def build_scene(scn: Scenario) -> Scene:
     spec.option.timestep = scn["physics_dt_s"]
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST  # stiff hand actuators
+    # MuJoCo's soft friction lets a held object creep under a steady load (measured: a 0.32 kg
+    # cup crept 6-10 mm in 0.5 s in a closed hand); the no-slip post-solver removes the creep.
+    spec.option.noslip_iterations = NOSLIP_ITERATIONS
     spec.stat.extent = 1.0
     spec.stat.center = [0, 0, 0]
     spec.visual.map.znear, spec.visual.map.zfar = ZNEAR_M, ZFAR_M

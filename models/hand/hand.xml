@@ -6,7 +6,7 @@
   <default>
     <default class="hand">
       <joint damping="0.01" armature="0.0002" solreflimit="0.0025 1" solimplimit="0.99 0.999 0.001"/>
-      <geom rgba="0.87 0.68000000000000005 0.56999999999999995 1" friction="1.3 0.02 0.001" condim="4" solref="0.003 1" solimp="0.97 0.995 0.0005"/>
+      <geom rgba="0.87 0.68000000000000005 0.56999999999999995 1" priority="1" friction="1.3 0.02 0.001" condim="4" solref="0.003 1" solimp="0.97 0.995 0.0005"/>
       <site size="0.002" rgba="0 0 0 0"/>
     </default>
   </default>
@@ -41,7 +41,7 @@
       <site name="wrist" pos="-0.012 0 0"/>
       <site name="palm_center" pos="0.042500000000000003 0 -0.014999999999999999"/>
       <body name="thumb_0" pos="0.021999999999999999 0.028000000000000001 -0.0060000000000000001" quat="0.74240387650610407 -0.51983679072568445 -0.24240387650610401 0.34618861305875415">
-        <joint name="thumb_abduction" axis="0 0 1" range="-0.26179938779914941 1.0471975511965976"/>
+        <joint name="thumb_abduction" axis="0 0 1" range="-0.26179938779914941 1.3962634015954636"/>
         <joint name="thumb_flexion0" axis="0 1 0" range="-0.26179938779914941 0.87266462599716477"/>
         <inertial pos="0.023199999999999998 0 0" mass="0.0050000000000000001" diaginertia="3.9062500000000007e-07 1.0923791666666665e-06 1.0923791666666665e-06"/>
         <geom name="thumb_base_sphere" type="sphere" size="0.012500000000000001"/>
@@ -177,25 +177,25 @@
     <weld name="palm_drive" body1="palm" body2="hand_target" solref="0.01 1"/>
   </equality>
   <actuator>
-    <position kp="0.5" name="act_thumb_abduction" joint="thumb_abduction" ctrlrange="-0.26179938779914941 1.0471975511965976"/>
-    <position kp="0.5" name="act_thumb_flexion0" joint="thumb_flexion0" ctrlrange="-0.26179938779914941 0.87266462599716477"/>
-    <position kp="0.5" name="act_thumb_flexion1" joint="thumb_flexion1" ctrlrange="-0.17453292519943295 1.0471975511965976"/>
-    <position kp="0.5" name="act_thumb_flexion2" joint="thumb_flexion2" ctrlrange="-0.26179938779914941 1.3962634015954636"/>
-    <position kp="0.5" name="act_index_abduction" joint="index_abduction" ctrlrange="-0.3490658503988659 0.3490658503988659"/>
-    <position kp="0.5" name="act_index_flexion0" joint="index_flexion0" ctrlrange="-0.3490658503988659 1.5707963267948966"/>
-    <position kp="0.5" name="act_index_flexion1" joint="index_flexion1" ctrlrange="0 1.9198621771937625"/>
-    <position kp="0.5" name="act_index_flexion2" joint="index_flexion2" ctrlrange="-0.087266462599716474 1.5707963267948966"/>
-    <position kp="0.5" name="act_middle_abduction" joint="middle_abduction" ctrlrange="-0.3490658503988659 0.3490658503988659"/>
-    <position kp="0.5" name="act_middle_flexion0" joint="middle_flexion0" ctrlrange="-0.3490658503988659 1.5707963267948966"/>
-    <position kp="0.5" name="act_middle_flexion1" joint="middle_flexion1" ctrlrange="0 1.9198621771937625"/>
-    <position kp="0.5" name="act_middle_flexion2" joint="middle_flexion2" ctrlrange="-0.087266462599716474 1.5707963267948966"/>
-    <position kp="0.5" name="act_ring_abduction" joint="ring_abduction" ctrlrange="-0.3490658503988659 0.3490658503988659"/>
-    <position kp="0.5" name="act_ring_flexion0" joint="ring_flexion0" ctrlrange="-0.3490658503988659 1.5707963267948966"/>
-    <position kp="0.5" name="act_ring_flexion1" joint="ring_flexion1" ctrlrange="0 1.9198621771937625"/>
-    <position kp="0.5" name="act_ring_flexion2" joint="ring_flexion2" ctrlrange="-0.087266462599716474 1.5707963267948966"/>
-    <position kp="0.5" name="act_little_abduction" joint="little_abduction" ctrlrange="-0.3490658503988659 0.52359877559829882"/>
-    <position kp="0.5" name="act_little_flexion0" joint="little_flexion0" ctrlrange="-0.3490658503988659 1.5707963267948966"/>
-    <position kp="0.5" name="act_little_flexion1" joint="little_flexion1" ctrlrange="0 1.9198621771937625"/>
-    <position kp="0.5" name="act_little_flexion2" joint="little_flexion2" ctrlrange="-0.087266462599716474 1.5707963267948966"/>
+    <position name="act_thumb_abduction" kp="2" joint="thumb_abduction" ctrlrange="-0.26179938779914941 1.3962634015954636"/>
+    <position name="act_thumb_flexion0" kp="2" joint="thumb_flexion0" ctrlrange="-0.26179938779914941 0.87266462599716477"/>
+    <position name="act_thumb_flexion1" kp="2" joint="thumb_flexion1" ctrlrange="-0.17453292519943295 1.0471975511965976"/>
+    <position name="act_thumb_flexion2" kp="2" joint="thumb_flexion2" ctrlrange="-0.26179938779914941 1.3962634015954636"/>
+    <position name="act_index_abduction" kp="0.5" joint="index_abduction" ctrlrange="-0.3490658503988659 0.3490658503988659"/>
+    <position name="act_index_flexion0" kp="0.5" joint="index_flexion0" ctrlrange="-0.3490658503988659 1.5707963267948966"/>
+    <position name="act_index_flexion1" kp="0.5" joint="index_flexion1" ctrlrange="0 1.9198621771937625"/>
+    <position name="act_index_flexion2" kp="0.5" joint="index_flexion2" ctrlrange="-0.087266462599716474 1.5707963267948966"/>
+    <position name="act_middle_abduction" kp="0.5" joint="middle_abduction" ctrlrange="-0.3490658503988659 0.3490658503988659"/>
+    <position name="act_middle_flexion0" kp="0.5" joint="middle_flexion0" ctrlrange="-0.3490658503988659 1.5707963267948966"/>
+    <position name="act_middle_flexion1" kp="0.5" joint="middle_flexion1" ctrlrange="0 1.9198621771937625"/>
+    <position name="act_middle_flexion2" kp="0.5" joint="middle_flexion2" ctrlrange="-0.087266462599716474 1.5707963267948966"/>
+    <position name="act_ring_abduction" kp="0.5" joint="ring_abduction" ctrlrange="-0.3490658503988659 0.3490658503988659"/>
+    <position name="act_ring_flexion0" kp="0.5" joint="ring_flexion0" ctrlrange="-0.3490658503988659 1.5707963267948966"/>
+    <position name="act_ring_flexion1" kp="0.5" joint="ring_flexion1" ctrlrange="0 1.9198621771937625"/>
+    <position name="act_ring_flexion2" kp="0.5" joint="ring_flexion2" ctrlrange="-0.087266462599716474 1.5707963267948966"/>
+    <position name="act_little_abduction" kp="0.5" joint="little_abduction" ctrlrange="-0.3490658503988659 0.52359877559829882"/>
+    <position name="act_little_flexion0" kp="0.5" joint="little_flexion0" ctrlrange="-0.3490658503988659 1.5707963267948966"/>
+    <position name="act_little_flexion1" kp="0.5" joint="little_flexion1" ctrlrange="0 1.9198621771937625"/>
+    <position name="act_little_flexion2" kp="0.5" joint="little_flexion2" ctrlrange="-0.087266462599716474 1.5707963267948966"/>
   </actuator>
 </mujoco>

@@ -50,7 +50,7 @@ digits:
     rest_deg: [50.0, -70.0]          # points distal-radial, pronated towards the palm [est]
     lengths_m: [0.0464, 0.0363, 0.0292]   # [B92] 0.251, 0.196, 0.158 HL
     radii_m: [0.0125, 0.0110, 0.0100, 0.0090]
-    limits_deg: {abduction: [-15, 60], flexion0: [-15, 50], flexion1: [-10, 60], flexion2: [-15, 80]}
+    limits_deg: {abduction: [-15, 80], flexion0: [-15, 50], flexion1: [-10, 60], flexion2: [-15, 80]}
   index:
     base_m: [0.083, 0.026, 0.0]
     rest_deg: [6.0, 0.0]

@@ -14,8 +14,9 @@ has its vertices on the ellipse and as many as the bound needs (checked numerica
 
 Physics. The palm has a free joint and is driven in 6 DOF by a weld to the mocap body
 ``hand_target``; the 20 joints have position actuators (``act_<joint>``) with their ranges
-as control ranges. Contacts: skin friction 1.0 with torsional friction (condim 4) and soft
-contacts (solref 5 ms, solimp 0.95-0.99) so a light hand can hold an object; neighbouring
+as control ranges and the stiffness of :data:`ACTUATOR_KP`. Contacts: skin friction 1.3 with
+torsional friction (condim 4) and stiff, slightly soft contacts (solref 3 ms, solimp
+0.97-0.995 over 0.5 mm) so a light hand can hold an object without sinking into it; neighbouring
 fingers' knuckle bodies (the ``*_0`` bodies of index-middle, middle-ring, ring-little)
 overlap by design, as knuckles touch, and do not collide with each other. Joint armature
 gives the 5 g segments an effective inertia that the 1/960 s step integrates stably.
@@ -37,6 +38,10 @@ HAND_XML = SPEC_PATH.parent / "hand.xml"
 F_GRASP_LAB_PX, Z_MIN_M, OUTLINE_TOL_PX = 800.0, 0.3, 0.1
 OUTLINE_TOL_M = OUTLINE_TOL_PX * Z_MIN_M / F_GRASP_LAB_PX
 KNUCKLE_NEIGHBOURS = (("index", "middle"), ("middle", "ring"), ("ring", "little"))
+#: Position-actuator stiffness per digit, N m / rad. The thumb's is four times a finger's: its
+#: flexors and opponens oppose all four fingers together [est]; with equal gains the fingers
+#: push a wide object (the 80 mm cup) past the thumb towards the wrist.
+ACTUATOR_KP = {"thumb": 2.0, "index": 0.5, "middle": 0.5, "ring": 0.5, "little": 0.5}
 JOINT_AXES = {"abduction": "0 0 1", "flexion0": "0 1 0", "flexion1": "0 1 0", "flexion2": "0 1 0"}
 
 
@@ -174,7 +179,7 @@ def hand_xml(spec: HandSpec) -> str:
                 lo, hi = d.limits_deg[j]
                 jn = f"{d.name}_{j}"
                 lines.append(f'{pad}  <joint name="{jn}" axis="{JOINT_AXES[j]}" range="{math.radians(lo):.17g} {math.radians(hi):.17g}"/>')
-                actuators.append(f'    <position name="act_{jn}" joint="{jn}" ctrlrange="{math.radians(lo):.17g} {math.radians(hi):.17g}"/>')
+                actuators.append(f'    <position name="act_{jn}" kp="{ACTUATOR_KP[d.name]:g}" joint="{jn}" ctrlrange="{math.radians(lo):.17g} {math.radians(hi):.17g}"/>')
             lines.append(f"{pad}  {_rod_inertia(seg_mass, L[s], R[s])}")
             sphere = ("base", "joint1", "joint2")[s]
             lines.append(f'{pad}  <geom name="{d.name}_{sphere}_sphere" type="sphere" size="{R[s]:.17g}"/>')
@@ -209,7 +214,7 @@ def hand_xml(spec: HandSpec) -> str:
         "  <default>",
         '    <default class="hand">',
         '      <joint damping="0.01" armature="0.0002" solreflimit="0.0025 1" solimplimit="0.99 0.999 0.001"/>',
-        f'      <geom rgba="{rgba}" friction="1.3 0.02 0.001" condim="4" solref="0.003 1" solimp="0.97 0.995 0.0005"/>',
+        f'      <geom rgba="{rgba}" priority="1" friction="1.3 0.02 0.001" condim="4" solref="0.003 1" solimp="0.97 0.995 0.0005"/>',
         '      <site size="0.002" rgba="0 0 0 0"/>',
         "    </default>",
         "  </default>",
@@ -226,7 +231,7 @@ def hand_xml(spec: HandSpec) -> str:
         '    <weld name="palm_drive" body1="palm" body2="hand_target" solref="0.01 1"/>',
         "  </equality>",
         "  <actuator>",
-        *[a.replace("<position ", '<position kp="0.5" ') for a in actuators],
+        *actuators,
         "  </actuator>",
         "</mujoco>",
         "",

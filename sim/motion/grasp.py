@@ -77,12 +77,43 @@ def _shape(thumb, fingers, splay=(8, 0, -6, -14)) -> dict:
     return out
 
 
-#: Joint targets in degrees: pre-shape (open for the grasp) and closed (beyond contact).
+#: Joint targets in degrees: pre-shape (open for the grasp) and closed (beyond contact), per
+#: grasp type; an ``(grasp, object)`` entry overrides its grasp type's for that object.
 SHAPES = {
     "cylindrical": (_shape((55, -12, 0, 0), (0, 5, 5)), _shape((35, 40, 60, 60), (75, 95, 70), (4, 0, -3, -6))),
     "spherical": (_shape((55, 0, 0, 0), (10, 10, 5), (14, 2, -10, -22)), _shape((40, 45, 50, 60), (60, 80, 60), (12, 2, -8, -18))),
     "pinch": (_shape((50, 10, 0, 0), (10, 15, 10), (5, 0, -5, -10)), _shape((30, 40, 45, 50), (35, 50, 40), (0, 0, 0, 0))),
 }
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where the object sits in the hand at the grasp.
+
+    ``palm_frac``: the point of the palm's surface (as a fraction of the palm's length from
+    the wrist) that is put against the object (side grasps) or above its top (grasps from
+    above); ``beyond_m`` moves that point past the palm's distal end. ``height_frac``: side
+    grasps hold the object at this fraction of its height. ``clearance_m``: the gap left
+    between palm and object at the grasp pose (side) or above the object's top (from above)."""
+
+    palm_frac: float
+    clearance_m: float
+    height_frac: float = 0.45
+    beyond_m: float = 0.0
+
+
+PLACEMENTS = {
+    ("cylindrical", "cylinder"): Placement(0.65, 0.004),
+    ("cylindrical", "cup"): Placement(0.80, 0.004),
+    ("spherical", "cylinder"): Placement(1.0, 0.012),
+    ("spherical", "cup"): Placement(1.0, 0.012),
+    ("spherical", "box"): Placement(0.75, 0.012),
+    ("pinch", "matchbox"): Placement(1.0, 0.030, beyond_m=0.02),
+}
+
+
+def shapes_for(grasp: str, object_type: str) -> tuple[dict, dict]:
+    return SHAPES.get((grasp, object_type), SHAPES[grasp])
 
 
 @dataclass(frozen=True)
@@ -135,25 +166,19 @@ def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_
     dur = lambda t: t * rng.uniform(0.9, 1.1)  # noqa: E731
 
     # grasp pose of the hand frame
+    pl = PLACEMENTS[(grasp, object_type)]
+    palm_point = np.array([pl.palm_frac * p.length_m + pl.beyond_m, 0.0, -p.half_thickness_m])
     if grasp == "cylindrical":
         z_h = -a  # palm (-z) faces the object
         y_h = up  # thumb up
         x_h = np.cross(y_h, z_h)
-        grip = base + up * (0.45 * height + jit(0.004))
-        palm_point = np.array([(0.8 if object_type == 'cup' else 0.65) * p.length_m, 0.0, -p.half_thickness_m])
-        target = grip - a * (radius + 0.004)
-    elif grasp == "spherical":
-        z_h = up  # palm faces down onto the object
-        x_h = a  # fingers point on across it
-        y_h = np.cross(z_h, x_h)
-        palm_point = np.array([(0.75 if object_type == "box" else 1.0) * p.length_m, 0.0, -p.half_thickness_m])
-        target = base + up * (height + 0.012 + jit(0.002))
-    else:  # pinch from above: thumb and index meet across the object's width
+        grip = base + up * (pl.height_frac * height + jit(0.004))
+        target = grip - a * (radius + pl.clearance_m)
+    else:  # from above: the palm faces down onto the object, the fingers point on across it
         z_h = up
         x_h = a
         y_h = np.cross(z_h, x_h)
-        palm_point = np.array([p.length_m + 0.02, 0.0, -p.half_thickness_m])
-        target = base + up * (height + 0.030 + jit(0.002))
+        target = base + up * (height + pl.clearance_m + jit(0.002))
     Rg = np.column_stack([x_h, y_h, z_h])
     q_grasp = _quat_from_axes(x_h, y_h, z_h)
     pos_grasp = target - Rg @ palm_point
@@ -182,7 +207,7 @@ def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_
                     (pos_start, pos_start, via, pos_pre, pos_grasp, pos_grasp, pos_grasp + up * lift_m, pos_grasp + up * lift_m),
                     (q_start, q_start, q_via, q_grasp, q_grasp, q_grasp, q_grasp, q_grasp))
     open_q = _deg(_shape((40, 0, 0, 0), (0, 0, 0)))
-    pre, closed = (_deg(s) for s in SHAPES[grasp])
+    pre, closed = (_deg(s) for s in shapes_for(grasp, object_type))
     joints = JointPath((0.0, t0, t_pre, t_grasp, t_closed, t_end), (open_q, open_q, pre, pre, closed, closed))
     return GraspProgram(grasp, object_name, t0, t_grasp, t_closed, t_lifted, palm, joints, t_via, t_pre)
 
