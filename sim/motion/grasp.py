@@ -42,6 +42,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from ..hand.ik import TIP_INDEX, solve_tips
+from ..hand.kinematics import forward_kinematics
 from ..hand.spec import DIGITS, JOINT_NAMES
 from .trajectory import JointPath, PosePath, slerp
 
@@ -82,8 +84,38 @@ def _shape(thumb, fingers, splay=(8, 0, -6, -14)) -> dict:
 SHAPES = {
     "cylindrical": (_shape((55, -12, 0, 0), (0, 5, 5)), _shape((35, 40, 60, 60), (75, 95, 70), (4, 0, -3, -6))),
     "spherical": (_shape((55, 0, 0, 0), (10, 10, 5), (14, 2, -10, -22)), _shape((40, 45, 50, 60), (60, 80, 60), (12, 2, -8, -18))),
-    "pinch": (_shape((50, 10, 0, 0), (10, 15, 10), (5, 0, -5, -10)), _shape((30, 40, 45, 50), (35, 50, 40), (0, 0, 0, 0))),
 }
+
+#: Pinch: the thumb and index tips meet on a line along the hand's x axis, this far below the
+#: hand frame (m); they open to the object's width plus PINCH_OPEN_M and close to its width
+#: minus PINCH_SQUEEZE_M (the actuators press with the rest). The other fingers stay nearly
+#: straight, above the object.
+PINCH_DEPTH_M, PINCH_OPEN_M, PINCH_SQUEEZE_M = 0.050, 0.030, 0.014
+_PINCH_START = _shape((60, 10, 10, 10), (10, 15, 10), (5, 0, -5, -10)) | {
+    "index_abduction": 0, "index_flexion0": 40, "index_flexion1": 40, "index_flexion2": 20}
+
+
+def pinch_shapes(hand_spec, width_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pre-shape and closed joint targets (radians) of a pinch across ``width_m``, from the
+    participant's own kinematics (:func:`sim.hand.ik.solve_tips`), and the point midway
+    between the tips (hand frame), which the planner puts at the object's centre. The
+    closed shape keeps the pre-shape's midpoint, so the tips close on it from both sides;
+    the midpoint is drawn towards the index's base line (weight 0.3) so that the index
+    does not cross under the middle finger."""
+    y_index = hand_spec.digit("index").base_m[1]
+
+    def residual(sep, mid_at=None):
+        def r(t):
+            mid = (t["index"] + t["thumb"]) / 2
+            pin = [mid[2] + PINCH_DEPTH_M, 0.3 * (mid[1] - y_index)] if mid_at is None else mid - mid_at
+            return np.r_[t["index"] - t["thumb"] - [sep, 0, 0], pin]
+        return r
+
+    pre = solve_tips(hand_spec, residual(width_m + PINCH_OPEN_M), ("thumb", "index"), _deg(_PINCH_START))
+    pts = forward_kinematics(hand_spec, pre)["points"]
+    mid = (pts[TIP_INDEX["index"]] + pts[TIP_INDEX["thumb"]]) / 2
+    closed = solve_tips(hand_spec, residual(width_m - PINCH_SQUEEZE_M, mid), ("thumb", "index"), pre)
+    return pre, closed, mid
 
 
 @dataclass(frozen=True)
@@ -108,7 +140,7 @@ PLACEMENTS = {
     ("spherical", "cylinder"): Placement(1.0, 0.012),
     ("spherical", "cup"): Placement(1.0, 0.012),
     ("spherical", "box"): Placement(0.75, 0.012),
-    ("pinch", "matchbox"): Placement(1.0, 0.030, beyond_m=0.02),
+    ("pinch", "matchbox"): Placement(0.0, 0.0, height_frac=0.55),  # the tips' midpoint at 55 % of its height
 }
 
 
@@ -178,7 +210,13 @@ def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_
         z_h = up
         x_h = a
         y_h = np.cross(z_h, x_h)
-        target = base + up * (height + pl.clearance_m + jit(0.002))
+        dz = jit(0.002)
+        target = base + up * (height + pl.clearance_m + dz)
+    if grasp == "pinch":  # the tips' midpoint goes to the object's centre line
+        pre, closed, palm_point = pinch_shapes(hand_spec, 2 * radius)
+        target = base + up * (pl.height_frac * height + dz)
+    else:
+        pre, closed = (_deg(s) for s in shapes_for(grasp, object_type))
     Rg = np.column_stack([x_h, y_h, z_h])
     q_grasp = _quat_from_axes(x_h, y_h, z_h)
     pos_grasp = target - Rg @ palm_point
@@ -207,7 +245,6 @@ def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_
                     (pos_start, pos_start, via, pos_pre, pos_grasp, pos_grasp, pos_grasp + up * lift_m, pos_grasp + up * lift_m),
                     (q_start, q_start, q_via, q_grasp, q_grasp, q_grasp, q_grasp, q_grasp))
     open_q = _deg(_shape((40, 0, 0, 0), (0, 0, 0)))
-    pre, closed = (_deg(s) for s in shapes_for(grasp, object_type))
     joints = JointPath((0.0, t0, t_pre, t_grasp, t_closed, t_end), (open_q, open_q, pre, pre, closed, closed))
     return GraspProgram(grasp, object_name, t0, t_grasp, t_closed, t_lifted, palm, joints, t_via, t_pre)
 
