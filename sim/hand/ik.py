@@ -26,13 +26,14 @@ class IKError(ValueError):
 
 
 def solve_tips(spec: HandSpec, residual: Callable[[dict], np.ndarray], digits, q0, regularize: float = 2.0,
-               tol_mm: float = 1.0) -> np.ndarray:
+               tol_mm: float | None = 1.0) -> np.ndarray:
     """Joint angles (20,) for ``digits`` (the others keep ``q0``'s) that drive ``residual``
     to zero.
 
     ``residual(tips)`` receives ``{digit: tip position (3,) in the hand frame, metres}`` and
     returns metres. Raises :class:`IKError` when the best solution misses by more than
-    ``tol_mm`` (root mean square over the residual's components)."""
+    ``tol_mm`` (root mean square over the residual's components); ``tol_mm=None`` returns
+    the best solution, however far it misses."""
     q0 = np.asarray(q0, float)
     lim = spec.limits_rad
     cols = np.array([4 * DIGITS.index(d) + j for d in digits for j in range(4)])
@@ -53,6 +54,6 @@ def solve_tips(spec: HandSpec, residual: Callable[[dict], np.ndarray], digits, q
 
     sol = least_squares(fun, x0, bounds=(lo, hi), method="trf", xtol=1e-10, ftol=1e-10)
     miss = float(np.sqrt(np.mean((1000.0 * np.asarray(residual(tips(sol.x)))) ** 2)))
-    if miss > tol_mm:
+    if tol_mm is not None and miss > tol_mm:
         raise IKError(f"{'+'.join(digits)}: the targets are out of reach by {miss:.1f} mm (rms) within the joint limits")
     return full(sol.x)

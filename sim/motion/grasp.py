@@ -54,7 +54,7 @@ LIFT_MIN_M, SLIP_MAX_M, HOLD_S = 0.03, 0.005, 0.5
 
 #: Object extents the planner needs: (radius or half-width across the grasp, height), metres,
 #: matching models/objects/.
-_OBJECT_SIZE = {"cup": (0.040, 0.095), "cylinder": (0.030, 0.120), "box": (0.040, 0.060), "matchbox": (0.018, 0.016)}
+_OBJECT_SIZE = {"cup": (0.040, 0.095), "cylinder": (0.030, 0.120), "box": (0.030, 0.080), "matchbox": (0.018, 0.016)}
 
 
 def _quat_from_axes(x, y, z) -> np.ndarray:
@@ -86,36 +86,64 @@ SHAPES = {
     "spherical": (_shape((55, 0, 0, 0), (10, 10, 5), (14, 2, -10, -22)), _shape((40, 45, 50, 60), (60, 80, 60), (12, 2, -8, -18))),
 }
 
-#: Pinch: the thumb and index tips meet on a line along the hand's x axis, this far below the
-#: hand frame (m); they open to the object's width plus PINCH_OPEN_M and close to its width
-#: minus PINCH_SQUEEZE_M (the actuators press with the rest). The other fingers stay nearly
-#: straight, above the object.
-PINCH_DEPTH_M, PINCH_OPEN_M, PINCH_SQUEEZE_M = 0.050, 0.030, 0.014
-_PINCH_START = _shape((60, 10, 10, 10), (10, 15, 10), (5, 0, -5, -10)) | {
-    "index_abduction": 0, "index_flexion0": 40, "index_flexion1": 40, "index_flexion2": 20}
+@dataclass(frozen=True)
+class Opposition:
+    """A grasp whose joint targets come from the participant's own inverse kinematics
+    (:func:`opposition_shapes`): the tips of the thumb and of ``partner`` lie on a line along
+    the hand's x axis, ``depth_m`` below the hand frame, ``open_m`` wider than the object
+    in the pre-shape and ``squeeze_m`` narrower when closed (the actuators press with the
+    rest). The other fingers stay nearly straight, above the object, in the pre-shape; with
+    ``follow`` they close to put their tips where the partner's is along x and z (as near as
+    they reach: a whole-hand grasp), otherwise they stay straight."""
+
+    partner: str
+    depth_m: float
+    follow: bool
+    open_m: float = 0.030
+    squeeze_m: float = 0.014
 
 
-def pinch_shapes(hand_spec, width_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pre-shape and closed joint targets (radians) of a pinch across ``width_m``, from the
-    participant's own kinematics (:func:`sim.hand.ik.solve_tips`), and the point midway
-    between the tips (hand frame), which the planner puts at the object's centre. The
-    closed shape keeps the pre-shape's midpoint, so the tips close on it from both sides;
-    the midpoint is drawn towards the index's base line (weight 0.3) so that the index
-    does not cross under the middle finger."""
-    y_index = hand_spec.digit("index").base_m[1]
+OPPOSITIONS = {
+    ("pinch", "matchbox"): Opposition("index", 0.050, follow=False),
+    # the palm's underside 10 mm above the box's top, the tips at its half height
+    ("spherical", "box"): Opposition("middle", 0.055, follow=True, squeeze_m=0.035),
+}
+_OPPOSITION_START = _shape((60, 10, 10, 10), (10, 15, 10), (5, 0, -5, -10))
+
+
+def opposition_shapes(hand_spec, width_m: float, opp: Opposition) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pre-shape and closed joint targets (radians) of an opposition grasp across
+    ``width_m`` (see :class:`Opposition`), and the point midway between the two tips (hand
+    frame), which the planner puts at the object's centre. The closed shape keeps the
+    pre-shape's midpoint, so the tips close on it from both sides; the midpoint is drawn
+    towards the partner's base line (weight 0.3) so that the partner does not cross under
+    its neighbour."""
+    y_base = hand_spec.digit(opp.partner).base_m[1]
+    k = DIGITS.index(opp.partner)
+    start = _deg(_OPPOSITION_START)
+    start[4 * k:4 * k + 4] = np.radians([0, 40, 40, 20])
 
     def residual(sep, mid_at=None):
         def r(t):
-            mid = (t["index"] + t["thumb"]) / 2
-            pin = [mid[2] + PINCH_DEPTH_M, 0.3 * (mid[1] - y_index)] if mid_at is None else mid - mid_at
-            return np.r_[t["index"] - t["thumb"] - [sep, 0, 0], pin]
+            mid = (t[opp.partner] + t["thumb"]) / 2
+            pin = [mid[2] + opp.depth_m, 0.3 * (mid[1] - y_base)] if mid_at is None else mid - mid_at
+            return np.r_[t[opp.partner] - t["thumb"] - [sep, 0, 0], pin]
         return r
 
-    pre = solve_tips(hand_spec, residual(width_m + PINCH_OPEN_M), ("thumb", "index"), _deg(_PINCH_START))
+    def follow(q):  # the other fingers' tips as close as they reach to the partner's tip line
+        if opp.follow:
+            tip = forward_kinematics(hand_spec, q)["points"][TIP_INDEX[opp.partner]]
+            for d in DIGITS[1:]:
+                if d != opp.partner:
+                    q = solve_tips(hand_spec, lambda t, d=d: t[d][[0, 2]] - tip[[0, 2]], (d,), q, tol_mm=None)
+        return q
+
+    digits = ("thumb", opp.partner)
+    pre = solve_tips(hand_spec, residual(width_m + opp.open_m), digits, start)
     pts = forward_kinematics(hand_spec, pre)["points"]
-    mid = (pts[TIP_INDEX["index"]] + pts[TIP_INDEX["thumb"]]) / 2
-    closed = solve_tips(hand_spec, residual(width_m - PINCH_SQUEEZE_M, mid), ("thumb", "index"), pre)
-    return pre, closed, mid
+    mid = (pts[TIP_INDEX[opp.partner]] + pts[TIP_INDEX["thumb"]]) / 2
+    closed = solve_tips(hand_spec, residual(width_m - opp.squeeze_m, mid), digits, pre)
+    return pre, follow(closed), mid
 
 
 @dataclass(frozen=True)
@@ -139,7 +167,7 @@ PLACEMENTS = {
     ("cylindrical", "cup"): Placement(0.80, 0.004),
     ("spherical", "cylinder"): Placement(1.0, 0.012),
     ("spherical", "cup"): Placement(1.0, 0.012),
-    ("spherical", "box"): Placement(0.75, 0.012),
+    ("spherical", "box"): Placement(0.0, 0.0, height_frac=0.625),  # the tips 30 mm below its top
     ("pinch", "matchbox"): Placement(0.0, 0.0, height_frac=0.55),  # the tips' midpoint at 55 % of its height
 }
 
@@ -212,8 +240,8 @@ def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_
         y_h = np.cross(z_h, x_h)
         dz = jit(0.002)
         target = base + up * (height + pl.clearance_m + dz)
-    if grasp == "pinch":  # the tips' midpoint goes to the object's centre line
-        pre, closed, palm_point = pinch_shapes(hand_spec, 2 * radius)
+    if (grasp, object_type) in OPPOSITIONS:  # the tips' midpoint goes to the object's centre line
+        pre, closed, palm_point = opposition_shapes(hand_spec, 2 * radius, OPPOSITIONS[(grasp, object_type)])
         target = base + up * (pl.height_frac * height + dz)
     else:
         pre, closed = (_deg(s) for s in shapes_for(grasp, object_type))
