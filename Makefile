@@ -6,7 +6,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := .make
-DEMO := output/drop_objects
+DEMO := output/cup_grasp
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 
@@ -31,7 +31,7 @@ demo: setup
 	@if [ -d $(DEMO) ] && $(BIN)/grasp-testbed verify $(DEMO) >/dev/null 2>&1; then \
 	  echo "$(DEMO) is already complete and intact"; \
 	else \
-	  $(BIN)/grasp-testbed generate scenarios/demo/drop_objects.yaml -o $(DEMO); \
+	  $(BIN)/grasp-testbed generate scenarios/demo/cup_grasp.yaml -o $(DEMO); \
 	fi
 	$(BIN)/grasp-testbed verify $(DEMO)
 	$(BIN)/grasp-testbed info $(DEMO)

@@ -61,6 +61,18 @@ def cmd_generate_set(a):
     print(generate_set(a.set_file, a.output, jobs=a.jobs, trials=a.trials, log=lambda s: print(s, file=sys.stderr)))
 
 
+def cmd_check_grasps(a):
+    from .studyset import check_grasps
+
+    table = check_grasps(a.set_file, a.output, jobs=a.jobs, trials=a.trials, log=lambda s: print(s, file=sys.stderr))
+    total = sum(t["trials"] for t in table.values())
+    ok = sum(t["succeeded"] for t in table.values())
+    for case, t in table.items():
+        print(f"{case}: {t['succeeded']}/{t['trials']} succeeded ({100 * t['rate']:.0f} %), "
+              f"deepest penetration {1000 * t['max_penetration_m']:.1f} mm")
+    print(f"all: {ok}/{total} succeeded ({100 * ok / max(total, 1):.1f} %)")
+
+
 def cmd_analyze_grasps(a):
     from .analysis import analyze
 
@@ -136,6 +148,12 @@ def main(argv=None):
     gs.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (default 1)")
     gs.add_argument("--trials", type=int, help="replace the set's trial axis by range(TRIALS)")
     gs.set_defaults(fn=cmd_generate_set)
+    cg = sub.add_parser("check-grasps", help="grasp success of every trial of a set, by physics alone (no images)")
+    cg.add_argument("set_file")
+    cg.add_argument("-o", "--output", help="CSV with one row per trial; an existing one is resumed")
+    cg.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (default 1)")
+    cg.add_argument("--trials", type=int, help="replace the set's trial axis by range(TRIALS)")
+    cg.set_defaults(fn=cmd_check_grasps)
     an = sub.add_parser("analyze-grasps", help="grand-averaged sensor trajectories, via-points and variability of a grasp set")
     an.add_argument("set_dir")
     an.add_argument("-o", "--output", help="folder for CSV and PNG (default: SET_DIR/analysis)")

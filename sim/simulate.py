@@ -158,6 +158,53 @@ def versions() -> dict:
             "platform": platform.platform()}
 
 
+class GraspTrack:
+    """Object and palm poses at every camera frame of a grasp trial, and the verdict of
+    :func:`sim.motion.grasp.judge` on them (inactive when the scene runs no grasp)."""
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        self.active = scene.hand is not None and scene.hand.program is not None
+        self.t, self.obj, self.palm, self.palm_q = [], [], [], []
+
+    def record(self, data):
+        if self.active:
+            h = self.scene.hand
+            self.t.append(data.time)
+            self.obj.append(data.xipos[h.grasp_object_body].copy())
+            self.palm.append(data.xpos[h.palm_body].copy())
+            self.palm_q.append(data.xquat[h.palm_body].copy())
+
+    def verdict(self, data) -> dict:
+        from .motion.grasp import digits_touching, judge
+
+        h = self.scene.hand
+        touching = digits_touching(self.scene.model, data, h.grasp_object_body, h.digit_bodies)
+        return judge(h.program, self.t, self.obj, self.palm, self.palm_q, touching)
+
+
+def grasp_trial(scn) -> dict:
+    """The physics of a grasp scenario alone (no rendering, nothing written) and its verdict:
+    the same one :func:`generate` stores, since rendering does not touch the physics. Adds
+    ``penetration_m``, the deepest hand-object or digit-digit contact over the camera frames
+    (where :func:`generate` records contacts)."""
+    scene = build_scene(scn)
+    track = GraspTrack(scene)
+    if not track.active:
+        raise ValueError(f"{scn.source}: subject.grasp.type is none: there is no grasp to judge")
+    sim = Simulation(scene)
+    m, h = scene.model, scene.hand
+    hand_bodies = set().union(*h.digit_bodies.values())
+    deepest = 0.0
+    for _ in sim.frames(scn.frame_count, scn.steps_per_frame):
+        track.record(sim.data)
+        for c in sim.data.contact[:sim.data.ncon]:
+            b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
+            if (b1 in hand_bodies and b2 in hand_bodies) or h.grasp_object_body in (b1, b2) and (b1 in hand_bodies or b2 in hand_bodies):
+                deepest = max(deepest, -c.dist)
+    return track.verdict(sim.data) | {"penetration_m": deepest}
+
+
 def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) -> Path:
     """Generate (or resume) the sequence of resolved scenario ``scn`` into ``out_dir``.
 
@@ -175,7 +222,7 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
     if resumed:
         log(f"resuming {out_dir}: {resumed} of {n} frames already written")
     sim = Simulation(scene)
-    track = {"t": [], "obj": [], "palm": [], "palm_q": []}  # for judging a grasp
+    track = GraspTrack(scene)
     sensor_buf: list = []
     on_sample = None
     if scene.hand is not None:
@@ -199,12 +246,7 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
                     timing["groundtruth_s"] += time.perf_counter() - t2
                     writer.write_frame(i, functools.partial(_develop, renderer, caps, gt, scene, scn, i))
                 sensor_buf.clear()
-                if scene.hand is not None and scene.hand.program is not None:
-                    h = scene.hand
-                    track["t"].append(sim.data.time)
-                    track["obj"].append(sim.data.xipos[h.grasp_object_body].copy())
-                    track["palm"].append(sim.data.xpos[h.palm_body].copy())
-                    track["palm_q"].append(sim.data.xquat[h.palm_body].copy())
+                track.record(sim.data)
                 if progress:
                     progress(i + 1, n)
                 t0 = time.perf_counter()
@@ -212,12 +254,9 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
     finally:
         writer.close()
     static = groundtruth.static_truth(scene)
-    if scene.hand is not None and scene.hand.program is not None:
-        from .motion.grasp import digits_touching, judge
-
+    if track.active:
         h = scene.hand
-        touching = digits_touching(scene.model, sim.data, h.grasp_object_body, h.digit_bodies)
-        verdict = judge(h.program, track["t"], track["obj"], track["palm"], track["palm_q"], touching)
+        verdict = track.verdict(sim.data)
         scene.extras["grasp"].update(verdict)
         static["grasp_success"] = np.bool_(verdict["success"])
         log(f"grasp {h.program.grasp} of {h.program.object_name}: "

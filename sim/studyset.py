@@ -21,10 +21,14 @@ sequence that is already complete and intact is skipped and a half-written one r
 the same command finishes an interrupted set. When all are done, ``OUT/set.json`` lists
 every sequence with the SHA-256 of its manifest and its outcome (grasp success where there
 is one), and ``OUT/summary.csv`` has one row per sequence.
+
+:func:`check_grasps` runs the same expansion through the physics alone (no rendering,
+nothing but one CSV written): the grasp success of a whole study in minutes.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import itertools
@@ -170,3 +174,62 @@ def success_table(results) -> dict:
     return table
 
 
+
+
+CHECK_COLUMNS = ("name", "case", "participant", "trial", "success", "lift_m", "slip_m", "penetration_m",
+                 "digits_in_contact", "failure")
+
+
+def _check_one(job: dict) -> dict:
+    from .simulate import grasp_trial
+
+    v = grasp_trial(scenario_mod.load(job["base"], overrides=job["overrides"]))
+    return {"name": job["name"], "case": job["case"], "participant": job["values"].get("subject.participant", ""),
+            "trial": job["values"].get("subject.grasp.trial", ""), "success": v["success"], "lift_m": v["lift_m"],
+            "slip_m": v["slip_m"], "penetration_m": v["penetration_m"],
+            "digits_in_contact": " ".join(v["digits_in_contact"]), "failure": "; ".join(v["failure"])}
+
+
+def check_grasps(set_file, out_csv=None, jobs: int = 1, trials: int | None = None, log=print) -> dict:
+    """Grasp success of every trial of a set, by physics alone, as :func:`success_table`
+    (plus the deepest penetration per case). ``out_csv`` receives one row per trial as it
+    finishes; rerunning with the same file skips the trials already in it (resume)."""
+    _, todo = expand(set_file, trials)
+    for job in todo:
+        try:
+            scenario_mod.load(job["base"], overrides=job["overrides"])
+        except ScenarioError as e:
+            raise ScenarioError(f"{set_file} (case {job['name']})", e.field, e.message) from None
+    done: dict = {}
+    if out_csv is not None and Path(out_csv).is_file():
+        with open(out_csv, newline="") as f:
+            for row in csv.DictReader(f):
+                row["success"] = row["success"] == "True"
+                row["penetration_m"] = float(row["penetration_m"])
+                done[row["name"]] = row
+        log(f"resuming {out_csv}: {len(done)} of {len(todo)} trials already checked")
+    rest = [j for j in todo if j["name"] not in done]
+    new_file = out_csv is not None and not Path(out_csv).is_file()
+    t0 = time.perf_counter()
+    with open(out_csv, "a", newline="") if out_csv is not None else contextlib.nullcontext() as f:
+        w = csv.DictWriter(f, CHECK_COLUMNS) if f is not None else None
+        if new_file:
+            w.writeheader()
+        ctx = mp.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx) as pool:
+            futures = [pool.submit(_check_one, j) for j in rest]
+            for n, fut in enumerate(as_completed(futures), 1):
+                r = fut.result()
+                done[r["name"]] = r
+                if w is not None:
+                    w.writerow(r)
+                    f.flush()
+                el = time.perf_counter() - t0
+                if n % 10 == 0 or n == len(rest) or not r["success"]:
+                    log(f"[{n}/{len(rest)}] {r['name']}" + (" success" if r["success"] else " FAILED: " + r["failure"])
+                        + f"  (eta {el / n * (len(rest) - n):.0f} s)")
+    rows = [done[j["name"]] for j in todo]
+    table = success_table([{"case": r["case"], "grasp": {"success": r["success"]}} for r in rows])
+    for case, t in table.items():
+        t["max_penetration_m"] = max(float(r["penetration_m"]) for r in rows if r["case"] == case)
+    return table

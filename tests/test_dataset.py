@@ -212,8 +212,8 @@ def test_format_md_example_runs(robot_head_seq, capsys):
     """FORMAT.md's reading example works on a real sequence without importing this package."""
     text = (REPO / "FORMAT.md").read_text()
     code = text.split("```python\n", 1)[1].split("```", 1)[0]
-    code = code.replace('seq = "output/drop_objects"', f'seq = "{robot_head_seq}"')
-    code = code.replace('"cup0"', '"cup1"').replace("000010", "000002").replace("[10, 0, cup]", "[2, 0, cup]")
+    code = code.replace('seq = "output/cup_grasp"', f'seq = "{robot_head_seq}"')
+    code = code.replace('index("cup")', 'index("cup1")').replace("000010", "000002").replace("[10, 0, cup]", "[2, 0, cup]")
     assert "import sim" not in code and "from sim" not in code
     exec(compile(code, "FORMAT.md", "exec"), {})
     a, b = capsys.readouterr().out.split()

@@ -109,18 +109,15 @@ def test_sensor_rate_must_divide_the_frame_period(tmp_path):
     assert "physics steps" in str(e.value)  # 1/250 s is 3.84 steps of 1/960 s
 
 
-GRASP_MATRIX = [
-    ("cylinder", "cylindrical"),
-    ("cup", "spherical"),
-    pytest.param("matchbox", "pinch", marks=pytest.mark.xfail(
-        strict=True, reason="known: the grasp succeeds, but the thumb tip presses 2.8 mm into the matchbox's edge")),
-]
+#: One grasp per object of the study (and both of the cup's).
+GRASP_MATRIX = [("cylinder", "cylindrical"), ("cup", "cylindrical"), ("cup", "spherical"), ("box", "spherical"),
+                ("matchbox", "pinch")]
 
 
-@pytest.mark.parametrize("obj,grasp", GRASP_MATRIX, ids=["cylinder-cylindrical", "cup-spherical", "matchbox-pinch"])
+@pytest.mark.parametrize("obj,grasp", GRASP_MATRIX, ids=[f"{o}-{g}" for o, g in GRASP_MATRIX])
 def test_a_physics_grasp_succeeds_and_respects_the_body(tmp_path, obj, grasp):
     """One trial of the study per object (participant 1, trial 0), executed by actuators and
-    contacts. The box's grasp does not succeed yet and is not in this matrix."""
+    contacts."""
     import json
 
     src = write_scenario(tmp_path / "g.yaml", (REPO / "scenarios/grasp/cylinder_cylindrical.yaml").read_text())
@@ -132,6 +129,11 @@ def test_a_physics_grasp_succeeds_and_respects_the_body(tmp_path, obj, grasp):
     g = meta["scene_extras"]["grasp"]
     assert g["success"], g["failure"]
     assert g["lift_m"] >= 0.03 and g["slip_m"] <= 0.005 and len(g["digits_in_contact"]) >= (2 if grasp == "pinch" else 3)
+    if obj == "cylinder":  # the physics-only check (check-grasps) reaches the same verdict: images do not touch physics
+        from sim.simulate import grasp_trial
+
+        v = grasp_trial(scn)
+        assert (v["success"], v["lift_m"], v["slip_m"], v["digits_in_contact"]) == (True, g["lift_m"], g["slip_m"], g["digits_in_contact"])
     seq = Sequence(out)
     gt = seq.groundtruth
     assert bool(gt["grasp_success"])

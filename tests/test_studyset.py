@@ -88,3 +88,23 @@ def test_analyze_grasps_recovers_the_programs_via_points(tmp_path):
     var = list(csv.DictReader(open(res / "variability.csv")))
     assert len(var) == 8 and all(float(v["mean_sd_within_m"]) > 0 for v in var)
     assert (res / "cylinder_cylindrical.png").stat().st_size > 10_000
+
+
+def test_check_grasps_by_physics_alone_and_resume(tmp_path):
+    """Two trials of the pinch, judged without rendering; the CSV resumes."""
+    doc = {"schema_version": 1, "kind": "set", "name": "pinch",
+           "base": str(REPO / "scenarios/grasp/cylinder_cylindrical.yaml"),
+           "cases": [{"name": "matchbox_pinch", "set": {"objects.0.type": "matchbox", "objects.0.name": "matchbox",
+                                                        "subject.grasp.type": "pinch", "subject.grasp.object": "matchbox"}}],
+           "grid": {"subject.participant": [1], "subject.grasp.trial": {"range": 20}}}
+    p = write_set(tmp_path, doc)
+    out = tmp_path / "check.csv"
+    cmd = [sys.executable, "-m", "sim.cli", "check-grasps", str(p), "-o", str(out), "--trials", "2", "-j", "2"]
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "matchbox_pinch: 2/2 succeeded (100 %)" in r.stdout and "all: 2/2" in r.stdout
+    rows = out.read_text().splitlines()
+    assert len(rows) == 3 and rows[0].startswith("name,case,participant,trial,success")
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+    assert r.returncode == 0 and "2 of 2 trials already checked" in r.stderr and "all: 2/2" in r.stdout
+    assert out.read_text().splitlines() == rows

@@ -5,7 +5,7 @@
   <compiler angle="radian" autolimits="true"/>
   <default>
     <default class="hand">
-      <joint damping="0.01" armature="0.0002" solreflimit="0.0025 1" solimplimit="0.99 0.999 0.001"/>
+      <joint armature="0.0002" solreflimit="0.0025 1" solimplimit="0.99 0.999 0.001"/>
       <geom rgba="0.87 0.68000000000000005 0.56999999999999995 1" priority="1" friction="1.3 0.02 0.001" condim="4" solref="0.003 1" solimp="0.97 0.995 0.0005"/>
       <site size="0.002" rgba="0 0 0 0"/>
     </default>
@@ -41,22 +41,22 @@
       <site name="wrist" pos="-0.012 0 0"/>
       <site name="palm_center" pos="0.042500000000000003 0 -0.014999999999999999"/>
       <body name="thumb_0" pos="0.021999999999999999 0.028000000000000001 -0.0060000000000000001" quat="0.74240387650610407 -0.51983679072568445 -0.24240387650610401 0.34618861305875415">
-        <joint name="thumb_abduction" axis="0 0 1" range="-0.26179938779914941 1.3962634015954636"/>
-        <joint name="thumb_flexion0" axis="0 1 0" range="-0.26179938779914941 0.87266462599716477"/>
+        <joint name="thumb_abduction" axis="0 0 1" damping="0.04" range="-0.26179938779914941 1.3962634015954636"/>
+        <joint name="thumb_flexion0" axis="0 1 0" damping="0.04" range="-0.26179938779914941 0.87266462599716477"/>
         <inertial pos="0.023199999999999998 0 0" mass="0.0050000000000000001" diaginertia="3.9062500000000007e-07 1.0923791666666665e-06 1.0923791666666665e-06"/>
         <geom name="thumb_base_sphere" type="sphere" size="0.012500000000000001"/>
         <geom name="thumb_cone0" type="mesh" mesh="thumb_cone0"/>
         <site name="thumb_base"/>
         <body name="thumb_1" pos="0.046399999999999997 0 0">
           <site name="sensor_thumb" pos="0.018149999999999999 0 0.010999999999999999"/>
-          <joint name="thumb_flexion1" axis="0 1 0" range="-0.17453292519943295 1.0471975511965976"/>
+          <joint name="thumb_flexion1" axis="0 1 0" damping="0.04" range="-0.17453292519943295 1.0471975511965976"/>
           <inertial pos="0.018149999999999999 0 0" mass="0.0050000000000000001" diaginertia="3.0249999999999996e-07 7.0028749999999996e-07 7.0028749999999996e-07"/>
           <geom name="thumb_joint1_sphere" type="sphere" size="0.010999999999999999"/>
           <geom name="thumb_cone1" type="mesh" mesh="thumb_cone1"/>
           <site name="thumb_joint1"/>
           <body name="thumb_2" pos="0.036299999999999999 0 0">
             <site name="sensor_thumb_tip" pos="0.017520000000000001 0 0.0090000000000000011"/>
-            <joint name="thumb_flexion2" axis="0 1 0" range="-0.26179938779914941 1.3962634015954636"/>
+            <joint name="thumb_flexion2" axis="0 1 0" damping="0.04" range="-0.26179938779914941 1.3962634015954636"/>
             <inertial pos="0.0146 0 0" mass="0.0050000000000000001" diaginertia="2.5000000000000004e-07 4.8026666666666657e-07 4.8026666666666657e-07"/>
             <geom name="thumb_joint2_sphere" type="sphere" size="0.01"/>
             <geom name="thumb_cone2" type="mesh" mesh="thumb_cone2"/>
@@ -67,21 +67,21 @@
         </body>
       </body>
       <body name="index_0" pos="0.083000000000000004 0.025999999999999999 0" quat="0.99862953475457383 0 0 0.052335956242943835">
-        <joint name="index_abduction" axis="0 0 1" range="-0.3490658503988659 0.3490658503988659"/>
-        <joint name="index_flexion0" axis="0 1 0" range="-0.3490658503988659 1.5707963267948966"/>
+        <joint name="index_abduction" axis="0 0 1" damping="0.01" range="-0.3490658503988659 0.3490658503988659"/>
+        <joint name="index_flexion0" axis="0 1 0" damping="0.01" range="-0.3490658503988659 1.5707963267948966"/>
         <inertial pos="0.02265 0 0" mass="0.0050000000000000001" diaginertia="2.7562500000000001e-07 9.9284999999999995e-07 9.9284999999999995e-07"/>
         <geom name="index_base_sphere" type="sphere" size="0.010500000000000001"/>
         <geom name="index_cone0" type="mesh" mesh="index_cone0"/>
         <site name="index_base"/>
         <body name="index_1" pos="0.0453 0 0">
-          <joint name="index_flexion1" axis="0 1 0" range="0 1.9198621771937625"/>
+          <joint name="index_flexion1" axis="0 1 0" damping="0.01" range="0 1.9198621771937625"/>
           <inertial pos="0.01325 0 0" mass="0.0050000000000000001" diaginertia="2.2562500000000001e-07 4.0541666666666667e-07 4.0541666666666667e-07"/>
           <geom name="index_joint1_sphere" type="sphere" size="0.0094999999999999998"/>
           <geom name="index_cone1" type="mesh" mesh="index_cone1"/>
           <site name="index_joint1"/>
           <body name="index_2" pos="0.026499999999999999 0 0">
             <site name="sensor_index_tip" pos="0.01074 0 0.0076500000000000005"/>
-            <joint name="index_flexion2" axis="0 1 0" range="-0.087266462599716474 1.5707963267948966"/>
+            <joint name="index_flexion2" axis="0 1 0" damping="0.01" range="-0.087266462599716474 1.5707963267948966"/>
             <inertial pos="0.0089499999999999996 0 0" mass="0.0050000000000000001" diaginertia="1.8062500000000002e-07 2.2381666666666668e-07 2.2381666666666668e-07"/>
             <geom name="index_joint2_sphere" type="sphere" size="0.0085000000000000006"/>
             <geom name="index_cone2" type="mesh" mesh="index_cone2"/>
@@ -92,21 +92,21 @@
         </body>
       </body>
       <body name="middle_0" pos="0.085999999999999993 0.0080000000000000002 0" quat="0.99996192306417131 0 0 0.0087265354983739347">
-        <joint name="middle_abduction" axis="0 0 1" range="-0.3490658503988659 0.3490658503988659"/>
-        <joint name="middle_flexion0" axis="0 1 0" range="-0.3490658503988659 1.5707963267948966"/>
+        <joint name="middle_abduction" axis="0 0 1" damping="0.01" range="-0.3490658503988659 0.3490658503988659"/>
+        <joint name="middle_flexion0" axis="0 1 0" damping="0.01" range="-0.3490658503988659 1.5707963267948966"/>
         <inertial pos="0.0246 0 0" mass="0.0050000000000000001" diaginertia="2.9160000000000004e-07 1.1544000000000001e-06 1.1544000000000001e-06"/>
         <geom name="middle_base_sphere" type="sphere" size="0.010800000000000001"/>
         <geom name="middle_cone0" type="mesh" mesh="middle_cone0"/>
         <site name="middle_base"/>
         <body name="middle_1" pos="0.049200000000000001 0 0">
-          <joint name="middle_flexion1" axis="0 1 0" range="0 1.9198621771937625"/>
+          <joint name="middle_flexion1" axis="0 1 0" damping="0.01" range="0 1.9198621771937625"/>
           <inertial pos="0.01575 0 0" mass="0.0050000000000000001" diaginertia="2.4009999999999999e-07 5.3348750000000003e-07 5.3348750000000003e-07"/>
           <geom name="middle_joint1_sphere" type="sphere" size="0.0097999999999999997"/>
           <geom name="middle_cone1" type="mesh" mesh="middle_cone1"/>
           <site name="middle_joint1"/>
           <body name="middle_2" pos="0.0315 0 0">
             <site name="sensor_middle_tip" pos="0.012 0 0.00792"/>
-            <joint name="middle_flexion2" axis="0 1 0" range="-0.087266462599716474 1.5707963267948966"/>
+            <joint name="middle_flexion2" axis="0 1 0" damping="0.01" range="-0.087266462599716474 1.5707963267948966"/>
             <inertial pos="0.01 0 0" mass="0.0050000000000000001" diaginertia="1.9360000000000001e-07 2.634666666666667e-07 2.634666666666667e-07"/>
             <geom name="middle_joint2_sphere" type="sphere" size="0.0088000000000000005"/>
             <geom name="middle_cone2" type="mesh" mesh="middle_cone2"/>
@@ -117,21 +117,21 @@
         </body>
       </body>
       <body name="ring_0" pos="0.082000000000000003 -0.01 0" quat="0.99939082701909576 0 0 -0.034899496702500969">
-        <joint name="ring_abduction" axis="0 0 1" range="-0.3490658503988659 0.3490658503988659"/>
-        <joint name="ring_flexion0" axis="0 1 0" range="-0.3490658503988659 1.5707963267948966"/>
+        <joint name="ring_abduction" axis="0 0 1" damping="0.01" range="-0.3490658503988659 0.3490658503988659"/>
+        <joint name="ring_flexion0" axis="0 1 0" damping="0.01" range="-0.3490658503988659 1.5707963267948966"/>
         <inertial pos="0.022550000000000001 0 0" mass="0.0050000000000000001" diaginertia="2.5000000000000004e-07 9.7250416666666668e-07 9.7250416666666668e-07"/>
         <geom name="ring_base_sphere" type="sphere" size="0.01"/>
         <geom name="ring_cone0" type="mesh" mesh="ring_cone0"/>
         <site name="ring_base"/>
         <body name="ring_1" pos="0.045100000000000001 0 0">
-          <joint name="ring_flexion1" axis="0 1 0" range="0 1.9198621771937625"/>
+          <joint name="ring_flexion1" axis="0 1 0" damping="0.01" range="0 1.9198621771937625"/>
           <inertial pos="0.01525 0 0" mass="0.0050000000000000001" diaginertia="2.0249999999999997e-07 4.8885416666666666e-07 4.8885416666666666e-07"/>
           <geom name="ring_joint1_sphere" type="sphere" size="0.0089999999999999993"/>
           <geom name="ring_cone1" type="mesh" mesh="ring_cone1"/>
           <site name="ring_joint1"/>
           <body name="ring_2" pos="0.030499999999999999 0 0">
             <site name="sensor_ring_tip" pos="0.01188 0 0.0073800000000000011"/>
-            <joint name="ring_flexion2" axis="0 1 0" range="-0.087266462599716474 1.5707963267948966"/>
+            <joint name="ring_flexion2" axis="0 1 0" damping="0.01" range="-0.087266462599716474 1.5707963267948966"/>
             <inertial pos="0.0099000000000000008 0 0" mass="0.0050000000000000001" diaginertia="1.6810000000000003e-07 2.4740000000000006e-07 2.4740000000000006e-07"/>
             <geom name="ring_joint2_sphere" type="sphere" size="0.0082000000000000007"/>
             <geom name="ring_cone2" type="mesh" mesh="ring_cone2"/>
@@ -142,21 +142,21 @@
         </body>
       </body>
       <body name="little_0" pos="0.073999999999999996 -0.027 0" quat="0.99619469809174555 0 0 -0.087155742747658166">
-        <joint name="little_abduction" axis="0 0 1" range="-0.3490658503988659 0.52359877559829882"/>
-        <joint name="little_flexion0" axis="0 1 0" range="-0.3490658503988659 1.5707963267948966"/>
+        <joint name="little_abduction" axis="0 0 1" damping="0.01" range="-0.3490658503988659 0.52359877559829882"/>
+        <joint name="little_flexion0" axis="0 1 0" damping="0.01" range="-0.3490658503988659 1.5707963267948966"/>
         <inertial pos="0.018849999999999999 0 0" mass="0.0050000000000000001" diaginertia="2.0249999999999997e-07 6.9345416666666647e-07 6.9345416666666647e-07"/>
         <geom name="little_base_sphere" type="sphere" size="0.0089999999999999993"/>
         <geom name="little_cone0" type="mesh" mesh="little_cone0"/>
         <site name="little_base"/>
         <body name="little_1" pos="0.037699999999999997 0 0">
-          <joint name="little_flexion1" axis="0 1 0" range="0 1.9198621771937625"/>
+          <joint name="little_flexion1" axis="0 1 0" damping="0.01" range="0 1.9198621771937625"/>
           <inertial pos="0.010800000000000001 0 0" mass="0.0050000000000000001" diaginertia="1.6e-07 2.7440000000000002e-07 2.7440000000000002e-07"/>
           <geom name="little_joint1_sphere" type="sphere" size="0.0080000000000000002"/>
           <geom name="little_cone1" type="mesh" mesh="little_cone1"/>
           <site name="little_joint1"/>
           <body name="little_2" pos="0.021600000000000001 0 0">
             <site name="sensor_little_tip" pos="0.010319999999999999 0 0.0065700000000000003"/>
-            <joint name="little_flexion2" axis="0 1 0" range="-0.087266462599716474 1.5707963267948966"/>
+            <joint name="little_flexion2" axis="0 1 0" damping="0.01" range="-0.087266462599716474 1.5707963267948966"/>
             <inertial pos="0.0086 0 0" mass="0.0050000000000000001" diaginertia="1.33225e-07 1.8987916666666667e-07 1.8987916666666667e-07"/>
             <geom name="little_joint2_sphere" type="sphere" size="0.0073000000000000001"/>
             <geom name="little_cone2" type="mesh" mesh="little_cone2"/>

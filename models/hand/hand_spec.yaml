@@ -51,6 +51,9 @@ digits:
     lengths_m: [0.0464, 0.0363, 0.0292]   # [B92] 0.251, 0.196, 0.158 HL
     radii_m: [0.0125, 0.0110, 0.0100, 0.0090]
     limits_deg: {abduction: [-15, 80], flexion0: [-15, 50], flexion1: [-10, 60], flexion2: [-15, 80]}
+    # abduction up to 80: [A65] gives 70 deg of CMC palmar abduction from the thumb beside the
+    # index; our rest frame already turns 50 deg radially, and 80 [est] lets the tip oppose the
+    # fingers behind an 80 mm cup (60 could not reach below its rim: checked by forward kinematics)
   index:
     base_m: [0.083, 0.026, 0.0]
     rest_deg: [6.0, 0.0]

@@ -14,7 +14,8 @@ has its vertices on the ellipse and as many as the bound needs (checked numerica
 
 Physics. The palm has a free joint and is driven in 6 DOF by a weld to the mocap body
 ``hand_target``; the 20 joints have position actuators (``act_<joint>``) with their ranges
-as control ranges and the stiffness of :data:`ACTUATOR_KP`. Contacts: skin friction 1.3 with
+as control ranges, the stiffness of :data:`ACTUATOR_KP` and the damping of
+:data:`JOINT_DAMPING`. Contacts: skin friction 1.3 with
 torsional friction (condim 4) and stiff, slightly soft contacts (solref 3 ms, solimp
 0.97-0.995 over 0.5 mm) so a light hand can hold an object without sinking into it; neighbouring
 fingers' knuckle bodies (the ``*_0`` bodies of index-middle, middle-ring, ring-little)
@@ -42,6 +43,10 @@ KNUCKLE_NEIGHBOURS = (("index", "middle"), ("middle", "ring"), ("ring", "little"
 #: flexors and opponens oppose all four fingers together [est]; with equal gains the fingers
 #: push a wide object (the 80 mm cup) past the thumb towards the wrist.
 ACTUATOR_KP = {"thumb": 2.0, "index": 0.5, "middle": 0.5, "ring": 0.5, "little": 0.5}
+#: Joint damping per digit, N m s / rad: about 0.9 of critical for the thumb's stiffer drive
+#: (sqrt(kp I) with I ~ 2.5e-4 kg m^2, armature included); at the fingers' 0.01 the thumb rang
+#: and its tip once struck 3.8 mm into the cup's 4 mm wall (measured).
+JOINT_DAMPING = {"thumb": 0.04, "index": 0.01, "middle": 0.01, "ring": 0.01, "little": 0.01}
 JOINT_AXES = {"abduction": "0 0 1", "flexion0": "0 1 0", "flexion1": "0 1 0", "flexion2": "0 1 0"}
 
 
@@ -178,7 +183,8 @@ def hand_xml(spec: HandSpec) -> str:
             for j in dofs:
                 lo, hi = d.limits_deg[j]
                 jn = f"{d.name}_{j}"
-                lines.append(f'{pad}  <joint name="{jn}" axis="{JOINT_AXES[j]}" range="{math.radians(lo):.17g} {math.radians(hi):.17g}"/>')
+                lines.append(f'{pad}  <joint name="{jn}" axis="{JOINT_AXES[j]}" damping="{JOINT_DAMPING[d.name]:g}" '
+                             f'range="{math.radians(lo):.17g} {math.radians(hi):.17g}"/>')
                 actuators.append(f'    <position name="act_{jn}" kp="{ACTUATOR_KP[d.name]:g}" joint="{jn}" ctrlrange="{math.radians(lo):.17g} {math.radians(hi):.17g}"/>')
             lines.append(f"{pad}  {_rod_inertia(seg_mass, L[s], R[s])}")
             sphere = ("base", "joint1", "joint2")[s]
@@ -213,7 +219,7 @@ def hand_xml(spec: HandSpec) -> str:
         '  <compiler angle="radian" autolimits="true"/>',
         "  <default>",
         '    <default class="hand">',
-        '      <joint damping="0.01" armature="0.0002" solreflimit="0.0025 1" solimplimit="0.99 0.999 0.001"/>',
+        '      <joint armature="0.0002" solreflimit="0.0025 1" solimplimit="0.99 0.999 0.001"/>',
         f'      <geom rgba="{rgba}" priority="1" friction="1.3 0.02 0.001" condim="4" solref="0.003 1" solimp="0.97 0.995 0.0005"/>',
         '      <site size="0.002" rgba="0 0 0 0"/>',
         "    </default>",

@@ -4,34 +4,37 @@ the physics.
 Protocol of one trial. The hand waits open, palm up, in front of the object (``go_time_s``),
 then reaches along a minimum-jerk path through a raised via-point to a pre-grasp pose (4 cm
 short of the object for the side grasp, 6 cm above it for grasps from above), pre-shaping
-the digits on the way; approaches; closes the digits (their
-position targets go beyond the object, so the actuators press on it with the remaining
-error); lifts the palm by ``lift_m``; and holds. The object is held by contacts and friction
-only: nothing attaches it to the hand.
+the digits on the way; approaches; closes the digits (their position targets go beyond the
+object, so the actuators press on it with the remaining error); lifts the palm by
+``lift_m``; and holds. The object is held by contacts and friction only: nothing attaches it
+to the hand.
 
 Grasp types and where they apply (:data:`GRASPS`):
 
 ======== ==================================================================
-cup       cylindrical (around the body, handle away), spherical (over the rim)
+cup       cylindrical (around the body, palm on its side, the handle towards the wrist),
+          spherical (over the rim from above)
 cylinder  cylindrical (around the side), spherical (over the top)
-box       spherical (over the top, across its 80 mm width)
-matchbox  pinch (thumb and index across its 36 mm width)
+box       spherical (from above: thumb on one 120 x 80 face, the fingers on the other,
+          across its 60 mm width; the box stands on a long narrow face)
+matchbox  pinch (thumb and index tips across its 36 mm width)
 ======== ==================================================================
 
-Placement. Side (cylindrical) grasps put the object against the palm at 65 % of its length
-(80 % for the wider cup) and at 45 % of the object's height; grasps from above put the
-palm's distal end (75 % of its length for the wide box) 12 mm above the top; the pinch comes
-down to 30 mm above the top with the fingertips beyond the palm. These placements and the
-joint shapes in :data:`SHAPES` were tuned by hand against the physics: with them the cup's
-side grasp and the box's grasp do not yet succeed (the thumb of this model cannot oppose
-the fingers behind a wide object), which the success check records.
+Hand shapes. The cylindrical and spherical grasps of the cup and the cylinder use the joint
+targets of :data:`SHAPES`, tuned by hand against the physics, with the object placed as
+:data:`PLACEMENTS` says. The pinch and the box's grasp are *opposition* grasps
+(:data:`OPPOSITIONS`): their targets come from each participant's own kinematics by inverse
+kinematics (:func:`opposition_shapes`), so a small hand and a large one both bring thumb and
+partner to the object's faces.
 
 Trial-to-trial variability, drawn from the trial's generator: via-point offsets (sd 1.5 cm),
-phase durations (+-10 %), grasp height (sd 4 mm) and approach direction (sd 6 degrees).
+phase durations (+-10 %), grasp height (sd 4 mm side, 2 mm from above) and approach
+direction (sd 6 degrees).
 
 Success (:func:`judge`) is checked, not assumed: the object rises at least 3 cm, stays within
 5 mm of where it sat relative to the palm over the last 0.5 s, and at least three digits
-(two for a pinch) touch it at the end.
+(two for a pinch) touch it at the end. Measured over the default study set (20 trials x 5
+participants of each case): see BENCHMARKS.md.
 """
 
 from __future__ import annotations
@@ -86,6 +89,7 @@ SHAPES = {
     "spherical": (_shape((55, 0, 0, 0), (10, 10, 5), (14, 2, -10, -22)), _shape((40, 45, 50, 60), (60, 80, 60), (12, 2, -8, -18))),
 }
 
+
 @dataclass(frozen=True)
 class Opposition:
     """A grasp whose joint targets come from the participant's own inverse kinematics
@@ -104,8 +108,9 @@ class Opposition:
 
 
 OPPOSITIONS = {
-    ("pinch", "matchbox"): Opposition("index", 0.050, follow=False),
-    # the palm's underside 10 mm above the box's top, the tips at its half height
+    ("pinch", "matchbox"): Opposition("index", 0.050, follow=False),  # the fingers well above its 16 mm
+    # the palm's underside 35 mm above the tips, i.e. 10 mm above the box's top (PLACEMENTS);
+    # squeezing harder than the pinch keeps the 0.15 kg box from sagging in the fingers
     ("spherical", "box"): Opposition("middle", 0.055, follow=True, squeeze_m=0.035),
 }
 _OPPOSITION_START = _shape((60, 10, 10, 10), (10, 15, 10), (5, 0, -5, -10))
@@ -152,14 +157,14 @@ class Placement:
 
     ``palm_frac``: the point of the palm's surface (as a fraction of the palm's length from
     the wrist) that is put against the object (side grasps) or above its top (grasps from
-    above); ``beyond_m`` moves that point past the palm's distal end. ``height_frac``: side
-    grasps hold the object at this fraction of its height. ``clearance_m``: the gap left
-    between palm and object at the grasp pose (side) or above the object's top (from above)."""
+    above). ``height_frac``: side grasps hold the object at this fraction of its height,
+    opposition grasps put their tips' midpoint there (their palm point is that midpoint).
+    ``clearance_m``: the gap left between palm and object at the grasp pose (side) or above
+    the object's top (from above)."""
 
     palm_frac: float
     clearance_m: float
     height_frac: float = 0.45
-    beyond_m: float = 0.0
 
 
 PLACEMENTS = {
@@ -227,7 +232,7 @@ def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_
 
     # grasp pose of the hand frame
     pl = PLACEMENTS[(grasp, object_type)]
-    palm_point = np.array([pl.palm_frac * p.length_m + pl.beyond_m, 0.0, -p.half_thickness_m])
+    palm_point = np.array([pl.palm_frac * p.length_m, 0.0, -p.half_thickness_m])
     if grasp == "cylindrical":
         z_h = -a  # palm (-z) faces the object
         y_h = up  # thumb up
