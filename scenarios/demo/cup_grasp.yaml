@@ -11,8 +11,8 @@ camera_fps: 30
 physics_dt_s: 1/960
 rig:
   preset: grasp-lab
-  position_m: [-0.95, 0.0, 1.30]
-  look_at_m: [0.0, 0.05, 0.82]
+  position_m: [-0.62, 0.16, 1.08]
+  look_at_m: [0.0, 0.10, 0.84]
 scene:
   table: {height_m: 0.75}
   background: {type: texture}
