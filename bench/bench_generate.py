@@ -163,8 +163,9 @@ def write_report(path: Path, results, frames, repeats):
         "writers were behind: where it is large, the writers, not rendering, limit the rate. The pyrender backend "
         "has no separate read-back step, so its whole rendering counts as 'render'.",
         "",
-        f"Goal (issue 2): at least 15 stereo frames per second with the default MuJoCo backend. Reached: "
-        f"{goal['fps_total']:.1f} fps for the whole job, {goal['fps_loop']:.1f} fps in the frame loop.",
+        f"Goal (issue 2): at least 15 stereo frames per second with the default MuJoCo backend. "
+        + ("Reached" if goal["fps_total"] >= 15 else "NOT reached")
+        + f": {goal['fps_total']:.1f} fps for the whole job, {goal['fps_loop']:.1f} fps in the frame loop.",
         "",
     ]
     path.write_text("\n".join(lines))

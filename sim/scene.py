@@ -195,7 +195,10 @@ def build_scene(scn: Scenario) -> Scene:
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST  # stiff hand actuators
     # MuJoCo's soft friction lets a held object creep under a steady load (measured: a 0.32 kg
     # cup crept 6-10 mm in 0.5 s in a closed hand); the no-slip post-solver removes the creep.
-    spec.option.noslip_iterations = NOSLIP_ITERATIONS
+    # It costs 8-11 ms of physics per frame (measured), so only scenes that grasp get it.
+    subj = scn["subject"]
+    if subj["type"] == "hand" and subj["grasp"]["type"] != "none":
+        spec.option.noslip_iterations = NOSLIP_ITERATIONS
     spec.stat.extent = 1.0
     spec.stat.center = [0, 0, 0]
     spec.visual.map.znear, spec.visual.map.zfar = ZNEAR_M, ZFAR_M
