@@ -1,4 +1,4 @@
-"""Benchmark: generation of the demo scenario, written to disk, per backend and quality.
+"""Benchmark: generation of the drop-objects scenario (the first release's demo), written to disk, per backend and quality.
 
 Each configuration runs in its own process (so peak memory is its own) and generates the
 demo scenario (640x480, both cameras, RGB + depth + parts + ground truth) into a temporary
@@ -129,7 +129,7 @@ def write_report(path: Path, results, frames, repeats):
         "",
         f"- Machine: {machine()}",
         f"- OpenGL: {gl_renderer()} (MUJOCO_GL={os.environ.get('MUJOCO_GL', 'egl')})",
-        "- Job: the demo scenario `scenarios/demo/drop_objects.yaml` at 640x480, both cameras, RGB + depth + "
+        "- Job: the scenario `scenarios/demo/drop_objects.yaml` (four objects dropped on the table; the demo of the first release) at 640x480, both cameras, RGB + depth + "
         f"part ids as PNG plus ground truth, written to disk; {frames} stereo frames; best of {repeats} runs per row, "
         "each in a fresh process. The main thread steps the physics, draws and reads back both views and computes the geometric ground truth; two writer threads decode the buffers, apply the lens and noise, compute the image-space ground truth and encode the PNGs.",
         "",
