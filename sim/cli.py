@@ -142,18 +142,17 @@ def main(argv=None):
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario field")
     g.add_argument("-q", "--quiet", action="store_true")
     g.set_defaults(fn=cmd_generate)
-    gs = sub.add_parser("generate-set", help="generate every sequence of a set file (a study or a sweep)")
-    gs.add_argument("set_file")
-    gs.add_argument("-o", "--output", required=True, help="folder for the set's sequences")
-    gs.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (default 1)")
-    gs.add_argument("--trials", type=int, help="replace the set's trial axis by range(TRIALS)")
-    gs.set_defaults(fn=cmd_generate_set)
-    cg = sub.add_parser("check-grasps", help="grasp success of every trial of a set, by physics alone (no images)")
-    cg.add_argument("set_file")
-    cg.add_argument("-o", "--output", help="CSV with one row per trial; an existing one is resumed")
-    cg.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (default 1)")
-    cg.add_argument("--trials", type=int, help="replace the set's trial axis by range(TRIALS)")
-    cg.set_defaults(fn=cmd_check_grasps)
+    for name, fn, help_, out_help, out_required in (
+            ("generate-set", cmd_generate_set, "generate every sequence of a set file (a study or a sweep)",
+             "folder for the set's sequences", True),
+            ("check-grasps", cmd_check_grasps, "grasp success of every trial of a set, by physics alone (no images)",
+             "CSV with one row per trial; an existing one is resumed", False)):
+        gs = sub.add_parser(name, help=help_)
+        gs.add_argument("set_file")
+        gs.add_argument("-o", "--output", required=out_required, help=out_help)
+        gs.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (default 1)")
+        gs.add_argument("--trials", type=int, help="replace the set's trial axis by range(TRIALS)")
+        gs.set_defaults(fn=fn)
     an = sub.add_parser("analyze-grasps", help="grand-averaged sensor trajectories, via-points and variability of a grasp set")
     an.add_argument("set_dir")
     an.add_argument("-o", "--output", help="folder for CSV and PNG (default: SET_DIR/analysis)")
