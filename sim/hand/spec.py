@@ -23,7 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
+
+from ..specfile import number, numbers, read_mapping
 
 SPEC_PATH = Path(__file__).resolve().parents[2] / "models" / "hand" / "hand_spec.yaml"
 DIGITS = ("thumb", "index", "middle", "ring", "little")
@@ -90,31 +91,18 @@ class HandSpec:
 
 
 def _num(v, where, lo=None, hi=None):
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
-        raise HandSpecError(f"{where}: expected a number, got {v!r}")
-    if (lo is not None and v < lo) or (hi is not None and v > hi):
-        raise HandSpecError(f"{where}: {v!r} is out of range [{lo}, {hi}]")
-    return float(v)
+    return number(v, where, lo, hi, HandSpecError)
 
 
 def _vec(v, n, where, lo=None, hi=None):
-    if not isinstance(v, (list, tuple)) or len(v) != n:
-        raise HandSpecError(f"{where}: expected a list of {n} numbers, got {v!r}")
-    return tuple(_num(x, f"{where}[{i}]", lo, hi) for i, x in enumerate(v))
+    return numbers(v, n, where, lo, hi, HandSpecError)
 
 
 def load_spec(path: str | Path = SPEC_PATH) -> HandSpec:
     """Read and validate a hand specification file."""
     path = Path(path)
     src = str(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise HandSpecError(f"{src}: hand specification not found") from None
-    except yaml.YAMLError as e:
-        raise HandSpecError(f"{src}: not valid YAML ({e.__class__.__name__})") from None
-    if not isinstance(raw, dict):
-        raise HandSpecError(f"{src}: a hand specification is a YAML mapping")
+    raw = read_mapping(path, "hand specification", HandSpecError)
 
     def need(d, key, where):
         if not isinstance(d, dict) or key not in d:
