@@ -55,7 +55,19 @@ def static_truth(scene) -> dict:
         "keypoint_part": scene.keypoint_part.astype(np.int32),
         "part_names": np.array(scene.part_names),
         **_hand_static(scene),
+        **_humanoid_static(scene),
     }
+
+
+def _humanoid_static(scene) -> dict:
+    if scene.humanoid is None:
+        return {}
+    from .humanoid.mjcf import CYLINDERS, MASS_SPRING_POINTS
+    from .humanoid.spec import JOINT_NAMES
+
+    return {"humanoid_joint_names": np.array(JOINT_NAMES), "humanoid_person": np.int64(scene.humanoid.body.person),
+            "cylinder_names": np.array(list(CYLINDERS)), "cylinder_radius_m": scene.humanoid.cylinder_radius_m.copy(),
+            "mass_spring_points": np.array(["person/" + p for p in MASS_SPRING_POINTS])}
 
 
 def _hand_static(scene) -> dict:
@@ -91,6 +103,13 @@ def geometric_truth(scene, data, frame_index: int) -> dict:
         out["hand_joints_rad"] = data.qpos[h.qpos_adr].copy()
         out["hand_palm_pos_m"] = data.xpos[h.palm_body].copy()
         out["hand_palm_quat_wxyz"] = data.xquat[h.palm_body].copy()
+    if scene.humanoid is not None:
+        hs = scene.humanoid
+        out["humanoid_joints_rad"] = data.qpos[hs.qpos_adr].copy()
+        a = hs.root_qpos_adr
+        out["humanoid_root_pos_m"] = data.qpos[a:a + 3].copy()
+        out["humanoid_root_quat_wxyz"] = data.qpos[a + 3:a + 7].copy()
+        out["cylinders_world_m"] = data.site_xpos[hs.cylinder_sites].copy()  # (11, 2, 3): the axis ends
     kp = data.site_xpos[scene.keypoint_site_ids].copy()
     out["keypoints_world_m"] = kp
     C, K, P = len(scene.cameras), len(kp), len(scene.part_names)

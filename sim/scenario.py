@@ -39,7 +39,7 @@ SCHEMA_VERSION = 1
 REQUIRED = object()
 OBJECT_TYPES = ("cup", "cylinder", "box", "matchbox", "mjcf")
 #: Part and body names the scene itself uses; objects may not take them.
-RESERVED_NAMES = ("none", "floor", "wall", "clutter", "table", "world", "hand")
+RESERVED_NAMES = ("none", "floor", "wall", "clutter", "table", "world", "hand", "person")
 
 
 class ScenarioError(ValueError):
@@ -71,6 +71,21 @@ class F:
 def _vec(n, default=REQUIRED, doc="", lo=None, hi=None, random=False):
     return F("vec", default, doc, lo=lo, hi=hi, length=n, random=random)
 
+
+MOTION = {
+    "type": F("enum", REQUIRED, "stance, wave, reach, point, cross_arms, fold_arms, knee_bend, one_leg, turn or "
+              "walk_on_spot", choices=("stance", "wave", "reach", "point", "cross_arms", "fold_arms", "knee_bend",
+                                       "one_leg", "turn", "walk_on_spot")),
+    "duration_s": F("float", 3.0, "how long the motion lasts, s", 0.1, 600, random=True),
+    "arm": F("enum", "right", "wave, reach, point: which arm (wave also takes both)", choices=("left", "right", "both")),
+    "side": F("enum", "left", "one_leg: the leg that is lifted", choices=("left", "right")),
+    "yaw_deg": F("float", 0.0, "reach, point: direction from straight ahead towards the arm's side; turn: the turn "
+                 "(+: to the left), degrees", -360, 360, random=True),
+    "pitch_deg": F("float", 0.0, "reach: above (+) or below shoulder height, degrees", -60, 60, random=True),
+    "depth_deg": F("float", 60.0, "knee_bend: how deep, degrees of hip flexion x 1.25", 0, 80, random=True),
+    "rate_hz": F("float", 1.0, "wave, knee_bend, walk_on_spot: cycles per second", 0.05, 5, random=True),
+    "speed": F("float", 1.0, "multiplies every rate and shortens every ramp (fast motions: > 1)", 0.1, 10, random=True),
+}
 
 RIG = {
     "preset": F("enum", REQUIRED, "camera preset: robot-head or grasp-lab", choices=("robot-head", "grasp-lab")),
@@ -129,9 +144,15 @@ SCHEMA = {
     }, doc="table, background, lighting"),
     "objects": F("list", [], "objects placed in the scene", fields=OBJECT),
     "subject": F("section", fields={
-        "type": F("enum", "none", "who is in the scene: none, or hand (the 26-DOF hand of models/hand/)", choices=("none", "hand")),
+        "type": F("enum", "none", "who is in the scene: none, hand (the 26-DOF hand of models/hand/) or humanoid "
+                  "(a person of models/humanoid/, played kinematically)", choices=("none", "hand", "humanoid")),
+        "person": F("int", 1, "humanoid: person 1..5 of models/humanoid/humanoid_spec.yaml", 1, 5),
+        "yaw_deg": F("float", 0.0, "humanoid: the way the person faces at the start (0: +x), degrees", -360, 360, random=True),
+        "motions": F("list", [], "humanoid: motions played one after another (sim/humanoid/motions.py)", fields=MOTION),
+        "blend_s": F("float", 0.3, "humanoid: each motion blends in from the previous one over this time, s", 0.0, 5.0),
         "participant": F("int", 1, "synthetic participant 1..5 (1 is the nominal hand, the tracker's model)", 1, 5),
-        "position_m": _vec(3, [0.0, 0.0, 1.0], "hand frame origin (wrist end of the palm) in the world, m", -20, 20, random=True),
+        "position_m": _vec(3, [0.0, 0.0, 1.0], "hand frame origin (wrist end of the palm) in the world; humanoid: the "
+                           "point between its feet (z is ignored: the feet stand on the floor), m", -20, 20, random=True),
         "euler_deg": _vec(3, [0.0, 0.0, 0.0], "hand orientation, intrinsic x-y-z Euler angles, degrees "
                           "(hand frame: x to the fingers, y to the thumb, z out of the back)", -360, 360, random=True),
         "posture": F("enum", "relaxed", "joint angles to start from: open, relaxed or fist", choices=("open", "relaxed", "fist")),
@@ -390,6 +411,17 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
                 fail(f"subject.joints_deg.{name}", f"{deg:g} is outside the joint's range [{lo:g}, {hi:g}] degrees")
     elif subj["joints_deg"]:
         fail("subject.joints_deg", "joint angles need a subject of type hand")
+    if subj["type"] == "humanoid":
+        from .humanoid.spec import HumanoidSpecError, load_spec as load_humanoid
+
+        try:
+            n_persons = len(load_humanoid().persons)
+        except HumanoidSpecError as e:
+            fail("subject.person", str(e))
+        if subj["person"] > n_persons:
+            fail("subject.person", f"person {subj['person']} does not exist (1..{n_persons})")
+    elif subj["motions"]:
+        fail("subject.motions", "motions need a subject of type humanoid")
     g = subj["grasp"]
     if g["type"] != "none":
         from .motion.grasp import GRASPS

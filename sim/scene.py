@@ -37,6 +37,10 @@ from .hand.mjcf import hand_xml
 from .hand.postures import posture_rad
 from .hand.sensors import SENSOR_NAMES
 from .hand.spec import DIGITS, JOINT_NAMES, load_spec, participant_spec
+from .humanoid import spec as humanoid_spec
+from .humanoid.mjcf import CYLINDERS, capsule_segments, humanoid_xml
+from .humanoid.motions import MotionSequence, Segment
+from .humanoid.spec import person_body
 from .motion.grasp import plan
 from .scenario import Scenario, ScenarioError
 
@@ -87,6 +91,7 @@ class Scene:
     object_geoms: list  # per object, the ids of all its geoms (any body of the object)
     extras: dict = field(default_factory=dict)
     hand: "HandState | None" = None
+    humanoid: "HumanoidState | None" = None
 
     @property
     def cameras(self):
@@ -108,10 +113,18 @@ class Scene:
                 data.qpos[adr + 3:adr + 7] = data.mocap_quat[h.mocap_id]
                 data.qpos[h.qpos_adr] = data.ctrl[h.actuator_ids]
 
+        if self.humanoid is not None:
+            self.humanoid.pose(self.model, data)
+
     def control(self, data):
         """Set the drives for ``data.time`` (called before every physics step)."""
         if self.hand is not None and self.hand.program is not None:
             self.hand.program.apply(self, data)
+
+    def after_step(self, data):
+        """Put kinematically played subjects where they are at the new ``data.time``."""
+        if self.humanoid is not None:
+            self.humanoid.pose(self.model, data)
 
 
 @dataclass(frozen=True)
@@ -128,6 +141,57 @@ class HandState:
     program: object = None  # sim.motion.grasp.GraspProgram driving the hand, or None
     grasp_object_body: int = -1
     digit_bodies: dict = field(default_factory=dict)  # digit (and "palm") -> body ids
+
+
+@dataclass(frozen=True)
+class HumanoidState:
+    """Where the humanoid lives in a compiled scene, and its kinematic playback: at every
+    step its joints and root are set from the motion sequence (velocities from a central
+    difference over one physics step), then the root is raised or lowered so that the lower
+    foot's sole touches the floor (feet grounded: a knee bend lowers the pelvis)."""
+
+    body: object  # sim.humanoid.spec.Body
+    motion: object  # sim.humanoid.motions.MotionSequence
+    qpos_adr: np.ndarray  # (30,) humanoid.spec.JOINT_NAMES order
+    dof_adr: np.ndarray  # (30,)
+    root_qpos_adr: int
+    root_dof_adr: int
+    origin_m: np.ndarray  # floor point between the feet at the start
+    yaw0_rad: float
+    floor_z_m: float
+    foot_geoms: np.ndarray  # (2,) the foot boxes
+    pelvis_body: int
+    cylinder_sites: np.ndarray  # (11, 2) site ids of the cylinders' ends, CYLINDERS order
+    cylinder_radius_m: np.ndarray  # (11,)
+
+    def _set(self, model, data, t):
+        q = self.motion.angles_rad(t)
+        data.qpos[self.qpos_adr] = q
+        yaw = self.yaw0_rad + self.motion.yaw_rad(t)
+        a = self.root_qpos_adr
+        data.qpos[a:a + 3] = self.origin_m + [0.0, 0.0, self.body.heights_m["pelvis"]]
+        data.qpos[a + 3:a + 7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        mujoco.mj_kinematics(model, data)
+        sole = min(_box_bottom(data, g, model.geom_size[g]) for g in self.foot_geoms)
+        data.qpos[a + 2] += self.floor_z_m - sole
+        return q, yaw
+
+    def pose(self, model, data):
+        t, h = data.time, 1e-3
+        q1, y1 = self._set(model, data, t + h)
+        z1 = data.qpos[self.root_qpos_adr + 2]
+        q0, y0 = self._set(model, data, t - h)
+        z0 = data.qpos[self.root_qpos_adr + 2]
+        self._set(model, data, t)
+        data.qvel[self.dof_adr] = (q1 - q0) / (2 * h)
+        d = self.root_dof_adr
+        data.qvel[d:d + 6] = [0.0, 0.0, (z1 - z0) / (2 * h), 0.0, 0.0, (y1 - y0) / (2 * h)]
+
+
+def _box_bottom(data, g, half) -> float:
+    """Lowest z of box geom ``g`` (half extents ``half``) in the world."""
+    R = data.geom_xmat[g].reshape(3, 3)
+    return float(data.geom_xpos[g][2] - np.abs(R[2]) @ half)
 
 
 def _texture(rng, size, c1, c2) -> np.ndarray:
@@ -364,6 +428,22 @@ def build_scene(scn: Scenario) -> Scene:
             kp_names.append("hand/" + s_name)
             kp_part_names.append(None)  # the part of the site's body, filled in after compiling
 
+    # the humanoid: a person of models/humanoid/, played kinematically
+    body = None
+    if subj["type"] == "humanoid":
+        body = person_body(subj["person"])
+        child = mujoco.MjSpec.from_string(humanoid_xml(body))
+        frame = world.add_frame()
+        site_names = [s.name for s in child.sites]
+        body_names = [b.name for b in child.bodies if b.name and b.name != "world"]
+        spec.attach(child, prefix="person/", frame=frame)
+        for b in body_names:
+            parts[f"person/{b}"] = []
+        for s_name in site_names:
+            if not s_name.startswith("cyl_"):  # cylinder ends are ground truth of their own
+                kp_names.append("person/" + s_name)
+                kp_part_names.append(None)
+
     # stereo cameras (fixed, in the world); MuJoCo renders their distortion-free render cameras
     for cam, rcam in zip(rig.cameras, rcams):
         mj = camera_to_mujoco(rcam)
@@ -428,8 +508,27 @@ def build_scene(scn: Scenario) -> Scene:
                                              digit_bodies={d: {model.body(f"hand/{d}_{k}").id for k in range(3)}
                                                            for d in DIGITS} | {"palm": {model.body("hand/palm").id}})
             extras["grasp"] = program.summary() | {"trial": g["trial"], "participant": subj["participant"]}
+    humanoid_state = None
+    if body is not None:
+        names = humanoid_spec.JOINT_NAMES
+        jid = [model.joint(f"person/{n}").id for n in names]
+        root = model.joint("person/root").id
+        segments = [Segment(m["type"], m["duration_s"], {k: v for k, v in m.items() if k not in ("type", "duration_s")})
+                    for m in subj["motions"]]
+        cyl = capsule_segments(body)
+        humanoid_state = HumanoidState(
+            body, MotionSequence(segments, body.spec, subj["blend_s"]), model.jnt_qposadr[jid].copy(),
+            model.jnt_dofadr[jid].copy(), int(model.jnt_qposadr[root]), int(model.jnt_dofadr[root]),
+            np.array([*subj["position_m"][:2], 0.0]), math.radians(subj["yaw_deg"]), 0.0,  # on the floor (z = 0)
+            np.array([model.geom(f"person/foot_{s}").id for s in ("left", "right")]), model.body("person/pelvis").id,
+            np.array([[model.site(f"person/cyl_{c}_{k}").id for k in (0, 1)] for c in CYLINDERS]),
+            np.array([cyl[c][2] for c in CYLINDERS]))
+        extras["humanoid"] = {"person": body.person, "height_m": body.height_m, "mass_kg": body.mass_kg,
+                              "look": dataclasses.asdict(body.look), "joint_names": list(names),
+                              "cylinder_names": list(CYLINDERS), "cylinder_radius_m": humanoid_state.cylinder_radius_m.tolist(),
+                              "motions": [dict(m) for m in subj["motions"]]}
     return Scene(scn, spec, model, rig, cam_ids, part_names, geom_part, kp_names, site_ids, kp_part,
-                 object_names, np.array(obj_body_ids, np.int64), obj_geoms, extras, hand_state)
+                 object_names, np.array(obj_body_ids, np.int64), obj_geoms, extras, hand_state, humanoid_state)
 
 
 def _root_body_name(model, object_name: str) -> str:

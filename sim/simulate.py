@@ -72,6 +72,7 @@ class Simulation:
             _last_warning.clear()
             self.scene.control(d)
             mujoco.mj_step(m, d)
+            self.scene.after_step(d)
             self.steps += 1
             for w in _WARNINGS:
                 if d.warning[w].number:

@@ -1,0 +1,198 @@
+"""MJCF of one person's humanoid, generated from the specification (:func:`humanoid_xml`).
+
+Bodies: ``pelvis`` (free root joint ``root``) > ``upper_torso`` > ``head``; ``upper_arm_S`` >
+``forearm_S`` > ``hand_S`` on the upper torso and ``thigh_S`` > ``shank_S`` > ``foot_S`` on the
+pelvis, for S in left, right. Every joint is a hinge named as in
+:data:`sim.humanoid.spec.JOINT_NAMES`, its axis chosen so that positive angles mean the same
+movement on both sides (flexion, away from the mid-line, outward rotation; for the trunk:
+bending forward, leaning and turning to the left); the angles are applied outermost first
+in the order of :data:`sim.humanoid.spec.JOINT_DOFS` (so a shoulder flexed by 90 degrees
+turns its abduction into a horizontal swing).
+
+Shape: one capsule per segment (neck and head, two torso parts, two per limb; the
+cylinder model of the ICRA paper is their cylindrical parts, :data:`CYLINDERS`), boxes for
+hands and feet. The person is played kinematically: its geoms take no part in contacts
+(``contype`` 0) and gravity is compensated, so between the poses the motion sets, nothing
+moves it.
+
+Sites: the 16 points of the paper's mass-spring model (:data:`MASS_SPRING_POINTS`: head,
+neck, waist and pelvis on the trunk; shoulders, elbows, wrists, hips, knees and ankles),
+``face_center`` (front of the head at its middle height), ``hand_center_S`` and the two ends
+of every cylinder (``cyl_NAME_0``/``_1``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .spec import SIDES, Body
+
+#: The 16 points of the flexible (mass-spring) body model of [FHD09] Fig. 1.
+MASS_SPRING_POINTS = ("head", "neck", "waist", "pelvis") + tuple(
+    f"{j}_{s}" for j in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle") for s in SIDES)
+#: The 11 cylinders of the cylinder model: name -> body holding the capsule.
+CYLINDERS = {"head": "head", "upper_torso": "upper_torso", "lower_torso": "pelvis"} | {
+    f"{seg}_{s}": f"{seg}_{s}" for s in SIDES for seg in ("upper_arm", "forearm", "thigh", "shank")}
+SKIN_PARTS = ("head", "hand_left", "hand_right")  # plus the forearms with short sleeves
+
+# hinge axes per joint DOF and side (+1: the left side's axis, mirrored for the right where marked)
+_AXES = {
+    ("waist", "flexion"): (0, 1, 0), ("waist", "lateral"): (-1, 0, 0), ("waist", "twist"): (0, 0, 1),
+    ("neck", "flexion"): (0, 1, 0), ("neck", "lateral"): (-1, 0, 0), ("neck", "twist"): (0, 0, 1),
+    ("shoulder", "flexion"): (0, -1, 0), ("shoulder", "abduction"): (1, 0, 0), ("shoulder", "rotation"): (0, 0, 1),
+    ("elbow", "flexion"): (0, -1, 0),
+    ("wrist", "flexion"): (-1, 0, 0), ("wrist", "deviation"): (0, -1, 0),
+    ("hip", "flexion"): (0, -1, 0), ("hip", "abduction"): (1, 0, 0), ("hip", "rotation"): (0, 0, 1),
+    ("knee", "flexion"): (0, 1, 0),
+    ("ankle", "flexion"): (0, 1, 0), ("ankle", "inversion"): (-1, 0, 0),
+}
+_MIRROR_X = {"shoulder", "hip", "wrist", "ankle"}  # joints whose x axis flips on the right side
+_MIRROR_Z = {"shoulder", "hip"}
+
+
+def _axis(joint: str, dof: str, side: str | None) -> str:
+    a = np.array(_AXES[(joint, dof)], float)
+    if side == "right":
+        if joint in _MIRROR_X:
+            a[0] = -a[0]
+        if joint in _MIRROR_Z:
+            a[2] = -a[2]
+    return " ".join(f"{v:g}" for v in a)
+
+
+def _f(*v) -> str:
+    return " ".join(f"{x:.9g}" for x in v)
+
+
+def capsule_segments(body: Body) -> dict:
+    """Cylinder name -> (end 0, end 1, radius) of its capsule's axis segment, in the frame of
+    the body that holds it (see :data:`CYLINDERS`)."""
+    h, L, r = body.heights_m, body.lengths_m, body.radii_m
+    chin = h["head_top"] - L["head"]
+    out = {
+        "lower_torso": ((0, 0, 0), (0, 0, h["waist"] - h["pelvis"]), r["lower_torso"]),
+        # starts above the waist (the lower torso fills the waist) so that it clears the thighs
+        "upper_torso": ((0, 0, 0.6 * r["upper_torso"]), (0, 0, h["neck"] - h["waist"] - 0.75 * r["upper_torso"]),
+                        r["upper_torso"]),
+        "head": ((0, 0, chin - h["neck"] + r["head"]), (0, 0, h["head_top"] - h["neck"] - r["head"]), r["head"]),
+    }
+    for s in SIDES:
+        out[f"upper_arm_{s}"] = ((0, 0, 0), (0, 0, -L["upper_arm"]), r["upper_arm"])
+        out[f"forearm_{s}"] = ((0, 0, 0), (0, 0, -L["forearm"]), r["forearm"])
+        out[f"thigh_{s}"] = ((0, 0, 0), (0, 0, -(h["pelvis"] - h["knee"])), r["thigh"])
+        out[f"shank_{s}"] = ((0, 0, 0), (0, 0, -(h["knee"] - h["ankle"])), r["shank"])
+    return out
+
+
+def humanoid_xml(body: Body) -> str:
+    """The MJCF text of ``body``'s humanoid (deterministic)."""
+    h, w, L, r, bx = body.heights_m, body.widths_m, body.lengths_m, body.radii_m, body.box_m
+    look = body.look
+    seg = capsule_segments(body)
+    skin_forearm = look.sleeves == "short"
+    mass = body.mass_kg
+    lines: list[str] = []
+
+    def joints(pad, joint, side=None):
+        name = joint if side is None else f"{side}_{joint}"
+        for dof, (lo, hi) in body.spec.limits_deg[joint].items():
+            lines.append(f'{pad}<joint name="{name}_{dof}" type="hinge" axis="{_axis(joint, dof, side)}" '
+                         f'range="{np.radians(lo):.9g} {np.radians(hi):.9g}"/>')
+
+    def capsule(pad, cyl, material, frac):
+        a, b, rad = seg[cyl]
+        lines.append(f'{pad}<geom name="{cyl}" type="capsule" fromto="{_f(*a, *b)}" size="{rad:.9g}" '
+                     f'material="{material}" mass="{mass * frac:.9g}"/>')
+        lines.append(f'{pad}<site name="cyl_{cyl}_0" pos="{_f(*a)}"/>')
+        lines.append(f'{pad}<site name="cyl_{cyl}_1" pos="{_f(*b)}"/>')
+
+    # Dempster-like mass fractions [est]: trunk 0.50, head 0.08, arm 0.05 (+ hand 0.006), leg 0.16 (+ foot 0.015)
+    lines.append(f'    <body name="pelvis" pos="0 0 {h["pelvis"]:.9g}" gravcomp="1">')
+    lines.append('      <freejoint name="root"/>')
+    capsule("      ", "lower_torso", "top", 0.22)
+    lines.append('      <site name="pelvis"/>')
+    lines.append(f'      <body name="upper_torso" pos="0 0 {h["waist"] - h["pelvis"]:.9g}" gravcomp="1">')
+    joints("        ", "waist")
+    capsule("        ", "upper_torso", "top", 0.28)
+    lines.append('        <site name="waist"/>')
+    z_neck = h["neck"] - h["waist"]
+    lines.append(f'        <site name="neck" pos="0 0 {z_neck:.9g}"/>')
+    lines.append(f'        <body name="head" pos="0 0 {z_neck:.9g}" gravcomp="1">')
+    joints("          ", "neck")
+    chin = h["head_top"] - L["head"] - h["neck"]
+    lines.append(f'          <geom name="neck" type="capsule" fromto="0 0 0 0 0 {chin:.9g}" size="{r["neck"]:.9g}" '
+                 f'material="skin" mass="{mass * 0.01:.9g}"/>')
+    capsule("          ", "head", "skin", 0.07)
+    zc = (seg["head"][0][2] + seg["head"][1][2]) / 2
+    lines.append(f'          <site name="head" pos="0 0 {zc:.9g}"/>')
+    lines.append(f'          <site name="face_center" pos="{r["head"]:.9g} 0 {zc:.9g}"/>')
+    lines.append("        </body>")
+    for s in SIDES:
+        y = w["shoulder_half"] * (1 if s == "left" else -1)
+        lines.append(f'        <body name="upper_arm_{s}" pos="0 {y:.9g} {z_neck:.9g}" gravcomp="1">')
+        joints("          ", "shoulder", s)
+        capsule("          ", f"upper_arm_{s}", "top", 0.028)
+        lines.append(f'          <site name="shoulder_{s}"/>')
+        lines.append(f'          <body name="forearm_{s}" pos="0 0 {-L["upper_arm"]:.9g}" gravcomp="1">')
+        joints("            ", "elbow", s)
+        capsule("            ", f"forearm_{s}", "skin" if skin_forearm else "top", 0.016)
+        lines.append(f'            <site name="elbow_{s}"/>')
+        lines.append(f'            <body name="hand_{s}" pos="0 0 {-L["forearm"]:.9g}" gravcomp="1">')
+        joints("              ", "wrist", s)
+        hl, hb, ht = bx["hand"]
+        lines.append(f'              <geom name="hand_{s}" type="box" pos="0 0 {-hl:.9g}" size="{_f(hb, ht, hl)}" '
+                     f'material="skin" mass="{mass * 0.006:.9g}"/>')
+        lines.append(f'              <site name="wrist_{s}"/>')
+        lines.append(f'              <site name="hand_center_{s}" pos="0 0 {-hl:.9g}"/>')
+        lines += ["            </body>", "          </body>", "        </body>"]
+    lines.append("      </body>")
+    for s in SIDES:
+        y = w["hip_half"] * (1 if s == "left" else -1)
+        lines.append(f'      <body name="thigh_{s}" pos="0 {y:.9g} 0" gravcomp="1">')
+        joints("        ", "hip", s)
+        capsule("        ", f"thigh_{s}", "bottom", 0.10)
+        lines.append(f'        <site name="hip_{s}"/>')
+        lines.append(f'        <body name="shank_{s}" pos="0 0 {-(h["pelvis"] - h["knee"]):.9g}" gravcomp="1">')
+        joints("          ", "knee", s)
+        capsule("          ", f"shank_{s}", "bottom", 0.045)
+        lines.append(f'          <site name="knee_{s}"/>')
+        lines.append(f'          <body name="foot_{s}" pos="0 0 {-(h["knee"] - h["ankle"]):.9g}" gravcomp="1">')
+        joints("            ", "ankle", s)
+        fl, fb, fh = bx["foot"]
+        lines.append(f'            <geom name="foot_{s}" type="box" pos="{fl / 2:.9g} 0 {fh - h["ankle"]:.9g}" '
+                     f'size="{_f(fl, fb, fh)}" material="shoe" mass="{mass * 0.015:.9g}"/>')
+        lines.append(f'            <site name="ankle_{s}"/>')
+        lines += ["          </body>", "        </body>", "      </body>"]
+    lines.append("    </body>")
+
+    skin = _f(*look.skin_rgb, 1)
+    top_tex = ""
+    if look.pattern == "checks":
+        top_tex = (f'    <texture name="top_tex" type="cube" builtin="checker" rgb1="{_f(*look.top_rgb)}" '
+                   f'rgb2="{_f(*(0.55 * np.array(look.top_rgb) + 0.4))}" width="64" height="64"/>')
+    elif look.pattern == "stripes":
+        top_tex = (f'    <texture name="top_tex" type="cube" builtin="gradient" mark="edge" markrgb="{_f(*(0.4 * np.array(look.top_rgb)))}" '
+                   f'rgb1="{_f(*look.top_rgb)}" rgb2="{_f(*look.top_rgb)}" width="64" height="64"/>')
+    top_mat = (f'    <material name="top" texture="top_tex" texrepeat="4 4" rgba="1 1 1 1"/>' if top_tex
+               else f'    <material name="top" rgba="{_f(*look.top_rgb, 1)}"/>')
+    return "\n".join([
+        f"<!-- Generated by sim.humanoid.mjcf from {body.spec.name}, person {body.person}; do not edit. -->",
+        f'<mujoco model="humanoid_person{body.person}">',
+        "  <default>",
+        '    <geom contype="0" conaffinity="0" condim="1"/>',
+        '    <joint damping="0" armature="0.01" limited="true"/>',
+        '    <site size="0.005" rgba="0 0 0 0"/>',
+        "  </default>",
+        "  <asset>",
+        *([top_tex] if top_tex else []),
+        f'    <material name="skin" rgba="{skin}"/>',
+        top_mat,
+        f'    <material name="bottom" rgba="{_f(*look.bottom_rgb, 1)}"/>',
+        '    <material name="shoe" rgba="0.12 0.10 0.09 1"/>',
+        "  </asset>",
+        "  <worldbody>",
+        *lines,
+        "  </worldbody>",
+        "</mujoco>",
+        "",
+    ])
