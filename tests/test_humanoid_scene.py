@@ -1,0 +1,65 @@
+"""A humanoid in a robot-head scene: playback, grounding and image truth."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from conftest import REPO
+from sim import scenario
+from sim.dataset import Sequence
+from sim.humanoid.spec import JOINT_NAMES
+from sim.scene import _box_bottom, build_scene
+from sim.simulate import Simulation, generate
+
+SMALL = ["rig.size_px=[160,120]", "rig.focal_px=135", "rig.distortion=[0,0,0,0,0]", "noise.pixel_sigma=0"]
+
+
+def _scn(extra=()):
+    return scenario.load(REPO / "scenarios/body/wave.yaml", overrides=[*SMALL, "duration_s=3.0", *extra])
+
+
+def test_playback_follows_the_motion_and_keeps_the_feet_on_the_floor():
+    """At every physics step the joints are the motion's angles at that time (exactly: they
+    are set, not integrated) and the lower sole is on the floor (1e-9 m: one mj_kinematics)."""
+    scn = _scn(["subject.motions=[{type: knee_bend, duration_s: 3.0, depth_deg: 70}]"])
+    scene = build_scene(scn)
+    h = scene.humanoid
+    sim = Simulation(scene)
+    m, d = scene.model, sim.data
+    lowest = []
+    for _ in range(3 * 240):
+        sim.step()
+        assert d.qpos[h.qpos_adr] == pytest.approx(h.motion.angles_rad(d.time), abs=1e-12)
+        mujoco.mj_kinematics(m, d)  # poses of the state the step left
+        sole = min(_box_bottom(d, g, m.geom_size[g]) for g in h.foot_geoms)
+        assert sole == pytest.approx(0.0, abs=1e-9)
+        lowest.append(d.qpos[h.root_qpos_adr + 2])
+    # the pelvis goes down as the knees bend: by more than 10 cm at 70 degrees
+    assert max(lowest) - min(lowest) > 0.10
+
+
+def test_sequence_truth_and_segmentation(tmp_path):
+    scn = _scn()
+    out = generate(scn, tmp_path / "seq", log=lambda s: None)
+    seq = Sequence(out)
+    gt = seq.groundtruth
+    assert list(gt["humanoid_joint_names"]) == list(JOINT_NAMES)
+    assert gt["cylinders_world_m"].shape[1:] == (11, 2, 3)
+    names = list(gt["keypoint_names"])
+    parts = list(gt["part_names"])
+    face, head = names.index("person/face_center"), parts.index("person/head")
+    seen = 0
+    for i in range(0, len(seq), 10):
+        for c in range(2):
+            if gt["keypoints_unoccluded"][i, c, face]:
+                u, v = np.round(gt["keypoints_uv_px"][i, c, face]).astype(int)
+                ids = seq.frame(i, "parts").images[seq.camera_names[c]]
+                # the face's keypoint lies on the head's pixels (within the 3x3 around it: the
+                # point is on the head's outline-free front, less than a pixel from its centre)
+                assert head in ids[v - 1:v + 2, u - 1:u + 2], (i, c)
+                seen += 1
+    assert seen >= 10  # the person faces the camera throughout
+    # joint angles in the truth are the motion's at the frame times
+    for i in (0, 45, 89):
+        assert gt["humanoid_joints_rad"][i] == pytest.approx(build_scene(scn).humanoid.motion.angles_rad(gt["time_s"][i]), abs=1e-12)
+    seq.close()
