@@ -67,7 +67,8 @@ def _humanoid_static(scene) -> dict:
 
     return {"humanoid_joint_names": np.array(JOINT_NAMES), "humanoid_person": np.int64(scene.humanoid.body.person),
             "cylinder_names": np.array(list(CYLINDERS)), "cylinder_radius_m": scene.humanoid.cylinder_radius_m.copy(),
-            "mass_spring_points": np.array(["person/" + p for p in MASS_SPRING_POINTS])}
+            "mass_spring_points": np.array(["person/" + p for p in MASS_SPRING_POINTS]),
+            "skin_part_ids": np.array(scene.humanoid.skin_part_ids, np.int32)}
 
 
 def _hand_static(scene) -> dict:
@@ -110,6 +111,7 @@ def geometric_truth(scene, data, frame_index: int) -> dict:
         out["humanoid_root_pos_m"] = data.qpos[a:a + 3].copy()
         out["humanoid_root_quat_wxyz"] = data.qpos[a + 3:a + 7].copy()
         out["cylinders_world_m"] = data.site_xpos[hs.cylinder_sites].copy()  # (11, 2, 3): the axis ends
+        out["skin_center_px"] = np.full((len(scene.cameras), len(hs.skin_part_ids), 2), np.nan)  # by image_truth
     kp = data.site_xpos[scene.keypoint_site_ids].copy()
     out["keypoints_world_m"] = kp
     C, K, P = len(scene.cameras), len(kp), len(scene.part_names)
@@ -161,6 +163,12 @@ def image_truth(scene, out: dict, views) -> dict:
         passes = (d == 0) | (z <= d + VISIBILITY_TOL_M)
         out["keypoints_visible"][c, idx] = passes
         out["keypoints_unoccluded"][c, idx] = passes | (v.parts[row, col] == scene.keypoint_part[idx])
+    if scene.humanoid is not None:  # skin regions: each skin part is one identity
+        for c in range(len(scene.cameras)):
+            for k, q in enumerate(scene.humanoid.skin_part_ids):
+                mom = cv2.moments((views[c].parts == q).view(np.uint8), binaryImage=True)
+                if mom["m00"]:
+                    out["skin_center_px"][c, k] = (mom["m10"] / mom["m00"], mom["m01"] / mom["m00"])
     return out
 
 

@@ -38,7 +38,7 @@ from .hand.postures import posture_rad
 from .hand.sensors import SENSOR_NAMES
 from .hand.spec import DIGITS, JOINT_NAMES, load_spec, participant_spec
 from .humanoid import spec as humanoid_spec
-from .humanoid.mjcf import CYLINDERS, capsule_segments, humanoid_xml
+from .humanoid.mjcf import CYLINDERS, SKIN_PARTS, capsule_segments, humanoid_xml
 from .humanoid.motions import MotionSequence, Segment
 from .humanoid.spec import person_body
 from .motion.grasp import plan
@@ -163,6 +163,7 @@ class HumanoidState:
     pelvis_body: int
     cylinder_sites: np.ndarray  # (11, 2) site ids of the cylinders' ends, CYLINDERS order
     cylinder_radius_m: np.ndarray  # (11,)
+    skin_part_ids: tuple = ()  # parts whose surface is bare skin (head, hands; forearms with short sleeves)
 
     def _set(self, model, data, t):
         q = self.motion.angles_rad(t)
@@ -522,7 +523,9 @@ def build_scene(scn: Scenario) -> Scene:
             np.array([*subj["position_m"][:2], 0.0]), math.radians(subj["yaw_deg"]), 0.0,  # on the floor (z = 0)
             np.array([model.geom(f"person/foot_{s}").id for s in ("left", "right")]), model.body("person/pelvis").id,
             np.array([[model.site(f"person/cyl_{c}_{k}").id for k in (0, 1)] for c in CYLINDERS]),
-            np.array([cyl[c][2] for c in CYLINDERS]))
+            np.array([cyl[c][2] for c in CYLINDERS]),
+            tuple(part_names.index(f"person/{p}") for p in SKIN_PARTS
+                  + (("forearm_left", "forearm_right") if body.look.sleeves == "short" else ())))
         extras["humanoid"] = {"person": body.person, "height_m": body.height_m, "mass_kg": body.mass_kg,
                               "look": dataclasses.asdict(body.look), "joint_names": list(names),
                               "cylinder_names": list(CYLINDERS), "cylinder_radius_m": humanoid_state.cylinder_radius_m.tolist(),

@@ -59,6 +59,17 @@ def test_sequence_truth_and_segmentation(tmp_path):
                 assert head in ids[v - 1:v + 2, u - 1:u + 2], (i, c)
                 seen += 1
     assert seen >= 10  # the person faces the camera throughout
+    # skin identities: the head and both hands (person 1 wears long sleeves), each centre
+    # inside its part's box, hands distinct from each other
+    skin = [parts[q] for q in gt["skin_part_ids"]]
+    assert skin == ["person/head", "person/hand_left", "person/hand_right"]
+    ctr, box = gt["skin_center_px"], gt["part_bbox_px"][:, :, gt["skin_part_ids"]]
+    ok = np.isfinite(ctr[..., 0])
+    assert ok[:, :, 0].all()  # the face is always in view
+    assert ((ctr[..., 0] >= box[..., 0]) & (ctr[..., 0] <= box[..., 2]) & (ctr[..., 1] >= box[..., 1])
+            & (ctr[..., 1] <= box[..., 3]))[ok].all()
+    both = ok[:, :, 1] & ok[:, :, 2]
+    assert both.any() and (np.linalg.norm(ctr[:, :, 1] - ctr[:, :, 2], axis=-1)[both] > 3).all()
     # joint angles in the truth are the motion's at the frame times
     for i in (0, 45, 89):
         assert gt["humanoid_joints_rad"][i] == pytest.approx(build_scene(scn).humanoid.motion.angles_rad(gt["time_s"][i]), abs=1e-12)
