@@ -5,11 +5,16 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from conftest import REPO
 
-from sim.humanoid.mjcf import CYLINDERS, MASS_SPRING_POINTS, capsule_segments, humanoid_xml
+from sim.humanoid.mjcf import (
+    CYLINDERS,
+    MASS_SPRING_POINTS,
+    capsule_segments,
+    humanoid_xml,
+)
 from sim.humanoid.motions import LIBRARY, PARAMS, MotionSequence, Segment
 from sim.humanoid.spec import JOINT_NAMES, HumanoidSpecError, load_spec, person_body
-from conftest import REPO
 
 
 def _model(person=1):

@@ -3,8 +3,8 @@
 import mujoco
 import numpy as np
 import pytest
-
 from conftest import REPO
+
 from sim import scenario
 from sim.dataset import Sequence
 from sim.humanoid.spec import JOINT_NAMES
