@@ -74,3 +74,22 @@ def test_sequence_truth_and_segmentation(tmp_path):
     for i in (0, 45, 89):
         assert gt["humanoid_joints_rad"][i] == pytest.approx(build_scene(scn).humanoid.motion.angles_rad(gt["time_s"][i]), abs=1e-12)
     seq.close()
+
+
+@pytest.mark.parametrize("study,axis", [("turn_sideways", "yaw_deg"), ("arm_speed", "speed")])
+def test_failure_families_expand_into_valid_sequences(study, axis):
+    """Each study's sweep becomes one valid scenario per value, and the swept value is what
+    the person does (the turn's final yaw, the wave's speed)."""
+    import math
+
+    from sim.studyset import expand
+
+    _, jobs = expand(REPO / f"scenarios/studies/{study}.yaml")
+    assert len(jobs) >= 5
+    for j in jobs:
+        scn = scenario.load(j["base"], overrides=j["overrides"])
+        value = j["values"][f"subject.motions.1.{axis}"]
+        assert scn["subject"]["motions"][1][axis] == value
+        if axis == "yaw_deg":
+            motion = build_scene(scenario.load(j["base"], overrides=[*j["overrides"], *SMALL])).humanoid.motion
+            assert math.degrees(motion.yaw_rad(scn["duration_s"])) == pytest.approx(value)
