@@ -86,28 +86,27 @@ def _reach(tau, dur, p, straight=False):
     return a
 
 
-def _cross(tau, dur, p):
+def _arms_in_front(tau, dur, p, table, abduction):
+    """Both forearms brought across the front: per side (shoulder flexion, rotation, elbow
+    flexion) in degrees at full ramp."""
     a = _stance()
     k = _ramp(tau, dur, p["speed"])
-    # the left forearm crosses above the right; the right hand stays below the left forearm
-    for s, fl, rot, el in (("left", 88, -60, 100), ("right", 45, -45, 95)):
+    for s, fl, rot, el in table:
         a[f"{s}_shoulder_flexion"] = k * fl
-        a[f"{s}_shoulder_abduction"] = 6 + k * 4
+        a[f"{s}_shoulder_abduction"] = 6 + k * abduction
         a[f"{s}_shoulder_rotation"] = k * rot
         a[f"{s}_elbow_flexion"] = 10 + k * el
     return a
+
+
+def _cross(tau, dur, p):
+    # the left forearm crosses above the right; the right hand stays below the left forearm
+    return _arms_in_front(tau, dur, p, (("left", 88, -60, 100), ("right", 45, -45, 95)), 4)
 
 
 def _fold(tau, dur, p):
-    a = _stance()
-    k = _ramp(tau, dur, p["speed"])
     # the left forearm above the right, both clear of the belly
-    for s, fl, rot, el in (("left", 55, -70, 95), ("right", 30, -52, 85)):
-        a[f"{s}_shoulder_flexion"] = k * fl
-        a[f"{s}_shoulder_abduction"] = 6 + k * 10
-        a[f"{s}_shoulder_rotation"] = k * rot
-        a[f"{s}_elbow_flexion"] = 10 + k * el
-    return a
+    return _arms_in_front(tau, dur, p, (("left", 55, -70, 95), ("right", 30, -52, 85)), 10)
 
 
 def _knee_bend(tau, dur, p):
