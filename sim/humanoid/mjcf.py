@@ -127,42 +127,43 @@ def humanoid_xml(body: Body) -> str:
     lines.append(f'          <site name="head" pos="0 0 {zc:.9g}"/>')
     lines.append(f'          <site name="face_center" pos="{r["head"]:.9g} 0 {zc:.9g}"/>')
     lines.append("        </body>")
+    def limb(pad, s, pos, chain, end):
+        """A three-body limb: ``chain`` is (body, joint, material, mass fraction, site,
+        offset of the next body) for its two capsule segments; ``end`` is (body, joint, box
+        geom position, box half extents, material, mass fraction, extra sites)."""
+        lines.append(f'{pad}<body name="{chain[0][0]}_{s}" pos="{_f(*pos)}" gravcomp="1">')
+        for k, (seg_name, joint, material, frac, site, nxt) in enumerate(chain):
+            p = pad + "  " * (k + 1)
+            if k:
+                lines.append(f'{pad + "  " * k}<body name="{seg_name}_{s}" pos="{_f(*prev)}" gravcomp="1">')
+            joints(p, joint, s)
+            capsule(p, f"{seg_name}_{s}", material, frac)
+            lines.append(f'{p}<site name="{site}_{s}"/>')
+            prev = nxt
+        body_name, joint, gpos, half, material, frac, sites = end
+        p = pad + "  " * 3
+        lines.append(f'{pad + "  " * 2}<body name="{body_name}_{s}" pos="{_f(*prev)}" gravcomp="1">')
+        joints(p, joint, s)
+        lines.append(f'{p}<geom name="{body_name}_{s}" type="box" pos="{_f(*gpos)}" size="{_f(*half)}" '
+                     f'material="{material}" mass="{mass * frac:.9g}"/>')
+        lines.extend(f'{p}<site name="{n}_{s}"' + (f' pos="{_f(*sp)}"/>' if sp is not None else "/>") for n, sp in sites)
+        lines.extend([f"{pad}    </body>", f"{pad}  </body>", f"{pad}</body>"])
+
+    hl, hb, ht = bx["hand"]
     for s in SIDES:
         y = w["shoulder_half"] * (1 if s == "left" else -1)
-        lines.append(f'        <body name="upper_arm_{s}" pos="0 {y:.9g} {z_neck:.9g}" gravcomp="1">')
-        joints("          ", "shoulder", s)
-        capsule("          ", f"upper_arm_{s}", "top", 0.028)
-        lines.append(f'          <site name="shoulder_{s}"/>')
-        lines.append(f'          <body name="forearm_{s}" pos="0 0 {-L["upper_arm"]:.9g}" gravcomp="1">')
-        joints("            ", "elbow", s)
-        capsule("            ", f"forearm_{s}", "skin" if skin_forearm else "top", 0.016)
-        lines.append(f'            <site name="elbow_{s}"/>')
-        lines.append(f'            <body name="hand_{s}" pos="0 0 {-L["forearm"]:.9g}" gravcomp="1">')
-        joints("              ", "wrist", s)
-        hl, hb, ht = bx["hand"]
-        lines.append(f'              <geom name="hand_{s}" type="box" pos="0 0 {-hl:.9g}" size="{_f(hb, ht, hl)}" '
-                     f'material="skin" mass="{mass * 0.006:.9g}"/>')
-        lines.append(f'              <site name="wrist_{s}"/>')
-        lines.append(f'              <site name="hand_center_{s}" pos="0 0 {-hl:.9g}"/>')
-        lines += ["            </body>", "          </body>", "        </body>"]
+        limb("        ", s, (0, y, z_neck),
+             (("upper_arm", "shoulder", "top", 0.028, "shoulder", (0, 0, -L["upper_arm"])),
+              ("forearm", "elbow", "skin" if skin_forearm else "top", 0.016, "elbow", (0, 0, -L["forearm"]))),
+             ("hand", "wrist", (0, 0, -hl), (hb, ht, hl), "skin", 0.006, (("wrist", None), ("hand_center", (0, 0, -hl)))))
     lines.append("      </body>")
+    fl, fb, fh = bx["foot"]
     for s in SIDES:
         y = w["hip_half"] * (1 if s == "left" else -1)
-        lines.append(f'      <body name="thigh_{s}" pos="0 {y:.9g} 0" gravcomp="1">')
-        joints("        ", "hip", s)
-        capsule("        ", f"thigh_{s}", "bottom", 0.10)
-        lines.append(f'        <site name="hip_{s}"/>')
-        lines.append(f'        <body name="shank_{s}" pos="0 0 {-(h["pelvis"] - h["knee"]):.9g}" gravcomp="1">')
-        joints("          ", "knee", s)
-        capsule("          ", f"shank_{s}", "bottom", 0.045)
-        lines.append(f'          <site name="knee_{s}"/>')
-        lines.append(f'          <body name="foot_{s}" pos="0 0 {-(h["knee"] - h["ankle"]):.9g}" gravcomp="1">')
-        joints("            ", "ankle", s)
-        fl, fb, fh = bx["foot"]
-        lines.append(f'            <geom name="foot_{s}" type="box" pos="{fl / 2:.9g} 0 {fh - h["ankle"]:.9g}" '
-                     f'size="{_f(fl, fb, fh)}" material="shoe" mass="{mass * 0.015:.9g}"/>')
-        lines.append(f'            <site name="ankle_{s}"/>')
-        lines += ["          </body>", "        </body>", "      </body>"]
+        limb("      ", s, (0, y, 0),
+             (("thigh", "hip", "bottom", 0.10, "hip", (0, 0, -(h["pelvis"] - h["knee"]))),
+              ("shank", "knee", "bottom", 0.045, "knee", (0, 0, -(h["knee"] - h["ankle"])))),
+             ("foot", "ankle", (fl / 2, 0, fh - h["ankle"]), (fl, fb, fh), "shoe", 0.015, (("ankle", None),)))
     lines.append("    </body>")
 
     skin = _f(*look.skin_rgb, 1)
