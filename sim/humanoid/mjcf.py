@@ -132,6 +132,7 @@ def humanoid_xml(body: Body) -> str:
         offset of the next body) for its two capsule segments; ``end`` is (body, joint, box
         geom position, box half extents, material, mass fraction, extra sites)."""
         lines.append(f'{pad}<body name="{chain[0][0]}_{s}" pos="{_f(*pos)}" gravcomp="1">')
+        prev = pos
         for k, (seg_name, joint, material, frac, site, nxt) in enumerate(chain):
             p = pad + "  " * (k + 1)
             if k:
