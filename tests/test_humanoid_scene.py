@@ -93,3 +93,63 @@ def test_failure_families_expand_into_valid_sequences(study, axis):
         if axis == "yaw_deg":
             motion = build_scene(scenario.load(j["base"], overrides=[*j["overrides"], *SMALL])).humanoid.motion
             assert math.degrees(motion.yaw_rad(scn["duration_s"])) == pytest.approx(value)
+
+
+def _outline_points(cam_center, a, b, r, ts):
+    """Closed form: where the side outline of the cylinder with axis a-b and radius r lies,
+    seen from ``cam_center``, at fractions ``ts`` along the axis: the two tangent points per
+    axis point (where the surface normal is perpendicular to the viewing ray)."""
+    axis = (b - a) / np.linalg.norm(b - a)
+    out = []
+    for t in ts:
+        p = a + t * (b - a)
+        d = cam_center - p
+        d_perp = d - axis * (d @ axis)
+        D = np.linalg.norm(d_perp)
+        e = d_perp / D
+        f = np.cross(axis, e)
+        for sgn in (1, -1):
+            out.append((p, p + r * (r / D * e + sgn * np.sqrt(1 - (r / D) ** 2) * f)))
+    return out
+
+
+def test_cylinder_model_outlines_lie_on_the_rendered_silhouettes(tmp_path):
+    """Each of the 11 cylinders' projected side outline (closed form above, through the
+    rig's own lens model) against the renderer's part image, in both cameras: one pixel
+    inside the outline shows the part, one pixel outside does not. Only outline points
+    where the part is unoccluded are judged (the inner pixel shows the part, or a nearer
+    surface hides it: then it is skipped), and at least 80 % of them must be judgeable in
+    the stance. 1 px: the tolerance the issue sets; the capsules are tessellated finely
+    enough (64 slices) to depart from the circle by well under 0.1 px here."""
+    scn = scenario.load(REPO / "scenarios/body/wave.yaml",
+                        overrides=["rig.size_px=[320,240]", "rig.focal_px=270", "noise.pixel_sigma=0", "duration_s=0.1",
+                                   "subject.motions=[{type: stance, duration_s: 1.0}]"])
+    out = generate(scn, tmp_path / "seq", log=lambda s: None)
+    seq = Sequence(out)
+    gt = seq.groundtruth
+    parts = list(gt["part_names"])
+    from sim.humanoid.mjcf import CYLINDERS
+
+    judged = total = 0
+    for c, cam in enumerate(seq.rig.cameras):
+        ids = seq.frame(0, "parts").images[seq.camera_names[c]]
+        depth = seq.frame(0, "depth").images[seq.camera_names[c]]
+        for k, (name, body) in enumerate(CYLINDERS.items()):
+            a, b = gt["cylinders_world_m"][0, k]
+            q = parts.index(f"person/{body}")
+            for p_axis, p_edge in _outline_points(cam.center_m, a, b, gt["cylinder_radius_m"][k], np.linspace(0.2, 0.8, 7)):
+                (ua, ea), _ = cam.project(np.array([p_axis, p_edge]))
+                total += 1
+                n = (ea - ua) / np.linalg.norm(ea - ua)  # outward, in the image
+                (ui, vi), (uo, vo) = np.rint(ea - n), np.rint(ea + n)
+                if not (0 <= ui < cam.width and 0 <= vi < cam.height and 0 <= uo < cam.width and 0 <= vo < cam.height):
+                    continue
+                ui, vi, uo, vo = int(ui), int(vi), int(uo), int(vo)
+                if ids[vi, ui] != q:
+                    _, z_edge = cam.project(p_edge[None])
+                    assert depth[vi, ui] < z_edge[0] - 0.005, f"{name}, camera {c}: the part's pixel is missing inside its outline"
+                    continue  # hidden by a nearer surface
+                judged += 1
+                assert ids[vo, uo] != q, f"{name}, camera {c}: the part extends beyond its outline by more than 1 px"
+    assert judged >= 0.8 * total
+    seq.close()
