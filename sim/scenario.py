@@ -73,9 +73,10 @@ def _vec(n, default=REQUIRED, doc="", lo=None, hi=None, random=False):
 
 
 MOTION = {
-    "type": F("enum", REQUIRED, "stance, wave, reach, point, cross_arms, fold_arms, knee_bend, one_leg, turn or "
-              "walk_on_spot", choices=("stance", "wave", "reach", "point", "cross_arms", "fold_arms", "knee_bend",
-                                       "one_leg", "turn", "walk_on_spot")),
+    "type": F("enum", REQUIRED, "stance, wave, reach, point, cross_arms, fold_arms, knee_bend, one_leg, turn, "
+              "walk_on_spot, hands_face or hands_chest", choices=(
+                  "stance", "wave", "reach", "point", "cross_arms", "fold_arms", "knee_bend", "one_leg", "turn",
+                  "walk_on_spot", "hands_face", "hands_chest")),
     "duration_s": F("float", 3.0, "how long the motion lasts, s", 0.1, 600, random=True),
     "arm": F("enum", "right", "wave, reach, point: which arm (wave also takes both)", choices=("left", "right", "both")),
     "side": F("enum", "left", "one_leg: the leg that is lifted", choices=("left", "right")),
@@ -83,7 +84,8 @@ MOTION = {
                  "(+: to the left), degrees", -360, 360, random=True),
     "pitch_deg": F("float", 0.0, "reach: above (+) or below shoulder height, degrees", -60, 60, random=True),
     "depth_deg": F("float", 60.0, "knee_bend: how deep, degrees of hip flexion x 1.25", 0, 80, random=True),
-    "rate_hz": F("float", 1.0, "wave, knee_bend, walk_on_spot: cycles per second", 0.05, 5, random=True),
+    "rate_hz": F("float", 1.0, "wave, knee_bend, walk_on_spot, hands_face, hands_chest: cycles per second", 0.05, 5,
+                 random=True),
     "speed": F("float", 1.0, "multiplies every rate and shortens every ramp (fast motions: > 1)", 0.1, 10, random=True),
 }
 

@@ -20,7 +20,14 @@ knee_bend     both knees bending to ``depth_deg`` and back, ``rate_hz`` times a 
 one_leg       standing on one leg, the other's calf folded up behind (``side``: the lifted leg)
 turn          turning in place by ``yaw_deg`` over the motion's duration
 walk_on_spot  alternate hip and knee lifts at ``rate_hz`` steps a second, arms swinging
+hands_face    the left hand, then the right, raised before the face and swept across it at
+              ``rate_hz``
+hands_chest   the right hand held before the chest, the left one (nearer the camera)
+              sweeping over it at ``rate_hz``
 ============= ===========================================================================
+
+The last two are the skin-blob motions of section 2.3: seen from the front, the face and
+hand regions touch, overlap and separate again.
 
 ``speed`` multiplies every rate and shortens every ramp (fast motions: speed > 1).
 """
@@ -150,9 +157,42 @@ def _walk(tau, dur, p):
     return a
 
 
+def _sweep_arm(a, s, k, k_sweep, sweep, flexion, elbow):
+    """One arm raised by ``k`` to (shoulder ``flexion``, ``elbow``), its hand swept towards and
+    past the mid-line by internal rotation (``sweep`` 0..1, weighted by ``k_sweep``)."""
+    a[f"{s}_shoulder_flexion"] = k * flexion
+    a[f"{s}_shoulder_abduction"] = 6 + k * 4
+    a[f"{s}_shoulder_rotation"] = -k * 10 - k_sweep * 55 * sweep
+    a[f"{s}_elbow_flexion"] = 10 + k * elbow
+
+
+def _hands_face(tau, dur, p):
+    """The left hand, then the right, raised before the face and swept across it."""
+    a = _stance()
+    half = dur / 2
+    for s, t0 in (("left", 0.0), ("right", half)):
+        x = tau - t0
+        if 0 <= x <= half:
+            k = _ramp(x, half, p["speed"], 0.5)
+            w = 2 * math.pi * p["rate_hz"] * p["speed"] * x
+            _sweep_arm(a, s, k, smooth(2 * k - 1), 0.5 - 0.5 * math.cos(w), 75, 110)
+    return a
+
+
+def _hands_chest(tau, dur, p):
+    """The right hand held before the chest, the left hand nearer the camera sweeping over it."""
+    a = _stance()
+    k = _ramp(tau, dur, p["speed"])
+    w = 2 * math.pi * p["rate_hz"] * p["speed"] * tau
+    _sweep_arm(a, "right", k, k, 0.45, 15, 80)
+    _sweep_arm(a, "left", k, smooth(2 * k - 1), 0.5 - 0.5 * math.cos(w), 65, 15)
+    return a
+
+
 LIBRARY = {"stance": lambda t, d, p: _stance(), "wave": _wave, "reach": _reach,
            "point": lambda t, d, p: _reach(t, d, p, straight=True), "cross_arms": _cross, "fold_arms": _fold,
-           "knee_bend": _knee_bend, "one_leg": _one_leg, "turn": _turn, "walk_on_spot": _walk}
+           "knee_bend": _knee_bend, "one_leg": _one_leg, "turn": _turn, "walk_on_spot": _walk,
+           "hands_face": _hands_face, "hands_chest": _hands_chest}
 
 
 @dataclass(frozen=True)
