@@ -153,3 +153,36 @@ def test_cylinder_model_outlines_lie_on_the_rendered_silhouettes(tmp_path):
                 assert ids[vo, uo] != q, f"{name}, camera {c}: the part extends beyond its outline by more than 1 px"
     assert judged >= 0.8 * total
     seq.close()
+
+
+def test_skin_blob_scene_identities_agree_with_the_rendered_colours(tmp_path):
+    """scenarios/blobs/face_hands.yaml at 160x120 without noise. The skin identities are the
+    parts whose surface is skin (person 2 has short sleeves: head, hands and forearms); every
+    skin pixel has one identity by construction (one part id per pixel), so the independent
+    check is the renderer's colour: under any shading a surface keeps its green/red ratio,
+    and skin (0.45/0.62 = 0.73) and this person's red top (0.2/0.75 = 0.27) are far apart.
+    The scene does what it is for: a hand covers part of the face, and the right hand leaves
+    the view and comes back."""
+    scn = scenario.load(REPO / "scenarios/blobs/face_hands.yaml", overrides=SMALL)
+    seq = Sequence(generate(scn, tmp_path / "blobs", log=lambda s: None))
+    gt = seq.groundtruth
+    parts = list(gt["part_names"])
+    skin = list(gt["skin_part_ids"])
+    assert [parts[q] for q in skin] == ["person/head", "person/hand_left", "person/hand_right",
+                                        "person/forearm_left", "person/forearm_right"]
+    top = [parts.index(f"person/{b}") for b in ("upper_torso", "upper_arm_left", "upper_arm_right")]
+    for i in (20, 45, 170, 270):
+        for cam in seq.camera_names:
+            ids = seq.frame(i, "parts").images[cam]
+            rgb = seq.frame(i).images[cam].astype(float) + 0.5
+            ratio = rgb[..., 1] / rgb[..., 0]
+            on_skin, on_top = np.isin(ids, skin), np.isin(ids, top)
+            assert np.median(ratio[on_skin]) == pytest.approx(0.73, abs=0.08)
+            assert np.median(ratio[on_top]) < 0.45
+    count = gt["part_pixel_count"][:, 0][:, skin]
+    face, right_hand = count[:, 0], count[:, 2]
+    assert face.min() < 0.85 * face.max()  # a hand passes in front of the face
+    gone = right_hand == 0
+    assert gone.any() and (~gone[gone.argmax():]).any() and (~gone[:gone.argmax()]).any()  # out and back
+    assert len({int((c > 0).sum()) for c in count}) >= 2  # the number of visible skin regions varies
+    seq.close()

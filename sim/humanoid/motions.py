@@ -81,14 +81,14 @@ def _wave(tau, dur, p):
 
 
 def _reach(tau, dur, p, straight=False):
+    """The arm raised forward to shoulder height (plus ``pitch_deg``), then swung horizontally
+    by ``yaw_deg`` towards its own side (negative: across the body): with the shoulder flexed
+    by 90 degrees its abduction is that horizontal swing."""
     a = _stance()
     k = _ramp(tau, dur, p["speed"])
     s = p["arm"] if p["arm"] != "both" else "right"
-    side = 1 if s == "left" else -1
-    yaw = p["yaw_deg"] * side  # yaw towards the arm's own side is abduction
-    pitch = 90.0 + p["pitch_deg"] if not straight else 90.0
-    a[f"{s}_shoulder_flexion"] = k * pitch * math.cos(math.radians(yaw))
-    a[f"{s}_shoulder_abduction"] = 6 + k * (abs(yaw) if yaw > 0 else 0) * 0.9
+    a[f"{s}_shoulder_flexion"] = k * (90.0 + (0.0 if straight else p["pitch_deg"]))
+    a[f"{s}_shoulder_abduction"] = 6 + k * (p["yaw_deg"] - 6)
     a[f"{s}_elbow_flexion"] = 10 * (1 - k) + (0 if straight else 5) * k
     return a
 
@@ -167,15 +167,18 @@ def _sweep_arm(a, s, k, k_sweep, sweep, flexion, elbow):
 
 
 def _hands_face(tau, dur, p):
-    """The left hand, then the right, raised before the face and swept across it."""
+    """The left hand, then the right, raised before the face (shoulder flexed 62 degrees, the
+    forearm up) and swept across it by horizontal adduction at ``rate_hz``."""
     a = _stance()
     half = dur / 2
     for s, t0 in (("left", 0.0), ("right", half)):
         x = tau - t0
         if 0 <= x <= half:
             k = _ramp(x, half, p["speed"], 0.5)
-            w = 2 * math.pi * p["rate_hz"] * p["speed"] * x
-            _sweep_arm(a, s, k, smooth(2 * k - 1), 0.5 - 0.5 * math.cos(w), 75, 110)
+            sweep = smooth(2 * k - 1) * (0.5 - 0.5 * math.cos(2 * math.pi * p["rate_hz"] * p["speed"] * x))
+            a[f"{s}_shoulder_flexion"] = k * 62
+            a[f"{s}_shoulder_abduction"] = 6 + k * 6 - 48 * sweep
+            a[f"{s}_elbow_flexion"] = 10 + k * 105
     return a
 
 
