@@ -43,6 +43,7 @@ test: setup
 bench: setup
 	$(BIN)/python bench/bench_generate.py --output BENCHMARKS.md
 	$(BIN)/python bench/bench_study.py --append BENCHMARKS.md
+	$(BIN)/python bench/bench_body.py --append BENCHMARKS.md
 
 clean:
 	rm -rf $(STAMP) output
