@@ -152,6 +152,8 @@ SCHEMA = {
         "yaw_deg": F("float", 0.0, "humanoid: the way the person faces at the start (0: +x), degrees", -360, 360, random=True),
         "motions": F("list", [], "humanoid: motions played one after another (sim/humanoid/motions.py)", fields=MOTION),
         "blend_s": F("float", 0.3, "humanoid: each motion blends in from the previous one over this time, s", 0.0, 5.0),
+        "appear_s": F("float", 0.0, "humanoid: the person enters at this time; earlier frames show the background only "
+                      "(the ICRA paper initialises from a background frame), s", 0.0, 600),
         "participant": F("int", 1, "synthetic participant 1..5 (1 is the nominal hand, the tracker's model)", 1, 5),
         "position_m": _vec(3, [0.0, 0.0, 1.0], "hand frame origin (wrist end of the palm) in the world; humanoid: the "
                            "point between its feet (z is ignored: the feet stand on the floor), m", -20, 20, random=True),

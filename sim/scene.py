@@ -164,6 +164,7 @@ class HumanoidState:
     cylinder_sites: np.ndarray  # (11, 2) site ids of the cylinders' ends, CYLINDERS order
     cylinder_radius_m: np.ndarray  # (11,)
     skin_part_ids: tuple = ()  # parts whose surface is bare skin (head, hands; forearms with short sleeves)
+    appear_s: float = 0.0  # before this time the person is away (HIDDEN_DEPTH_M under the floor): background only
 
     def _set(self, model, data, t):
         q = self.motion.angles_rad(t)
@@ -179,6 +180,12 @@ class HumanoidState:
 
     def pose(self, model, data):
         t, h = data.time, 1e-3
+        if t < self.appear_s - 1e-9:  # not in the scene yet: parked under the floor, at rest
+            self._set(model, data, t)
+            data.qpos[self.root_qpos_adr + 2] -= HIDDEN_DEPTH_M
+            data.qvel[self.dof_adr] = 0.0
+            data.qvel[self.root_dof_adr:self.root_dof_adr + 6] = 0.0
+            return
         q1, y1 = self._set(model, data, t + h)
         z1 = data.qpos[self.root_qpos_adr + 2]
         q0, y0 = self._set(model, data, t - h)
@@ -187,6 +194,10 @@ class HumanoidState:
         data.qvel[self.dof_adr] = (q1 - q0) / (2 * h)
         d = self.root_dof_adr
         data.qvel[d:d + 6] = [0.0, 0.0, (z1 - z0) / (2 * h), 0.0, 0.0, (y1 - y0) / (2 * h)]
+
+
+#: How far under the floor a person waits before ``subject.appear_s`` (out of every view).
+HIDDEN_DEPTH_M = 50.0
 
 
 def _box_bottom(data, g, half) -> float:
@@ -525,7 +536,8 @@ def build_scene(scn: Scenario) -> Scene:
             np.array([[model.site(f"person/cyl_{c}_{k}").id for k in (0, 1)] for c in CYLINDERS]),
             np.array([cyl[c][2] for c in CYLINDERS]),
             tuple(part_names.index(f"person/{p}") for p in SKIN_PARTS
-                  + (("forearm_left", "forearm_right") if body.look.sleeves == "short" else ())))
+                  + (("forearm_left", "forearm_right") if body.look.sleeves == "short" else ())),
+            subj["appear_s"])
         extras["humanoid"] = {"person": body.person, "height_m": body.height_m, "mass_kg": body.mass_kg,
                               "look": dataclasses.asdict(body.look), "joint_names": list(names),
                               "cylinder_names": list(CYLINDERS), "cylinder_radius_m": humanoid_state.cylinder_radius_m.tolist(),

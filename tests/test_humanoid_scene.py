@@ -21,7 +21,7 @@ def _scn(extra=()):
 def test_playback_follows_the_motion_and_keeps_the_feet_on_the_floor():
     """At every physics step the joints are the motion's angles at that time (exactly: they
     are set, not integrated) and the lower sole is on the floor (1e-9 m: one mj_kinematics)."""
-    scn = _scn(["subject.motions=[{type: knee_bend, duration_s: 3.0, depth_deg: 70}]"])
+    scn = _scn(["subject.motions=[{type: knee_bend, duration_s: 3.0, depth_deg: 70}]", "subject.appear_s=0"])
     scene = build_scene(scn)
     h = scene.humanoid
     sim = Simulation(scene)
@@ -48,8 +48,12 @@ def test_sequence_truth_and_segmentation(tmp_path):
     names = list(gt["keypoint_names"])
     parts = list(gt["part_names"])
     face, head = names.index("person/face_center"), parts.index("person/head")
+    # frame 0 is the background alone (subject.appear_s = 0.02 s); the person is there from frame 1
+    person = [k for k, n in enumerate(parts) if n.startswith("person/")]
+    assert gt["part_pixel_count"][0][:, person].sum() == 0 and not gt["keypoints_in_image"][0][:, face].any()
+    assert (gt["part_pixel_count"][1][:, person].sum(axis=1) > 500).all()
     seen = 0
-    for i in range(0, len(seq), 10):
+    for i in range(1, len(seq), 10):
         for c in range(2):
             if gt["keypoints_unoccluded"][i, c, face]:
                 u, v = np.round(gt["keypoints_uv_px"][i, c, face]).astype(int)
@@ -65,7 +69,7 @@ def test_sequence_truth_and_segmentation(tmp_path):
     assert skin == ["person/head", "person/hand_left", "person/hand_right"]
     ctr, box = gt["skin_center_px"], gt["part_bbox_px"][:, :, gt["skin_part_ids"]]
     ok = np.isfinite(ctr[..., 0])
-    assert ok[:, :, 0].all()  # the face is always in view
+    assert ok[1:, :, 0].all() and not ok[0].any()  # the face is in view from frame 1 on
     assert ((ctr[..., 0] >= box[..., 0]) & (ctr[..., 0] <= box[..., 2]) & (ctr[..., 1] >= box[..., 1])
             & (ctr[..., 1] <= box[..., 3]))[ok].all()
     both = ok[:, :, 1] & ok[:, :, 2]
@@ -123,7 +127,7 @@ def test_cylinder_model_outlines_lie_on_the_rendered_silhouettes(tmp_path):
     enough (64 slices) to depart from the circle by well under 0.1 px here."""
     scn = scenario.load(REPO / "scenarios/body/wave.yaml",
                         overrides=["rig.size_px=[320,240]", "rig.focal_px=270", "noise.pixel_sigma=0", "duration_s=0.1",
-                                   "subject.motions=[{type: stance, duration_s: 1.0}]"])
+                                   "subject.motions=[{type: stance, duration_s: 1.0}]", "subject.appear_s=0"])
     out = generate(scn, tmp_path / "seq", log=lambda s: None)
     seq = Sequence(out)
     gt = seq.groundtruth

@@ -1,4 +1,5 @@
-# A person 2.5 m in front of the robot's stereo head (report section 2.1): relaxed stance
+# A person 2.5 m in front of the robot's stereo head (report section 2.1): the first frame
+# shows the room alone, then the person stands in the relaxed stance
 # (the tracker's initialisation pose), then waving with the right arm, reaching, and folding
 # the arms, in an office-like room.
 schema_version: 1
@@ -21,6 +22,7 @@ subject:
   person: 1
   position_m: [0.0, 0.0, 0.0]
   yaw_deg: 0
+  appear_s: 0.02   # frame 0 shows the room only (the tracker's background frame)
   motions:
     - {type: stance, duration_s: 1.0}
     - {type: wave, arm: right, duration_s: 3.0, rate_hz: 1.5}
