@@ -74,9 +74,10 @@ def _vec(n, default=REQUIRED, doc="", lo=None, hi=None, random=False):
 
 MOTION = {
     "type": F("enum", REQUIRED, "stance, wave, reach, point, cross_arms, fold_arms, knee_bend, one_leg, turn, "
-              "walk_on_spot, hands_face or hands_chest", choices=(
+              "walk_on_spot, hands_face, hands_chest, or bvh (a BVH file)", choices=(
                   "stance", "wave", "reach", "point", "cross_arms", "fold_arms", "knee_bend", "one_leg", "turn",
-                  "walk_on_spot", "hands_face", "hands_chest")),
+                  "walk_on_spot", "hands_face", "hands_chest", "bvh")),
+    "file": F("str", None, "bvh: the BVH file, relative to the scenario file (sim/humanoid/bvh.py)"),
     "duration_s": F("float", 3.0, "how long the motion lasts, s", 0.1, 600, random=True),
     "arm": F("enum", "right", "wave, reach, point: which arm (wave also takes both)", choices=("left", "right", "both")),
     "side": F("enum", "left", "one_leg: the leg that is lifted", choices=("left", "right")),
@@ -424,6 +425,25 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
             fail("subject.person", str(e))
         if subj["person"] > n_persons:
             fail("subject.person", f"person {subj['person']} does not exist (1..{n_persons})")
+        for i, m in enumerate(subj["motions"]):
+            where = f"subject.motions[{i}].file"
+            if m["type"] == "bvh":
+                if not m["file"]:
+                    fail(where, "a bvh motion needs a file")
+                p = base_dir / m["file"]
+                if not p.is_file():
+                    fail(where, f"file not found: {p}")
+                m["file"] = str(p.resolve())
+                from .humanoid.bvh import DEFAULT_MAP, BvhError, read_bvh
+
+                try:
+                    bvh = read_bvh(p)
+                    for name in DEFAULT_MAP.values():
+                        bvh.index(name)
+                except BvhError as e:
+                    fail(where, str(e))
+            elif m["file"] is not None:
+                fail(where, f"only bvh motions take a file (this one is {m['type']})")
     elif subj["motions"]:
         fail("subject.motions", "motions need a subject of type humanoid")
     g = subj["grasp"]

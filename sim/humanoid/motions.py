@@ -30,6 +30,10 @@ The last two are the skin-blob motions of section 2.3: seen from the front, the 
 hand regions touch, overlap and separate again.
 
 ``speed`` multiplies every rate and shortens every ramp (fast motions: speed > 1).
+
+``bvh`` plays a BVH file (``file``; :mod:`sim.humanoid.bvh`) at ``speed`` times its own
+rate, holding its last frame to the end of the segment; the root turns by the file's hips
+yaw relative to its first frame.
 """
 
 from __future__ import annotations
@@ -218,6 +222,10 @@ class MotionSequence:
         self.starts = np.concatenate([[0.0], np.cumsum([s.duration_s for s in self.segments])])
         lim = np.array([spec.limit(n) for n in JOINT_NAMES], float)
         self._lo, self._hi = lim[:, 0], lim[:, 1]
+        from .bvh import BvhMotion, read_bvh
+
+        self._bvh = {i: BvhMotion(read_bvh(s.params["file"]), spec) for i, s in enumerate(self.segments)
+                     if s.kind == "bvh"}
 
     @property
     def duration_s(self) -> float:
@@ -225,7 +233,11 @@ class MotionSequence:
 
     def _raw(self, i, tau) -> np.ndarray:
         seg = self.segments[i]
-        a = LIBRARY[seg.kind](min(max(tau, 0.0), seg.duration_s), seg.duration_s, seg.params)
+        tau = min(max(tau, 0.0), seg.duration_s)
+        if seg.kind == "bvh":
+            a = self._bvh[i].angles_deg(tau * seg.params["speed"])
+        else:
+            a = LIBRARY[seg.kind](tau, seg.duration_s, seg.params)
         unknown = set(a) - set(JOINT_NAMES)
         if unknown:
             raise KeyError(f"motion {seg.kind} sets unknown joints {sorted(unknown)}")
@@ -247,7 +259,10 @@ class MotionSequence:
 
     def yaw_rad(self, t: float) -> float:
         yaw = 0.0
-        for seg, t0 in zip(self.segments, self.starts):
+        for i, (seg, t0) in enumerate(zip(self.segments, self.starts)):
             if seg.kind == "turn":
-                yaw += seg.params["yaw_deg"] * smooth((t - t0) / seg.duration_s)
-        return math.radians(yaw)
+                yaw += math.radians(seg.params["yaw_deg"]) * smooth((t - t0) / seg.duration_s)
+            elif seg.kind == "bvh" and t > t0:
+                b, sp = self._bvh[i], seg.params["speed"]
+                yaw += b.yaw_rad(min(t - t0, seg.duration_s) * sp) - b.yaw_rad(0.0)
+        return yaw
