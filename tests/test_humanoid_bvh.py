@@ -9,7 +9,15 @@ from conftest import REPO
 from scipy.spatial.transform import Rotation
 
 from sim import scenario
-from sim.humanoid.bvh import DEFAULT_MAP, BvhError, BvhMotion, C, _hinges, hinge_rotation, read_bvh
+from sim.humanoid.bvh import (
+    DEFAULT_MAP,
+    BvhError,
+    BvhMotion,
+    C,
+    _hinges,
+    hinge_rotation,
+    read_bvh,
+)
 from sim.humanoid.spec import JOINT_DOFS, load_spec
 from sim.scene import build_scene
 

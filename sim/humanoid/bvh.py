@@ -214,7 +214,7 @@ class BvhMotion:
                 hi = np.array([lim[n][1] for n in names])
                 x0 = np.clip(angles[f - 1, [JOINT_NAMES.index(n) for n in names]] if f else np.zeros(len(axes)),
                              lo, hi)
-                sol = least_squares(lambda t: (hinge_rotation(axes, t) - rel).ravel(), x0, bounds=(lo, hi),
+                sol = least_squares(lambda t, axes=axes, rel=rel: (hinge_rotation(axes, t) - rel).ravel(), x0, bounds=(lo, hi),
                                     xtol=1e-14, ftol=1e-14, gtol=1e-14)
                 angles[f, [JOINT_NAMES.index(n) for n in names]] = sol.x
         self._angles = angles
