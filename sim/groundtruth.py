@@ -121,7 +121,9 @@ def geometric_truth(scene, data, frame_index: int) -> dict:
     inside = np.zeros((C, K), bool)
     obox = np.full((C, len(ob), 4), np.nan)
     corners_w = _object_corners_world(scene, data)
-    for c, cam in enumerate(scene.cameras):
+    cams = scene.cameras_at(data.time)
+    out["camera_world_from_cam"] = np.stack([c.world_from_cam for c in cams])  # (C, 4, 4): moves when the rig pans
+    for c, cam in enumerate(cams):
         uv[c], z[c] = cam.project(kp)
         uv_ideal[c], _ = cam.project(kp, distorted=False)
         inside[c] = cam.in_image(uv[c]) & (z[c] > 0)

@@ -101,6 +101,10 @@ RIG = {
                     "pair converges on look_at_m)", -30, 30, random=True),
     "position_m": _vec(3, REQUIRED, "rig centre (midway between the cameras) in the world, m", -20, 20, random=True),
     "look_at_m": _vec(3, REQUIRED, "point the rig looks at, m", -20, 20, random=True),
+    "pan_start_s": F("float", 0.0, "camera motion: the rig (a robot's head) starts to pan at this time, s", 0, 600),
+    "pan_rate_deg_s": F("float", 0.0, "camera motion: pan rate about the vertical through the rig centre, deg/s "
+                        "(0: the rig stays still; + turns to the left as seen from the rig)", -180, 180, random=True),
+    "pan_max_deg": F("float", 30.0, "camera motion: the pan stops after this angle, degrees", 0, 180, random=True),
 }
 TABLE = {
     "enabled": F("bool", True, "put a table in the scene"),
@@ -399,6 +403,8 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
     d = np.subtract(rig["look_at_m"], rig["position_m"])
     if np.linalg.norm(d[:2]) < 1e-6 * np.linalg.norm(d):
         fail("rig.look_at_m", "the rig cannot look straight up or down (its image 'down' is undefined)")
+    if rig["pan_rate_deg_s"] and res["render"]["backend"] != "mujoco":
+        fail("rig.pan_rate_deg_s", "camera motion needs render.backend: mujoco (the pyrender backend keeps its cameras still)")
     subj = res["subject"]
     if subj["type"] == "hand":
         from .hand.spec import JOINT_NAMES, HandSpecError, participant_spec

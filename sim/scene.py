@@ -92,10 +92,38 @@ class Scene:
     extras: dict = field(default_factory=dict)
     hand: "HandState | None" = None
     humanoid: "HumanoidState | None" = None
+    _panned: bool = False
 
     @property
     def cameras(self):
+        """The cameras at t = 0 (as calib.yaml records them); :meth:`cameras_at` for a panning rig."""
         return self.rig.cameras
+
+    def pan_rad(self, t: float) -> float:
+        r = self.scenario["rig"]
+        if not r["pan_rate_deg_s"]:
+            return 0.0
+        a = max(0.0, t - r["pan_start_s"]) * abs(r["pan_rate_deg_s"])
+        return math.copysign(math.radians(min(a, r["pan_max_deg"])), r["pan_rate_deg_s"])
+
+    def cameras_at(self, t: float):
+        """The cameras at time ``t``: the rig turned by :meth:`pan_rad` about the vertical
+        through the midpoint of the two optical centres (a robot head panning)."""
+        a = self.pan_rad(t)
+        if a == 0.0:
+            return self.rig.cameras
+        return tuple(c.with_pose(_pan_about(self.rig, a) @ c.world_from_cam) for c in self.rig.cameras)
+
+    def place_cameras(self, t: float):
+        """Move the model's cameras to where :meth:`cameras_at` says (the renderer draws from
+        them after the next mj_kinematics)."""
+        a = self.pan_rad(t)
+        if a == 0.0 and not self._panned:
+            return
+        self._panned = True
+        for cid, cam in zip(self.camera_ids, self.rig.cameras):
+            mj = camera_to_mujoco(render_camera_for(cam).with_pose(_pan_about(self.rig, a) @ cam.world_from_cam))
+            self.model.cam_pos[cid], self.model.cam_quat[cid] = mj["pos"], mj["quat"]
 
     def initialize(self, data):
         """Put the model's initial state into ``data``: the hand's posture (joints and their
@@ -115,6 +143,7 @@ class Scene:
 
         if self.humanoid is not None:
             self.humanoid.pose(self.model, data)
+        self.place_cameras(data.time)
 
     def control(self, data):
         """Set the drives for ``data.time`` (called before every physics step)."""
@@ -122,9 +151,21 @@ class Scene:
             self.hand.program.apply(self, data)
 
     def after_step(self, data):
-        """Put kinematically played subjects where they are at the new ``data.time``."""
+        """Put kinematically played subjects, and a panning rig, where they are at the new
+        ``data.time``."""
         if self.humanoid is not None:
             self.humanoid.pose(self.model, data)
+        self.place_cameras(data.time)
+
+
+def _pan_about(rig, angle: float) -> np.ndarray:
+    """4x4 world rotation by ``angle`` about the vertical through the rig's centre."""
+    c = (rig.left.center_m + rig.right.center_m) / 2
+    ca, sa = math.cos(angle), math.sin(angle)
+    T = np.eye(4)
+    T[:3, :3] = [[ca, -sa, 0], [sa, ca, 0], [0, 0, 1]]
+    T[:3, 3] = c - T[:3, :3] @ c
+    return T
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,7 @@
 """A humanoid in a robot-head scene: playback, grounding and image truth."""
 
+import math
+
 import mujoco
 import numpy as np
 import pytest
@@ -190,3 +192,28 @@ def test_skin_blob_scene_identities_agree_with_the_rendered_colours(tmp_path):
     assert gone.any() and (~gone[gone.argmax():]).any() and (~gone[:gone.argmax()]).any()  # out and back
     assert len({int((c > 0).sum()) for c in count}) >= 2  # the number of visible skin regions varies
     seq.close()
+
+
+def test_a_panning_rig_keeps_truth_and_pixels_together(tmp_path):
+    """The rig pans 20 degrees from t = 0.5 s: the per-frame camera poses in the truth turn by
+    exactly that about the vertical, and the face keypoint, projected through each frame's
+    own cameras, stays on the head's pixels (a truth computed with the still cameras would
+    miss by ~90 px at the end)."""
+    scn = _scn(["duration_s=2.0", "rig.pan_start_s=0.5", "rig.pan_rate_deg_s=20", "rig.pan_max_deg=20"])
+    seq = Sequence(generate(scn, tmp_path / "pan", log=lambda s: None))
+    gt = seq.groundtruth
+    W = gt["camera_world_from_cam"]
+    assert np.allclose(W[5], W[1])  # still before 0.5 s
+    R = W[-1, 0, :3, :3] @ W[0, 0, :3, :3].T
+    assert math.degrees(math.atan2(R[1, 0], R[0, 0])) == pytest.approx(20.0, abs=1e-9)
+    assert R[2] == pytest.approx([0, 0, 1], abs=1e-12)
+    names, parts = list(gt["keypoint_names"]), list(gt["part_names"])
+    face, head = names.index("person/face_center"), parts.index("person/head")
+    for i in (10, len(seq) - 1):
+        for c, cam in enumerate(seq.camera_names):
+            assert gt["keypoints_unoccluded"][i, c, face]
+            u, v = np.round(gt["keypoints_uv_px"][i, c, face]).astype(int)
+            assert head in seq.frame(i, "parts").images[cam][v - 1:v + 2, u - 1:u + 2]
+    seq.close()
+    with pytest.raises(scenario.ScenarioError, match="rig.pan_rate_deg_s: camera motion needs render.backend: mujoco"):
+        _scn(["rig.pan_rate_deg_s=10", "render.backend=pyrender"])
