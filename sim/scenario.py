@@ -157,6 +157,8 @@ SCHEMA = {
         "yaw_deg": F("float", 0.0, "humanoid: the way the person faces at the start (0: +x), degrees", -360, 360, random=True),
         "motions": F("list", [], "humanoid: motions played one after another (sim/humanoid/motions.py)", fields=MOTION),
         "blend_s": F("float", 0.3, "humanoid: each motion blends in from the previous one over this time, s", 0.0, 5.0),
+        "top_rgb": _vec(3, None, "humanoid: colour of the top, replacing the person's (0..1)", 0, 1, random=True),
+        "bottom_rgb": _vec(3, None, "humanoid: colour of the trousers, replacing the person's (0..1)", 0, 1, random=True),
         "appear_s": F("float", 0.0, "humanoid: the person enters at this time; earlier frames show the background only "
                       "(the ICRA paper initialises from a background frame), s", 0.0, 600),
         "participant": F("int", 1, "synthetic participant 1..5 (1 is the nominal hand, the tracker's model)", 1, 5),

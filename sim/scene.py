@@ -485,6 +485,9 @@ def build_scene(scn: Scenario) -> Scene:
     body = None
     if subj["type"] == "humanoid":
         body = person_body(subj["person"])
+        look = {k: tuple(subj[k]) for k in ("top_rgb", "bottom_rgb") if subj[k] is not None}
+        if look:
+            body = dataclasses.replace(body, look=dataclasses.replace(body.look, **look))
         child = mujoco.MjSpec.from_string(humanoid_xml(body))
         frame = world.add_frame()
         site_names = [s.name for s in child.sites]

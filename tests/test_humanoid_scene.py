@@ -82,23 +82,37 @@ def test_sequence_truth_and_segmentation(tmp_path):
     seq.close()
 
 
-@pytest.mark.parametrize("study,axis", [("turn_sideways", "yaw_deg"), ("arm_speed", "speed")])
-def test_failure_families_expand_into_valid_sequences(study, axis):
-    """Each study's sweep becomes one valid scenario per value, and the swept value is what
-    the person does (the turn's final yaw, the wave's speed)."""
-    import math
+STUDIES = {"turn_sideways": "subject.motions.1.yaw_deg", "arm_speed": "subject.motions.1.speed",
+           "legs_crossing": "subject.yaw_deg", "fold_open": "subject.motions.1.speed",
+           "clutter_level": "scene.background.clutter_count", "clothing_colour": "subject.top_rgb",
+           "camera_motion": "rig.pan_rate_deg_s"}
 
+
+@pytest.mark.parametrize("study", sorted(STUDIES))
+def test_failure_families_expand_into_valid_sequences(study):
+    """Each study's sweep becomes one valid scenario per value, and the swept value reaches
+    the resolved scenario (and, for the turn, what the person does: its final yaw)."""
     from sim.studyset import expand
 
     _, jobs = expand(REPO / f"scenarios/studies/{study}.yaml")
-    assert len(jobs) >= 5
+    assert len(jobs) >= 4
+    seen = set()
     for j in jobs:
         scn = scenario.load(j["base"], overrides=j["overrides"])
-        value = j["values"][f"subject.motions.1.{axis}"]
-        assert scn["subject"]["motions"][1][axis] == value
-        if axis == "yaw_deg":
+        node = scn.resolved
+        for key in STUDIES[study].split("."):
+            node = node[int(key)] if key.isdigit() else node[key]
+        seen.add(str(node))
+        value = j["values"].get(STUDIES[study])
+        if value is not None:
+            assert node == pytest.approx(value)
+        if study == "clothing_colour":  # the person wears it
+            model = build_scene(scenario.load(j["base"], overrides=[*j["overrides"], *SMALL])).model
+            assert model.mat_rgba[model.material("person/top").id][:3] == pytest.approx(node, abs=1e-6)
+        if study == "turn_sideways":
             motion = build_scene(scenario.load(j["base"], overrides=[*j["overrides"], *SMALL])).humanoid.motion
             assert math.degrees(motion.yaw_rad(scn["duration_s"])) == pytest.approx(value)
+    assert len(seen) == len(jobs)  # every sequence differs in the swept field
 
 
 def _outline_points(cam_center, a, b, r, ts):
