@@ -60,15 +60,23 @@ def static_truth(scene) -> dict:
 
 
 def _humanoid_static(scene) -> dict:
-    if scene.humanoid is None:
+    if not scene.people:
         return {}
     from .humanoid.mjcf import CYLINDERS, MASS_SPRING_POINTS
     from .humanoid.spec import JOINT_NAMES
 
-    return {"humanoid_joint_names": np.array(JOINT_NAMES), "humanoid_person": np.int64(scene.humanoid.body.person),
-            "cylinder_names": np.array(list(CYLINDERS)), "cylinder_radius_m": scene.humanoid.cylinder_radius_m.copy(),
-            "mass_spring_points": np.array(["person/" + p for p in MASS_SPRING_POINTS]),
-            "skin_part_ids": np.array(scene.humanoid.skin_part_ids, np.int32)}
+    out = {"humanoid_joint_names": np.array(JOINT_NAMES), "cylinder_names": np.array(list(CYLINDERS)),
+           "skin_part_ids": np.array([q for p in scene.people for q in p.skin_part_ids], np.int32),
+           "skin_person": np.array([k for k, p in enumerate(scene.people) for _ in p.skin_part_ids], np.int32),
+           "people_prefixes": np.array([p.prefix for p in scene.people])}
+    if scene.humanoid is not None:
+        h = scene.humanoid
+        out.update({"humanoid_person": np.int64(h.body.person), "cylinder_radius_m": h.cylinder_radius_m.copy(),
+                    "mass_spring_points": np.array([h.prefix + p for p in MASS_SPRING_POINTS])})
+    if scene.bystanders:
+        out.update({"bystander_person": np.array([b.body.person for b in scene.bystanders], np.int64),
+                    "bystander_cylinder_radius_m": np.stack([b.cylinder_radius_m for b in scene.bystanders])})
+    return out
 
 
 def _hand_static(scene) -> dict:
@@ -111,7 +119,14 @@ def geometric_truth(scene, data, frame_index: int) -> dict:
         out["humanoid_root_pos_m"] = data.qpos[a:a + 3].copy()
         out["humanoid_root_quat_wxyz"] = data.qpos[a + 3:a + 7].copy()
         out["cylinders_world_m"] = data.site_xpos[hs.cylinder_sites].copy()  # (11, 2, 3): the axis ends
-        out["skin_center_px"] = np.full((len(scene.cameras), len(hs.skin_part_ids), 2), np.nan)  # by image_truth
+    if scene.bystanders:
+        bs = scene.bystanders
+        out["bystander_joints_rad"] = np.stack([data.qpos[b.qpos_adr] for b in bs])
+        out["bystander_root_pos_m"] = np.stack([data.qpos[b.root_qpos_adr:b.root_qpos_adr + 3] for b in bs])
+        out["bystander_cylinders_world_m"] = np.stack([data.site_xpos[b.cylinder_sites] for b in bs])
+    if scene.people:
+        n_skin = sum(len(p.skin_part_ids) for p in scene.people)
+        out["skin_center_px"] = np.full((len(scene.cameras), n_skin, 2), np.nan)  # by image_truth
     kp = data.site_xpos[scene.keypoint_site_ids].copy()
     out["keypoints_world_m"] = kp
     C, K, P = len(scene.cameras), len(kp), len(scene.part_names)
@@ -165,9 +180,10 @@ def image_truth(scene, out: dict, views) -> dict:
         passes = (d == 0) | (z <= d + VISIBILITY_TOL_M)
         out["keypoints_visible"][c, idx] = passes
         out["keypoints_unoccluded"][c, idx] = passes | (v.parts[row, col] == scene.keypoint_part[idx])
-    if scene.humanoid is not None:  # skin regions: each skin part is one identity
+    if scene.people:  # skin regions: each skin part is one identity
+        skin = [q for p in scene.people for q in p.skin_part_ids]
         for c in range(len(scene.cameras)):
-            for k, q in enumerate(scene.humanoid.skin_part_ids):
+            for k, q in enumerate(skin):
                 mom = cv2.moments((views[c].parts == q).view(np.uint8), binaryImage=True)
                 if mom["m00"]:
                     out["skin_center_px"][c, k] = (mom["m10"] / mom["m00"], mom["m01"] / mom["m00"])

@@ -39,7 +39,8 @@ SCHEMA_VERSION = 1
 REQUIRED = object()
 OBJECT_TYPES = ("cup", "cylinder", "box", "matchbox", "mjcf")
 #: Part and body names the scene itself uses; objects may not take them.
-RESERVED_NAMES = ("none", "floor", "wall", "clutter", "table", "world", "hand", "person")
+RESERVED_NAMES = ("none", "floor", "wall", "clutter", "table", "world", "hand", "person", "person2", "person3",
+                  "person4", "person5")
 
 
 class ScenarioError(ValueError):
@@ -88,6 +89,19 @@ MOTION = {
     "rate_hz": F("float", 1.0, "wave, knee_bend, walk_on_spot, hands_face, hands_chest: cycles per second", 0.05, 5,
                  random=True),
     "speed": F("float", 1.0, "multiplies every rate and shortens every ramp (fast motions: > 1)", 0.1, 10, random=True),
+}
+
+PERSON = {
+    "person": F("int", 1, "humanoid: person 1..5 of models/humanoid/humanoid_spec.yaml", 1, 5),
+    "position_m": _vec(3, [0.0, 0.0, 0.0], "the point between the person's feet (z is ignored: the feet stand on "
+                       "the floor), m", -20, 20, random=True),
+    "yaw_deg": F("float", 0.0, "humanoid: the way the person faces at the start (0: +x), degrees", -360, 360, random=True),
+    "motions": F("list", [], "humanoid: motions played one after another (sim/humanoid/motions.py)", fields=MOTION),
+    "blend_s": F("float", 0.3, "humanoid: each motion blends in from the previous one over this time, s", 0.0, 5.0),
+    "top_rgb": _vec(3, None, "humanoid: colour of the top, replacing the person's (0..1)", 0, 1, random=True),
+    "bottom_rgb": _vec(3, None, "humanoid: colour of the trousers, replacing the person's (0..1)", 0, 1, random=True),
+    "appear_s": F("float", 0.0, "humanoid: the person enters at this time; earlier frames show the background only "
+                  "(the ICRA paper initialises from a background frame), s", 0.0, 600),
 }
 
 RIG = {
@@ -153,14 +167,9 @@ SCHEMA = {
     "subject": F("section", fields={
         "type": F("enum", "none", "who is in the scene: none, hand (the 26-DOF hand of models/hand/) or humanoid "
                   "(a person of models/humanoid/, played kinematically)", choices=("none", "hand", "humanoid")),
-        "person": F("int", 1, "humanoid: person 1..5 of models/humanoid/humanoid_spec.yaml", 1, 5),
-        "yaw_deg": F("float", 0.0, "humanoid: the way the person faces at the start (0: +x), degrees", -360, 360, random=True),
-        "motions": F("list", [], "humanoid: motions played one after another (sim/humanoid/motions.py)", fields=MOTION),
-        "blend_s": F("float", 0.3, "humanoid: each motion blends in from the previous one over this time, s", 0.0, 5.0),
-        "top_rgb": _vec(3, None, "humanoid: colour of the top, replacing the person's (0..1)", 0, 1, random=True),
-        "bottom_rgb": _vec(3, None, "humanoid: colour of the trousers, replacing the person's (0..1)", 0, 1, random=True),
-        "appear_s": F("float", 0.0, "humanoid: the person enters at this time; earlier frames show the background only "
-                      "(the ICRA paper initialises from a background frame), s", 0.0, 600),
+        **{k: v for k, v in PERSON.items() if k != "position_m"},
+        "others": F("list", [], "more people in the scene (bystanders, a second person), each played like a "
+                    "humanoid subject; with any subject type", fields=PERSON),
         "participant": F("int", 1, "synthetic participant 1..5 (1 is the nominal hand, the tracker's model)", 1, 5),
         "position_m": _vec(3, [0.0, 0.0, 1.0], "hand frame origin (wrist end of the palm) in the world; humanoid: the "
                            "point between its feet (z is ignored: the feet stand on the floor), m", -20, 20, random=True),
@@ -368,6 +377,41 @@ class Scenario:
         return yaml.safe_dump(self.resolved, sort_keys=False)
 
 
+MAX_OTHERS = 4  # their names in the scene are person2/ .. person5/
+
+
+def _check_person(person: dict, where_p: str, base_dir: Path, fail):
+    """A humanoid person's fields: the person exists, and every BVH motion's file resolves,
+    parses and has the joints the importer maps."""
+    from .humanoid.spec import HumanoidSpecError, load_spec as load_humanoid
+
+    try:
+        n_persons = len(load_humanoid().persons)
+    except HumanoidSpecError as e:
+        fail(f"{where_p}.person", str(e))
+    if person["person"] > n_persons:
+        fail(f"{where_p}.person", f"person {person['person']} does not exist (1..{n_persons})")
+    for i, m in enumerate(person["motions"]):
+        where = f"{where_p}.motions[{i}].file"
+        if m["type"] == "bvh":
+            if not m["file"]:
+                fail(where, "a bvh motion needs a file")
+            p = base_dir / m["file"]
+            if not p.is_file():
+                fail(where, f"file not found: {p}")
+            m["file"] = str(p.resolve())
+            from .humanoid.bvh import DEFAULT_MAP, BvhError, read_bvh
+
+            try:
+                bvh = read_bvh(p)
+                for name in DEFAULT_MAP.values():
+                    bvh.index(name)
+            except BvhError as e:
+                fail(where, str(e))
+        elif m["file"] is not None:
+            fail(where, f"only bvh motions take a file (this one is {m['type']})")
+
+
 def _check_semantics(res: dict, source: str, base_dir: Path):
     def fail(field, msg):
         raise ScenarioError(source, field, msg)
@@ -424,35 +468,13 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
                 fail(f"subject.joints_deg.{name}", f"{deg:g} is outside the joint's range [{lo:g}, {hi:g}] degrees")
     elif subj["joints_deg"]:
         fail("subject.joints_deg", "joint angles need a subject of type hand")
-    if subj["type"] == "humanoid":
-        from .humanoid.spec import HumanoidSpecError, load_spec as load_humanoid
-
-        try:
-            n_persons = len(load_humanoid().persons)
-        except HumanoidSpecError as e:
-            fail("subject.person", str(e))
-        if subj["person"] > n_persons:
-            fail("subject.person", f"person {subj['person']} does not exist (1..{n_persons})")
-        for i, m in enumerate(subj["motions"]):
-            where = f"subject.motions[{i}].file"
-            if m["type"] == "bvh":
-                if not m["file"]:
-                    fail(where, "a bvh motion needs a file")
-                p = base_dir / m["file"]
-                if not p.is_file():
-                    fail(where, f"file not found: {p}")
-                m["file"] = str(p.resolve())
-                from .humanoid.bvh import DEFAULT_MAP, BvhError, read_bvh
-
-                try:
-                    bvh = read_bvh(p)
-                    for name in DEFAULT_MAP.values():
-                        bvh.index(name)
-                except BvhError as e:
-                    fail(where, str(e))
-            elif m["file"] is not None:
-                fail(where, f"only bvh motions take a file (this one is {m['type']})")
-    elif subj["motions"]:
+    people = ([("subject", subj)] if subj["type"] == "humanoid" else []) + [
+        (f"subject.others[{i}]", o) for i, o in enumerate(subj["others"])]
+    if len(subj["others"]) > MAX_OTHERS:
+        fail("subject.others", f"at most {MAX_OTHERS} more people")
+    for where_p, person in people:
+        _check_person(person, where_p, base_dir, fail)
+    if subj["type"] != "humanoid" and subj["motions"]:
         fail("subject.motions", "motions need a subject of type humanoid")
     g = subj["grasp"]
     if g["type"] != "none":

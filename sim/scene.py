@@ -92,7 +92,13 @@ class Scene:
     extras: dict = field(default_factory=dict)
     hand: "HandState | None" = None
     humanoid: "HumanoidState | None" = None
+    bystanders: tuple = ()  # more people (HumanoidState), subject.others
     _panned: bool = False
+
+    @property
+    def people(self) -> tuple:
+        """Every played person: the subject first (when it is a humanoid), then the bystanders."""
+        return ((self.humanoid,) if self.humanoid is not None else ()) + self.bystanders
 
     @property
     def cameras(self):
@@ -141,8 +147,8 @@ class Scene:
                 data.qpos[adr + 3:adr + 7] = data.mocap_quat[h.mocap_id]
                 data.qpos[h.qpos_adr] = data.ctrl[h.actuator_ids]
 
-        if self.humanoid is not None:
-            self.humanoid.pose(self.model, data)
+        for p in self.people:
+            p.pose(self.model, data)
         self.place_cameras(data.time)
 
     def control(self, data):
@@ -153,8 +159,8 @@ class Scene:
     def after_step(self, data):
         """Put kinematically played subjects, and a panning rig, where they are at the new
         ``data.time``."""
-        if self.humanoid is not None:
-            self.humanoid.pose(self.model, data)
+        for p in self.people:
+            p.pose(self.model, data)
         self.place_cameras(data.time)
 
 
@@ -206,6 +212,8 @@ class HumanoidState:
     cylinder_radius_m: np.ndarray  # (11,)
     skin_part_ids: tuple = ()  # parts whose surface is bare skin (head, hands; forearms with short sleeves)
     appear_s: float = 0.0  # before this time the person is away (HIDDEN_DEPTH_M under the floor): background only
+    prefix: str = "person/"  # of its names in the scene
+    config: dict = field(default_factory=dict)  # the scenario section it comes from
 
     def _set(self, model, data, t):
         q = self.motion.angles_rad(t)
@@ -481,24 +489,15 @@ def build_scene(scn: Scenario) -> Scene:
             kp_names.append("hand/" + s_name)
             kp_part_names.append(None)  # the part of the site's body, filled in after compiling
 
-    # the humanoid: a person of models/humanoid/, played kinematically
-    body = None
+    # the humanoid (a person of models/humanoid/, played kinematically) and any bystanders
+    people = []  # (prefix, body, config)
     if subj["type"] == "humanoid":
-        body = person_body(subj["person"])
-        look = {k: tuple(subj[k]) for k in ("top_rgb", "bottom_rgb") if subj[k] is not None}
-        if look:
-            body = dataclasses.replace(body, look=dataclasses.replace(body.look, **look))
-        child = mujoco.MjSpec.from_string(humanoid_xml(body))
-        frame = world.add_frame()
-        site_names = [s.name for s in child.sites]
-        body_names = [b.name for b in child.bodies if b.name and b.name != "world"]
-        spec.attach(child, prefix="person/", frame=frame)
-        for b in body_names:
-            parts[f"person/{b}"] = []
-        for s_name in site_names:
-            if not s_name.startswith("cyl_"):  # cylinder ends are ground truth of their own
-                kp_names.append("person/" + s_name)
-                kp_part_names.append(None)
+        people.append(("person/", subj))
+    for i, other in enumerate(subj["others"]):
+        people.append((f"person{i + 2}/", other))
+    people = [(prefix, _person_body(cfg), cfg) for prefix, cfg in people]
+    for prefix, body, _ in people:
+        _attach_person(spec, world, prefix, body, parts, kp_names, kp_part_names)
 
     # stereo cameras (fixed, in the world); MuJoCo renders their distortion-free render cameras
     for cam, rcam in zip(rig.cameras, rcams):
@@ -564,30 +563,58 @@ def build_scene(scn: Scenario) -> Scene:
                                              digit_bodies={d: {model.body(f"hand/{d}_{k}").id for k in range(3)}
                                                            for d in DIGITS} | {"palm": {model.body("hand/palm").id}})
             extras["grasp"] = program.summary() | {"trial": g["trial"], "participant": subj["participant"]}
-    humanoid_state = None
-    if body is not None:
-        names = humanoid_spec.JOINT_NAMES
-        jid = [model.joint(f"person/{n}").id for n in names]
-        root = model.joint("person/root").id
-        segments = [Segment(m["type"], m["duration_s"], {k: v for k, v in m.items() if k not in ("type", "duration_s")})
-                    for m in subj["motions"]]
-        cyl = capsule_segments(body)
-        humanoid_state = HumanoidState(
-            body, MotionSequence(segments, body.spec, subj["blend_s"]), model.jnt_qposadr[jid].copy(),
-            model.jnt_dofadr[jid].copy(), int(model.jnt_qposadr[root]), int(model.jnt_dofadr[root]),
-            np.array([*subj["position_m"][:2], 0.0]), math.radians(subj["yaw_deg"]), 0.0,  # on the floor (z = 0)
-            np.array([model.geom(f"person/foot_{s}").id for s in ("left", "right")]), model.body("person/pelvis").id,
-            np.array([[model.site(f"person/cyl_{c}_{k}").id for k in (0, 1)] for c in CYLINDERS]),
-            np.array([cyl[c][2] for c in CYLINDERS]),
-            tuple(part_names.index(f"person/{p}") for p in SKIN_PARTS
-                  + (("forearm_left", "forearm_right") if body.look.sleeves == "short" else ())),
-            subj["appear_s"])
-        extras["humanoid"] = {"person": body.person, "height_m": body.height_m, "mass_kg": body.mass_kg,
-                              "look": dataclasses.asdict(body.look), "joint_names": list(names),
-                              "cylinder_names": list(CYLINDERS), "cylinder_radius_m": humanoid_state.cylinder_radius_m.tolist(),
-                              "motions": [dict(m) for m in subj["motions"]]}
+    states = [_humanoid_state(model, prefix, body, cfg, part_names) for prefix, body, cfg in people]
+    humanoid_state = states[0] if subj["type"] == "humanoid" else None
+    bystanders = tuple(states[1:] if humanoid_state is not None else states)
+    for key, st in ([("humanoid", humanoid_state)] if humanoid_state is not None else []) + [
+            (f"bystander{i + 1}", b) for i, b in enumerate(bystanders)]:
+        b = st.body
+        extras[key] = {"person": b.person, "height_m": b.height_m, "mass_kg": b.mass_kg,
+                       "look": dataclasses.asdict(b.look), "joint_names": list(humanoid_spec.JOINT_NAMES),
+                       "cylinder_names": list(CYLINDERS), "cylinder_radius_m": st.cylinder_radius_m.tolist(),
+                       "motions": [dict(m) for m in st.config["motions"]]}
     return Scene(scn, spec, model, rig, cam_ids, part_names, geom_part, kp_names, site_ids, kp_part,
-                 object_names, np.array(obj_body_ids, np.int64), obj_geoms, extras, hand_state, humanoid_state)
+                 object_names, np.array(obj_body_ids, np.int64), obj_geoms, extras, hand_state, humanoid_state,
+                 bystanders)
+
+
+def _person_body(cfg):
+    body = person_body(cfg["person"])
+    look = {k: tuple(cfg[k]) for k in ("top_rgb", "bottom_rgb") if cfg.get(k) is not None}
+    return dataclasses.replace(body, look=dataclasses.replace(body.look, **look)) if look else body
+
+
+def _attach_person(spec, world, prefix, body, parts, kp_names, kp_part_names):
+    """Attach ``body``'s humanoid under ``prefix``: its bodies become parts, its sites
+    keypoints (except the cylinder ends, which are ground truth of their own)."""
+    child = mujoco.MjSpec.from_string(humanoid_xml(body))
+    site_names = [s.name for s in child.sites]
+    body_names = [b.name for b in child.bodies if b.name and b.name != "world"]
+    spec.attach(child, prefix=prefix, frame=world.add_frame())
+    for b in body_names:
+        parts[prefix + b] = []
+    for s_name in site_names:
+        if not s_name.startswith("cyl_"):
+            kp_names.append(prefix + s_name)
+            kp_part_names.append(None)
+
+
+def _humanoid_state(model, prefix, body, cfg, part_names) -> "HumanoidState":
+    names = humanoid_spec.JOINT_NAMES
+    jid = [model.joint(f"{prefix}{n}").id for n in names]
+    root = model.joint(f"{prefix}root").id
+    segments = [Segment(m["type"], m["duration_s"], {k: v for k, v in m.items() if k not in ("type", "duration_s")})
+                for m in cfg["motions"]]
+    cyl = capsule_segments(body)
+    skin = SKIN_PARTS + (("forearm_left", "forearm_right") if body.look.sleeves == "short" else ())
+    return HumanoidState(
+        body, MotionSequence(segments, body.spec, cfg["blend_s"]), model.jnt_qposadr[jid].copy(),
+        model.jnt_dofadr[jid].copy(), int(model.jnt_qposadr[root]), int(model.jnt_dofadr[root]),
+        np.array([*cfg["position_m"][:2], 0.0]), math.radians(cfg["yaw_deg"]), 0.0,  # on the floor (z = 0)
+        np.array([model.geom(f"{prefix}foot_{s}").id for s in ("left", "right")]), model.body(f"{prefix}pelvis").id,
+        np.array([[model.site(f"{prefix}cyl_{c}_{k}").id for k in (0, 1)] for c in CYLINDERS]),
+        np.array([cyl[c][2] for c in CYLINDERS]),
+        tuple(part_names.index(f"{prefix}{p}") for p in skin), cfg["appear_s"], prefix, cfg)
 
 
 def _root_body_name(model, object_name: str) -> str:

@@ -231,3 +231,25 @@ def test_a_panning_rig_keeps_truth_and_pixels_together(tmp_path):
     seq.close()
     with pytest.raises(scenario.ScenarioError, match="rig.pan_rate_deg_s: camera motion needs render.backend: mujoco"):
         _scn(["rig.pan_rate_deg_s=10", "render.backend=pyrender"])
+
+
+def test_a_second_person_has_its_own_parts_skin_and_truth(tmp_path):
+    scn = scenario.load(REPO / "scenarios/blobs/two_people.yaml", overrides=[*SMALL, "duration_s=2.0"])
+    scene = build_scene(scn)
+    assert len(scene.people) == 2 and scene.bystanders[0].prefix == "person2/"
+    seq = Sequence(generate(scn, tmp_path / "two", log=lambda s: None))
+    gt = seq.groundtruth
+    parts = list(gt["part_names"])
+    skin = [parts[q] for q in gt["skin_part_ids"]]
+    assert "person2/head" in skin and "person/head" in skin
+    assert list(gt["skin_person"]) == [0 if n.startswith("person/") else 1 for n in skin]
+    assert gt["bystander_joints_rad"].shape == (len(seq), 1, 30)
+    for i in (0, len(seq) - 1):
+        assert gt["bystander_joints_rad"][i, 0] == pytest.approx(
+            scene.bystanders[0].motion.angles_rad(gt["time_s"][i]), abs=1e-12)
+    # both people are in the image: each one's head is seen by both cameras
+    for name in ("person/head", "person2/head"):
+        assert (gt["part_pixel_count"][-1, :, parts.index(name)] > 20).all()
+    seq.close()
+    with pytest.raises(scenario.ScenarioError, match=r"subject\.others\[0\]\.person"):
+        scenario.load(REPO / "scenarios/blobs/two_people.yaml", overrides=["subject.others.0.person=9"])
