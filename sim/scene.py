@@ -38,7 +38,7 @@ from .hand.postures import posture_rad
 from .hand.sensors import SENSOR_NAMES
 from .hand.spec import DIGITS, JOINT_NAMES, load_spec, participant_spec
 from .humanoid import spec as humanoid_spec
-from .humanoid.mjcf import CYLINDERS, SKIN_PARTS, capsule_segments, humanoid_xml
+from .humanoid.mjcf import CYLINDERS, SKIN_PARTS, capsule_segments, humanoid_mjspec
 from .humanoid.motions import MotionSequence, Segment
 from .humanoid.spec import person_body
 from .motion.grasp import plan
@@ -587,7 +587,7 @@ def _person_body(cfg):
 def _attach_person(spec, world, prefix, body, parts, kp_names, kp_part_names):
     """Attach ``body``'s humanoid under ``prefix``: its bodies become parts, its sites
     keypoints (except the cylinder ends, which are ground truth of their own)."""
-    child = mujoco.MjSpec.from_string(humanoid_xml(body))
+    child = humanoid_mjspec(body)
     site_names = [s.name for s in child.sites]
     body_names = [b.name for b in child.bodies if b.name and b.name != "world"]
     spec.attach(child, prefix=prefix, frame=world.add_frame())

@@ -253,3 +253,33 @@ def test_a_second_person_has_its_own_parts_skin_and_truth(tmp_path):
     seq.close()
     with pytest.raises(scenario.ScenarioError, match=r"subject\.others\[0\]\.person"):
         scenario.load(REPO / "scenarios/blobs/two_people.yaml", overrides=["subject.others.0.person=9"])
+
+
+def _torso_row_stripes(tmp_path, person):
+    """Dark stripes across the middle row of the upper torso's pixels in the left image of a
+    still person at 320x240: local luminance minima with a prominence of at least 10 grey
+    levels. Shading across a plain cylinder rises to one maximum and falls, no minimum."""
+    from scipy.signal import find_peaks
+
+    scn = scenario.load(REPO / "scenarios/body/wave.yaml", overrides=[
+        "rig.size_px=[320,240]", "rig.focal_px=270", "rig.distortion=[0,0,0,0,0]", "noise.pixel_sigma=0",
+        "duration_s=0.1", "subject.appear_s=0", f"subject.person={person}",
+        "subject.motions=[{type: stance, duration_s: 1}]"])
+    seq = Sequence(generate(scn, tmp_path / f"p{person}", log=lambda s: None))
+    cam = seq.camera_names[0]
+    ids = seq.frame(0, "parts").images[cam]
+    lum = seq.frame(0).images[cam].astype(float).mean(axis=2)
+    torso = list(seq.groundtruth["part_names"]).index("person/upper_torso")
+    rows = np.flatnonzero((ids == torso).any(axis=1))
+    row = rows[len(rows) // 2]
+    x = lum[row, ids[row] == torso]
+    seq.close()
+    return len(find_peaks(-x, prominence=10)[0])
+
+
+def test_a_striped_top_renders_stripes_and_a_plain_one_does_not(tmp_path):
+    """Person 2 wears a striped top (12 stripes around, sim.humanoid.mjcf.stripe_cube_texels):
+    the half facing the camera shows about 3 dark stripes, at least 2 of them whole; person
+    1's plain top shows none."""
+    assert _torso_row_stripes(tmp_path, 2) >= 2
+    assert _torso_row_stripes(tmp_path, 1) == 0

@@ -172,9 +172,8 @@ def humanoid_xml(body: Body) -> str:
     if look.pattern == "checks":
         top_tex = (f'    <texture name="top_tex" type="cube" builtin="checker" rgb1="{_f(*look.top_rgb)}" '
                    f'rgb2="{_f(*(0.55 * np.array(look.top_rgb) + 0.4))}" width="64" height="64"/>')
-    elif look.pattern == "stripes":
-        top_tex = (f'    <texture name="top_tex" type="cube" builtin="gradient" mark="edge" markrgb="{_f(*(0.4 * np.array(look.top_rgb)))}" '
-                   f'rgb1="{_f(*look.top_rgb)}" rgb2="{_f(*look.top_rgb)}" width="64" height="64"/>')
+    elif look.pattern == "stripes":  # the texels are filled in by humanoid_mjspec (MJCF cannot hold them)
+        top_tex = f'    <texture name="top_tex" type="cube" builtin="flat" rgb1="{_f(*look.top_rgb)}" width="{STRIPE_TEXELS}" height="{STRIPE_TEXELS}"/>'
     top_mat = ('    <material name="top" texture="top_tex" texrepeat="4 4" rgba="1 1 1 1"/>' if top_tex
                else f'    <material name="top" rgba="{_f(*look.top_rgb, 1)}"/>')
     return "\n".join([
@@ -198,3 +197,47 @@ def humanoid_xml(body: Body) -> str:
         "</mujoco>",
         "",
     ])
+
+
+#: Stripes of a striped top: how many around a limb or the torso, and the cube map's face size.
+STRIPE_COUNT, STRIPE_TEXELS = 12, 128
+
+
+def stripe_cube_texels(top_rgb, count: int = STRIPE_COUNT, size: int = STRIPE_TEXELS) -> np.ndarray:
+    """Texels (6 * size, size, 3) uint8 of a cube map whose colour depends only on the azimuth
+    about the local z axis: ``count`` stripes alternating between the top's colour and a
+    darker shade of it.
+
+    Why a cube map: MuJoCo draws its capsules without texture coordinates, so a 2D texture
+    comes out plain; a cube map is looked up by the direction from the geom's centre in the
+    geom's frame, and a capsule's axis is that frame's z. A colour that is a function of the
+    direction's azimuth alone is therefore a stripe pattern running along every segment (a
+    shirt with vertical pinstripes, on the arms as well), continuous across the cube's faces.
+    Faces are in OpenGL's order (+x, -x, +y, -y, +z, -z) with its orientation convention;
+    tests/test_humanoid_scene.py counts the stripes in the rendered torso."""
+    c = (np.arange(size) + 0.5) / size * 2 - 1
+    u, v = np.meshgrid(c, c)  # u along a face row, v down its columns
+    one = np.ones_like(u)
+    faces = []
+    dark = (0.45 * np.asarray(top_rgb, float) * 255).astype(np.uint8)
+    light = (np.asarray(top_rgb, float) * 255).astype(np.uint8)
+    for dx, dy in ((one, -v), (-one, -v), (u, one), (u, -one), (u, -v), (-u, -v)):
+        band = np.floor(np.arctan2(dy, dx) / (2 * np.pi) * count).astype(int) % 2 == 1
+        f = np.empty((size, size, 3), np.uint8)
+        f[:], f[band] = light, dark
+        faces.append(f)
+    return np.concatenate(faces, 0)
+
+
+def humanoid_mjspec(body: Body):
+    """The person's humanoid as a ``mujoco.MjSpec``: :func:`humanoid_xml` parsed, with the
+    texels of a striped top filled in."""
+    import mujoco
+
+    spec = mujoco.MjSpec.from_string(humanoid_xml(body))
+    if body.look.pattern == "stripes":
+        tex = next(t for t in spec.textures if t.name == "top_tex")
+        tex.builtin = mujoco.mjtBuiltin.mjBUILTIN_NONE
+        tex.width, tex.height, tex.nchannel = STRIPE_TEXELS, 6 * STRIPE_TEXELS, 3
+        tex.data = stripe_cube_texels(body.look.top_rgb).tobytes()
+    return spec
