@@ -39,7 +39,7 @@ SCHEMA_VERSION = 1
 REQUIRED = object()
 OBJECT_TYPES = ("cup", "cylinder", "box", "matchbox", "mjcf")
 #: Part and body names the scene itself uses; objects may not take them.
-RESERVED_NAMES = ("none", "floor", "wall", "clutter", "table", "world", "hand", "person", "person2", "person3",
+RESERVED_NAMES = ("none", "floor", "wall", "clutter", "table", "furniture", "world", "hand", "person", "person2", "person3",
                   "person4", "person5")
 
 
@@ -132,6 +132,8 @@ BACKGROUND = {
     "color2_rgb": _vec(3, [0.45, 0.5, 0.6], "second texture colour, 0..1", 0, 1, random=True),
     "distance_m": F("float", 1.5, "wall distance behind the look-at point, m", 0.2, 15, random=True),
     "clutter_count": F("int", 8, "number of static clutter objects (type clutter)", 0, 60),
+    "furniture": F("bool", False, "office furniture against the wall: a desk with a monitor and a chair, a bookshelf, "
+                   "a picture (sim/furniture.py); with any type"),
 }
 LIGHTING = {
     "ambient": F("float", 0.25, "ambient light, 0..1", 0, 1, random=True),

@@ -1,13 +1,14 @@
 """Scene assembly: a resolved scenario becomes a MuJoCo model (through ``mujoco.MjSpec``).
 
 What is built: a floor, a back wall behind the look-at point facing the rig (plain colour,
-a procedural texture, or texture plus static clutter), a table, the scenario's objects from
+a procedural texture, or texture plus static clutter; office furniture against it,
+:mod:`sim.furniture`), a table, the scenario's objects from
 ``models/objects/``, overhead lights, and the two stereo cameras as fixed MuJoCo cameras.
 
 Parts. Every geom belongs to one named *part*; segmentation images store part ids and
 the ground truth counts pixels per part. Part 0 is ``none`` (no surface rendered). Then
-come ``floor``, ``wall``, ``clutter`` (all clutter items together), ``table`` and one part
-per object, named after the object.
+come ``floor``, ``wall``, ``clutter`` (all clutter items together), ``table``, ``furniture``
+(all of it together) and one part per object, named after the object.
 
 Keypoints. Every site of an object file becomes a keypoint named ``OBJECT/SITE``; the
 table contributes its four top corners. A keypoint belongs to its object's part.
@@ -15,9 +16,10 @@ table contributes its four top corners. A keypoint belongs to its object's part.
 Clip planes and the depth buffer: the model's extent is fixed to 1 m so that znear = 1 cm
 and zfar = 50 m are exactly the values set here (see ../shared/NOTES.md).
 
-Randomness: the clutter layout and the procedural wall texture are drawn from generators
-derived from the scenario seed (streams 2 and 3 of :func:`rng_stream`), and the
-drawn clutter layout is returned in :attr:`Scene.extras` so it is stored with the sequence.
+Randomness: the clutter layout, the procedural wall texture and the furniture are drawn
+from generators derived from the scenario seed (streams 2, 3 and 6 of :func:`rng_stream`),
+and the drawn clutter and furniture layouts are returned in :attr:`Scene.extras` so they are
+stored with the sequence.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import mujoco
 import numpy as np
 
 from .camera import StereoRig, camera_to_mujoco, look_at, make_stereo_rig, render_camera_for
+from .furniture import office_layout
 from .hand.kinematics import BODY_NAMES
 from .hand.mjcf import hand_xml
 from .hand.postures import posture_rad
@@ -47,7 +50,7 @@ from .scenario import Scenario, ScenarioError
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 OBJECTS_DIR = MODELS_DIR / "objects"
 ZNEAR_M, ZFAR_M = 0.01, 50.0
-FIXED_PARTS = ("none", "floor", "wall", "clutter", "table")
+FIXED_PARTS = ("none", "floor", "wall", "clutter", "table", "furniture")
 
 
 #: Iterations of MuJoCo's no-slip solver (see build_scene).
@@ -56,7 +59,7 @@ NOSLIP_ITERATIONS = 5
 
 def rng_stream(seed: int, stream: int, *more: int) -> np.random.Generator:
     """A generator for one named use of the scenario seed (stream 1: pixel noise, 2: clutter,
-    3: wall texture). Derived with ``SeedSequence([seed, stream, ...])`` so each frame's
+    3: wall texture, 4: sensor noise, 5: grasp trials, 6: furniture). Derived with ``SeedSequence([seed, stream, ...])`` so each frame's
     draws can be reproduced on resume without replaying earlier frames."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(stream), *map(int, more)]))
 
@@ -424,6 +427,24 @@ def build_scene(scn: Scenario) -> Scene:
             items.append({"name": g.name, "kind": kind, "pos_m": [float(v) for v in g.pos],
                           "size_m": [float(v) for v in g.size], "yaw_deg": float(yaw_c), "rgba": [float(v) for v in rgba]})
         extras["clutter"] = items
+
+    # office furniture against the wall (sim/furniture.py), in the wall frame: x into the room
+    if bg["furniture"]:
+        face = wall_center - view * 0.02  # the wall's face towards the rig
+        left = np.array([-view[1], view[0]])
+        furn_quat = list(euler_xyz_to_quat([0, 0, math.degrees(yaw) + 180.0]))
+        items = []
+        for fg in office_layout(rng_stream(scn.seed, 6)):
+            g = world.add_geom()
+            g.name = f"furniture/{fg.name}"
+            g.type = mujoco.mjtGeom.mjGEOM_BOX if fg.kind == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
+            g.size = list(fg.size) + [0.0] * (3 - len(fg.size))
+            g.pos = [*(face - view * fg.pos[0] + left * fg.pos[1]), fg.pos[2]]
+            g.quat, g.rgba = furn_quat, list(fg.rgba)
+            parts["furniture"].append(g.name)
+            items.append({"name": g.name, "kind": fg.kind, "pos_m": [float(v) for v in g.pos],
+                          "size_m": list(fg.size), "rgba": list(fg.rgba)})
+        extras["furniture"] = items
 
     # lights: `count` lights on a line above the table, pointing down
     light_cfg = sc["lighting"]

@@ -283,3 +283,39 @@ def test_a_striped_top_renders_stripes_and_a_plain_one_does_not(tmp_path):
     1's plain top shows none."""
     assert _torso_row_stripes(tmp_path, 2) >= 2
     assert _torso_row_stripes(tmp_path, 1) == 0
+
+
+def test_office_furniture_stands_clear_of_the_person_and_shows_in_both_views(tmp_path):
+    """scene.background.furniture: every piece stands on the floor or hangs on the wall
+    without entering it, no two of its geoms interpenetrate (MuJoCo's own signed distance,
+    touching allowed: 1e-6 m), all of it stays outside the band of +-0.45 m about the person
+    standing at the look-at point, it is drawn from the seed (same seed, same layout; another
+    seed, another), and the renderer shows it in both cameras."""
+    from sim.furniture import FREE_HALF_WIDTH_M
+
+    scn = _scn(["scene.background.furniture=true", "duration_s=0.1", "subject.appear_s=0"])
+    scene = build_scene(scn)
+    m = scene.model
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    furn = np.flatnonzero(scene.geom_part == scene.part_names.index("furniture"))
+    assert len(furn) > 30  # desk, monitor, chair, shelf, books, picture
+    wall, floor = m.geom("wall").id, m.geom("floor").id
+    ft = np.zeros(6)
+    for k, g in enumerate(furn):
+        for other in [wall, floor, *furn[k + 1:]]:
+            dist = mujoco.mj_geomDistance(m, d, int(g), int(other), 0.05, ft)
+            assert dist >= -1e-6, (m.geom(g).name, m.geom(other).name, dist)
+    # the view runs along -x here (rig at x = 2.5 looking at the origin): "across" is |y|
+    for g in furn:
+        R = d.geom_xmat[g].reshape(3, 3)
+        half = m.geom_size[g] if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX else m.geom_size[g][[0, 0, 1]]
+        assert abs(d.geom_xpos[g][1]) - np.abs(R[1]) @ half >= FREE_HALF_WIDTH_M - 1e-9, m.geom(g).name
+    again = build_scene(scn).extras["furniture"]
+    other = build_scene(scenario.load(REPO / "scenarios/body/wave.yaml", seed=1, overrides=[
+        *SMALL, "scene.background.furniture=true"])).extras["furniture"]
+    assert again == scene.extras["furniture"] and other != again
+    seq = Sequence(generate(scn, tmp_path / "office", log=lambda s: None))
+    count = seq.groundtruth["part_pixel_count"][0]
+    assert (count[:, list(seq.groundtruth["part_names"]).index("furniture")] > 200).all()
+    seq.close()

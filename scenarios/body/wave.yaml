@@ -1,7 +1,7 @@
 # A person 2.5 m in front of the robot's stereo head (report section 2.1): the first frame
 # shows the room alone, then the person stands in the relaxed stance
 # (the tracker's initialisation pose), then waving with the right arm, reaching, and folding
-# the arms, in an office-like room.
+# the arms, in an office (textured wall, desk with monitor and chair, bookshelf).
 schema_version: 1
 name: body_wave
 description: A person in front of the robot head waves, reaches and folds the arms (robot-head stereo, 640x480).
@@ -15,7 +15,7 @@ rig:
   look_at_m: [0.0, 0.0, 1.05]
 scene:
   table: {enabled: false}
-  background: {type: texture, distance_m: 1.5}
+  background: {type: texture, distance_m: 1.5, furniture: true}
   lighting: {ambient: 0.35, diffuse: 0.55, count: 2}
 subject:
   type: humanoid
