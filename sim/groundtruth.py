@@ -63,18 +63,18 @@ def _humanoid_static(scene) -> dict:
     if not scene.people:
         return {}
     from .humanoid.mjcf import CYLINDERS, MASS_SPRING_POINTS
-    from .humanoid.spec import JOINT_NAMES
 
-    out = {"humanoid_joint_names": np.array(JOINT_NAMES), "cylinder_names": np.array(list(CYLINDERS)),
+    # the subject's joints: our 30 (sim.humanoid.spec.JOINT_NAMES), or an external model's hinges
+    out = {"humanoid_joint_names": np.array(scene.people[0].joint_names), "cylinder_names": np.array(list(CYLINDERS)),
            "skin_part_ids": np.array([q for p in scene.people for q in p.skin_part_ids], np.int32),
            "skin_person": np.array([k for k, p in enumerate(scene.people) for _ in p.skin_part_ids], np.int32),
            "people_prefixes": np.array([p.prefix for p in scene.people])}
     if scene.humanoid is not None:
         h = scene.humanoid
-        out.update({"humanoid_person": np.int64(h.body.person), "cylinder_radius_m": h.cylinder_radius_m.copy(),
+        out.update({"humanoid_person": np.int64(h.person), "cylinder_radius_m": h.cylinder_radius_m.copy(),
                     "mass_spring_points": np.array([h.prefix + p for p in MASS_SPRING_POINTS])})
     if scene.bystanders:
-        out.update({"bystander_person": np.array([b.body.person for b in scene.bystanders], np.int64),
+        out.update({"bystander_person": np.array([b.person for b in scene.bystanders], np.int64),
                     "bystander_cylinder_radius_m": np.stack([b.cylinder_radius_m for b in scene.bystanders])})
     return out
 

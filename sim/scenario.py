@@ -170,6 +170,9 @@ SCHEMA = {
         "type": F("enum", "none", "who is in the scene: none, hand (the 26-DOF hand of models/hand/) or humanoid "
                   "(a person of models/humanoid/, played kinematically)", choices=("none", "hand", "humanoid")),
         **{k: v for k, v in PERSON.items() if k != "position_m"},
+        "model": F("str", None, "humanoid: an external MuJoCo humanoid instead of ours, given by its keypoint-mapping "
+                   "file (relative to the scenario file; sim/humanoid/external.py); the motions are retargeted onto it "
+                   "from our person `person`"),
         "others": F("list", [], "more people in the scene (bystanders, a second person), each played like a "
                     "humanoid subject; with any subject type", fields=PERSON),
         "participant": F("int", 1, "synthetic participant 1..5 (1 is the nominal hand, the tracker's model)", 1, 5),
@@ -476,6 +479,22 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
         fail("subject.others", f"at most {MAX_OTHERS} more people")
     for where_p, person in people:
         _check_person(person, where_p, base_dir, fail)
+    if subj["model"] is not None:
+        if subj["type"] != "humanoid":
+            fail("subject.model", "an external model needs a subject of type humanoid")
+        for key in ("top_rgb", "bottom_rgb"):
+            if subj[key] is not None:
+                fail(f"subject.{key}", "clothing colours apply to our persons, not to an external model")
+        from .humanoid.external import ExternalModelError, load_mapping
+
+        p = base_dir / subj["model"]
+        if not p.is_file():
+            fail("subject.model", f"keypoint-mapping file not found: {p}")
+        subj["model"] = str(p.resolve())
+        try:
+            load_mapping(p)
+        except ExternalModelError as e:
+            fail("subject.model", str(e))
     if subj["type"] != "humanoid" and subj["motions"]:
         fail("subject.motions", "motions need a subject of type humanoid")
     g = subj["grasp"]

@@ -41,6 +41,7 @@ from .hand.postures import posture_rad
 from .hand.sensors import SENSOR_NAMES
 from .hand.spec import DIGITS, JOINT_NAMES, load_spec, participant_spec
 from .humanoid import spec as humanoid_spec
+from .humanoid.external import ExternalHumanoidState, Retargeter, cylinder_radii, external_mjspec, load_mapping
 from .humanoid.mjcf import CYLINDERS, SKIN_PARTS, capsule_segments, humanoid_mjspec
 from .humanoid.motions import MotionSequence, Segment
 from .humanoid.spec import person_body
@@ -217,6 +218,14 @@ class HumanoidState:
     appear_s: float = 0.0  # before this time the person is away (HIDDEN_DEPTH_M under the floor): background only
     prefix: str = "person/"  # of its names in the scene
     config: dict = field(default_factory=dict)  # the scenario section it comes from
+
+    @property
+    def joint_names(self) -> tuple:
+        return humanoid_spec.JOINT_NAMES
+
+    @property
+    def person(self) -> int:
+        return self.body.person
 
     def _set(self, model, data, t):
         q = self.motion.angles_rad(t)
@@ -517,8 +526,12 @@ def build_scene(scn: Scenario) -> Scene:
     for i, other in enumerate(subj["others"]):
         people.append((f"person{i + 2}/", other))
     people = [(prefix, _person_body(cfg), cfg) for prefix, cfg in people]
-    for prefix, body, _ in people:
-        _attach_person(spec, world, prefix, body, parts, kp_names, kp_part_names)
+    external = load_mapping(subj["model"]) if subj["type"] == "humanoid" and subj["model"] else None
+    for k, (prefix, body, _) in enumerate(people):
+        if k == 0 and external is not None:
+            _attach_external(spec, world, prefix, external, parts, kp_names, kp_part_names)
+        else:
+            _attach_person(spec, world, prefix, body, parts, kp_names, kp_part_names)
 
     # stereo cameras (fixed, in the world); MuJoCo renders their distortion-free render cameras
     for cam, rcam in zip(rig.cameras, rcams):
@@ -584,16 +597,21 @@ def build_scene(scn: Scenario) -> Scene:
                                              digit_bodies={d: {model.body(f"hand/{d}_{k}").id for k in range(3)}
                                                            for d in DIGITS} | {"palm": {model.body("hand/palm").id}})
             extras["grasp"] = program.summary() | {"trial": g["trial"], "participant": subj["participant"]}
-    states = [_humanoid_state(model, prefix, body, cfg, part_names) for prefix, body, cfg in people]
+    states = [_external_state(model, prefix, external, body, cfg, part_names) if k == 0 and external is not None
+              else _humanoid_state(model, prefix, body, cfg, part_names) for k, (prefix, body, cfg) in enumerate(people)]
     humanoid_state = states[0] if subj["type"] == "humanoid" else None
     bystanders = tuple(states[1:] if humanoid_state is not None else states)
     for key, st in ([("humanoid", humanoid_state)] if humanoid_state is not None else []) + [
             (f"bystander{i + 1}", b) for i, b in enumerate(bystanders)]:
-        b = st.body
-        extras[key] = {"person": b.person, "height_m": b.height_m, "mass_kg": b.mass_kg,
-                       "look": dataclasses.asdict(b.look), "joint_names": list(humanoid_spec.JOINT_NAMES),
-                       "cylinder_names": list(CYLINDERS), "cylinder_radius_m": st.cylinder_radius_m.tolist(),
-                       "motions": [dict(m) for m in st.config["motions"]]}
+        common = {"joint_names": list(st.joint_names), "cylinder_names": list(CYLINDERS),
+                  "cylinder_radius_m": st.cylinder_radius_m.tolist(), "motions": [dict(m) for m in st.config["motions"]]}
+        if isinstance(st, ExternalHumanoidState):
+            extras[key] = {"person": 0, "model": st.ext.source, "mjcf": st.ext.mjcf,
+                           "motion_source_person": st.config["person"]} | common
+        else:
+            b = st.body
+            extras[key] = {"person": b.person, "height_m": b.height_m, "mass_kg": b.mass_kg,
+                           "look": dataclasses.asdict(b.look)} | common
     return Scene(scn, spec, model, rig, cam_ids, part_names, geom_part, kp_names, site_ids, kp_part,
                  object_names, np.array(obj_body_ids, np.int64), obj_geoms, extras, hand_state, humanoid_state,
                  bystanders)
@@ -620,12 +638,48 @@ def _attach_person(spec, world, prefix, body, parts, kp_names, kp_part_names):
             kp_part_names.append(None)
 
 
+def _attach_external(spec, world, prefix, ext, parts, kp_names, kp_part_names):
+    """Attach an external humanoid (sim/humanoid/external.py) under ``prefix``: its mapped
+    parts, and its keypoints (each in the part of its body)."""
+    child = external_mjspec(ext)
+    body_part = {b: part for part, bodies in ext.parts.items() for b in bodies}
+    geoms = [(g.name, body_part[g.parent.name]) for g in child.geoms]
+    spec.attach(child, prefix=prefix, frame=world.add_frame())
+    for part in ext.parts:
+        parts[prefix + part] = []
+    for gname, part in geoms:
+        parts[prefix + part].append(prefix + gname)
+    for name, (b, _) in ext.keypoints.items():
+        kp_names.append(prefix + name)
+        kp_part_names.append(prefix + body_part[b])
+
+
+def _segments(cfg) -> list:
+    return [Segment(m["type"], m["duration_s"], {k: v for k, v in m.items() if k not in ("type", "duration_s")})
+            for m in cfg["motions"]]
+
+
+def _external_state(model, prefix, ext, body, cfg, part_names) -> ExternalHumanoidState:
+    """Playback of an external subject: the motions of our person ``body`` retargeted."""
+    rt = Retargeter(ext, humanoid_mjspec(body), MotionSequence(_segments(cfg), body.spec, cfg["blend_s"]),
+                    math.radians(cfg["yaw_deg"]))
+    jid = [model.joint(prefix + n).id for n in rt.hinge_names]
+    root = int(model.body_jntadr[model.body(prefix + ext.root).id])
+    foot_bodies = [model.body(prefix + b).id for p in ext.feet for b in ext.parts[p]]
+    feet = np.flatnonzero(np.isin(model.geom_bodyid, foot_bodies))
+    return ExternalHumanoidState(
+        ext, rt, rt.hinge_names, model.jnt_qposadr[jid].copy(), model.jnt_dofadr[jid].copy(),
+        int(model.jnt_qposadr[root]), int(model.jnt_dofadr[root]), np.array([*cfg["position_m"][:2], 0.0]),
+        model.site(prefix + "pelvis").id, feet,
+        np.array([[model.site(f"{prefix}cyl_{c}_{k}").id for k in (0, 1)] for c in CYLINDERS]),
+        cylinder_radii(ext), tuple(part_names.index(prefix + p) for p in ext.skin), cfg["appear_s"], prefix, cfg)
+
+
 def _humanoid_state(model, prefix, body, cfg, part_names) -> "HumanoidState":
     names = humanoid_spec.JOINT_NAMES
     jid = [model.joint(f"{prefix}{n}").id for n in names]
     root = model.joint(f"{prefix}root").id
-    segments = [Segment(m["type"], m["duration_s"], {k: v for k, v in m.items() if k not in ("type", "duration_s")})
-                for m in cfg["motions"]]
+    segments = _segments(cfg)
     cyl = capsule_segments(body)
     skin = SKIN_PARTS + (("forearm_left", "forearm_right") if body.look.sleeves == "short" else ())
     return HumanoidState(

@@ -133,30 +133,24 @@ def _outline_points(cam_center, a, b, r, ts):
     return out
 
 
-def test_cylinder_model_outlines_lie_on_the_rendered_silhouettes(tmp_path):
-    """Each of the 11 cylinders' projected side outline (closed form above, through the
-    rig's own lens model) against the renderer's part image, in both cameras: one pixel
-    inside the outline shows the part, one pixel outside does not. Only outline points
-    where the part is unoccluded are judged (the inner pixel shows the part, or a nearer
-    surface hides it: then it is skipped), and at least 80 % of them must be judgeable in
-    the stance. 1 px: the tolerance the issue sets; the capsules are tessellated finely
-    enough (64 slices) to depart from the circle by well under 0.1 px here."""
-    scn = scenario.load(REPO / "scenarios/body/wave.yaml",
-                        overrides=["rig.size_px=[320,240]", "rig.focal_px=270", "noise.pixel_sigma=0", "duration_s=0.1",
-                                   "subject.motions=[{type: stance, duration_s: 1.0}]", "subject.appear_s=0"])
-    out = generate(scn, tmp_path / "seq", log=lambda s: None)
-    seq = Sequence(out)
-    gt = seq.groundtruth
-    parts = list(gt["part_names"])
+def judge_cylinder_outlines(seq, frame, cylinders: dict) -> tuple[int, int]:
+    """Each listed cylinder's (name -> part) projected side outline (closed form above,
+    through the rig's own lens model) against the renderer's part image, in both cameras:
+    one pixel inside the outline shows the part, one pixel outside does not. Only outline
+    points where the part is unoccluded are judged (the inner pixel shows the part, or a
+    nearer surface hides it: then it is skipped). Returns (judged, total)."""
     from sim.humanoid.mjcf import CYLINDERS
 
+    gt = seq.groundtruth
+    parts = list(gt["part_names"])
     judged = total = 0
     for c, cam in enumerate(seq.rig.cameras):
-        ids = seq.frame(0, "parts").images[seq.camera_names[c]]
-        depth = seq.frame(0, "depth").images[seq.camera_names[c]]
-        for k, (name, body) in enumerate(CYLINDERS.items()):
-            a, b = gt["cylinders_world_m"][0, k]
-            q = parts.index(f"person/{body}")
+        ids = seq.frame(frame, "parts").images[seq.camera_names[c]]
+        depth = seq.frame(frame, "depth").images[seq.camera_names[c]]
+        for name, part in cylinders.items():
+            k = list(CYLINDERS).index(name)
+            a, b = gt["cylinders_world_m"][frame, k]
+            q = parts.index(part)
             for p_axis, p_edge in _outline_points(cam.center_m, a, b, gt["cylinder_radius_m"][k], np.linspace(0.2, 0.8, 7)):
                 (ua, ea), _ = cam.project(np.array([p_axis, p_edge]))
                 total += 1
@@ -171,6 +165,21 @@ def test_cylinder_model_outlines_lie_on_the_rendered_silhouettes(tmp_path):
                     continue  # hidden by a nearer surface
                 judged += 1
                 assert ids[vo, uo] != q, f"{name}, camera {c}: the part extends beyond its outline by more than 1 px"
+    return judged, total
+
+
+def test_cylinder_model_outlines_lie_on_the_rendered_silhouettes(tmp_path):
+    """All 11 cylinders against their parts' silhouettes (:func:`judge_cylinder_outlines`);
+    at least 80 % of the outline points must be judgeable in the stance. 1 px: the
+    tolerance the issue sets; the capsules are tessellated finely enough (64 slices) to
+    depart from the circle by well under 0.1 px here."""
+    from sim.humanoid.mjcf import CYLINDERS
+
+    scn = scenario.load(REPO / "scenarios/body/wave.yaml",
+                        overrides=["rig.size_px=[320,240]", "rig.focal_px=270", "noise.pixel_sigma=0", "duration_s=0.1",
+                                   "subject.motions=[{type: stance, duration_s: 1.0}]", "subject.appear_s=0"])
+    seq = Sequence(generate(scn, tmp_path / "seq", log=lambda s: None))
+    judged, total = judge_cylinder_outlines(seq, 0, {n: f"person/{b}" for n, b in CYLINDERS.items()})
     assert judged >= 0.8 * total
     seq.close()
 
