@@ -1,8 +1,10 @@
 """Benchmark: generation of the body scenes at 640x480, appended to BENCHMARKS.md.
 
 The robot-head body scene (scenarios/body/wave.yaml, a person 2.5 m away waving, reaching
-and folding the arms) and the skin-blob scene (scenarios/blobs/face_hands.yaml, a person at
-1.3 m whose face and hands cross and overlap), each generated in full with the default MuJoCo
+and folding the arms, in an office), the skin-blob scene (scenarios/blobs/face_hands.yaml, a
+person at 1.3 m whose face and hands cross and overlap) and the external subject
+(scenarios/body/external_cmu.yaml: dm_control's CMU humanoid with the motions retargeted
+onto it; skipped without dm-control), each generated in full with the default MuJoCo
 renderer (fast), best of two runs in the same invocation, written to a temporary folder.
 
 Usage: python bench/bench_body.py [--append BENCHMARKS.md]
@@ -11,6 +13,7 @@ Usage: python bench/bench_body.py [--append BENCHMARKS.md]
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import shutil
 import sys
@@ -20,7 +23,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 MARK = "<!-- bench_body -->"
-SCENES = {"robot-head body scene": "scenarios/body/wave.yaml", "skin-blob scene": "scenarios/blobs/face_hands.yaml"}
+SCENES = {"robot-head body scene": "scenarios/body/wave.yaml", "skin-blob scene": "scenarios/blobs/face_hands.yaml",
+          "external subject (dm_control CMU humanoid, retargeted)": "scenarios/body/external_cmu.yaml"}
 
 
 def main():
@@ -35,6 +39,9 @@ def main():
 
     rows = []
     for label, path in SCENES.items():
+        if "external" in path and importlib.util.find_spec("dm_control") is None:
+            print(f"bench_body: {label} skipped (dm-control is not installed)", file=sys.stderr)
+            continue
         runs = []  # (seconds, stage stats)
         for _ in range(2):
             scn = scenario.load(REPO / path)
