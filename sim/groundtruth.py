@@ -82,7 +82,7 @@ def _humanoid_static(scene) -> dict:
 def _hand_static(scene) -> dict:
     if scene.hand is None:
         return {}
-    from .hand.spec import JOINT_NAMES
+    from trackers.hand.spec import JOINT_NAMES
 
     from .hand.sensors import SENSOR_NAMES
 

@@ -388,7 +388,8 @@ MAX_OTHERS = 4  # their names in the scene are person2/ .. person5/
 def _check_person(person: dict, where_p: str, base_dir: Path, fail):
     """A humanoid person's fields: the person exists, and every BVH motion's file resolves,
     parses and has the joints the importer maps."""
-    from .humanoid.spec import HumanoidSpecError, load_spec as load_humanoid
+    from .humanoid.spec import HumanoidSpecError
+    from .humanoid.spec import load_spec as load_humanoid
 
     try:
         n_persons = len(load_humanoid().persons)
@@ -458,7 +459,9 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
         fail("rig.pan_rate_deg_s", "camera motion needs render.backend: mujoco (the pyrender backend keeps its cameras still)")
     subj = res["subject"]
     if subj["type"] == "hand":
-        from .hand.spec import JOINT_NAMES, HandSpecError, participant_spec
+        from trackers.hand.spec import JOINT_NAMES, HandSpecError
+
+        from .hand.spec import participant_spec
 
         try:
             limits = participant_spec(subj["participant"]).limits_rad

@@ -33,13 +33,15 @@ import cv2
 import mujoco
 import numpy as np
 
+from trackers.hand.kinematics import BODY_NAMES
+from trackers.hand.spec import DIGITS, JOINT_NAMES, load_spec
+
 from .camera import StereoRig, camera_to_mujoco, look_at, make_stereo_rig, render_camera_for
 from .furniture import office_layout
-from .hand.kinematics import BODY_NAMES
 from .hand.mjcf import hand_xml
 from .hand.postures import posture_rad
 from .hand.sensors import SENSOR_NAMES
-from .hand.spec import DIGITS, JOINT_NAMES, load_spec, participant_spec
+from .hand.spec import participant_spec
 from .humanoid import spec as humanoid_spec
 from .humanoid.external import ExternalHumanoidState, Retargeter, cylinder_radii, external_mjspec, load_mapping
 from .humanoid.mjcf import CYLINDERS, SKIN_PARTS, capsule_segments, humanoid_mjspec

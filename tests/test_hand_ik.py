@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from sim.hand.ik import TIP_INDEX, IKError, solve_tips
-from sim.hand.kinematics import forward_kinematics
-from sim.hand.spec import DIGITS, load_spec, participant_spec
+from sim.hand.spec import participant_spec
 from sim.motion.grasp import OPPOSITIONS, opposition_shapes
+from trackers.hand.kinematics import forward_kinematics
+from trackers.hand.spec import DIGITS, load_spec
 
 
 def test_tips_reach_what_forward_kinematics_says_is_reachable():

@@ -8,8 +8,9 @@ import pytest
 import yaml
 
 from sim.hand import mjcf
-from sim.hand.kinematics import BODY_NAMES, POINT_NAMES, cone_between, forward_kinematics
-from sim.hand.spec import JOINT_NAMES, PARTICIPANTS, HandSpecError, load_spec, participant_spec
+from sim.hand.spec import PARTICIPANTS, participant_spec
+from trackers.hand.kinematics import BODY_NAMES, POINT_NAMES, cone_between, forward_kinematics
+from trackers.hand.spec import JOINT_NAMES, HandSpecError, load_spec
 
 
 @pytest.fixture(scope="module")

@@ -4,13 +4,13 @@ import copy
 
 import numpy as np
 import pytest
-
 from conftest import REPO, TINY, write_scenario
+
 from sim import scenario
 from sim.dataset import Sequence
-from sim.hand.kinematics import BODY_NAMES, POINT_NAMES, forward_kinematics
 from sim.hand.spec import participant_spec
 from sim.simulate import generate
+from trackers.hand.kinematics import BODY_NAMES, POINT_NAMES, forward_kinematics
 
 
 @pytest.fixture(scope="module")

@@ -57,7 +57,8 @@ import mujoco
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..specfile import numbers, read_mapping
+from trackers.specfile import numbers, read_mapping
+
 from .mjcf import CYLINDERS, MASS_SPRING_POINTS
 
 REQUIRED_KEYPOINTS = MASS_SPRING_POINTS + ("face_center", "hand_center_left", "hand_center_right")

@@ -17,7 +17,7 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..specfile import number, numbers, read_mapping
+from trackers.specfile import number, numbers, read_mapping
 
 SPEC_PATH = Path(__file__).resolve().parents[2] / "models" / "humanoid" / "humanoid_spec.yaml"
 SIDES = ("left", "right")

@@ -45,9 +45,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from trackers.hand.kinematics import forward_kinematics
+from trackers.hand.spec import DIGITS, JOINT_NAMES
+
 from ..hand.ik import TIP_INDEX, solve_tips
-from ..hand.kinematics import forward_kinematics
-from ..hand.spec import DIGITS, JOINT_NAMES
 from .trajectory import JointPath, PosePath, slerp
 
 GRASPS = {"cup": ("cylindrical", "spherical"), "cylinder": ("cylindrical", "spherical"),

@@ -1,0 +1,180 @@
+"""How far the tracker's quadric hand is from the rendered hand: ``grasp-testbed validate-projection``.
+
+The tracker's model (:mod:`trackers.hand.outline`) is projected at the ground-truth pose
+and compared with the renderer's own buffers of the same view (segmentation and depth):
+
+- **contour distance** of every valid, visible sample of body B: the distance along its
+  normal to where the rendered mask of part B changes, found as the 0.5 crossing of the
+  bilinearly interpolated mask within :data:`SEARCH_PX`, so the boundary is located between
+  pixel centres (a rasterised edge is known only to +-0.5 px: a perfect model scores a mean
+  near 0.25 px). No crossing within the search counts as :data:`SEARCH_PX`.
+- **visibility agreement** for the valid samples farther than :data:`EDGE_CLEAR_PX` from
+  every other primitive's outline and from the rims where cones and the palm's cylinder
+  are cut off (where visibility can change: a joint sphere's outline disappears under the
+  cone tangent to it at that cone's rim). Just inside the
+  outline (against the normal) the renderer shows the sample's
+  own surface, or something in front of it (the nearest pixel centre inwards whose ray meets
+  that primitive, :data:`INSIDE_STEPS_PX`): it says *visible* when that pixel shows part B
+  no nearer than the sample's own primitive is along that pixel's ray (the primitive alone,
+  cast analytically) by more than :data:`DEPTH_TOL_M`, and *occluded* otherwise. Comparing
+  with the primitive's own depth at the same pixel removes the surface's curvature from
+  the test, and the depth is what tells a sample hidden inside its own body (a joint
+  sphere's outline under the cone tangent to it) from a visible one: both show part B.
+- **silhouette IoU** of the model's filled mask with the rendered hand (all hand parts).
+
+Lens: the renderer draws a distortion-free camera and warps its images through the lens,
+with nearest-neighbour part images; the model projects through the same lens analytically.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from trackers.geometry import quadric as qd
+from trackers.geometry.camera import CameraModel
+from trackers.hand.outline import hand_outline, silhouette_mask
+
+SEARCH_PX = 4.0
+EDGE_CLEAR_PX = 2.0
+INSIDE_STEPS_PX = (0.5, 0.75, 1.0, 1.25, 1.5)
+DEPTH_TOL_M = 0.0003
+
+
+@dataclass
+class ViewScore:
+    distances_px: np.ndarray  # (n,) visible samples' distance to the rendered part boundary
+    vis_agree: np.ndarray  # (m,) bool, samples clear of other outlines: flag == rendered
+    iou: float
+    outline: object  # trackers.hand.outline.Outline (one pose)
+    mask: np.ndarray  # (H, W) the model's filled silhouette
+    judged: np.ndarray = None  # (m,) sample indices of vis_agree
+    rendered_visible: np.ndarray = None  # (m,) the renderer's verdict for them
+
+
+def _bilinear(img, uv):
+    h, w = img.shape
+    u = np.clip(uv[..., 0], 0, w - 1.000001)
+    v = np.clip(uv[..., 1], 0, h - 1.000001)
+    u0, v0 = np.floor(u).astype(int), np.floor(v).astype(int)
+    fu, fv = u - u0, v - v0
+    a = img[v0, u0] * (1 - fu) + img[v0, u0 + 1] * fu
+    b = img[v0 + 1, u0] * (1 - fu) + img[v0 + 1, u0 + 1] * fu
+    return a * (1 - fv) + b * fv
+
+
+def boundary_distance(mask: np.ndarray, uv: np.ndarray, normal: np.ndarray, search: float = SEARCH_PX) -> np.ndarray:
+    """Distance (n,) from points ``uv`` (n, 2) along their normals (n, 2) to the nearest 0.5
+    crossing of the bilinearly interpolated ``mask``; ``search`` where there is none."""
+    m = mask.astype(float)
+    s = np.arange(-search, search + 1e-9, 0.05)
+    pts = uv[:, None, :] + s[None, :, None] * normal[:, None, :]
+    val = _bilinear(m, pts) - 0.5
+    cross = np.signbit(val[:, :-1]) != np.signbit(val[:, 1:])
+    # sub-step position of each crossing, then the one nearest s = 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = val[:, :-1] / (val[:, :-1] - val[:, 1:])
+    pos = s[:-1][None, :] + frac * 0.05
+    dist = np.where(cross, np.abs(pos), np.inf).min(axis=1)
+    return np.minimum(dist, search)
+
+
+def _densified_outlines(model, o, step_px: float):
+    """Every primitive's outline as a polyline through its consecutive valid samples (closed
+    for ellipses; the two lines of a cone apart), resampled every ``step_px``: the curves
+    the samples stand for, to measure distances to them rather than to the samples."""
+    uv, valid = o.uv_px[0], o.valid[0]
+    out, own = [], []
+    start = 0
+    for m, pr in enumerate(model.primitives):
+        closed = pr.kind in ("sphere", "ellipsoid")
+        runs = [np.arange(start, start + pr.samples)] if closed else [
+            np.arange(start, start + pr.samples), np.arange(start + pr.samples, start + 2 * pr.samples)]
+        start += pr.samples * (1 if closed else 2)
+        for r in runs:
+            a, b = (r, np.roll(r, -1)) if closed else (r[:-1], r[1:])
+            ok = valid[a] & valid[b]
+            for i, j in zip(a[ok], b[ok]):
+                n = max(1, int(np.ceil(np.linalg.norm(uv[j] - uv[i]) / step_px)))
+                out.append(uv[i] + (uv[j] - uv[i]) * (np.arange(n + 1)[:, None] / n))
+                own.append(np.full(n + 1, m))
+    return out, own
+
+
+def _rims(model, camera, angles_rad, world_from_hand, step_px: float):
+    """The truncation rims of cones and cylinders in the image, resampled every ``step_px``."""
+    bodies = model.body_poses(angles_rad, world_from_hand)[0]
+    f = float(camera.K[0, 0])
+    out, own = [], []
+    for m, pr in enumerate(model.primitives):
+        if pr.rim_radii_m is None:
+            continue
+        for (x, _, _), (ry, rz) in zip(pr.axis_m, pr.rim_radii_m):
+            n = max(16, int(np.ceil(2 * np.pi * max(ry, rz) * f / 0.2 / step_px)))
+            t = 2 * np.pi * np.arange(n) / n
+            P = np.stack([np.full(n, x), ry * np.cos(t), rz * np.sin(t), np.ones(n)], 1)
+            Xw = (bodies[pr.body] @ P.T).T[:, :3]
+            uv = camera.project(Xw)
+            ok = np.isfinite(uv).all(1)
+            out.append(uv[ok])
+            own.append(np.full(ok.sum(), m))
+    return out, own
+
+
+def score_view(model, camera: CameraModel, angles_rad, world_from_hand, parts: np.ndarray, depth: np.ndarray,
+               body_part_ids) -> ViewScore:
+    """Compare the model at one pose with one rendered view. ``parts``/``depth``: the
+    renderer's part ids and metric depth (0: nothing); ``body_part_ids`` (16,): the part id
+    of each hand body in ``parts``."""
+    o = hand_outline(model, camera, angles_rad, world_from_hand)
+    body_part_ids = np.asarray(body_part_ids)
+    uv, n, valid, vis = o.uv_px[0], o.normal_px[0], o.valid[0], o.visible[0]
+    part_of = body_part_ids[o.body]
+    dists = []
+    for b in np.unique(o.body):
+        sel = vis & (o.body == b)
+        if sel.any():
+            dists.append(boundary_distance(parts == body_part_ids[b], uv[sel], n[sel]))
+    dists = np.concatenate(dists) if dists else np.zeros(0)
+    # visibility, away from other primitives' outlines
+    clear = valid.copy()
+    pts, owner = _densified_outlines(model, o, 0.5)
+    rp_, ro_ = _rims(model, camera, angles_rad, world_from_hand, 0.5)
+    pts, owner = pts + rp_, owner + ro_
+    if pts:
+        pts, owner = np.concatenate(pts), np.concatenate(owner)
+        tree = cKDTree(pts)
+        idx = np.flatnonzero(valid)
+        for j, near in zip(idx, tree.query_ball_point(uv[idx], EDGE_CLEAR_PX)):
+            if np.any(owner[near] != o.primitive[j]):
+                clear[j] = False
+    h, w = parts.shape
+    sel = np.flatnonzero(clear)
+    # the pixel nearest inside the outline that the sample's own primitive covers (its ray
+    # meets the primitive), searched inwards along the normal
+    Q, planes, _ = model.placed(camera.cam_from_world @ model.body_poses(angles_rad, world_from_hand))
+    prim = o.primitive[sel]
+    p_in = np.zeros((len(sel), 2), int)
+    z_own = np.full(len(sel), np.inf)
+    for off in INSIDE_STEPS_PX:
+        todo = ~np.isfinite(z_own)
+        if not todo.any():
+            break
+        p = np.rint(uv[sel[todo]] - off * n[sel[todo]]).astype(int)
+        p[:, 0], p[:, 1] = np.clip(p[:, 0], 0, w - 1), np.clip(p[:, 1], 0, h - 1)
+        x_in = camera.pixels_to_normalised(p.astype(float))
+        d = np.concatenate([x_in, np.ones((len(p), 1))], 1)
+        z = qd.ray_entry(Q[0, prim[todo]], planes[0, prim[todo]], np.zeros(3), d)
+        p_in[todo], z_own[todo] = p, z
+    judged = np.isfinite(z_own)
+    rp = parts[p_in[:, 1], p_in[:, 0]]
+    rd = depth[p_in[:, 1], p_in[:, 0]]
+    rendered_visible = (rp == part_of[sel]) & (rd > z_own - DEPTH_TOL_M)
+    agree = (rendered_visible == vis[sel])[judged]
+    mask = silhouette_mask(model, camera, angles_rad, world_from_hand)
+    hand = np.isin(parts, body_part_ids)
+    union = (mask | hand).sum()
+    iou = float((mask & hand).sum() / union) if union else 1.0
+    return ViewScore(dists, agree, iou, o, mask, sel[judged], rendered_visible[judged])

@@ -1,0 +1,1 @@
+"""Projective geometry of the tracker's models: quadrics, conics, projection, occlusion."""

@@ -1,0 +1,153 @@
+"""The tracker's hand: truncated quadrics placed by the 26-DOF kinematics (section 3.1.1.3).
+
+Built from ``models/hand/hand_spec.yaml`` (:mod:`trackers.hand.spec`), the same numbers the
+simulated MuJoCo hand is generated from. 38 primitives (the report's figure shows 35 and
+lists none), each fixed in one of the 16 bodies of :data:`trackers.hand.kinematics.BODY_NAMES`:
+
+- palm: an elliptic cylinder along x (semi-axes ``half_width`` in y, ``half_thickness`` in
+  z), truncated to ``0 <= x <= length`` (3.7-3.8 turned onto x, then 3.13), closed by two
+  ellipsoids (semi-axes ``cap_length``, ``half_width``, ``half_thickness``) centred on its
+  end planes;
+- per digit: the base sphere and a truncated cone in segment 0, the joint-1 sphere and a
+  cone in segment 1, the joint-2 sphere, a cone and the tip sphere in segment 2. Each cone
+  is tangent to the spheres at its ends (3.31-3.33, :func:`cone_between`) and truncated
+  where it touches them.
+
+Choices the report leaves open. Spheres and the palm's ellipsoids are kept whole, not
+truncated: the parts a truncation would remove lie inside the neighbouring cone or
+cylinder, so the solid (and its outline after the occlusion test, which hides them) is the
+same, and whole spheres have closed outlines. Sampling: every primitive has a fixed number
+of outline samples (so poses can be stacked), spaced :data:`SPACING_M` along its contour
+generator (2 mm; 1 mm on the distal segments and tips, "denser at the fingertips"); a
+cone or cylinder contributes two generator lines of ``ceil(length / spacing) + 1`` samples.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry import quadric as qd
+from .kinematics import BODY_NAMES, cone_between, forward_kinematics
+from .spec import DIGITS, HandSpec, load_spec
+
+SPACING_M = 0.002
+TIP_SPACING_M = 0.001
+
+# rotation taking the report's y-aligned cone/cylinder (3.5-3.8) onto the x axis
+_Y_TO_X = np.array([[0.0, 1, 0, 0], [-1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """One truncated quadric of the hand, in its body's frame."""
+
+    name: str
+    body: int  # index into BODY_NAMES
+    kind: str  # sphere, ellipsoid, cone or cylinder
+    Q: np.ndarray  # (4, 4), negative inside
+    planes: np.ndarray | None  # (2, 4) the truncating slab (cones, cylinder), normals inwards
+    samples: int  # outline samples: around an ellipse, or along each of two lines
+    centre_m: np.ndarray  # (3,) centre of a sphere bounding the primitive
+    bound_m: float  # its radius
+    axis_m: np.ndarray | None  # (2, 3) axis ends of a cone or cylinder (at the truncation)
+    curvature_radius_m: float = 0.0  # largest radius of curvature across its outline (flattest side)
+    rim_radii_m: np.ndarray | None = None  # (2, 2) cones, cylinder: (y, z) semi-axes of the rims at the axis ends
+
+
+def _along_x(Q_y, x_shift):
+    H = np.eye(4)
+    H[0, 3] = x_shift
+    return qd.transform(Q_y, H @ _Y_TO_X)
+
+
+def _sphere(name, body, r, centre, spacing):
+    c = np.asarray(centre, float)
+    H = np.eye(4)
+    H[:3, 3] = c
+    return Primitive(name, body, "sphere", qd.transform(qd.sphere(r), H), None,
+                     max(12, math.ceil(2 * math.pi * r / spacing)), c, r, None, r)
+
+
+def _cone(name, body, r_a, r_b, length, spacing):
+    x0, x1, ra, rb = cone_between(r_a, r_b, length)
+    planes = qd.slab(0, x0, x1)
+    if abs(ra - rb) < 1e-9 * max(ra, rb):
+        Q, kind = _along_x(qd.cylinder_y(ra, ra), 0.0), "cylinder"
+    else:
+        k = (rb - ra) / (x1 - x0)  # radius grows by k per metre along x
+        apex = x0 - ra / k
+        Q, kind = _along_x(qd.cone_y(1.0, 1.0 / abs(k), 1.0), apex), "cone"
+    half = (x1 - x0) / 2
+    return Primitive(name, body, kind, Q, planes, math.ceil((x1 - x0) / spacing) + 1, np.array([x0 + half, 0, 0]),
+                     math.hypot(half, max(ra, rb)), np.array([[x0, 0, 0], [x1, 0, 0]]), max(ra, rb),
+                     np.array([[ra, ra], [rb, rb]]))
+
+
+def build_primitives(spec: HandSpec) -> tuple[Primitive, ...]:
+    """The 38 primitives of ``spec``'s hand (module docstring), palm first."""
+    p = spec.palm
+    a, b, c, L = p.half_width_m, p.half_thickness_m, p.cap_length_m, p.length_m
+    cyl = _along_x(qd.cylinder_y(a, b), 0.0)
+    prims = [Primitive("palm_cylinder", 0, "cylinder", cyl, qd.slab(0, 0.0, L), math.ceil(L / SPACING_M) + 1,
+                       np.array([L / 2, 0, 0]), math.hypot(L / 2, a), np.array([[0.0, 0, 0], [L, 0, 0]]),
+                       max(a, b) ** 2 / min(a, b), np.array([[a, b], [a, b]]))]
+    for name, x in (("palm_cap_wrist", 0.0), ("palm_cap_distal", L)):
+        H = np.eye(4)
+        H[0, 3] = x
+        prims.append(Primitive(name, 0, "ellipsoid", qd.transform(qd.ellipsoid(c, a, b), H), None,
+                               max(16, math.ceil(2 * math.pi * a / SPACING_M)), np.array([x, 0, 0]), max(a, b, c), None,
+                               max(a, b, c) ** 2 / min(a, b, c)))
+    for k, d in enumerate(spec.digits):
+        R, Ls = d.radii_m, d.lengths_m
+        for s in range(3):
+            body = 1 + 3 * k + s
+            spacing = TIP_SPACING_M if s == 2 else SPACING_M
+            sphere_name = ("base", "joint1", "joint2")[s]
+            prims.append(_sphere(f"{d.name}_{sphere_name}_sphere", body, R[s], (0, 0, 0), spacing))
+            prims.append(_cone(f"{d.name}_cone{s}", body, R[s], R[s + 1], Ls[s], spacing))
+        prims.append(_sphere(f"{d.name}_tip_sphere", 3 + 3 * k, R[3], (Ls[2], 0, 0), TIP_SPACING_M))
+    assert len(prims) == spec.quadric_count
+    return tuple(prims)
+
+
+class QuadricHand:
+    """The hand model: primitives of a spec (the nominal one by default) and their poses.
+
+    ``pose(angles_rad, world_from_hand)`` gives every primitive's quadric, slab and bounding
+    sphere in the world for one pose or a stack of poses (26 DOF: the 20 joint angles of
+    :data:`trackers.hand.spec.JOINT_NAMES` and the palm's 4x4 pose)."""
+
+    def __init__(self, spec: HandSpec | None = None):
+        self.spec = spec or load_spec()
+        self.primitives = build_primitives(self.spec)
+        self.names = tuple(pr.name for pr in self.primitives)
+        self.body_of = np.array([pr.body for pr in self.primitives])
+        self._Q = np.stack([pr.Q for pr in self.primitives])
+        big = np.array([[1.0, 0, 0, 1e3], [-1.0, 0, 0, 1e3]])  # a slab that cuts nothing
+        self._planes = np.stack([pr.planes if pr.planes is not None else big for pr in self.primitives])
+        self._centre = np.stack([np.append(pr.centre_m, 1.0) for pr in self.primitives])
+        self.bound_m = np.array([pr.bound_m for pr in self.primitives])
+
+    @property
+    def digit_names(self):
+        return DIGITS
+
+    def body_poses(self, angles_rad, world_from_hand=None) -> np.ndarray:
+        """(N, 16, 4, 4) world_from_body (eq. 3.14, :func:`forward_kinematics`)."""
+        q = np.asarray(angles_rad, float).reshape(-1, 20)
+        W = None if world_from_hand is None else np.asarray(world_from_hand, float)
+        if W is not None and W.ndim == 2:
+            W = np.broadcast_to(W, (len(q), 4, 4))
+        return forward_kinematics(self.spec, q, W)["bodies"].reshape(len(q), len(BODY_NAMES), 4, 4)
+
+    def placed(self, frame_from_body) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Quadrics (N, M, 4, 4), slabs (N, M, 2, 4) and bounding-sphere centres (N, M, 3) in
+        the frame that ``frame_from_body`` (N, 16, 4, 4) maps the bodies into."""
+        H = frame_from_body[:, self.body_of]  # (N, M, 4, 4)
+        Q = qd.transform(self._Q, H)
+        planes = qd.transform_planes(self._planes, H)
+        centre = np.einsum("nmij,mj->nmi", H, self._centre)[..., :3]
+        return Q, planes, centre
