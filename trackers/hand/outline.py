@@ -14,9 +14,7 @@ every primitive of :class:`trackers.hand.model.QuadricHand`:
 4. a sample is visible when no other primitive's solid lies on its viewing ray in front of
    it (ray-quadric entry depth, :func:`trackers.geometry.quadric.ray_entry`), tested only
    against primitives whose conservative 2D box (from their bounding spheres) contains the
-   sample, the pre-test of section 3.1.1.5. "In front" allows :data:`OCCLUSION_REL_TOL` of
-   the depth, far below a pixel, so that a sphere and the cone tangent to it do not hide
-   each other's outline where they meet.
+   sample, the pre-test of section 3.1.1.5 (:mod:`trackers.geometry.occlusion`).
 
 Samples behind the camera, truncated away, or of a cone seen from inside its infinite
 extent (imaginary line pair) are marked invalid. A camera inside any primitive's solid is
@@ -35,11 +33,8 @@ import numpy as np
 from ..geometry import conic as cn
 from ..geometry import quadric as qd
 from ..geometry.camera import CameraModel
+from ..geometry.occlusion import conservative_boxes, visibility
 from .model import QuadricHand
-
-#: A sample is occluded when another solid's entry along its ray is nearer by this fraction.
-OCCLUSION_REL_TOL = 1e-4
-
 
 @dataclass(frozen=True)
 class Outline:
@@ -139,43 +134,6 @@ def sample_owner(model: QuadricHand) -> np.ndarray:
     return np.repeat(np.arange(len(per)), per)
 
 
-def conservative_boxes(centre, bound):
-    """2D boxes (N, M, 4) ``[x0, y0, x1, y1]`` in normalised coordinates that contain the
-    image of each bounding sphere (centre (N, M, 3) in the camera frame, radius (M,)):
-    for ``|P - c| <= r`` and ``c_z > r``, ``|P_x/P_z - c_x/c_z| <= r (c_z + |c_x|) / ((c_z - r) c_z)``.
-    Spheres reaching behind the camera get an unbounded box."""
-    cz = centre[..., 2]
-    r = bound[None, :]
-    front = cz > r
-    with np.errstate(divide="ignore", invalid="ignore"):
-        hx = np.where(front, r * (cz + np.abs(centre[..., 0])) / ((cz - r) * cz), np.inf)
-        hy = np.where(front, r * (cz + np.abs(centre[..., 1])) / ((cz - r) * cz), np.inf)
-        cx, cy = centre[..., 0] / cz, centre[..., 1] / cz
-    cx, cy = np.where(front, cx, 0.0), np.where(front, cy, 0.0)
-    return np.stack([cx - hx, cy - hy, cx + hx, cy + hy], -1)
-
-
-def visibility(model: QuadricHand, Q, planes, centre, X, valid, owner) -> np.ndarray:
-    """(N, P) whether each valid sample is unoccluded by every other primitive (step 4)."""
-    N, P = valid.shape
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x = X[..., :2] / X[..., 2:3]
-    box = conservative_boxes(centre, model.bound_m)  # (N, M, 4)
-    visible = valid.copy()
-    M = len(model.primitives)
-    for m in range(M):
-        b = box[:, m]
-        cand = valid & (owner[None, :] != m) & (x[..., 0] >= b[:, None, 0]) & (x[..., 0] <= b[:, None, 2]) \
-            & (x[..., 1] >= b[:, None, 1]) & (x[..., 1] <= b[:, None, 3])
-        n_idx, p_idx = np.nonzero(cand)
-        if not len(n_idx):
-            continue
-        t = qd.ray_entry(Q[n_idx, m], planes[n_idx, m], np.zeros(3), X[n_idx, p_idx])
-        hidden = t < 1.0 - OCCLUSION_REL_TOL
-        visible[n_idx[hidden], p_idx[hidden]] = False
-    return visible
-
-
 def hand_outline(model: QuadricHand, camera: CameraModel, angles_rad, world_from_hand) -> Outline:
     """Contour samples with normals, depths and visibility for N poses (module docstring).
     ``angles_rad`` (N, 20) or (20,), ``world_from_hand`` (N, 4, 4) or (4, 4)."""
@@ -188,7 +146,7 @@ def hand_outline(model: QuadricHand, camera: CameraModel, angles_rad, world_from
         if pr.axis_m is not None else np.zeros((len(Q), 2, 3)) for pr in model.primitives], 1)
     X, n2, valid = contour_samples(model, Q, planes, centre, axis_cam)
     owner = sample_owner(model)
-    vis = visibility(model, Q, planes, centre, X, valid, owner)
+    vis = visibility(Q, planes, centre, model.bound_m, X, valid, owner)
     with np.errstate(divide="ignore", invalid="ignore"):
         x = X[..., :2] / X[..., 2:3]
         uv = camera.to_pixels(x)
