@@ -121,6 +121,13 @@ def cmd_preview(a):
     print(write_preview(a.sequence, a.output, a.frame))
 
 
+def cmd_validate_projection(a):
+    from .projection_check import check_sequence
+
+    print(check_sequence(a.sequence, a.output, worst=a.worst, every=a.every, progress=Progress("validate-projection"),
+                         log=lambda s: print(s, file=sys.stderr)))
+
+
 class _Fail(Exception):
     pass
 
@@ -171,7 +178,16 @@ def main(argv=None):
     pv.add_argument("-o", "--output", help="PNG to write (default: SEQUENCE_preview.png)")
     pv.add_argument("--frame", type=int, help="frame index (default: the last)")
     pv.set_defaults(fn=cmd_preview)
+    vp = sub.add_parser("validate-projection", help="project the tracker's quadric hand at the true pose of every frame "
+                        "of a hand sequence and compare with the rendered outlines and visibility")
+    vp.add_argument("sequence")
+    vp.add_argument("-o", "--output", help="folder for report.json and overlays (default: SEQUENCE_projection)")
+    vp.add_argument("--worst", type=int, default=3, help="overlays of this many worst views (default 3)")
+    vp.add_argument("--every", type=int, default=1, help="check every K-th frame (default 1)")
+    vp.set_defaults(fn=cmd_validate_projection)
     a = p.parse_args(argv)
+
+    from trackers.geometry.quadric import GeometryError
 
     from .dataset import DatasetError
     from .scenario import ScenarioError
@@ -179,7 +195,8 @@ def main(argv=None):
 
     try:
         a.fn(a)
-    except (ScenarioError, SimulationError, DatasetError, _Fail, OSError, KeyError, ValueError, zipfile.BadZipFile) as e:
+    except (ScenarioError, SimulationError, DatasetError, GeometryError, _Fail, OSError, KeyError, ValueError,
+            zipfile.BadZipFile) as e:
         msg = str(e).splitlines()[0] if str(e) else e.__class__.__name__
         print(f"grasp-testbed: error: {msg}", file=sys.stderr)
         return 2

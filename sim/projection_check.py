@@ -4,7 +4,9 @@ The tracker's model (:mod:`trackers.hand.outline`) is projected at the ground-tr
 and compared with the renderer's own buffers of the same view (segmentation and depth):
 
 - **contour distance** of every valid, visible sample of body B: the distance along its
-  normal to where the rendered mask of part B changes, found as the 0.5 crossing of the
+  normal to where the rendered mask of part B changes, or, where none is found, of B with
+  its neighbours in the kinematic chain (where a cone meets the sphere tangent to it the
+  two surfaces coincide and the renderer's depth test shows either part), found as the 0.5 crossing of the
   bilinearly interpolated mask within :data:`SEARCH_PX`, so the boundary is located between
   pixel centres (a rasterised edge is known only to +-0.5 px: a perfect model scores a mean
   near 0.25 px). No crossing within the search counts as :data:`SEARCH_PX`.
@@ -29,6 +31,7 @@ with nearest-neighbour part images; the model projects through the same lens ana
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -79,6 +82,15 @@ def boundary_distance(mask: np.ndarray, uv: np.ndarray, normal: np.ndarray, sear
     pos = s[:-1][None, :] + frac * 0.05
     dist = np.where(cross, np.abs(pos), np.inf).min(axis=1)
     return np.minimum(dist, search)
+
+
+def _chain_neighbours(b: int) -> tuple:
+    """Body ``b`` and the bodies it touches in the kinematic chain (BODY_NAMES order: the
+    palm, then three segments per digit)."""
+    if b == 0:
+        return (0,) + tuple(1 + 3 * k for k in range(5))
+    k, s = divmod(b - 1, 3)
+    return (b, 0 if s == 0 else b - 1) + ((b + 1,) if s < 2 else ())
 
 
 def _densified_outlines(model, o, step_px: float):
@@ -136,7 +148,12 @@ def score_view(model, camera: CameraModel, angles_rad, world_from_hand, parts: n
     for b in np.unique(o.body):
         sel = vis & (o.body == b)
         if sel.any():
-            dists.append(boundary_distance(parts == body_part_ids[b], uv[sel], n[sel]))
+            d1 = boundary_distance(parts == body_part_ids[b], uv[sel], n[sel])
+            miss = d1 >= SEARCH_PX
+            if miss.any():
+                near = body_part_ids[list(_chain_neighbours(b))]
+                d1[miss] = boundary_distance(np.isin(parts, near), uv[sel][miss], n[sel][miss])
+            dists.append(d1)
     dists = np.concatenate(dists) if dists else np.zeros(0)
     # visibility, away from other primitives' outlines
     clear = valid.copy()
@@ -178,3 +195,101 @@ def score_view(model, camera: CameraModel, angles_rad, world_from_hand, parts: n
     union = (mask | hand).sum()
     iou = float((mask & hand).sum() / union) if union else 1.0
     return ViewScore(dists, agree, iou, o, mask, sel[judged], rendered_visible[judged])
+
+
+def _quat_to_matrix(q):
+    w, x, y, z = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def summarise(scores: list) -> dict:
+    """Pooled figures over many views: contour distance mean / 95th percentile / share
+    beyond 1 px, visibility agreement, IoU mean and minimum."""
+    d = np.concatenate([s.distances_px for s in scores]) if scores else np.zeros(0)
+    a = np.concatenate([s.vis_agree for s in scores]) if scores else np.zeros(0, bool)
+    iou = np.array([s.iou for s in scores])
+    return {"views": len(scores), "contour_samples": int(len(d)),
+            "contour_mean_px": float(d.mean()) if len(d) else None,
+            "contour_p95_px": float(np.percentile(d, 95)) if len(d) else None,
+            "contour_beyond_1px": float((d > 1).mean()) if len(d) else None,
+            "visibility_samples": int(len(a)), "visibility_agreement": float(a.mean()) if len(a) else None,
+            "iou_mean": float(iou.mean()) if len(iou) else None, "iou_min": float(iou.min()) if len(iou) else None}
+
+
+def overlay(rgb: np.ndarray, score: ViewScore) -> np.ndarray:
+    """The rendered image with the model drawn on it: visible outline samples green,
+    occluded ones red, the model silhouette's edge yellow."""
+    import cv2
+
+    img = rgb.copy()
+    edge = score.mask ^ cv2.erode(score.mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    img[edge] = (255, 220, 0)
+    o = score.outline
+    for (u, v), ok, vis in zip(o.uv_px[0], o.valid[0], o.visible[0]):
+        if ok:
+            img[int(round(v)), int(round(u))] = (0, 255, 0) if vis else (255, 0, 0)
+    return img
+
+
+def check_sequence(path, out_dir=None, worst: int = 3, every: int = 1, progress=None, log=print) -> Path:
+    """Project the nominal quadric hand at the ground-truth pose of every ``every``-th frame
+    of a hand sequence, in every camera; write ``report.json`` (pooled and per-frame
+    figures) and overlays of the ``worst`` views (by mean contour distance) to ``out_dir``
+    (default ``SEQUENCE_projection``). Returns the report's path."""
+    import json
+
+    import cv2
+
+    from trackers.hand.kinematics import BODY_NAMES
+    from trackers.hand.model import QuadricHand
+
+    from .dataset import DatasetError, Sequence
+
+    seq = Sequence(path)
+    gt = seq.groundtruth
+    if "hand_joints_rad" not in gt:
+        raise DatasetError(f"{path}: groundtruth.npz: no hand_joints_rad (not a hand sequence)")
+    if "parts" not in seq.meta["images"] or "depth" not in seq.meta["images"]:
+        raise DatasetError(f"{path}: meta.json: images: the check needs the part and depth images")
+    out = Path(out_dir) if out_dir else Path(str(Path(path).resolve()) + "_projection")
+    out.mkdir(parents=True, exist_ok=True)
+    parts = list(gt["part_names"])
+    body_ids = [parts.index(f"hand/{b}") for b in BODY_NAMES]
+    model = QuadricHand()
+    frames = list(range(0, len(seq), max(1, every)))
+    rows, scores, keep = [], [], []
+    for n, i in enumerate(frames):
+        W = np.eye(4)
+        W[:3, :3] = _quat_to_matrix(gt["hand_palm_quat_wxyz"][i])
+        W[:3, 3] = gt["hand_palm_pos_m"][i]
+        for c, name in enumerate(seq.camera_names):
+            cam = seq.rig.cameras[c]
+            cm = CameraModel.from_calibration(cam)
+            if "camera_world_from_cam" in gt:
+                cm = CameraModel(cm.K, cm.dist, np.linalg.inv(gt["camera_world_from_cam"][i, c]), cm.size_px)
+            s = score_view(model, cm, gt["hand_joints_rad"][i], W, seq.frame(i, "parts").images[name],
+                           seq.frame(i, "depth").images[name], body_ids)
+            scores.append(s)
+            one = summarise([s])
+            rows.append({"frame": i, "camera": name, **{k: one[k] for k in (
+                "contour_samples", "contour_mean_px", "contour_p95_px", "visibility_agreement", "iou_mean")}})
+            keep.append((one["contour_mean_px"] if one["contour_mean_px"] is not None else -1.0, i, name, len(scores) - 1))
+        if progress:
+            progress(n + 1, len(frames))
+    report = {"sequence": str(Path(path).resolve()), "model": "nominal hand (models/hand/hand_spec.yaml)",
+              "participant": int(gt["hand_participant"]), "frames_checked": len(frames),
+              "summary": summarise(scores), "views": rows, "overlays": []}
+    for _, i, name, k in sorted(keep, reverse=True)[:worst]:
+        f = out / f"worst_{i:06d}_{name}.png"
+        cv2.imwrite(str(f), overlay(seq.frame(i, "rgb").images[name], scores[k])[:, :, ::-1])
+        report["overlays"].append(f.name)
+    seq.close()
+    rp = out / "report.json"
+    rp.write_text(json.dumps(report, indent=1))
+    s = report["summary"]
+    log(f"participant {report['participant']}: contour distance mean {s['contour_mean_px']:.3f} px, 95th percentile "
+        f"{s['contour_p95_px']:.3f} px; visibility agreement {100 * s['visibility_agreement']:.2f} %; silhouette IoU "
+        f"mean {s['iou_mean']:.4f}, min {s['iou_min']:.4f} ({s['views']} views)")
+    return rp

@@ -1,0 +1,215 @@
+"""The tracker's quadric hand against MuJoCo's renderer (issue: truncated quadrics, conic
+projection and self-occlusion, proven against the renderer).
+
+The renderer draws the simulated hand generated from the same spec (meshes within 37.5 um
+of the analytic surfaces); the model is projected analytically at the same pose."""
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+import yaml
+from conftest import REPO
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from sim import cli, scenario
+from sim.projection_check import check_sequence, score_view, summarise
+from sim.render import MujocoRenderer
+from sim.scene import build_scene
+from sim.simulate import generate
+from trackers.geometry.camera import CameraModel
+from trackers.geometry.quadric import GeometryError
+from trackers.hand.kinematics import BODY_NAMES
+from trackers.hand.model import QuadricHand
+from trackers.hand.outline import hand_outline
+from trackers.hand.spec import load_spec
+
+HAND_AT = np.array([0.0, 0.0, 0.85])
+REPO_SCEN = REPO / "scenarios/demo/cup_grasp.yaml"
+REPO_BODY = REPO / "scenarios/body/wave.yaml"
+
+
+def _lab(tmp_path, participant, size=(400, 300), focal=500.0):
+    doc = {"schema_version": 1, "name": "projection", "duration_s": 0.1, "camera_fps": 30, "physics_dt_s": "1/960",
+           "rig": {"preset": "grasp-lab", "size_px": list(size), "focal_px": focal, "distortion": [0, 0, 0, 0, 0],
+                   "position_m": [-0.33, 0.0, 1.03], "look_at_m": HAND_AT.tolist()},
+           "scene": {"table": {"enabled": False}},
+           "subject": {"type": "hand", "participant": participant, "position_m": HAND_AT.tolist()}}
+    p = tmp_path / f"lab{participant}.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    return build_scene(scenario.load(p))
+
+
+def _random_views(scene, n_poses, seed):
+    """Random joint angles within the limits and random palm orientations (uniform over
+    rotations: every side of the hand faces the cameras) near the look-at point, each seen
+    by both cameras: 2 n_poses views, scored against the rendered part and depth images."""
+    m, d, hs = scene.model, mujoco.MjData(scene.model), scene.hand
+    rng = np.random.default_rng(seed)
+    lim = load_spec().limits_rad
+    adr = m.jnt_qposadr[m.body_jntadr[hs.palm_body]]
+    body_ids = [scene.part_names.index(f"hand/{b}") for b in BODY_NAMES]
+    model = QuadricHand()
+    cams = [CameraModel.from_calibration(c) for c in scene.cameras]
+    scores = []
+    with MujocoRenderer(scene) as r:
+        for k in range(n_poses):
+            q = rng.uniform(lim[:, 0], lim[:, 1])
+            R = Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()
+            W = np.eye(4)
+            W[:3, :3], W[:3, 3] = R, HAND_AT + rng.uniform(-0.03, 0.03, 3)
+            d.qpos[hs.qpos_adr] = q
+            d.qpos[adr:adr + 3] = W[:3, 3]
+            quat = np.zeros(4)
+            mujoco.mju_mat2Quat(quat, R.ravel())
+            d.qpos[adr + 3:adr + 7] = quat
+            mujoco.mj_forward(m, d)
+            for c, cam in enumerate(cams):
+                v = r.render(d, c)
+                scores.append(score_view(model, cam, q, W, v.parts, v.depth_m, body_ids))
+    return scores
+
+
+@pytest.fixture(scope="module")
+def nominal_scores(tmp_path_factory):
+    return _random_views(_lab(tmp_path_factory.mktemp("lab"), 1), 100, seed=7)
+
+
+def test_outlines_visibility_and_silhouette_agree_with_the_renderer(nominal_scores):
+    """200 views (100 random poses x 2 cameras), nominal participant. Contour samples on the
+    rendered part boundary: mean <= 0.5 px, 95th percentile <= 1.0 px (a rasterised edge is
+    known to +-0.5 px, so even a perfect model scores ~0.25 px mean); visibility flags agree
+    with the rendered depth and segmentation for >= 99 % of samples clear of occluding
+    edges; every view's silhouette IoU >= 0.98."""
+    s = summarise(nominal_scores)
+    assert s["views"] == 200 and s["contour_samples"] > 50_000
+    assert s["contour_mean_px"] <= 0.5 and s["contour_p95_px"] <= 1.0, s
+    assert s["visibility_agreement"] >= 0.99, s
+    assert s["iou_min"] >= 0.98, s
+
+
+def test_a_participant_of_other_proportions_shows_the_model_mismatch(tmp_path, nominal_scores):
+    """Participant 3 (8.5 % larger hand, short little finger) rendered, the nominal model
+    projected: the same checker reports the mismatch (a result, recorded in the closing
+    note, not a failure): contour distance well above the nominal hand's."""
+    s3 = summarise(_random_views(_lab(tmp_path, 3), 15, seed=7))
+    s1 = summarise(nominal_scores)
+    assert s3["contour_mean_px"] > 3 * s1["contour_mean_px"] and s3["contour_beyond_1px"] > 0.2
+    assert s3["iou_mean"] < s1["iou_mean"]
+
+
+def test_a_perturbed_model_fails_the_check(tmp_path):
+    """The checker can fail: the model's fingers made 10 % longer than the rendered hand's."""
+    import dataclasses
+
+    spec = load_spec()
+    longer = dataclasses.replace(spec, digits=tuple(dataclasses.replace(d, lengths_m=tuple(1.1 * x for x in d.lengths_m))
+                                                    for d in spec.digits))
+    scene = _lab(tmp_path, 1)
+    m, d, hs = scene.model, mujoco.MjData(scene.model), scene.hand
+    q = np.radians(np.tile([5.0, 20, 20, 10], 5))
+    W = np.eye(4)  # the back of the hand to the cameras (they look along +x), fingers up
+    W[:3, :3] = np.column_stack([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])
+    W[:3, 3] = HAND_AT
+    adr = m.jnt_qposadr[m.body_jntadr[hs.palm_body]]
+    d.qpos[hs.qpos_adr] = q
+    d.qpos[adr:adr + 3] = HAND_AT
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, W[:3, :3].ravel())
+    d.qpos[adr + 3:adr + 7] = quat
+    mujoco.mj_forward(m, d)
+    body_ids = [scene.part_names.index(f"hand/{b}") for b in BODY_NAMES]
+    with MujocoRenderer(scene) as r:
+        v = r.render(d, 0)
+    cam = CameraModel.from_calibration(scene.cameras[0])
+    good = score_view(QuadricHand(spec), cam, q, W, v.parts, v.depth_m, body_ids)
+    bad = score_view(QuadricHand(longer), cam, q, W, v.parts, v.depth_m, body_ids)
+    assert good.distances_px.mean() < 0.5 and (good.distances_px > 1).mean() < 0.02
+    assert bad.distances_px.mean() > 2 * good.distances_px.mean() and (bad.distances_px > 1).mean() > 0.1
+    assert bad.iou < good.iou
+
+
+seeds = st.integers(0, 2**32 - 1)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seeds)
+def test_a_rigidly_moved_camera_and_hand_give_the_same_image(seed):
+    """Moving camera and hand by the same rigid transform G leaves every outline sample,
+    normal, depth and visibility flag as it was."""
+    rng = np.random.default_rng(seed)
+    lim = load_spec().limits_rad
+    q = rng.uniform(lim[:, 0], lim[:, 1], (3, 20))
+    W = np.stack([np.eye(4)] * 3)
+    for k in range(3):
+        W[k, :3, :3] = Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()
+        W[k, :3, 3] = rng.uniform(-0.02, 0.02, 3)
+    K = np.array([[500.0, 0, 200], [0, 500, 150], [0, 0, 1]])
+    cam_from_world = np.eye(4)
+    cam_from_world[2, 3] = 0.4  # the hand 0.4 m in front
+    G = np.eye(4)
+    G[:3, :3] = Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()
+    G[:3, 3] = rng.uniform(-1, 1, 3)
+    model = QuadricHand()
+    dist = np.array([-0.1, 0.02, 0.0, 0.0, 0.0])
+    a = hand_outline(model, CameraModel(K, dist, cam_from_world, (400, 300)), q, W)
+    b = hand_outline(model, CameraModel(K, dist, cam_from_world @ np.linalg.inv(G), (400, 300)), q, G @ W)
+    assert (a.valid == b.valid).all() and (a.visible == b.visible).all()
+    assert np.allclose(a.uv_px[a.valid], b.uv_px[a.valid], atol=1e-7)
+    assert np.allclose(a.normal_px[a.valid], b.normal_px[a.valid], atol=1e-6)
+    assert np.allclose(a.depth_m[a.valid], b.depth_m[a.valid], atol=1e-10)
+    # and the stack of three poses gives what each pose gives alone
+    one = hand_outline(model, CameraModel(K, dist, cam_from_world, (400, 300)), q[1], W[1])
+    assert (one.visible[0] == a.visible[1]).all() and np.allclose(one.uv_px[0][one.valid[0]], a.uv_px[1][a.valid[1]])
+
+
+def test_a_camera_inside_the_hand_is_an_error_not_nan():
+    model = QuadricHand()
+    K = np.array([[500.0, 0, 200], [0, 500, 150], [0, 0, 1]])
+    W = np.eye(4)
+    cam_from_world = np.eye(4)
+    cam_from_world[:3, 3] = [-0.04, 0.0, 0.0]  # the camera at the palm's centre
+    with pytest.raises(GeometryError, match="camera is inside the hand's palm_cylinder"):
+        hand_outline(model, CameraModel(K, np.zeros(5), cam_from_world, (400, 300)), np.zeros(20), W)
+
+
+def test_an_end_on_view_gives_finite_outlines():
+    """A finger seen straight along its axis (its cones' line pairs are imaginary) and the
+    camera 2 cm from the fingertip: outlines are finite or marked invalid, never NaN where
+    valid."""
+    model = QuadricHand()
+    K = np.array([[500.0, 0, 200], [0, 500, 150], [0, 0, 1]])
+    tip = model.body_poses(np.zeros(20))[0, BODY_NAMES.index("middle_2")] @ [model.spec.digit("middle").lengths_m[2], 0, 0, 1]
+    # looking back along -x at the middle fingertip from 2 cm beyond it
+    world_from_cam = np.eye(4)
+    world_from_cam[:3, :3] = np.column_stack([[0, -1, 0], [0, 0, -1], [-1, 0, 0]])
+    world_from_cam[:3, 3] = tip[:3] + [0.02, 0, 0]
+    o = hand_outline(model, CameraModel(K, np.zeros(5), np.linalg.inv(world_from_cam), (400, 300)), np.zeros(20), np.eye(4))
+    assert np.isfinite(o.uv_px[o.valid]).all() and o.valid.sum() > 100 and o.visible.sum() > 10
+
+
+def test_validate_projection_on_a_generated_hand_sequence(tmp_path, capsys):
+    """The user's checker on a generated grasp sequence (grasp-lab lens with its distortion,
+    nominal participant): a report with pooled figures within the renderer-agreement bounds
+    (the lens warps the part images nearest-neighbour, so bounds are the test's, not the
+    200-pose ones), and overlays of the worst views."""
+    scn = scenario.load(REPO_SCEN, overrides=["duration_s=0.5", "rig.size_px=[320,240]", "rig.focal_px=400"])
+    seq = generate(scn, tmp_path / "seq", log=lambda s: None)
+    assert cli.main(["validate-projection", str(seq), "-o", str(tmp_path / "check"), "--worst", "2", "--every", "3"]) == 0
+    rep = json.loads((tmp_path / "check" / "report.json").read_text())
+    s = rep["summary"]
+    assert rep["participant"] == 1 and s["views"] == 2 * len(range(0, 15, 3))
+    assert s["contour_mean_px"] < 0.6 and s["iou_min"] > 0.97 and s["visibility_agreement"] > 0.97
+    assert len(rep["overlays"]) == 2 and all((tmp_path / "check" / f).is_file() for f in rep["overlays"])
+    # a sequence without a hand is a one-line error
+    body = generate(scenario.load(REPO_BODY, overrides=["duration_s=0.1", "rig.size_px=[80,60]", "rig.focal_px=70"]),
+                    tmp_path / "body", log=lambda s: None)
+    capsys.readouterr()
+    assert cli.main(["validate-projection", str(body)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("grasp-testbed: error:") and "not a hand sequence" in err and "\n" not in err
+
+
