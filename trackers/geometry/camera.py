@@ -30,6 +30,8 @@ class CameraModel:
 
     def distort(self, xy) -> np.ndarray:
         """Normalised (..., 2) -> distorted normalised (..., 2)."""
+        if not np.any(self.dist):
+            return np.asarray(xy, float)
         k1, k2, p1, p2, k3 = self.dist
         x, y = xy[..., 0], xy[..., 1]
         r2 = x * x + y * y

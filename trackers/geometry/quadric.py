@@ -106,13 +106,21 @@ def ray_entry(Q, planes, origin, direction, eps: float = 1e-12) -> np.ndarray:
     A = np.einsum("...i,...i->...", dh, Qd)
     B = np.einsum("...i,...i->...", oh, Qd)
     C = np.einsum("...i,...ij,...j->...", oh, Q, oh)
-    A, B, C = np.broadcast_arrays(A, B, C)
-    lo = np.zeros(A.shape)
-    hi = np.full(A.shape, np.inf)
+    so = sd = None
     if planes is not None:
         P = np.asarray(planes, float)
         so = np.einsum("...ki,...i->...k", P, oh)
         sd = np.einsum("...ki,...i->...k", P, dh)
+    return entry_from_coefficients(A, B, C, so, sd, eps)
+
+
+def entry_from_coefficients(A, B, C, so=None, sd=None, eps: float = 1e-12) -> np.ndarray:
+    """:func:`ray_entry` from the ray's coefficients: the quadric along the ray is
+    ``A t^2 + 2 B t + C`` and the slab's planes ``so + t sd`` (..., 2) (None: no slab)."""
+    A, B, C = np.broadcast_arrays(A, B, C)
+    lo = np.zeros(A.shape)
+    hi = np.full(A.shape, np.inf)
+    if so is not None:
         so, sd = np.broadcast_arrays(so, sd)
         so, sd = np.broadcast_to(so, A.shape + (2,)), np.broadcast_to(sd, A.shape + (2,))
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..geometry import quadric as qd
 from .kinematics import BODY_NAMES, cone_between, forward_kinematics
-from .spec import DIGITS, HandSpec, load_spec
+from .spec import HandSpec, load_spec
 
 SPACING_M = 0.002
 TIP_SPACING_M = 0.001
@@ -130,10 +130,7 @@ class QuadricHand:
         self._planes = np.stack([pr.planes if pr.planes is not None else big for pr in self.primitives])
         self._centre = np.stack([np.append(pr.centre_m, 1.0) for pr in self.primitives])
         self.bound_m = np.array([pr.bound_m for pr in self.primitives])
-
-    @property
-    def digit_names(self):
-        return DIGITS
+        self.ellipsoidal = np.array([pr.kind in ("sphere", "ellipsoid") for pr in self.primitives])
 
     def body_poses(self, angles_rad, world_from_hand=None) -> np.ndarray:
         """(N, 16, 4, 4) world_from_body (eq. 3.14, :func:`forward_kinematics`)."""

@@ -146,7 +146,7 @@ def hand_outline(model: QuadricHand, camera: CameraModel, angles_rad, world_from
         if pr.axis_m is not None else np.zeros((len(Q), 2, 3)) for pr in model.primitives], 1)
     X, n2, valid = contour_samples(model, Q, planes, centre, axis_cam)
     owner = sample_owner(model)
-    vis = visibility(Q, planes, centre, model.bound_m, X, valid, owner)
+    vis = visibility(Q, planes, centre, model.bound_m, X, valid, owner, model.ellipsoidal)
     with np.errstate(divide="ignore", invalid="ignore"):
         x = X[..., :2] / X[..., 2:3]
         uv = camera.to_pixels(x)

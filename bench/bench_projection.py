@@ -1,0 +1,87 @@
+"""Benchmark: full-hand outlines with visibility, poses per second on one core.
+
+The tracker's quadric hand (trackers/hand/outline.py: 38 truncated quadrics, every outline
+sample with its normal, depth and visible/occluded flag) for one camera (640x480, f = 600
+px, the hand 0.4 m away), vectorised over stacks of 100 and 1000 random poses (joint angles
+uniform within the limits, uniformly random palm orientations). BLAS and OpenMP are held
+to one thread. Best of several repetitions per stack size. A UKF over the 26 DOF needs 53
+sigma points per camera per frame: real-time stereo tracking at 30 fps needs ~3,200
+projections per second.
+
+Usage: python bench/bench_projection.py [--append BENCHMARKS.md]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_v] = "1"
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+MARK = "<!-- bench_projection -->"
+GOAL = 3200
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
+    a = ap.parse_args()
+    sys.path.insert(0, str(REPO))
+    from scipy.spatial.transform import Rotation
+
+    from trackers.geometry.camera import CameraModel
+    from trackers.hand.model import QuadricHand
+    from trackers.hand.outline import hand_outline
+
+    model = QuadricHand()
+    K = np.array([[600.0, 0, 319.5], [0, 600, 239.5], [0, 0, 1]])
+    cam_from_world = np.eye(4)
+    cam_from_world[2, 3] = 0.4
+    cam = CameraModel(K, np.zeros(5), cam_from_world, (640, 480))
+    rng = np.random.default_rng(0)
+    lim = model.spec.limits_rad
+    rows = []
+    for n, reps in ((100, 5), (1000, 2)):
+        q = rng.uniform(lim[:, 0], lim[:, 1], (n, 20))
+        W = np.tile(np.eye(4), (n, 1, 1))
+        W[:, :3, :3] = Rotation.random(n, random_state=1).as_matrix()
+        W[:, :3, 3] = rng.uniform(-0.02, 0.02, (n, 3))
+        hand_outline(model, cam, q[:2], W[:2])  # warm-up
+        times = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            o = hand_outline(model, cam, q, W)
+            times.append(time.perf_counter() - t0)
+            print(f"bench_projection: {n} poses in {times[-1]:.2f} s", file=sys.stderr, flush=True)
+        rows.append((n, o.primitive.size, n / min(times), [n / t for t in times], float(o.visible.mean())))
+    lines = [MARK, "", "## Quadric hand projection (bench/bench_projection.py)", "",
+             "Full-hand outlines with visibility (38 truncated quadrics; every outline sample's pixel, normal, depth and "
+             "visible flag) for one 640x480 camera, the hand 0.4 m away, random poses; one core (BLAS/OpenMP threads = 1), "
+             f"best of the repetitions. Goal: {GOAL} poses/s (53 UKF sigma points x 2 cameras x 30 fps).", "",
+             "| poses per call | samples per pose | poses per second | all runs | visible share |",
+             "|---:|---:|---:|---|---:|"]
+    for n, p, best, allr, vis in rows:
+        lines.append(f"| {n} | {p} | {best:.0f} | {', '.join(f'{x:.0f}' for x in allr)} | {100 * vis:.0f} % |")
+    best = max(r[2] for r in rows)
+    lines += ["", f"Best: {best:.0f} poses/s, {100 * best / GOAL:.0f} % of the goal"
+              + (" (reached)." if best >= GOAL else " (not reached)."), ""]
+    path = Path(a.append)
+    text = path.read_text() if path.exists() else "# Benchmarks\n"
+    if MARK in text:
+        start = text.index(MARK)
+        nxt = text.find("<!-- bench_", start + len(MARK))
+        text = text[:start].rstrip() + "\n" + (text[nxt:] if nxt >= 0 else "")
+    path.write_text(text.rstrip() + "\n\n" + "\n".join(lines))
+    print(f"appended to {path}")
+
+
+if __name__ == "__main__":
+    main()
