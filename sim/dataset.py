@@ -89,8 +89,11 @@ def _write_png(path: Path, img: np.ndarray, kind: str = "rgb"):
 
 
 def _save_npz(path: Path, arrays: dict):
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, **arrays)
+    # written through a file object, so NumPy does not append ".npz" to the temporary name:
+    # a half-written file never looks like a finished frame's ground truth
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        np.savez(f, **arrays)
     os.replace(tmp, path)
 
 

@@ -250,3 +250,30 @@ def test_visibility_never_improves_when_an_occluder_moves_in_front(seed):
         assert not (vis & ~alone).any()
         assert not (vis & ~prev).any()  # nearer the camera hides a superset
         prev = vis
+
+
+@settings(max_examples=60, deadline=None)
+@given(seeds)
+def test_ellipse_arcs_end_where_the_contour_generator_crosses_a_clipping_plane(seed):
+    """(3.54-3.57): at the two parameters found, the contour-generator point (image point on
+    the conic lifted by its depth, 3.29) lies on the plane; a plane that misses the
+    generator gives no crossing."""
+    rng = np.random.default_rng(seed)
+    Q, A, t = _ellipsoid_in_front(rng)
+    C = cn.conic_normalised(Q)
+    nrm = rng.normal(size=3)
+    nrm /= np.linalg.norm(nrm)
+    through = t + A @ (rng.uniform(-0.5, 0.5, 3))  # a plane through the solid's inside
+    plane = np.append(nrm, -nrm @ through)
+    ts, ok = cn.ellipse_plane_crossings(Q, C, plane)
+    G = _contour_generator(A, t, 400)
+    side = G @ nrm - nrm @ through
+    if np.signbit(side).all() or (~np.signbit(side)).all():
+        assert not ok  # the generator lies on one side: no arc end
+        return
+    assert ok
+    x, good = cn.ellipse_points(C, ts)
+    X = cn.contour_depth(Q, x)[:, None] * x
+    assert good and np.abs(X @ nrm - nrm @ through).max() < 1e-9
+    far = np.append(nrm, -nrm @ t - 10.0)  # 10 m away
+    assert not cn.ellipse_plane_crossings(Q, C, far)[1]

@@ -159,3 +159,32 @@ def clip_generator_line(X1, X2, Pi) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         mu = np.stack([(-b - sq) / a, (-b + sq) / a], -1)
     pts = X1[..., None, :] + mu[..., :, None] * X2[..., None, :]
     return pts, real
+
+
+def ellipse_plane_crossings(Q_cam, C, plane) -> tuple[np.ndarray, np.ndarray]:
+    """(3.54-3.57): the parameters ``t`` (..., 2) where the contour generator of ``Q_cam``
+    (camera frame), drawn as ``x(t) = V [a cos t, b sin t, 1]`` by :func:`ellipse_points`,
+    crosses ``plane`` (..., 4) ``= [n, -d]``, and whether it does (...,).
+
+    The generator point behind ``x`` is ``[x, zeta]`` with the inverse depth
+    ``zeta = -q^T x / q44`` of (3.29), so it lies on the plane when ``k . x = 0`` with
+    ``k = n + q d / q44`` (3.57); with ``k' = V^T k`` that is
+    ``a k'_1 cos t + b k'_2 sin t + k'_3 = 0`` (3.56), solved by the sine addition formula:
+    ``t = phi +- arccos(-k'_3 / R)``, ``R = |(a k'_1, b k'_2)|``, ``phi = atan2(b k'_2, a k'_1)``."""
+    _, q, q44 = _parts(Q_cam)
+    plane = np.asarray(plane, float)
+    n, d = plane[..., :3], -plane[..., 3]
+    k = n + q * (d / q44)[..., None]
+    D, V = factorise(C, check=False)
+    a1, c1, g2 = D[..., 0, 0], D[..., 1, 1], D[..., 2, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ra, rb = np.sqrt(-g2 / a1), np.sqrt(-g2 / c1)
+    kp = np.einsum("...ji,...j->...i", V, k)
+    u, w = ra * kp[..., 0], rb * kp[..., 1]
+    R = np.hypot(u, w)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = -kp[..., 2] / R
+    ok = np.isfinite(ratio) & (np.abs(ratio) <= 1)
+    phi = np.arctan2(w, u)
+    half = np.arccos(np.clip(ratio, -1, 1))
+    return np.stack([phi - half, phi + half], -1), ok
