@@ -11,9 +11,11 @@ and compared with the renderer's own buffers of the same view (segmentation and 
   pixel centres (a rasterised edge is known only to +-0.5 px: a perfect model scores a mean
   near 0.25 px). No crossing within the search counts as :data:`SEARCH_PX`.
 - **visibility agreement** for the valid samples farther than :data:`EDGE_CLEAR_PX` from
-  every other primitive's outline and from the rims where cones and the palm's cylinder
-  are cut off (where visibility can change: a joint sphere's outline disappears under the
-  cone tangent to it at that cone's rim). Just inside the
+  every occluding edge: every other primitive's outline, the rims where cones and the
+  palm's cylinder are cut off (a joint sphere's outline disappears under the cone tangent
+  to it at that cone's rim), and the points where an outline passes from visible to
+  hidden (where an edge crosses it, such as the curve along which a finger's base enters
+  the palm). A misplaced transition still counts against the model beyond those 2 px. Just inside the
   outline (against the normal) the renderer shows the sample's
   own surface, or something in front of it (the nearest pixel centre inwards whose ray meets
   that primitive, :data:`INSIDE_STEPS_PX`): it says *visible* when that pixel shows part B
@@ -96,8 +98,10 @@ def _chain_neighbours(b: int) -> tuple:
 def _densified_outlines(model, o, step_px: float):
     """Every primitive's outline as a polyline through its consecutive valid samples (closed
     for ellipses; the two lines of a cone apart), resampled every ``step_px``: the curves
-    the samples stand for, to measure distances to them rather than to the samples."""
-    uv, valid = o.uv_px[0], o.valid[0]
+    the samples stand for, to measure distances to them rather than to the samples. Also
+    returned, with owner -1: the points where the outline passes from visible to hidden
+    (halfway between the two samples), which is where an occluding edge crosses it."""
+    uv, valid, vis = o.uv_px[0], o.valid[0], o.visible[0]
     out, own = [], []
     start = 0
     for m, pr in enumerate(model.primitives):
@@ -112,6 +116,10 @@ def _densified_outlines(model, o, step_px: float):
                 n = max(1, int(np.ceil(np.linalg.norm(uv[j] - uv[i]) / step_px)))
                 out.append(uv[i] + (uv[j] - uv[i]) * (np.arange(n + 1)[:, None] / n))
                 own.append(np.full(n + 1, m))
+            turn = ok & (vis[a] != vis[b])
+            if turn.any():
+                out.append((uv[a[turn]] + uv[b[turn]]) / 2)
+                own.append(np.full(int(turn.sum()), -1))
     return out, own
 
 
