@@ -12,6 +12,7 @@ report's bounding-box pre-test), boxes made from bounding spheres.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from . import quadric as qd
 
@@ -45,43 +46,54 @@ def visibility(Q, planes, centre, bound, X, valid, owner, ellipsoidal=None) -> n
     itself). ``ellipsoidal`` (M,) bool marks untruncated ellipsoids and spheres, tested by the
     closed form: with the camera outside (``C > 0``) and ``A > 0`` the ray meets such a
     solid in front of the sample exactly when ``B < 0``, ``B^2 >= A C`` and the near root
-    ``C / (-B + sqrt(B^2 - A C))`` is below ``1 - tol``. Samples already hidden are not
-    tested again."""
-    M = Q.shape[1]
+    ``C / (-B + sqrt(B^2 - A C))`` is below ``1 - tol``; the others by
+    :func:`trackers.geometry.quadric.entry_scalar`. A sample's tests stop at its first
+    occluder. Compiled with numba; the loops are over poses, samples and solids."""
+    N, M = Q.shape[:2]
     ell = np.zeros(M, bool) if ellipsoidal is None else np.asarray(ellipsoidal, bool)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x = X[..., 0] / X[..., 2]
-        y = X[..., 1] / X[..., 2]
-    z = X[..., 2]
     box = conservative_boxes(centre, bound)  # (N, M, 4)
-    near = centre[..., 2] - bound[None, :]  # (N, M)
-    visible = valid.copy()
-    limit = 1.0 - OCCLUSION_REL_TOL
-    for m in range(M):
-        b = box[:, m]
-        cand = visible & (owner[None, :] != m) & (z > near[:, m, None]) & (x >= b[:, None, 0]) & (x <= b[:, None, 2]) \
-            & (y >= b[:, None, 1]) & (y <= b[:, None, 3])
-        n_idx, p_idx = np.nonzero(cand)
-        if not len(n_idx):
-            continue
-        d = X[n_idx, p_idx]
-        dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
-        Qm = Q[:, m]
-        A = (Qm[n_idx, 0, 0] * dx * dx + Qm[n_idx, 1, 1] * dy * dy + Qm[n_idx, 2, 2] * dz * dz
-             + 2 * (Qm[n_idx, 0, 1] * dx * dy + Qm[n_idx, 0, 2] * dx * dz + Qm[n_idx, 1, 2] * dy * dz))
-        B = Qm[n_idx, 0, 3] * dx + Qm[n_idx, 1, 3] * dy + Qm[n_idx, 2, 3] * dz
-        C = Qm[n_idx, 3, 3]
-        if ell[m]:
-            disc = B * B - A * C
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t = C / (-B + np.sqrt(np.maximum(disc, 0.0)))
-            hidden = (disc >= 0) & (B < 0) & (t < limit)
-        else:
-            P = planes[:, m] if planes is not None else None
-            so = sd = None
-            if P is not None:
-                so = P[n_idx, :, 3]
-                sd = P[n_idx, :, 0] * dx[:, None] + P[n_idx, :, 1] * dy[:, None] + P[n_idx, :, 2] * dz[:, None]
-            hidden = qd.entry_from_coefficients(A, B, C, so, sd) < limit
-        visible[n_idx[hidden], p_idx[hidden]] = False
+    near = centre[..., 2] - np.asarray(bound, float)[None, :]  # (N, M)
+    P = np.full((N, M, 2, 4), np.nan) if planes is None else np.ascontiguousarray(planes, float)
+    return _visibility_kernel(np.ascontiguousarray(Q, float), P, np.ascontiguousarray(box), np.ascontiguousarray(near),
+                              ell, np.ascontiguousarray(X, float), np.ascontiguousarray(valid, bool),
+                              np.ascontiguousarray(owner, np.int64), 1.0 - OCCLUSION_REL_TOL)
+
+
+@njit(cache=True)
+def _visibility_kernel(Q, planes, box, near, ell, X, valid, owner, limit):
+    N, P = valid.shape
+    M = Q.shape[1]
+    visible = np.zeros((N, P), np.bool_)
+    for n in range(N):
+        for p in range(P):
+            if not valid[n, p]:
+                continue
+            dx, dy, dz = X[n, p, 0], X[n, p, 1], X[n, p, 2]
+            x, y = dx / dz, dy / dz
+            vis = True
+            for m in range(M):
+                if m == owner[p] or dz <= near[n, m]:
+                    continue
+                b = box[n, m]
+                if x < b[0] or x > b[2] or y < b[1] or y > b[3]:
+                    continue
+                q = Q[n, m]
+                A = (q[0, 0] * dx * dx + q[1, 1] * dy * dy + q[2, 2] * dz * dz
+                     + 2 * (q[0, 1] * dx * dy + q[0, 2] * dx * dz + q[1, 2] * dy * dz))
+                B = q[0, 3] * dx + q[1, 3] * dy + q[2, 3] * dz
+                C = q[3, 3]
+                if ell[m]:
+                    disc = B * B - A * C
+                    if disc >= 0 and B < 0 and C / (-B + np.sqrt(disc)) < limit:
+                        vis = False
+                        break
+                else:
+                    pl = planes[n, m]
+                    so0, so1 = pl[0, 3], pl[1, 3]
+                    sd0 = pl[0, 0] * dx + pl[0, 1] * dy + pl[0, 2] * dz
+                    sd1 = pl[1, 0] * dx + pl[1, 1] * dy + pl[1, 2] * dz
+                    if qd.entry_scalar(A, B, C, so0, sd0, so1, sd1) < limit:
+                        vis = False
+                        break
+            visible[n, p] = vis
     return visible

@@ -19,6 +19,7 @@ stacks of matrices (leading axes broadcast), so a whole particle set moves at on
 from __future__ import annotations
 
 import numpy as np
+from numba import njit, vectorize
 
 
 class GeometryError(ValueError):
@@ -87,7 +88,7 @@ def in_slab(planes, X, tol: float = 0.0) -> np.ndarray:
     return (s >= -tol).all(-1)
 
 
-def ray_entry(Q, planes, origin, direction, eps: float = 1e-12) -> np.ndarray:
+def ray_entry(Q, planes, origin, direction) -> np.ndarray:
     """Where rays ``origin + t direction`` (t >= 0) first enter the truncated solid
     ``{X^T Q X <= 0} and slab``; ``inf`` where they miss it. Broadcasts over leading axes:
     ``Q`` (..., 4, 4), ``planes`` (..., 2, 4) or None, ``origin`` and ``direction`` (..., 3).
@@ -111,57 +112,71 @@ def ray_entry(Q, planes, origin, direction, eps: float = 1e-12) -> np.ndarray:
         P = np.asarray(planes, float)
         so = np.einsum("...ki,...i->...k", P, oh)
         sd = np.einsum("...ki,...i->...k", P, dh)
-    return entry_from_coefficients(A, B, C, so, sd, eps)
+    return entry_from_coefficients(A, B, C, so, sd)
 
 
-def entry_from_coefficients(A, B, C, so=None, sd=None, eps: float = 1e-12) -> np.ndarray:
-    """:func:`ray_entry` from the ray's coefficients: the quadric along the ray is
-    ``A t^2 + 2 B t + C`` and the slab's planes ``so + t sd`` (..., 2) (None: no slab)."""
-    A, B, C = np.broadcast_arrays(A, B, C)
-    lo = np.zeros(A.shape)
-    hi = np.full(A.shape, np.inf)
-    if so is not None:
-        so, sd = np.broadcast_arrays(so, sd)
-        so, sd = np.broadcast_to(so, A.shape + (2,)), np.broadcast_to(sd, A.shape + (2,))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = -so / sd
-        for k in range(2):  # so + t sd >= 0
-            up = sd[..., k] > eps
-            dn = sd[..., k] < -eps
-            flat = ~(up | dn)
-            lo = np.where(up, np.maximum(lo, t[..., k]), lo)
-            hi = np.where(dn, np.minimum(hi, t[..., k]), hi)
-            hi = np.where(flat & (so[..., k] < 0), -np.inf, hi)
-    scale = np.maximum(np.abs(A), np.maximum(np.abs(B), np.abs(C))) + 1e-300
+@njit(cache=True)
+def entry_scalar(A, B, C, so0, sd0, so1, sd1, eps=1e-12):
+    """One ray's entry (see :func:`ray_entry`) from its coefficients: the quadric along the
+    ray is ``A t^2 + 2 B t + C``, the slab's planes ``so_k + t sd_k`` (NaN ``so0``: no slab).
+    Compiled (numba): the occlusion test calls it for every sample and solid."""
+    lo, hi = 0.0, np.inf
+    if not np.isnan(so0):
+        for so, sd in ((so0, sd0), (so1, sd1)):  # so + t sd >= 0
+            if sd > eps:
+                lo = max(lo, -so / sd)
+            elif sd < -eps:
+                hi = min(hi, -so / sd)
+            elif so < 0:
+                return np.inf
+    if lo > hi:
+        return np.inf
+    scale = max(abs(A), abs(B), abs(C)) + 1e-300
     a, b, c = A / scale, B / scale, C / scale
-    disc = b * b - a * c
-    sq = np.sqrt(np.maximum(disc, 0.0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # numerically stable roots of a t^2 + 2 b t + c
-        qq = -(b + np.copysign(sq, b))
-        r1, r2 = qq / a, c / qq
-    rmin, rmax = np.minimum(r1, r2), np.maximum(r1, r2)
-    big = np.abs(a) > 1e-12
-    real = disc >= 0
-    out = np.full(A.shape, np.inf)
+    best = np.inf
+    if abs(a) > 1e-12:
+        disc = b * b - a * c
+        if disc >= 0:
+            sq = np.sqrt(disc)
+            qq = -(b + (sq if b >= 0 else -sq))
+            r1 = qq / a
+            r2 = c / qq if qq != 0 else r1
+            rmin, rmax = min(r1, r2), max(r1, r2)
+            if a > 0:  # between the roots
+                l, h = max(lo, rmin), min(hi, rmax)
+                if l <= h:
+                    best = l
+            else:  # outside the roots
+                if lo <= min(hi, rmin):
+                    best = lo
+                else:
+                    l = max(lo, rmax)
+                    if l <= hi:
+                        best = l
+        elif a < 0:  # inside everywhere along the line
+            best = lo
+    elif b > 0:  # 2 b t + c <= 0: t <= -c / 2b
+        if lo <= min(hi, -c / (2 * b)):
+            best = lo
+    elif b < 0:  # t >= -c / 2b
+        l = max(lo, -c / (2 * b))
+        if l <= hi:
+            best = l
+    elif c <= 0:
+        best = lo
+    return best
 
-    def take(mask, l1, h1):
-        nonlocal out
-        l, h = np.maximum(lo, l1), np.minimum(hi, h1)
-        ok = mask & (l <= h)
-        out = np.where(ok, np.minimum(out, l), out)
 
-    # A > 0: between the roots
-    take(big & (a > 0) & real, rmin, rmax)
-    # A < 0: outside the roots, or everywhere without real roots
-    take(big & (a < 0) & real, -np.inf, rmin)
-    take(big & (a < 0) & real, rmax, np.inf)
-    take(big & (a < 0) & ~real, -np.inf, np.inf)
-    # A ~ 0: 2 b t + c <= 0
-    lin = ~big
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t0 = -c / (2 * b)
-    take(lin & (b > 0), -np.inf, t0)
-    take(lin & (b < 0), t0, np.inf)
-    take(lin & (b == 0) & (c <= 0), -np.inf, np.inf)
-    return out
+_entry_ufunc = vectorize(["float64(float64, float64, float64, float64, float64, float64, float64)"],
+                         cache=True)(lambda A, B, C, so0, sd0, so1, sd1: entry_scalar(A, B, C, so0, sd0, so1, sd1))
+
+
+def entry_from_coefficients(A, B, C, so=None, sd=None) -> np.ndarray:
+    """:func:`ray_entry` from the rays' coefficients (arrays; ``so``, ``sd`` (..., 2) or None):
+    :func:`entry_scalar` element-wise."""
+    A, B, C = (np.asarray(v, float) for v in (A, B, C))
+    if so is None:
+        nan = np.full(np.broadcast(A, B, C).shape, np.nan)
+        return _entry_ufunc(A, B, C, nan, nan, nan, nan)
+    so, sd = np.asarray(so, float), np.asarray(sd, float)
+    return _entry_ufunc(A, B, C, so[..., 0], sd[..., 0], so[..., 1], sd[..., 1])
