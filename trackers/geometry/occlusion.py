@@ -1,0 +1,99 @@
+"""Self-occlusion of contour samples among truncated solids (report section 3.1.1.5).
+
+A sample is visible when no other solid lies on its viewing ray in front of it: the ray
+from the camera centre (the origin of the camera frame) through the sample enters every
+other solid later than the sample, or never (:func:`trackers.geometry.quadric.ray_entry`).
+"In front" allows :data:`OCCLUSION_REL_TOL` of the depth, far below a pixel, so that a
+sphere and the cone tangent to it do not hide each other's outline where they meet. To save
+work, a sample is tested only against solids whose conservative 2D box contains it (the
+report's bounding-box pre-test), boxes made from bounding spheres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from . import quadric as qd
+
+#: A sample is occluded when another solid's entry along its ray is nearer by this fraction.
+OCCLUSION_REL_TOL = 1e-4
+
+
+def conservative_boxes(centre, bound):
+    """2D boxes (N, M, 4) ``[x0, y0, x1, y1]`` in normalised coordinates that contain the
+    image of each bounding sphere (centre (N, M, 3) in the camera frame, radius (M,)):
+    for ``|P - c| <= r`` and ``c_z > r``, ``|P_x/P_z - c_x/c_z| <= r (c_z + |c_x|) / ((c_z - r) c_z)``.
+    Spheres reaching behind the camera get an unbounded box."""
+    cz = centre[..., 2]
+    r = bound[None, :]
+    front = cz > r
+    with np.errstate(divide="ignore", invalid="ignore"):
+        hx = np.where(front, r * (cz + np.abs(centre[..., 0])) / ((cz - r) * cz), np.inf)
+        hy = np.where(front, r * (cz + np.abs(centre[..., 1])) / ((cz - r) * cz), np.inf)
+        cx, cy = centre[..., 0] / cz, centre[..., 1] / cz
+    cx, cy = np.where(front, cx, 0.0), np.where(front, cy, 0.0)
+    return np.stack([cx - hx, cy - hy, cx + hx, cy + hy], -1)
+
+
+def visibility(Q, planes, centre, bound, X, valid, owner, ellipsoidal=None) -> np.ndarray:
+    """(N, P) whether each valid sample is unoccluded by every other solid (step 4).
+
+    ``Q`` (N, M, 4, 4) and ``planes`` (N, M, 2, 4) or None: the truncated solids in the camera
+    frame; ``centre`` (N, M, 3) and ``bound`` (M,): their bounding spheres (pre-tests: the 2D
+    box, and the sphere's near side in front of the sample); ``X`` (N, P, 3): the samples in
+    the camera frame; ``owner`` (P,): the solid each sample belongs to (never tested against
+    itself). ``ellipsoidal`` (M,) bool marks untruncated ellipsoids and spheres, tested by the
+    closed form: with the camera outside (``C > 0``) and ``A > 0`` the ray meets such a
+    solid in front of the sample exactly when ``B < 0``, ``B^2 >= A C`` and the near root
+    ``C / (-B + sqrt(B^2 - A C))`` is below ``1 - tol``; the others by
+    :func:`trackers.geometry.quadric.entry_scalar`. A sample's tests stop at its first
+    occluder. Compiled with numba; the loops are over poses, samples and solids."""
+    N, M = Q.shape[:2]
+    ell = np.zeros(M, bool) if ellipsoidal is None else np.asarray(ellipsoidal, bool)
+    box = conservative_boxes(centre, bound)  # (N, M, 4)
+    near = centre[..., 2] - np.asarray(bound, float)[None, :]  # (N, M)
+    P = np.full((N, M, 2, 4), np.nan) if planes is None else np.ascontiguousarray(planes, float)
+    return _visibility_kernel(np.ascontiguousarray(Q, float), P, np.ascontiguousarray(box), np.ascontiguousarray(near),
+                              ell, np.ascontiguousarray(X, float), np.ascontiguousarray(valid, bool),
+                              np.ascontiguousarray(owner, np.int64), 1.0 - OCCLUSION_REL_TOL)
+
+
+@njit(cache=True)
+def _visibility_kernel(Q, planes, box, near, ell, X, valid, owner, limit):
+    N, P = valid.shape
+    M = Q.shape[1]
+    visible = np.zeros((N, P), np.bool_)
+    for n in range(N):
+        for p in range(P):
+            if not valid[n, p]:
+                continue
+            dx, dy, dz = X[n, p, 0], X[n, p, 1], X[n, p, 2]
+            x, y = dx / dz, dy / dz
+            vis = True
+            for m in range(M):
+                if m == owner[p] or dz <= near[n, m]:
+                    continue
+                b = box[n, m]
+                if x < b[0] or x > b[2] or y < b[1] or y > b[3]:
+                    continue
+                q = Q[n, m]
+                A = (q[0, 0] * dx * dx + q[1, 1] * dy * dy + q[2, 2] * dz * dz
+                     + 2 * (q[0, 1] * dx * dy + q[0, 2] * dx * dz + q[1, 2] * dy * dz))
+                B = q[0, 3] * dx + q[1, 3] * dy + q[2, 3] * dz
+                C = q[3, 3]
+                if ell[m]:
+                    disc = B * B - A * C
+                    if disc >= 0 and B < 0 and C / (-B + np.sqrt(disc)) < limit:
+                        vis = False
+                        break
+                else:
+                    pl = planes[n, m]
+                    so0, so1 = pl[0, 3], pl[1, 3]
+                    sd0 = pl[0, 0] * dx + pl[0, 1] * dy + pl[0, 2] * dz
+                    sd1 = pl[1, 0] * dx + pl[1, 1] * dy + pl[1, 2] * dz
+                    if qd.entry_scalar(A, B, C, so0, sd0, so1, sd1) < limit:
+                        vis = False
+                        break
+            visible[n, p] = vis
+    return visible
