@@ -1,0 +1,242 @@
+"""trackers.filters against the closed form: the exact Gaussian posterior of a linear-Gaussian
+problem, computed by conditioning the joint Gaussian of all states and observations."""
+
+import numpy as np
+import pytest
+
+from trackers.filters import particle as pf
+from trackers.filters.consistency import chi2_bounds, nees, nis
+from trackers.filters.covariance import FilterError, guard
+from trackers.filters.kalman import Gaussian, ekf_predict, ekf_update, kf_predict, kf_update
+from trackers.filters.ukf import julier_weights, merwe_weights, sigma_points, ukf_predict, ukf_update
+
+
+def _problem(rng, n=4, m=2, steps=6):
+    """A random stable linear-Gaussian system and one simulated run."""
+    A = np.eye(n) + 0.1 * rng.normal(size=(n, n))
+    H = rng.normal(size=(m, n))
+    Qh = rng.normal(size=(n, n)) * 0.1
+    Q = Qh @ Qh.T + 0.01 * np.eye(n)
+    Rh = rng.normal(size=(m, m)) * 0.2
+    R = Rh @ Rh.T + 0.05 * np.eye(m)
+    x0, P0 = rng.normal(size=n), np.eye(n) * 0.5
+    x = rng.multivariate_normal(x0, P0)
+    zs = []
+    for _ in range(steps):
+        x = A @ x + rng.multivariate_normal(np.zeros(n), Q)
+        zs.append(H @ x + rng.multivariate_normal(np.zeros(m), R))
+    return A, H, Q, R, x0, P0, np.array(zs)
+
+
+def _exact_posterior(A, H, Q, R, x0, P0, zs):
+    """p(x_k | z_1..k) of the last state by conditioning the joint Gaussian of
+    (x_0..x_k, z_1..z_k): the closed form the Kalman filter must reproduce."""
+    n, k = len(x0), len(zs)
+    # states x_1..x_k as a linear map of (x_0, q_1..q_k): x_j = A^j x_0 + sum_i A^(j-i) q_i
+    mean_x = np.zeros((k, n))
+    blocks = []
+    for j in range(1, k + 1):
+        row = [np.linalg.matrix_power(A, j)] + [np.linalg.matrix_power(A, j - i) if i <= j else np.zeros((n, n))
+                                               for i in range(1, k + 1)]
+        blocks.append(np.hstack(row))
+        mean_x[j - 1] = np.linalg.matrix_power(A, j) @ x0
+    T = np.vstack(blocks)
+    base = np.zeros(((k + 1) * n, (k + 1) * n))
+    base[:n, :n] = P0
+    for i in range(k):
+        base[(i + 1) * n:(i + 2) * n, (i + 1) * n:(i + 2) * n] = Q
+    Cx = T @ base @ T.T
+    Hb = np.kron(np.eye(k), H)
+    Cz = Hb @ Cx @ Hb.T + np.kron(np.eye(k), R)
+    Cxz = Cx @ Hb.T
+    mx, mz = mean_x.ravel(), Hb @ mean_x.ravel()
+    G = Cxz @ np.linalg.inv(Cz)
+    post_m = mx + G @ (zs.ravel() - mz)
+    post_C = Cx - G @ Cxz.T
+    return post_m[-n:], post_C[-n:, -n:]
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_kf_ekf_and_ukf_reproduce_the_closed_form_posterior(seed):
+    """On a linear-Gaussian problem all three filters give the exact posterior to 1e-10:
+    the KF by construction, the EKF because its linearisation is exact, the UKF because the
+    unscented transform is exact for linear maps (both sigma-point families)."""
+    A, H, Q, R, x0, P0, zs = _problem(np.random.default_rng(seed))
+    m_ref, P_ref = _exact_posterior(A, H, Q, R, x0, P0, zs)
+    n = len(x0)
+    runs = {"kf": Gaussian(x0, P0), "kf_3.91": Gaussian(x0, P0), "ekf": Gaussian(x0, P0),
+            "ukf_julier": Gaussian(x0, P0), "ukf_merwe": Gaussian(x0, P0)}
+    wj, wm = julier_weights(n, 3 - n + 0.5), merwe_weights(n, alpha=0.5)
+    for z in zs:
+        g = kf_predict(runs["kf"], A, Q)
+        runs["kf"] = kf_update(g, z, H, R)[0]
+        g = kf_predict(runs["kf_3.91"], A, Q)
+        runs["kf_3.91"] = kf_update(g, z, H, R, joseph=False)[0]
+        g = ekf_predict(runs["ekf"], lambda x: A @ x, lambda x: A, Q)
+        runs["ekf"] = ekf_update(g, z, lambda x: H @ x, lambda x: H, R)[0]
+        for key, w in (("ukf_julier", wj), ("ukf_merwe", wm)):
+            g, _ = ukf_predict(runs[key], lambda X: X @ A.T, Q, w)
+            runs[key] = ukf_update(g, z, lambda X: X @ H.T, R, w)[0]
+    for key, g in runs.items():
+        assert np.abs(g.mean - m_ref).max() < 1e-10, key
+        assert np.abs(g.cov - P_ref).max() < 1e-10, key
+
+
+def test_particle_filter_agrees_with_the_kalman_filter_within_monte_carlo_error():
+    """SIR with each resampling scheme on a 2-D linear-Gaussian problem: the weighted mean is
+    within 5 standard errors (posterior sd / sqrt(ESS), with ESS the smallest seen) of the
+    Kalman mean at every step, and the weighted covariance within 15 %."""
+    rng = np.random.default_rng(1)
+    A, H, Q, R, x0, P0, zs = _problem(rng, n=2, m=1, steps=8)
+    for scheme in pf.RESAMPLERS:
+        prng = np.random.default_rng(2)
+        N = 20000
+        parts = prng.multivariate_normal(x0, P0, N)
+        logw = np.full(N, -np.log(N))
+        g = Gaussian(x0, P0)
+        Ri = np.linalg.inv(R)
+        for z in zs:
+            parts, logw, _ = pf.sir_step(
+                parts, logw, lambda p, r: p @ A.T + r.multivariate_normal(np.zeros(2), Q, len(p)),
+                lambda p: -0.5 * np.einsum("ni,ij,nj->n", z - p @ H.T, Ri, z - p @ H.T), prng, resample=scheme)
+            g = kf_update(kf_predict(g, A, Q), z, H, R)[0]
+            mean, cov = pf.weighted_mean_cov(parts, logw)
+            se = np.sqrt(np.diag(g.cov) / (0.3 * N))
+            assert (np.abs(mean - g.mean) < 5 * se).all(), scheme
+            assert np.abs(np.diag(cov) / np.diag(g.cov) - 1).max() < 0.15, scheme
+
+
+def _track_runs(q_scale, runs=100, steps=100):
+    """NEES and NIS of the KF over seeded runs of a constant-velocity target; the filter
+    assumes process noise ``q_scale`` times the true one."""
+    dt = 0.1
+    A = np.array([[1, dt], [0, 1.0]])
+    Q = 0.5 * np.array([[dt ** 3 / 3, dt ** 2 / 2], [dt ** 2 / 2, dt]])
+    H = np.array([[1.0, 0]])
+    R = np.array([[0.04]])
+    E, V = np.zeros((runs, steps)), np.zeros((runs, steps))
+    for r in range(runs):
+        rng = np.random.default_rng(1000 + r)
+        x = np.array([0.0, 1.0])
+        g = Gaussian(np.array([0.0, 1.0]), np.diag([0.01, 0.01]))
+        x = rng.multivariate_normal(g.mean, g.cov)
+        for k in range(steps):
+            x = A @ x + rng.multivariate_normal(np.zeros(2), Q)
+            z = H @ x + rng.normal(0, 0.2, 1)
+            g, inn = kf_update(kf_predict(g, A, q_scale * Q), z, H, R)
+            E[r, k] = nees(x - g.mean, g.cov)
+            V[r, k] = nis(inn.v, inn.S)
+    return E.mean(0), V.mean(0)
+
+
+def test_nees_and_nis_stay_inside_the_chi_square_bounds_and_a_mistuned_filter_fails():
+    """Averaged over 100 seeded runs, NEES (2 dof) and NIS (1 dof) lie inside the 95 %
+    bounds on at least 93 % of 100 steps (95 % expected; neighbouring steps share their runs,
+    so the share varies by a few per cent with the seeds); with the process noise underestimated 100-fold
+    the filter is overconfident and fails the same test."""
+    lo2, hi2 = chi2_bounds(2, 100)
+    lo1, hi1 = chi2_bounds(1, 100)
+    e, v = _track_runs(1.0)
+    assert ((e > lo2) & (e < hi2)).mean() >= 0.93
+    assert ((v > lo1) & (v < hi1)).mean() >= 0.93
+    e, v = _track_runs(0.01)
+    assert ((e > lo2) & (e < hi2)).mean() < 0.5
+
+
+def test_degenerate_covariances_and_extreme_likelihoods_give_finite_results_or_clear_errors():
+    # a singular (rank-1) covariance is repaired, not passed on
+    P = np.outer([1.0, 2.0], [1.0, 2.0])
+    G = guard(P)
+    assert np.all(np.isfinite(G)) and np.linalg.eigvalsh(G).min() > 0
+    g = Gaussian(np.zeros(2), P)
+    x = sigma_points(g, julier_weights(2, 1.0))
+    assert np.isfinite(x).all()
+    g2, _ = ukf_update(ukf_predict(g, lambda X: X, np.zeros((2, 2)), julier_weights(2, 1.0))[0], np.array([1.0]),
+                       lambda X: X[..., :1], np.array([[1e-12]]), julier_weights(2, 1.0))
+    assert np.isfinite(g2.mean).all() and np.isfinite(g2.cov).all()
+    # NaN in the input is a clear error, never a silent NaN
+    with pytest.raises(FilterError, match="kf_update: non-finite"):
+        kf_update(Gaussian(np.zeros(2), np.eye(2)), np.array([np.nan]), np.ones((1, 2)), np.eye(1))
+    # log-likelihoods of -1000 for every particle: finite, uniform weights
+    lw = pf.normalise_log_weights(np.full(10, -1000.0))
+    assert np.allclose(np.exp(lw), 0.1)
+    lw = pf.normalise_log_weights(np.array([-1000.0, -1001.0, -np.inf]))
+    assert np.isfinite(lw[:2]).all() and np.exp(lw).sum() == pytest.approx(1.0)
+    with pytest.raises(FilterError, match="zero likelihood"):
+        pf.normalise_log_weights(np.full(3, -np.inf))
+
+
+def test_resamplers_keep_the_weights_in_expectation():
+    """Each scheme draws particle i about N w_i times: systematic within one copy of N w_i,
+    stratified within two (a particle's weight spans at most two strata more than its
+    share), residual at least floor(N w_i) times (its deterministic part) and multinomial
+    within 5 binomial sd."""
+    rng = np.random.default_rng(0)
+    w = rng.random(50) ** 3
+    w /= w.sum()
+    N = len(w)
+    for name, fn in pf.RESAMPLERS.items():
+        counts = np.bincount(fn(w, np.random.default_rng(3)), minlength=N)
+        assert counts.sum() == N
+        if name in ("multinomial", "residual"):
+            assert (np.abs(counts - N * w) <= 5 * np.sqrt(N * w * (1 - w)) + 1).all(), name
+            if name == "residual":
+                assert (counts >= np.floor(N * w)).all()
+        else:
+            assert (np.abs(counts - N * w) < (2 if name == "stratified" else 1) + 1e-9).all(), name
+
+
+def test_annealing_finds_the_main_peak_of_a_two_peaked_likelihood():
+    """A narrow main peak at 3 (sd 2 cm, 94 % of the posterior mass) and a broad lesser one at
+    -2, 500 particles spread over [-4, 4]: after 5 annealing layers most of the weight sits
+    on the main peak carried by many distinct particles (ESS ~50); one plain weighting
+    (a single layer, beta = 1) hits the peak with a handful (ESS ~5)."""
+    def loglik(x):
+        a = -0.5 * ((x[:, 0] - 3.0) / 0.02) ** 2
+        b = -0.5 * ((x[:, 0] + 2.0) / 0.5) ** 2 - 6.0
+        return np.logaddexp(a, b)
+
+    start = np.random.default_rng(0).uniform(-4, 4, (500, 1))
+    out = {}
+    for layers, betas, noise in ((5, [0.01, 0.03, 0.1, 0.3, 1.0], [0.3, 0.15, 0.07, 0.03, 0.0]), (1, [1.0], [0.0])):
+        x, lw = pf.annealed_step(start, lambda p, r: p, loglik, np.random.default_rng(10), betas=betas,
+                                 noise_scales=noise)
+        w = np.exp(lw)
+        out[layers] = (w[np.abs(x[:, 0] - 3) < 0.06].sum(), 1 / (w ** 2).sum())
+    assert out[5][0] > 0.9 and out[5][1] > 3 * out[1][1]
+    with pytest.raises(ValueError, match="increase and end at 1"):
+        pf.annealed_step(start, lambda p, r: p, loglik, np.random.default_rng(0), betas=[0.5, 0.2], noise_scales=[0.1, 0.1])
+
+
+def test_the_ukf_matches_filterpy_on_a_nonlinear_problem():
+    """Range and bearing of a target moving on a curve (nonlinear h), 20 steps: our UKF with
+    scaled sigma points, fresh points drawn from the predicted Gaussian for the update (as
+    FilterPy does), equals FilterPy's UnscentedKalmanFilter, an independent implementation
+    of the same algorithm, to 1e-9 (FilterPy is a test dependency only)."""
+    fp = pytest.importorskip("filterpy.kalman")
+    dt = 0.1
+
+    def fx(x, dt_=dt):
+        return np.array([x[0] + dt_ * x[2], x[1] + dt_ * x[3], x[2] * np.cos(0.1) - x[3] * np.sin(0.1),
+                         x[2] * np.sin(0.1) + x[3] * np.cos(0.1)])
+
+    def hx(x):
+        return np.array([np.hypot(x[0], x[1]), np.arctan2(x[1], x[0])])
+
+    Q, R = np.eye(4) * 1e-3, np.diag([0.01, 1e-4])
+    pts = fp.MerweScaledSigmaPoints(4, alpha=0.3, beta=2.0, kappa=0.0)
+    ref = fp.UnscentedKalmanFilter(dim_x=4, dim_z=2, dt=dt, hx=hx, fx=fx, points=pts)
+    ref.x, ref.P, ref.Q, ref.R = np.array([5.0, 1.0, 0.2, 0.5]), np.eye(4) * 0.1, Q, R
+    w = merwe_weights(4, alpha=0.3, beta=2.0, kappa=0.0)
+    g = Gaussian(ref.x.copy(), ref.P.copy())
+    rng = np.random.default_rng(0)
+    x = ref.x.copy()
+    for _ in range(20):
+        x = fx(x)
+        z = hx(x) + rng.normal(0, [0.1, 0.01])
+        ref.predict()
+        ref.update(z)
+        g, X = ukf_predict(g, lambda S: np.stack([fx(s) for s in S.reshape(-1, 4)]).reshape(S.shape), Q, w)
+        g, _ = ukf_update(g, z, lambda S: np.stack([hx(s) for s in S.reshape(-1, 4)]).reshape(S.shape[:-1] + (2,)),
+                          R, w)
+        assert np.abs(g.mean - ref.x).max() < 1e-9 and np.abs(g.cov - ref.P).max() < 1e-9
