@@ -128,6 +128,33 @@ def cmd_validate_projection(a):
                          log=lambda s: print(s, file=sys.stderr)))
 
 
+def cmd_track(a):
+    from .evaluate import track
+
+    print(track(a.tracker, a.sequence, a.output, init=a.init, progress=Progress(f"track {a.tracker}")))
+
+
+def cmd_score(a):
+    import json
+
+    from .evaluate import compare, score
+
+    s = score(a.results, a.output)
+    for k, v in s.items():
+        if k not in ("sequence",):
+            print(f"{k:28s} {v}")
+    if a.baseline:
+        base = json.loads(Path(a.baseline).read_text())
+        base = base.get("summary", base)
+        tol = json.loads(a.tolerances) if a.tolerances else None
+        worse = compare(s, base, tol)
+        for w in worse:
+            print(f"regression: {w}", file=sys.stderr)
+        if worse:
+            raise _Fail(f"{a.results}: {len(worse)} metric(s) worse than the baseline {a.baseline}")
+        print(f"no regression against {a.baseline}")
+
+
 class _Fail(Exception):
     pass
 
@@ -185,6 +212,19 @@ def main(argv=None):
     vp.add_argument("--worst", type=int, default=3, help="overlays of this many worst views (default 3)")
     vp.add_argument("--every", type=int, default=1, help="check every K-th frame (default 1)")
     vp.set_defaults(fn=cmd_validate_projection)
+    tr = sub.add_parser("track", help="run a tracker over a sequence (it sees frames, calibration and the declared init)")
+    tr.add_argument("tracker", help="registered tracker name (ukf-rigid-hand)")
+    tr.add_argument("sequence")
+    tr.add_argument("-o", "--output", required=True, help="results JSON to write")
+    tr.add_argument("--init", default="first-frame-truth", choices=("first-frame-truth", "none"),
+                    help="what the tracker is given at the first frame (default: the true first pose)")
+    tr.set_defaults(fn=cmd_track)
+    sc = sub.add_parser("score", help="score a tracker's results against the ground truth (and a baseline)")
+    sc.add_argument("results")
+    sc.add_argument("-o", "--output", help="folder for scores.json and errors.png (default: RESULTS without .json)")
+    sc.add_argument("--baseline", help="a stored scores.json: exit non-zero when a metric got worse")
+    sc.add_argument("--tolerances", help='JSON of per-metric tolerances, e.g. \'{"palm_error_mean_mm": [1, 3.0]}\'')
+    sc.set_defaults(fn=cmd_score)
     a = p.parse_args(argv)
 
     from trackers.geometry.quadric import GeometryError

@@ -182,6 +182,16 @@ SCHEMA = {
                           "(hand frame: x to the fingers, y to the thumb, z out of the back)", -360, 360, random=True),
         "posture": F("enum", "relaxed", "joint angles to start from: open, relaxed or fist", choices=("open", "relaxed", "fist")),
         "joints_deg": F("mapping", {}, "joint angles (degrees) that replace the posture's, by joint name"),
+        "motion": F("section", fields={
+            "type": F("enum", "none", "hand motion without a grasp: none, or rigid (the palm moves in 6 DOF about its start "
+                      "pose by sinusoids, the digits hold their posture; sim/motion/rigid.py)", choices=("none", "rigid")),
+            "translation_m": _vec(3, [0.05, 0.04, 0.03], "rigid: translation amplitudes along the world x, y, z, m", 0, 1,
+                                  random=True),
+            "rotation_deg": _vec(3, [20.0, 25.0, 15.0], "rigid: rotation amplitudes about the hand's x, y, z, degrees", 0,
+                                 90, random=True),
+            "period_s": F("float", 4.0, "rigid: period of the x component (the others run at 1.31 and 0.77 times its "
+                          "rate), s", 0.2, 600, random=True),
+        }),
         "grasp": F("section", fields={
             "type": F("enum", "none", "grasp program: none (the hand holds its pose), cylindrical, spherical or pinch",
                       choices=("none", "cylindrical", "spherical", "pinch")),
@@ -500,6 +510,11 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
             fail("subject.model", str(e))
     if subj["type"] != "humanoid" and subj["motions"]:
         fail("subject.motions", "motions need a subject of type humanoid")
+    if subj["motion"]["type"] != "none":
+        if subj["type"] != "hand":
+            fail("subject.motion.type", "a hand motion needs a subject of type hand")
+        if subj["grasp"]["type"] != "none":
+            fail("subject.motion.type", "a hand either grasps (subject.grasp) or moves rigidly, not both")
     g = subj["grasp"]
     if g["type"] != "none":
         from .motion.grasp import GRASPS

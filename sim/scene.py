@@ -48,6 +48,7 @@ from .humanoid.mjcf import CYLINDERS, SKIN_PARTS, capsule_segments, humanoid_mjs
 from .humanoid.motions import MotionSequence, Segment
 from .humanoid.spec import person_body
 from .motion.grasp import plan
+from .motion.rigid import RigidMotion
 from .scenario import Scenario, ScenarioError
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
@@ -191,7 +192,7 @@ class HandState:
     mocap_id: int  # the palm's drive target
     palm_body: int
     sensor_site_ids: np.ndarray  # (8,) sites of the tracker sensors, SENSOR_NAMES order
-    program: object = None  # sim.motion.grasp.GraspProgram driving the hand, or None
+    program: object = None  # what drives the hand: sim.motion.grasp.GraspProgram or sim.motion.rigid.RigidMotion
     grasp_object_body: int = -1
     digit_bodies: dict = field(default_factory=dict)  # digit (and "palm") -> body ids
 
@@ -589,6 +590,12 @@ def build_scene(scn: Scenario) -> Scene:
         hand_state = HandState(hand, q0, qadr, act, model.body("hand/hand_target").mocapid[0],
                                model.body("hand/palm").id, sensor_ids)
         extras["hand"] = hand.summary() | {"nominal": load_spec().summary(), "initial_joints_rad": q0.tolist()}
+        mo = subj["motion"]
+        if mo["type"] == "rigid":
+            program = RigidMotion(np.array(subj["position_m"], float), euler_xyz_to_quat(subj["euler_deg"]),
+                                  np.array(mo["translation_m"]), np.radians(mo["rotation_deg"]), mo["period_s"], q0)
+            hand_state = dataclasses.replace(hand_state, program=program)
+            extras["hand_motion"] = program.summary()
         g = subj["grasp"]
         if g["type"] != "none":
             o = next(o for o in scn["objects"] if o["name"] == g["object"])

@@ -165,7 +165,7 @@ class GraspTrack:
 
     def __init__(self, scene: Scene):
         self.scene = scene
-        self.active = scene.hand is not None and scene.hand.program is not None
+        self.active = scene.hand is not None and scene.hand.grasp_object_body >= 0  # a grasp, not a rigid motion
         self.t, self.obj, self.palm, self.palm_q = [], [], [], []
 
     def record(self, data):

@@ -134,9 +134,12 @@ def sample_owner(model: QuadricHand) -> np.ndarray:
     return np.repeat(np.arange(len(per)), per)
 
 
-def hand_outline(model: QuadricHand, camera: CameraModel, angles_rad, world_from_hand) -> Outline:
+def hand_outline(model: QuadricHand, camera: CameraModel, angles_rad, world_from_hand,
+                 occlusion: bool = True) -> Outline:
     """Contour samples with normals, depths and visibility for N poses (module docstring).
-    ``angles_rad`` (N, 20) or (20,), ``world_from_hand`` (N, 4, 4) or (4, 4)."""
+    ``angles_rad`` (N, 20) or (20,), ``world_from_hand`` (N, 4, 4) or (4, 4).
+    ``occlusion=False`` skips the occlusion test (``visible`` is then ``valid``): for
+    sigma points whose samples are read at indices chosen on the mean pose."""
     bodies = model.body_poses(angles_rad, world_from_hand)  # (N, 16, 4, 4)
     cam_from_body = camera.cam_from_world @ bodies
     Q, planes, centre = model.placed(cam_from_body)
@@ -146,7 +149,7 @@ def hand_outline(model: QuadricHand, camera: CameraModel, angles_rad, world_from
         if pr.axis_m is not None else np.zeros((len(Q), 2, 3)) for pr in model.primitives], 1)
     X, n2, valid = contour_samples(model, Q, planes, centre, axis_cam)
     owner = sample_owner(model)
-    vis = visibility(Q, planes, centre, model.bound_m, X, valid, owner, model.ellipsoidal)
+    vis = visibility(Q, planes, centre, model.bound_m, X, valid, owner, model.ellipsoidal) if occlusion else valid
     with np.errstate(divide="ignore", invalid="ignore"):
         x = X[..., :2] / X[..., 2:3]
         uv = camera.to_pixels(x)

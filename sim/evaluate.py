@@ -1,0 +1,232 @@
+"""The scoring harness: run a tracker on a sequence, score its results against the ground
+truth, and compare scores with a stored baseline.
+
+Running (:func:`track`). The tracker (by registered name, :mod:`trackers.protocol`) gets the
+rig's calibrated cameras and, frame by frame, a :class:`TrackerFrame` holding the frame
+index, its time and the RGB images: nothing else of the sequence. A method that needs a
+manual initialisation gets the declared ``init`` (``--init first-frame-truth``: the true
+palm pose and joint angles of frame 0 and its time), and the results say so. The results
+file (JSON) holds per frame the estimate (or the reason it lost track), the tracker's own
+time for the step, and the run's settings.
+
+Scoring (:func:`score`): per frame
+- palm error: distance of the estimated palm origin from the true one, mm;
+- keypoint error: the 20 joint centres and tips of the estimated hand (its pose and
+  angles through the nominal hand's kinematics) against the true keypoints, mean, mm;
+- reprojection error: the same points projected by each camera, mean, px;
+- joint-angle error: RMS over the 20 angles, degrees;
+- NEES of the 6-D pose (position and the Euler-angle difference) where the tracker gave a
+  covariance, and the tracker's own NIS per degree of freedom where it gave one;
+summarised as means, the share of frames under 10 / 20 / 40 mm keypoint error, the frames
+reported lost, and the frames *missed lost* (keypoint error above :data:`LOST_MM` while
+the tracker claimed to track). Lost frames count as failures in the shares. A plot of the
+errors over time goes next to the scores.
+
+Regression (:func:`compare`): each metric of a new score against a baseline score, within
+a per-metric tolerance (:data:`DEFAULT_TOLERANCES`, in the metric's units); worse beyond
+it is a regression.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .dataset import DatasetError, Sequence
+
+LOST_MM = 40.0
+SHARES_MM = (10.0, 20.0, 40.0)
+#: metric -> (direction: +1 lower is better / -1 higher is better, tolerance)
+DEFAULT_TOLERANCES = {"palm_error_mean_mm": (1, 2.0), "keypoint_error_mean_mm": (1, 2.0),
+                      "reprojection_error_mean_px": (1, 1.0), "share_under_10mm": (-1, 0.05),
+                      "share_under_20mm": (-1, 0.05), "share_under_40mm": (-1, 0.02), "lost_frames": (1, 0),
+                      "missed_lost_frames": (1, 0)}
+
+
+@dataclass(frozen=True)
+class TrackerFrame:
+    """All a tracker is given per frame."""
+
+    index: int
+    time_s: float
+    images: dict  # camera name -> (H, W, 3) uint8, in the rig's camera order
+
+
+def _quat_to_matrix(q):
+    w, x, y, z = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def true_palm_pose(gt, i: int) -> np.ndarray:
+    W = np.eye(4)
+    W[:3, :3] = _quat_to_matrix(gt["hand_palm_quat_wxyz"][i])
+    W[:3, 3] = gt["hand_palm_pos_m"][i]
+    return W
+
+
+def track(tracker_name: str, sequence, out_path, init: str = "first-frame-truth", params: dict | None = None,
+          progress=None) -> Path:
+    """Run a registered tracker over a sequence; write its results JSON to ``out_path``."""
+    from trackers.protocol import Estimate, Lost, get_tracker
+
+    seq = Sequence(sequence)
+    gt = seq.groundtruth
+    if "hand_joints_rad" not in gt:
+        raise DatasetError(f"{sequence}: groundtruth.npz: no hand truth (the shipped trackers track hands)")
+    tracker = get_tracker(tracker_name, **(params or {}))
+    declared = None
+    if init == "first-frame-truth":
+        declared = {"world_from_hand": true_palm_pose(gt, 0), "joints_rad": gt["hand_joints_rad"][0].copy(),
+                    "time_s": float(gt["time_s"][0])}
+    elif init != "none":
+        raise ValueError(f"unknown init {init!r} (first-frame-truth or none)")
+    tracker.reset(list(seq.rig.cameras), declared)
+    frames = []
+    n = len(seq)
+    for i in range(1, n):
+        f = seq.frame(i)
+        tf = TrackerFrame(i, f.time_s, dict(f.images))
+        t0 = time.perf_counter()
+        r = tracker.step(tf)
+        dt = time.perf_counter() - t0
+        if isinstance(r, Lost):
+            frames.append({"frame": i, "lost": r.reason, "step_s": dt})
+        elif isinstance(r, Estimate):
+            frames.append({"frame": i, "world_from_hand": np.asarray(r.world_from_hand).tolist(),
+                           "joints_rad": np.asarray(r.joints_rad).tolist(), "step_s": dt,
+                           "pose_cov": None if r.pose_cov is None else np.asarray(r.pose_cov).tolist(),
+                           "nis": r.nis, "nis_dof": r.nis_dof, "info": r.info})
+        else:
+            raise TypeError(f"tracker {tracker_name} returned {type(r).__name__}, not an Estimate or Lost")
+        if progress:
+            progress(i, n - 1)
+    out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    doc = {"tracker": tracker_name, "params": getattr(tracker, "params", params or {}),
+           "sequence": str(Path(sequence).resolve()), "init": init,
+           "init_note": "the true palm pose and joint angles of frame 0 (a manual initialisation)" if declared else None,
+           "frames": frames}
+    out.write_text(json.dumps(doc, indent=1))
+    seq.close()
+    return out
+
+
+def _euler_err(Wa, Wb):
+    from scipy.spatial.transform import Rotation
+
+    a = Rotation.from_matrix(Wa[:3, :3]).as_euler("XYZ")
+    b = Rotation.from_matrix(Wb[:3, :3]).as_euler("XYZ")
+    return (a - b + np.pi) % (2 * np.pi) - np.pi
+
+
+def score(results_path, out_dir=None) -> dict:
+    """Metrics of a results file (module docstring); writes ``scores.json`` and
+    ``errors.png`` into ``out_dir`` (default: next to the results)."""
+    from trackers.hand.kinematics import POINT_NAMES, forward_kinematics
+    from trackers.hand.spec import load_spec
+
+    from .camera import Camera  # noqa: F401  (the rig's cameras project the points)
+
+    res = json.loads(Path(results_path).read_text())
+    seq = Sequence(res["sequence"])
+    gt = seq.groundtruth
+    names = list(gt["keypoint_names"])
+    kp_idx = [names.index(f"hand/{p}") for p in POINT_NAMES]
+    spec = load_spec()
+    rows = []
+    for fr in res["frames"]:
+        i = fr["frame"]
+        row = {"frame": i, "time_s": float(gt["time_s"][i]), "step_s": fr["step_s"], "lost": "lost" in fr}
+        if not row["lost"]:
+            W = np.array(fr["world_from_hand"])
+            q = np.array(fr["joints_rad"])
+            Wt = true_palm_pose(gt, i)
+            pts = forward_kinematics(spec, q, W)["points"]
+            true_pts = gt["keypoints_world_m"][i][kp_idx]
+            row["palm_error_mm"] = 1000 * float(np.linalg.norm(W[:3, 3] - Wt[:3, 3]))
+            row["keypoint_error_mm"] = 1000 * float(np.linalg.norm(pts - true_pts, axis=1).mean())
+            rep = []
+            for cam in seq.rig.cameras:
+                a, _ = cam.project(pts)
+                b, _ = cam.project(true_pts)
+                ok = np.isfinite(a).all(1) & np.isfinite(b).all(1)
+                rep.append(np.linalg.norm(a[ok] - b[ok], axis=1))
+            row["reprojection_error_px"] = float(np.concatenate(rep).mean())
+            row["joint_error_deg"] = float(np.degrees(np.sqrt(np.mean((q - gt["hand_joints_rad"][i]) ** 2))))
+            if fr.get("pose_cov") is not None:
+                from trackers.filters.consistency import nees
+
+                e = np.concatenate([W[:3, 3] - Wt[:3, 3], _euler_err(W, Wt)])
+                row["nees"] = float(nees(e, np.array(fr["pose_cov"])))
+            if fr.get("nis") is not None and fr.get("nis_dof"):
+                row["nis_per_dof"] = float(fr["nis"]) / float(fr["nis_dof"])
+        rows.append(row)
+    seq.close()
+    tracked = [r for r in rows if not r["lost"]]
+    n = len(rows)
+
+    def mean(key):
+        v = [r[key] for r in tracked if key in r]
+        return float(np.mean(v)) if v else None
+
+    kp = np.array([r["keypoint_error_mm"] if not r["lost"] else np.inf for r in rows])
+    summary = {"tracker": res["tracker"], "sequence": res["sequence"], "init": res["init"], "frames": n,
+               "palm_error_mean_mm": mean("palm_error_mm"), "keypoint_error_mean_mm": mean("keypoint_error_mm"),
+               "reprojection_error_mean_px": mean("reprojection_error_px"), "joint_error_mean_deg": mean("joint_error_deg"),
+               **{f"share_under_{int(t)}mm": float((kp < t).mean()) if n else None for t in SHARES_MM},
+               "lost_frames": int(sum(r["lost"] for r in rows)),
+               "missed_lost_frames": int(sum(1 for r in tracked if r["keypoint_error_mm"] > LOST_MM)),
+               "nees_mean": mean("nees"), "nis_per_dof_mean": mean("nis_per_dof"),
+               "step_time_mean_s": float(np.mean([r["step_s"] for r in rows])) if rows else None}
+    out = Path(out_dir) if out_dir else Path(results_path).with_suffix("")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scores.json").write_text(json.dumps({"summary": summary, "frames": rows}, indent=1))
+    _plot(rows, summary, out / "errors.png")
+    return summary
+
+
+def _plot(rows, summary, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    t = [r["time_s"] for r in rows if not r["lost"]]
+    for key, label in (("palm_error_mm", "palm"), ("keypoint_error_mm", "keypoints (mean)")):
+        ax[0].plot(t, [r[key] for r in rows if not r["lost"]], label=label)
+    lost = [r["time_s"] for r in rows if r["lost"]]
+    if lost:
+        ax[0].plot(lost, [0] * len(lost), "rx", label="lost")
+    ax[0].axhline(10, color="0.7", lw=0.8, ls="--")
+    ax[0].set_ylabel("3D error, mm")
+    ax[0].legend(loc="upper left")
+    ax[0].set_title(f"{summary['tracker']}: keypoint error mean {summary['keypoint_error_mean_mm'] or float('nan'):.1f} mm, "
+                    f"{summary['lost_frames']} lost")
+    ax[1].plot(t, [r["reprojection_error_px"] for r in rows if not r["lost"]])
+    ax[1].set_ylabel("reprojection, px")
+    ax[1].set_xlabel("time, s")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def compare(new: dict, baseline: dict, tolerances: dict | None = None) -> list[str]:
+    """Regressions of ``new`` against ``baseline`` (score summaries): one line per metric
+    that got worse by more than its tolerance."""
+    tol = dict(DEFAULT_TOLERANCES)
+    tol.update(tolerances or {})
+    worse = []
+    for key, (direction, t) in tol.items():
+        a, b = new.get(key), baseline.get(key)
+        if b is None:
+            continue
+        if a is None or direction * (a - b) > t:
+            worse.append(f"{key}: {a} against the baseline's {b} (tolerance {t})")
+    return worse

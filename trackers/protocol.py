@@ -1,0 +1,58 @@
+"""What a tracker is to the harness (ARCHITECTURE.md): ``reset(rig, init)`` then
+``step(frame) -> Estimate | Lost``, registered under a name.
+
+A tracker sees what a real stereo camera gives: a frame (``index``, ``time_s`` and
+``images``, camera name -> RGB array) and the rig's calibrated cameras (``K``, ``dist``,
+``world_from_cam``, ``size_px``). The only other input is the declared ``init`` of
+:meth:`reset`, which the harness fills from the sequence for methods that need a manual
+initialisation, and records that it did. Losing track is a result (:class:`Lost`), not an
+exception.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Estimate:
+    """A tracker's answer for one frame: the palm pose (world_from_hand, 4x4) and the 20
+    joint angles of the hand (JOINT_NAMES order); ``pose_cov`` (6, 6) over (x, y, z, theta_x,
+    theta_y, theta_z) where the method has one; ``nis`` and ``nis_dof`` of the frame's
+    measurement update where it has one; ``info`` for anything else."""
+
+    world_from_hand: np.ndarray
+    joints_rad: np.ndarray
+    pose_cov: np.ndarray | None = None
+    nis: float | None = None
+    nis_dof: int | None = None
+    info: dict = field(default_factory=dict)
+
+
+@dataclass
+class Lost:
+    reason: str
+
+
+TRACKERS: dict = {}
+
+
+def register(name: str):
+    """Class decorator: make the tracker available to ``grasp-testbed track NAME``."""
+    def deco(cls):
+        if name in TRACKERS:
+            raise ValueError(f"a tracker named {name!r} is already registered")
+        TRACKERS[name] = cls
+        cls.name = name
+        return cls
+    return deco
+
+
+def get_tracker(name: str, **params):
+    import trackers.hand.rigid_ukf  # noqa: F401  (registers the shipped trackers)
+
+    if name not in TRACKERS:
+        raise KeyError(f"unknown tracker {name!r} (known: {', '.join(sorted(TRACKERS))})")
+    return TRACKERS[name](**params)
