@@ -15,8 +15,8 @@ Scoring (:func:`score`): per frame
   angles through the nominal hand's kinematics) against the true keypoints, mean, mm;
 - reprojection error: the same points projected by each camera, mean, px;
 - joint-angle error: RMS over the 20 angles, degrees;
-- NEES of the 6-D pose (position and the Euler-angle difference) where the tracker gave a
-  covariance, and the tracker's own NIS per degree of freedom where it gave one;
+- NEES of the 6-D pose error (position, and the rotation vector of ``R_est^T R_true``)
+  where the tracker gave a covariance, and the tracker's own NIS per degree of freedom where it gave one;
 summarised as means, the share of frames under 10 / 20 / 40 mm keypoint error, the frames
 reported lost, and the frames *missed lost* (keypoint error above :data:`LOST_MM` while
 the tracker claimed to track). Lost frames count as failures in the shares. A plot of the
@@ -117,12 +117,11 @@ def track(tracker_name: str, sequence, out_path, init: str = "first-frame-truth"
     return out
 
 
-def _euler_err(Wa, Wb):
+def _rotation_error(W_est, W_true):
+    """Rotation vector of ``R_est^T R_true`` (the protocol's rotation error)."""
     from scipy.spatial.transform import Rotation
 
-    a = Rotation.from_matrix(Wa[:3, :3]).as_euler("XYZ")
-    b = Rotation.from_matrix(Wb[:3, :3]).as_euler("XYZ")
-    return (a - b + np.pi) % (2 * np.pi) - np.pi
+    return Rotation.from_matrix(W_est[:3, :3].T @ W_true[:3, :3]).as_rotvec()
 
 
 def score(results_path, out_dir=None) -> dict:
@@ -162,7 +161,7 @@ def score(results_path, out_dir=None) -> dict:
             if fr.get("pose_cov") is not None:
                 from trackers.filters.consistency import nees
 
-                e = np.concatenate([W[:3, 3] - Wt[:3, 3], _euler_err(W, Wt)])
+                e = np.concatenate([Wt[:3, 3] - W[:3, 3], _rotation_error(W, Wt)])
                 row["nees"] = float(nees(e, np.array(fr["pose_cov"])))
             if fr.get("nis") is not None and fr.get("nis_dof"):
                 row["nis_per_dof"] = float(fr["nis"]) / float(fr["nis_dof"])

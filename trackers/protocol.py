@@ -19,8 +19,9 @@ import numpy as np
 @dataclass
 class Estimate:
     """A tracker's answer for one frame: the palm pose (world_from_hand, 4x4) and the 20
-    joint angles of the hand (JOINT_NAMES order); ``pose_cov`` (6, 6) over (x, y, z, theta_x,
-    theta_y, theta_z) where the method has one; ``nis`` and ``nis_dof`` of the frame's
+    joint angles of the hand (JOINT_NAMES order); ``pose_cov`` (6, 6) where the method has one,
+    over the position error (m, world frame) and the rotation error as the rotation vector
+    of ``R_est^T R_true`` (rad, in the estimated hand frame); ``nis`` and ``nis_dof`` of the frame's
     measurement update where it has one; ``info`` for anything else."""
 
     world_from_hand: np.ndarray

@@ -2,15 +2,20 @@
 edge observation model of section 3.1.2.2, the digits held at their initial angles.
 
 State (3.136): ``[x, y, z, theta_x, theta_y, theta_z]`` (the palm's position in metres and
-intrinsic x-y-z Euler angles of world_from_hand), their rates and their accelerations: 18
-numbers. Dynamics: constant acceleration driven by white jerk, per coordinate the
+its rotation as intrinsic x-y-z Euler angles), their rates and their accelerations: 18
+numbers. The angles are taken relative to the initial orientation, ``R = R_0 Rx Ry Rz``, so
+they start at zero and stay far from the Euler angles' singularity at 90 degrees whatever
+way the hand faces (a hand pointing up, as in the report's experiment, is exactly there in
+world-frame angles). Dynamics: constant acceleration driven by white jerk, per coordinate the
 discretised block ``q [[dt^5/20, dt^4/8, dt^3/6], [dt^4/8, dt^3/3, dt^2/2], [dt^3/6, dt^2/2,
 dt]]`` with spectral densities ``q_translation`` (m^2/s^5) and ``q_rotation`` (rad^2/s^5).
 
 Observation, per camera and frame. The hand model (nominal spec, the init's digit angles)
 is projected at the predicted mean; of its visible outline samples at most
 ``max_points`` per camera are kept (evenly along the sample order); along each kept
-sample's normal :func:`trackers.observation.edges.search_edges` finds the strongest edge.
+sample's normal :func:`trackers.observation.edges.search_edges` finds the strongest edge
+within ``search_m`` (6 mm at the hand's depth, in pixels: 12 px at 1024x768 and 0.55 m;
+a fixed pixel range reaches the neighbouring finger's edges in smaller images).
 The measurement is its offset ``s`` along the normal; the model's prediction for a sigma
 point is ``n^T (x_i - x_mean)``, the same sample of the sigma point's projection relative to
 the mean's, along the mean's normal: the report's innovation ``n^T (e - x)``. The
@@ -39,19 +44,22 @@ from .outline import hand_outline
 N_POSE = 6
 
 
-def pose_matrix(pose6) -> np.ndarray:
-    """world_from_hand (..., 4, 4) of (..., 6) [x, y, z, theta_x, theta_y, theta_z]."""
+def pose_matrix(pose6, R0=None) -> np.ndarray:
+    """world_from_hand (..., 4, 4) of (..., 6) [x, y, z, theta_x, theta_y, theta_z], the angles
+    relative to the orientation ``R0`` (identity by default)."""
     p = np.asarray(pose6, float)
     W = np.zeros(p.shape[:-1] + (4, 4))
-    W[..., :3, :3] = Rotation.from_euler("XYZ", p[..., 3:6].reshape(-1, 3)).as_matrix().reshape(p.shape[:-1] + (3, 3))
+    R = Rotation.from_euler("XYZ", p[..., 3:6].reshape(-1, 3)).as_matrix().reshape(p.shape[:-1] + (3, 3))
+    W[..., :3, :3] = R if R0 is None else np.asarray(R0) @ R
     W[..., :3, 3] = p[..., :3]
     W[..., 3, 3] = 1
     return W
 
 
-def pose_vector(W) -> np.ndarray:
+def pose_vector(W, R0=None) -> np.ndarray:
     W = np.asarray(W, float)
-    return np.concatenate([W[:3, 3], Rotation.from_matrix(W[:3, :3]).as_euler("XYZ")])
+    R = W[:3, :3] if R0 is None else np.asarray(R0).T @ W[:3, :3]
+    return np.concatenate([W[:3, 3], Rotation.from_matrix(R).as_euler("XYZ")])
 
 
 def ca_transition(dt: float) -> np.ndarray:
@@ -80,11 +88,11 @@ def ca_noise(dt: float, q_translation: float, q_rotation: float) -> np.ndarray:
 class RigidHandUKF:
     """See the module docstring; the parameters are its named constants."""
 
-    def __init__(self, kappa: float = 0.0, edge_sigma_px: float = 2.0, search_px: float = 12.0, dog_sigma_px: float = 1.5,
+    def __init__(self, kappa: float = 0.0, edge_sigma_px: float = 2.0, search_m: float = 0.006, dog_sigma_px: float = 1.5,
                  min_response: float = 6.0, max_points: int = 120, q_translation: float = 2.0, q_rotation: float = 40.0,
                  init_sigma_m: float = 0.002, init_sigma_rad: float = 0.02, lost_fraction: float = 0.2,
                  lost_nis: float = 25.0, lost_frames: int = 3):
-        self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_px=search_px, dog_sigma_px=dog_sigma_px,
+        self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, init_sigma_m=init_sigma_m, init_sigma_rad=init_sigma_rad,
                            lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames)
@@ -97,7 +105,8 @@ class RigidHandUKF:
         self.cams = [CameraModel.from_calibration(c) for c in rig]
         self.joints = np.asarray(init["joints_rad"], float)
         x = np.zeros(3 * N_POSE)
-        x[:N_POSE] = pose_vector(init["world_from_hand"])
+        self.R0 = np.asarray(init["world_from_hand"], float)[:3, :3].copy()
+        x[:N_POSE] = pose_vector(init["world_from_hand"], self.R0)
         p = self.params
         P = np.diag([p["init_sigma_m"] ** 2] * 3 + [p["init_sigma_rad"] ** 2] * 3 + [0.05 ** 2] * 3 + [0.5 ** 2] * 3
                     + [0.5 ** 2] * 3 + [5.0 ** 2] * 3)
@@ -108,7 +117,7 @@ class RigidHandUKF:
     def _observe(self, frame):
         """Measurement vector and the function h of sigma points (module docstring)."""
         p = self.params
-        W0 = pose_matrix(self.g.mean[:N_POSE])
+        W0 = pose_matrix(self.g.mean[:N_POSE], self.R0)
         z, sel = [], []
         for cam, img in zip(self.cams, frame.images.values()):
             o = hand_outline(self.model, cam, self.joints, W0)
@@ -116,7 +125,9 @@ class RigidHandUKF:
             if len(idx) > p["max_points"]:
                 idx = idx[np.linspace(0, len(idx) - 1, p["max_points"]).round().astype(int)]
             gray = np.asarray(img, float).mean(axis=2)
-            off, found, _ = search_edges(gray, o.uv_px[0, idx], o.normal_px[0, idx], p["search_px"], p["dog_sigma_px"],
+            depth = float(np.median(o.depth_m[0, idx])) if len(idx) else 1.0
+            search_px = max(3.0, p["search_m"] * cam.K[0, 0] / depth)
+            off, found, _ = search_edges(gray, o.uv_px[0, idx], o.normal_px[0, idx], search_px, p["dog_sigma_px"],
                                          p["min_response"])
             keep = idx[found]
             z.append(off[found])
@@ -138,7 +149,7 @@ class RigidHandUKF:
 
         def h(X):
             out = []
-            W = pose_matrix(X[..., :N_POSE])
+            W = pose_matrix(X[..., :N_POSE], self.R0)
             for cam, keep, uv0, n0, _ in sel:
                 o = hand_outline(self.model, cam, np.broadcast_to(self.joints, (len(W), 20)), W, occlusion=False)
                 d = np.einsum("spi,pi->sp", o.uv_px[:, keep] - uv0, n0)
@@ -151,5 +162,20 @@ class RigidHandUKF:
         self.bad = self.bad + 1 if nis / len(z) > p["lost_nis"] else 0
         if self.bad >= p["lost_frames"]:
             return Lost(f"innovation too large for {self.bad} frames (NIS/dof {nis / len(z):.1f})")
-        return Estimate(pose_matrix(self.g.mean[:N_POSE]), self.joints.copy(), self.g.cov[:N_POSE, :N_POSE].copy(),
-                        nis, len(z), {"edges": int(kept), "samples": int(tried)})
+        return Estimate(pose_matrix(self.g.mean[:N_POSE], self.R0), self.joints.copy(), self._pose_cov(), nis, len(z),
+                        {"edges": int(kept), "samples": int(tried)})
+
+    def _pose_cov(self) -> np.ndarray:
+        """The state's pose covariance carried to the protocol's coordinates (position and
+        the rotation vector of the error in the estimated hand frame) by the Jacobian of
+        the Euler angles' increments, taken numerically."""
+        th = self.g.mean[3:6]
+        R = Rotation.from_euler("XYZ", th)
+        J = np.zeros((3, 3))
+        for k in range(3):
+            d = np.zeros(3)
+            d[k] = 1e-6
+            J[:, k] = (R.inv() * Rotation.from_euler("XYZ", th + d)).as_rotvec() / 1e-6
+        T = np.eye(N_POSE)
+        T[3:, 3:] = J
+        return T @ self.g.cov[:N_POSE, :N_POSE] @ T.T

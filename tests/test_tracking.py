@@ -1,0 +1,123 @@
+"""The harness and the report's UKF hand tracker on a short synthetic sequence."""
+
+import json
+
+import numpy as np
+import pytest
+from conftest import REPO
+
+from sim import cli, scenario
+from sim.evaluate import compare, score, track, true_palm_pose
+from sim.simulate import generate
+from trackers.hand.rigid_ukf import pose_matrix, pose_vector
+from trackers.protocol import TRACKERS, Estimate, Lost, register
+
+SMALL = ["rig.size_px=[512,384]", "rig.focal_px=550", "duration_s=1.2"]
+
+
+@pytest.fixture(scope="module")
+def white_seq(tmp_path_factory):
+    scn = scenario.load(REPO / "scenarios/tracking/white_rigid.yaml", overrides=SMALL)
+    return generate(scn, tmp_path_factory.mktemp("trk") / "white", log=lambda s: None)
+
+
+def test_rigid_motion_moves_the_palm_and_holds_the_digits(white_seq):
+    """The palm follows the rigid programme (it starts at rest: the first frames barely
+    move) and the digits keep their posture (the actuators hold it to 1 degree)."""
+    from sim.dataset import Sequence
+
+    seq = Sequence(white_seq)
+    gt = seq.groundtruth
+    p = gt["hand_palm_pos_m"]
+    assert np.linalg.norm(p[1] - p[0]) < 2e-4 and np.linalg.norm(p[-1] - p[0]) > 0.01
+    q = gt["hand_joints_rad"]
+    assert np.degrees(np.abs(q - q[0]).max()) < 1.0
+    seq.close()
+
+
+def test_the_ukf_tracks_the_rigid_hand_and_the_scores_say_so(white_seq, tmp_path):
+    """36 frames at 512x384: mean palm error under 10 mm, nothing lost; the results record
+    the declared initialisation; scores, plot and a baseline comparison come out."""
+    res = track("ukf-rigid-hand", white_seq, tmp_path / "res.json")
+    doc = json.loads(res.read_text())
+    assert doc["init"] == "first-frame-truth" and "frame 0" in doc["init_note"]
+    s = score(res, tmp_path / "scores")
+    assert s["lost_frames"] == 0 and s["palm_error_mean_mm"] < 10 and s["share_under_20mm"] == 1.0
+    assert (tmp_path / "scores" / "errors.png").is_file() and (tmp_path / "scores" / "scores.json").is_file()
+    assert compare(s, s) == []
+    better = dict(s, palm_error_mean_mm=s["palm_error_mean_mm"] - 5, lost_frames=0)
+    assert any(w.startswith("palm_error_mean_mm") for w in compare(s, better))
+    # the CLI's regression mode exits non-zero against a better baseline
+    base = tmp_path / "base.json"
+    base.write_text(json.dumps({"summary": better}))
+    assert cli.main(["score", str(res), "-o", str(tmp_path / "s2"), "--baseline", str(base)]) == 2
+    assert cli.main(["score", str(res), "-o", str(tmp_path / "s3"), "--baseline", str(tmp_path / "scores" / "scores.json")]) == 0
+
+
+def test_a_tracker_gets_no_path_to_the_ground_truth(white_seq, tmp_path):
+    """A spy tracker records everything the harness hands it: frames hold index, time and
+    images only, the rig holds calibrated cameras; no string anywhere names the sequence
+    folder or its ground truth, so a tracker has no path to it."""
+    seen = []
+
+    @register("spy-for-test")
+    class Spy:
+        def reset(self, rig, init):
+            seen.append(("reset", rig, init))
+
+        def step(self, frame):
+            seen.append(("step", frame))
+            return Lost("a spy does not track")
+
+    try:
+        track("spy-for-test", white_seq, tmp_path / "spy.json")
+    finally:
+        TRACKERS.pop("spy-for-test")
+    frames = [s[1] for s in seen if s[0] == "step"]
+    assert frames and all(set(vars(f)) == {"index", "time_s", "images"} for f in frames)
+    assert all(isinstance(img, np.ndarray) for f in frames for img in f.images.values())
+
+    def strings(obj, depth=0):
+        if depth > 4:
+            return
+        if isinstance(obj, str):
+            yield obj
+        elif isinstance(obj, dict):
+            for k, v in obj.items():
+                yield from strings(k, depth + 1)
+                yield from strings(v, depth + 1)
+        elif isinstance(obj, (list, tuple)):
+            for v in obj:
+                yield from strings(v, depth + 1)
+        elif hasattr(obj, "__dict__"):
+            yield from strings(vars(obj), depth + 1)
+
+    everything = list(strings(seen))
+    assert not any(str(white_seq) in s or "groundtruth" in s for s in everything)
+    init = seen[0][2]
+    assert set(init) == {"world_from_hand", "joints_rad", "time_s"}
+
+
+def test_a_tracker_started_far_from_the_hand_reports_lost(white_seq):
+    """Initialised 25 cm beside the hand, the edge search finds no outline: the tracker says
+    it lost track instead of returning a confident wrong pose."""
+    from sim.dataset import Sequence
+    from trackers.protocol import get_tracker
+
+    seq = Sequence(white_seq)
+    gt = seq.groundtruth
+    W = true_palm_pose(gt, 0)
+    W[:3, 3] += [0.0, 0.25, 0.0]
+    t = get_tracker("ukf-rigid-hand")
+    t.reset(list(seq.rig.cameras), {"world_from_hand": W, "joints_rad": gt["hand_joints_rad"][0], "time_s": 0.0})
+    out = [t.step(seq.frame(i)) for i in range(1, 4)]
+    assert any(isinstance(o, Lost) for o in out)
+    seq.close()
+
+
+def test_pose_vectors_and_matrices_round_trip():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        v = np.concatenate([rng.normal(size=3), rng.uniform(-1.2, 1.2, 3)])
+        assert pose_vector(pose_matrix(v)) == pytest.approx(v, abs=1e-9)
+    assert isinstance(Estimate(np.eye(4), np.zeros(20)), Estimate)
