@@ -166,8 +166,8 @@ def main():
     lines += ["", "Filter steps alone (18-D state, 240-D observation stand-in, scaled sigma points alpha 0.5):", "",
               "| filter | step | |", "|---|---:|---|",
               f"| our UKF (vectorised over sigma points) | {1e3 * t_ours:.2f} ms | |",
-              f"| FilterPy UnscentedKalmanFilter, same problem and points | {1e3 * t_fp:.2f} ms | ours is "
-              f"{t_fp / t_ours:.1f}x faster; means agree to {agree:.1e} |"]
+              f"| FilterPy UnscentedKalmanFilter, same problem and points | {1e3 * t_fp:.2f} ms | FilterPy's time over "
+              f"ours: {t_fp / t_ours:.2f}; means agree to {agree:.1e} |"]
     for n, t in pf_rows:
         lines.append(f"| SIR, {n} particles (propagate, weight, systematic resampling) | {1e3 * t:.2f} ms | |")
     white = rows[0][3]

@@ -240,3 +240,18 @@ def test_the_ukf_matches_filterpy_on_a_nonlinear_problem():
         g, _ = ukf_update(g, z, lambda S: np.stack([hx(s) for s in S.reshape(-1, 4)]).reshape(S.shape[:-1] + (2,)),
                           R, w)
         assert np.abs(g.mean - ref.x).max() < 1e-9 and np.abs(g.cov - ref.P).max() < 1e-9
+
+
+def test_angle_residual_hooks_take_the_short_way_round():
+    """A bearing measured at -179 degrees of a state predicted at +179 degrees: with the
+    wrapping residual the UKF moves the estimate 2 degrees across the +-180 seam; without
+    it the innovation is -358 degrees and the estimate is thrown to the other side."""
+    wrap = lambda a, b: (a - b + np.pi) % (2 * np.pi) - np.pi  # noqa: E731
+    w = julier_weights(1, 2.0)
+    g = Gaussian(np.array([np.radians(179.0)]), np.array([[np.radians(2.0) ** 2]]))
+    z = np.array([np.radians(-179.0)])
+    R = np.array([[np.radians(2.0) ** 2]])
+    good, _ = ukf_update(g, z, lambda X: X, R, w, residual_z=wrap)
+    bad, _ = ukf_update(g, z, lambda X: X, R, w)
+    assert abs(np.degrees(wrap(good.mean, np.radians(180.0)))[0]) < 0.01  # halfway: on the seam
+    assert abs(np.degrees(bad.mean[0])) < 5  # dragged through zero, the long way

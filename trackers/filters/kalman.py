@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .covariance import check_finite, guard, solve_spd
+from .covariance import check_finite, cho_solve, guard, guard_factor
 
 
 @dataclass(frozen=True)
@@ -54,9 +54,9 @@ def kf_predict(g: Gaussian, A, Q, u=None) -> Gaussian:
 
 
 def _update(g: Gaussian, v, H, R, joseph: bool, where: str):
-    S = guard(H @ g.cov @ _T(H) + R, f"{where}: innovation covariance")  # (3.87)
+    S, L = guard_factor(H @ g.cov @ _T(H) + R, f"{where}: innovation covariance")  # (3.87)
     PHt = g.cov @ _T(H)  # (3.88)
-    K = _T(solve_spd(S, _T(PHt), f"{where}: innovation covariance"))  # (3.77)
+    K = _T(cho_solve(L, _T(PHt)))  # (3.77)
     x = g.mean + _mv(K, v)  # (3.90)
     if joseph:
         n = g.mean.shape[-1]

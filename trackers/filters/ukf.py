@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .covariance import check_finite, guard, solve_spd, sqrt_psd
+from .covariance import check_finite, cho_solve, guard, guard_factor, sqrt_psd
 from .kalman import Gaussian, Innovation
 
 
@@ -104,10 +104,10 @@ def ukf_update(g: Gaussian, z, h, R, w: SigmaWeights, points=None, mean_x=None, 
     Z = h(X)
     check_finite("ukf_update: observation model output", Z)
     zp, S, dz = unscented_transform(Z, w, R, mean_z, residual_z)
-    S = guard(S, "ukf_update: innovation covariance")
+    S, L = guard_factor(S, "ukf_update: innovation covariance")
     dx = residual_x(X, g.mean[..., None, :]) if residual_x else X - g.mean[..., None, :]
     Pxz = np.einsum("k,...ki,...kj->...ij", w.wc, dx, dz)  # (3.132)
-    K = np.swapaxes(solve_spd(S, np.swapaxes(Pxz, -1, -2), "ukf_update: innovation covariance"), -1, -2)  # (3.133)
+    K = np.swapaxes(cho_solve(L, np.swapaxes(Pxz, -1, -2)), -1, -2)  # (3.133)
     v = residual_z(z, zp) if residual_z else z - zp
     x = g.mean + np.einsum("...ij,...j->...i", K, v)  # (3.134)
     P = g.cov - K @ S @ np.swapaxes(K, -1, -2)  # (3.135)

@@ -124,10 +124,16 @@ class RigidHandUKF:
             idx = np.flatnonzero(o.visible[0])
             if len(idx) > p["max_points"]:
                 idx = idx[np.linspace(0, len(idx) - 1, p["max_points"]).round().astype(int)]
-            gray = np.asarray(img, float).mean(axis=2)
             depth = float(np.median(o.depth_m[0, idx])) if len(idx) else 1.0
             search_px = max(3.0, p["search_m"] * cam.K[0, 0] / depth)
-            off, found, _ = search_edges(gray, o.uv_px[0, idx], o.normal_px[0, idx], search_px, p["dog_sigma_px"],
+            uv = o.uv_px[0, idx]
+            # grey levels (the mean of R, G, B) only in the box the searches can reach
+            reach = search_px + 4 * p["dog_sigma_px"] + 2
+            h_img, w_img = img.shape[:2]
+            u0, v0 = (np.maximum(np.floor(uv.min(0) - reach), 0).astype(int) if len(uv) else (0, 0))
+            u1, v1 = (np.minimum(np.ceil(uv.max(0) + reach), [w_img - 1, h_img - 1]).astype(int) if len(uv) else (1, 1))
+            gray = np.asarray(img[v0:v1 + 1, u0:u1 + 1], np.float32).mean(axis=2)
+            off, found, _ = search_edges(gray, uv - [u0, v0], o.normal_px[0, idx], search_px, p["dog_sigma_px"],
                                          p["min_response"])
             keep = idx[found]
             z.append(off[found])
