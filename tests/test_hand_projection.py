@@ -213,3 +213,26 @@ def test_validate_projection_on_a_generated_hand_sequence(tmp_path, capsys):
     assert err.startswith("grasp-testbed: error:") and "not a hand sequence" in err and "\n" not in err
 
 
+
+
+def test_a_subset_of_samples_is_the_same_as_those_samples_of_the_full_outline():
+    """``subset`` computes the chosen samples alone (the tracker's sigma points need only
+    those): equal to the same samples of the full outline, occlusion included."""
+    rng = np.random.default_rng(4)
+    model = QuadricHand()
+    lim = load_spec().limits_rad
+    q = rng.uniform(lim[:, 0], lim[:, 1], (4, 20))
+    W = np.stack([np.eye(4)] * 4)
+    W[:, :3, :3] = Rotation.random(4, random_state=2).as_matrix()
+    cw = np.eye(4)
+    cw[2, 3] = 0.4
+    cam = CameraModel(np.array([[500.0, 0, 200], [0, 500, 150], [0, 0, 1]]), np.zeros(5), cw, (400, 300))
+    full = hand_outline(model, cam, q, W)
+    sub = np.sort(rng.choice(full.primitive.size, 200, replace=False))
+    part = hand_outline(model, cam, q, W, subset=sub)
+    assert (part.primitive == full.primitive[sub]).all() and (part.valid == full.valid[:, sub]).all()
+    assert (part.visible == full.visible[:, sub]).all()
+    ok = part.valid
+    assert np.allclose(part.uv_px[ok], full.uv_px[:, sub][ok]) and np.allclose(part.normal_px[ok], full.normal_px[:, sub][ok])
+    with pytest.raises(ValueError, match="strictly increasing"):
+        hand_outline(model, cam, q, W, subset=sub[::-1])

@@ -74,20 +74,30 @@ def _check_camera_outside(model: QuadricHand, Q, planes):
         raise qd.GeometryError(f"the camera is inside the hand's {model.names[m]} (pose {n}): no outline exists")
 
 
-def contour_samples(model: QuadricHand, Q, planes, centre, axis_cam):
+def contour_samples(model: QuadricHand, Q, planes, centre, axis_cam, subset=None):
     """Samples (N, P, 3) in the camera frame, their normalised normals (N, P, 2) and
     validity (N, P) for quadrics already in the camera frame (module docstring, steps 1-3).
     ``axis_cam`` (N, M, 2, 3): the axis ends of cones and cylinders in the camera frame, whose
-    images pick the two points on each contour line that (3.58) starts from."""
+    images pick the two points on each contour line that (3.58) starts from. ``subset``:
+    sorted sample indices (of :func:`sample_owner`'s order) to compute alone (P = its length)."""
     N = Q.shape[0]
     C = cn.conic_normalised(Q)
     pts, nrm, ok = [], [], []
+    start = 0
     for m, pr in enumerate(model.primitives):
+        count = pr.samples * (1 if pr.kind in ("sphere", "ellipsoid") else 2)
+        local = None
+        if subset is not None:
+            lo, hi = np.searchsorted(subset, [start, start + count])
+            local = np.asarray(subset[lo:hi]) - start
+        start += count
+        if local is not None and not len(local):
+            continue
         Cm, Qm = C[:, m], Q[:, m]
         cz = np.maximum(centre[:, m, 2:3], 1e-9)
         c_img = centre[:, m, :2] / cz  # the primitive's centre in the image, for orienting normals
         if pr.kind in ("sphere", "ellipsoid"):
-            t = 2 * np.pi * np.arange(pr.samples) / pr.samples
+            t = 2 * np.pi * (np.arange(pr.samples) if local is None else local) / pr.samples
             with np.errstate(divide="ignore", invalid="ignore"):
                 x, good = cn.ellipse_points(Cm, t, check=False)  # (N, n, 3)
                 x = x / x[..., 2:3]
@@ -117,6 +127,8 @@ def contour_samples(model: QuadricHand, Q, planes, centre, axis_cam):
                     ns.append(np.broadcast_to(ln[:, None, :2] / np.linalg.norm(ln[:, None, :2], axis=-1, keepdims=True),
                                               X.shape[:-1] + (2,)))
             X, v, n2 = np.concatenate(Xs, 1), np.concatenate(vs, 1), np.concatenate(ns, 1)
+            if local is not None:
+                X, v, n2 = X[:, local], v[:, local], n2[:, local]
             with np.errstate(divide="ignore", invalid="ignore"):
                 x = X / X[..., 2:3]
         # turn every normal away from the primitive's centre in the image
@@ -135,11 +147,13 @@ def sample_owner(model: QuadricHand) -> np.ndarray:
 
 
 def hand_outline(model: QuadricHand, camera: CameraModel, angles_rad, world_from_hand,
-                 occlusion: bool = True) -> Outline:
+                 occlusion: bool = True, subset=None) -> Outline:
     """Contour samples with normals, depths and visibility for N poses (module docstring).
     ``angles_rad`` (N, 20) or (20,), ``world_from_hand`` (N, 4, 4) or (4, 4).
     ``occlusion=False`` skips the occlusion test (``visible`` is then ``valid``): for
-    sigma points whose samples are read at indices chosen on the mean pose."""
+    sigma points whose samples are read at indices chosen on the mean pose; ``subset``
+    (sorted sample indices) computes those samples alone, in that order (then
+    ``primitive``/``body`` are the subset's)."""
     bodies = model.body_poses(angles_rad, world_from_hand)  # (N, 16, 4, 4)
     cam_from_body = camera.cam_from_world @ bodies
     Q, planes, centre = model.placed(cam_from_body)
@@ -147,8 +161,12 @@ def hand_outline(model: QuadricHand, camera: CameraModel, angles_rad, world_from
     axis_cam = np.stack([  # axis ends of cones and cylinders, camera frame
         (cam_from_body[:, pr.body] @ np.concatenate([pr.axis_m, np.ones((2, 1))], 1).T).transpose(0, 2, 1)[..., :3]
         if pr.axis_m is not None else np.zeros((len(Q), 2, 3)) for pr in model.primitives], 1)
-    X, n2, valid = contour_samples(model, Q, planes, centre, axis_cam)
-    owner = sample_owner(model)
+    if subset is not None:
+        subset = np.asarray(subset, int)
+        if np.any(np.diff(subset) <= 0):
+            raise ValueError("subset: sample indices must be strictly increasing")
+    X, n2, valid = contour_samples(model, Q, planes, centre, axis_cam, subset)
+    owner = sample_owner(model) if subset is None else sample_owner(model)[subset]
     vis = visibility(Q, planes, centre, model.bound_m, X, valid, owner, model.ellipsoidal) if occlusion else valid
     with np.errstate(divide="ignore", invalid="ignore"):
         x = X[..., :2] / X[..., 2:3]

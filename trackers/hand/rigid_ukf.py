@@ -157,9 +157,10 @@ class RigidHandUKF:
             out = []
             W = pose_matrix(X[..., :N_POSE], self.R0)
             for cam, keep, uv0, n0, _ in sel:
-                o = hand_outline(self.model, cam, np.broadcast_to(self.joints, (len(W), 20)), W, occlusion=False)
-                d = np.einsum("spi,pi->sp", o.uv_px[:, keep] - uv0, n0)
-                out.append(np.where(o.valid[:, keep], d, 0.0))  # a sample a sigma point cannot show: no change
+                o = hand_outline(self.model, cam, np.broadcast_to(self.joints, (len(W), 20)), W, occlusion=False,
+                                 subset=keep)  # only the samples the mean chose
+                d = np.einsum("spi,pi->sp", o.uv_px - uv0, n0)
+                out.append(np.where(o.valid, d, 0.0))  # a sample a sigma point cannot show: no change
             return np.concatenate(out, axis=1)
 
         R = np.eye(len(z)) * p["edge_sigma_px"] ** 2
