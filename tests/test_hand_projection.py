@@ -236,3 +236,117 @@ def test_a_subset_of_samples_is_the_same_as_those_samples_of_the_full_outline():
     assert np.allclose(part.uv_px[ok], full.uv_px[:, sub][ok]) and np.allclose(part.normal_px[ok], full.normal_px[:, sub][ok])
     with pytest.raises(ValueError, match="strictly increasing"):
         hand_outline(model, cam, q, W, subset=sub[::-1])
+
+
+# -- the compiled sampler against the sampler written with trackers.geometry.conic --------------
+from trackers.geometry import conic as cn  # noqa: E402
+from trackers.geometry import quadric as qd  # noqa: E402
+from trackers.hand.outline import contour_samples  # noqa: E402
+
+
+def _homog(xy):
+    return np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], -1)
+
+
+def _foot(line, p):
+    """Closest point (..., 2) on the image line (..., 3) to the point p (..., 2)."""
+    n = line[..., :2]
+    s = (np.einsum("...i,...i->...", n, p) + line[..., 2]) / np.einsum("...i,...i->...", n, n)
+    return p - s[..., None] * n
+
+
+def reference_contour_samples(model: QuadricHand, Q, planes, centre, axis_cam, subset=None):
+    """The sampler written with trackers.geometry.conic's functions, primitive by primitive:
+    the oracle for the compiled kernel. Samples (N, P, 3), normals (N, P, 2), validity.
+    ``axis_cam`` (N, M, 2, 3): the axis ends of cones and cylinders in the camera frame, whose
+    images pick the two points on each contour line that (3.58) starts from. ``subset``:
+    sorted sample indices (of :func:`sample_owner`'s order) to compute alone (P = its length)."""
+    N = Q.shape[0]
+    C = cn.conic_normalised(Q)
+    pts, nrm, ok = [], [], []
+    start = 0
+    for m, pr in enumerate(model.primitives):
+        count = pr.samples * (1 if pr.kind in ("sphere", "ellipsoid") else 2)
+        local = None
+        if subset is not None:
+            lo, hi = np.searchsorted(subset, [start, start + count])
+            local = np.asarray(subset[lo:hi]) - start
+        start += count
+        if local is not None and not len(local):
+            continue
+        Cm, Qm = C[:, m], Q[:, m]
+        cz = np.maximum(centre[:, m, 2:3], 1e-9)
+        c_img = centre[:, m, :2] / cz  # the primitive's centre in the image, for orienting normals
+        if pr.kind in ("sphere", "ellipsoid"):
+            t = 2 * np.pi * (np.arange(pr.samples) if local is None else local) / pr.samples
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x, good = cn.ellipse_points(Cm, t, check=False)  # (N, n, 3)
+                x = x / x[..., 2:3]
+                lam = cn.contour_depth(Qm[:, None], x)
+            X = lam[..., None] * x
+            v = good[:, None] & np.isfinite(X).all(-1) & (lam > 0)
+            n2 = cn.outline_normal(Cm[:, None], x)
+        else:
+            lines, real = cn.line_pair(Cm)  # (N, 2, 3)
+            Xs, vs, ns = [], [], []
+            with np.errstate(divide="ignore", invalid="ignore"):
+                a_img = axis_cam[:, m, :, :2] / axis_cam[:, m, :, 2:3]  # (N, 2, 2): the axis ends in the image
+                Pi = qd.plane_pair(planes[:, m, 0], planes[:, m, 1])
+                for j in range(2):
+                    ln = lines[:, j]
+                    x1 = _homog(_foot(ln, a_img[:, 0]))
+                    x2 = _homog(_foot(ln, a_img[:, 1]))
+                    X1 = np.concatenate([cn.contour_depth(Qm, x1)[:, None] * x1, np.ones((N, 1))], -1)
+                    X2 = np.concatenate([cn.contour_depth(Qm, x2)[:, None] * x2, np.ones((N, 1))], -1)
+                    E, realc = cn.clip_generator_line(X1, X2, Pi)  # (N, 2, 4)
+                    E = E[..., :3] / E[..., 3:4]
+                    s = np.linspace(0.0, 1.0, pr.samples)
+                    X = E[:, None, 0] + s[None, :, None] * (E[:, None, 1] - E[:, None, 0])
+                    v = (real & realc)[:, None] & np.isfinite(X).all(-1) & (X[..., 2] > 0)
+                    Xs.append(X)
+                    vs.append(v)
+                    ns.append(np.broadcast_to(ln[:, None, :2] / np.linalg.norm(ln[:, None, :2], axis=-1, keepdims=True),
+                                              X.shape[:-1] + (2,)))
+            X, v, n2 = np.concatenate(Xs, 1), np.concatenate(vs, 1), np.concatenate(ns, 1)
+            if local is not None:
+                X, v, n2 = X[:, local], v[:, local], n2[:, local]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x = X / X[..., 2:3]
+        # turn every normal away from the primitive's centre in the image
+        flip = np.einsum("npi,npi->np", n2, x[..., :2] - c_img[:, None]) < 0
+        n2 = np.where(flip[..., None], -n2, n2)
+        pts.append(X)
+        nrm.append(n2)
+        ok.append(v)
+    return np.concatenate(pts, 1), np.concatenate(nrm, 1), np.concatenate(ok, 1)
+
+
+
+@settings(max_examples=15, deadline=None)
+@given(seeds)
+def test_the_compiled_sampler_equals_the_conic_functions(seed):
+    """Random poses, lens and subset: every sample, normal and validity flag of the numba
+    kernel equals the primitive-by-primitive computation with conic.py's functions (1e-9 in
+    normalised units: the same formulas, evaluated in another order)."""
+    rng = np.random.default_rng(seed)
+    model = QuadricHand()
+    lim = load_spec().limits_rad
+    n = 6
+    q = rng.uniform(lim[:, 0], lim[:, 1], (n, 20))
+    W = np.stack([np.eye(4)] * n)
+    W[:, :3, :3] = Rotation.random(n, random_state=int(rng.integers(2**31))).as_matrix()
+    W[:, :3, 3] = rng.uniform(-0.05, 0.05, (n, 3))
+    cw = np.eye(4)
+    cw[2, 3] = rng.uniform(0.2, 0.6)
+    bodies = model.body_poses(q, W)
+    cfb = cw @ bodies
+    Q, planes, centre = model.placed(cfb)
+    axis = np.stack([(cfb[:, pr.body] @ np.concatenate([pr.axis_m, np.ones((2, 1))], 1).T).transpose(0, 2, 1)[..., :3]
+                     if pr.axis_m is not None else np.zeros((n, 2, 3)) for pr in model.primitives], 1)
+    X0, n0, v0 = reference_contour_samples(model, Q, planes, centre, axis)
+    X1, n1, v1 = contour_samples(model, Q, planes, centre, axis)
+    assert (v0 == v1).all()
+    assert np.abs(X0[v0] - X1[v0]).max() < 1e-9 and np.abs(n0[v0] - n1[v0]).max() < 1e-9
+    sub = np.sort(rng.choice(v0.shape[1], 100, replace=False))
+    X2, n2, v2 = contour_samples(model, Q, planes, centre, axis, sub)
+    assert (v2 == v0[:, sub]).all() and np.abs(X2[v2] - X0[:, sub][v2]).max() < 1e-9

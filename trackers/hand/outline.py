@@ -29,8 +29,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from ..geometry import conic as cn
 from ..geometry import quadric as qd
 from ..geometry.camera import CameraModel
 from ..geometry.occlusion import conservative_boxes, visibility
@@ -55,17 +55,6 @@ class Outline:
     body: np.ndarray
 
 
-def _homog(xy):
-    return np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], -1)
-
-
-def _foot(line, p):
-    """Closest point (..., 2) on the image line (..., 3) to the point p (..., 2)."""
-    n = line[..., :2]
-    s = (np.einsum("...i,...i->...", n, p) + line[..., 2]) / np.einsum("...i,...i->...", n, n)
-    return p - s[..., None] * n
-
-
 def _check_camera_outside(model: QuadricHand, Q, planes):
     origin = np.zeros(3)
     inside = (qd.quadric_value(Q, origin) < 0) & qd.in_slab(planes, origin)
@@ -79,65 +68,159 @@ def contour_samples(model: QuadricHand, Q, planes, centre, axis_cam, subset=None
     validity (N, P) for quadrics already in the camera frame (module docstring, steps 1-3).
     ``axis_cam`` (N, M, 2, 3): the axis ends of cones and cylinders in the camera frame, whose
     images pick the two points on each contour line that (3.58) starts from. ``subset``:
-    sorted sample indices (of :func:`sample_owner`'s order) to compute alone (P = its length)."""
-    N = Q.shape[0]
-    C = cn.conic_normalised(Q)
-    pts, nrm, ok = [], [], []
-    start = 0
-    for m, pr in enumerate(model.primitives):
-        count = pr.samples * (1 if pr.kind in ("sphere", "ellipsoid") else 2)
-        local = None
-        if subset is not None:
-            lo, hi = np.searchsorted(subset, [start, start + count])
-            local = np.asarray(subset[lo:hi]) - start
-        start += count
-        if local is not None and not len(local):
-            continue
-        Cm, Qm = C[:, m], Q[:, m]
-        cz = np.maximum(centre[:, m, 2:3], 1e-9)
-        c_img = centre[:, m, :2] / cz  # the primitive's centre in the image, for orienting normals
-        if pr.kind in ("sphere", "ellipsoid"):
-            t = 2 * np.pi * (np.arange(pr.samples) if local is None else local) / pr.samples
-            with np.errstate(divide="ignore", invalid="ignore"):
-                x, good = cn.ellipse_points(Cm, t, check=False)  # (N, n, 3)
-                x = x / x[..., 2:3]
-                lam = cn.contour_depth(Qm[:, None], x)
-            X = lam[..., None] * x
-            v = good[:, None] & np.isfinite(X).all(-1) & (lam > 0)
-            n2 = cn.outline_normal(Cm[:, None], x)
-        else:
-            lines, real = cn.line_pair(Cm)  # (N, 2, 3)
-            Xs, vs, ns = [], [], []
-            with np.errstate(divide="ignore", invalid="ignore"):
-                a_img = axis_cam[:, m, :, :2] / axis_cam[:, m, :, 2:3]  # (N, 2, 2): the axis ends in the image
-                Pi = qd.plane_pair(planes[:, m, 0], planes[:, m, 1])
+    sorted sample indices (of :func:`sample_owner`'s order) to compute alone (P = its length).
+
+    Compiled (numba, :func:`_contour_kernel`): the formulas of :mod:`trackers.geometry.conic`
+    written out per pose, primitive and sample; tests/test_hand_projection.py checks the
+    kernel against those functions."""
+    kinds, counts, starts, total = _sample_table(model)
+    want = np.full(total, -1, np.int64)
+    if subset is None:
+        want[:] = np.arange(total)
+        P = total
+    else:
+        want[subset] = np.arange(len(subset))
+        P = len(subset)
+    return _contour_kernel(np.ascontiguousarray(Q, float), np.ascontiguousarray(planes, float),
+                           np.ascontiguousarray(centre, float), np.ascontiguousarray(axis_cam, float),
+                           kinds, counts, starts, want, P)
+
+
+def _sample_table(model: QuadricHand):
+    """Per primitive: kind (0 ellipse, 1 line pair), samples per curve, first sample index."""
+    cached = getattr(model, "_sample_table_cache", None)
+    if cached is None:
+        kinds = np.array([0 if pr.kind in ("sphere", "ellipsoid") else 1 for pr in model.primitives], np.int64)
+        counts = np.array([pr.samples for pr in model.primitives], np.int64)
+        per = counts * np.where(kinds == 0, 1, 2)
+        starts = np.concatenate([[0], np.cumsum(per)[:-1]]).astype(np.int64)
+        cached = model._sample_table_cache = (kinds, counts, starts, int(per.sum()))
+    return cached
+
+
+@njit(cache=True)
+def _contour_kernel(Q, planes, centre, axis_cam, kinds, counts, starts, want, P):
+    N, M = Q.shape[0], Q.shape[1]
+    X = np.full((N, P, 3), np.nan)
+    nrm = np.zeros((N, P, 2))
+    ok = np.zeros((N, P), np.bool_)
+    C = np.empty((3, 3))
+    for n in range(N):
+        for m in range(M):
+            ns, s0 = counts[m], starts[m]
+            span = ns if kinds[m] == 0 else 2 * ns
+            anyw = False
+            for k in range(span):
+                if want[s0 + k] >= 0:
+                    anyw = True
+                    break
+            if not anyw:
+                continue
+            Qm = Q[n, m]
+            q0, q1, q2, q44 = Qm[0, 3], Qm[1, 3], Qm[2, 3], Qm[3, 3]
+            for i in range(3):  # (3.28)
+                for j in range(3):
+                    C[i, j] = Qm[i, 3] * Qm[j, 3] - q44 * Qm[i, j]
+            cz = max(centre[n, m, 2], 1e-9)
+            cx, cy = centre[n, m, 0] / cz, centre[n, m, 1] / cz
+            if kinds[m] == 0:
+                # (3.34-3.53): rotate by theta, centre, radii
+                a, b, c = C[0, 0], C[0, 1], C[1, 1]
+                d, f, g = C[0, 2], C[1, 2], C[2, 2]
+                th = 0.5 * np.arctan2(2 * b, a - c)
+                ct, st = np.cos(th), np.sin(th)
+                a1 = a * ct * ct + 2 * b * ct * st + c * st * st
+                c1 = a * st * st - 2 * b * ct * st + c * ct * ct
+                if a1 == 0.0 or c1 == 0.0:
+                    continue
+                d1 = d * ct + f * st
+                f1 = -d * st + f * ct
+                g2 = g - d1 * d1 / a1 - f1 * f1 / c1
+                if not (a1 * c1 > 0 and g2 * a1 < 0):
+                    continue
+                ra, rb = np.sqrt(-g2 / a1), np.sqrt(-g2 / c1)
+                for k in range(ns):
+                    out = want[s0 + k]
+                    if out < 0:
+                        continue
+                    t = 2 * np.pi * k / ns
+                    px = ra * np.cos(t) - d1 / a1
+                    py = rb * np.sin(t) - f1 / c1
+                    x0 = ct * px - st * py
+                    x1 = st * px + ct * py
+                    lam = -q44 / (q0 * x0 + q1 * x1 + q2)  # (3.29)
+                    if not (lam > 0 and np.isfinite(lam)):
+                        continue
+                    X[n, out, 0], X[n, out, 1], X[n, out, 2] = lam * x0, lam * x1, lam
+                    l0 = C[0, 0] * x0 + C[0, 1] * x1 + C[0, 2]  # (3.30)
+                    l1 = C[1, 0] * x0 + C[1, 1] * x1 + C[1, 2]
+                    ln = np.hypot(l0, l1)
+                    l0, l1 = l0 / ln, l1 / ln
+                    if l0 * (x0 - cx) + l1 * (x1 - cy) < 0:
+                        l0, l1 = -l0, -l1
+                    nrm[n, out, 0], nrm[n, out, 1] = l0, l1
+                    ok[n, out] = True
+            else:
+                # (3.58): the line pair from the two eigenvalues of largest magnitude
+                w, E = np.linalg.eigh(C)
+                order = np.argsort(-np.abs(w))
+                w0, w1 = w[order[0]], w[order[1]]
+                if not (w0 * w1 < 0):
+                    continue  # imaginary lines: seen from inside the infinite cone or cylinder
+                if w0 > 0:
+                    ep, en, lp, lnn = E[:, order[0]], E[:, order[1]], w0, w1
+                else:
+                    ep, en, lp, lnn = E[:, order[1]], E[:, order[0]], w1, w0
+                sp, sn = np.sqrt(abs(lp)), np.sqrt(abs(lnn))
+                p1, p2 = planes[n, m, 0], planes[n, m, 1]
+                az0, az1 = axis_cam[n, m, 0, 2], axis_cam[n, m, 1, 2]
+                ax0, ay0 = axis_cam[n, m, 0, 0] / az0, axis_cam[n, m, 0, 1] / az0
+                ax1, ay1 = axis_cam[n, m, 1, 0] / az1, axis_cam[n, m, 1, 1] / az1
                 for j in range(2):
-                    ln = lines[:, j]
-                    x1 = _homog(_foot(ln, a_img[:, 0]))
-                    x2 = _homog(_foot(ln, a_img[:, 1]))
-                    X1 = np.concatenate([cn.contour_depth(Qm, x1)[:, None] * x1, np.ones((N, 1))], -1)
-                    X2 = np.concatenate([cn.contour_depth(Qm, x2)[:, None] * x2, np.ones((N, 1))], -1)
-                    E, realc = cn.clip_generator_line(X1, X2, Pi)  # (N, 2, 4)
-                    E = E[..., :3] / E[..., 3:4]
-                    s = np.linspace(0.0, 1.0, pr.samples)
-                    X = E[:, None, 0] + s[None, :, None] * (E[:, None, 1] - E[:, None, 0])
-                    v = (real & realc)[:, None] & np.isfinite(X).all(-1) & (X[..., 2] > 0)
-                    Xs.append(X)
-                    vs.append(v)
-                    ns.append(np.broadcast_to(ln[:, None, :2] / np.linalg.norm(ln[:, None, :2], axis=-1, keepdims=True),
-                                              X.shape[:-1] + (2,)))
-            X, v, n2 = np.concatenate(Xs, 1), np.concatenate(vs, 1), np.concatenate(ns, 1)
-            if local is not None:
-                X, v, n2 = X[:, local], v[:, local], n2[:, local]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                x = X / X[..., 2:3]
-        # turn every normal away from the primitive's centre in the image
-        flip = np.einsum("npi,npi->np", n2, x[..., :2] - c_img[:, None]) < 0
-        n2 = np.where(flip[..., None], -n2, n2)
-        pts.append(X)
-        nrm.append(n2)
-        ok.append(v)
-    return np.concatenate(pts, 1), np.concatenate(nrm, 1), np.concatenate(ok, 1)
+                    sg = 1.0 if j == 0 else -1.0
+                    L0, L1, L2 = sp * ep[0] + sg * sn * en[0], sp * ep[1] + sg * sn * en[1], sp * ep[2] + sg * sn * en[2]
+                    nn = L0 * L0 + L1 * L1
+                    if nn == 0.0:
+                        continue
+                    # two points on the line: the feet of the axis ends' images
+                    s_a = (L0 * ax0 + L1 * ay0 + L2) / nn
+                    s_b = (L0 * ax1 + L1 * ay1 + L2) / nn
+                    u0, v0 = ax0 - s_a * L0, ay0 - s_a * L1
+                    u1, v1 = ax1 - s_b * L0, ay1 - s_b * L1
+                    la = -q44 / (q0 * u0 + q1 * v0 + q2)
+                    lb = -q44 / (q0 * u1 + q1 * v1 + q2)
+                    A1 = np.array([la * u0, la * v0, la, 1.0])
+                    A2 = np.array([lb * u1, lb * v1, lb, 1.0])
+                    # (3.60) with Pi = (p1 p2^T + p2 p1^T) / 2
+                    d11, d12 = p1 @ A1, p2 @ A1
+                    d21, d22 = p1 @ A2, p2 @ A2
+                    qa = d21 * d22
+                    qb = 0.5 * (d11 * d22 + d12 * d21)
+                    qc = d11 * d12
+                    disc = qb * qb - qa * qc
+                    if not (disc >= 0 and qa != 0.0):
+                        continue
+                    sq = np.sqrt(disc)
+                    mu_a, mu_b = (-qb - sq) / qa, (-qb + sq) / qa
+                    Ea = A1 + mu_a * A2
+                    Eb = A1 + mu_b * A2
+                    Ea, Eb = Ea[:3] / Ea[3], Eb[:3] / Eb[3]
+                    nx, ny = L0 / np.sqrt(nn), L1 / np.sqrt(nn)
+                    for k in range(ns):
+                        out = want[s0 + j * ns + k]
+                        if out < 0:
+                            continue
+                        s = k / (ns - 1) if ns > 1 else 0.0
+                        Xk = Ea + s * (Eb - Ea)
+                        if not (Xk[2] > 0 and np.isfinite(Xk).all()):
+                            continue
+                        X[n, out, 0], X[n, out, 1], X[n, out, 2] = Xk[0], Xk[1], Xk[2]
+                        mx, my = nx, ny
+                        if mx * (Xk[0] / Xk[2] - cx) + my * (Xk[1] / Xk[2] - cy) < 0:
+                            mx, my = -mx, -my
+                        nrm[n, out, 0], nrm[n, out, 1] = mx, my
+                        ok[n, out] = True
+    return X, nrm, ok
 
 
 def sample_owner(model: QuadricHand) -> np.ndarray:
