@@ -22,6 +22,8 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "bench"))
+from benchmd import replace_section  # noqa: E402
 MARK = "<!-- bench_body -->"
 SCENES = {"robot-head body scene": "scenarios/body/wave.yaml", "skin-blob scene": "scenarios/blobs/face_hands.yaml",
           "external subject (dm_control CMU humanoid, retargeted)": "scenarios/body/external_cmu.yaml"}
@@ -67,13 +69,7 @@ def main():
         lines.append(f"| {label} | `{path}` | {n} | {fps:.1f} | {', '.join(f'{x:.1f}' for x in all_fps)} | "
                      f"{ms['physics_s']:.1f} | {ms['render_s']:.1f} | {ms['groundtruth_s']:.1f} | {ms['encode_write_s']:.1f} |")
     lines.append("")
-    path = Path(a.append)
-    text = path.read_text() if path.exists() else "# Benchmarks\n"
-    if MARK in text:
-        start = text.index(MARK)
-        nxt = text.find("<!-- bench_", start + len(MARK))
-        text = text[:start].rstrip() + "\n" + (text[nxt:] if nxt >= 0 else "")
-    path.write_text(text.rstrip() + "\n\n" + "\n".join(lines))
+    path = replace_section(a.append, MARK, lines)
     print(f"appended to {path}")
 
 

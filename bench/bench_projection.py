@@ -26,6 +26,8 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "bench"))
+from benchmd import replace_section  # noqa: E402
 MARK = "<!-- bench_projection -->"
 GOAL = 3200
 
@@ -73,13 +75,7 @@ def main():
     best = max(r[2] for r in rows)
     lines += ["", f"Best: {best:.0f} poses/s, {100 * best / GOAL:.0f} % of the goal"
               + (" (reached)." if best >= GOAL else " (not reached)."), ""]
-    path = Path(a.append)
-    text = path.read_text() if path.exists() else "# Benchmarks\n"
-    if MARK in text:
-        start = text.index(MARK)
-        nxt = text.find("<!-- bench_", start + len(MARK))
-        text = text[:start].rstrip() + "\n" + (text[nxt:] if nxt >= 0 else "")
-    path.write_text(text.rstrip() + "\n\n" + "\n".join(lines))
+    path = replace_section(a.append, MARK, lines)
     print(f"appended to {path}")
 
 

@@ -34,6 +34,8 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "bench"))
+from benchmd import replace_section  # noqa: E402
 MARK = "<!-- bench_tracking -->"
 EXPERIMENTS = {
     "white background, rigid 6 DOF": ("scenarios/tracking/white_rigid.yaml", []),
@@ -174,13 +176,7 @@ def main():
     lines += ["", f"Goal (issue 6): the full 6-DOF tracker at 30 fps on one core: {1 / white['step_time_mean_s']:.1f} fps "
               + ("(reached)." if 1 / white["step_time_mean_s"] >= 30 else "(not reached)."),
               f"Filter step faster than FilterPy's: {'yes' if t_ours < t_fp else 'no'}.", ""]
-    path = Path(a.append)
-    text = path.read_text() if path.exists() else "# Benchmarks\n"
-    if MARK in text:
-        start = text.index(MARK)
-        nxt = text.find("<!-- bench_", start + len(MARK))
-        text = text[:start].rstrip() + "\n" + (text[nxt:] if nxt >= 0 else "")
-    path.write_text(text.rstrip() + "\n\n" + "\n".join(lines))
+    path = replace_section(a.append, MARK, lines)
     print(f"appended to {path}")
 
 
