@@ -1,0 +1,96 @@
+"""The skin-blob tracker's layers (report section 2.3) on synthetic images with known truth."""
+
+import numpy as np
+import pytest
+
+from trackers.blobs import layer1, layer2, layer3
+
+
+def _discs(t, shape=(200, 240)):
+    """Three discs of radius 16 px on straight lines that pass close to (120, 100) at t = 1 s
+    (their centres 8-12 px from it, so they overlap into one blob without coinciding) and
+    part again: the report's Figure 2.11, three hypotheses in one blob. Identity image (a
+    pixel belongs to the nearest disc centre)."""
+    H, W = shape
+    paths = [((40, 92), (80, 0)), ((200, 108), (-80, 0)), ((132, 20), (0, 80))]  # start, velocity (px/s)
+    yy, xx = np.mgrid[:H, :W]
+    ids = np.zeros(shape, int)
+    best = np.full(shape, np.inf)
+    for k, ((x0, y0), (vx, vy)) in enumerate(paths, start=1):
+        cx, cy = x0 + vx * t, y0 + vy * t
+        d = np.hypot(xx - cx, yy - cy)
+        inside = (d <= 16) & (d < best)
+        ids[inside], best[inside] = k, d[inside]
+    return ids
+
+
+def test_hysteresis_keeps_weak_pixels_connected_to_seeds_and_drops_small_blobs():
+    p = np.zeros((60, 80))
+    p[10:20, 10:30] = 0.4  # weak, but connected to a seed
+    p[14, 15] = 0.9
+    p[40:50, 40:60] = 0.4  # weak, no seed: dropped
+    p[5, 70] = 0.95  # a seed, but 1 pixel: size-filtered
+    lab, n = layer2.blobs(p, t_max=0.6, t_min=0.3, min_area=10)
+    assert n == 1 and (lab[10:20, 10:30] == 1).all() and lab[40:50, 40:60].max() == 0 and lab[5, 70] == 0
+    with pytest.raises(ValueError, match="t_min"):
+        layer2.blobs(p, t_max=0.3, t_min=0.5)
+
+
+def test_three_hypotheses_keep_their_identities_through_a_merge_and_split():
+    """Figure 2.11: the three discs merge into one blob for several frames and separate;
+    the hypotheses' pixels follow each disc through it: after the split every disc is
+    covered by the hypothesis that had it before, and inside the merged blob at least 80 %
+    of the pixels go to the right disc."""
+    trk = layer3.HypothesisTracker()
+    owner, inside_right, inside_all = {}, 0, 0
+    for i in range(61):
+        t = i / 30
+        ids = _discs(t)
+        lab, n = layer2.blobs((ids > 0).astype(float), 0.6, 0.3, 10)
+        out = trk.step(lab, n, t)
+        for k in (1, 2, 3):
+            if not (ids == k).any():  # hidden behind the others at the meeting point
+                continue
+            hyp, counts = np.unique(out[ids == k], return_counts=True)
+            top = int(hyp[counts.argmax()])
+            if i < 10:
+                owner[k] = top
+            elif n == 1 and len(np.unique(ids)) == 4:  # all three in one blob
+                inside_all += int((ids == k).sum())
+                inside_right += int((out[ids == k] == owner[k]).sum())
+            if i > 50:
+                assert top == owner[k], (i, k)
+    assert len(set(owner.values())) == 3 and inside_all > 0
+    assert inside_right / inside_all > 0.8
+    h = trk.supported()[0]
+    c, axes, ang = h.ellipse("position")
+    assert axes.shape == (2,) and (axes > 0).all()
+
+
+def test_skin_model_learns_p_h_given_colour_and_foreground():
+    """Skin-coloured pixels in the foreground get a high probability, the same colour in the
+    background a lower one when the training frames say so, other colours a low one."""
+    rng = np.random.default_rng(0)
+    H, W = 60, 80
+    frames, skins, fgs = [], [], []
+    for _ in range(4):
+        img = np.full((H, W, 3), (90, 120, 160), np.uint8) + rng.integers(0, 6, (H, W, 3)).astype(np.uint8)
+        skin = np.zeros((H, W), bool)
+        skin[20:40, 20:40] = True
+        img[skin] = (220, 170, 140)
+        fg = skin.copy()
+        img[5:10, 60:70] = (220, 170, 140)  # a skin-coloured background object
+        frames.append(img)
+        skins.append(skin)
+        fgs.append(fg)
+    m = layer1.SkinModel.fit(frames, skins, fgs, bins=32)
+    p = m.probability(frames[0], fgs[0])
+    assert p[30, 30] > 0.9 and p[7, 65] < 0.2 and p[50, 5] < 0.1
+    bg = layer1.BackgroundModel(learn_frames=3)
+    static = frames[0]
+    for _ in range(3):
+        assert not bg.apply(static).any()
+    moved = static.copy()
+    moved[45:55, 5:15] = (250, 250, 250)
+    fg = bg.apply(moved)
+    assert fg[50, 10] and not fg[30, 70]

@@ -1,0 +1,1 @@
+"""The three-layer skin-colour blob tracker of report section 2.3."""

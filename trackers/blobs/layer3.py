@@ -1,0 +1,161 @@
+"""Layer 3 (report section 2.3.3): from blobs to hypotheses, which are tracked over time.
+
+Each hypothesis carries a Kalman filter over its image position and velocity (constant
+velocity, :func:`trackers.filters.kalman.kf_predict`/``kf_update``) and the pixels it was
+given last. Per frame:
+
+1. every hypothesis is predicted; its pixels are *propagated* by the predicted displacement
+   of its centre, and their density is spread by the uncertainty of the prediction: the
+   propagated pixels are accumulated into an image and blurred by a Gaussian whose sd is
+   the root of the predicted position covariance's mean eigenvalue (at least
+   ``min_spread_px``), normalised to unit mass, so predictable hypotheses have
+   concentrated, high densities (the report's Figures 2.10-2.11);
+2. in every blob, each hypothesis' share is its density summed over the blob's pixels; a
+   hypothesis takes part only in the blob where its share is largest, and only if that
+   share is at least ``min_share`` of its mass. Each pixel of the blob goes to the taking
+   part hypothesis of highest density there (a pixel no density reaches goes to the one
+   with the nearest predicted centre). This is what lets several hypotheses share one
+   merged blob and separate again;
+3. a blob no hypothesis takes part in starts a new hypothesis (at rest, with a velocity
+   uncertainty of ``init_speed_px_s``);
+4. each hypothesis that got pixels is updated with their centroid; one that got none stays
+   predicted, keeps its propagated pixels and is removed after ``max_missed`` frames.
+
+95 % uncertainty ellipses (chi-square, 2 dof: 5.991) of location and speed come from the
+filter's covariance blocks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from ..filters.kalman import Gaussian, kf_predict, kf_update
+
+CHI2_95_2DOF = 5.991
+
+
+@dataclass
+class Hypothesis:
+    id: int
+    g: Gaussian  # state (x, y, vx, vy), pixels and pixels per second
+    pixels: np.ndarray  # (K, 2) (u, v) given at the last update, propagated while unsupported
+    missed: int = 0
+    age: int = 0
+    centre_at_pixels: np.ndarray = field(default=None)  # the centre the pixels belong to
+
+    def ellipse(self, which: str = "position") -> tuple[np.ndarray, np.ndarray, float]:
+        """95 % ellipse: centre (2,), semi-axes (2,), angle of the first axis (rad)."""
+        sl = slice(0, 2) if which == "position" else slice(2, 4)
+        w, V = np.linalg.eigh(self.g.cov[sl, sl])
+        axes = np.sqrt(np.maximum(w, 0) * CHI2_95_2DOF)
+        return self.g.mean[sl].copy(), axes, float(np.arctan2(V[1, 0], V[0, 0]))
+
+
+class HypothesisTracker:
+    def __init__(self, accel_px_s2: float = 2000.0, centroid_sigma_px: float = 3.0, init_speed_px_s: float = 300.0,
+                 max_missed: int = 15, min_spread_px: float = 1.5, min_share: float = 0.05, max_pixels: int = 3000):
+        self.params = dict(accel_px_s2=accel_px_s2, centroid_sigma_px=centroid_sigma_px,
+                           init_speed_px_s=init_speed_px_s, max_missed=max_missed, min_spread_px=min_spread_px,
+                           min_share=min_share, max_pixels=max_pixels)
+        self.hyps: list[Hypothesis] = []
+        self.next_id = 1
+        self.t = None
+        self.rng = np.random.default_rng(0)  # only for subsampling a hypothesis' pixels (fixed seed)
+
+    def _models(self, dt):
+        A = np.eye(4)
+        A[0, 2] = A[1, 3] = dt
+        q = self.params["accel_px_s2"] ** 2
+        B = np.array([[dt ** 4 / 4, dt ** 3 / 2], [dt ** 3 / 2, dt ** 2]]) * q
+        Q = np.zeros((4, 4))
+        for i in range(2):
+            Q[np.ix_([i, i + 2], [i, i + 2])] = B
+        return A, Q
+
+    def _keep(self, pix):
+        m = self.params["max_pixels"]
+        if len(pix) > m:
+            pix = pix[self.rng.choice(len(pix), m, replace=False)]
+        return pix.astype(float)
+
+    def density(self, h: Hypothesis, shape) -> np.ndarray:
+        """The propagated pixels' density (H, W) float32, unit mass (step 1)."""
+        H, W = shape
+        shift = h.g.mean[:2] - h.centre_at_pixels
+        p = np.rint(h.pixels + shift).astype(int)
+        ok = (p[:, 0] >= 0) & (p[:, 0] < W) & (p[:, 1] >= 0) & (p[:, 1] < H)
+        img = np.zeros((H, W), np.float32)
+        np.add.at(img, (p[ok, 1], p[ok, 0]), 1.0)
+        sd = max(self.params["min_spread_px"], float(np.sqrt(np.linalg.eigvalsh(h.g.cov[:2, :2]).mean())))
+        img = cv2.GaussianBlur(img, (0, 0), sd, borderType=cv2.BORDER_CONSTANT)
+        return img / max(len(p), 1)
+
+    def step(self, labels: np.ndarray, n_blobs: int, time_s: float) -> np.ndarray:
+        """Assign the blobs of ``labels`` (H, W; 0 none, 1..n) to hypotheses; returns the
+        hypothesis-id image (H, W) int32 (0: no hypothesis)."""
+        p = self.params
+        dt = 0.0 if self.t is None else float(time_s) - self.t
+        self.t = float(time_s)
+        if dt > 0:
+            A, Q = self._models(dt)
+            for h in self.hyps:
+                h.g = kf_predict(h.g, A, Q)
+        shape = labels.shape
+        dens = [self.density(h, shape) for h in self.hyps]
+        out = np.zeros(shape, np.int32)
+        blob_pix = [np.argwhere(labels == b)[:, ::-1] for b in range(1, n_blobs + 1)]  # (u, v)
+        # each hypothesis' share per blob
+        share = np.zeros((len(self.hyps), n_blobs))
+        for k, d in enumerate(dens):
+            for b, pix in enumerate(blob_pix):
+                share[k, b] = d[pix[:, 1], pix[:, 0]].sum()
+        takes = {b: [] for b in range(n_blobs)}
+        for k in range(len(self.hyps)):
+            if n_blobs and share[k].max() >= p["min_share"]:
+                takes[int(share[k].argmax())].append(k)
+        assigned = {k: [] for k in range(len(self.hyps))}
+        for b, pix in enumerate(blob_pix):
+            ks = takes[b]
+            if not ks:
+                h = Hypothesis(self.next_id, Gaussian(np.array([*pix.mean(0), 0.0, 0.0]),
+                                                      np.diag([p["centroid_sigma_px"] ** 2] * 2 + [p["init_speed_px_s"] ** 2] * 2)),
+                               self._keep(pix), centre_at_pixels=pix.mean(0))
+                self.next_id += 1
+                self.hyps.append(h)
+                out[pix[:, 1], pix[:, 0]] = h.id
+                continue
+            if len(ks) == 1:
+                assigned[ks[0]].append(pix)
+                continue
+            D = np.stack([dens[k][pix[:, 1], pix[:, 0]] for k in ks])  # (len(ks), n)
+            best = D.argmax(0)
+            none = D.max(0) <= 0
+            if none.any():
+                centres = np.stack([self.hyps[k].g.mean[:2] for k in ks])
+                best[none] = np.linalg.norm(pix[none][:, None] - centres[None], axis=2).argmin(1)
+            for j, k in enumerate(ks):
+                assigned[k].append(pix[best == j])
+        R = np.eye(2) * p["centroid_sigma_px"] ** 2
+        H = np.hstack([np.eye(2), np.zeros((2, 2))])
+        keep = []
+        for k, h in enumerate(self.hyps[:len(dens)]):
+            pix = np.concatenate(assigned[k]) if assigned[k] else np.zeros((0, 2), int)
+            if len(pix):
+                h.g = kf_update(h.g, pix.mean(0), H, R)[0]
+                h.pixels, h.centre_at_pixels = self._keep(pix), pix.mean(0)
+                h.missed = 0
+                out[pix[:, 1], pix[:, 0]] = h.id
+            else:
+                h.missed += 1
+            h.age += 1
+            if h.missed <= p["max_missed"]:
+                keep.append(h)
+        self.hyps = keep + self.hyps[len(dens):]
+        return out
+
+    def supported(self) -> list[Hypothesis]:
+        """Hypotheses that got pixels this frame."""
+        return [h for h in self.hyps if h.missed == 0]
