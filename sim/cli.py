@@ -131,7 +131,7 @@ def cmd_validate_projection(a):
 def cmd_track(a):
     from .evaluate import track
 
-    print(track(a.tracker, a.sequence, a.output, init=a.init, progress=Progress(f"track {a.tracker}")))
+    print(track(a.tracker, a.sequence, a.output, init=a.init, progress=Progress(f"track {a.tracker}"), train=a.train))
 
 
 def cmd_score(a):
@@ -213,11 +213,12 @@ def main(argv=None):
     vp.add_argument("--every", type=int, default=1, help="check every K-th frame (default 1)")
     vp.set_defaults(fn=cmd_validate_projection)
     tr = sub.add_parser("track", help="run a tracker over a sequence (it sees frames, calibration and the declared init)")
-    tr.add_argument("tracker", help="registered tracker name (ukf-rigid-hand)")
+    tr.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, skin-blobs)")
     tr.add_argument("sequence")
     tr.add_argument("-o", "--output", required=True, help="results JSON to write")
     tr.add_argument("--init", default="first-frame-truth", choices=("first-frame-truth", "none"),
                     help="what the tracker is given at the first frame (default: the true first pose)")
+    tr.add_argument("--train", help="blob trackers: the training sequence their skin-colour model is learned from")
     tr.set_defaults(fn=cmd_track)
     sc = sub.add_parser("score", help="score a tracker's results against the ground truth (and a baseline)")
     sc.add_argument("results")

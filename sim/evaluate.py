@@ -70,16 +70,79 @@ def true_palm_pose(gt, i: int) -> np.ndarray:
     return W
 
 
+def train_skin_model(train_sequence, bins: int = 32):
+    """The blob tracker's declared initialisation: ``P(H | c, f)`` learned from a *training*
+    sequence (not the one tracked) -- its first camera's frames, the true skin masks (its
+    skin parts) and the foreground the tracker's own background model finds in them."""
+    from trackers.blobs.layer1 import BackgroundModel, SkinModel
+
+    seq = Sequence(train_sequence)
+    gt = seq.groundtruth
+    if "skin_part_ids" not in gt:
+        raise DatasetError(f"{train_sequence}: groundtruth.npz: no skin_part_ids (not a sequence with people)")
+    cam = seq.camera_names[0]
+    bg = BackgroundModel()
+    frames, skins, fgs = [], [], []
+    for i in range(len(seq)):
+        rgb = seq.image(cam, "rgb", i)
+        fgs.append(bg.apply(rgb))
+        frames.append(rgb)
+        skins.append(np.isin(seq.image(cam, "parts", i), gt["skin_part_ids"]))
+    seq.close()
+    return SkinModel.fit(frames, skins, fgs, bins=bins)
+
+
+def _track_blobs(tracker, tracker_name, seq, sequence, out_path, train, progress):
+    from trackers.protocol import BlobEstimate, Lost
+
+    if train is None:
+        raise ValueError(f"tracker {tracker_name} learns skin colour: give a training sequence (--train)")
+    if Path(train).resolve() == Path(sequence).resolve():
+        raise ValueError("the training sequence must not be the sequence tracked")
+    tracker.reset([seq.rig.cameras[0]], {"skin_model": train_skin_model(train)})
+    cam = seq.camera_names[0]
+    frames, labels = [], []
+    for i in range(len(seq)):
+        f = seq.frame(i)
+        tf = TrackerFrame(i, f.time_s, {cam: f.images[cam]})
+        t0 = time.perf_counter()
+        r = tracker.step(tf)
+        dt = time.perf_counter() - t0
+        if isinstance(r, Lost):
+            frames.append({"frame": i, "lost": r.reason, "step_s": dt})
+            labels.append(np.zeros(f.images[cam].shape[:2], np.int32))
+        elif isinstance(r, BlobEstimate):
+            frames.append({"frame": i, "hypotheses": r.hypotheses, "step_s": dt})
+            labels.append(np.asarray(r.labels, np.int32))
+        else:
+            raise TypeError(f"tracker {tracker_name} returned {type(r).__name__}, not a BlobEstimate or Lost")
+        if progress:
+            progress(i + 1, len(seq))
+    out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    lab_path = out.with_suffix(".labels.npz")
+    np.savez_compressed(lab_path, labels=np.stack(labels))
+    doc = {"tracker": tracker_name, "kind": "blobs", "params": getattr(tracker, "params", {}),
+           "sequence": str(Path(sequence).resolve()), "camera": cam, "init": "skin model from a training sequence",
+           "train_sequence": str(Path(train).resolve()), "labels": lab_path.name, "frames": frames}
+    out.write_text(json.dumps(doc, indent=1))
+    seq.close()
+    return out
+
+
 def track(tracker_name: str, sequence, out_path, init: str = "first-frame-truth", params: dict | None = None,
-          progress=None) -> Path:
-    """Run a registered tracker over a sequence; write its results JSON to ``out_path``."""
+          progress=None, train=None) -> Path:
+    """Run a registered tracker over a sequence; write its results JSON to ``out_path``.
+    Blob trackers (``kind = "blobs"``) learn skin colour from the ``train`` sequence."""
     from trackers.protocol import Estimate, Lost, get_tracker
 
     seq = Sequence(sequence)
     gt = seq.groundtruth
-    if "hand_joints_rad" not in gt:
-        raise DatasetError(f"{sequence}: groundtruth.npz: no hand truth (the shipped trackers track hands)")
     tracker = get_tracker(tracker_name, **(params or {}))
+    if getattr(tracker, "kind", "hand") == "blobs":
+        return _track_blobs(tracker, tracker_name, seq, sequence, out_path, train, progress)
+    if "hand_joints_rad" not in gt:
+        raise DatasetError(f"{sequence}: groundtruth.npz: no hand truth (tracker {tracker_name} tracks a hand)")
     declared = None
     if init == "first-frame-truth":
         declared = {"world_from_hand": true_palm_pose(gt, 0), "joints_rad": gt["hand_joints_rad"][0].copy(),
@@ -133,6 +196,10 @@ def score(results_path, out_dir=None) -> dict:
     from .camera import Camera  # noqa: F401  (the rig's cameras project the points)
 
     res = json.loads(Path(results_path).read_text())
+    if res.get("kind") == "blobs":
+        from .evaluate_blobs import score_blobs
+
+        return score_blobs(results_path, res, out_dir)
     seq = Sequence(res["sequence"])
     gt = seq.groundtruth
     names = list(gt["keypoint_names"])

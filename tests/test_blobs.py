@@ -94,3 +94,31 @@ def test_skin_model_learns_p_h_given_colour_and_foreground():
     moved[45:55, 5:15] = (250, 250, 250)
     fg = bg.apply(moved)
     assert fg[50, 10] and not fg[30, 70]
+
+
+def test_the_harness_tracks_and_scores_a_skin_blob_scene(tmp_path):
+    """The skin-blob scene at 160x120 for 2 s: the harness learns the skin model from a
+    training sequence (another seed), runs the tracker on the first camera, and the scores
+    come from py-motmetrics and TrackEval with the testbed's pixel score; tracking the
+    training sequence itself is refused."""
+    from conftest import REPO
+
+    from sim import scenario
+    from sim.evaluate import score, track
+    from sim.simulate import generate
+
+    small = ["rig.size_px=[160,120]", "rig.focal_px=135", "rig.distortion=[0,0,0,0,0]", "duration_s=2.0"]
+    seq = generate(scenario.load(REPO / "scenarios/blobs/face_hands.yaml", overrides=small), tmp_path / "s",
+                   log=lambda s: None)
+    train = generate(scenario.load(REPO / "scenarios/blobs/face_hands.yaml", overrides=small, seed=7), tmp_path / "t",
+                     log=lambda s: None)
+    res = track("skin-blobs", seq, tmp_path / "res.json", params={"min_area": 20}, train=train)
+    s = score(res, tmp_path / "scores")
+    assert s["frames"] == 60 and s["objects"] > 60
+    for k in ("mota", "idf1", "hota", "deta", "assa", "pixel_identity_share"):
+        assert s[k] is not None and np.isfinite(s[k]) and s[k] <= 1.0
+    assert s["idf1"] > 0.3 and s["pixel_identity_share"] > 0.5
+    with pytest.raises(ValueError, match="must not be the sequence tracked"):
+        track("skin-blobs", seq, tmp_path / "r2.json", train=seq)
+    with pytest.raises(ValueError, match="give a training sequence"):
+        track("skin-blobs", seq, tmp_path / "r3.json")

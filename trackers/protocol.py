@@ -33,6 +33,17 @@ class Estimate:
 
 
 @dataclass
+class BlobEstimate:
+    """A blob tracker's answer for one frame: ``labels`` (H, W) int32, the hypothesis id of
+    every pixel it assigned (0: none), and per supported hypothesis a dict with ``id``,
+    ``centre_px`` (2,), ``position_ellipse`` and ``velocity_ellipse`` (centre, semi-axes,
+    angle: 95 %)."""
+
+    labels: np.ndarray
+    hypotheses: list
+
+
+@dataclass
 class Lost:
     reason: str
 
@@ -52,7 +63,8 @@ def register(name: str):
 
 
 def get_tracker(name: str, **params):
-    import trackers.hand.rigid_ukf  # noqa: F401  (registers the shipped trackers)
+    import trackers.blobs.tracker  # noqa: F401  (registers the shipped trackers)
+    import trackers.hand.rigid_ukf  # noqa: F401
 
     if name not in TRACKERS:
         raise KeyError(f"unknown tracker {name!r} (known: {', '.join(sorted(TRACKERS))})")

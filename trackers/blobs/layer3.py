@@ -81,17 +81,33 @@ class HypothesisTracker:
             pix = pix[self.rng.choice(len(pix), m, replace=False)]
         return pix.astype(float)
 
-    def density(self, h: Hypothesis, shape) -> np.ndarray:
-        """The propagated pixels' density (H, W) float32, unit mass (step 1)."""
+    def density(self, h: Hypothesis, shape):
+        """The propagated pixels' density (step 1), unit mass: the window ``(u0, v0)`` and
+        the (h, w) float32 array of it (the density is zero outside: 4 sd beyond the pixels)."""
         H, W = shape
         shift = h.g.mean[:2] - h.centre_at_pixels
         p = np.rint(h.pixels + shift).astype(int)
-        ok = (p[:, 0] >= 0) & (p[:, 0] < W) & (p[:, 1] >= 0) & (p[:, 1] < H)
-        img = np.zeros((H, W), np.float32)
-        np.add.at(img, (p[ok, 1], p[ok, 0]), 1.0)
         sd = max(self.params["min_spread_px"], float(np.sqrt(np.linalg.eigvalsh(h.g.cov[:2, :2]).mean())))
+        pad = int(np.ceil(4 * sd)) + 1
+        u0, v0 = max(int(p[:, 0].min()) - pad, 0), max(int(p[:, 1].min()) - pad, 0)
+        u1, v1 = min(int(p[:, 0].max()) + pad, W - 1), min(int(p[:, 1].max()) + pad, H - 1)
+        if u1 < u0 or v1 < v0:
+            return (0, 0), np.zeros((0, 0), np.float32)
+        ok = (p[:, 0] >= u0) & (p[:, 0] <= u1) & (p[:, 1] >= v0) & (p[:, 1] <= v1)
+        img = np.zeros((v1 - v0 + 1, u1 - u0 + 1), np.float32)
+        np.add.at(img, (p[ok, 1] - v0, p[ok, 0] - u0), 1.0)
         img = cv2.GaussianBlur(img, (0, 0), sd, borderType=cv2.BORDER_CONSTANT)
-        return img / max(len(p), 1)
+        return (u0, v0), img / max(len(p), 1)
+
+    @staticmethod
+    def _at(dens, pix):
+        """A density window's values at pixels (n, 2) (u, v); zero outside the window."""
+        (u0, v0), img = dens
+        u, v = pix[:, 0] - u0, pix[:, 1] - v0
+        ok = (u >= 0) & (v >= 0) & (u < img.shape[1]) & (v < img.shape[0])
+        out = np.zeros(len(pix), np.float32)
+        out[ok] = img[v[ok], u[ok]]
+        return out
 
     def step(self, labels: np.ndarray, n_blobs: int, time_s: float) -> np.ndarray:
         """Assign the blobs of ``labels`` (H, W; 0 none, 1..n) to hypotheses; returns the
@@ -111,7 +127,7 @@ class HypothesisTracker:
         share = np.zeros((len(self.hyps), n_blobs))
         for k, d in enumerate(dens):
             for b, pix in enumerate(blob_pix):
-                share[k, b] = d[pix[:, 1], pix[:, 0]].sum()
+                share[k, b] = self._at(d, pix).sum()
         takes = {b: [] for b in range(n_blobs)}
         for k in range(len(self.hyps)):
             if n_blobs and share[k].max() >= p["min_share"]:
@@ -130,7 +146,7 @@ class HypothesisTracker:
             if len(ks) == 1:
                 assigned[ks[0]].append(pix)
                 continue
-            D = np.stack([dens[k][pix[:, 1], pix[:, 0]] for k in ks])  # (len(ks), n)
+            D = np.stack([self._at(dens[k], pix) for k in ks])  # (len(ks), n)
             best = D.argmax(0)
             none = D.max(0) <= 0
             if none.any():

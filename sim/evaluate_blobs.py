@@ -1,0 +1,138 @@
+"""Scores of a blob tracker (report section 2.3) against the exact skin identities.
+
+Truth per frame, in the tracked camera: every person's head is one identity and each of
+their hands another, a bare forearm counted with its hand (with short sleeves hand and
+forearm are one connected skin region, which a colour tracker sees as one blob: the report
+tracks hands and faces); the mask of an identity is the pixels of its parts in the part
+image, and it counts as present when it covers at least :data:`MIN_GT_PIXELS`.
+Hypotheses: the tracker's label image. Objects are matched by mask IoU (a match needs IoU
+>= :data:`IOU_MATCH`).
+
+- MOTA, IDF1, identity switches and fragmentations from py-motmetrics (distance
+  ``1 - IoU``, no match beyond ``1 - IOU_MATCH``);
+- HOTA (and its DetA and AssA) from TrackEval's HOTA metric on the IoU similarities;
+- the testbed's pixel score: every hypothesis id is mapped to the identity it overlaps
+  most over the whole sequence; the share of skin pixels whose hypothesis maps to their
+  own identity, overall and inside merged blobs (pixels of a connected skin region in which
+  two or more identities touch).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .dataset import Sequence
+
+MIN_GT_PIXELS = 20
+IOU_MATCH = 0.2
+
+
+def identity_groups(part_names, skin_ids) -> np.ndarray:
+    """(len(skin_ids),) identity (1..) of each skin part: forearms join their side's hand."""
+    names = [str(part_names[q]) for q in skin_ids]
+    keys = [n.replace("forearm_", "hand_") for n in names]
+    uniq = list(dict.fromkeys(keys))
+    return np.array([uniq.index(k) + 1 for k in keys], np.int32)
+
+
+def _identity_image(parts, skin_ids, groups) -> np.ndarray:
+    out = np.zeros(parts.shape, np.int32)
+    for q, k in zip(skin_ids, groups):
+        out[parts == q] = k
+    return out
+
+
+def _ious(gt_img, gt_ids, hyp_img, hyp_ids):
+    M = np.zeros((len(gt_ids), len(hyp_ids)))
+    for i, g in enumerate(gt_ids):
+        gm = gt_img == g
+        for j, h in enumerate(hyp_ids):
+            hm = hyp_img == h
+            inter = np.logical_and(gm, hm).sum()
+            if inter:
+                M[i, j] = inter / np.logical_or(gm, hm).sum()
+    return M
+
+
+def score_blobs(results_path, res: dict, out_dir=None) -> dict:
+    import motmetrics as mm
+    from trackeval.metrics import HOTA
+
+    seq = Sequence(res["sequence"])
+    gt = seq.groundtruth
+    skin = list(gt["skin_part_ids"])
+    groups = identity_groups(gt["part_names"], skin)
+    cam = res["camera"]
+    with np.load(Path(results_path).with_suffix(".labels.npz")) as z:
+        labels = z["labels"]
+    acc = mm.MOTAccumulator(auto_id=True)
+    hota_gt, hota_tr, hota_sim = [], [], []
+    pair_counts = {}
+    frames_gt = []
+    for i in range(len(seq)):
+        g_img = _identity_image(seq.image(cam, "parts", i), skin, groups)
+        frames_gt.append(g_img)
+        h_img = labels[i]
+        gids = [int(k) for k in np.unique(g_img) if k and (g_img == k).sum() >= MIN_GT_PIXELS]
+        hids = [int(k) for k in np.unique(h_img) if k]
+        iou = _ious(g_img, gids, h_img, hids)
+        dist = np.where(iou >= IOU_MATCH, 1 - iou, np.nan)
+        acc.update(gids, hids, dist)
+        hota_gt.append(np.array(gids, int))
+        hota_tr.append(np.array(hids, int))
+        hota_sim.append(iou)
+        both = (g_img > 0) & (h_img > 0)
+        for gk, hk in zip(g_img[both], h_img[both]):
+            pair_counts[(int(hk), int(gk))] = pair_counts.get((int(hk), int(gk)), 0) + 1
+    mh = mm.metrics.create()
+    summ = mh.compute(acc, metrics=["mota", "idf1", "num_switches", "num_fragmentations", "num_false_positives",
+                                    "num_misses", "num_objects"], name="seq")
+    # TrackEval's HOTA on the same similarities (ids re-indexed to 0..n-1 as it expects)
+    g_all = sorted({int(k) for a in hota_gt for k in a})
+    t_all = sorted({int(k) for a in hota_tr for k in a})
+    gi, ti = {k: n for n, k in enumerate(g_all)}, {k: n for n, k in enumerate(t_all)}
+    data = {"num_timesteps": len(hota_gt), "num_gt_ids": len(g_all), "num_tracker_ids": len(t_all),
+            "num_gt_dets": int(sum(len(a) for a in hota_gt)), "num_tracker_dets": int(sum(len(a) for a in hota_tr)),
+            "gt_ids": [np.array([gi[k] for k in a], int) for a in hota_gt],
+            "tracker_ids": [np.array([ti[k] for k in a], int) for a in hota_tr],
+            "similarity_scores": hota_sim}
+    h = HOTA().eval_sequence(data)
+    # pixel score
+    owner = {}
+    for (hk, gk), c in pair_counts.items():
+        if c > owner.get(hk, (0, 0))[1]:
+            owner[hk] = (gk, c)
+    right = total = right_m = total_m = 0
+    for i, g_img in enumerate(frames_gt):
+        h_img = labels[i]
+        mapped = np.zeros_like(h_img)
+        for hk, (gk, _) in owner.items():
+            mapped[h_img == hk] = gk
+        sk = g_img > 0
+        right += int((mapped[sk] == g_img[sk]).sum())
+        total += int(sk.sum())
+        n, comp = cv2.connectedComponents(sk.astype(np.uint8), connectivity=8)
+        for c in range(1, n):
+            cm = comp == c
+            if len(np.unique(g_img[cm])) >= 2:
+                right_m += int((mapped[cm] == g_img[cm]).sum())
+                total_m += int(cm.sum())
+    seq.close()
+    row = summ.loc["seq"]
+    summary = {"tracker": res["tracker"], "sequence": res["sequence"], "camera": cam, "frames": len(frames_gt),
+               "mota": float(row["mota"]), "idf1": float(row["idf1"]), "id_switches": int(row["num_switches"]),
+               "fragmentations": int(row["num_fragmentations"]), "false_positives": int(row["num_false_positives"]),
+               "misses": int(row["num_misses"]), "objects": int(row["num_objects"]),
+               "hota": float(np.mean(h["HOTA"])), "deta": float(np.mean(h["DetA"])), "assa": float(np.mean(h["AssA"])),
+               "pixel_identity_share": right / total if total else None,
+               "pixel_identity_share_merged": right_m / total_m if total_m else None,
+               "merged_pixels": total_m,
+               "step_time_mean_s": float(np.mean([f["step_s"] for f in res["frames"]]))}
+    out = Path(out_dir) if out_dir else Path(results_path).with_suffix("")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scores.json").write_text(json.dumps({"summary": summary}, indent=1))
+    return summary

@@ -1,0 +1,74 @@
+"""The three-layer skin-colour tracker of report section 2.3 under the harness protocol.
+
+One camera (the rig's first, the report's tracker is monocular). Per frame: the background
+model gives the foreground (layer 1's ``F``), the learned skin model ``P(H | C, F)``, layer 2
+the blobs, layer 3 the hypotheses. The skin model is the declared initialisation
+(``init["skin_model"]``, a :class:`trackers.blobs.layer1.SkinModel` learned from training
+frames with their masks, which the harness makes from a training sequence; the report
+learns it from hand-segmented frames). :func:`render_state` draws the report's Figure 2.9
+(input, foreground, probabilities, hypotheses with their 95 % ellipses).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from ..protocol import BlobEstimate, register
+from . import layer1, layer2, layer3
+
+
+@register("skin-blobs")
+class SkinBlobTracker:
+    kind = "blobs"
+
+    def __init__(self, t_max: float = 0.8, t_min: float = 0.5, min_area: int = 300, **hypothesis_params):
+        self.params = dict(t_max=t_max, t_min=t_min, min_area=min_area, **hypothesis_params)
+        self._hyp_params = hypothesis_params
+
+    def reset(self, rig, init):
+        if not init or "skin_model" not in init:
+            raise ValueError("skin-blobs needs a skin model as its declared init (learned from training frames)")
+        self.skin = init["skin_model"]
+        self.bg = layer1.BackgroundModel()
+        self.hyp = layer3.HypothesisTracker(**self._hyp_params)
+        self.last = None
+
+    def step(self, frame):
+        img = next(iter(frame.images.values()))
+        fg = self.bg.apply(img)
+        prob = self.skin.probability(img, fg)
+        p = self.params
+        lab, n = layer2.blobs(prob, p["t_max"], p["t_min"], p["min_area"])
+        ids = self.hyp.step(lab, n, frame.time_s)
+        hyps = []
+        for h in self.hyp.supported():
+            hyps.append({"id": h.id, "centre_px": h.g.mean[:2].tolist(),
+                         "position_ellipse": [v.tolist() if hasattr(v, "tolist") else v for v in h.ellipse("position")],
+                         "velocity_ellipse": [v.tolist() if hasattr(v, "tolist") else v for v in h.ellipse("velocity")]})
+        self.last = (img, fg, prob, lab, ids)
+        return BlobEstimate(ids, hyps)
+
+
+_COLOURS = np.array([(230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180),
+                     (70, 240, 240), (240, 50, 230)], np.uint8)
+
+
+def render_state(tracker: SkinBlobTracker, scale: float = 0.5) -> np.ndarray:
+    """Figure 2.9 as one RGB image: input, foreground, P(H | c, f), and the hypotheses'
+    pixels in their colours with the 95 % location ellipses (magnified velocity ellipses as
+    thin lines), side by side at ``scale``."""
+    img, fg, prob, lab, ids = tracker.last
+    hyp = np.zeros_like(img)
+    for h in tracker.hyp.hyps:
+        col = _COLOURS[(h.id - 1) % len(_COLOURS)]
+        hyp[ids == h.id] = col
+    for h in tracker.hyp.hyps:
+        col = tuple(int(c) for c in _COLOURS[(h.id - 1) % len(_COLOURS)])
+        c, axes, ang = h.ellipse("position")
+        cv2.ellipse(hyp, (int(c[0]), int(c[1])), (max(1, int(axes[0])), max(1, int(axes[1]))), np.degrees(ang), 0, 360,
+                    (255, 255, 255), 1)
+        cv2.putText(hyp, str(h.id), (int(c[0]) + 4, int(c[1]) - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.6, col, 2)
+    panels = [img, np.dstack([fg * 255] * 3).astype(np.uint8), np.dstack([prob * 255] * 3).astype(np.uint8), hyp]
+    row = np.hstack(panels)
+    return cv2.resize(row, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
