@@ -112,7 +112,7 @@ def test_the_harness_tracks_and_scores_a_skin_blob_scene(tmp_path):
                    log=lambda s: None)
     train = generate(scenario.load(REPO / "scenarios/blobs/face_hands.yaml", overrides=small, seed=7), tmp_path / "t",
                      log=lambda s: None)
-    res = track("skin-blobs", seq, tmp_path / "res.json", params={"min_area": 20}, train=train)
+    res = track("skin-blobs", seq, tmp_path / "res.json", train=train)
     s = score(res, tmp_path / "scores")
     assert s["frames"] == 60 and s["objects"] > 60
     for k in ("mota", "idf1", "hota", "deta", "assa", "pixel_identity_share"):

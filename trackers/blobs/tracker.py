@@ -1,8 +1,14 @@
 """The three-layer skin-colour tracker of report section 2.3 under the harness protocol.
 
 One camera (the rig's first, the report's tracker is monocular). Per frame: the background
-model gives the foreground (layer 1's ``F``), the learned skin model ``P(H | C, F)``, layer 2
-the blobs, layer 3 the hypotheses. The skin model is the declared initialisation
+model gives the foreground (layer 1's ``F``), the learned skin model ``P(H | C, F)``, a
+Gaussian smoothing of the probabilities over ``smooth_px`` (neighbouring pixels vote: it
+closes thin gaps such as a neck's shadow under the chin and removes the speckle of
+skin-like clothing), layer 2 the blobs, layer 3 the hypotheses. ``smooth_px`` and
+``min_area`` are given for 640 pixels of image width and scale with it (linearly and
+quadratically). The defaults were chosen on ``scenarios/blobs/face_hands.yaml`` with a
+training sequence of another seed (BENCHMARKS.md lists what they give there and on
+``two_people.yaml``). The skin model is the declared initialisation
 (``init["skin_model"]``, a :class:`trackers.blobs.layer1.SkinModel` learned from training
 frames with their masks, which the harness makes from a training sequence; the report
 learns it from hand-segmented frames). :func:`render_state` draws the report's Figure 2.9
@@ -22,8 +28,9 @@ from . import layer1, layer2, layer3
 class SkinBlobTracker:
     kind = "blobs"
 
-    def __init__(self, t_max: float = 0.8, t_min: float = 0.5, min_area: int = 300, **hypothesis_params):
-        self.params = dict(t_max=t_max, t_min=t_min, min_area=min_area, **hypothesis_params)
+    def __init__(self, t_max: float = 0.6, t_min: float = 0.3, min_area: int = 600, smooth_px: float = 4.0,
+                 **hypothesis_params):
+        self.params = dict(t_max=t_max, t_min=t_min, min_area=min_area, smooth_px=smooth_px, **hypothesis_params)
         self._hyp_params = hypothesis_params
 
     def reset(self, rig, init):
@@ -39,7 +46,10 @@ class SkinBlobTracker:
         fg = self.bg.apply(img)
         prob = self.skin.probability(img, fg)
         p = self.params
-        lab, n = layer2.blobs(prob, p["t_max"], p["t_min"], p["min_area"])
+        k = img.shape[1] / 640.0
+        if p["smooth_px"] > 0:
+            prob = cv2.GaussianBlur(prob, (0, 0), p["smooth_px"] * k)
+        lab, n = layer2.blobs(prob, p["t_max"], p["t_min"], max(1, int(round(p["min_area"] * k * k))))
         ids = self.hyp.step(lab, n, frame.time_s)
         hyps = []
         for h in self.hyp.supported():
