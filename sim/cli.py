@@ -131,7 +131,8 @@ def cmd_validate_projection(a):
 def cmd_track(a):
     from .evaluate import track
 
-    print(track(a.tracker, a.sequence, a.output, init=a.init, progress=Progress(f"track {a.tracker}"), train=a.train))
+    print(track(a.tracker, a.sequence, a.output, init=a.init, progress=Progress(f"track {a.tracker}"), train=a.train,
+                viz_dir=a.viz))
 
 
 def cmd_score(a):
@@ -219,6 +220,8 @@ def main(argv=None):
     tr.add_argument("--init", default="first-frame-truth", choices=("first-frame-truth", "none"),
                     help="what the tracker is given at the first frame (default: the true first pose)")
     tr.add_argument("--train", help="blob trackers: the training sequence their skin-colour model is learned from")
+    tr.add_argument("--viz", help="blob trackers: draw every 10th frame's state (input, foreground, probabilities, "
+                    "hypotheses) into this folder")
     tr.set_defaults(fn=cmd_track)
     sc = sub.add_parser("score", help="score a tracker's results against the ground truth (and a baseline)")
     sc.add_argument("results")

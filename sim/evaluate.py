@@ -92,7 +92,7 @@ def train_skin_model(train_sequence, bins: int = 32):
     return SkinModel.fit(frames, skins, fgs, bins=bins)
 
 
-def _track_blobs(tracker, tracker_name, seq, sequence, out_path, train, progress):
+def _track_blobs(tracker, tracker_name, seq, sequence, out_path, train, progress, viz_dir=None, viz_every=10):
     from trackers.protocol import BlobEstimate, Lost
 
     if train is None:
@@ -108,6 +108,13 @@ def _track_blobs(tracker, tracker_name, seq, sequence, out_path, train, progress
         t0 = time.perf_counter()
         r = tracker.step(tf)
         dt = time.perf_counter() - t0
+        if viz_dir is not None and i % viz_every == 0 and hasattr(tracker, "last"):
+            import cv2
+
+            from trackers.blobs.tracker import render_state
+
+            Path(viz_dir).mkdir(parents=True, exist_ok=True)
+            cv2.imwrite(str(Path(viz_dir) / f"state_{i:06d}.png"), render_state(tracker)[:, :, ::-1])
         if isinstance(r, Lost):
             frames.append({"frame": i, "lost": r.reason, "step_s": dt})
             labels.append(np.zeros(f.images[cam].shape[:2], np.int32))
@@ -131,16 +138,17 @@ def _track_blobs(tracker, tracker_name, seq, sequence, out_path, train, progress
 
 
 def track(tracker_name: str, sequence, out_path, init: str = "first-frame-truth", params: dict | None = None,
-          progress=None, train=None) -> Path:
+          progress=None, train=None, viz_dir=None) -> Path:
     """Run a registered tracker over a sequence; write its results JSON to ``out_path``.
-    Blob trackers (``kind = "blobs"``) learn skin colour from the ``train`` sequence."""
+    Blob trackers (``kind = "blobs"``) learn skin colour from the ``train`` sequence; with
+    ``viz_dir`` every 10th frame's tracker state is drawn there (the report's Figure 2.9)."""
     from trackers.protocol import Estimate, Lost, get_tracker
 
     seq = Sequence(sequence)
     gt = seq.groundtruth
     tracker = get_tracker(tracker_name, **(params or {}))
     if getattr(tracker, "kind", "hand") == "blobs":
-        return _track_blobs(tracker, tracker_name, seq, sequence, out_path, train, progress)
+        return _track_blobs(tracker, tracker_name, seq, sequence, out_path, train, progress, viz_dir)
     if "hand_joints_rad" not in gt:
         raise DatasetError(f"{sequence}: groundtruth.npz: no hand truth (tracker {tracker_name} tracks a hand)")
     declared = None
