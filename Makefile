@@ -46,6 +46,7 @@ bench: setup
 	$(BIN)/python bench/bench_body.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_projection.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_tracking.py --append BENCHMARKS.md
+	$(BIN)/python bench/bench_blobs.py --append BENCHMARKS.md
 
 clean:
 	rm -rf $(STAMP) output

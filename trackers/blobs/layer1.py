@@ -53,8 +53,9 @@ class BackgroundModel:
             a = self.alpha
             upd = ~fg
         d = g - self.mean
-        self.mean[upd] += a * d[upd]
-        self.var[upd] = (1 - a) * self.var[upd] + a * d[upd] ** 2
+        w = a * upd.astype(np.float32)  # the adaptation rate where the model learns, 0 elsewhere
+        self.mean += w * d
+        self.var += w * (d * d - self.var)
         self.seen += 1
         return fg
 
