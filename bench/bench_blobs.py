@@ -13,20 +13,15 @@ Usage: python bench/bench_blobs.py [--append BENCHMARKS.md]
 
 from __future__ import annotations
 
-import os
+import benchmd
 
-for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ[_v] = "1"
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+benchmd.environment(one_core=True)
 
 import argparse  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO / "bench"))
-from benchmd import replace_section  # noqa: E402
 
 MARK = "<!-- bench_blobs -->"
 CASES = {
@@ -81,7 +76,7 @@ def main():
                      f"{(s['pixel_identity_share_merged'] or 0):.3f} | {1e3 * s['step_time_mean_s']:.1f} ms | "
                      f"{1 / s['step_time_mean_s']:.0f} |")
     lines.append("")
-    path = replace_section(a.append, MARK, lines)
+    path = benchmd.replace_section(a.append, MARK, lines)
     print(f"appended to {path}")
 
 

@@ -14,16 +14,15 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import os
 import shutil
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import benchmd
+
 REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO / "bench"))
-from benchmd import replace_section  # noqa: E402
 MARK = "<!-- bench_body -->"
 SCENES = {"robot-head body scene": "scenarios/body/wave.yaml", "skin-blob scene": "scenarios/blobs/face_hands.yaml",
           "external subject (dm_control CMU humanoid, retargeted)": "scenarios/body/external_cmu.yaml"}
@@ -33,8 +32,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
     a = ap.parse_args()
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+    benchmd.environment()
     sys.path.insert(0, str(REPO))
     from sim import scenario
     from sim.simulate import generate
@@ -69,7 +67,7 @@ def main():
         lines.append(f"| {label} | `{path}` | {n} | {fps:.1f} | {', '.join(f'{x:.1f}' for x in all_fps)} | "
                      f"{ms['physics_s']:.1f} | {ms['render_s']:.1f} | {ms['groundtruth_s']:.1f} | {ms['encode_write_s']:.1f} |")
     lines.append("")
-    path = replace_section(a.append, MARK, lines)
+    path = benchmd.replace_section(a.append, MARK, lines)
     print(f"appended to {path}")
 
 

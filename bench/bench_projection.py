@@ -13,10 +13,9 @@ Usage: python bench/bench_projection.py [--append BENCHMARKS.md]
 
 from __future__ import annotations
 
-import os
+import benchmd
 
-for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ[_v] = "1"
+benchmd.environment(one_core=True)
 
 import argparse  # noqa: E402
 import sys  # noqa: E402
@@ -26,8 +25,6 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO / "bench"))
-from benchmd import replace_section  # noqa: E402
 MARK = "<!-- bench_projection -->"
 GOAL = 3200
 
@@ -75,7 +72,7 @@ def main():
     best = max(r[2] for r in rows)
     lines += ["", f"Best: {best:.0f} poses/s, {100 * best / GOAL:.0f} % of the goal"
               + (" (reached)." if best >= GOAL else " (not reached)."), ""]
-    path = replace_section(a.append, MARK, lines)
+    path = benchmd.replace_section(a.append, MARK, lines)
     print(f"appended to {path}")
 
 

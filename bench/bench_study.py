@@ -23,9 +23,9 @@ from pathlib import Path
 
 import yaml
 
+import benchmd
+
 REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO / "bench"))
-from benchmd import replace_section  # noqa: E402
 STUDY = REPO / "scenarios" / "grasp" / "study.yaml"
 MARK = "<!-- bench_study -->"
 
@@ -92,7 +92,7 @@ def main():
     rate = ok / max(n_check, 1)
     lines += ["", f"All cases: {ok}/{n_check} = {100 * rate:.1f} %. Goal (issue 3): at least 95 %. "
               + ("Reached." if rate >= 0.95 else "NOT reached."), ""]
-    path = replace_section(a.append, MARK, lines)
+    path = benchmd.replace_section(a.append, MARK, lines)
     print(f"appended to {path}")
 
 

@@ -19,12 +19,9 @@ Usage: python bench/bench_tracking.py [--append BENCHMARKS.md]
 
 from __future__ import annotations
 
-import os
+import benchmd
 
-for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ[_v] = "1"
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+benchmd.environment(one_core=True)
 
 import argparse  # noqa: E402
 import sys  # noqa: E402
@@ -34,8 +31,6 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO / "bench"))
-from benchmd import replace_section  # noqa: E402
 MARK = "<!-- bench_tracking -->"
 EXPERIMENTS = {
     "white background, rigid 6 DOF": ("scenarios/tracking/white_rigid.yaml", []),
@@ -176,7 +171,7 @@ def main():
     lines += ["", f"Goal (issue 6): the full 6-DOF tracker at 30 fps on one core: {1 / white['step_time_mean_s']:.1f} fps "
               + ("(reached)." if 1 / white["step_time_mean_s"] >= 30 else "(not reached)."),
               f"Filter step faster than FilterPy's: {'yes' if t_ours < t_fp else 'no'}.", ""]
-    path = replace_section(a.append, MARK, lines)
+    path = benchmd.replace_section(a.append, MARK, lines)
     print(f"appended to {path}")
 
 

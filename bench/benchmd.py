@@ -1,9 +1,26 @@
-"""BENCHMARKS.md sections: each benchmark script owns one section, opened by its marker
-comment (``<!-- bench_NAME -->``) and running to the next marker or the end of the file."""
+"""Shared by the benchmark scripts: their environment, and their sections of BENCHMARKS.md
+(each script owns one section, opened by its marker comment ``<!-- bench_NAME -->`` and
+running to the next marker or the end of the file).
+
+The scripts run as ``python bench/NAME.py``, so this folder is on ``sys.path`` and
+``import benchmd`` comes first, before NumPy: :func:`environment` must set the thread
+counts before any BLAS library starts.
+"""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
+
+def environment(one_core: bool = False):
+    """Headless OpenGL for MuJoCo and PyOpenGL (EGL unless the caller chose), and with
+    ``one_core`` BLAS and OpenMP held to one thread (figures quoted "on one core")."""
+    if one_core:
+        for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ[v] = "1"
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
 
 def replace_section(path, mark: str, lines: list[str]) -> Path:
