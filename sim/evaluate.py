@@ -56,16 +56,14 @@ class TrackerFrame:
     images: dict  # camera name -> (H, W, 3) uint8, in the rig's camera order
 
 
-def _quat_to_matrix(q):
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 def true_palm_pose(gt, i: int) -> np.ndarray:
+    """world_from_hand (4, 4) of frame ``i`` of a hand sequence's ground truth."""
+    import mujoco
+
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(gt["hand_palm_quat_wxyz"][i], float))
     W = np.eye(4)
-    W[:3, :3] = _quat_to_matrix(gt["hand_palm_quat_wxyz"][i])
+    W[:3, :3] = R.reshape(3, 3)
     W[:3, 3] = gt["hand_palm_pos_m"][i]
     return W
 

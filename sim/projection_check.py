@@ -40,6 +40,7 @@ from scipy.spatial import cKDTree
 
 from trackers.geometry import quadric as qd
 from trackers.geometry.camera import CameraModel
+from trackers.observation.edges import bilinear
 from trackers.hand.outline import hand_outline, silhouette_mask
 
 SEARCH_PX = 4.0
@@ -59,24 +60,13 @@ class ViewScore:
     rendered_visible: np.ndarray = None  # (m,) the renderer's verdict for them
 
 
-def _bilinear(img, uv):
-    h, w = img.shape
-    u = np.clip(uv[..., 0], 0, w - 1.000001)
-    v = np.clip(uv[..., 1], 0, h - 1.000001)
-    u0, v0 = np.floor(u).astype(int), np.floor(v).astype(int)
-    fu, fv = u - u0, v - v0
-    a = img[v0, u0] * (1 - fu) + img[v0, u0 + 1] * fu
-    b = img[v0 + 1, u0] * (1 - fu) + img[v0 + 1, u0 + 1] * fu
-    return a * (1 - fv) + b * fv
-
-
 def boundary_distance(mask: np.ndarray, uv: np.ndarray, normal: np.ndarray, search: float = SEARCH_PX) -> np.ndarray:
     """Distance (n,) from points ``uv`` (n, 2) along their normals (n, 2) to the nearest 0.5
     crossing of the bilinearly interpolated ``mask``; ``search`` where there is none."""
     m = mask.astype(float)
     s = np.arange(-search, search + 1e-9, 0.05)
     pts = uv[:, None, :] + s[None, :, None] * normal[:, None, :]
-    val = _bilinear(m, pts) - 0.5
+    val = bilinear(m, pts[..., 0], pts[..., 1]) - 0.5
     cross = np.signbit(val[:, :-1]) != np.signbit(val[:, 1:])
     # sub-step position of each crossing, then the one nearest s = 0
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -205,13 +195,6 @@ def score_view(model, camera: CameraModel, angles_rad, world_from_hand, parts: n
     return ViewScore(dists, agree, iou, o, mask, sel[judged], rendered_visible[judged])
 
 
-def _quat_to_matrix(q):
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 def summarise(scores: list) -> dict:
     """Pooled figures over many views: contour distance mean / 95th percentile / share
     beyond 1 px, visibility agreement, IoU mean and minimum."""
@@ -254,6 +237,7 @@ def check_sequence(path, out_dir=None, worst: int = 3, every: int = 1, progress=
     from trackers.hand.model import QuadricHand
 
     from .dataset import DatasetError, Sequence
+    from .evaluate import true_palm_pose
 
     seq = Sequence(path)
     gt = seq.groundtruth
@@ -269,9 +253,7 @@ def check_sequence(path, out_dir=None, worst: int = 3, every: int = 1, progress=
     frames = list(range(0, len(seq), max(1, every)))
     rows, scores, keep = [], [], []
     for n, i in enumerate(frames):
-        W = np.eye(4)
-        W[:3, :3] = _quat_to_matrix(gt["hand_palm_quat_wxyz"][i])
-        W[:3, 3] = gt["hand_palm_pos_m"][i]
+        W = true_palm_pose(gt, i)
         for c, name in enumerate(seq.camera_names):
             cam = seq.rig.cameras[c]
             cm = CameraModel.from_calibration(cam)

@@ -13,25 +13,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from .trajectory import min_jerk
 
 FREQ_FACTORS = np.array([1.0, 1.31, 0.77])
-
-
-def _quat_mul(a, b):
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
-
-
-def _axis_quat(axis, angle):
-    q = np.zeros(4)
-    q[0] = np.cos(angle / 2)
-    q[1 + axis] = np.sin(angle / 2)
-    return q
 
 
 @dataclass(frozen=True)
@@ -52,9 +39,12 @@ class RigidMotion:
 
     def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         dp, da = self.offsets(t)
-        q = self.start_quat
-        for k in range(3):
-            q = _quat_mul(q, _axis_quat(k, da[k]))
+        q = np.asarray(self.start_quat, float).copy()
+        for k in range(3):  # intrinsic x, y, z: each turn about the hand's current axis
+            turn, out = np.zeros(4), np.zeros(4)
+            mujoco.mju_axisAngle2Quat(turn, np.eye(3)[k], float(da[k]))
+            mujoco.mju_mulQuat(out, q, turn)
+            q = out
         return self.start_pos_m + dp, q / np.linalg.norm(q)
 
     def apply(self, scene, data):

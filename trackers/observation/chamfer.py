@@ -16,7 +16,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .edges import _bilinear
+from .edges import bilinear
 
 
 def edge_map(gray, low: float = 40, high: float = 100) -> np.ndarray:
@@ -42,7 +42,7 @@ def chamfer_cost(dt, points, tau: float = np.inf) -> float:
     h, w = dt.shape
     inside = (pts[:, 0] >= 0) & (pts[:, 0] <= w - 1) & (pts[:, 1] >= 0) & (pts[:, 1] <= h - 1)
     d2 = np.full(len(pts), float(tau))
-    d2[inside] = np.minimum(_bilinear(np.asarray(dt, float), pts[inside, 0], pts[inside, 1]) ** 2, tau)
+    d2[inside] = np.minimum(bilinear(np.asarray(dt, float), pts[inside, 0], pts[inside, 1]) ** 2, tau)
     return float(d2.mean())
 
 

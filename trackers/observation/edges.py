@@ -17,7 +17,8 @@ import numpy as np
 STEP_PX = 0.5
 
 
-def _bilinear(img, u, v):
+def bilinear(img, u, v):
+    """``img`` (H, W) at sub-pixel positions ``(u, v)`` (any shape), bilinearly; clamped at the border."""
     h, w = img.shape
     u = np.clip(u, 0, w - 1.000001)
     v = np.clip(v, 0, h - 1.000001)
@@ -47,7 +48,7 @@ def search_edges(gray, uv, normals, half_length_px: float = 10.0, sigma_px: floa
     pad = len(k) // 2
     s = np.arange(-half_length_px - pad * STEP_PX, half_length_px + pad * STEP_PX + 1e-9, STEP_PX)
     pts = uv[:, None, :] + s[None, :, None] * normals[:, None, :]
-    prof = _bilinear(gray, pts[..., 0], pts[..., 1])  # (n, S)
+    prof = bilinear(gray, pts[..., 0], pts[..., 1])  # (n, S)
     # correlation with the derivative kernel: the response to a rising edge is positive
     resp = np.stack([np.convolve(p, k[::-1], mode="valid") for p in prof]) if len(prof) else np.zeros((0, 1))
     inner = s[pad:len(s) - pad]
