@@ -188,7 +188,7 @@ def score_view(model, camera: CameraModel, angles_rad, world_from_hand, parts: n
     rd = depth[p_in[:, 1], p_in[:, 0]]
     rendered_visible = (rp == part_of[sel]) & (rd > z_own - DEPTH_TOL_M)
     agree = (rendered_visible == vis[sel])[judged]
-    mask = silhouette_mask(model, camera, angles_rad, world_from_hand)
+    mask = silhouette_mask(model, camera, angles_rad, world_from_hand, outline=o)
     hand = np.isin(parts, body_part_ids)
     union = (mask | hand).sum()
     iou = float((mask & hand).sum() / union) if union else 1.0

@@ -268,12 +268,14 @@ def hand_outline(model: QuadricHand, camera: CameraModel, angles_rad, world_from
     return Outline(uv, npx, X, X[..., 2], valid, vis & valid, owner, model.body_of[owner])
 
 
-def silhouette_mask(model: QuadricHand, camera: CameraModel, angles_rad, world_from_hand, margin_px: int = 2) -> np.ndarray:
+def silhouette_mask(model: QuadricHand, camera: CameraModel, angles_rad, world_from_hand, margin_px: int = 2,
+                    outline: Outline | None = None) -> np.ndarray:
     """The hand's filled image (H, W) bool for one pose: a pixel is set when the ray through
     its centre meets any primitive's truncated solid (the renderer's rule: a pixel shows a
     surface that covers its centre). Rays are cast inside the box of the outline samples
-    (plus ``margin_px``) and, per primitive, only inside its conservative box."""
-    o = hand_outline(model, camera, angles_rad, world_from_hand)
+    (plus ``margin_px``; ``outline``: the pose's outline if the caller has it) and, per
+    primitive, only inside its conservative box."""
+    o = outline if outline is not None else hand_outline(model, camera, angles_rad, world_from_hand, occlusion=False)
     w, h = camera.size_px
     mask = np.zeros((h, w), bool)
     uv = o.uv_px[0][o.valid[0]]
