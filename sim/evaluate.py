@@ -199,7 +199,6 @@ def score(results_path, out_dir=None) -> dict:
     from trackers.hand.kinematics import POINT_NAMES, forward_kinematics
     from trackers.hand.spec import load_spec
 
-    from .camera import Camera  # noqa: F401  (the rig's cameras project the points)
 
     res = json.loads(Path(results_path).read_text())
     if res.get("kind") == "blobs":

@@ -43,7 +43,8 @@ from .hand.postures import posture_rad
 from .hand.sensors import SENSOR_NAMES
 from .hand.spec import participant_spec
 from .humanoid import spec as humanoid_spec
-from .humanoid.external import ExternalHumanoidState, Retargeter, cylinder_radii, external_mjspec, load_mapping
+from .humanoid.external import (ExternalHumanoidState, Retargeter, cylinder_radii, external_mjspec, geom_bottom_z,
+                                load_mapping)
 from .humanoid.mjcf import CYLINDERS, SKIN_PARTS, capsule_segments, humanoid_mjspec
 from .humanoid.motions import MotionSequence, Segment
 from .humanoid.spec import person_body
@@ -238,7 +239,7 @@ class HumanoidState:
         data.qpos[a:a + 3] = self.origin_m + [0.0, 0.0, self.body.heights_m["pelvis"]]
         data.qpos[a + 3:a + 7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
         mujoco.mj_kinematics(model, data)
-        sole = min(_box_bottom(data, g, model.geom_size[g]) for g in self.foot_geoms)
+        sole = min(geom_bottom_z(model, data, int(g)) for g in self.foot_geoms)
         data.qpos[a + 2] += self.floor_z_m - sole
         return q, yaw
 
@@ -262,12 +263,6 @@ class HumanoidState:
 
 #: How far under the floor a person waits before ``subject.appear_s`` (out of every view).
 HIDDEN_DEPTH_M = 50.0
-
-
-def _box_bottom(data, g, half) -> float:
-    """Lowest z of box geom ``g`` (half extents ``half``) in the world."""
-    R = data.geom_xmat[g].reshape(3, 3)
-    return float(data.geom_xpos[g][2] - np.abs(R[2]) @ half)
 
 
 def _texture(rng, size, c1, c2) -> np.ndarray:

@@ -10,7 +10,8 @@ from conftest import REPO
 from sim import scenario
 from sim.dataset import Sequence
 from sim.humanoid.spec import JOINT_NAMES
-from sim.scene import _box_bottom, build_scene
+from sim.humanoid.external import geom_bottom_z
+from sim.scene import build_scene
 from sim.simulate import Simulation, generate
 
 SMALL = ["rig.size_px=[160,120]", "rig.focal_px=135", "rig.distortion=[0,0,0,0,0]", "noise.pixel_sigma=0"]
@@ -33,7 +34,7 @@ def test_playback_follows_the_motion_and_keeps_the_feet_on_the_floor():
         sim.step()
         assert d.qpos[h.qpos_adr] == pytest.approx(h.motion.angles_rad(d.time), abs=1e-12)
         mujoco.mj_kinematics(m, d)  # poses of the state the step left
-        sole = min(_box_bottom(d, g, m.geom_size[g]) for g in h.foot_geoms)
+        sole = min(geom_bottom_z(m, d, int(g)) for g in h.foot_geoms)
         assert sole == pytest.approx(0.0, abs=1e-9)
         lowest.append(d.qpos[h.root_qpos_adr + 2])
     # the pelvis goes down as the knees bend: by more than 10 cm at 70 degrees
