@@ -85,9 +85,15 @@ class SkinModel:
 
     def probability(self, rgb, foreground) -> np.ndarray:
         """``P(H | C, F)`` (H, W) float32 of a frame."""
-        c = chroma_bins(rgb, self.bins)
-        f = np.asarray(foreground, bool).astype(int)
-        return self.table[f, c].astype(np.float32)
+        idx = chroma_bins(rgb, self.bins)
+        idx[np.asarray(foreground, bool)] += self.bins * self.bins  # row 1 of the table: foreground
+        return self._flat32()[idx]
+
+    def _flat32(self) -> np.ndarray:
+        cached = getattr(self, "_flat", None)
+        if cached is None:
+            cached = self._flat = self.table.astype(np.float32).ravel()
+        return cached
 
     def save(self, path):
         np.savez(path, table=self.table, bins=self.bins)

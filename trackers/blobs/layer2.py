@@ -19,7 +19,7 @@ def blobs(prob, t_max: float = 0.6, t_min: float = 0.3, min_area: int = 30) -> t
     weak = (np.asarray(prob) > t_min).astype(np.uint8)
     n, lab, stats, _ = cv2.connectedComponentsWithStats(weak, connectivity=8)
     seeded = np.zeros(n, bool)
-    seeded[np.unique(lab[np.asarray(prob) > t_max])] = True
+    seeded[lab[np.asarray(prob) > t_max]] = True
     seeded[0] = False
     keep = seeded & (stats[:, cv2.CC_STAT_AREA] >= min_area)
     new = np.zeros(n, np.int32)

@@ -122,7 +122,14 @@ class HypothesisTracker:
         shape = labels.shape
         dens = [self.density(h, shape) for h in self.hyps]
         out = np.zeros(shape, np.int32)
-        blob_pix = [np.argwhere(labels == b)[:, ::-1] for b in range(1, n_blobs + 1)]  # (u, v)
+        # every blob's pixels (u, v) from one pass over the image
+        flat = np.flatnonzero(labels)
+        lab_of = labels.ravel()[flat]
+        order = np.argsort(lab_of, kind="stable")
+        flat, lab_of = flat[order], lab_of[order]
+        cuts = np.searchsorted(lab_of, np.arange(1, n_blobs + 2))
+        W = labels.shape[1]
+        blob_pix = [np.stack([flat[a:b] % W, flat[a:b] // W], 1) for a, b in zip(cuts[:-1], cuts[1:])]
         # each hypothesis' share per blob
         share = np.zeros((len(self.hyps), n_blobs))
         for k, d in enumerate(dens):
