@@ -36,7 +36,7 @@ def main():
     sys.path.insert(0, str(REPO))
     from scipy.spatial.transform import Rotation
 
-    from trackers.geometry.camera import CameraModel
+    from models.camera import Camera
     from trackers.hand.model import QuadricHand
     from trackers.hand.outline import hand_outline
 
@@ -44,7 +44,7 @@ def main():
     K = np.array([[600.0, 0, 319.5], [0, 600, 239.5], [0, 0, 1]])
     cam_from_world = np.eye(4)
     cam_from_world[2, 3] = 0.4
-    cam = CameraModel(K, np.zeros(5), cam_from_world, (640, 480))
+    cam = Camera("c", K, np.zeros(5), np.linalg.inv(cam_from_world), (640, 480))
     rng = np.random.default_rng(0)
     lim = model.spec.limits_rad
     rows = []

@@ -36,7 +36,7 @@ import cv2
 import numpy as np
 import yaml
 
-from .camera import Camera, StereoRig
+from models.camera import Camera, StereoRig
 
 DEPTH_UNIT_M = 1e-4  # one uint16 step of a depth PNG
 DEPTH_MAX_M = 65535 * DEPTH_UNIT_M  # deeper surfaces saturate at 65535

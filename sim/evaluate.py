@@ -155,7 +155,7 @@ def track(tracker_name: str, sequence, out_path, init: str = "first-frame-truth"
                     "time_s": float(gt["time_s"][0])}
     elif init != "none":
         raise ValueError(f"unknown init {init!r} (first-frame-truth or none)")
-    tracker.reset(list(seq.rig.cameras), declared)
+    tracker.reset(seq.rig, declared)
     frames = []
     n = len(seq)
     for i in range(1, n):
@@ -196,8 +196,8 @@ def _rotation_error(W_est, W_true):
 def score(results_path, out_dir=None) -> dict:
     """Metrics of a results file (module docstring); writes ``scores.json`` and
     ``errors.png`` into ``out_dir`` (default: next to the results)."""
-    from trackers.hand.kinematics import POINT_NAMES, forward_kinematics
-    from trackers.hand.spec import load_spec
+    from models.hand.kinematics import POINT_NAMES, forward_kinematics
+    from models.hand.spec import load_spec
 
 
     res = json.loads(Path(results_path).read_text())

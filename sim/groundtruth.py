@@ -1,7 +1,7 @@
 """Ground truth per camera tick, computed from the simulator state and the camera model.
 
 Geometric truth (poses, 3D keypoints, their 2D projections, depths) comes from MuJoCo's
-state and :meth:`sim.camera.Camera.project`, never from OpenGL. Image-space truth comes from
+state and :meth:`models.camera.Camera.project`, never from OpenGL. Image-space truth comes from
 the rendered buffers:
 
 - ``keypoints_visible``: a depth test. The keypoint is in the image, in front of the camera,
@@ -62,9 +62,9 @@ def static_truth(scene) -> dict:
 def _humanoid_static(scene) -> dict:
     if not scene.people:
         return {}
-    from .humanoid.mjcf import CYLINDERS, MASS_SPRING_POINTS
+    from models.humanoid.spec import CYLINDERS, MASS_SPRING_POINTS
 
-    # the subject's joints: our 30 (sim.humanoid.spec.JOINT_NAMES), or an external model's hinges
+    # the subject's joints: our 30 (models.humanoid.spec.JOINT_NAMES), or an external model's hinges
     out = {"humanoid_joint_names": np.array(scene.people[0].joint_names), "cylinder_names": np.array(list(CYLINDERS)),
            "skin_part_ids": np.array([q for p in scene.people for q in p.skin_part_ids], np.int32),
            "skin_person": np.array([k for k, p in enumerate(scene.people) for _ in p.skin_part_ids], np.int32),
@@ -82,7 +82,7 @@ def _humanoid_static(scene) -> dict:
 def _hand_static(scene) -> dict:
     if scene.hand is None:
         return {}
-    from trackers.hand.spec import JOINT_NAMES
+    from models.hand.spec import JOINT_NAMES
 
     from .hand.sensors import SENSOR_NAMES
 

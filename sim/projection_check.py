@@ -39,7 +39,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from trackers.geometry import quadric as qd
-from trackers.geometry.camera import CameraModel
+from models.camera import Camera
 from trackers.observation.edges import bilinear
 from trackers.hand.outline import hand_outline, silhouette_mask
 
@@ -126,14 +126,14 @@ def _rims(model, camera, angles_rad, world_from_hand, step_px: float):
             t = 2 * np.pi * np.arange(n) / n
             P = np.stack([np.full(n, x), ry * np.cos(t), rz * np.sin(t), np.ones(n)], 1)
             Xw = (bodies[pr.body] @ P.T).T[:, :3]
-            uv = camera.project(Xw)
+            uv, _ = camera.project(Xw)
             ok = np.isfinite(uv).all(1)
             out.append(uv[ok])
             own.append(np.full(ok.sum(), m))
     return out, own
 
 
-def score_view(model, camera: CameraModel, angles_rad, world_from_hand, parts: np.ndarray, depth: np.ndarray,
+def score_view(model, camera: Camera, angles_rad, world_from_hand, parts: np.ndarray, depth: np.ndarray,
                body_part_ids) -> ViewScore:
     """Compare the model at one pose with one rendered view. ``parts``/``depth``: the
     renderer's part ids and metric depth (0: nothing); ``body_part_ids`` (16,): the part id
@@ -179,7 +179,7 @@ def score_view(model, camera: CameraModel, angles_rad, world_from_hand, parts: n
             break
         p = np.rint(uv[sel[todo]] - off * n[sel[todo]]).astype(int)
         p[:, 0], p[:, 1] = np.clip(p[:, 0], 0, w - 1), np.clip(p[:, 1], 0, h - 1)
-        x_in = camera.pixels_to_normalised(p.astype(float))
+        x_in = camera.rays_from_pixels(p.astype(float))
         d = np.concatenate([x_in, np.ones((len(p), 1))], 1)
         z = qd.ray_entry(Q[0, prim[todo]], planes[0, prim[todo]], np.zeros(3), d)
         p_in[todo], z_own[todo] = p, z
@@ -233,7 +233,7 @@ def check_sequence(path, out_dir=None, worst: int = 3, every: int = 1, progress=
 
     import cv2
 
-    from trackers.hand.kinematics import BODY_NAMES
+    from models.hand.kinematics import BODY_NAMES
     from trackers.hand.model import QuadricHand
 
     from .dataset import DatasetError, Sequence
@@ -256,10 +256,9 @@ def check_sequence(path, out_dir=None, worst: int = 3, every: int = 1, progress=
         W = true_palm_pose(gt, i)
         for c, name in enumerate(seq.camera_names):
             cam = seq.rig.cameras[c]
-            cm = CameraModel.from_calibration(cam)
             if "camera_world_from_cam" in gt:
-                cm = CameraModel(cm.K, cm.dist, np.linalg.inv(gt["camera_world_from_cam"][i, c]), cm.size_px)
-            s = score_view(model, cm, gt["hand_joints_rad"][i], W, seq.frame(i, "parts").images[name],
+                cam = cam.with_pose(gt["camera_world_from_cam"][i, c])
+            s = score_view(model, cam, gt["hand_joints_rad"][i], W, seq.frame(i, "parts").images[name],
                            seq.frame(i, "depth").images[name], body_ids)
             scores.append(s)
             one = summarise([s])

@@ -4,7 +4,7 @@ Two backends draw the same :class:`~sim.scene.Scene` with the same calibration:
 :class:`MujocoRenderer` (default, MuJoCo's OpenGL renderer) here and
 :class:`sim.render_pyrender.PyrenderRenderer`, an independent rasteriser used to cross-check.
 
-Both render the camera's distortion-free *render camera* (``sim.camera.render_camera_for``)
+Both render the camera's distortion-free *render camera* (``models.camera.render_camera_for``)
 and, when the real camera has lens distortion, resample with ``cv2.remap``: bilinear for
 RGB; nearest-neighbour for part ids (an id cannot be interpolated; measured: silhouette
 centroids within 0.25 px of the closed form); for depth, bilinear where the 2x2 source
@@ -30,7 +30,7 @@ import cv2
 import mujoco
 import numpy as np
 
-from .camera import distortion_maps, render_camera_for
+from models.camera import distortion_maps, render_camera_for
 
 
 #: Largest depth spread of the 2x2 source pixels across which distorted depth is interpolated.

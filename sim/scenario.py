@@ -35,9 +35,11 @@ from typing import Any
 import numpy as np
 import yaml
 
+from models.objects import OBJECT_TYPES as SHIPPED_OBJECTS
+
 SCHEMA_VERSION = 1
 REQUIRED = object()
-OBJECT_TYPES = ("cup", "cylinder", "box", "matchbox", "mjcf")
+OBJECT_TYPES = SHIPPED_OBJECTS + ("mjcf",)
 #: Part and body names the scene itself uses; objects may not take them.
 RESERVED_NAMES = ("none", "floor", "wall", "clutter", "table", "furniture", "world", "hand", "person", "person2", "person3",
                   "person4", "person5")
@@ -398,8 +400,8 @@ MAX_OTHERS = 4  # their names in the scene are person2/ .. person5/
 def _check_person(person: dict, where_p: str, base_dir: Path, fail):
     """A humanoid person's fields: the person exists, and every BVH motion's file resolves,
     parses and has the joints the importer maps."""
-    from .humanoid.spec import HumanoidSpecError
-    from .humanoid.spec import load_spec as load_humanoid
+    from models.humanoid.spec import HumanoidSpecError
+    from models.humanoid.spec import load_spec as load_humanoid
 
     try:
         n_persons = len(load_humanoid().persons)
@@ -447,7 +449,7 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
     if res["duration_s"] * res["camera_fps"] < 1 - 1e-9:
         fail("duration_s", "shorter than one camera frame")
     rig = res["rig"]
-    from .camera import RIG_PRESETS
+    from models.camera import RIG_PRESETS
 
     preset = RIG_PRESETS[rig["preset"]]
     for key in ("size_px", "focal_px", "principal_offset_px", "distortion", "baseline_m", "toe_in_deg"):
@@ -469,7 +471,7 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
         fail("rig.pan_rate_deg_s", "camera motion needs render.backend: mujoco (the pyrender backend keeps its cameras still)")
     subj = res["subject"]
     if subj["type"] == "hand":
-        from trackers.hand.spec import JOINT_NAMES, HandSpecError
+        from models.hand.spec import JOINT_NAMES, HandSpecError
 
         from .hand.spec import participant_spec
 

@@ -33,27 +33,26 @@ import cv2
 import mujoco
 import numpy as np
 
-from trackers.hand.kinematics import BODY_NAMES
-from trackers.hand.spec import DIGITS, JOINT_NAMES, load_spec
+from models.hand.kinematics import BODY_NAMES
+from models.hand.spec import DIGITS, JOINT_NAMES, load_spec
 
-from .camera import StereoRig, camera_to_mujoco, look_at, make_stereo_rig, render_camera_for
+from models.camera import StereoRig, camera_to_mujoco, look_at, make_stereo_rig, render_camera_for
 from .furniture import office_layout
 from .hand.mjcf import hand_xml
 from .hand.postures import posture_rad
 from .hand.sensors import SENSOR_NAMES
 from .hand.spec import participant_spec
-from .humanoid import spec as humanoid_spec
+from models.humanoid import spec as humanoid_spec
 from .humanoid.external import (ExternalHumanoidState, Retargeter, cylinder_radii, external_mjspec, geom_bottom_z,
                                 load_mapping)
-from .humanoid.mjcf import CYLINDERS, SKIN_PARTS, capsule_segments, humanoid_mjspec
+from .humanoid.mjcf import capsule_segments, humanoid_mjspec
 from .humanoid.motions import MotionSequence, Segment
-from .humanoid.spec import person_body
+from models.objects import object_path
+from models.humanoid.spec import CYLINDERS, SKIN_PARTS, person_body
 from .motion.grasp import plan
 from .motion.rigid import RigidMotion
 from .scenario import Scenario, ScenarioError
 
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
-OBJECTS_DIR = MODELS_DIR / "objects"
 ZNEAR_M, ZFAR_M = 0.01, 50.0
 FIXED_PARTS = ("none", "floor", "wall", "clutter", "table", "furniture")
 
@@ -205,7 +204,7 @@ class HumanoidState:
     difference over one physics step), then the root is raised or lowered so that the lower
     foot's sole touches the floor (feet grounded: a knee bend lowers the pelvis)."""
 
-    body: object  # sim.humanoid.spec.Body
+    body: object  # models.humanoid.spec.Body
     motion: object  # sim.humanoid.motions.MotionSequence
     qpos_adr: np.ndarray  # (30,) humanoid.spec.JOINT_NAMES order
     dof_adr: np.ndarray  # (30,)
@@ -476,7 +475,7 @@ def build_scene(scn: Scenario) -> Scene:
     # objects
     object_names, kp_names, kp_part_names = [], list(table_kps), ["table"] * len(table_kps)
     for i, obj in enumerate(scn["objects"]):
-        path = scn.object_file(i) if obj["type"] == "mjcf" else OBJECTS_DIR / f"{obj['type']}.xml"
+        path = scn.object_file(i) if obj["type"] == "mjcf" else object_path(obj["type"])
         field_name = f"objects[{i}].file" if obj["type"] == "mjcf" else f"objects[{i}].type"
         try:
             child = mujoco.MjSpec.from_file(str(path))

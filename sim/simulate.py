@@ -32,7 +32,9 @@ from . import groundtruth
 from .hand import sensors
 from .dataset import SequenceWriter, sha256
 from .render import View, gl_backend, make_renderer
-from .scene import OBJECTS_DIR, Scene, build_scene, rng_stream
+from models.objects import object_path
+
+from .scene import Scene, build_scene, rng_stream
 
 _WARNINGS = [w for w in mujoco.mjtWarning.__members__.values() if w.name != "mjNWARNING"]
 _last_warning: list[str] = []
@@ -277,7 +279,7 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
         "visibility_tol_m": groundtruth.VISIBILITY_TOL_M,
         "scene_extras": scene.extras,
         "object_files": {o["name"]: {"path": str(p), "sha256": sha256(p)} for o, p in
-                         ((o, Path(o["file"]) if o["type"] == "mjcf" else OBJECTS_DIR / f"{o['type']}.xml")
+                         ((o, Path(o["file"]) if o["type"] == "mjcf" else object_path(o["type"]))
                           for o in scn["objects"])},
         "resumed_frames": resumed,
     }

@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from sim.camera import (GRASP_LAB, ROBOT_HEAD, Camera, camera_from_mujoco, camera_to_mujoco, distortion_maps,
+from models.camera import (GRASP_LAB, ROBOT_HEAD, Camera, camera_from_mujoco, camera_to_mujoco, distortion_maps,
                         look_at, make_stereo_rig, render_camera_for)
 
 

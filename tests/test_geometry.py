@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from trackers.geometry import conic as cn
 from trackers.geometry import quadric as qd
-from trackers.geometry.camera import CameraModel
+from models.camera import Camera
 from trackers.geometry.occlusion import visibility
 
 seeds = st.integers(0, 2**32 - 1)
@@ -200,18 +200,18 @@ def test_a_cone_projects_to_a_line_pair_clipped_where_its_generators_leave_the_s
 
 
 def test_opencv_projection_and_undistortion():
-    """CameraModel's lens against cv2.projectPoints; undistort inverts it."""
+    """The camera's lens against cv2.projectPoints; undistort inverts it."""
     rng = np.random.default_rng(3)
     K = np.array([[700.0, 0.0, 330], [0, 705, 250], [0, 0, 1]])  # projectPoints ignores a skew
     dist = np.array([-0.21, 0.09, 0.001, -0.0015, -0.02])
-    cam = CameraModel(K, dist, _rigid(rng, 0.2), (640, 480))
+    cam = Camera("c", K, dist, np.linalg.inv(_rigid(rng, 0.2)), (640, 480))
     X = rng.uniform([-0.3, -0.2, 0.8], [0.3, 0.2, 1.5], (100, 3))
     Xw = (X - cam.cam_from_world[:3, 3]) @ cam.cam_from_world[:3, :3]  # world points that land at X in the camera
     rvec, _ = cv2.Rodrigues(cam.cam_from_world[:3, :3])
     ref, _ = cv2.projectPoints(Xw, rvec, cam.cam_from_world[:3, 3], K, dist)
-    assert cam.project(Xw) == pytest.approx(ref.reshape(-1, 2), abs=1e-6)
-    uv = cam.project(Xw)
-    xy = cam.pixels_to_normalised(uv)
+    uv, _ = cam.project(Xw)
+    assert uv == pytest.approx(ref.reshape(-1, 2), abs=1e-6)
+    xy = cam.rays_from_pixels(uv)
     assert xy == pytest.approx(X[:, :2] / X[:, 2:3], abs=1e-9)
 
 

@@ -6,8 +6,8 @@ import pytest
 from sim.hand.ik import TIP_INDEX, IKError, solve_tips
 from sim.hand.spec import participant_spec
 from sim.motion.grasp import OPPOSITIONS, opposition_shapes
-from trackers.hand.kinematics import forward_kinematics
-from trackers.hand.spec import DIGITS, load_spec
+from models.hand.kinematics import forward_kinematics
+from models.hand.spec import DIGITS, load_spec
 
 
 def test_tips_reach_what_forward_kinematics_says_is_reachable():

@@ -9,8 +9,8 @@ import yaml
 
 from sim.hand import mjcf
 from sim.hand.spec import PARTICIPANTS, participant_spec
-from trackers.hand.kinematics import BODY_NAMES, POINT_NAMES, cone_between, forward_kinematics
-from trackers.hand.spec import JOINT_NAMES, HandSpecError, load_spec
+from models.hand.kinematics import BODY_NAMES, POINT_NAMES, cone_between, forward_kinematics
+from models.hand.spec import JOINT_NAMES, HandSpecError, load_spec
 
 
 @pytest.fixture(scope="module")

@@ -20,12 +20,12 @@ from sim.projection_check import score_view, summarise
 from sim.render import MujocoRenderer
 from sim.scene import build_scene
 from sim.simulate import generate
-from trackers.geometry.camera import CameraModel
+from models.camera import Camera
 from trackers.geometry.quadric import GeometryError
-from trackers.hand.kinematics import BODY_NAMES
+from models.hand.kinematics import BODY_NAMES
 from trackers.hand.model import QuadricHand
 from trackers.hand.outline import hand_outline
-from trackers.hand.spec import load_spec
+from models.hand.spec import load_spec
 
 HAND_AT = np.array([0.0, 0.0, 0.85])
 REPO_SCEN = REPO / "scenarios/demo/cup_grasp.yaml"
@@ -53,7 +53,7 @@ def _random_views(scene, n_poses, seed):
     adr = m.jnt_qposadr[m.body_jntadr[hs.palm_body]]
     body_ids = [scene.part_names.index(f"hand/{b}") for b in BODY_NAMES]
     model = QuadricHand()
-    cams = [CameraModel.from_calibration(c) for c in scene.cameras]
+    cams = list(scene.cameras)
     scores = []
     with MujocoRenderer(scene) as r:
         for k in range(n_poses):
@@ -124,7 +124,7 @@ def test_a_perturbed_model_fails_the_check(tmp_path):
     body_ids = [scene.part_names.index(f"hand/{b}") for b in BODY_NAMES]
     with MujocoRenderer(scene) as r:
         v = r.render(d, 0)
-    cam = CameraModel.from_calibration(scene.cameras[0])
+    cam = scene.cameras[0]
     good = score_view(QuadricHand(spec), cam, q, W, v.parts, v.depth_m, body_ids)
     bad = score_view(QuadricHand(longer), cam, q, W, v.parts, v.depth_m, body_ids)
     assert good.distances_px.mean() < 0.5 and (good.distances_px > 1).mean() < 0.02
@@ -155,14 +155,14 @@ def test_a_rigidly_moved_camera_and_hand_give_the_same_image(seed):
     G[:3, 3] = rng.uniform(-1, 1, 3)
     model = QuadricHand()
     dist = np.array([-0.1, 0.02, 0.0, 0.0, 0.0])
-    a = hand_outline(model, CameraModel(K, dist, cam_from_world, (400, 300)), q, W)
-    b = hand_outline(model, CameraModel(K, dist, cam_from_world @ np.linalg.inv(G), (400, 300)), q, G @ W)
+    a = hand_outline(model, Camera("c", K, dist, np.linalg.inv(cam_from_world), (400, 300)), q, W)
+    b = hand_outline(model, Camera("c", K, dist, np.linalg.inv(cam_from_world @ np.linalg.inv(G)), (400, 300)), q, G @ W)
     assert (a.valid == b.valid).all() and (a.visible == b.visible).all()
     assert np.allclose(a.uv_px[a.valid], b.uv_px[a.valid], atol=1e-7)
     assert np.allclose(a.normal_px[a.valid], b.normal_px[a.valid], atol=1e-6)
     assert np.allclose(a.depth_m[a.valid], b.depth_m[a.valid], atol=1e-10)
     # and the stack of three poses gives what each pose gives alone
-    one = hand_outline(model, CameraModel(K, dist, cam_from_world, (400, 300)), q[1], W[1])
+    one = hand_outline(model, Camera("c", K, dist, np.linalg.inv(cam_from_world), (400, 300)), q[1], W[1])
     assert (one.visible[0] == a.visible[1]).all() and np.allclose(one.uv_px[0][one.valid[0]], a.uv_px[1][a.valid[1]])
 
 
@@ -173,7 +173,7 @@ def test_a_camera_inside_the_hand_is_an_error_not_nan():
     cam_from_world = np.eye(4)
     cam_from_world[:3, 3] = [-0.04, 0.0, 0.0]  # the camera at the palm's centre
     with pytest.raises(GeometryError, match="camera is inside the hand's palm_cylinder"):
-        hand_outline(model, CameraModel(K, np.zeros(5), cam_from_world, (400, 300)), np.zeros(20), W)
+        hand_outline(model, Camera("c", K, np.zeros(5), np.linalg.inv(cam_from_world), (400, 300)), np.zeros(20), W)
 
 
 def test_an_end_on_view_gives_finite_outlines():
@@ -185,9 +185,9 @@ def test_an_end_on_view_gives_finite_outlines():
     tip = model.body_poses(np.zeros(20))[0, BODY_NAMES.index("middle_2")] @ [model.spec.digit("middle").lengths_m[2], 0, 0, 1]
     # looking back along -x at the middle fingertip from 2 cm beyond it
     world_from_cam = np.eye(4)
-    world_from_cam[:3, :3] = np.column_stack([[0, -1, 0], [0, 0, -1], [-1, 0, 0]])
+    world_from_cam[:3, :3] = np.column_stack([[0, 1, 0], [0, 0, -1], [-1, 0, 0]])  # a rotation (det +1)
     world_from_cam[:3, 3] = tip[:3] + [0.02, 0, 0]
-    o = hand_outline(model, CameraModel(K, np.zeros(5), np.linalg.inv(world_from_cam), (400, 300)), np.zeros(20), np.eye(4))
+    o = hand_outline(model, Camera("c", K, np.zeros(5), world_from_cam, (400, 300)), np.zeros(20), np.eye(4))
     assert np.isfinite(o.uv_px[o.valid]).all() and o.valid.sum() > 100 and o.visible.sum() > 10
 
 
@@ -226,7 +226,7 @@ def test_a_subset_of_samples_is_the_same_as_those_samples_of_the_full_outline():
     W[:, :3, :3] = Rotation.random(4, random_state=2).as_matrix()
     cw = np.eye(4)
     cw[2, 3] = 0.4
-    cam = CameraModel(np.array([[500.0, 0, 200], [0, 500, 150], [0, 0, 1]]), np.zeros(5), cw, (400, 300))
+    cam = Camera("c", np.array([[500.0, 0, 200], [0, 500, 150], [0, 0, 1]]), np.zeros(5), np.linalg.inv(cw), (400, 300))
     full = hand_outline(model, cam, q, W)
     sub = np.sort(rng.choice(full.primitive.size, 200, replace=False))
     part = hand_outline(model, cam, q, W, subset=sub)

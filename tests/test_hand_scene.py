@@ -10,7 +10,7 @@ from sim import scenario
 from sim.dataset import Sequence
 from sim.hand.spec import participant_spec
 from sim.simulate import generate
-from trackers.hand.kinematics import BODY_NAMES, POINT_NAMES, forward_kinematics
+from models.hand.kinematics import BODY_NAMES, POINT_NAMES, forward_kinematics
 
 
 @pytest.fixture(scope="module")

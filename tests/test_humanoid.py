@@ -7,14 +7,9 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from sim.humanoid.mjcf import (
-    CYLINDERS,
-    MASS_SPRING_POINTS,
-    capsule_segments,
-    humanoid_xml,
-)
+from models.humanoid.spec import CYLINDERS, JOINT_NAMES, MASS_SPRING_POINTS, HumanoidSpecError, load_spec, person_body
+from sim.humanoid.mjcf import capsule_segments, humanoid_xml
 from sim.humanoid.motions import LIBRARY, PARAMS, MotionSequence, Segment
-from sim.humanoid.spec import JOINT_NAMES, HumanoidSpecError, load_spec, person_body
 
 
 def _model(person=1):

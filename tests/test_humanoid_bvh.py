@@ -18,7 +18,7 @@ from sim.humanoid.bvh import (
     hinge_rotation,
     read_bvh,
 )
-from sim.humanoid.spec import JOINT_DOFS, load_spec
+from models.humanoid.spec import JOINT_DOFS, load_spec
 from sim.scene import build_scene
 
 # a CMU-like skeleton: Hips > Spine > Spine1 > Neck > Head, clavicles between Spine1 and the arms
@@ -105,7 +105,7 @@ def test_a_scenario_plays_a_bvh_file(tmp_path):
 
 
 def motion_names():
-    from sim.humanoid.spec import JOINT_NAMES
+    from models.humanoid.spec import JOINT_NAMES
 
     return JOINT_NAMES
 

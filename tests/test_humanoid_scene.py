@@ -9,7 +9,7 @@ from conftest import REPO
 
 from sim import scenario
 from sim.dataset import Sequence
-from sim.humanoid.spec import JOINT_NAMES
+from models.humanoid.spec import JOINT_NAMES
 from sim.humanoid.external import geom_bottom_z
 from sim.scene import build_scene
 from sim.simulate import Simulation, generate
@@ -140,7 +140,7 @@ def judge_cylinder_outlines(seq, frame, cylinders: dict) -> tuple[int, int]:
     one pixel inside the outline shows the part, one pixel outside does not. Only outline
     points where the part is unoccluded are judged (the inner pixel shows the part, or a
     nearer surface hides it: then it is skipped). Returns (judged, total)."""
-    from sim.humanoid.mjcf import CYLINDERS
+    from models.humanoid.spec import CYLINDERS
 
     gt = seq.groundtruth
     parts = list(gt["part_names"])
@@ -174,7 +174,7 @@ def test_cylinder_model_outlines_lie_on_the_rendered_silhouettes(tmp_path):
     at least 80 % of the outline points must be judgeable in the stance. 1 px: the
     tolerance the issue sets; the capsules are tessellated finely enough (64 slices) to
     depart from the circle by well under 0.1 px here."""
-    from sim.humanoid.mjcf import CYLINDERS
+    from models.humanoid.spec import CYLINDERS
 
     scn = scenario.load(REPO / "scenarios/body/wave.yaml",
                         overrides=["rig.size_px=[320,240]", "rig.focal_px=270", "noise.pixel_sigma=0", "duration_s=0.1",

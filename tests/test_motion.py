@@ -5,7 +5,7 @@ import pytest
 
 from sim.motion.grasp import GRASPS, judge, plan
 from sim.motion.trajectory import JointPath, PosePath, min_jerk, slerp
-from trackers.hand.spec import load_spec
+from models.hand.spec import load_spec
 
 
 def test_min_jerk_profile():

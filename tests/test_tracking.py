@@ -109,7 +109,7 @@ def test_a_tracker_started_far_from_the_hand_reports_lost(white_seq):
     W = true_palm_pose(gt, 0)
     W[:3, 3] += [0.0, 0.25, 0.0]
     t = get_tracker("ukf-rigid-hand")
-    t.reset(list(seq.rig.cameras), {"world_from_hand": W, "joints_rad": gt["hand_joints_rad"][0], "time_s": 0.0})
+    t.reset(seq.rig, {"world_from_hand": W, "joints_rad": gt["hand_joints_rad"][0], "time_s": 0.0})
     out = [t.step(seq.frame(i)) for i in range(1, 4)]
     assert any(isinstance(o, Lost) for o in out)
     seq.close()

@@ -2,7 +2,7 @@
 
 :func:`solve_tips` finds joint angles within the limits that put chosen fingertips where the
 caller asks, by bounded least squares (``scipy.optimize.least_squares``, trust-region
-reflective) on the forward kinematics of :mod:`trackers.hand.kinematics`. Residuals are in
+reflective) on the forward kinematics of :mod:`models.hand.kinematics`. Residuals are in
 millimetres; a small pull towards the starting angles (``regularize`` mm per radian) makes
 the answer unique where the digits are redundant and keeps it near the start, so that
 interpolating between two solutions started from each other moves the digits smoothly.
@@ -15,8 +15,8 @@ from collections.abc import Callable
 import numpy as np
 from scipy.optimize import least_squares
 
-from trackers.hand.kinematics import POINT_NAMES, forward_kinematics
-from trackers.hand.spec import DIGITS, HandSpec
+from models.hand.kinematics import POINT_NAMES, forward_kinematics
+from models.hand.spec import DIGITS, HandSpec
 
 TIP_INDEX = {d: POINT_NAMES.index(f"{d}_tip") for d in DIGITS}
 

@@ -4,7 +4,7 @@
 a test checks it is up to date); :func:`hand_xml` builds the same for any participant.
 
 Geometry (38 shapes, :attr:`HandSpec.quadric_count`): spheres and the palm's two closing
-ellipsoids are native MuJoCo geoms; the truncated cones (:func:`trackers.hand.kinematics.cone_between`)
+ellipsoids are native MuJoCo geoms; the truncated cones (:func:`models.hand.kinematics.cone_between`)
 and the palm's elliptic cylinder are convex meshes. Tessellation bound: every mesh departs
 from its analytic surface by less than :data:`OUTLINE_TOL_M` = 37.5 um, which is 0.1 px for a
 surface 0.3 m from a grasp-lab camera (f = 800 px): cone vertices sit on the circle of radius
@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from trackers.hand.kinematics import cone_between
-from trackers.hand.spec import DOF_NAMES, SPEC_PATH, HandSpec, load_spec
+from models.hand.kinematics import cone_between
+from models.hand.spec import DOF_NAMES, SPEC_PATH, HandSpec, load_spec
 
 from .sensors import sensor_sites
 
@@ -125,7 +125,7 @@ def cone_mesh(r_a: float, r_b: float, length: float) -> tuple[np.ndarray, np.nda
 
 def _fmt(a, digits: int = 17) -> str:
     """Numbers for MJCF; 17 significant digits round-trip float64 exactly, so MuJoCo's
-    kinematics and :mod:`trackers.hand.kinematics` see the same numbers."""
+    kinematics and :mod:`models.hand.kinematics` see the same numbers."""
     return " ".join(f"{x:.{digits}g}" for x in np.ravel(a))
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from trackers.hand.spec import DIGITS, JOINT_NAMES
+from models.hand.spec import DIGITS, JOINT_NAMES
 
 _DEG = {
     "open": {"thumb": (40, 0, 0, 0), "finger": (0, 0, 0, 0)},

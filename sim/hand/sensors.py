@@ -23,7 +23,7 @@ import math
 import mujoco
 import numpy as np
 
-from trackers.hand.spec import DIGITS, HandSpec
+from models.hand.spec import DIGITS, HandSpec
 
 SENSOR_NAMES = ("thumb_tip", "index_tip", "middle_tip", "ring_tip", "little_tip", "thumb", "wrist", "palm")
 SENSOR_HZ = 240.0

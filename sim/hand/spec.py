@@ -1,7 +1,7 @@
 """The synthetic participants: hands that differ from the nominal specification.
 
 The specification itself (``models/hand/hand_spec.yaml``) is read by
-:mod:`trackers.hand.spec`, shared with the tracker. Participants. Five synthetic adults
+:mod:`models.hand.spec`, shared with the tracker. Participants. Five synthetic adults
 (:data:`PARTICIPANTS`): an overall scale (hand length from the 5th to the 95th percentile
 of [G89] in the spec), per-digit length ratios (a few per cent, the spread of [B92]'s
 coefficients), a girth factor, and a skin tone. Participant 1 has the nominal numbers (the
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from trackers.hand.spec import HandSpec, HandSpecError, Palm, load_spec
+from models.hand.spec import HandSpec, HandSpecError, Palm, load_spec
 
 
 @dataclass(frozen=True)

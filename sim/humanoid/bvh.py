@@ -33,7 +33,7 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from .mjcf import _axis
-from .spec import JOINT_DOFS, JOINT_NAMES, HumanoidSpec
+from models.humanoid.spec import JOINT_DOFS, JOINT_NAMES, HumanoidSpec
 
 C = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # ours_from_bvh
 

@@ -57,9 +57,9 @@ import mujoco
 import numpy as np
 from scipy.optimize import least_squares
 
-from trackers.specfile import numbers, read_mapping
+from models.specfile import numbers, read_mapping
 
-from .mjcf import CYLINDERS, MASS_SPRING_POINTS
+from models.humanoid.spec import CYLINDERS, MASS_SPRING_POINTS
 
 REQUIRED_KEYPOINTS = MASS_SPRING_POINTS + ("face_center", "hand_center_left", "hand_center_right")
 #: Segments whose directions the retargeting matches (keypoint pairs).
@@ -269,7 +269,7 @@ class Retargeter:
     source person of our own humanoid (for the target directions)."""
 
     def __init__(self, ext: ExternalModel, source_spec: mujoco.MjSpec, motion, yaw0_rad: float):
-        from .spec import JOINT_NAMES
+        from models.humanoid.spec import JOINT_NAMES
 
         self.ext, self.motion, self.yaw0 = ext, motion, yaw0_rad
         self.m = external_mjspec(ext).compile()

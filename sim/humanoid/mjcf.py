@@ -3,19 +3,19 @@
 Bodies: ``pelvis`` (free root joint ``root``) > ``upper_torso`` > ``head``; ``upper_arm_S`` >
 ``forearm_S`` > ``hand_S`` on the upper torso and ``thigh_S`` > ``shank_S`` > ``foot_S`` on the
 pelvis, for S in left, right. Every joint is a hinge named as in
-:data:`sim.humanoid.spec.JOINT_NAMES`, its axis chosen so that positive angles mean the same
+:data:`models.humanoid.spec.JOINT_NAMES`, its axis chosen so that positive angles mean the same
 movement on both sides (flexion, away from the mid-line, outward rotation; for the trunk:
 bending forward, leaning and turning to the left); the angles are applied outermost first
-in the order of :data:`sim.humanoid.spec.JOINT_DOFS` (so a shoulder flexed by 90 degrees
+in the order of :data:`models.humanoid.spec.JOINT_DOFS` (so a shoulder flexed by 90 degrees
 turns its abduction into a horizontal swing).
 
 Shape: one capsule per segment (neck and head, two torso parts, two per limb; the
-cylinder model of the ICRA paper is their cylindrical parts, :data:`CYLINDERS`), boxes for
+cylinder model of the ICRA paper is their cylindrical parts, :data:`models.humanoid.spec.CYLINDERS`), boxes for
 hands and feet. The person is played kinematically: its geoms take no part in contacts
 (``contype`` 0) and gravity is compensated, so between the poses the motion sets, nothing
 moves it.
 
-Sites: the 16 points of the paper's mass-spring model (:data:`MASS_SPRING_POINTS`: head,
+Sites: the 16 points of the paper's mass-spring model (:data:`models.humanoid.spec.MASS_SPRING_POINTS`: head,
 neck, waist and pelvis on the trunk; shoulders, elbows, wrists, hips, knees and ankles),
 ``face_center`` (front of the head at its middle height), ``hand_center_S`` and the two ends
 of every cylinder (``cyl_NAME_0``/``_1``).
@@ -25,15 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .spec import SIDES, Body
+from models.humanoid.spec import SIDES, Body
 
-#: The 16 points of the flexible (mass-spring) body model of [FHD09] Fig. 1.
-MASS_SPRING_POINTS = ("head", "neck", "waist", "pelvis") + tuple(
-    f"{j}_{s}" for j in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle") for s in SIDES)
-#: The 11 cylinders of the cylinder model: name -> body holding the capsule.
-CYLINDERS = {"head": "head", "upper_torso": "upper_torso", "lower_torso": "pelvis"} | {
-    f"{seg}_{s}": f"{seg}_{s}" for s in SIDES for seg in ("upper_arm", "forearm", "thigh", "shank")}
-SKIN_PARTS = ("head", "hand_left", "hand_right")  # plus the forearms with short sleeves
 
 # hinge axes per joint DOF and side (+1: the left side's axis, mirrored for the right where marked)
 _AXES = {
@@ -66,7 +59,7 @@ def _f(*v) -> str:
 
 def capsule_segments(body: Body) -> dict:
     """Cylinder name -> (end 0, end 1, radius) of its capsule's axis segment, in the frame of
-    the body that holds it (see :data:`CYLINDERS`)."""
+    the body that holds it (see :data:`models.humanoid.spec.CYLINDERS`)."""
     h, L, r = body.heights_m, body.lengths_m, body.radii_m
     chin = h["head_top"] - L["head"]
     out = {

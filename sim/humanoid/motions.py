@@ -1,7 +1,7 @@
 """Parametrised human motions, played kinematically (no motion-capture files).
 
 A motion is a function of its own time ``tau`` (seconds from its start) giving joint angles
-in degrees (:data:`sim.humanoid.spec.JOINT_NAMES`; missing joints are 0, the upright stance)
+in degrees (:data:`models.humanoid.spec.JOINT_NAMES`; missing joints are 0, the upright stance)
 and a root yaw. :class:`MotionSequence` plays a list of them one after the other; each
 motion blends in from where the previous one ended over ``blend_s`` with a minimum-jerk
 weight, so angles and their rates are continuous. Angles are clipped to the person's limits.
@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .spec import JOINT_NAMES, HumanoidSpec
+from models.humanoid.spec import JOINT_NAMES, HumanoidSpec
 
 PARAMS = {"arm": "right", "side": "left", "yaw_deg": 0.0, "pitch_deg": 0.0, "depth_deg": 60.0,
           "rate_hz": 1.0, "speed": 1.0}

@@ -45,8 +45,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from trackers.hand.kinematics import forward_kinematics
-from trackers.hand.spec import DIGITS, JOINT_NAMES
+from models.hand.kinematics import forward_kinematics
+from models.hand.spec import DIGITS, JOINT_NAMES
 
 from ..hand.ik import TIP_INDEX, solve_tips
 from .trajectory import JointPath, PosePath, slerp

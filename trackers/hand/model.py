@@ -1,8 +1,8 @@
 """The tracker's hand: truncated quadrics placed by the 26-DOF kinematics (section 3.1.1.3).
 
-Built from ``models/hand/hand_spec.yaml`` (:mod:`trackers.hand.spec`), the same numbers the
+Built from ``models/hand/hand_spec.yaml`` (:mod:`models.hand.spec`), the same numbers the
 simulated MuJoCo hand is generated from. 38 primitives (the report's figure shows 35 and
-lists none), each fixed in one of the 16 bodies of :data:`trackers.hand.kinematics.BODY_NAMES`:
+lists none), each fixed in one of the 16 bodies of :data:`models.hand.kinematics.BODY_NAMES`:
 
 - palm: an elliptic cylinder along x (semi-axes ``half_width`` in y, ``half_thickness`` in
   z), truncated to ``0 <= x <= length`` (3.7-3.8 turned onto x, then 3.13), closed by two
@@ -30,8 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import quadric as qd
-from .kinematics import BODY_NAMES, cone_between, forward_kinematics
-from .spec import HandSpec, load_spec
+from models.hand.kinematics import BODY_NAMES, cone_between, forward_kinematics
+from models.hand.spec import HandSpec, load_spec
 
 SPACING_M = 0.002
 TIP_SPACING_M = 0.001
@@ -118,7 +118,7 @@ class QuadricHand:
 
     ``pose(angles_rad, world_from_hand)`` gives every primitive's quadric, slab and bounding
     sphere in the world for one pose or a stack of poses (26 DOF: the 20 joint angles of
-    :data:`trackers.hand.spec.JOINT_NAMES` and the palm's 4x4 pose)."""
+    :data:`models.hand.spec.JOINT_NAMES` and the palm's 4x4 pose)."""
 
     def __init__(self, spec: HandSpec | None = None):
         self.spec = spec or load_spec()

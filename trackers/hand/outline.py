@@ -31,8 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from models.camera import Camera
+
 from ..geometry import quadric as qd
-from ..geometry.camera import CameraModel
 from ..geometry.occlusion import conservative_boxes, visibility
 from .model import QuadricHand
 
@@ -229,7 +230,7 @@ def sample_owner(model: QuadricHand) -> np.ndarray:
     return np.repeat(np.arange(len(per)), per)
 
 
-def hand_outline(model: QuadricHand, camera: CameraModel, angles_rad, world_from_hand,
+def hand_outline(model: QuadricHand, camera: Camera, angles_rad, world_from_hand,
                  occlusion: bool = True, subset=None) -> Outline:
     """Contour samples with normals, depths and visibility for N poses (module docstring).
     ``angles_rad`` (N, 20) or (20,), ``world_from_hand`` (N, 4, 4) or (4, 4).
@@ -253,12 +254,12 @@ def hand_outline(model: QuadricHand, camera: CameraModel, angles_rad, world_from
     vis = visibility(Q, planes, centre, model.bound_m, X, valid, owner, model.ellipsoidal) if occlusion else valid
     with np.errstate(divide="ignore", invalid="ignore"):
         x = X[..., :2] / X[..., 2:3]
-        uv = camera.to_pixels(x)
+        uv = camera.lens_to_pixels(x)
         # normals through the lens: map a small step along the tangent and turn it back
         eps = 1e-5
         tang = np.stack([-n2[..., 1], n2[..., 0]], -1)
-        du = camera.to_pixels(x + eps * tang) - uv
-        nout = camera.to_pixels(x + eps * n2) - uv
+        du = camera.lens_to_pixels(x + eps * tang) - uv
+        nout = camera.lens_to_pixels(x + eps * n2) - uv
         npx = np.stack([du[..., 1], -du[..., 0]], -1)
         npx = np.where((np.einsum("...i,...i->...", npx, nout) < 0)[..., None], -npx, npx)
         npx = npx / np.linalg.norm(npx, axis=-1, keepdims=True)
@@ -268,7 +269,7 @@ def hand_outline(model: QuadricHand, camera: CameraModel, angles_rad, world_from
     return Outline(uv, npx, X, X[..., 2], valid, vis & valid, owner, model.body_of[owner])
 
 
-def silhouette_mask(model: QuadricHand, camera: CameraModel, angles_rad, world_from_hand, margin_px: int = 2,
+def silhouette_mask(model: QuadricHand, camera: Camera, angles_rad, world_from_hand, margin_px: int = 2,
                     outline: Outline | None = None) -> np.ndarray:
     """The hand's filled image (H, W) bool for one pose: a pixel is set when the ray through
     its centre meets any primitive's truncated solid (the renderer's rule: a pixel shows a
@@ -284,7 +285,7 @@ def silhouette_mask(model: QuadricHand, camera: CameraModel, angles_rad, world_f
     u0, v0 = np.maximum(np.floor(uv.min(0)).astype(int) - margin_px, 0)
     u1, v1 = np.minimum(np.ceil(uv.max(0)).astype(int) + margin_px, [w - 1, h - 1])
     uu, vv = np.meshgrid(np.arange(u0, u1 + 1), np.arange(v0, v1 + 1))
-    x = camera.pixels_to_normalised(np.stack([uu, vv], -1).astype(float))  # (h', w', 2)
+    x = camera.rays_from_pixels(np.stack([uu, vv], -1).astype(float))  # (h', w', 2)
     d = np.concatenate([x, np.ones(x.shape[:-1] + (1,))], -1)
     bodies = model.body_poses(angles_rad, world_from_hand)
     Q, planes, centre = model.placed(camera.cam_from_world @ bodies)

@@ -35,7 +35,6 @@ from scipy.spatial.transform import Rotation
 
 from ..filters.kalman import Gaussian
 from ..filters.ukf import julier_weights, ukf_predict, ukf_update
-from ..geometry.camera import CameraModel
 from ..observation.edges import search_edges
 from ..protocol import Estimate, Lost, register
 from .model import QuadricHand
@@ -102,7 +101,7 @@ class RigidHandUKF:
     def reset(self, rig, init):
         """``rig``: the calibrated cameras; ``init``: ``world_from_hand`` (4, 4), ``joints_rad``
         (20,) and ``time_s`` of the first frame (a manual initialisation)."""
-        self.cams = [CameraModel.from_calibration(c) for c in rig]
+        self.cams = list(rig.cameras)
         self.joints = np.asarray(init["joints_rad"], float)
         x = np.zeros(3 * N_POSE)
         self.R0 = np.asarray(init["world_from_hand"], float)[:3, :3].copy()

@@ -67,6 +67,28 @@ def rotation_about(axis, angle_rad: float) -> np.ndarray:
     return R
 
 
+def _fold_back_radius(dist) -> float:
+    """The ideal normalised radius where the radial distortion of ``dist`` stops increasing."""
+    k1, k2, _, _, k3 = dist
+    if k1 == 0 and k2 == 0 and k3 == 0:
+        return math.inf
+    r = np.linspace(0, 4, 40001)[1:]
+    r2 = r * r
+    slope = 1 + 3 * k1 * r2 + 5 * k2 * r2 * r2 + 7 * k3 * r2 ** 3  # d/dr of the distorted radius
+    bad = np.flatnonzero(slope <= 0)
+    return float(r[bad[0] - 1]) if len(bad) else math.inf
+
+
+def _points(a, k: int) -> np.ndarray:
+    """``a`` as a float array of k-vectors: (..., k) kept, a single k-vector made (1, k)."""
+    a = np.asarray(a, float)
+    if a.ndim < 2:
+        a = a.reshape(-1, k)
+    if a.shape[-1] != k:
+        raise ValueError(f"expected points with {k} coordinates in the last axis, got shape {a.shape}")
+    return a
+
+
 @dataclass(frozen=True)
 class Camera:
     """A calibrated camera.
@@ -85,6 +107,12 @@ class Camera:
     world_from_cam: np.ndarray
     size_px: tuple[int, int]
     cam_from_world: np.ndarray = field(init=False, repr=False, compare=False)
+    #: Largest ideal normalised radius the lens images: where the radial distortion
+    #: ``r (1 + k1 r^2 + k2 r^4 + k3 r^6)`` stops increasing (inf without radial terms).
+    #: Beyond it the polynomial folds back and would put far off-axis points inside the
+    #: image; :meth:`project` and :meth:`lens_to_pixels` return NaN for them. Tangential
+    #: terms are not considered. Computed once, on a grid of 1e-4 in r up to 4.
+    max_radius: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         K = _frozen(self.K, (3, 3))
@@ -108,6 +136,7 @@ class Camera:
         object.__setattr__(self, "world_from_cam", T)
         object.__setattr__(self, "size_px", (w, h))
         object.__setattr__(self, "cam_from_world", _frozen(inv))
+        object.__setattr__(self, "max_radius", _fold_back_radius(dist))
 
     # -- basic properties -------------------------------------------------------------
     @property
@@ -125,21 +154,6 @@ class Camera:
     @property
     def has_distortion(self) -> bool:
         return bool(np.any(self.dist != 0))
-
-    @property
-    def max_radius(self) -> float:
-        """Largest ideal normalised radius the lens images: where the radial distortion
-        ``r (1 + k1 r^2 + k2 r^4 + k3 r^6)`` stops increasing (inf for no radial terms).
-        Beyond it the polynomial folds back and would put far off-axis points inside the
-        image; :meth:`project` returns NaN for them. Tangential terms are not considered."""
-        k1, k2, _, _, k3 = self.dist
-        if k1 == 0 and k2 == 0 and k3 == 0:
-            return math.inf
-        r = np.linspace(0, 4, 40001)[1:]
-        r2 = r * r
-        slope = 1 + 3 * k1 * r2 + 5 * k2 * r2 * r2 + 7 * k3 * r2 ** 3  # d/dr of the distorted radius
-        bad = np.flatnonzero(slope <= 0)
-        return float(r[bad[0] - 1]) if len(bad) else math.inf
 
     def check_lens(self):
         """Raise ValueError unless the lens model is one-to-one over the whole image, so that
@@ -172,86 +186,109 @@ class Camera:
         return rvec.ravel(), self.cam_from_world[:3, 3].copy()
 
     # -- projection -------------------------------------------------------------------
+    # Every method takes points with any leading shape, (..., 3) or (..., 2), and keeps it (a
+    # single point becomes (1, k)); the arithmetic is element-wise, so a stack of poses is
+    # projected in one call.
     def to_cam(self, points_world) -> np.ndarray:
-        """(N, 3) world points -> (N, 3) camera-frame points, metres."""
-        p = np.asarray(points_world, float).reshape(-1, 3)
+        """(..., 3) world points -> (..., 3) camera-frame points, metres."""
+        p = _points(points_world, 3)
         return p @ self.cam_from_world[:3, :3].T + self.cam_from_world[:3, 3]
 
     def distort_normalized(self, xy) -> np.ndarray:
-        """Apply the lens model to (N, 2) ideal normalised coordinates (x/z, y/z)."""
-        xy = np.asarray(xy, float).reshape(-1, 2)
+        """Apply the lens model to (..., 2) ideal normalised coordinates (x/z, y/z)."""
+        xy = _points(xy, 2)
         k1, k2, p1, p2, k3 = self.dist
-        x, y = xy[:, 0], xy[:, 1]
+        x, y = xy[..., 0], xy[..., 1]
         r2 = x * x + y * y
         radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
         xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
         yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-        return np.stack([xd, yd], axis=1)
+        return np.stack([xd, yd], axis=-1)
 
     def undistort_normalized(self, xy_d, iterations: int = 30) -> np.ndarray:
-        """Invert :meth:`distort_normalized` by Newton iteration (to ~1e-12 in normalised
-        units inside the image for the presets)."""
-        xy_d = np.asarray(xy_d, float).reshape(-1, 2)
+        """Invert :meth:`distort_normalized` on (..., 2) by Newton iteration from the distorted
+        point itself (to ~1e-12 in normalised units inside the image for the presets; the
+        root found is the one before the fold-back radius for every pixel of an image that
+        :meth:`check_lens` accepts)."""
+        xy_d = _points(xy_d, 2)
         if not self.has_distortion:
             return xy_d.copy()
         xy = xy_d.copy()
         eps = 1e-7
         for _ in range(iterations):
             f = self.distort_normalized(xy) - xy_d
-            if np.max(np.abs(f)) < 1e-14:
+            if np.max(np.abs(f), initial=0.0) < 1e-14:
                 break
             jx = (self.distort_normalized(xy + [eps, 0]) - self.distort_normalized(xy - [eps, 0])) / (2 * eps)
             jy = (self.distort_normalized(xy + [0, eps]) - self.distort_normalized(xy - [0, eps])) / (2 * eps)
-            a, b, c, d = jx[:, 0], jy[:, 0], jx[:, 1], jy[:, 1]
+            a, b, c, d = jx[..., 0], jy[..., 0], jx[..., 1], jy[..., 1]
             det = a * d - b * c
-            xy = xy - np.stack([(d * f[:, 0] - b * f[:, 1]) / det, (-c * f[:, 0] + a * f[:, 1]) / det], 1)
+            xy = xy - np.stack([(d * f[..., 0] - b * f[..., 1]) / det, (-c * f[..., 0] + a * f[..., 1]) / det], -1)
         return xy
 
     def normalized_to_pixels(self, xy) -> np.ndarray:
-        xy = np.asarray(xy, float).reshape(-1, 2)
+        """(..., 2) normalised coordinates -> pixels through K only (no lens)."""
+        xy = _points(xy, 2)
         K = self.K
-        u = K[0, 0] * xy[:, 0] + K[0, 1] * xy[:, 1] + K[0, 2]
-        v = K[1, 1] * xy[:, 1] + K[1, 2]
-        return np.stack([u, v], axis=1)
+        u = K[0, 0] * xy[..., 0] + K[0, 1] * xy[..., 1] + K[0, 2]
+        v = K[1, 1] * xy[..., 1] + K[1, 2]
+        return np.stack([u, v], axis=-1)
 
     def pixels_to_normalized(self, uv) -> np.ndarray:
-        uv = np.asarray(uv, float).reshape(-1, 2)
+        """(..., 2) pixels -> (distorted) normalised coordinates through K^-1 only."""
+        uv = _points(uv, 2)
         K = self.K
-        y = (uv[:, 1] - K[1, 2]) / K[1, 1]
-        x = (uv[:, 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
-        return np.stack([x, y], axis=1)
+        y = (uv[..., 1] - K[1, 2]) / K[1, 1]
+        x = (uv[..., 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
+        return np.stack([x, y], axis=-1)
+
+    def lens_to_pixels(self, xy) -> np.ndarray:
+        """(..., 2) ideal normalised coordinates -> (..., 2) pixels through the lens; NaN
+        beyond :attr:`max_radius` (the lens does not image those directions)."""
+        xy = _points(xy, 2)
+        if not self.has_distortion:
+            return self.normalized_to_pixels(xy)
+        beyond = np.hypot(xy[..., 0], xy[..., 1]) > self.max_radius
+        d = self.distort_normalized(xy)
+        d[beyond] = np.nan
+        return self.normalized_to_pixels(d)
+
+    def rays_from_pixels(self, uv) -> np.ndarray:
+        """(..., 2) pixels -> (..., 2) ideal normalised coordinates (x/z, y/z) of their
+        viewing rays (lens undone)."""
+        return self.undistort_normalized(self.pixels_to_normalized(uv))
 
     def project(self, points_world, distorted: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        """Project (N, 3) world points.
+        """Project (..., 3) world points.
 
-        Returns ``(uv, z)``: (N, 2) pixel coordinates (distorted by the lens model unless
-        ``distorted=False``, which gives the ideal pinhole pixel with the same K) and (N,)
+        Returns ``(uv, z)``: (..., 2) pixel coordinates (distorted by the lens model unless
+        ``distorted=False``, which gives the ideal pinhole pixel with the same K) and (...,)
         depth along the optical axis in metres. Points behind the camera (z <= 0) get NaN
         pixel coordinates; so do, when distorted, points beyond the lens's
         :attr:`max_radius` (the lens does not image them).
         """
         pc = self.to_cam(points_world)
-        z = pc[:, 2]
+        z = pc[..., 2]
         with np.errstate(divide="ignore", invalid="ignore"):
-            xy = pc[:, :2] / z[:, None]
+            xy = pc[..., :2] / z[..., None]
         xy[z <= 0] = np.nan
         if distorted and self.has_distortion:
-            beyond = np.hypot(xy[:, 0], xy[:, 1]) > self.max_radius
+            beyond = np.hypot(xy[..., 0], xy[..., 1]) > self.max_radius
             xy = self.distort_normalized(xy)
             xy[beyond] = np.nan
         return self.normalized_to_pixels(xy), z
 
     def in_image(self, uv) -> np.ndarray:
-        """(N,) bool: pixel coordinates inside the image (pixel centres 0..W-1, so the image
+        """(...,) bool: pixel coordinates inside the image (pixel centres 0..W-1, so the image
         spans [-0.5, W-0.5) x [-0.5, H-0.5))."""
-        uv = np.asarray(uv, float).reshape(-1, 2)
+        uv = _points(uv, 2)
         w, h = self.size_px
         with np.errstate(invalid="ignore"):
-            return (uv[:, 0] >= -0.5) & (uv[:, 0] < w - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < h - 0.5)
+            return (uv[..., 0] >= -0.5) & (uv[..., 0] < w - 0.5) & (uv[..., 1] >= -0.5) & (uv[..., 1] < h - 0.5)
 
     def undistort_pixels(self, uv) -> np.ndarray:
         """Distorted pixel coordinates -> ideal pinhole pixel coordinates (same K)."""
-        return self.normalized_to_pixels(self.undistort_normalized(self.pixels_to_normalized(uv)))
+        return self.normalized_to_pixels(self.rays_from_pixels(uv))
 
 
 #: Largest render, in pixels a side (llvmpipe's framebuffer limit is 16384).

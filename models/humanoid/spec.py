@@ -17,9 +17,9 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from trackers.specfile import number, numbers, read_mapping
+from models.specfile import number, numbers, read_mapping
 
-SPEC_PATH = Path(__file__).resolve().parents[2] / "models" / "humanoid" / "humanoid_spec.yaml"
+SPEC_PATH = Path(__file__).resolve().parent / "humanoid_spec.yaml"
 SIDES = ("left", "right")
 #: Degrees of freedom per joint, in order; the limbs' joints exist once per side.
 JOINT_DOFS = {
@@ -31,6 +31,13 @@ TRUNK_JOINTS = ("waist", "neck")
 LIMB_JOINTS = ("shoulder", "elbow", "wrist", "hip", "knee", "ankle")
 JOINT_NAMES = tuple(f"{j}_{d}" for j in TRUNK_JOINTS for d in JOINT_DOFS[j]) + tuple(
     f"{s}_{j}_{d}" for s in SIDES for j in LIMB_JOINTS for d in JOINT_DOFS[j])
+#: The 16 points of the flexible (mass-spring) body model of [FHD09] Fig. 1.
+MASS_SPRING_POINTS = ("head", "neck", "waist", "pelvis") + tuple(
+    f"{j}_{s}" for j in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle") for s in SIDES)
+#: The 11 cylinders of the cylinder model: name -> body holding the capsule.
+CYLINDERS = {"head": "head", "upper_torso": "upper_torso", "lower_torso": "pelvis"} | {
+    f"{seg}_{s}": f"{seg}_{s}" for s in SIDES for seg in ("upper_arm", "forearm", "thigh", "shank")}
+SKIN_PARTS = ("head", "hand_left", "hand_right")  # plus the forearms with short sleeves
 PATTERNS = ("plain", "stripes", "checks")
 SLEEVES = ("long", "short")
 HEIGHTS = ("head_top", "neck", "waist", "pelvis", "knee", "ankle")

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..specfile import number, numbers, read_mapping
 
-SPEC_PATH = Path(__file__).resolve().parents[2] / "models" / "hand" / "hand_spec.yaml"
+SPEC_PATH = Path(__file__).resolve().parent / "hand_spec.yaml"
 DIGITS = ("thumb", "index", "middle", "ring", "little")
 DOF_NAMES = ("abduction", "flexion0", "flexion1", "flexion2")
 JOINT_NAMES = tuple(f"{d}_{j}" for d in DIGITS for j in DOF_NAMES)
