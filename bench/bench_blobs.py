@@ -49,7 +49,8 @@ def main():
     ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
     a = ap.parse_args()
     sys.path.insert(0, str(REPO))
-    from sim.evaluate import score, track
+    from sim.harness.scoring import score
+    from sim.harness.tracking import track
 
     rows = []
     for label, (path, over) in CASES.items():

@@ -133,7 +133,8 @@ def main():
     ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
     a = ap.parse_args()
     sys.path.insert(0, str(REPO))
-    from sim.evaluate import score, track
+    from sim.harness.scoring import score
+    from sim.harness.tracking import track
 
     log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
     rows = []

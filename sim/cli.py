@@ -74,7 +74,7 @@ def cmd_check_grasps(a):
 
 
 def cmd_analyze_grasps(a):
-    from .analysis import analyze
+    from .harness.analysis import analyze
 
     print(analyze(a.set_dir, a.output, log=lambda s: print(s, file=sys.stderr)))
 
@@ -122,23 +122,24 @@ def cmd_preview(a):
 
 
 def cmd_validate_projection(a):
-    from .projection_check import check_sequence
+    from .harness.projection import check_sequence
 
     print(check_sequence(a.sequence, a.output, worst=a.worst, every=a.every, progress=Progress("validate-projection"),
                          log=lambda s: print(s, file=sys.stderr)))
 
 
 def cmd_track(a):
-    from .evaluate import track
+    from .harness.tracking import track
 
-    print(track(a.tracker, a.sequence, a.output, init=a.init, progress=Progress(f"track {a.tracker}"), train=a.train,
-                viz_dir=a.viz))
+    print(track(a.tracker, a.sequence, a.output, init=a.init, odometry=not a.no_odometry,
+                progress=Progress(f"track {a.tracker}"), train=a.train, viz_dir=a.viz))
 
 
 def cmd_score(a):
     import json
 
-    from .evaluate import compare, score
+    from .harness.metrics import compare
+    from .harness.scoring import score
 
     s = score(a.results, a.output)
     for k, v in s.items():
@@ -219,6 +220,9 @@ def main(argv=None):
     tr.add_argument("-o", "--output", required=True, help="results JSON to write")
     tr.add_argument("--init", default="first-frame-truth", choices=("first-frame-truth", "none"),
                     help="what the tracker is given at the first frame (default: the true first pose)")
+    tr.add_argument("--no-odometry", action="store_true",
+                    help="do not give the tracker the rig's pose per frame (a panning head's own odometry); "
+                    "it then has only the calibration of frame 0")
     tr.add_argument("--train", help="blob trackers: the training sequence their skin-colour model is learned from")
     tr.add_argument("--viz", help="blob trackers: draw every 10th frame's state (input, foreground, probabilities, "
                     "hypotheses) into this folder")
@@ -231,15 +235,13 @@ def main(argv=None):
     sc.set_defaults(fn=cmd_score)
     a = p.parse_args(argv)
 
-    from trackers.geometry.quadric import GeometryError
-
     from .dataset import DatasetError
     from .scenario import ScenarioError
     from .simulate import SimulationError
 
     try:
         a.fn(a)
-    except (ScenarioError, SimulationError, DatasetError, GeometryError, _Fail, OSError, KeyError, ValueError,
+    except (ScenarioError, SimulationError, DatasetError, _Fail, OSError, KeyError, ValueError,
             zipfile.BadZipFile) as e:
         msg = str(e).splitlines()[0] if str(e) else e.__class__.__name__
         print(f"grasp-testbed: error: {msg}", file=sys.stderr)

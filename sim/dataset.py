@@ -29,7 +29,6 @@ import threading
 import time
 import zipfile
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -37,6 +36,7 @@ import numpy as np
 import yaml
 
 from models.camera import Camera, StereoRig
+from models.frame import Frame
 
 DEPTH_UNIT_M = 1e-4  # one uint16 step of a depth PNG
 DEPTH_MAX_M = 65535 * DEPTH_UNIT_M  # deeper surfaces saturate at 65535
@@ -274,15 +274,6 @@ def verify(path: Path) -> list[str]:
     return problems
 
 
-@dataclass(frozen=True)
-class Frame:
-    """What a tracker sees at one camera tick: images per camera (``{"left": rgb, ...}``)."""
-
-    index: int
-    time_s: float
-    images: dict
-
-
 class Sequence:
     """A sequence folder, opened lazily: images are read when asked for."""
 
@@ -334,9 +325,22 @@ class Sequence:
             return depth_from_png(img)
         return img
 
-    def frame(self, index: int, kind: str = "rgb") -> Frame:
+    def rig_at(self, index: int) -> StereoRig:
+        """The calibrated cameras at frame ``index``: ``calib.yaml``'s rig moved to the frame's
+        camera poses (``camera_world_from_cam`` of the ground truth; they change only when
+        the rig pans)."""
+        gt = self.groundtruth
+        if "camera_world_from_cam" not in gt:
+            return self.rig
+        poses = gt["camera_world_from_cam"][index]
+        return StereoRig(*(c.with_pose(T) for c, T in zip(self.rig.cameras, poses)))
+
+    def frame(self, index: int, kind: str = "rgb", *, odometry: bool = True) -> Frame:
+        """Frame ``index``: its time, its ``kind`` images of every camera and, with
+        ``odometry``, the rig at that frame (:meth:`rig_at`)."""
         t = float(self.groundtruth["time_s"][index])
-        return Frame(index, t, {c: self.image(c, kind, index) for c in self.camera_names})
+        return Frame(index, t, {c: self.image(c, kind, index) for c in self.camera_names},
+                     self.rig_at(index) if odometry else None)
 
     def frames(self, kind: str = "rgb"):
         for i in range(len(self)):

@@ -39,6 +39,17 @@ import numpy as np
 VISIBILITY_TOL_M = 0.005
 
 
+def palm_pose(gt, i: int) -> np.ndarray:
+    """``world_from_hand`` (4, 4) of frame ``i`` of a hand sequence's ground truth (``gt``: the
+    arrays of ``groundtruth.npz``)."""
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(gt["hand_palm_quat_wxyz"][i], float))
+    W = np.eye(4)
+    W[:3, :3] = R.reshape(3, 3)
+    W[:3, 3] = gt["hand_palm_pos_m"][i]
+    return W
+
+
 def static_truth(scene) -> dict:
     """Arrays that do not change over time (names and ids)."""
     m = scene.model

@@ -104,7 +104,8 @@ def test_the_harness_tracks_and_scores_a_skin_blob_scene(tmp_path):
     from conftest import REPO
 
     from sim import scenario
-    from sim.evaluate import score, track
+    from sim.harness.scoring import score
+    from sim.harness.tracking import track
     from sim.simulate import generate
 
     small = ["rig.size_px=[160,120]", "rig.focal_px=135", "rig.distortion=[0,0,0,0,0]", "duration_s=2.0"]

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from sim import cli, scenario
-from sim.projection_check import score_view, summarise
+from sim.harness.projection import score_view, summarise
 from sim.render import MujocoRenderer
 from sim.scene import build_scene
 from sim.simulate import generate

@@ -75,7 +75,7 @@ def test_analyze_grasps_recovers_the_programs_via_points(tmp_path):
            "grid": {"subject.participant": [1, 4], "subject.grasp.trial": {"range": 2}}}
     out = tmp_path / "set"
     from sim.studyset import generate_set
-    from sim.analysis import analyze
+    from sim.harness.analysis import analyze
 
     generate_set(write_set(tmp_path, doc), out, jobs=2, log=lambda s: None)
     res = analyze(out, log=lambda s: None)

@@ -7,9 +7,13 @@ import pytest
 from conftest import REPO
 
 from sim import cli, scenario
-from sim.evaluate import compare, score, track, true_palm_pose
+from sim.groundtruth import palm_pose
+from sim.harness.metrics import compare
+from sim.harness.scoring import score
+from sim.harness.tracking import track
 from sim.simulate import generate
 from trackers.hand.rigid_ukf import pose_matrix, pose_vector
+from models.camera import StereoRig
 from trackers.protocol import TRACKERS, Estimate, Lost, register
 
 SMALL = ["rig.size_px=[512,384]", "rig.focal_px=550", "duration_s=1.2"]
@@ -55,9 +59,10 @@ def test_the_ukf_tracks_the_rigid_hand_and_the_scores_say_so(white_seq, tmp_path
 
 
 def test_a_tracker_gets_no_path_to_the_ground_truth(white_seq, tmp_path):
-    """A spy tracker records everything the harness hands it: frames hold index, time and
-    images only, the rig holds calibrated cameras; no string anywhere names the sequence
-    folder or its ground truth, so a tracker has no path to it."""
+    """A spy tracker records everything the harness hands it: frames hold index, time,
+    images and the rig at that frame (odometry; None without it), the rig is calibrated
+    cameras; no string anywhere names the sequence folder or its ground truth, so a tracker
+    has no path to it."""
     seen = []
 
     @register("spy-for-test")
@@ -71,11 +76,16 @@ def test_a_tracker_gets_no_path_to_the_ground_truth(white_seq, tmp_path):
 
     try:
         track("spy-for-test", white_seq, tmp_path / "spy.json")
+        n_odometry = len(seen)
+        res = track("spy-for-test", white_seq, tmp_path / "spy2.json", odometry=False)
     finally:
         TRACKERS.pop("spy-for-test")
-    frames = [s[1] for s in seen if s[0] == "step"]
-    assert frames and all(set(vars(f)) == {"index", "time_s", "images"} for f in frames)
+    frames = [s[1] for s in seen[:n_odometry] if s[0] == "step"]
+    assert frames and all(set(vars(f)) == {"index", "time_s", "images", "rig"} for f in frames)
     assert all(isinstance(img, np.ndarray) for f in frames for img in f.images.values())
+    assert isinstance(seen[0][1], StereoRig) and all(isinstance(f.rig, StereoRig) for f in frames)
+    assert all(f.rig is None for s in seen[n_odometry:] if s[0] == "step" for f in [s[1]])
+    assert json.loads(res.read_text())["odometry"] is False
 
     def strings(obj, depth=0):
         if depth > 4:
@@ -106,7 +116,7 @@ def test_a_tracker_started_far_from_the_hand_reports_lost(white_seq):
 
     seq = Sequence(white_seq)
     gt = seq.groundtruth
-    W = true_palm_pose(gt, 0)
+    W = palm_pose(gt, 0)
     W[:3, 3] += [0.0, 0.25, 0.0]
     t = get_tracker("ukf-rigid-hand")
     t.reset(seq.rig, {"world_from_hand": W, "joints_rad": gt["hand_joints_rad"][0], "time_s": 0.0})
@@ -120,4 +130,39 @@ def test_pose_vectors_and_matrices_round_trip():
     for _ in range(20):
         v = np.concatenate([rng.normal(size=3), rng.uniform(-1.2, 1.2, 3)])
         assert pose_vector(pose_matrix(v)) == pytest.approx(v, abs=1e-9)
-    assert isinstance(Estimate(np.eye(4), np.zeros(20)), Estimate)
+
+
+def test_score_computes_the_nees_of_what_the_tracker_claims(white_seq, tmp_path):
+    """A tracker that never moves from its initial pose and claims a 5 mm / 0.05 rad
+    covariance: score's per-frame NEES equals the closed form e^T P^-1 e on the true pose
+    error, and its NIS per degree of freedom is passed through."""
+    from scipy.spatial.transform import Rotation
+
+    from sim.dataset import Sequence
+
+    P = np.diag([0.005 ** 2] * 3 + [0.05 ** 2] * 3)
+
+    @register("still-for-test")
+    class Still:
+        def reset(self, rig, init):
+            self.init = init
+
+        def step(self, frame):
+            return Estimate(self.init["world_from_hand"], self.init["joints_rad"], pose_cov=P, nis=12.0, nis_dof=4)
+
+    try:
+        res = track("still-for-test", white_seq, tmp_path / "still.json")
+    finally:
+        TRACKERS.pop("still-for-test")
+    score(res, tmp_path / "s")
+    rows = json.loads((tmp_path / "s" / "scores.json").read_text())["frames"]
+    seq = Sequence(white_seq)
+    gt = seq.groundtruth
+    W0 = palm_pose(gt, 0)
+    for r in rows:
+        Wt = palm_pose(gt, r["frame"])
+        e = np.concatenate([Wt[:3, 3] - W0[:3, 3], Rotation.from_matrix(W0[:3, :3].T @ Wt[:3, :3]).as_rotvec()])
+        assert r["nees"] == pytest.approx(float(e @ np.linalg.solve(P, e)), rel=1e-9)
+        assert r["nis_per_dof"] == 3.0
+    assert rows[-1]["nees"] > rows[1]["nees"]  # the hand moves away from where the tracker stays
+    seq.close()

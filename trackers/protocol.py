@@ -1,12 +1,13 @@
-"""What a tracker is to the harness (ARCHITECTURE.md): ``reset(rig, init)`` then
-``step(frame) -> Estimate | Lost``, registered under a name.
+"""What a tracker is to the harness (docs/ARCHITECTURE.md): ``reset(rig, init)`` then
+``step(frame) -> Estimate | BlobEstimate | Lost``, registered under a name.
 
-A tracker sees what a real stereo camera gives: a frame (``index``, ``time_s`` and
-``images``, camera name -> RGB array) and the rig's calibrated cameras (``K``, ``dist``,
-``world_from_cam``, ``size_px``). The only other input is the declared ``init`` of
-:meth:`reset`, which the harness fills from the sequence for methods that need a manual
-initialisation, and records that it did. Losing track is a result (:class:`Lost`), not an
-exception.
+A tracker sees what a real stereo camera gives: the calibrated rig
+(:class:`models.camera.StereoRig`: ``K``, ``dist``, ``world_from_cam``, ``size_px`` of each
+camera) and per frame a :class:`models.frame.Frame` (``index``, ``time_s``, ``images``: camera
+name -> RGB array in the rig's order, and ``rig``: the cameras at that frame where the
+harness declares odometry, else None). The only other input is the declared ``init`` of
+:meth:`reset`, which the harness fills for methods that need a manual initialisation, and
+records that it did. Losing track is a result (:class:`Lost`), not an exception.
 """
 
 from __future__ import annotations

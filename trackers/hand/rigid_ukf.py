@@ -99,7 +99,7 @@ class RigidHandUKF:
         self.model = QuadricHand()
 
     def reset(self, rig, init):
-        """``rig``: the calibrated cameras; ``init``: ``world_from_hand`` (4, 4), ``joints_rad``
+        """``rig``: the calibrated stereo rig (:class:`models.camera.StereoRig`); ``init``: ``world_from_hand`` (4, 4), ``joints_rad``
         (20,) and ``time_s`` of the first frame (a manual initialisation)."""
         self.cams = list(rig.cameras)
         self.joints = np.asarray(init["joints_rad"], float)
@@ -118,7 +118,8 @@ class RigidHandUKF:
         p = self.params
         W0 = pose_matrix(self.g.mean[:N_POSE], self.R0)
         z, sel = [], []
-        for cam, img in zip(self.cams, frame.images.values()):
+        cams = frame.rig.cameras if frame.rig is not None else self.cams  # the head's odometry where declared
+        for cam, img in zip(cams, frame.images.values()):
             o = hand_outline(self.model, cam, self.joints, W0)
             idx = np.flatnonzero(o.visible[0])
             if len(idx) > p["max_points"]:

@@ -236,8 +236,8 @@ def check_sequence(path, out_dir=None, worst: int = 3, every: int = 1, progress=
     from models.hand.kinematics import BODY_NAMES
     from trackers.hand.model import QuadricHand
 
-    from .dataset import DatasetError, Sequence
-    from .evaluate import true_palm_pose
+    from ..dataset import DatasetError, Sequence
+    from ..groundtruth import palm_pose
 
     seq = Sequence(path)
     gt = seq.groundtruth
@@ -253,7 +253,7 @@ def check_sequence(path, out_dir=None, worst: int = 3, every: int = 1, progress=
     frames = list(range(0, len(seq), max(1, every)))
     rows, scores, keep = [], [], []
     for n, i in enumerate(frames):
-        W = true_palm_pose(gt, i)
+        W = palm_pose(gt, i)
         for c, name in enumerate(seq.camera_names):
             cam = seq.rig.cameras[c]
             if "camera_world_from_cam" in gt:

@@ -1,4 +1,5 @@
-"""Scores of a blob tracker (report section 2.3) against the exact skin identities.
+"""Scores of a blob tracker (report section 2.3) against the exact skin identities, as pure
+functions of the truth's identity images and the tracker's label images.
 
 Truth per frame, in the tracked camera: every person's head is one identity and each of
 their hands another, a bare forearm counted with its hand (with short sleeves hand and
@@ -19,13 +20,8 @@ Hypotheses: the tracker's label image. Objects are matched by mask IoU (a match 
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import cv2
 import numpy as np
-
-from .dataset import Sequence
 
 MIN_GT_PIXELS = 20
 IOU_MATCH = 0.2
@@ -37,13 +33,6 @@ def identity_groups(part_names, skin_ids) -> np.ndarray:
     keys = [n.replace("forearm_", "hand_") for n in names]
     uniq = list(dict.fromkeys(keys))
     return np.array([uniq.index(k) + 1 for k in keys], np.int32)
-
-
-def _identity_image(parts, skin_ids, groups) -> np.ndarray:
-    out = np.zeros(parts.shape, np.int32)
-    for q, k in zip(skin_ids, groups):
-        out[parts == q] = k
-    return out
 
 
 def _ious(gt_img, gt_ids, hyp_img, hyp_ids):
@@ -58,25 +47,30 @@ def _ious(gt_img, gt_ids, hyp_img, hyp_ids):
     return M
 
 
-def score_blobs(results_path, res: dict, out_dir=None) -> dict:
+def identity_image(parts, skin_ids, groups) -> np.ndarray:
+    """(H, W) int32 identity of every pixel of a part image (0: no skin)."""
+    out = np.zeros(parts.shape, np.int32)
+    for q, k in zip(skin_ids, groups):
+        out[parts == q] = k
+    return out
+
+
+def blob_scores(identities, labels) -> dict:
+    """Scores of a blob tracker (module docstring) from the truth and the estimates alone.
+
+    Args:
+        identities: per frame, the (H, W) int identity image of the truth (0: no skin).
+        labels: per frame, the tracker's (H, W) int label image (0: no hypothesis).
+    """
     import motmetrics as mm
     from trackeval.metrics import HOTA
 
-    seq = Sequence(res["sequence"])
-    gt = seq.groundtruth
-    skin = list(gt["skin_part_ids"])
-    groups = identity_groups(gt["part_names"], skin)
-    cam = res["camera"]
-    with np.load(Path(results_path).with_suffix(".labels.npz")) as z:
-        labels = z["labels"]
+    if len(identities) != len(labels):
+        raise ValueError(f"{len(labels)} label images for {len(identities)} frames of truth")
     acc = mm.MOTAccumulator(auto_id=True)
     hota_gt, hota_tr, hota_sim = [], [], []
     pair_counts = {}
-    frames_gt = []
-    for i in range(len(seq)):
-        g_img = _identity_image(seq.image(cam, "parts", i), skin, groups)
-        frames_gt.append(g_img)
-        h_img = labels[i]
+    for g_img, h_img in zip(identities, labels):
         gids = [int(k) for k in np.unique(g_img) if k and (g_img == k).sum() >= MIN_GT_PIXELS]
         hids = [int(k) for k in np.unique(h_img) if k]
         iou = _ious(g_img, gids, h_img, hids)
@@ -107,8 +101,7 @@ def score_blobs(results_path, res: dict, out_dir=None) -> dict:
         if c > owner.get(hk, (0, 0))[1]:
             owner[hk] = (gk, c)
     right = total = right_m = total_m = 0
-    for i, g_img in enumerate(frames_gt):
-        h_img = labels[i]
+    for g_img, h_img in zip(identities, labels):
         mapped = np.zeros_like(h_img)
         for hk, (gk, _) in owner.items():
             mapped[h_img == hk] = gk
@@ -121,18 +114,12 @@ def score_blobs(results_path, res: dict, out_dir=None) -> dict:
             if len(np.unique(g_img[cm])) >= 2:
                 right_m += int((mapped[cm] == g_img[cm]).sum())
                 total_m += int(cm.sum())
-    seq.close()
     row = summ.loc["seq"]
-    summary = {"tracker": res["tracker"], "sequence": res["sequence"], "camera": cam, "frames": len(frames_gt),
-               "mota": float(row["mota"]), "idf1": float(row["idf1"]), "id_switches": int(row["num_switches"]),
-               "fragmentations": int(row["num_fragmentations"]), "false_positives": int(row["num_false_positives"]),
-               "misses": int(row["num_misses"]), "objects": int(row["num_objects"]),
-               "hota": float(np.mean(h["HOTA"])), "deta": float(np.mean(h["DetA"])), "assa": float(np.mean(h["AssA"])),
-               "pixel_identity_share": right / total if total else None,
-               "pixel_identity_share_merged": right_m / total_m if total_m else None,
-               "merged_pixels": total_m,
-               "step_time_mean_s": float(np.mean([f["step_s"] for f in res["frames"]]))}
-    out = Path(out_dir) if out_dir else Path(results_path).with_suffix("")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "scores.json").write_text(json.dumps({"summary": summary}, indent=1))
-    return summary
+    return {"frames": len(identities),
+            "mota": float(row["mota"]), "idf1": float(row["idf1"]), "id_switches": int(row["num_switches"]),
+            "fragmentations": int(row["num_fragmentations"]), "false_positives": int(row["num_false_positives"]),
+            "misses": int(row["num_misses"]), "objects": int(row["num_objects"]),
+            "hota": float(np.mean(h["HOTA"])), "deta": float(np.mean(h["DetA"])), "assa": float(np.mean(h["AssA"])),
+            "pixel_identity_share": right / total if total else None,
+            "pixel_identity_share_merged": right_m / total_m if total_m else None,
+            "merged_pixels": total_m}

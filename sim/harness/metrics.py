@@ -1,0 +1,121 @@
+"""Scores of a hand tracker as pure functions of (estimates, truth): no files, no sequence.
+
+Per frame (:func:`hand_frame_errors`):
+- palm error: distance of the estimated palm origin from the true one, mm;
+- keypoint error: the 20 joint centres and tips of the estimated hand (its pose and angles
+  through the nominal hand's kinematics) against the true keypoints, mean, mm;
+- reprojection error: the same points projected by each camera, mean, px;
+- joint-angle error: RMS over the 20 angles, degrees;
+- NEES of the 6-D pose error (position, and the rotation vector of ``R_est^T R_true``)
+  where the tracker gave a covariance, and the tracker's own NIS per degree of freedom
+  where it gave one.
+
+Summary (:func:`summarise`): means, the share of frames under 10 / 20 / 40 mm keypoint
+error, the frames reported lost, and the frames *missed lost* (keypoint error above
+:data:`LOST_MM` while the tracker claimed to track). Lost frames count as failures in the
+shares.
+
+Regression (:func:`compare`): each metric of a new summary against a baseline's, within a
+per-metric tolerance (:data:`DEFAULT_TOLERANCES`, in the metric's units); worse beyond it is
+a regression.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+LOST_MM = 40.0
+SHARES_MM = (10.0, 20.0, 40.0)
+#: metric -> (direction: +1 lower is better / -1 higher is better, tolerance)
+DEFAULT_TOLERANCES = {"palm_error_mean_mm": (1, 2.0), "keypoint_error_mean_mm": (1, 2.0),
+                      "reprojection_error_mean_px": (1, 1.0), "share_under_10mm": (-1, 0.05),
+                      "share_under_20mm": (-1, 0.05), "share_under_40mm": (-1, 0.02), "lost_frames": (1, 0),
+                      "missed_lost_frames": (1, 0)}
+
+
+def rotation_error(world_from_est, world_from_true) -> np.ndarray:
+    """(3,) rotation vector of ``R_est^T R_true`` (the protocol's rotation error), rad."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(world_from_est[:3, :3].T @ world_from_true[:3, :3]).as_rotvec()
+
+
+def reprojection_error_px(points_est, points_true, cameras) -> float:
+    """Mean image distance, over cameras and points, of (N, 3) estimated world points from
+    the true ones; points that a camera does not image (behind it, beyond its lens) are left
+    out. NaN when no camera images any pair."""
+    rep = []
+    for cam in cameras:
+        a, _ = cam.project(points_est)
+        b, _ = cam.project(points_true)
+        ok = np.isfinite(a).all(1) & np.isfinite(b).all(1)
+        rep.append(np.linalg.norm(a[ok] - b[ok], axis=1))
+    rep = np.concatenate(rep)
+    return float(rep.mean()) if len(rep) else float("nan")
+
+
+def hand_frame_errors(estimate: dict, truth: dict, cameras, *, spec) -> dict:
+    """Errors of one frame's hand estimate.
+
+    Args:
+        estimate: ``world_from_hand`` (4, 4), ``joints_rad`` (20,), optional ``pose_cov``
+            (6, 6), ``nis`` and ``nis_dof`` (as a results file holds them).
+        truth: ``world_from_hand`` (4, 4), ``joints_rad`` (20,), ``points_m`` (20, 3) the
+            true joint centres and tips in :data:`models.hand.kinematics.POINT_NAMES` order.
+        cameras: the calibrated cameras the reprojection error is measured in.
+        spec: the hand specification the estimate's angles are put through (the nominal hand).
+    """
+    from models.hand.kinematics import forward_kinematics
+    from trackers.filters.consistency import nees
+
+    W = np.asarray(estimate["world_from_hand"], float)
+    q = np.asarray(estimate["joints_rad"], float)
+    Wt = np.asarray(truth["world_from_hand"], float)
+    pts = forward_kinematics(spec, q, W)["points"]
+    true_pts = np.asarray(truth["points_m"], float)
+    row = {"palm_error_mm": 1000 * float(np.linalg.norm(W[:3, 3] - Wt[:3, 3])),
+           "keypoint_error_mm": 1000 * float(np.linalg.norm(pts - true_pts, axis=1).mean()),
+           "reprojection_error_px": reprojection_error_px(pts, true_pts, cameras),
+           "joint_error_deg": float(np.degrees(np.sqrt(np.mean((q - np.asarray(truth["joints_rad"])) ** 2))))}
+    if estimate.get("pose_cov") is not None:
+        e = np.concatenate([Wt[:3, 3] - W[:3, 3], rotation_error(W, Wt)])
+        row["nees"] = float(nees(e, np.asarray(estimate["pose_cov"], float)))
+    if estimate.get("nis") is not None and estimate.get("nis_dof"):
+        row["nis_per_dof"] = float(estimate["nis"]) / float(estimate["nis_dof"])
+    return row
+
+
+def summarise(rows: list[dict]) -> dict:
+    """The summary of per-frame rows (each with ``lost``, ``step_s`` and, when tracked, the
+    errors of :func:`hand_frame_errors`); module docstring."""
+    tracked = [r for r in rows if not r["lost"]]
+    n = len(rows)
+
+    def mean(key):
+        v = [r[key] for r in tracked if key in r and np.isfinite(r[key])]
+        return float(np.mean(v)) if v else None
+
+    kp = np.array([r["keypoint_error_mm"] if not r["lost"] else np.inf for r in rows])
+    return {"frames": n,
+            "palm_error_mean_mm": mean("palm_error_mm"), "keypoint_error_mean_mm": mean("keypoint_error_mm"),
+            "reprojection_error_mean_px": mean("reprojection_error_px"), "joint_error_mean_deg": mean("joint_error_deg"),
+            **{f"share_under_{int(t)}mm": float((kp < t).mean()) if n else None for t in SHARES_MM},
+            "lost_frames": int(sum(r["lost"] for r in rows)),
+            "missed_lost_frames": int(sum(1 for r in tracked if r["keypoint_error_mm"] > LOST_MM)),
+            "nees_mean": mean("nees"), "nis_per_dof_mean": mean("nis_per_dof"),
+            "step_time_mean_s": float(np.mean([r["step_s"] for r in rows])) if rows else None}
+
+
+def compare(new: dict, baseline: dict, tolerances: dict | None = None) -> list[str]:
+    """Regressions of ``new`` against ``baseline`` (score summaries): one line per metric
+    that got worse by more than its tolerance."""
+    tol = dict(DEFAULT_TOLERANCES)
+    tol.update(tolerances or {})
+    worse = []
+    for key, (direction, t) in tol.items():
+        a, b = new.get(key), baseline.get(key)
+        if b is None:
+            continue
+        if a is None or direction * (a - b) > t:
+            worse.append(f"{key}: {a} against the baseline's {b} (tolerance {t})")
+    return worse

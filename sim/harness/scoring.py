@@ -1,0 +1,118 @@
+"""Scoring a results file against its sequence's ground truth: ``grasp-testbed score``.
+
+This module reads (the results JSON of :mod:`.tracking`, the sequence's ground truth) and
+writes (``scores.json``, a plot); the numbers come from the pure functions of
+:mod:`.metrics` (hand trackers) and :mod:`.blob_metrics` (blob trackers).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..dataset import DatasetError, Sequence
+from ..groundtruth import palm_pose
+from . import blob_metrics, metrics
+
+
+def _read_results(results_path) -> dict:
+    p = Path(results_path)
+    try:
+        res = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise DatasetError(f"{p}: results file not found") from None
+    except ValueError as e:
+        raise DatasetError(f"{p}: not valid JSON ({e.__class__.__name__})") from None
+    for key in ("tracker", "sequence", "frames"):
+        if not isinstance(res, dict) or key not in res:
+            raise DatasetError(f"{p}: {key}: missing (not a results file of grasp-testbed track)")
+    return res
+
+
+def score(results_path, out_dir=None) -> dict:
+    """Score a results file; writes ``scores.json`` (and, for hand trackers, ``errors.png``)
+    into ``out_dir`` (default: the results path without ``.json``). Returns the summary."""
+    res = _read_results(results_path)
+    out = Path(out_dir) if out_dir else Path(results_path).with_suffix("")
+    if res.get("kind") == "blobs":
+        return _score_blobs(results_path, res, out)
+    return _score_hand(res, out)
+
+
+def _score_hand(res: dict, out: Path) -> dict:
+    from models.hand.kinematics import POINT_NAMES
+    from models.hand.spec import load_spec
+
+    seq = Sequence(res["sequence"])
+    try:
+        gt = seq.groundtruth
+        names = list(gt["keypoint_names"])
+        kp_idx = [names.index(f"hand/{p}") for p in POINT_NAMES]
+        spec = load_spec()
+        rows = []
+        for fr in res["frames"]:
+            i = fr["frame"]
+            row = {"frame": i, "time_s": float(gt["time_s"][i]), "step_s": fr["step_s"], "lost": "lost" in fr}
+            if not row["lost"]:
+                truth = {"world_from_hand": palm_pose(gt, i), "joints_rad": gt["hand_joints_rad"][i],
+                         "points_m": gt["keypoints_world_m"][i][kp_idx]}
+                row |= metrics.hand_frame_errors(fr, truth, seq.rig_at(i).cameras, spec=spec)
+            rows.append(row)
+    finally:
+        seq.close()
+    summary = {"tracker": res["tracker"], "sequence": res["sequence"], "init": res.get("init")} | metrics.summarise(rows)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scores.json").write_text(json.dumps({"summary": summary, "frames": rows}, indent=1))
+    _plot(rows, summary, out / "errors.png")
+    return summary
+
+
+def _score_blobs(results_path, res: dict, out: Path) -> dict:
+    seq = Sequence(res["sequence"])
+    try:
+        gt = seq.groundtruth
+        skin = list(gt["skin_part_ids"])
+        groups = blob_metrics.identity_groups(gt["part_names"], skin)
+        cam = res["camera"]
+        identities = [blob_metrics.identity_image(seq.image(cam, "parts", i), skin, groups) for i in range(len(seq))]
+    finally:
+        seq.close()
+    lab_path = Path(results_path).with_name(res.get("labels", Path(results_path).with_suffix(".labels.npz").name))
+    try:
+        with np.load(lab_path) as z:
+            labels = z["labels"]
+    except (OSError, KeyError, ValueError) as e:
+        raise DatasetError(f"{lab_path}: the label images are missing or unreadable ({e.__class__.__name__})") from None
+    summary = {"tracker": res["tracker"], "sequence": res["sequence"], "camera": cam} | blob_metrics.blob_scores(
+        identities, labels) | {"step_time_mean_s": float(np.mean([f["step_s"] for f in res["frames"]]))}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scores.json").write_text(json.dumps({"summary": summary}, indent=1))
+    return summary
+
+
+def _plot(rows, summary, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    t = [r["time_s"] for r in rows if not r["lost"]]
+    for key, label in (("palm_error_mm", "palm"), ("keypoint_error_mm", "keypoints (mean)")):
+        ax[0].plot(t, [r[key] for r in rows if not r["lost"]], label=label)
+    lost = [r["time_s"] for r in rows if r["lost"]]
+    if lost:
+        ax[0].plot(lost, [0] * len(lost), "rx", label="lost")
+    ax[0].axhline(10, color="0.7", lw=0.8, ls="--")
+    ax[0].set_ylabel("3D error, mm")
+    ax[0].legend(loc="upper left")
+    ax[0].set_title(f"{summary['tracker']}: keypoint error mean {summary['keypoint_error_mean_mm'] or float('nan'):.1f} mm, "
+                    f"{summary['lost_frames']} lost")
+    ax[1].plot(t, [r["reprojection_error_px"] for r in rows if not r["lost"]])
+    ax[1].set_ylabel("reprojection, px")
+    ax[1].set_xlabel("time, s")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,154 @@
+"""Running a tracker on a sequence: ``grasp-testbed track``.
+
+The tracker (a registered name, :mod:`trackers.protocol`) is reset with the sequence's
+calibrated rig (a :class:`models.camera.StereoRig`) and its declared initialisation, then
+stepped by the one loop of :mod:`.loop`. It sees only what that loop gives (frame index, time,
+RGB images, and with ``odometry`` the rig's pose at the frame). A method that needs a manual
+initialisation gets it through ``init``:
+
+- hand trackers: ``init="first-frame-truth"`` hands over the true palm pose and joint angles
+  of frame 0 and its time (a manual initialisation), and tracking starts at frame 1;
+  ``init="none"`` gives nothing;
+- blob trackers (``kind = "blobs"``): the skin-colour model learned from a *training*
+  sequence (:func:`train_skin_model`), never the one tracked; tracking starts at frame 0.
+
+The results file (JSON, FORMAT.md) holds per frame the estimate or the reason track was lost,
+the tracker's own time for the step, and the run's settings, including what was declared
+(``init``, ``init_note``, ``odometry``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..dataset import DatasetError, Sequence
+from ..groundtruth import palm_pose
+from . import loop
+
+INITS = ("first-frame-truth", "none")
+
+
+def train_skin_model(train_sequence, bins: int = 32):
+    """The blob tracker's declared initialisation: ``P(H | c, f)`` learned from a *training*
+    sequence (not the one tracked) -- its first camera's frames, the true skin masks (its
+    skin parts) and the foreground the tracker's own background model finds in them."""
+    from trackers.blobs.layer1 import BackgroundModel, SkinModel
+
+    seq = Sequence(train_sequence)
+    gt = seq.groundtruth
+    if "skin_part_ids" not in gt:
+        raise DatasetError(f"{train_sequence}: groundtruth.npz: no skin_part_ids (not a sequence with people)")
+    cam = seq.camera_names[0]
+    bg = BackgroundModel()
+    frames, skins, fgs = [], [], []
+    for i in range(len(seq)):
+        rgb = seq.image(cam, "rgb", i)
+        fgs.append(bg.apply(rgb))
+        frames.append(rgb)
+        skins.append(np.isin(seq.image(cam, "parts", i), gt["skin_part_ids"]))
+    seq.close()
+    return SkinModel.fit(frames, skins, fgs, bins=bins)
+
+
+def hand_init(gt, init: str):
+    """The declared initialisation of a hand tracker (module docstring), or None."""
+    if init == "first-frame-truth":
+        return {"world_from_hand": palm_pose(gt, 0), "joints_rad": gt["hand_joints_rad"][0].copy(),
+                "time_s": float(gt["time_s"][0])}
+    if init != "none":
+        raise ValueError(f"unknown init {init!r} (one of: {', '.join(INITS)})")
+    return None
+
+
+def _hand_record(tracker_name, i, r, dt) -> dict:
+    from trackers.protocol import Estimate, Lost
+
+    if isinstance(r, Lost):
+        return {"frame": i, "lost": r.reason, "step_s": dt}
+    if isinstance(r, Estimate):
+        return {"frame": i, "world_from_hand": np.asarray(r.world_from_hand).tolist(),
+                "joints_rad": np.asarray(r.joints_rad).tolist(), "step_s": dt,
+                "pose_cov": None if r.pose_cov is None else np.asarray(r.pose_cov).tolist(),
+                "nis": r.nis, "nis_dof": r.nis_dof, "info": r.info}
+    raise TypeError(f"tracker {tracker_name} returned {type(r).__name__}, not an Estimate or Lost")
+
+
+def _blob_record(tracker_name, i, r, dt, shape) -> tuple[dict, np.ndarray]:
+    from trackers.protocol import BlobEstimate, Lost
+
+    if isinstance(r, Lost):
+        return {"frame": i, "lost": r.reason, "step_s": dt}, np.zeros(shape, np.int32)
+    if isinstance(r, BlobEstimate):
+        return {"frame": i, "hypotheses": r.hypotheses, "step_s": dt}, np.asarray(r.labels, np.int32)
+    raise TypeError(f"tracker {tracker_name} returned {type(r).__name__}, not a BlobEstimate or Lost")
+
+
+def _viz(viz_dir, every):
+    """after_step callback drawing a blob tracker's state every ``every`` frames."""
+    if viz_dir is None:
+        return None
+
+    def draw(i, tracker):
+        if i % every or not hasattr(tracker, "last"):
+            return
+        import cv2
+
+        from trackers.blobs.tracker import render_state
+
+        Path(viz_dir).mkdir(parents=True, exist_ok=True)
+        cv2.imwrite(str(Path(viz_dir) / f"state_{i:06d}.png"), render_state(tracker)[:, :, ::-1])
+    return draw
+
+
+def track(tracker_name: str, sequence, out_path, *, init: str = "first-frame-truth", params: dict | None = None,
+          odometry: bool = True, progress=None, train=None, viz_dir=None, viz_every: int = 10) -> Path:
+    """Run a registered tracker over a sequence; write its results JSON to ``out_path``
+    (module docstring). Blob trackers learn skin colour from the ``train`` sequence; with
+    ``viz_dir`` every ``viz_every``-th frame's tracker state is drawn there (the report's
+    Figure 2.9). Returns the results path."""
+    from trackers.protocol import get_tracker
+
+    seq = Sequence(sequence)
+    try:
+        gt = seq.groundtruth
+        tracker = get_tracker(tracker_name, **(params or {}))
+        kind = getattr(tracker, "kind", "hand")
+        doc = {"tracker": tracker_name, "kind": kind, "sequence": str(Path(sequence).resolve()), "odometry": odometry}
+        if kind == "blobs":
+            if train is None:
+                raise ValueError(f"tracker {tracker_name} learns skin colour: give a training sequence (--train)")
+            if Path(train).resolve() == Path(sequence).resolve():
+                raise ValueError("the training sequence must not be the sequence tracked")
+            tracker.reset(seq.rig, {"skin_model": train_skin_model(train)})
+            steps = loop.run(tracker, seq, range(len(seq)), odometry=odometry, progress=progress,
+                             after_step=_viz(viz_dir, viz_every))
+            shape = tuple(seq.rig.left.size_px[::-1])
+            recs = [_blob_record(tracker_name, i, r, dt, shape) for i, r, dt in steps]
+            out = Path(out_path)
+            out.parent.mkdir(parents=True, exist_ok=True)
+            lab_path = out.with_suffix(".labels.npz")
+            np.savez_compressed(lab_path, labels=np.stack([lab for _, lab in recs]))
+            doc |= {"params": getattr(tracker, "params", params or {}), "camera": seq.camera_names[0],
+                    "init": "skin model from a training sequence", "train_sequence": str(Path(train).resolve()),
+                    "labels": lab_path.name, "frames": [rec for rec, _ in recs]}
+        else:
+            if "hand_joints_rad" not in gt:
+                raise DatasetError(f"{sequence}: groundtruth.npz: no hand truth (tracker {tracker_name} tracks a hand)")
+            declared = hand_init(gt, init)
+            tracker.reset(seq.rig, declared)
+            steps = loop.run(tracker, seq, range(1, len(seq)), odometry=odometry, progress=progress)
+            doc |= {"params": getattr(tracker, "params", params or {}), "init": init,
+                    "init_note": "the true palm pose and joint angles of frame 0 (a manual initialisation)"
+                    if declared else None,
+                    "frames": [_hand_record(tracker_name, i, r, dt) for i, r, dt in steps]}
+    finally:
+        seq.close()
+    out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=1))
+    tmp.replace(out)
+    return out
