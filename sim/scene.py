@@ -27,7 +27,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import cv2
 import mujoco
@@ -38,6 +37,7 @@ from models.hand.spec import DIGITS, JOINT_NAMES, load_spec
 
 from models.camera import StereoRig, camera_to_mujoco, look_at, make_stereo_rig, render_camera_for
 from .furniture import office_layout
+from .render.base import ZFAR_M, ZNEAR_M
 from .hand.mjcf import hand_xml
 from .hand.postures import posture_rad
 from .hand.sensors import SENSOR_NAMES
@@ -53,7 +53,6 @@ from .motion.grasp import plan
 from .motion.rigid import RigidMotion
 from .scenario import Scenario, ScenarioError
 
-ZNEAR_M, ZFAR_M = 0.01, 50.0
 FIXED_PARTS = ("none", "floor", "wall", "clutter", "table", "furniture")
 
 

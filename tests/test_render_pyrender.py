@@ -11,9 +11,10 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from sim import render_pyrender, scenario, scene  # noqa: E402
+from sim import scenario, scene  # noqa: E402
+from sim.render import pyrender_backend  # noqa: E402
 from sim.render import MujocoRenderer, make_renderer  # noqa: E402
-from sim.render_pyrender import PyrenderRenderer  # noqa: E402
+from sim.render.pyrender_backend import PyrenderRenderer  # noqa: E402
 
 BALL_R_M = 0.025
 BALL_XML = f"""<mujoco><worldbody><body name="ball">
@@ -121,7 +122,7 @@ def test_depth_matches_mujoco_away_from_edges(rendered):
 
 def test_sphere_centroid_is_at_its_projected_centre(rendered):
     """The half-pixel convention: OpenCV pixel centres are integers, OpenGL samples pixel
-    centres at i + 0.5 (see sim/render_pyrender.py)."""
+    centres at i + 0.5 (see sim/render/pyrender_backend.py)."""
     preset, sc, data, mj, pr = rendered
     ball = sc.part_names.index("ball")
     center = data.xpos[sc.object_body_ids[1]]
@@ -146,7 +147,7 @@ def test_without_the_half_pixel_offset_the_image_shifts(tmp_path, monkeypatch):
     ball = sc.part_names.index("ball")
     center = data.xpos[sc.object_body_ids[1]]
     expected = sphere_outline_centre(sc.cameras[0], center, BALL_R_M)
-    monkeypatch.setattr(render_pyrender, "HALF_PIXEL", 0.0)
+    monkeypatch.setattr(pyrender_backend, "HALF_PIXEL", 0.0)
     with PyrenderRenderer(sc) as r:
         shift = centroid(r.render(data, 0).parts == ball) - expected
     assert np.all(np.abs(shift + 0.5) < 0.1), shift

@@ -1,85 +1,27 @@
-"""Rendering: per camera an RGB image, metric depth along the optical axis, and part ids.
+"""MuJoCo's OpenGL renderer, the default backend: per camera an RGB image, metric depth along
+the optical axis, and part ids (:class:`sim.render.base.View`).
 
-Two backends draw the same :class:`~sim.scene.Scene` with the same calibration:
-:class:`MujocoRenderer` (default, MuJoCo's OpenGL renderer) here and
-:class:`sim.render_pyrender.PyrenderRenderer`, an independent rasteriser used to cross-check.
-
-Both render the camera's distortion-free *render camera* (``models.camera.render_camera_for``)
-and, when the real camera has lens distortion, resample with ``cv2.remap``: bilinear for
-RGB; nearest-neighbour for part ids (an id cannot be interpolated; measured: silhouette
-centroids within 0.25 px of the closed form); for depth, bilinear where the 2x2 source
-pixels lie within :data:`DEPTH_BLEND_MAX_M` of each other (one smooth surface) and nearest
-elsewhere, so no depth is ever invented between two surfaces.
-
-Quality presets (for MuJoCo; pyrender always anti-aliases colour, see its module):
+Quality presets (pyrender always anti-aliases colour, see its module):
 - ``fast``: no anti-aliasing (offsamples 0), no shadows, no reflections. RGB and
   segmentation are two render passes; depth is read from the segmentation pass.
 - ``high``: 4x multisample anti-aliasing and shadows for RGB; depth and segmentation still
   come from a separate non-multisampled pass, because averaged id colours at edges would
   be wrong ids.
-
-Depth images are float32 metres along the optical axis; 0 means no surface (beyond zfar).
-Part images are uint8 part ids (see ``Scene.part_names``); 0 means no surface.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import mujoco
 import numpy as np
 
-from models.camera import distortion_maps, render_camera_for
-
-
-#: Largest depth spread of the 2x2 source pixels across which distorted depth is interpolated.
-DEPTH_BLEND_MAX_M = 0.01
-
-
-@dataclass
-class View:
-    """One camera's rendered buffers (row 0 is the top of the image)."""
-
-    rgb: np.ndarray  # (H, W, 3) uint8
-    depth_m: np.ndarray  # (H, W) float32, 0 = no surface
-    parts: np.ndarray  # (H, W) uint8 part ids, 0 = none
+from .base import Lens, View
 
 
 def gl_backend() -> str:
     """The OpenGL platform MuJoCo renders with (``egl``, ``osmesa`` or ``glfw``)."""
     return mujoco.GLContext.__module__.rsplit(".", 1)[-1] if hasattr(mujoco, "GLContext") else "none"
-
-
-class _Lens:
-    """Resampling from a camera's render camera to the camera itself (or nothing)."""
-
-    def __init__(self, cam):
-        self.cam = cam
-        self.render_cam = render_camera_for(cam)
-        self.maps = None if self.render_cam is cam else distortion_maps(cam, self.render_cam)
-        if self.maps is not None:
-            # top-left pixel of each bilinear 2x2 footprint (nearest of map - 0.5 = floor)
-            self.maps_floor = (self.maps[0] - 0.5, self.maps[1] - 0.5)
-            self._kernel = np.ones((2, 2), np.uint8)
-
-    def apply(self, rgb, depth, parts) -> View:
-        if self.maps is None:
-            return View(rgb, depth, parts)
-        mx, my = self.maps
-        fx, fy = self.maps_floor
-        rep = cv2.BORDER_REPLICATE
-        near = cv2.remap(depth, mx, my, cv2.INTER_NEAREST, borderMode=rep)
-        lin = cv2.remap(depth, mx, my, cv2.INTER_LINEAR, borderMode=rep)
-        # 2x2 max/min anchored at the top-left pixel: dilate/erode with the anchor at (0, 0)
-        hi = cv2.remap(cv2.dilate(depth, self._kernel, anchor=(0, 0), borderType=rep), fx, fy, cv2.INTER_NEAREST, borderMode=rep)
-        lo = cv2.remap(cv2.erode(depth, self._kernel, anchor=(0, 0), borderType=rep), fx, fy, cv2.INTER_NEAREST, borderMode=rep)
-        smooth = (lo > 0) & (hi - lo <= DEPTH_BLEND_MAX_M)
-        return View(
-            cv2.remap(rgb, mx, my, cv2.INTER_LINEAR, borderMode=rep),
-            np.where(smooth, lin, near).astype(np.float32),
-            cv2.remap(parts, mx, my, cv2.INTER_NEAREST, borderMode=rep),
-        )
 
 
 class MujocoRenderer:
@@ -91,7 +33,7 @@ class MujocoRenderer:
             raise ValueError(f"unknown render quality {quality!r} (fast or high)")
         self.scene, self.quality = scene, quality
         model = scene.model
-        self.lenses = [_Lens(c) for c in scene.cameras]
+        self.lenses = [Lens(c) for c in scene.cameras]
         w = max(l.render_cam.width for l in self.lenses)
         h = max(l.render_cam.height for l in self.lenses)
         if len(scene.part_names) > 256:
@@ -231,12 +173,3 @@ class _Capture:
     lut: np.ndarray
 
 
-def make_renderer(scene, backend: str = "mujoco", quality: str = "fast"):
-    """The renderer for ``backend`` (``mujoco`` or ``pyrender``)."""
-    if backend == "mujoco":
-        return MujocoRenderer(scene, quality)
-    if backend == "pyrender":
-        from .render_pyrender import PyrenderRenderer
-
-        return PyrenderRenderer(scene, quality)
-    raise ValueError(f"unknown render backend {backend!r} (mujoco or pyrender)")
