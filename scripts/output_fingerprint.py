@@ -5,9 +5,11 @@ of the code's structure left the outputs byte-identical.
 For every scenario file under ``scenarios/`` (and, for a set file, its first and last
 sequence), it runs ``grasp-testbed generate`` with the duration capped at ``--max-duration``
 seconds (so the whole check takes minutes) and records the SHA-256 of every file of the
-sequence, as its manifest lists them, in one JSON file. ``meta.json`` is fingerprinted
-without its ``versions`` entry (the package versions, which a refactor of this repository does
-not change but an upgrade would)::
+sequence, as its manifest lists them, in one JSON file. ``meta.json`` is fingerprinted per
+top-level entry (``meta.json#scene_extras``, ...), without its ``versions`` entry (the
+package versions, which a refactor of this repository does not change but an upgrade would).
+A fingerprint written before that change (one hash for the whole ``meta.json``) compares
+file by file only for the other files::
 
     python scripts/output_fingerprint.py -o before.json     # on the old tree
     python scripts/output_fingerprint.py -o after.json      # on the new tree
@@ -55,10 +57,12 @@ def _file_hashes(seq: Path) -> dict:
     manifest = json.loads((seq / "manifest.json").read_text())["sha256"]
     out = {}
     for rel, digest in sorted(manifest.items()):
-        if rel == "meta.json":
+        if rel == "meta.json":  # per top-level key, so a comparison says which entry changed
             meta = json.loads((seq / rel).read_text())
             meta.pop("versions", None)
-            digest = hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()
+            for key, value in meta.items():
+                out[f"meta.json#{key}"] = hashlib.sha256(json.dumps(value, sort_keys=True).encode()).hexdigest()
+            continue
         out[rel] = digest
     return out
 

@@ -30,6 +30,8 @@ import cv2
 import mujoco
 import numpy as np
 
+from models.transforms import transform_from_pos_quat
+
 #: Depth-test tolerance. Rendered depth is float32 from a reversed-Z buffer (error < 0.01 mm
 #: at 3 m, measured on a plane) but triangles approximate curved surfaces: with the scene's
 #: 64 x 32 tessellation a 4 cm radius cylinder's facets lie up to 0.2 mm inside it, and a
@@ -42,12 +44,7 @@ VISIBILITY_TOL_M = 0.005
 def palm_pose(gt, i: int) -> np.ndarray:
     """``world_from_hand`` (4, 4) of frame ``i`` of a hand sequence's ground truth (``gt``: the
     arrays of ``groundtruth.npz``)."""
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, np.asarray(gt["hand_palm_quat_wxyz"][i], float))
-    W = np.eye(4)
-    W[:3, :3] = R.reshape(3, 3)
-    W[:3, 3] = gt["hand_palm_pos_m"][i]
-    return W
+    return transform_from_pos_quat(gt["hand_palm_pos_m"][i], gt["hand_palm_quat_wxyz"][i])
 
 
 def static_truth(scene) -> dict:

@@ -4,14 +4,21 @@ A scenario is a YAML mapping with ``schema_version: 1``. Every field is declared
 :data:`SCHEMA` below (type, default, bounds, one-line meaning); ``grasp-testbed scenarios``
 and FORMAT.md describe them for users.
 
+The schema engine (field types, validation, random draws, ``--set`` overrides, YAML
+reading) is :mod:`sim.schema`; this module declares the testbed's schema, and each check
+across fields stands next to the section it checks (``CHECKS``, run in order after the
+fields are valid).
+
 Randomness. A numeric field marked *random* may be given as a distribution instead of a
-value: ``{uniform: [lo, hi]}`` (scalars, or vectors drawn element-wise), ``{normal: [mean,
-sd]}``, or ``{choice: [a, b, ...]}``. Every draw is derived from the scenario's ``seed``
-alone (seed 0 is a seed like any other): each field has its own generator,
-``SeedSequence([seed, crc32("objects[1].position_m")])``, so a scenario and seed always
-resolve to the same values, and changing one field leaves every other draw as it was (a
-sweep over one parameter holds the rest fixed). The resolved scenario,
-with every draw replaced by its value, is stored with the sequence.
+value (``{uniform: [lo, hi]}``, ``{normal: [mean, sd]}``, ``{choice: [...]}``, see
+:mod:`sim.schema`); every draw is derived from the scenario's ``seed`` alone (seed 0 is a
+seed like any other), one generator per field, so changing one field leaves every other
+draw as it was (a sweep over one parameter holds the rest fixed). Everything else the
+testbed draws (pixel noise, clutter and furniture layouts, the wall texture, sensor noise,
+the grasp trial's variability) comes from the scenario's *named streams*
+(:data:`STREAMS`, :meth:`Scenario.rng`), derived from the same seed. The resolved scenario,
+with every field draw replaced by its value, is stored with the sequence, and the stream
+table in its ``meta.json``.
 
 Errors. Anything wrong raises :class:`ScenarioError` whose message names the file and the
 dotted field (``objects[1].type``) and what was expected.
@@ -25,10 +32,7 @@ from __future__ import annotations
 
 import copy
 import math
-import re
-import zlib
 from dataclasses import dataclass
-from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
@@ -37,44 +41,19 @@ import yaml
 
 from models.objects import OBJECT_TYPES as SHIPPED_OBJECTS
 
+from .schema import MISSING, REQUIRED, F, Resolver, ScenarioError, apply_overrides, read_yaml, vec
+
+__all__ = ["SCHEMA", "STREAMS", "Scenario", "ScenarioError", "apply_overrides", "describe", "load", "read_yaml",
+           "resolve"]
+
 SCHEMA_VERSION = 1
-REQUIRED = object()
 OBJECT_TYPES = SHIPPED_OBJECTS + ("mjcf",)
 #: Part and body names the scene itself uses; objects may not take them.
 RESERVED_NAMES = ("none", "floor", "wall", "clutter", "table", "furniture", "world", "hand", "person", "person2", "person3",
                   "person4", "person5")
 
 
-class ScenarioError(ValueError):
-    """A scenario is malformed. ``str(err)`` is one line: ``FILE: FIELD: what is wrong``."""
-
-    def __init__(self, source: str, field: str, message: str):
-        self.source, self.field, self.message = source, field, message
-        super().__init__(f"{source}: {field}: {message}" if field else f"{source}: {message}")
-
-
-# -- schema description ------------------------------------------------------------------------
-@dataclass(frozen=True)
-class F:
-    """One field: ``kind`` is int, float, str, bool, enum, vec, rate, section, list."""
-
-    kind: str
-    default: Any = REQUIRED
-    doc: str = ""
-    lo: float | None = None
-    hi: float | None = None
-    lo_open: bool = False
-    choices: tuple = ()
-    length: int | None = None
-    random: bool = False
-    fields: dict | None = None  # for section / list-of-section
-    pattern: str | None = None
-
-
-def _vec(n, default=REQUIRED, doc="", lo=None, hi=None, random=False):
-    return F("vec", default, doc, lo=lo, hi=hi, length=n, random=random)
-
-
+# -- the schema, each section with the checks across its fields ------------------------------------
 MOTION = {
     "type": F("enum", REQUIRED, "stance, wave, reach, point, cross_arms, fold_arms, knee_bend, one_leg, turn, "
               "walk_on_spot, hands_face, hands_chest, or bvh (a BVH file)", choices=(
@@ -95,304 +74,16 @@ MOTION = {
 
 PERSON = {
     "person": F("int", 1, "humanoid: person 1..5 of models/humanoid/humanoid_spec.yaml", 1, 5),
-    "position_m": _vec(3, [0.0, 0.0, 0.0], "the point between the person's feet (z is ignored: the feet stand on "
+    "position_m": vec(3, [0.0, 0.0, 0.0], "the point between the person's feet (z is ignored: the feet stand on "
                        "the floor), m", -20, 20, random=True),
     "yaw_deg": F("float", 0.0, "humanoid: the way the person faces at the start (0: +x), degrees", -360, 360, random=True),
     "motions": F("list", [], "humanoid: motions played one after another (sim/humanoid/motions.py)", fields=MOTION),
     "blend_s": F("float", 0.3, "humanoid: each motion blends in from the previous one over this time, s", 0.0, 5.0),
-    "top_rgb": _vec(3, None, "humanoid: colour of the top, replacing the person's (0..1)", 0, 1, random=True),
-    "bottom_rgb": _vec(3, None, "humanoid: colour of the trousers, replacing the person's (0..1)", 0, 1, random=True),
+    "top_rgb": vec(3, None, "humanoid: colour of the top, replacing the person's (0..1)", 0, 1, random=True),
+    "bottom_rgb": vec(3, None, "humanoid: colour of the trousers, replacing the person's (0..1)", 0, 1, random=True),
     "appear_s": F("float", 0.0, "humanoid: the person enters at this time; earlier frames show the background only "
                   "(the ICRA paper initialises from a background frame), s", 0.0, 600),
 }
-
-RIG = {
-    "preset": F("enum", REQUIRED, "camera preset: robot-head or grasp-lab", choices=("robot-head", "grasp-lab")),
-    "size_px": F("vec", None, "image [width, height] (default: the preset's)", lo=16, hi=4096, length=2),
-    "focal_px": F("float", None, "focal length in pixels (default: the preset's)", lo=1.0, hi=1e5, lo_open=True),
-    "principal_offset_px": _vec(2, None, "principal point offset from the image centre, px", -1000, 1000),
-    "distortion": _vec(5, None, "k1 k2 p1 p2 k3 (default: the preset's)", -5, 5),
-    "baseline_m": F("float", None, "distance between the optical centres, m", 0.0, 2.0, lo_open=True, random=True),
-    "toe_in_deg": F("float", None, "each camera turned inwards by this angle (default: the preset's; the grasp-lab "
-                    "pair converges on look_at_m)", -30, 30, random=True),
-    "position_m": _vec(3, REQUIRED, "rig centre (midway between the cameras) in the world, m", -20, 20, random=True),
-    "look_at_m": _vec(3, REQUIRED, "point the rig looks at, m", -20, 20, random=True),
-    "pan_start_s": F("float", 0.0, "camera motion: the rig (a robot's head) starts to pan at this time, s", 0, 600),
-    "pan_rate_deg_s": F("float", 0.0, "camera motion: pan rate about the vertical through the rig centre, deg/s "
-                        "(0: the rig stays still; + turns to the left as seen from the rig)", -180, 180, random=True),
-    "pan_max_deg": F("float", 30.0, "camera motion: the pan stops after this angle, degrees", 0, 180, random=True),
-}
-TABLE = {
-    "enabled": F("bool", True, "put a table in the scene"),
-    "top_size_m": _vec(2, [1.2, 0.8], "table top length (x) and width (y), m", 0.1, 5),
-    "height_m": F("float", 0.75, "height of the table top above the floor, m", 0.1, 2.0, random=True),
-    "color_rgb": _vec(3, [0.55, 0.42, 0.30], "table colour, 0..1", 0, 1, random=True),
-}
-BACKGROUND = {
-    "type": F("enum", "plain", "plain wall, procedural texture, or texture plus clutter", choices=("plain", "texture", "clutter")),
-    "color_rgb": _vec(3, [0.85, 0.85, 0.82], "wall colour (first texture colour), 0..1", 0, 1, random=True),
-    "color2_rgb": _vec(3, [0.45, 0.5, 0.6], "second texture colour, 0..1", 0, 1, random=True),
-    "distance_m": F("float", 1.5, "wall distance behind the look-at point, m", 0.2, 15, random=True),
-    "clutter_count": F("int", 8, "number of static clutter objects (type clutter)", 0, 60),
-    "furniture": F("bool", False, "office furniture against the wall: a desk with a monitor and a chair, a bookshelf, "
-                   "a picture (sim/furniture.py); with any type"),
-}
-LIGHTING = {
-    "ambient": F("float", 0.25, "ambient light, 0..1", 0, 1, random=True),
-    "diffuse": F("float", 0.6, "diffuse intensity of each light, 0..1", 0, 1, random=True),
-    "count": F("int", 2, "number of overhead lights", 1, 4),
-}
-OBJECT = {
-    "type": F("enum", REQUIRED, "cup, cylinder, box, matchbox, or mjcf (a user's file)", choices=OBJECT_TYPES),
-    "name": F("str", None, "unique object name (default: type and index)", pattern=r"[A-Za-z][A-Za-z0-9_]*"),
-    "file": F("str", None, "MJCF file of a type: mjcf object, relative to the scenario file"),
-    "position_m": _vec(3, REQUIRED, "initial position of the object frame, m", -20, 20, random=True),
-    "euler_deg": _vec(3, [0.0, 0.0, 0.0], "initial orientation, intrinsic x-y-z Euler angles, degrees", -360, 360, random=True),
-    "color_rgb": _vec(3, None, "override the object's colour, 0..1", 0, 1, random=True),
-}
-SCHEMA = {
-    "schema_version": F("int", REQUIRED, f"must be {SCHEMA_VERSION}", SCHEMA_VERSION, SCHEMA_VERSION),
-    "name": F("str", REQUIRED, "scenario name", pattern=r"[A-Za-z0-9][A-Za-z0-9_.-]*"),
-    "description": F("str", "", "one line shown by 'grasp-testbed scenarios'"),
-    "seed": F("int", 0, "the only seed: every random value is drawn from it", 0, 2**63 - 1),
-    "duration_s": F("float", REQUIRED, "simulated duration, s", 0, 3600, lo_open=True),
-    "camera_fps": F("rate", 30, "camera frame rate, Hz", 0, 1000, lo_open=True),
-    "sensor_hz": F("rate", 240, "tracker sensor rate with a hand subject (the report's Polhemus: 240 Hz); the camera "
-                   "period must be a whole number of sensor periods", 0, 10000, lo_open=True),
-    "physics_dt_s": F("rate", "1/960", "physics time step, s (a number or a fraction like 1/960)", 0, 0.05, lo_open=True),
-    "rig": F("section", fields=RIG, doc="the stereo rig"),
-    "scene": F("section", fields={
-        "table": F("section", fields=TABLE),
-        "background": F("section", fields=BACKGROUND),
-        "lighting": F("section", fields=LIGHTING),
-        "floor_color_rgb": _vec(3, [0.5, 0.5, 0.5], "floor colour, 0..1", 0, 1, random=True),
-    }, doc="table, background, lighting"),
-    "objects": F("list", [], "objects placed in the scene", fields=OBJECT),
-    "subject": F("section", fields={
-        "type": F("enum", "none", "who is in the scene: none, hand (the 26-DOF hand of models/hand/) or humanoid "
-                  "(a person of models/humanoid/, played kinematically)", choices=("none", "hand", "humanoid")),
-        **{k: v for k, v in PERSON.items() if k != "position_m"},
-        "model": F("str", None, "humanoid: an external MuJoCo humanoid instead of ours, given by its keypoint-mapping "
-                   "file (relative to the scenario file; sim/humanoid/external.py); the motions are retargeted onto it "
-                   "from our person `person`"),
-        "others": F("list", [], "more people in the scene (bystanders, a second person), each played like a "
-                    "humanoid subject; with any subject type", fields=PERSON),
-        "participant": F("int", 1, "synthetic participant 1..5 (1 is the nominal hand, the tracker's model)", 1, 5),
-        "position_m": _vec(3, [0.0, 0.0, 1.0], "hand frame origin (wrist end of the palm) in the world; humanoid: the "
-                           "point between its feet (z is ignored: the feet stand on the floor), m", -20, 20, random=True),
-        "euler_deg": _vec(3, [0.0, 0.0, 0.0], "hand orientation, intrinsic x-y-z Euler angles, degrees "
-                          "(hand frame: x to the fingers, y to the thumb, z out of the back)", -360, 360, random=True),
-        "posture": F("enum", "relaxed", "joint angles to start from: open, relaxed or fist", choices=("open", "relaxed", "fist")),
-        "joints_deg": F("mapping", {}, "joint angles (degrees) that replace the posture's, by joint name"),
-        "motion": F("section", fields={
-            "type": F("enum", "none", "hand motion without a grasp: none, or rigid (the palm moves in 6 DOF about its start "
-                      "pose by sinusoids, the digits hold their posture; sim/motion/rigid.py)", choices=("none", "rigid")),
-            "translation_m": _vec(3, [0.05, 0.04, 0.03], "rigid: translation amplitudes along the world x, y, z, m", 0, 1,
-                                  random=True),
-            "rotation_deg": _vec(3, [20.0, 25.0, 15.0], "rigid: rotation amplitudes about the hand's x, y, z, degrees", 0,
-                                 90, random=True),
-            "period_s": F("float", 4.0, "rigid: period of the x component (the others run at 1.31 and 0.77 times its "
-                          "rate), s", 0.2, 600, random=True),
-        }),
-        "grasp": F("section", fields={
-            "type": F("enum", "none", "grasp program: none (the hand holds its pose), cylindrical, spherical or pinch",
-                      choices=("none", "cylindrical", "spherical", "pinch")),
-            "object": F("str", None, "name of the object to grasp (default: the first object)"),
-            "trial": F("int", 0, "trial number: selects the trial-to-trial variability (with the seed)", 0, 10**6),
-            "go_time_s": F("float", 0.3, "time of the go signal", 0, 60, random=True),
-            "lift_m": F("float", 0.05, "how far the palm lifts after closing", 0.0, 0.3),
-            "approach_deg": F("float", 90.0, "horizontal direction the hand comes from (90: from +y)", -360, 360, random=True),
-        }),
-    }),
-    "noise": F("section", fields={
-        "pixel_sigma": F("float", 0.0, "Gaussian pixel noise, sd in 8-bit grey levels", 0, 100),
-        "blur_sigma_px": F("float", 0.0, "Gaussian blur sd, px (0: none)", 0, 20),
-    }),
-    "render": F("section", fields={
-        "backend": F("enum", "mujoco", "renderer: mujoco or pyrender", choices=("mujoco", "pyrender")),
-        "quality": F("enum", "fast", "fast: no shadows (MuJoCo: no anti-aliasing either); high: shadows and 4x anti-aliasing", choices=("fast", "high")),
-    }),
-    "outputs": F("section", fields={
-        "rgb": F("bool", True, "write colour images"),
-        "depth": F("bool", True, "write depth images"),
-        "segmentation": F("bool", True, "write part segmentation images"),
-    }),
-}
-
-
-# -- validation and resolution -------------------------------------------------------------------
-class _Resolver:
-    """Validates a document against the schema and draws its random values. Each field draws
-    from its own generator, ``SeedSequence([seed, crc32(field path)])``, so changing one
-    field (or making it random) never moves the values drawn for the others."""
-
-    def __init__(self, source: str, seed: int):
-        self.source, self.seed = source, seed
-
-    def rng(self, path: str) -> np.random.Generator:
-        return np.random.default_rng(np.random.SeedSequence([self.seed, zlib.crc32(path.encode())]))
-
-    def fail(self, path, msg):
-        raise ScenarioError(self.source, path, msg)
-
-    def section(self, spec: dict, value, path: str) -> dict:
-        if value is None:
-            value = {}
-        if not isinstance(value, dict):
-            self.fail(path or "(top level)", f"expected a mapping, got {type(value).__name__}")
-        for key in value:
-            if key not in spec:
-                close = ", ".join(spec)
-                self.fail(_join(path, key), f"unknown key (expected one of: {close})")
-        return {key: self.field(f, value.get(key, _MISSING), _join(path, key)) for key, f in spec.items()}
-
-    def field(self, f: F, value, path: str):
-        if value is _MISSING:
-            if f.kind == "section":
-                return self.section(f.fields, {}, path)
-            if f.default is REQUIRED:
-                self.fail(path, "required field is missing")
-            if f.default is None:
-                return None
-            value = copy.deepcopy(f.default)
-        if f.kind == "section":
-            return self.section(f.fields, value, path)
-        if f.kind == "list":
-            if not isinstance(value, list):
-                self.fail(path, f"expected a list, got {type(value).__name__}")
-            return [self.section(f.fields, item, f"{path}[{i}]") for i, item in enumerate(value)]
-        if value is None and f.default is None:
-            return None
-        if f.random and isinstance(value, dict):
-            value = self.draw(f, value, path)
-        return self.scalar(f, value, path)
-
-    def draw(self, f: F, spec: dict, path: str):
-        if len(spec) != 1 or next(iter(spec)) not in ("uniform", "normal", "choice"):
-            self.fail(path, "a random value is {uniform: [lo, hi]}, {normal: [mean, sd]} or {choice: [...]}")
-        kind, args = next(iter(spec.items()))
-        if not isinstance(args, list) or (kind != "choice" and len(args) != 2) or (kind == "choice" and not args):
-            self.fail(f"{path}.{kind}", "expected a list ([lo, hi], [mean, sd] or the choices)")
-        rng = self.rng(path)
-        if kind == "choice":
-            return copy.deepcopy(args[int(rng.integers(len(args)))])
-        a = [self.scalar(F("vec" if f.kind == "vec" else "float", length=f.length), x, f"{path}.{kind}[{i}]") for i, x in enumerate(args)]
-        lo, hi = np.asarray(a[0], float), np.asarray(a[1], float)
-        if kind == "uniform":
-            if np.any(hi < lo):
-                self.fail(f"{path}.uniform", "upper bound is below the lower bound")
-            out = rng.uniform(lo, hi)
-        else:
-            if np.any(hi < 0):
-                self.fail(f"{path}.normal", "standard deviation must be >= 0")
-            out = rng.normal(lo, hi)
-        if f.kind == "int":
-            return int(np.round(out))
-        return out.tolist() if f.kind == "vec" else float(out)
-
-    def scalar(self, f: F, value, path: str):
-        k = f.kind
-        if k == "bool":
-            if not isinstance(value, bool):
-                self.fail(path, f"expected true or false, got {value!r}")
-            return value
-        if k == "str":
-            if not isinstance(value, str):
-                self.fail(path, f"expected a string, got {type(value).__name__}")
-            if f.pattern and not re.fullmatch(f.pattern, value):
-                self.fail(path, f"{value!r} is not a valid name (letters, digits, '_', '-', '.')")
-            return value
-        if k == "enum":
-            if value not in f.choices:
-                self.fail(path, f"{value!r} is not one of: {', '.join(map(str, f.choices))}")
-            return value
-        if k == "vec":
-            if not isinstance(value, (list, tuple)) or (f.length and len(value) != f.length):
-                self.fail(path, f"expected a list of {f.length} numbers, got {value!r}")
-            return [self.number(f, x, f"{path}[{i}]") for i, x in enumerate(value)]
-        if k == "mapping":
-            if not isinstance(value, dict):
-                self.fail(path, f"expected a mapping of names to numbers, got {value!r}")
-            return {str(key): self.number(F("float"), v, f"{path}.{key}") for key, v in value.items()}
-        if k == "rate":
-            if isinstance(value, str):
-                try:
-                    value = float(Fraction(value.replace(" ", "")))
-                except (ValueError, ZeroDivisionError):
-                    self.fail(path, f"expected a number or a fraction like 1/960, got {value!r}")
-            return self.number(F("float", lo=f.lo, hi=f.hi, lo_open=f.lo_open), value, path)
-        return self.number(f, value, path)
-
-    def number(self, f: F, value, path: str):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(path, f"expected a number, got {value!r}")
-        if f.kind == "int":
-            if isinstance(value, float) and not value.is_integer():
-                self.fail(path, f"expected an integer, got {value!r}")
-            value = int(value)
-        else:
-            value = float(value)
-        if not math.isfinite(value):
-            self.fail(path, f"expected a finite number, got {value!r}")
-        if f.lo is not None and (value < f.lo or (f.lo_open and value == f.lo)):
-            self.fail(path, f"{value!r} is out of range (must be {'>' if f.lo_open else '>='} {f.lo:g})")
-        if f.hi is not None and value > f.hi:
-            self.fail(path, f"{value!r} is out of range (must be <= {f.hi:g})")
-        return value
-
-
-class _Missing:
-    pass
-
-
-_MISSING = _Missing()
-
-
-def _join(path, key):
-    return f"{path}.{key}" if path else str(key)
-
-
-# -- the scenario object ----------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Scenario:
-    """A validated scenario. ``resolved`` holds every field with defaults filled in and every
-    random draw replaced by its value; ``source`` is the file it came from."""
-
-    source: str
-    resolved: dict
-    base_dir: Path
-
-    @property
-    def name(self) -> str:
-        return self.resolved["name"]
-
-    @property
-    def seed(self) -> int:
-        return self.resolved["seed"]
-
-    def __getitem__(self, key):
-        return self.resolved[key]
-
-    @property
-    def frame_count(self) -> int:
-        return int(math.floor(self["duration_s"] * self["camera_fps"] + 1e-9))
-
-    @property
-    def steps_per_frame(self) -> int:
-        return int(round(1.0 / (self["camera_fps"] * self["physics_dt_s"])))
-
-    @property
-    def steps_per_sample(self) -> int:
-        """Physics steps per tracker-sensor sample (the camera triggers every
-        ``steps_per_frame // steps_per_sample``-th sample)."""
-        return int(round(1.0 / (self["sensor_hz"] * self["physics_dt_s"])))
-
-    def object_file(self, index: int) -> Path:
-        return (self.base_dir / self["objects"][index]["file"]).resolve()
-
-    def to_yaml(self) -> str:
-        return yaml.safe_dump(self.resolved, sort_keys=False)
-
 
 MAX_OTHERS = 4  # their names in the scene are person2/ .. person5/
 
@@ -430,24 +121,28 @@ def _check_person(person: dict, where_p: str, base_dir: Path, fail):
             fail(where, f"only bvh motions take a file (this one is {m['type']})")
 
 
-def _check_semantics(res: dict, source: str, base_dir: Path):
+RIG = {
+    "preset": F("enum", REQUIRED, "camera preset: robot-head or grasp-lab", choices=("robot-head", "grasp-lab")),
+    "size_px": F("vec", None, "image [width, height] (default: the preset's)", lo=16, hi=4096, length=2),
+    "focal_px": F("float", None, "focal length in pixels (default: the preset's)", lo=1.0, hi=1e5, lo_open=True),
+    "principal_offset_px": vec(2, None, "principal point offset from the image centre, px", -1000, 1000),
+    "distortion": vec(5, None, "k1 k2 p1 p2 k3 (default: the preset's)", -5, 5),
+    "baseline_m": F("float", None, "distance between the optical centres, m", 0.0, 2.0, lo_open=True, random=True),
+    "toe_in_deg": F("float", None, "each camera turned inwards by this angle (default: the preset's; the grasp-lab "
+                    "pair converges on look_at_m)", -30, 30, random=True),
+    "position_m": vec(3, REQUIRED, "rig centre (midway between the cameras) in the world, m", -20, 20, random=True),
+    "look_at_m": vec(3, REQUIRED, "point the rig looks at, m", -20, 20, random=True),
+    "pan_start_s": F("float", 0.0, "camera motion: the rig (a robot's head) starts to pan at this time, s", 0, 600),
+    "pan_rate_deg_s": F("float", 0.0, "camera motion: pan rate about the vertical through the rig centre, deg/s "
+                        "(0: the rig stays still; + turns to the left as seen from the rig)", -180, 180, random=True),
+    "pan_max_deg": F("float", 30.0, "camera motion: the pan stops after this angle, degrees", 0, 180, random=True),
+}
+
+def _check_rig(res: dict, source: str, base_dir: Path):
+    """The rig: a preset fills what is not given; whole pixels; a viewing direction that defines the image's down; camera motion only where the backend supports it."""
     def fail(field, msg):
         raise ScenarioError(source, field, msg)
 
-    ratio = 1.0 / (res["camera_fps"] * res["physics_dt_s"])
-    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
-        fail("physics_dt_s", f"the camera period 1/{res['camera_fps']:g} s must be a whole number of physics steps "
-             f"(it is {ratio:.4g} steps of {res['physics_dt_s']:.6g} s)")
-    per_sample = 1.0 / (res["sensor_hz"] * res["physics_dt_s"])
-    per_frame = res["sensor_hz"] / res["camera_fps"]
-    if abs(per_sample - round(per_sample)) > 1e-6 or round(per_sample) < 1:
-        fail("sensor_hz", f"the sensor period 1/{res['sensor_hz']:g} s must be a whole number of physics steps "
-             f"(it is {per_sample:.4g} steps of {res['physics_dt_s']:.6g} s)")
-    if abs(per_frame - round(per_frame)) > 1e-6 or round(per_frame) < 1:
-        fail("sensor_hz", f"the camera must trigger on a sensor sample: {res['sensor_hz']:g} Hz is not a whole "
-             f"multiple of {res['camera_fps']:g} fps")
-    if res["duration_s"] * res["camera_fps"] < 1 - 1e-9:
-        fail("duration_s", "shorter than one camera frame")
     rig = res["rig"]
     from models.camera import RIG_PRESETS
 
@@ -469,6 +164,159 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
         fail("rig.look_at_m", "the rig cannot look straight up or down (its image 'down' is undefined)")
     if rig["pan_rate_deg_s"] and res["render"]["backend"] != "mujoco":
         fail("rig.pan_rate_deg_s", "camera motion needs render.backend: mujoco (the pyrender backend keeps its cameras still)")
+
+
+TABLE = {
+    "enabled": F("bool", True, "put a table in the scene"),
+    "top_size_m": vec(2, [1.2, 0.8], "table top length (x) and width (y), m", 0.1, 5),
+    "height_m": F("float", 0.75, "height of the table top above the floor, m", 0.1, 2.0, random=True),
+    "color_rgb": vec(3, [0.55, 0.42, 0.30], "table colour, 0..1", 0, 1, random=True),
+}
+BACKGROUND = {
+    "type": F("enum", "plain", "plain wall, procedural texture, or texture plus clutter", choices=("plain", "texture", "clutter")),
+    "color_rgb": vec(3, [0.85, 0.85, 0.82], "wall colour (first texture colour), 0..1", 0, 1, random=True),
+    "color2_rgb": vec(3, [0.45, 0.5, 0.6], "second texture colour, 0..1", 0, 1, random=True),
+    "distance_m": F("float", 1.5, "wall distance behind the look-at point, m", 0.2, 15, random=True),
+    "clutter_count": F("int", 8, "number of static clutter objects (type clutter)", 0, 60),
+    "furniture": F("bool", False, "office furniture against the wall: a desk with a monitor and a chair, a bookshelf, "
+                   "a picture (sim/furniture.py); with any type"),
+}
+LIGHTING = {
+    "ambient": F("float", 0.25, "ambient light, 0..1", 0, 1, random=True),
+    "diffuse": F("float", 0.6, "diffuse intensity of each light, 0..1", 0, 1, random=True),
+    "count": F("int", 2, "number of overhead lights", 1, 4),
+}
+OBJECT = {
+    "type": F("enum", REQUIRED, "cup, cylinder, box, matchbox, or mjcf (a user's file)", choices=OBJECT_TYPES),
+    "name": F("str", None, "unique object name (default: type and index)", pattern=r"[A-Za-z][A-Za-z0-9_]*"),
+    "file": F("str", None, "MJCF file of a type: mjcf object, relative to the scenario file"),
+    "position_m": vec(3, REQUIRED, "initial position of the object frame, m", -20, 20, random=True),
+    "euler_deg": vec(3, [0.0, 0.0, 0.0], "initial orientation, intrinsic x-y-z Euler angles, degrees", -360, 360, random=True),
+    "color_rgb": vec(3, None, "override the object's colour, 0..1", 0, 1, random=True),
+}
+
+def _check_objects(res: dict, source: str, base_dir: Path):
+    """Object names: unique, not the scene's own; a user's MJCF file exists (stored resolved, so the scenario reruns from anywhere)."""
+    def fail(field, msg):
+        raise ScenarioError(source, field, msg)
+
+    names = set()
+    for i, obj in enumerate(res["objects"]):
+        if obj["name"] is None:
+            obj["name"] = f"{obj['type']}{i}"
+        if obj["name"] in names:
+            fail(f"objects[{i}].name", f"{obj['name']!r} is already used")
+        if obj["name"] in RESERVED_NAMES:
+            fail(f"objects[{i}].name", f"{obj['name']!r} is reserved (the names {', '.join(RESERVED_NAMES)} are the scene's own parts)")
+        names.add(obj["name"])
+        if obj["type"] == "mjcf":
+            if not obj["file"]:
+                fail(f"objects[{i}].file", "a type: mjcf object needs a file")
+            p = (base_dir / obj["file"])
+            if not p.is_file():
+                fail(f"objects[{i}].file", f"file not found: {p}")
+            obj["file"] = str(p.resolve())  # resolved: the stored scenario reruns from anywhere
+        elif obj["file"] is not None:
+            fail(f"objects[{i}].file", f"only type: mjcf objects take a file (this one is {obj['type']})")
+
+
+SCHEMA = {
+    "schema_version": F("int", REQUIRED, f"must be {SCHEMA_VERSION}", SCHEMA_VERSION, SCHEMA_VERSION),
+    "name": F("str", REQUIRED, "scenario name", pattern=r"[A-Za-z0-9][A-Za-z0-9_.-]*"),
+    "description": F("str", "", "one line shown by 'grasp-testbed scenarios'"),
+    "seed": F("int", 0, "the only seed: every random value is drawn from it", 0, 2**63 - 1),
+    "duration_s": F("float", REQUIRED, "simulated duration, s", 0, 3600, lo_open=True),
+    "camera_fps": F("rate", 30, "camera frame rate, Hz", 0, 1000, lo_open=True),
+    "sensor_hz": F("rate", 240, "tracker sensor rate with a hand subject (the report's Polhemus: 240 Hz); the camera "
+                   "period must be a whole number of sensor periods", 0, 10000, lo_open=True),
+    "physics_dt_s": F("rate", "1/960", "physics time step, s (a number or a fraction like 1/960)", 0, 0.05, lo_open=True),
+    "rig": F("section", fields=RIG, doc="the stereo rig"),
+    "scene": F("section", fields={
+        "table": F("section", fields=TABLE),
+        "background": F("section", fields=BACKGROUND),
+        "lighting": F("section", fields=LIGHTING),
+        "floor_color_rgb": vec(3, [0.5, 0.5, 0.5], "floor colour, 0..1", 0, 1, random=True),
+    }, doc="table, background, lighting"),
+    "objects": F("list", [], "objects placed in the scene", fields=OBJECT),
+    "subject": F("section", fields={
+        "type": F("enum", "none", "who is in the scene: none, hand (the 26-DOF hand of models/hand/) or humanoid "
+                  "(a person of models/humanoid/, played kinematically)", choices=("none", "hand", "humanoid")),
+        **{k: v for k, v in PERSON.items() if k != "position_m"},
+        "model": F("str", None, "humanoid: an external MuJoCo humanoid instead of ours, given by its keypoint-mapping "
+                   "file (relative to the scenario file; sim/humanoid/external.py); the motions are retargeted onto it "
+                   "from our person `person`"),
+        "others": F("list", [], "more people in the scene (bystanders, a second person), each played like a "
+                    "humanoid subject; with any subject type", fields=PERSON),
+        "participant": F("int", 1, "synthetic participant 1..5 (1 is the nominal hand, the tracker's model)", 1, 5),
+        "position_m": vec(3, [0.0, 0.0, 1.0], "hand frame origin (wrist end of the palm) in the world; humanoid: the "
+                           "point between its feet (z is ignored: the feet stand on the floor), m", -20, 20, random=True),
+        "euler_deg": vec(3, [0.0, 0.0, 0.0], "hand orientation, intrinsic x-y-z Euler angles, degrees "
+                          "(hand frame: x to the fingers, y to the thumb, z out of the back)", -360, 360, random=True),
+        "posture": F("enum", "relaxed", "joint angles to start from: open, relaxed or fist", choices=("open", "relaxed", "fist")),
+        "joints_deg": F("mapping", {}, "joint angles (degrees) that replace the posture's, by joint name"),
+        "motion": F("section", fields={
+            "type": F("enum", "none", "hand motion without a grasp: none, or rigid (the palm moves in 6 DOF about its start "
+                      "pose by sinusoids, the digits hold their posture; sim/motion/rigid.py)", choices=("none", "rigid")),
+            "translation_m": vec(3, [0.05, 0.04, 0.03], "rigid: translation amplitudes along the world x, y, z, m", 0, 1,
+                                  random=True),
+            "rotation_deg": vec(3, [20.0, 25.0, 15.0], "rigid: rotation amplitudes about the hand's x, y, z, degrees", 0,
+                                 90, random=True),
+            "period_s": F("float", 4.0, "rigid: period of the x component (the others run at 1.31 and 0.77 times its "
+                          "rate), s", 0.2, 600, random=True),
+        }),
+        "grasp": F("section", fields={
+            "type": F("enum", "none", "grasp program: none (the hand holds its pose), cylindrical, spherical or pinch",
+                      choices=("none", "cylindrical", "spherical", "pinch")),
+            "object": F("str", None, "name of the object to grasp (default: the first object)"),
+            "trial": F("int", 0, "trial number: selects the trial-to-trial variability (with the seed)", 0, 10**6),
+            "go_time_s": F("float", 0.3, "time of the go signal", 0, 60, random=True),
+            "lift_m": F("float", 0.05, "how far the palm lifts after closing", 0.0, 0.3),
+            "approach_deg": F("float", 90.0, "horizontal direction the hand comes from (90: from +y)", -360, 360, random=True),
+        }),
+    }),
+    "noise": F("section", fields={
+        "pixel_sigma": F("float", 0.0, "Gaussian pixel noise, sd in 8-bit grey levels", 0, 100),
+        "blur_sigma_px": F("float", 0.0, "Gaussian blur sd, px (0: none)", 0, 20),
+    }),
+    "render": F("section", fields={
+        "backend": F("enum", "mujoco", "renderer: mujoco or pyrender", choices=("mujoco", "pyrender")),
+        "quality": F("enum", "fast", "fast: no shadows (MuJoCo: no anti-aliasing either); high: shadows and 4x anti-aliasing", choices=("fast", "high")),
+    }),
+    "outputs": F("section", fields={
+        "rgb": F("bool", True, "write colour images"),
+        "depth": F("bool", True, "write depth images"),
+        "segmentation": F("bool", True, "write part segmentation images"),
+    }),
+}
+
+
+
+def _check_timing(res: dict, source: str, base_dir: Path):
+    """The clocks: the camera period a whole number of physics steps and of sensor periods; at least one frame."""
+    def fail(field, msg):
+        raise ScenarioError(source, field, msg)
+
+    ratio = 1.0 / (res["camera_fps"] * res["physics_dt_s"])
+    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        fail("physics_dt_s", f"the camera period 1/{res['camera_fps']:g} s must be a whole number of physics steps "
+             f"(it is {ratio:.4g} steps of {res['physics_dt_s']:.6g} s)")
+    per_sample = 1.0 / (res["sensor_hz"] * res["physics_dt_s"])
+    per_frame = res["sensor_hz"] / res["camera_fps"]
+    if abs(per_sample - round(per_sample)) > 1e-6 or round(per_sample) < 1:
+        fail("sensor_hz", f"the sensor period 1/{res['sensor_hz']:g} s must be a whole number of physics steps "
+             f"(it is {per_sample:.4g} steps of {res['physics_dt_s']:.6g} s)")
+    if abs(per_frame - round(per_frame)) > 1e-6 or round(per_frame) < 1:
+        fail("sensor_hz", f"the camera must trigger on a sensor sample: {res['sensor_hz']:g} Hz is not a whole "
+             f"multiple of {res['camera_fps']:g} fps")
+    if res["duration_s"] * res["camera_fps"] < 1 - 1e-9:
+        fail("duration_s", "shorter than one camera frame")
+
+
+def _check_subject(res: dict, source: str, base_dir: Path):
+    """The subject: hand joints within the participant's limits, people that exist, an external model's mapping, motions and grasps that fit the subject and the objects."""
+    def fail(field, msg):
+        raise ScenarioError(source, field, msg)
+
     subj = res["subject"]
     if subj["type"] == "hand":
         from models.hand.spec import JOINT_NAMES, HandSpecError
@@ -534,24 +382,71 @@ def _check_semantics(res: dict, source: str, base_dir: Path):
         if g["type"] not in GRASPS.get(otype, ()):
             fail("subject.grasp.type", f"a {g['type']} grasp does not apply to a {otype} "
                  f"(it takes: {', '.join(GRASPS.get(otype, ())) or 'none'})")
-    names = set()
-    for i, obj in enumerate(res["objects"]):
-        if obj["name"] is None:
-            obj["name"] = f"{obj['type']}{i}"
-        if obj["name"] in names:
-            fail(f"objects[{i}].name", f"{obj['name']!r} is already used")
-        if obj["name"] in RESERVED_NAMES:
-            fail(f"objects[{i}].name", f"{obj['name']!r} is reserved (the names {', '.join(RESERVED_NAMES)} are the scene's own parts)")
-        names.add(obj["name"])
-        if obj["type"] == "mjcf":
-            if not obj["file"]:
-                fail(f"objects[{i}].file", "a type: mjcf object needs a file")
-            p = (base_dir / obj["file"])
-            if not p.is_file():
-                fail(f"objects[{i}].file", f"file not found: {p}")
-            obj["file"] = str(p.resolve())  # resolved: the stored scenario reruns from anywhere
-        elif obj["file"] is not None:
-            fail(f"objects[{i}].file", f"only type: mjcf objects take a file (this one is {obj['type']})")
+
+
+#: The checks across fields, in the order they run (a grasp's object is checked before the
+#: objects get their default names).
+CHECKS = (_check_timing, _check_rig, _check_subject, _check_objects)
+
+#: The named random streams of a scenario (:meth:`Scenario.rng`): name -> stream number. The
+#: numbers are part of the format: a stream's draws are ``SeedSequence([seed, number, *more])``,
+#: so they reproduce from the seed alone, frame by frame on resume.
+STREAMS = {"pixel_noise": 1, "clutter": 2, "wall_texture": 3, "sensor_noise": 4, "grasp_trial": 5, "furniture": 6}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario. ``resolved`` holds every field with defaults filled in and every
+    random draw replaced by its value; ``source`` is the file it came from."""
+
+    source: str
+    resolved: dict
+    base_dir: Path
+
+    @property
+    def name(self) -> str:
+        return self.resolved["name"]
+
+    @property
+    def seed(self) -> int:
+        return self.resolved["seed"]
+
+    def __getitem__(self, key):
+        return self.resolved[key]
+
+    @property
+    def frame_count(self) -> int:
+        return int(math.floor(self["duration_s"] * self["camera_fps"] + 1e-9))
+
+    @property
+    def steps_per_frame(self) -> int:
+        return int(round(1.0 / (self["camera_fps"] * self["physics_dt_s"])))
+
+    @property
+    def steps_per_sample(self) -> int:
+        """Physics steps per tracker-sensor sample (the camera triggers every
+        ``steps_per_frame // steps_per_sample``-th sample)."""
+        return int(round(1.0 / (self["sensor_hz"] * self["physics_dt_s"])))
+
+    def object_file(self, index: int) -> Path:
+        return (self.base_dir / self["objects"][index]["file"]).resolve()
+
+    def rng(self, stream: str, *more: int) -> np.random.Generator:
+        """The generator of one named use of the seed (:data:`STREAMS`); ``more`` selects one
+        of many draws of that use (a frame and a camera of pixel noise, a sensor sample, a
+        grasp trial), so each can be reproduced without replaying the ones before."""
+        if stream not in STREAMS:
+            raise KeyError(f"unknown random stream {stream!r} (known: {', '.join(STREAMS)})")
+        return rng_stream(self.seed, STREAMS[stream], *more)
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.resolved, sort_keys=False)
+
+
+def rng_stream(seed: int, stream: int, *more: int) -> np.random.Generator:
+    """``np.random.default_rng(SeedSequence([seed, stream, *more]))``: the generator of stream
+    number ``stream`` of ``seed`` (:data:`STREAMS`)."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(stream), *map(int, more)]))
 
 
 def resolve(raw: Any, source: str = "<scenario>", base_dir: Path | str = ".", seed: int | None = None) -> Scenario:
@@ -565,66 +460,14 @@ def resolve(raw: Any, source: str = "<scenario>", base_dir: Path | str = ".", se
     if seed is not None:
         raw["seed"] = seed
     # the seed must be known before anything is drawn
-    seed_value = _Resolver(source, 0).field(SCHEMA["seed"], raw.get("seed", _MISSING), "seed")
+    seed_value = Resolver(source, 0).field(SCHEMA["seed"], raw.get("seed", MISSING), "seed")
     if "schema_version" in raw and raw["schema_version"] != SCHEMA_VERSION:
         raise ScenarioError(source, "schema_version", f"this testbed reads schema version {SCHEMA_VERSION}, got {raw['schema_version']!r}")
-    r = _Resolver(source, seed_value)
+    r = Resolver(source, seed_value)
     res = r.section(SCHEMA, raw, "")
-    _check_semantics(res, source, Path(base_dir))
+    for check in CHECKS:
+        check(res, source, Path(base_dir))
     return Scenario(source, res, Path(base_dir).resolve())
-
-
-def apply_overrides(raw: dict, overrides: list[str], source: str = "--set") -> dict:
-    """Apply ``key.path=value`` overrides to a raw scenario document (a deep copy)."""
-    raw = copy.deepcopy(raw) if raw is not None else {}
-    for item in overrides or []:
-        if "=" not in item:
-            raise ScenarioError(source, item, "an override is KEY.PATH=VALUE")
-        key, text = item.split("=", 1)
-        try:
-            value = yaml.safe_load(text)
-        except yaml.YAMLError as e:
-            raise ScenarioError(source, key, f"value is not valid YAML: {e.__class__.__name__}") from None
-        parts = key.strip().split(".")
-        node = raw
-        for j, part in enumerate(parts):
-            last = j == len(parts) - 1
-            if isinstance(node, list):
-                if not part.isdigit() or int(part) >= len(node):
-                    raise ScenarioError(source, key, f"{part!r} is not an index of a list of {len(node)}")
-                idx = int(part)
-                if last:
-                    node[idx] = value
-                else:
-                    node = node[idx]
-            elif isinstance(node, dict):
-                if last:
-                    node[part] = value
-                else:
-                    if node.get(part) is None:
-                        node[part] = {}
-                    node = node[part]
-            else:
-                raise ScenarioError(source, key, f"{'.'.join(parts[:j])} is not a mapping or list")
-    return raw
-
-
-def read_yaml(path: str | Path, what: str = "scenario file"):
-    """Parse a YAML file; a missing file or a syntax error raises ScenarioError naming the
-    file (and the line and column of the error)."""
-    path = Path(path)
-    source = str(path)
-    if not path.is_file():
-        raise ScenarioError(source, "", f"{what} not found")
-    try:
-        return yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(unknown position)"
-        problem = getattr(e, "problem", None) or e.__class__.__name__
-        raise ScenarioError(source, where, f"not valid YAML: {problem}") from None
-    except UnicodeDecodeError:
-        raise ScenarioError(source, "", "not a text file") from None
 
 
 def load(path: str | Path, overrides: list[str] | None = None, seed: int | None = None) -> Scenario:

@@ -28,13 +28,14 @@ import mujoco
 import numpy as np
 import scipy.special
 
-from . import groundtruth
-from .hand import sensors
-from .dataset import SequenceWriter, sha256
-from .render import View, gl_backend, make_renderer
 from models.objects import object_path
 
-from .scene import Scene, build_scene, rng_stream
+from . import groundtruth
+from .dataset import SequenceWriter, sha256
+from .hand import sensors
+from .render import View, gl_backend, make_renderer
+from .scenario import STREAMS
+from .scene import Scene, build_scene
 
 _WARNINGS = [w for w in mujoco.mjtWarning.__members__.values() if w.name != "mjNWARNING"]
 _last_warning: list[str] = []
@@ -126,12 +127,12 @@ def _rounded_gaussian_table(sigma: float) -> np.ndarray:
     return k[np.searchsorted(cdf, u)].astype(np.int16)
 
 
-def apply_noise(rgb: np.ndarray, noise: dict, seed: int, frame: int, cam: int) -> np.ndarray:
-    """Blur, then additive Gaussian pixel noise rounded to grey levels (see module docstring)."""
+def apply_noise(rgb: np.ndarray, noise: dict, *, rng: np.random.Generator) -> np.ndarray:
+    """Blur, then additive Gaussian pixel noise rounded to grey levels (see module docstring);
+    ``rng``: the frame's and camera's generator (stream ``pixel_noise``)."""
     if noise["blur_sigma_px"] > 0:
         rgb = cv2.GaussianBlur(rgb, (0, 0), noise["blur_sigma_px"])
     if noise["pixel_sigma"] > 0:
-        rng = rng_stream(seed, 1, frame, cam)
         table = _rounded_gaussian_table(float(noise["pixel_sigma"]))
         n = table[rng.integers(0, 65536, size=rgb.shape, dtype=np.uint16)]
         rgb = np.clip(rgb.astype(np.int16) + n, 0, 255).astype(np.uint8)
@@ -143,7 +144,7 @@ def _develop(renderer, caps, gt, scene, scn, i):
     views = []
     for c, cap in enumerate(caps):
         v = renderer.develop(cap)
-        views.append(View(apply_noise(v.rgb, scn["noise"], scn.seed, i, c), v.depth_m, v.parts))
+        views.append(View(apply_noise(v.rgb, scn["noise"], rng=scn.rng("pixel_noise", i, c)), v.depth_m, v.parts))
     return views, groundtruth.image_truth(scene, gt, views)
 
 
@@ -231,7 +232,7 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
     if scene.hand is not None:
         def on_sample(k):
             pos, quat = sensors.read_sensors(sim.data, scene.hand.sensor_site_ids)
-            mpos, mquat = sensors.measure(pos, quat, rng_stream(scn.seed, 4, k))
+            mpos, mquat = sensors.measure(pos, quat, scn.rng("sensor_noise", k))
             sensor_buf.append((k, sim.data.time, pos, quat, mpos, mquat))
     try:
         with make_renderer(scene, scn["render"]["backend"], scn["render"]["quality"]) as renderer:
@@ -278,6 +279,7 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
         "part_names": scene.part_names,
         "visibility_tol_m": groundtruth.VISIBILITY_TOL_M,
         "scene_extras": scene.extras,
+        "rng_streams": {"derivation": "numpy SeedSequence([seed, stream, *indices])", "streams": dict(STREAMS)},
         "object_files": {o["name"]: {"path": str(p), "sha256": sha256(p)} for o, p in
                          ((o, Path(o["file"]) if o["type"] == "mjcf" else object_path(o["type"]))
                           for o in scn["objects"])},

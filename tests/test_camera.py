@@ -175,7 +175,7 @@ def test_points_beyond_the_lens_fold_are_not_imaged():
 
 def test_converging_pair_centres_the_look_at_point(tmp_path):
     from sim import scenario
-    from sim.scene import rig_from_scenario
+    from sim.rig import rig_from_scenario
 
     doc = {"schema_version": 1, "name": "c", "duration_s": 0.1,
            "rig": {"preset": "grasp-lab", "position_m": [-0.95, 0, 1.3], "look_at_m": [0, 0, 0.8]}}

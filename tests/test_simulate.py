@@ -7,6 +7,7 @@ import scipy.stats
 from conftest import write_scenario
 from sim import scenario
 from sim.scene import build_scene
+from sim.scenario import STREAMS, rng_stream
 from sim.simulate import Simulation, apply_noise
 
 
@@ -24,7 +25,7 @@ def test_camera_ticks_fall_on_physics_steps(tmp_path, tiny):
 @pytest.mark.parametrize("sigma", [0.7, 2.0, 5.0])
 def test_pixel_noise_is_rounded_gaussian(sigma):
     flat = np.full((300, 400, 3), 128, np.uint8)
-    noisy = apply_noise(flat, {"pixel_sigma": sigma, "blur_sigma_px": 0.0}, seed=3, frame=7, cam=1)
+    noisy = apply_noise(flat, {"pixel_sigma": sigma, "blur_sigma_px": 0.0}, rng=rng_stream(3, STREAMS["pixel_noise"], 7, 1))
     n = noisy.astype(int).ravel() - 128
     # the exact law of round(N(0, sigma)): chi-square goodness of fit over the central values
     k = np.arange(-int(3 * sigma) - 1, int(3 * sigma) + 2)
@@ -34,17 +35,17 @@ def test_pixel_noise_is_rounded_gaussian(sigma):
     chi2, pval = scipy.stats.chisquare(np.append(observed, rest), np.append(p, 1 - p.sum()) * n.size)
     assert pval > 1e-4, (chi2, pval)
     # reproducible per (seed, frame, camera), different across frames
-    again = apply_noise(flat, {"pixel_sigma": sigma, "blur_sigma_px": 0.0}, seed=3, frame=7, cam=1)
-    other = apply_noise(flat, {"pixel_sigma": sigma, "blur_sigma_px": 0.0}, seed=3, frame=8, cam=1)
+    again = apply_noise(flat, {"pixel_sigma": sigma, "blur_sigma_px": 0.0}, rng=rng_stream(3, STREAMS["pixel_noise"], 7, 1))
+    other = apply_noise(flat, {"pixel_sigma": sigma, "blur_sigma_px": 0.0}, rng=rng_stream(3, STREAMS["pixel_noise"], 8, 1))
     assert np.array_equal(noisy, again) and not np.array_equal(noisy, other)
 
 
 def test_noise_clips_and_blur_smooths():
     img = np.zeros((50, 50, 3), np.uint8)
     img[:, 25:] = 255
-    out = apply_noise(img, {"pixel_sigma": 10.0, "blur_sigma_px": 0.0}, 0, 0, 0)
+    out = apply_noise(img, {"pixel_sigma": 10.0, "blur_sigma_px": 0.0}, rng=rng_stream(0, STREAMS["pixel_noise"], 0, 0))
     assert out.dtype == np.uint8 and out[:, :20].min() == 0 and out[:, 30:].max() == 255
-    blurred = apply_noise(img, {"pixel_sigma": 0.0, "blur_sigma_px": 2.0}, 0, 0, 0)
+    blurred = apply_noise(img, {"pixel_sigma": 0.0, "blur_sigma_px": 2.0}, rng=rng_stream(0, STREAMS["pixel_noise"], 0, 0))
     assert 0 < blurred[25, 25, 0] < 255 and blurred[25, 0, 0] == 0
 
 

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from models.hand.kinematics import cone_between
+from models.transforms import axis_angle_quat, quat_mul
 from models.hand.spec import DOF_NAMES, SPEC_PATH, HandSpec, load_spec
 
 from .sensors import sensor_sites
@@ -131,13 +132,7 @@ def _fmt(a, digits: int = 17) -> str:
 
 def _quat_zx(yaw_deg: float, roll_deg: float) -> np.ndarray:
     """(w, x, y, z) of Rz(yaw) Rx(roll)."""
-    y, r = math.radians(yaw_deg) / 2, math.radians(roll_deg) / 2
-    qz = np.array([math.cos(y), 0, 0, math.sin(y)])
-    qx = np.array([math.cos(r), math.sin(r), 0, 0])
-    w1, x1, y1, z1 = qz
-    w2, x2, y2, z2 = qx
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+    return quat_mul(axis_angle_quat([0, 0, 1], math.radians(yaw_deg)), axis_angle_quat([1, 0, 0], math.radians(roll_deg)))
 
 
 def _rod_inertia(mass: float, length: float, radius: float) -> str:

@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import math
 
-import mujoco
 import numpy as np
 
 from models.hand.spec import DIGITS, HandSpec
+from models.transforms import axis_angle_quat, quat_from_matrix, quat_mul
 
 SENSOR_NAMES = ("thumb_tip", "index_tip", "middle_tip", "ring_tip", "little_tip", "thumb", "wrist", "palm")
 SENSOR_HZ = 240.0
@@ -48,9 +48,7 @@ def sensor_sites(spec: HandSpec) -> list[tuple[str, str, tuple]]:
 def read_sensors(data, site_ids) -> tuple[np.ndarray, np.ndarray]:
     """(8, 3) positions and (8, 4) quaternions (w, x, y, z) of the sensor sites."""
     pos = data.site_xpos[site_ids].copy()
-    quat = np.zeros((len(site_ids), 4))
-    for k, sid in enumerate(site_ids):
-        mujoco.mju_mat2Quat(quat[k], data.site_xmat[sid])
+    quat = np.array([quat_from_matrix(data.site_xmat[sid]) for sid in site_ids]).reshape(-1, 4)
     return pos, quat
 
 
@@ -58,9 +56,6 @@ def measure(pos, quat, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray
     """Apply the electromagnetic tracker's noise model to one sample."""
     p = pos + rng.normal(0.0, POSITION_RMS_M / math.sqrt(3), pos.shape)
     rv = rng.normal(0.0, math.radians(ORIENTATION_RMS_DEG) / math.sqrt(3), (len(quat), 3))
-    q = np.zeros_like(quat)
-    for k in range(len(quat)):
-        dq = np.zeros(4)
-        mujoco.mju_axisAngle2Quat(dq, rv[k] / (np.linalg.norm(rv[k]) or 1.0), np.linalg.norm(rv[k]))
-        mujoco.mju_mulQuat(q[k], dq, quat[k])
+    q = np.array([quat_mul(axis_angle_quat(rv[k] / (np.linalg.norm(rv[k]) or 1.0), np.linalg.norm(rv[k])), quat[k])
+                  for k in range(len(quat))]).reshape(-1, 4)
     return p, q

@@ -61,6 +61,8 @@ from models.specfile import numbers, read_mapping
 
 from models.humanoid.spec import CYLINDERS, MASS_SPRING_POINTS
 
+from .playback import HIDDEN_DEPTH_M, geom_bottom_z
+
 REQUIRED_KEYPOINTS = MASS_SPRING_POINTS + ("face_center", "hand_center_left", "hand_center_right")
 #: Segments whose directions the retargeting matches (keypoint pairs).
 RETARGET_PAIRS = (("pelvis", "waist"), ("waist", "neck"), ("neck", "head"), ("head", "face_center"),
@@ -245,23 +247,6 @@ def cylinder_radii(ext: ExternalModel) -> np.ndarray:
                      (ext.cylinders[n] for n in CYLINDERS)])
 
 
-def geom_bottom_z(model, data, g: int) -> float:
-    """Lowest z of geom ``g`` in the world (sphere, capsule, cylinder, ellipsoid or box)."""
-    R = data.geom_xmat[g].reshape(3, 3)
-    s, z, t = model.geom_size[g], data.geom_xpos[g][2], model.geom_type[g]
-    if t == mujoco.mjtGeom.mjGEOM_SPHERE:
-        return float(z - s[0])
-    if t == mujoco.mjtGeom.mjGEOM_CAPSULE:
-        return float(z - abs(R[2, 2]) * s[1] - s[0])
-    if t == mujoco.mjtGeom.mjGEOM_CYLINDER:
-        return float(z - abs(R[2, 2]) * s[1] - s[0] * math.sqrt(max(0.0, 1 - R[2, 2] ** 2)))
-    if t == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
-        return float(z - np.linalg.norm(R[2] * s))
-    if t == mujoco.mjtGeom.mjGEOM_BOX:
-        return float(z - np.abs(R[2]) @ s)
-    raise ValueError(f"geom {model.geom(g).name!r}: no lowest point for geom type {t}")
-
-
 class Retargeter:
     """Solves the external model's hinge angles for our model's pose (module docstring).
 
@@ -362,10 +347,10 @@ class Retargeter:
         return sol.x.copy(), self.root_quat(yaw), yaw
 
 
-@dataclass
+@dataclass(kw_only=True)
 class ExternalHumanoidState:
     """Where an external humanoid lives in a compiled scene, and its retargeted playback
-    (module docstring). Offers the attributes of :class:`sim.scene.HumanoidState` that the
+    (module docstring). Offers the attributes of :class:`sim.humanoid.playback.HumanoidState` that the
     ground truth reads."""
 
     ext: ExternalModel
@@ -392,8 +377,6 @@ class ExternalHumanoidState:
         return self.retargeter.motion
 
     def pose(self, model, data):
-        from ..scene import HIDDEN_DEPTH_M
-
         q, quat, _ = self.retargeter.solve(data.time)
         a = self.root_qpos_adr
         data.qpos[self.qpos_adr] = q

@@ -42,10 +42,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from models.hand.kinematics import forward_kinematics
+from models.transforms import matrix_from_quat, quat_from_matrix
 from models.hand.spec import DIGITS, JOINT_NAMES
 
 from ..hand.ik import TIP_INDEX, solve_tips
@@ -62,10 +62,8 @@ _OBJECT_SIZE = {"cup": (0.040, 0.095), "cylinder": (0.030, 0.120), "box": (0.030
 
 
 def _quat_from_axes(x, y, z) -> np.ndarray:
-    R = np.column_stack([x, y, z])
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, R.ravel())
-    return q
+    """(4,) orientation of a frame with axes x, y, z (world)."""
+    return quat_from_matrix(np.column_stack([x, y, z]))
 
 
 def _deg(d: dict) -> np.ndarray:
@@ -309,9 +307,7 @@ def judge(program: GraspProgram, times, object_pos, palm_pos, palm_quat, touchin
     hold = times >= times[-1] - HOLD_S
     rel = []
     for p_o, p_p, q in zip(object_pos[hold], palm_pos[hold], np.asarray(palm_quat)[hold]):
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, q)
-        rel.append(R.reshape(3, 3).T @ (p_o - p_p))
+        rel.append(matrix_from_quat(q).T @ (p_o - p_p))
     rel = np.array(rel)
     slip = float(np.linalg.norm(rel - rel[0], axis=1).max()) if len(rel) else math.inf
     digits = [d for d in touching_end if d != "palm"]

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
+
+from models.transforms import axis_angle_quat, quat_mul
 
 from .trajectory import min_jerk
 
@@ -41,10 +42,7 @@ class RigidMotion:
         dp, da = self.offsets(t)
         q = np.asarray(self.start_quat, float).copy()
         for k in range(3):  # intrinsic x, y, z: each turn about the hand's current axis
-            turn, out = np.zeros(4), np.zeros(4)
-            mujoco.mju_axisAngle2Quat(turn, np.eye(3)[k], float(da[k]))
-            mujoco.mju_mulQuat(out, q, turn)
-            q = out
+            q = quat_mul(q, axis_angle_quat(np.eye(3)[k], float(da[k])))
         return self.start_pos_m + dp, q / np.linalg.norm(q)
 
     def apply(self, scene, data):
