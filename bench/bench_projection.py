@@ -53,11 +53,11 @@ def main():
         W = np.tile(np.eye(4), (n, 1, 1))
         W[:, :3, :3] = Rotation.random(n, random_state=1).as_matrix()
         W[:, :3, 3] = rng.uniform(-0.02, 0.02, (n, 3))
-        hand_outline(model, cam, q[:2], W[:2])  # warm-up
+        hand_outline(model, cam, q[:2], world_from_hand=W[:2])  # warm-up
         times = []
         for _ in range(reps):
             t0 = time.perf_counter()
-            o = hand_outline(model, cam, q, W)
+            o = hand_outline(model, cam, q, world_from_hand=W)
             times.append(time.perf_counter() - t0)
             print(f"bench_projection: {n} poses in {times[-1]:.2f} s", file=sys.stderr, flush=True)
         rows.append((n, o.primitive.size, n / min(times), [n / t for t in times], float(o.visible.mean())))

@@ -87,8 +87,8 @@ def _filter_timings(log):
     g = Gaussian(x0, np.eye(18) * 1e-4)
 
     def ours():
-        gp, _ = ukf_predict(g, lambda X: X @ F.T, Q, w)
-        return ukf_update(gp, z, h_batch, R, w)
+        gp, _ = ukf_predict(g, lambda X: X @ F.T, Q, w=w)
+        return ukf_update(gp, z, h_batch, R=R, w=w)
 
     ref = UnscentedKalmanFilter(dim_x=18, dim_z=240, dt=dt, hx=lambda x: h_batch(x), fx=lambda x, dt_: F @ x,
                                 points=MerweScaledSigmaPoints(18, alpha=0.5, beta=2.0, kappa=0.0))
@@ -121,7 +121,7 @@ def _filter_timings(log):
 
         def step():
             return pf.sir_step(parts, logw, lambda p, r: p @ F.T + r.multivariate_normal(np.zeros(18), Q, len(p)),
-                               lambda p: -0.5 * (((p[:, :6] - zpose) / 0.005) ** 2).sum(1), np.random.default_rng(1),
+                               loglik=lambda p: -0.5 * (((p[:, :6] - zpose) / 0.005) ** 2).sum(1), rng=np.random.default_rng(1),
                                ess_fraction=1.1)  # always resample: the worst case
 
         pf_rows.append((n, best(step, 10)))

@@ -373,7 +373,7 @@ def camera_to_mujoco(cam: Camera) -> dict:
     }
 
 
-def camera_from_mujoco(model, data, cam_id: int, size_px=None, name: str | None = None) -> Camera:
+def camera_from_mujoco(model, data, cam_id: int, *, size_px=None, name: str | None = None) -> Camera:
     """The :class:`Camera` that MuJoCo camera ``cam_id`` renders in the current ``data``
     (uses ``data.cam_xpos``/``cam_xmat``, so run kinematics first). Cameras given by intrinsics
     use their own resolution; ``fovy`` cameras need ``size_px``."""
@@ -499,7 +499,7 @@ def make_stereo_rig(
     world_from_rig,
     size_px,
     focal_px: float,
-    baseline_m: float,
+    *, baseline_m: float,
     distortion=(0, 0, 0, 0, 0),
     principal_offset_px=(0.0, 0.0),
     toe_in_deg: float = 0.0,

@@ -9,7 +9,7 @@ import numpy as np
 import yaml
 
 
-def number(v, where: str, lo=None, hi=None, err=ValueError) -> float:
+def number(v, where: str, lo=None, *, hi=None, err=ValueError) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
         raise err(f"{where}: expected a number, got {v!r}")
     if (lo is not None and v < lo) or (hi is not None and v > hi):
@@ -17,10 +17,10 @@ def number(v, where: str, lo=None, hi=None, err=ValueError) -> float:
     return float(v)
 
 
-def numbers(v, n: int, where: str, lo=None, hi=None, err=ValueError) -> tuple:
+def numbers(v, n: int, where: str, *, lo=None, hi=None, err=ValueError) -> tuple:
     if not isinstance(v, (list, tuple)) or len(v) != n:
         raise err(f"{where}: expected a list of {n} numbers, got {v!r}")
-    return tuple(number(x, f"{where}[{i}]", lo, hi, err) for i, x in enumerate(v))
+    return tuple(number(x, f"{where}[{i}]", lo, hi=hi, err=err) for i, x in enumerate(v))
 
 
 def read_mapping(path, what: str, err=ValueError) -> dict:

@@ -226,7 +226,7 @@ class SequenceWriter:
         finally:
             self._pool.shutdown(wait=True)
 
-    def finish(self, n_frames: int, static_gt: dict, meta: dict, rig: StereoRig, stack) -> Path:
+    def finish(self, n_frames: int, static_gt: dict, meta: dict, *, rig: StereoRig, stack) -> Path:
         """Assemble ground truth, write meta, calibration and manifest, and publish."""
         self.close()
         chunks = []

@@ -22,8 +22,8 @@ def rig_from_scenario(scn: Scenario) -> StereoRig:
     r = scn["rig"]
     try:
         world_from_rig = look_at(r["position_m"], r["look_at_m"])
-        rig = make_stereo_rig(world_from_rig, r["size_px"], r["focal_px"], r["baseline_m"], r["distortion"],
-                              r["principal_offset_px"], r["toe_in_deg"])
+        rig = make_stereo_rig(world_from_rig, r["size_px"], r["focal_px"], baseline_m=r["baseline_m"], distortion=r["distortion"],
+                              principal_offset_px=r["principal_offset_px"], toe_in_deg=r["toe_in_deg"])
     except ValueError as e:
         raise ScenarioError(scn.source, "rig", str(e)) from None
     for cam in rig.cameras:

@@ -75,12 +75,12 @@ MOTION = {
 PERSON = {
     "person": F("int", 1, "humanoid: person 1..5 of models/humanoid/humanoid_spec.yaml", 1, 5),
     "position_m": vec(3, [0.0, 0.0, 0.0], "the point between the person's feet (z is ignored: the feet stand on "
-                       "the floor), m", -20, 20, random=True),
+                       "the floor), m", lo=-20, hi=20, random=True),
     "yaw_deg": F("float", 0.0, "humanoid: the way the person faces at the start (0: +x), degrees", -360, 360, random=True),
     "motions": F("list", [], "humanoid: motions played one after another (sim/humanoid/motions.py)", fields=MOTION),
     "blend_s": F("float", 0.3, "humanoid: each motion blends in from the previous one over this time, s", 0.0, 5.0),
-    "top_rgb": vec(3, None, "humanoid: colour of the top, replacing the person's (0..1)", 0, 1, random=True),
-    "bottom_rgb": vec(3, None, "humanoid: colour of the trousers, replacing the person's (0..1)", 0, 1, random=True),
+    "top_rgb": vec(3, None, "humanoid: colour of the top, replacing the person's (0..1)", lo=0, hi=1, random=True),
+    "bottom_rgb": vec(3, None, "humanoid: colour of the trousers, replacing the person's (0..1)", lo=0, hi=1, random=True),
     "appear_s": F("float", 0.0, "humanoid: the person enters at this time; earlier frames show the background only "
                   "(the ICRA paper initialises from a background frame), s", 0.0, 600),
 }
@@ -125,13 +125,13 @@ RIG = {
     "preset": F("enum", REQUIRED, "camera preset: robot-head or grasp-lab", choices=("robot-head", "grasp-lab")),
     "size_px": F("vec", None, "image [width, height] (default: the preset's)", lo=16, hi=4096, length=2),
     "focal_px": F("float", None, "focal length in pixels (default: the preset's)", lo=1.0, hi=1e5, lo_open=True),
-    "principal_offset_px": vec(2, None, "principal point offset from the image centre, px", -1000, 1000),
-    "distortion": vec(5, None, "k1 k2 p1 p2 k3 (default: the preset's)", -5, 5),
+    "principal_offset_px": vec(2, None, "principal point offset from the image centre, px", lo=-1000, hi=1000),
+    "distortion": vec(5, None, "k1 k2 p1 p2 k3 (default: the preset's)", lo=-5, hi=5),
     "baseline_m": F("float", None, "distance between the optical centres, m", 0.0, 2.0, lo_open=True, random=True),
     "toe_in_deg": F("float", None, "each camera turned inwards by this angle (default: the preset's; the grasp-lab "
                     "pair converges on look_at_m)", -30, 30, random=True),
-    "position_m": vec(3, REQUIRED, "rig centre (midway between the cameras) in the world, m", -20, 20, random=True),
-    "look_at_m": vec(3, REQUIRED, "point the rig looks at, m", -20, 20, random=True),
+    "position_m": vec(3, REQUIRED, "rig centre (midway between the cameras) in the world, m", lo=-20, hi=20, random=True),
+    "look_at_m": vec(3, REQUIRED, "point the rig looks at, m", lo=-20, hi=20, random=True),
     "pan_start_s": F("float", 0.0, "camera motion: the rig (a robot's head) starts to pan at this time, s", 0, 600),
     "pan_rate_deg_s": F("float", 0.0, "camera motion: pan rate about the vertical through the rig centre, deg/s "
                         "(0: the rig stays still; + turns to the left as seen from the rig)", -180, 180, random=True),
@@ -168,14 +168,14 @@ def _check_rig(res: dict, source: str, base_dir: Path):
 
 TABLE = {
     "enabled": F("bool", True, "put a table in the scene"),
-    "top_size_m": vec(2, [1.2, 0.8], "table top length (x) and width (y), m", 0.1, 5),
+    "top_size_m": vec(2, [1.2, 0.8], "table top length (x) and width (y), m", lo=0.1, hi=5),
     "height_m": F("float", 0.75, "height of the table top above the floor, m", 0.1, 2.0, random=True),
-    "color_rgb": vec(3, [0.55, 0.42, 0.30], "table colour, 0..1", 0, 1, random=True),
+    "color_rgb": vec(3, [0.55, 0.42, 0.30], "table colour, 0..1", lo=0, hi=1, random=True),
 }
 BACKGROUND = {
     "type": F("enum", "plain", "plain wall, procedural texture, or texture plus clutter", choices=("plain", "texture", "clutter")),
-    "color_rgb": vec(3, [0.85, 0.85, 0.82], "wall colour (first texture colour), 0..1", 0, 1, random=True),
-    "color2_rgb": vec(3, [0.45, 0.5, 0.6], "second texture colour, 0..1", 0, 1, random=True),
+    "color_rgb": vec(3, [0.85, 0.85, 0.82], "wall colour (first texture colour), 0..1", lo=0, hi=1, random=True),
+    "color2_rgb": vec(3, [0.45, 0.5, 0.6], "second texture colour, 0..1", lo=0, hi=1, random=True),
     "distance_m": F("float", 1.5, "wall distance behind the look-at point, m", 0.2, 15, random=True),
     "clutter_count": F("int", 8, "number of static clutter objects (type clutter)", 0, 60),
     "furniture": F("bool", False, "office furniture against the wall: a desk with a monitor and a chair, a bookshelf, "
@@ -190,9 +190,9 @@ OBJECT = {
     "type": F("enum", REQUIRED, "cup, cylinder, box, matchbox, or mjcf (a user's file)", choices=OBJECT_TYPES),
     "name": F("str", None, "unique object name (default: type and index)", pattern=r"[A-Za-z][A-Za-z0-9_]*"),
     "file": F("str", None, "MJCF file of a type: mjcf object, relative to the scenario file"),
-    "position_m": vec(3, REQUIRED, "initial position of the object frame, m", -20, 20, random=True),
-    "euler_deg": vec(3, [0.0, 0.0, 0.0], "initial orientation, intrinsic x-y-z Euler angles, degrees", -360, 360, random=True),
-    "color_rgb": vec(3, None, "override the object's colour, 0..1", 0, 1, random=True),
+    "position_m": vec(3, REQUIRED, "initial position of the object frame, m", lo=-20, hi=20, random=True),
+    "euler_deg": vec(3, [0.0, 0.0, 0.0], "initial orientation, intrinsic x-y-z Euler angles, degrees", lo=-360, hi=360, random=True),
+    "color_rgb": vec(3, None, "override the object's colour, 0..1", lo=0, hi=1, random=True),
 }
 
 def _check_objects(res: dict, source: str, base_dir: Path):
@@ -235,7 +235,7 @@ SCHEMA = {
         "table": F("section", fields=TABLE),
         "background": F("section", fields=BACKGROUND),
         "lighting": F("section", fields=LIGHTING),
-        "floor_color_rgb": vec(3, [0.5, 0.5, 0.5], "floor colour, 0..1", 0, 1, random=True),
+        "floor_color_rgb": vec(3, [0.5, 0.5, 0.5], "floor colour, 0..1", lo=0, hi=1, random=True),
     }, doc="table, background, lighting"),
     "objects": F("list", [], "objects placed in the scene", fields=OBJECT),
     "subject": F("section", fields={
@@ -249,18 +249,18 @@ SCHEMA = {
                     "humanoid subject; with any subject type", fields=PERSON),
         "participant": F("int", 1, "synthetic participant 1..5 (1 is the nominal hand, the tracker's model)", 1, 5),
         "position_m": vec(3, [0.0, 0.0, 1.0], "hand frame origin (wrist end of the palm) in the world; humanoid: the "
-                           "point between its feet (z is ignored: the feet stand on the floor), m", -20, 20, random=True),
+                           "point between its feet (z is ignored: the feet stand on the floor), m", lo=-20, hi=20, random=True),
         "euler_deg": vec(3, [0.0, 0.0, 0.0], "hand orientation, intrinsic x-y-z Euler angles, degrees "
-                          "(hand frame: x to the fingers, y to the thumb, z out of the back)", -360, 360, random=True),
+                          "(hand frame: x to the fingers, y to the thumb, z out of the back)", lo=-360, hi=360, random=True),
         "posture": F("enum", "relaxed", "joint angles to start from: open, relaxed or fist", choices=("open", "relaxed", "fist")),
         "joints_deg": F("mapping", {}, "joint angles (degrees) that replace the posture's, by joint name"),
         "motion": F("section", fields={
             "type": F("enum", "none", "hand motion without a grasp: none, or rigid (the palm moves in 6 DOF about its start "
                       "pose by sinusoids, the digits hold their posture; sim/motion/rigid.py)", choices=("none", "rigid")),
-            "translation_m": vec(3, [0.05, 0.04, 0.03], "rigid: translation amplitudes along the world x, y, z, m", 0, 1,
+            "translation_m": vec(3, [0.05, 0.04, 0.03], "rigid: translation amplitudes along the world x, y, z, m", lo=0, hi=1,
                                   random=True),
-            "rotation_deg": vec(3, [20.0, 25.0, 15.0], "rigid: rotation amplitudes about the hand's x, y, z, degrees", 0,
-                                 90, random=True),
+            "rotation_deg": vec(3, [20.0, 25.0, 15.0], "rigid: rotation amplitudes about the hand's x, y, z, degrees", lo=0,
+                                 hi=90, random=True),
             "period_s": F("float", 4.0, "rigid: period of the x component (the others run at 1.31 and 0.77 times its "
                           "rate), s", 0.2, 600, random=True),
         }),
@@ -449,7 +449,7 @@ def rng_stream(seed: int, stream: int, *more: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(stream), *map(int, more)]))
 
 
-def resolve(raw: Any, source: str = "<scenario>", base_dir: Path | str = ".", seed: int | None = None) -> Scenario:
+def resolve(raw: Any, source: str = "<scenario>", base_dir: Path | str = ".", *, seed: int | None = None) -> Scenario:
     """Validate a parsed YAML document and resolve its random values.
 
     ``seed`` (the CLI's ``--seed``) replaces the document's seed before any draw.

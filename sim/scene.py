@@ -180,8 +180,8 @@ def build_scene(scn: Scenario) -> Scene:
     for i, g in enumerate(obj_geoms):
         if not len(g):
             raise ScenarioError(scn.source, f"objects[{i}].file", f"object {object_names[i]} has no geoms")
-    hand_st = hand_state(model, scn, hand, object_names, obj_body_ids, extras)
-    humanoid_st, bystanders = people_states(model, scn, people, external, part_names, extras)
+    hand_st = hand_state(model, scn, hand, object_names=object_names, object_body_ids=obj_body_ids, extras=extras)
+    humanoid_st, bystanders = people_states(model, scn, people, external=external, part_names=part_names, extras=extras)
     return Scene(scenario=scn, spec=spec, model=model, rig_motion=RigMotion.from_scenario(scn, rig), camera_ids=cam_ids,
                  part_names=part_names, geom_part=geom_part, keypoint_names=kp_names, keypoint_site_ids=site_ids,
                  keypoint_part=kp_part, object_names=object_names, object_body_ids=np.array(obj_body_ids, np.int64),

@@ -54,7 +54,7 @@ class F:
     pattern: str | None = None
 
 
-def vec(n, default=REQUIRED, doc="", lo=None, hi=None, random=False):
+def vec(n, default=REQUIRED, doc="", *, lo=None, hi=None, random=False):
     """A field of ``n`` numbers."""
     return F("vec", default, doc, lo=lo, hi=hi, length=n, random=random)
 

@@ -86,7 +86,7 @@ class Simulation:
             if np.abs(d.qvel).max(initial=0) > 1e4:
                 self._fail(f"a velocity reached {np.abs(d.qvel).max():.3g}; the physics diverged")
 
-    def frames(self, n_frames: int, steps_per_frame: int, steps_per_sample: int | None = None, on_sample=None):
+    def frames(self, n_frames: int, steps_per_frame: int, steps_per_sample: int | None = None, *, on_sample=None):
         """Yield frame indices with ``self.data`` at each camera tick.
 
         With ``on_sample``, ``on_sample(k)`` is called at every sensor sample ``k`` (every
@@ -183,8 +183,8 @@ class GraspTrack:
         from .motion.grasp import digits_touching, judge
 
         h = self.scene.hand
-        touching = digits_touching(self.scene.model, data, h.grasp_object_body, h.digit_bodies)
-        return judge(h.program, self.t, self.obj, self.palm, self.palm_q, touching)
+        touching = digits_touching(self.scene.model, data, h.grasp_object_body, digit_bodies=h.digit_bodies)
+        return judge(h.program, self.t, self.obj, palm_pos=self.palm, palm_quat=self.palm_q, touching_end=touching)
 
 
 def grasp_trial(scn) -> dict:
@@ -209,7 +209,7 @@ def grasp_trial(scn) -> dict:
     return track.verdict(sim.data) | {"penetration_m": deepest}
 
 
-def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) -> Path:
+def generate(scn, out_dir, progress=None, *, log=print, stats: dict | None = None) -> Path:
     """Generate (or resume) the sequence of resolved scenario ``scn`` into ``out_dir``.
 
     ``progress(done, total)`` is called after each frame. ``stats``, when given, receives
@@ -237,7 +237,7 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
     try:
         with make_renderer(scene, scn["render"]["backend"], scn["render"]["quality"]) as renderer:
             t0 = time.perf_counter()
-            for i in sim.frames(n, spf, scn.steps_per_sample, on_sample):
+            for i in sim.frames(n, spf, scn.steps_per_sample, on_sample=on_sample):
                 t1 = time.perf_counter()
                 timing["physics_s"] += t1 - t0
                 if not writer.frame_done(i):
@@ -287,7 +287,7 @@ def generate(scn, out_dir, progress=None, log=print, stats: dict | None = None) 
     }
     json.dumps(meta)  # fail before publishing if anything is not serialisable
     t0 = time.perf_counter()
-    out = writer.finish(n, static, meta, scene.rig, groundtruth.stack)
+    out = writer.finish(n, static, meta, rig=scene.rig, stack=groundtruth.stack)
     if stats is not None:
         stats.update(timing, encode_write_s=writer.encode_s, write_wait_s=writer.wait_s,
                      finish_s=time.perf_counter() - t0, frames=n, rendered_frames=n - resumed)

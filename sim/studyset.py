@@ -119,7 +119,7 @@ def _run_one(job: dict, out_dir: str) -> dict:
             "case": job["case"]}
 
 
-def generate_set(set_file, out_dir, jobs: int = 1, trials: int | None = None, log=print) -> Path:
+def generate_set(set_file, out_dir, jobs: int = 1, *, trials: int | None = None, log=print) -> Path:
     header, todo = expand(set_file, trials)
     out = Path(out_dir)
     # validate every case before generating anything
@@ -190,7 +190,7 @@ def _check_one(job: dict) -> dict:
             "digits_in_contact": " ".join(v["digits_in_contact"]), "failure": "; ".join(v["failure"])}
 
 
-def check_grasps(set_file, out_csv=None, jobs: int = 1, trials: int | None = None, log=print) -> dict:
+def check_grasps(set_file, out_csv=None, jobs: int = 1, *, trials: int | None = None, log=print) -> dict:
     """Grasp success of every trial of a set, by physics alone, as :func:`success_table`
     (plus the deepest penetration per case). ``out_csv`` receives one row per trial as it
     finishes; rerunning with the same file skips the trials already in it (resume)."""

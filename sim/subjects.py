@@ -101,7 +101,7 @@ def add_people(a: Assembly, scn: Scenario) -> tuple[list, object]:
     return people, external
 
 
-def hand_state(model, scn: Scenario, hand, object_names, object_body_ids, extras: dict) -> "HandState | None":
+def hand_state(model, scn: Scenario, hand, *, object_names, object_body_ids, extras: dict) -> "HandState | None":
     """The hand in the compiled ``model`` and what drives it (None without a hand); adds its
     summary, motion and grasp programme to ``extras``."""
     subj = scn["subject"]
@@ -124,8 +124,8 @@ def hand_state(model, scn: Scenario, hand, object_names, object_body_ids, extras
         g = subj["grasp"]
         if g["type"] != "none":
             o = next(o for o in scn["objects"] if o["name"] == g["object"])
-            program = plan(g["type"], o["type"], o["name"], o["position_m"], math.radians(o["euler_deg"][2]), hand,
-                           scn.rng("grasp_trial", g["trial"]), g["go_time_s"], g["lift_m"], g["approach_deg"])
+            program = plan(g["type"], o["type"], o["name"], object_pos=o["position_m"], object_yaw_rad=math.radians(o["euler_deg"][2]), hand_spec=hand,
+                           rng=scn.rng("grasp_trial", g["trial"]), go_time_s=g["go_time_s"], lift_m=g["lift_m"], approach_deg=g["approach_deg"])
             oid = object_names.index(o["name"])
             hand_state = dataclasses.replace(hand_state, program=program, grasp_object_body=int(object_body_ids[oid]),
                                              digit_bodies={d: {model.body(f"hand/{d}_{k}").id for k in range(3)}
@@ -134,7 +134,7 @@ def hand_state(model, scn: Scenario, hand, object_names, object_body_ids, extras
     return hand_state
 
 
-def people_states(model, scn: Scenario, people, external, part_names, extras: dict) -> tuple:
+def people_states(model, scn: Scenario, people, *, external, part_names, extras: dict) -> tuple:
     """``(humanoid, bystanders)``: the playback of the humanoid subject (None when the subject
     is not a humanoid) and of every bystander; adds their summaries to ``extras``."""
     subj = scn["subject"]

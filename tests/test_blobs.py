@@ -46,7 +46,7 @@ def test_three_hypotheses_keep_their_identities_through_a_merge_and_split():
     for i in range(61):
         t = i / 30
         ids = _discs(t)
-        lab, n = layer2.blobs((ids > 0).astype(float), 0.6, 0.3, 10)
+        lab, n = layer2.blobs((ids > 0).astype(float), 0.6, 0.3, min_area=10)
         out = trk.step(lab, n, t)
         for k in (1, 2, 3):
             if not (ids == k).any():  # hidden behind the others at the meeting point

@@ -13,8 +13,8 @@ from models.camera import (GRASP_LAB, ROBOT_HEAD, Camera, camera_from_mujoco, ca
 
 def preset_rig(preset):
     T = look_at([-1.0, 0.2, 1.3], [0.1, 0.0, 0.8])
-    return make_stereo_rig(T, preset["size_px"], preset["focal_px"], preset["baseline_m"], preset["distortion"],
-                           preset["principal_offset_px"], 2.0)
+    return make_stereo_rig(T, preset["size_px"], preset["focal_px"], baseline_m=preset["baseline_m"], distortion=preset["distortion"],
+                           principal_offset_px=preset["principal_offset_px"], toe_in_deg=2.0)
 
 
 def points_in_view(cam, rng, n=500, zmin=0.5, zmax=4.0):

@@ -69,14 +69,14 @@ def test_kf_ekf_and_ukf_reproduce_the_closed_form_posterior(seed):
     wj, wm = julier_weights(n, 3 - n + 0.5), merwe_weights(n, alpha=0.5)
     for z in zs:
         g = kf_predict(runs["kf"], A, Q)
-        runs["kf"] = kf_update(g, z, H, R)[0]
+        runs["kf"] = kf_update(g, z, H, R=R)[0]
         g = kf_predict(runs["kf_3.91"], A, Q)
-        runs["kf_3.91"] = kf_update(g, z, H, R, joseph=False)[0]
-        g = ekf_predict(runs["ekf"], lambda x: A @ x, lambda x: A, Q)
-        runs["ekf"] = ekf_update(g, z, lambda x: H @ x, lambda x: H, R)[0]
+        runs["kf_3.91"] = kf_update(g, z, H, R=R, joseph=False)[0]
+        g = ekf_predict(runs["ekf"], lambda x: A @ x, lambda x: A, Q=Q)
+        runs["ekf"] = ekf_update(g, z, lambda x: H @ x, Hj=lambda x: H, R=R)[0]
         for key, w in (("ukf_julier", wj), ("ukf_merwe", wm)):
-            g, _ = ukf_predict(runs[key], lambda X: X @ A.T, Q, w)
-            runs[key] = ukf_update(g, z, lambda X: X @ H.T, R, w)[0]
+            g, _ = ukf_predict(runs[key], lambda X: X @ A.T, Q, w=w)
+            runs[key] = ukf_update(g, z, lambda X: X @ H.T, R=R, w=w)[0]
     for key, g in runs.items():
         assert np.abs(g.mean - m_ref).max() < 1e-10, key
         assert np.abs(g.cov - P_ref).max() < 1e-10, key
@@ -98,8 +98,8 @@ def test_particle_filter_agrees_with_the_kalman_filter_within_monte_carlo_error(
         for z in zs:
             parts, logw, _ = pf.sir_step(
                 parts, logw, lambda p, r: p @ A.T + r.multivariate_normal(np.zeros(2), Q, len(p)),
-                lambda p: -0.5 * np.einsum("ni,ij,nj->n", z - p @ H.T, Ri, z - p @ H.T), prng, resample=scheme)
-            g = kf_update(kf_predict(g, A, Q), z, H, R)[0]
+                loglik=lambda p: -0.5 * np.einsum("ni,ij,nj->n", z - p @ H.T, Ri, z - p @ H.T), rng=prng, resample=scheme)
+            g = kf_update(kf_predict(g, A, Q), z, H, R=R)[0]
             mean, cov = pf.weighted_mean_cov(parts, logw)
             se = np.sqrt(np.diag(g.cov) / (0.3 * N))
             assert (np.abs(mean - g.mean) < 5 * se).all(), scheme
@@ -123,7 +123,7 @@ def _track_runs(q_scale, runs=100, steps=100):
         for k in range(steps):
             x = A @ x + rng.multivariate_normal(np.zeros(2), Q)
             z = H @ x + rng.normal(0, 0.2, 1)
-            g, inn = kf_update(kf_predict(g, A, q_scale * Q), z, H, R)
+            g, inn = kf_update(kf_predict(g, A, q_scale * Q), z, H, R=R)
             E[r, k] = nees(x - g.mean, g.cov)
             V[r, k] = nis(inn.v, inn.S)
     return E.mean(0), V.mean(0)
@@ -151,12 +151,12 @@ def test_degenerate_covariances_and_extreme_likelihoods_give_finite_results_or_c
     g = Gaussian(np.zeros(2), P)
     x = sigma_points(g, julier_weights(2, 1.0))
     assert np.isfinite(x).all()
-    g2, _ = ukf_update(ukf_predict(g, lambda X: X, np.zeros((2, 2)), julier_weights(2, 1.0))[0], np.array([1.0]),
-                       lambda X: X[..., :1], np.array([[1e-12]]), julier_weights(2, 1.0))
+    g2, _ = ukf_update(ukf_predict(g, lambda X: X, np.zeros((2, 2)), w=julier_weights(2, 1.0))[0], np.array([1.0]),
+                       lambda X: X[..., :1], R=np.array([[1e-12]]), w=julier_weights(2, 1.0))
     assert np.isfinite(g2.mean).all() and np.isfinite(g2.cov).all()
     # NaN in the input is a clear error, never a silent NaN
     with pytest.raises(FilterError, match="kf_update: non-finite"):
-        kf_update(Gaussian(np.zeros(2), np.eye(2)), np.array([np.nan]), np.ones((1, 2)), np.eye(1))
+        kf_update(Gaussian(np.zeros(2), np.eye(2)), np.array([np.nan]), np.ones((1, 2)), R=np.eye(1))
     # log-likelihoods of -1000 for every particle: finite, uniform weights
     lw = pf.normalise_log_weights(np.full(10, -1000.0))
     assert np.allclose(np.exp(lw), 0.1)
@@ -199,13 +199,13 @@ def test_annealing_finds_the_main_peak_of_a_two_peaked_likelihood():
     start = np.random.default_rng(0).uniform(-4, 4, (500, 1))
     out = {}
     for layers, betas, noise in ((5, [0.01, 0.03, 0.1, 0.3, 1.0], [0.3, 0.15, 0.07, 0.03, 0.0]), (1, [1.0], [0.0])):
-        x, lw = pf.annealed_step(start, lambda p, r: p, loglik, np.random.default_rng(10), betas=betas,
+        x, lw = pf.annealed_step(start, lambda p, r: p, loglik, rng=np.random.default_rng(10), betas=betas,
                                  noise_scales=noise)
         w = np.exp(lw)
         out[layers] = (w[np.abs(x[:, 0] - 3) < 0.06].sum(), 1 / (w ** 2).sum())
     assert out[5][0] > 0.9 and out[5][1] > 3 * out[1][1]
     with pytest.raises(ValueError, match="increase and end at 1"):
-        pf.annealed_step(start, lambda p, r: p, loglik, np.random.default_rng(0), betas=[0.5, 0.2], noise_scales=[0.1, 0.1])
+        pf.annealed_step(start, lambda p, r: p, loglik, rng=np.random.default_rng(0), betas=[0.5, 0.2], noise_scales=[0.1, 0.1])
 
 
 def test_the_ukf_matches_filterpy_on_a_nonlinear_problem():
@@ -236,9 +236,9 @@ def test_the_ukf_matches_filterpy_on_a_nonlinear_problem():
         z = hx(x) + rng.normal(0, [0.1, 0.01])
         ref.predict()
         ref.update(z)
-        g, X = ukf_predict(g, lambda S: np.stack([fx(s) for s in S.reshape(-1, 4)]).reshape(S.shape), Q, w)
+        g, X = ukf_predict(g, lambda S: np.stack([fx(s) for s in S.reshape(-1, 4)]).reshape(S.shape), Q, w=w)
         g, _ = ukf_update(g, z, lambda S: np.stack([hx(s) for s in S.reshape(-1, 4)]).reshape(S.shape[:-1] + (2,)),
-                          R, w)
+                          R=R, w=w)
         assert np.abs(g.mean - ref.x).max() < 1e-9 and np.abs(g.cov - ref.P).max() < 1e-9
 
 
@@ -251,7 +251,7 @@ def test_angle_residual_hooks_take_the_short_way_round():
     g = Gaussian(np.array([np.radians(179.0)]), np.array([[np.radians(2.0) ** 2]]))
     z = np.array([np.radians(-179.0)])
     R = np.array([[np.radians(2.0) ** 2]])
-    good, _ = ukf_update(g, z, lambda X: X, R, w, residual_z=wrap)
-    bad, _ = ukf_update(g, z, lambda X: X, R, w)
+    good, _ = ukf_update(g, z, lambda X: X, R=R, w=w, residual_z=wrap)
+    bad, _ = ukf_update(g, z, lambda X: X, R=R, w=w)
     assert abs(np.degrees(wrap(good.mean, np.radians(180.0)))[0]) < 0.01  # halfway: on the seam
     assert abs(np.degrees(bad.mean[0])) < 5  # dragged through zero, the long way

@@ -89,7 +89,7 @@ def test_ray_entry_matches_the_closed_form_for_spheres_and_truncated_cylinders(s
     H[:3, 3] = c
     d = rng.normal(size=(50, 3)) * 0.1 + c
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    t = qd.ray_entry(qd.transform(qd.sphere(r), H), None, np.zeros(3), d)
+    t = qd.ray_entry(qd.transform(qd.sphere(r), H), None, np.zeros(3), direction=d)
     b = d @ c
     disc = b * b - (c @ c - r * r)
     expect = np.where(disc >= 0, b - np.sqrt(np.maximum(disc, 0)), np.inf)
@@ -98,7 +98,7 @@ def test_ray_entry_matches_the_closed_form_for_spheres_and_truncated_cylinders(s
     # a cylinder x^2 + z^2 <= R^2 cut to 0 <= y <= h, hit along rays parallel to y from below
     R, h = 0.05, 0.1
     o = np.array([[0.01, -1.0, 0.02], [0.2, -1.0, 0.0]])
-    tt = qd.ray_entry(qd.cylinder_y(R, R), qd.slab(1, 0.0, h), o, np.array([[0, 1.0, 0]] * 2))
+    tt = qd.ray_entry(qd.cylinder_y(R, R), qd.slab(1, 0.0, h), o, direction=np.array([[0, 1.0, 0]] * 2))
     assert tt[0] == pytest.approx(1.0) and np.isinf(tt[1])  # enters at the cap plane y = 0; the other misses
 
 
@@ -236,7 +236,7 @@ def test_visibility_never_improves_when_an_occluder_moves_in_front(seed):
     Hs[:3, 3] = c
     Q0 = qd.transform(qd.sphere(r), Hs)
     far = np.array([[1.0, 0, 0, 1e3], [-1.0, 0, 0, 1e3]])
-    alone = visibility(Q0[None, None], far[None, None], c[None, None], np.array([r]), X, valid, owner)
+    alone = visibility(Q0[None, None], far[None, None], c[None, None], bound=np.array([r]), X=X, valid=valid, owner=owner)
     assert alone.all()
     aim = c + rng.uniform(-1, 1, 3) * r
     ro = rng.uniform(0.005, 0.02)
@@ -246,7 +246,7 @@ def test_visibility_never_improves_when_an_occluder_moves_in_front(seed):
         Ho = np.eye(4)
         Ho[:3, 3] = oc
         Qs = np.stack([Q0, qd.transform(qd.sphere(ro), Ho)])[None]
-        vis = visibility(Qs, np.stack([far, far])[None], np.stack([c, oc])[None], np.array([r, ro]), X, valid, owner)
+        vis = visibility(Qs, np.stack([far, far])[None], np.stack([c, oc])[None], bound=np.array([r, ro]), X=X, valid=valid, owner=owner)
         assert not (vis & ~alone).any()
         assert not (vis & ~prev).any()  # nearer the camera hides a superset
         prev = vis

@@ -21,7 +21,7 @@ def test_tips_reach_what_forward_kinematics_says_is_reachable():
         q_true = rng.uniform(lim[:, 0], lim[:, 1])
         goal = forward_kinematics(spec, q_true)["points"]
         q = solve_tips(spec, lambda t, goal=goal: np.concatenate([t[d] - goal[TIP_INDEX[d]] for d in ("thumb", "index")]),
-                       ("thumb", "index"), np.zeros(20), regularize=0.0)
+                       ("thumb", "index"), q0=np.zeros(20), regularize=0.0)
         got = forward_kinematics(spec, q)["points"]
         for d in ("thumb", "index"):
             assert np.linalg.norm(got[TIP_INDEX[d]] - goal[TIP_INDEX[d]]) < 1e-4
@@ -34,8 +34,8 @@ def test_unreachable_target_is_refused():
     spec = load_spec()
     far = np.array([0.5, 0.0, 0.0])  # half a metre from the hand
     with pytest.raises(IKError, match="index: the targets are out of reach by"):
-        solve_tips(spec, lambda t: t["index"] - far, ("index",), np.zeros(20))
-    q = solve_tips(spec, lambda t: t["index"] - far, ("index",), np.zeros(20), tol_mm=None)
+        solve_tips(spec, lambda t: t["index"] - far, ("index",), q0=np.zeros(20))
+    q = solve_tips(spec, lambda t: t["index"] - far, ("index",), q0=np.zeros(20), tol_mm=None)
     assert np.isfinite(q).all()
 
 

@@ -69,7 +69,7 @@ def _random_views(scene, n_poses, seed):
             mujoco.mj_forward(m, d)
             for c, cam in enumerate(cams):
                 v = r.render(d, c)
-                scores.append(score_view(model, cam, q, W, v.parts, v.depth_m, body_ids))
+                scores.append(score_view(model, cam, q, world_from_hand=W, parts=v.parts, depth=v.depth_m, body_part_ids=body_ids))
     return scores
 
 
@@ -125,8 +125,8 @@ def test_a_perturbed_model_fails_the_check(tmp_path):
     with MujocoRenderer(scene) as r:
         v = r.render(d, 0)
     cam = scene.cameras[0]
-    good = score_view(QuadricHand(spec), cam, q, W, v.parts, v.depth_m, body_ids)
-    bad = score_view(QuadricHand(longer), cam, q, W, v.parts, v.depth_m, body_ids)
+    good = score_view(QuadricHand(spec), cam, q, world_from_hand=W, parts=v.parts, depth=v.depth_m, body_part_ids=body_ids)
+    bad = score_view(QuadricHand(longer), cam, q, world_from_hand=W, parts=v.parts, depth=v.depth_m, body_part_ids=body_ids)
     assert good.distances_px.mean() < 0.5 and (good.distances_px > 1).mean() < 0.02
     assert bad.distances_px.mean() > 2 * good.distances_px.mean() and (bad.distances_px > 1).mean() > 0.1
     assert bad.iou < good.iou
@@ -155,14 +155,14 @@ def test_a_rigidly_moved_camera_and_hand_give_the_same_image(seed):
     G[:3, 3] = rng.uniform(-1, 1, 3)
     model = QuadricHand()
     dist = np.array([-0.1, 0.02, 0.0, 0.0, 0.0])
-    a = hand_outline(model, Camera("c", K, dist, np.linalg.inv(cam_from_world), (400, 300)), q, W)
-    b = hand_outline(model, Camera("c", K, dist, np.linalg.inv(cam_from_world @ np.linalg.inv(G)), (400, 300)), q, G @ W)
+    a = hand_outline(model, Camera("c", K, dist, np.linalg.inv(cam_from_world), (400, 300)), q, world_from_hand=W)
+    b = hand_outline(model, Camera("c", K, dist, np.linalg.inv(cam_from_world @ np.linalg.inv(G)), (400, 300)), q, world_from_hand=G @ W)
     assert (a.valid == b.valid).all() and (a.visible == b.visible).all()
     assert np.allclose(a.uv_px[a.valid], b.uv_px[a.valid], atol=1e-7)
     assert np.allclose(a.normal_px[a.valid], b.normal_px[a.valid], atol=1e-6)
     assert np.allclose(a.depth_m[a.valid], b.depth_m[a.valid], atol=1e-10)
     # and the stack of three poses gives what each pose gives alone
-    one = hand_outline(model, Camera("c", K, dist, np.linalg.inv(cam_from_world), (400, 300)), q[1], W[1])
+    one = hand_outline(model, Camera("c", K, dist, np.linalg.inv(cam_from_world), (400, 300)), q[1], world_from_hand=W[1])
     assert (one.visible[0] == a.visible[1]).all() and np.allclose(one.uv_px[0][one.valid[0]], a.uv_px[1][a.valid[1]])
 
 
@@ -173,7 +173,7 @@ def test_a_camera_inside_the_hand_is_an_error_not_nan():
     cam_from_world = np.eye(4)
     cam_from_world[:3, 3] = [-0.04, 0.0, 0.0]  # the camera at the palm's centre
     with pytest.raises(GeometryError, match="camera is inside the hand's palm_cylinder"):
-        hand_outline(model, Camera("c", K, np.zeros(5), np.linalg.inv(cam_from_world), (400, 300)), np.zeros(20), W)
+        hand_outline(model, Camera("c", K, np.zeros(5), np.linalg.inv(cam_from_world), (400, 300)), np.zeros(20), world_from_hand=W)
 
 
 def test_an_end_on_view_gives_finite_outlines():
@@ -187,7 +187,7 @@ def test_an_end_on_view_gives_finite_outlines():
     world_from_cam = np.eye(4)
     world_from_cam[:3, :3] = np.column_stack([[0, 1, 0], [0, 0, -1], [-1, 0, 0]])  # a rotation (det +1)
     world_from_cam[:3, 3] = tip[:3] + [0.02, 0, 0]
-    o = hand_outline(model, Camera("c", K, np.zeros(5), world_from_cam, (400, 300)), np.zeros(20), np.eye(4))
+    o = hand_outline(model, Camera("c", K, np.zeros(5), world_from_cam, (400, 300)), np.zeros(20), world_from_hand=np.eye(4))
     assert np.isfinite(o.uv_px[o.valid]).all() and o.valid.sum() > 100 and o.visible.sum() > 10
 
 
@@ -227,15 +227,15 @@ def test_a_subset_of_samples_is_the_same_as_those_samples_of_the_full_outline():
     cw = np.eye(4)
     cw[2, 3] = 0.4
     cam = Camera("c", np.array([[500.0, 0, 200], [0, 500, 150], [0, 0, 1]]), np.zeros(5), np.linalg.inv(cw), (400, 300))
-    full = hand_outline(model, cam, q, W)
+    full = hand_outline(model, cam, q, world_from_hand=W)
     sub = np.sort(rng.choice(full.primitive.size, 200, replace=False))
-    part = hand_outline(model, cam, q, W, subset=sub)
+    part = hand_outline(model, cam, q, world_from_hand=W, subset=sub)
     assert (part.primitive == full.primitive[sub]).all() and (part.valid == full.valid[:, sub]).all()
     assert (part.visible == full.visible[:, sub]).all()
     ok = part.valid
     assert np.allclose(part.uv_px[ok], full.uv_px[:, sub][ok]) and np.allclose(part.normal_px[ok], full.normal_px[:, sub][ok])
     with pytest.raises(ValueError, match="strictly increasing"):
-        hand_outline(model, cam, q, W, subset=sub[::-1])
+        hand_outline(model, cam, q, world_from_hand=W, subset=sub[::-1])
 
 
 # -- the compiled sampler against the sampler written with trackers.geometry.conic --------------
@@ -344,9 +344,9 @@ def test_the_compiled_sampler_equals_the_conic_functions(seed):
     axis = np.stack([(cfb[:, pr.body] @ np.concatenate([pr.axis_m, np.ones((2, 1))], 1).T).transpose(0, 2, 1)[..., :3]
                      if pr.axis_m is not None else np.zeros((n, 2, 3)) for pr in model.primitives], 1)
     X0, n0, v0 = reference_contour_samples(model, Q, planes, centre, axis)
-    X1, n1, v1 = contour_samples(model, Q, planes, centre, axis)
+    X1, n1, v1 = contour_samples(model, Q, planes, centre=centre, axis_cam=axis)
     assert (v0 == v1).all()
     assert np.abs(X0[v0] - X1[v0]).max() < 1e-9 and np.abs(n0[v0] - n1[v0]).max() < 1e-9
     sub = np.sort(rng.choice(v0.shape[1], 100, replace=False))
-    X2, n2, v2 = contour_samples(model, Q, planes, centre, axis, sub)
+    X2, n2, v2 = contour_samples(model, Q, planes, centre=centre, axis_cam=axis, subset=sub)
     assert (v2 == v0[:, sub]).all() and np.abs(X2[v2] - X0[:, sub][v2]).max() < 1e-9

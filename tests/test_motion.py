@@ -38,29 +38,29 @@ def test_plan_refuses_a_grasp_the_object_does_not_take():
     spec = load_spec()
     rng = np.random.default_rng(0)
     with pytest.raises(ValueError, match="pinch grasp does not apply to a cylinder"):
-        plan("pinch", "cylinder", "c", [0, 0, 0.75], 0.0, spec, rng)
+        plan("pinch", "cylinder", "c", object_pos=[0, 0, 0.75], object_yaw_rad=0.0, hand_spec=spec, rng=rng)
     assert set(GRASPS) == {"cup", "cylinder", "box", "matchbox"}
 
 
 def test_trial_variability_comes_from_the_generator():
     spec = load_spec()
-    a = plan("cylindrical", "cylinder", "c", [0, 0, 0.75], 0.0, spec, np.random.default_rng(1))
-    b = plan("cylindrical", "cylinder", "c", [0, 0, 0.75], 0.0, spec, np.random.default_rng(1))
-    c = plan("cylindrical", "cylinder", "c", [0, 0, 0.75], 0.0, spec, np.random.default_rng(2))
+    a = plan("cylindrical", "cylinder", "c", object_pos=[0, 0, 0.75], object_yaw_rad=0.0, hand_spec=spec, rng=np.random.default_rng(1))
+    b = plan("cylindrical", "cylinder", "c", object_pos=[0, 0, 0.75], object_yaw_rad=0.0, hand_spec=spec, rng=np.random.default_rng(1))
+    c = plan("cylindrical", "cylinder", "c", object_pos=[0, 0, 0.75], object_yaw_rad=0.0, hand_spec=spec, rng=np.random.default_rng(2))
     assert a.summary() == b.summary() and np.allclose(a.palm.at(1.0)[0], b.palm.at(1.0)[0])
     assert not np.allclose(a.palm.at(1.0)[0], c.palm.at(1.0)[0])
 
 
 def test_judge_fails_a_dropped_object_and_passes_a_held_one():
     spec = load_spec()
-    prog = plan("cylindrical", "cylinder", "c", [0, 0, 0.75], 0.0, spec, np.random.default_rng(0))
+    prog = plan("cylindrical", "cylinder", "c", object_pos=[0, 0, 0.75], object_yaw_rad=0.0, hand_spec=spec, rng=np.random.default_rng(0))
     t = np.arange(0, 4.0, 1 / 30)
     palm = np.array([[0, 0.1, 0.8 + 0.05 * (ti > prog.lift_start_s)] for ti in t])
     q = np.tile([1.0, 0, 0, 0], (len(t), 1))
     held = palm + [0, -0.1, -0.04]
-    ok = judge(prog, t, held, palm, q, ["index", "middle", "ring", "thumb"])
+    ok = judge(prog, t, held, palm_pos=palm, palm_quat=q, touching_end=["index", "middle", "ring", "thumb"])
     assert ok["success"], ok
     dropped = held.copy()
     dropped[t > t[-1] - 0.3, 2] -= 0.05  # falls out during the hold
-    bad = judge(prog, t, dropped, palm, q, ["thumb"])
+    bad = judge(prog, t, dropped, palm_pos=palm, palm_quat=q, touching_end=["thumb"])
     assert not bad["success"] and len(bad["failure"]) == 3

@@ -78,4 +78,4 @@ def test_skin_gaussian_and_silhouette_loglik_match_the_closed_forms():
     with pytest.raises(ValueError, match="at least 3 sample pixels"):
         skin.ColourGaussian.fit(rgb, np.zeros_like(mask))
     assert fusion.stack([1.0, 2.0], 3.0).tolist() == [1.0, 2.0, 3.0]
-    assert fusion.fused_loglik(-2.0, -4.0, 1.0, 0.5) == -4.0
+    assert fusion.fused_loglik(-2.0, -4.0, 1.0, w_colour=0.5) == -4.0

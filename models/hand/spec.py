@@ -87,11 +87,11 @@ class HandSpec:
 
 
 def _num(v, where, lo=None, hi=None):
-    return number(v, where, lo, hi, HandSpecError)
+    return number(v, where, lo, hi=hi, err=HandSpecError)
 
 
 def _vec(v, n, where, lo=None, hi=None):
-    return numbers(v, n, where, lo, hi, HandSpecError)
+    return numbers(v, n, where, lo=lo, hi=hi, err=HandSpecError)
 
 
 def load_spec(path: str | Path = SPEC_PATH) -> HandSpec:

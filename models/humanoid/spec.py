@@ -105,31 +105,31 @@ def load_spec(path: str | Path = SPEC_PATH) -> HumanoidSpec:
             raise HumanoidSpecError(f"{src}: {where}{key}: required field is missing")
         return d[key]
 
-    def table(key, names, lo, hi):
+    def table(key, names, lo, *, hi):
         t = need(raw, key)
         if not isinstance(t, dict):
             raise HumanoidSpecError(f"{src}: {key}: expected a mapping")
-        return {n: number(need(t, n, f"{key}."), f"{src}: {key}.{n}", lo, hi, HumanoidSpecError) for n in names}
+        return {n: number(need(t, n, f"{key}."), f"{src}: {key}.{n}", lo, hi=hi, err=HumanoidSpecError) for n in names}
 
     if need(raw, "schema_version") != 1:
         raise HumanoidSpecError(f"{src}: schema_version: expected 1")
-    heights = table("heights_h", HEIGHTS, 0.0, 1.0)
+    heights = table("heights_h", HEIGHTS, 0.0, hi=1.0)
     order = [heights[k] for k in HEIGHTS]
     if any(a <= b for a, b in zip(order, order[1:])):
         raise HumanoidSpecError(f"{src}: heights_h: expected head_top > neck > waist > pelvis > knee > ankle")
-    widths = table("widths_h", ("shoulder_half", "hip_half"), 0.01, 0.3)
-    lengths = table("lengths_h", ("upper_arm", "forearm", "hand", "foot", "head"), 0.01, 0.5)
-    radii = table("radii_h", RADII, 0.005, 0.2)
+    widths = table("widths_h", ("shoulder_half", "hip_half"), 0.01, hi=0.3)
+    lengths = table("lengths_h", ("upper_arm", "forearm", "hand", "foot", "head"), 0.01, hi=0.5)
+    radii = table("radii_h", RADII, 0.005, hi=0.2)
     bx = need(raw, "box_h")
-    boxes = {k: numbers(need(bx, k, "box_h."), 3, f"{src}: box_h.{k}", 0.001, 0.2, HumanoidSpecError) for k in ("hand", "foot")}
+    boxes = {k: numbers(need(bx, k, "box_h."), 3, f"{src}: box_h.{k}", lo=0.001, hi=0.2, err=HumanoidSpecError) for k in ("hand", "foot")}
     lim_raw = need(raw, "limits_deg")
     limits = {}
     for joint, dofs in JOINT_DOFS.items():
         jr = need(lim_raw, joint, "limits_deg.")
         limits[joint] = {}
         for d in dofs:
-            lo, hi = numbers(need(jr, d, f"limits_deg.{joint}."), 2, f"{src}: limits_deg.{joint}.{d}", -180, 180,
-                             HumanoidSpecError)
+            lo, hi = numbers(need(jr, d, f"limits_deg.{joint}."), 2, f"{src}: limits_deg.{joint}.{d}", lo=-180, hi=180,
+                             err=HumanoidSpecError)
             if not lo <= 0 <= hi or lo >= hi:
                 raise HumanoidSpecError(f"{src}: limits_deg.{joint}.{d}: [{lo:g}, {hi:g}] must contain the stance's 0")
             limits[joint][d] = (lo, hi)
@@ -143,13 +143,13 @@ def load_spec(path: str | Path = SPEC_PATH) -> HumanoidSpec:
             if need(p, key, f"persons[{i}].") not in choices:
                 raise HumanoidSpecError(f"{w}{key}: expected one of {', '.join(choices)}, got {p[key]!r}")
         persons.append(Person(
-            number(need(p, "height_m", f"persons[{i}]."), f"{w}height_m", 1.0, 2.3, HumanoidSpecError),
-            number(need(p, "build", f"persons[{i}]."), f"{w}build", 0.7, 1.5, HumanoidSpecError),
-            *(numbers(need(p, k, f"persons[{i}]."), 3, f"{w}{k}", 0, 1, HumanoidSpecError)
+            number(need(p, "height_m", f"persons[{i}]."), f"{w}height_m", 1.0, hi=2.3, err=HumanoidSpecError),
+            number(need(p, "build", f"persons[{i}]."), f"{w}build", 0.7, hi=1.5, err=HumanoidSpecError),
+            *(numbers(need(p, k, f"persons[{i}]."), 3, f"{w}{k}", lo=0, hi=1, err=HumanoidSpecError)
               for k in ("skin_rgb", "top_rgb", "bottom_rgb")),
             p["pattern"], p["sleeves"]))
     return HumanoidSpec(str(need(raw, "name")), heights, widths, lengths, radii, boxes, limits,
-                        number(need(raw, "mass_kg_per_h3"), f"{src}: mass_kg_per_h3", 1, 50, HumanoidSpecError),
+                        number(need(raw, "mass_kg_per_h3"), f"{src}: mass_kg_per_h3", 1, hi=50, err=HumanoidSpecError),
                         tuple(persons), src)
 
 

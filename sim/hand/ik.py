@@ -25,7 +25,7 @@ class IKError(ValueError):
     """No joint angles within the limits meet the targets (the message says by how much)."""
 
 
-def solve_tips(spec: HandSpec, residual: Callable[[dict], np.ndarray], digits, q0, regularize: float = 2.0,
+def solve_tips(spec: HandSpec, residual: Callable[[dict], np.ndarray], digits, *, q0, regularize: float = 2.0,
                tol_mm: float | None = 1.0) -> np.ndarray:
     """Joint angles (20,) for ``digits`` (the others keep ``q0``'s) that drive ``residual``
     to zero.

@@ -76,7 +76,7 @@ def ellipse_polygon(a: float, b: float, tol: float = OUTLINE_TOL_M) -> tuple[np.
         n += 4
 
 
-def ellipse_polygon_error(a: float, b: float, n: int, samples: int = 64) -> float:
+def ellipse_polygon_error(a: float, b: float, n: int, *, samples: int = 64) -> float:
     """Largest distance from the ellipse to the polygon of ``n`` equal-parameter vertices
     (dense sampling of each arc; the chord is inside the convex ellipse)."""
     t = 2 * np.pi * np.arange(n + 1) / n

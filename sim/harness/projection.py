@@ -60,7 +60,7 @@ class ViewScore:
     rendered_visible: np.ndarray = None  # (m,) the renderer's verdict for them
 
 
-def boundary_distance(mask: np.ndarray, uv: np.ndarray, normal: np.ndarray, search: float = SEARCH_PX) -> np.ndarray:
+def boundary_distance(mask: np.ndarray, uv: np.ndarray, normal: np.ndarray, *, search: float = SEARCH_PX) -> np.ndarray:
     """Distance (n,) from points ``uv`` (n, 2) along their normals (n, 2) to the nearest 0.5
     crossing of the bilinearly interpolated ``mask``; ``search`` where there is none."""
     m = mask.astype(float)
@@ -133,12 +133,12 @@ def _rims(model, camera, angles_rad, world_from_hand, step_px: float):
     return out, own
 
 
-def score_view(model, camera: Camera, angles_rad, world_from_hand, parts: np.ndarray, depth: np.ndarray,
+def score_view(model, camera: Camera, angles_rad, *, world_from_hand, parts: np.ndarray, depth: np.ndarray,
                body_part_ids) -> ViewScore:
     """Compare the model at one pose with one rendered view. ``parts``/``depth``: the
     renderer's part ids and metric depth (0: nothing); ``body_part_ids`` (16,): the part id
     of each hand body in ``parts``."""
-    o = hand_outline(model, camera, angles_rad, world_from_hand)
+    o = hand_outline(model, camera, angles_rad, world_from_hand=world_from_hand)
     body_part_ids = np.asarray(body_part_ids)
     uv, n, valid, vis = o.uv_px[0], o.normal_px[0], o.valid[0], o.visible[0]
     part_of = body_part_ids[o.body]
@@ -181,14 +181,14 @@ def score_view(model, camera: Camera, angles_rad, world_from_hand, parts: np.nda
         p[:, 0], p[:, 1] = np.clip(p[:, 0], 0, w - 1), np.clip(p[:, 1], 0, h - 1)
         x_in = camera.rays_from_pixels(p.astype(float))
         d = np.concatenate([x_in, np.ones((len(p), 1))], 1)
-        z = qd.ray_entry(Q[0, prim[todo]], planes[0, prim[todo]], np.zeros(3), d)
+        z = qd.ray_entry(Q[0, prim[todo]], planes[0, prim[todo]], np.zeros(3), direction=d)
         p_in[todo], z_own[todo] = p, z
     judged = np.isfinite(z_own)
     rp = parts[p_in[:, 1], p_in[:, 0]]
     rd = depth[p_in[:, 1], p_in[:, 0]]
     rendered_visible = (rp == part_of[sel]) & (rd > z_own - DEPTH_TOL_M)
     agree = (rendered_visible == vis[sel])[judged]
-    mask = silhouette_mask(model, camera, angles_rad, world_from_hand, outline=o)
+    mask = silhouette_mask(model, camera, angles_rad, world_from_hand=world_from_hand, outline=o)
     hand = np.isin(parts, body_part_ids)
     union = (mask | hand).sum()
     iou = float((mask & hand).sum() / union) if union else 1.0
@@ -224,7 +224,7 @@ def overlay(rgb: np.ndarray, score: ViewScore) -> np.ndarray:
     return img
 
 
-def check_sequence(path, out_dir=None, worst: int = 3, every: int = 1, progress=None, log=print) -> Path:
+def check_sequence(path, out_dir=None, worst: int = 3, *, every: int = 1, progress=None, log=print) -> Path:
     """Project the nominal quadric hand at the ground-truth pose of every ``every``-th frame
     of a hand sequence, in every camera; write ``report.json`` (pooled and per-frame
     figures) and overlays of the ``worst`` views (by mean contour distance) to ``out_dir``
@@ -258,8 +258,8 @@ def check_sequence(path, out_dir=None, worst: int = 3, every: int = 1, progress=
             cam = seq.rig.cameras[c]
             if "camera_world_from_cam" in gt:
                 cam = cam.with_pose(gt["camera_world_from_cam"][i, c])
-            s = score_view(model, cam, gt["hand_joints_rad"][i], W, seq.frame(i, "parts").images[name],
-                           seq.frame(i, "depth").images[name], body_ids)
+            s = score_view(model, cam, gt["hand_joints_rad"][i], world_from_hand=W, parts=seq.frame(i, "parts").images[name],
+                           depth=seq.frame(i, "depth").images[name], body_part_ids=body_ids)
             scores.append(s)
             one = summarise([s])
             rows.append({"frame": i, "camera": name, **{k: one[k] for k in (

@@ -140,7 +140,7 @@ def load_mapping(path) -> ExternalModel:
             raise ExternalModelError(f"{where}: expected [BODY, [x, y, z]], got {v!r}")
         if v[0] not in subtree:
             raise ExternalModelError(f"{where}: no body {v[0]!r} under {root!r} in {mjcf.name}")
-        kps[str(name)] = (v[0], numbers(v[1], 3, f"{where}[1]", -5, 5, ExternalModelError))
+        kps[str(name)] = (v[0], numbers(v[1], 3, f"{where}[1]", lo=-5, hi=5, err=ExternalModelError))
     for name in REQUIRED_KEYPOINTS:
         if name not in kps:
             raise ExternalModelError(f"{src}: keypoints.{name}: required keypoint is missing")

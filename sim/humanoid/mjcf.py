@@ -92,7 +92,7 @@ def humanoid_xml(body: Body) -> str:
             lines.append(f'{pad}<joint name="{name}_{dof}" type="hinge" axis="{_axis(joint, dof, side)}" '
                          f'range="{np.radians(lo):.9g} {np.radians(hi):.9g}"/>')
 
-    def capsule(pad, cyl, material, frac):
+    def capsule(pad, cyl, material, *, frac):
         a, b, rad = seg[cyl]
         lines.append(f'{pad}<geom name="{cyl}" type="capsule" fromto="{_f(*a, *b)}" size="{rad:.9g}" '
                      f'material="{material}" mass="{mass * frac:.9g}"/>')
@@ -102,11 +102,11 @@ def humanoid_xml(body: Body) -> str:
     # Dempster-like mass fractions [est]: trunk 0.50, head 0.08, arm 0.05 (+ hand 0.006), leg 0.16 (+ foot 0.015)
     lines.append(f'    <body name="pelvis" pos="0 0 {h["pelvis"]:.9g}" gravcomp="1">')
     lines.append('      <freejoint name="root"/>')
-    capsule("      ", "lower_torso", "top", 0.22)
+    capsule("      ", "lower_torso", "top", frac=0.22)
     lines.append('      <site name="pelvis"/>')
     lines.append(f'      <body name="upper_torso" pos="0 0 {h["waist"] - h["pelvis"]:.9g}" gravcomp="1">')
     joints("        ", "waist")
-    capsule("        ", "upper_torso", "top", 0.28)
+    capsule("        ", "upper_torso", "top", frac=0.28)
     lines.append('        <site name="waist"/>')
     z_neck = h["neck"] - h["waist"]
     lines.append(f'        <site name="neck" pos="0 0 {z_neck:.9g}"/>')
@@ -115,12 +115,12 @@ def humanoid_xml(body: Body) -> str:
     chin = h["head_top"] - L["head"] - h["neck"]
     lines.append(f'          <geom name="neck" type="capsule" fromto="0 0 0 0 0 {chin:.9g}" size="{r["neck"]:.9g}" '
                  f'material="skin" mass="{mass * 0.01:.9g}"/>')
-    capsule("          ", "head", "skin", 0.07)
+    capsule("          ", "head", "skin", frac=0.07)
     zc = (seg["head"][0][2] + seg["head"][1][2]) / 2
     lines.append(f'          <site name="head" pos="0 0 {zc:.9g}"/>')
     lines.append(f'          <site name="face_center" pos="{r["head"]:.9g} 0 {zc:.9g}"/>')
     lines.append("        </body>")
-    def limb(pad, s, pos, chain, end):
+    def limb(pad, s, pos, *, chain, end):
         """A three-body limb: ``chain`` is (body, joint, material, mass fraction, site,
         offset of the next body) for its two capsule segments; ``end`` is (body, joint, box
         geom position, box half extents, material, mass fraction, extra sites)."""
@@ -131,7 +131,7 @@ def humanoid_xml(body: Body) -> str:
             if k:
                 lines.append(f'{pad + "  " * k}<body name="{seg_name}_{s}" pos="{_f(*prev)}" gravcomp="1">')
             joints(p, joint, s)
-            capsule(p, f"{seg_name}_{s}", material, frac)
+            capsule(p, f"{seg_name}_{s}", material, frac=frac)
             lines.append(f'{p}<site name="{site}_{s}"/>')
             prev = nxt
         body_name, joint, gpos, half, material, frac, sites = end
@@ -147,17 +147,17 @@ def humanoid_xml(body: Body) -> str:
     for s in SIDES:
         y = w["shoulder_half"] * (1 if s == "left" else -1)
         limb("        ", s, (0, y, z_neck),
-             (("upper_arm", "shoulder", "top", 0.028, "shoulder", (0, 0, -L["upper_arm"])),
+             chain=(("upper_arm", "shoulder", "top", 0.028, "shoulder", (0, 0, -L["upper_arm"])),
               ("forearm", "elbow", "skin" if skin_forearm else "top", 0.016, "elbow", (0, 0, -L["forearm"]))),
-             ("hand", "wrist", (0, 0, -hl), (hb, ht, hl), "skin", 0.006, (("wrist", None), ("hand_center", (0, 0, -hl)))))
+             end=("hand", "wrist", (0, 0, -hl), (hb, ht, hl), "skin", 0.006, (("wrist", None), ("hand_center", (0, 0, -hl)))))
     lines.append("      </body>")
     fl, fb, fh = bx["foot"]
     for s in SIDES:
         y = w["hip_half"] * (1 if s == "left" else -1)
         limb("      ", s, (0, y, 0),
-             (("thigh", "hip", "bottom", 0.10, "hip", (0, 0, -(h["pelvis"] - h["knee"]))),
+             chain=(("thigh", "hip", "bottom", 0.10, "hip", (0, 0, -(h["pelvis"] - h["knee"]))),
               ("shank", "knee", "bottom", 0.045, "knee", (0, 0, -(h["knee"] - h["ankle"])))),
-             ("foot", "ankle", (fl / 2, 0, fh - h["ankle"]), (fl, fb, fh), "shoe", 0.015, (("ankle", None),)))
+             end=("foot", "ankle", (fl / 2, 0, fh - h["ankle"]), (fl, fb, fh), "shoe", 0.015, (("ankle", None),)))
     lines.append("    </body>")
 
     skin = _f(*look.skin_rgb, 1)

@@ -139,14 +139,14 @@ def opposition_shapes(hand_spec, width_m: float, opp: Opposition) -> tuple[np.nd
             tip = forward_kinematics(hand_spec, q)["points"][TIP_INDEX[opp.partner]]
             for d in DIGITS[1:]:
                 if d != opp.partner:
-                    q = solve_tips(hand_spec, lambda t, d=d: t[d][[0, 2]] - tip[[0, 2]], (d,), q, tol_mm=None)
+                    q = solve_tips(hand_spec, lambda t, d=d: t[d][[0, 2]] - tip[[0, 2]], (d,), q0=q, tol_mm=None)
         return q
 
     digits = ("thumb", opp.partner)
-    pre = solve_tips(hand_spec, residual(width_m + opp.open_m), digits, start)
+    pre = solve_tips(hand_spec, residual(width_m + opp.open_m), digits, q0=start)
     pts = forward_kinematics(hand_spec, pre)["points"]
     mid = (pts[TIP_INDEX[opp.partner]] + pts[TIP_INDEX["thumb"]]) / 2
-    closed = solve_tips(hand_spec, residual(width_m - opp.squeeze_m, mid), digits, pre)
+    closed = solve_tips(hand_spec, residual(width_m - opp.squeeze_m, mid), digits, q0=pre)
     return pre, follow(closed), mid
 
 
@@ -210,7 +210,7 @@ class GraspProgram:
                 "pregrasp_time_s": self.pregrasp_time_s}
 
 
-def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_rad: float, hand_spec,
+def plan(grasp: str, object_type: str, object_name: str, *, object_pos, object_yaw_rad: float, hand_spec,
          rng: np.random.Generator, go_time_s: float = 0.3, lift_m: float = 0.05,
          approach_deg: float = 90.0) -> GraspProgram:
     """Plan one trial of ``grasp`` on an object standing at ``object_pos`` (base centre).
@@ -281,7 +281,7 @@ def plan(grasp: str, object_type: str, object_name: str, object_pos, object_yaw_
     return GraspProgram(grasp, object_name, t0, t_grasp, t_closed, t_lifted, palm, joints, t_via, t_pre)
 
 
-def digits_touching(model, data, object_body: int, digit_bodies: dict) -> list[str]:
+def digits_touching(model, data, object_body: int, *, digit_bodies: dict) -> list[str]:
     """Digits with at least one segment in contact with the object (and the palm as 'palm')."""
     touching = set()
     for i in range(data.ncon):
@@ -296,7 +296,7 @@ def digits_touching(model, data, object_body: int, digit_bodies: dict) -> list[s
     return sorted(touching)
 
 
-def judge(program: GraspProgram, times, object_pos, palm_pos, palm_quat, touching_end: list[str]) -> dict:
+def judge(program: GraspProgram, times, object_pos, *, palm_pos, palm_quat, touching_end: list[str]) -> dict:
     """Success of a trial from per-frame object and palm poses (see the module docstring).
     ``object_pos`` is the object's centre of mass (``data.xipos``): an object knocked over
     is not 'lifted' even though its base rises."""

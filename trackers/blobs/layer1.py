@@ -68,7 +68,7 @@ class SkinModel:
     bins: int
 
     @classmethod
-    def fit(cls, frames, skin_masks, foreground_masks, bins: int = 32, a: float = 1.0) -> SkinModel:
+    def fit(cls, frames, skin_masks, foreground_masks, *, bins: int = 32, a: float = 1.0) -> SkinModel:
         """Learn from training frames (RGB), their skin masks and foreground masks."""
         n = np.zeros((2, bins * bins))
         s = np.zeros((2, bins * bins))

@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 
 
-def blobs(prob, t_max: float = 0.6, t_min: float = 0.3, min_area: int = 30) -> tuple[np.ndarray, int]:
+def blobs(prob, t_max: float = 0.6, t_min: float = 0.3, *, min_area: int = 30) -> tuple[np.ndarray, int]:
     """Label image (H, W) int32 (0: no blob, 1..n) and the number of blobs n."""
     if not t_min < t_max:
         raise ValueError(f"t_min ({t_min}) must be below t_max ({t_max})")

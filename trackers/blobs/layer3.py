@@ -167,7 +167,7 @@ class HypothesisTracker:
         for k, h in enumerate(self.hyps[:len(dens)]):
             pix = np.concatenate(assigned[k]) if assigned[k] else np.zeros((0, 2), int)
             if len(pix):
-                h.g = kf_update(h.g, pix.mean(0), H, R)[0]
+                h.g = kf_update(h.g, pix.mean(0), H, R=R)[0]
                 h.pixels, h.centre_at_pixels = self._keep(pix), pix.mean(0)
                 h.missed = 0
                 out[pix[:, 1], pix[:, 0]] = h.id

@@ -49,7 +49,7 @@ class SkinBlobTracker:
         k = img.shape[1] / 640.0
         if p["smooth_px"] > 0:
             prob = cv2.GaussianBlur(prob, (0, 0), p["smooth_px"] * k)
-        lab, n = layer2.blobs(prob, p["t_max"], p["t_min"], max(1, int(round(p["min_area"] * k * k))))
+        lab, n = layer2.blobs(prob, p["t_max"], p["t_min"], min_area=max(1, int(round(p["min_area"] * k * k))))
         ids = self.hyp.step(lab, n, frame.time_s)
         hyps = []
         for h in self.hyp.supported():

@@ -46,7 +46,7 @@ def _mv(M, v):
     return np.einsum("...ij,...j->...i", M, v)
 
 
-def kf_predict(g: Gaussian, A, Q, u=None) -> Gaussian:
+def kf_predict(g: Gaussian, A, Q, *, u=None) -> Gaussian:
     """(3.83-3.84): ``x = A x (+ u)``, ``P = A P A^T + Q``."""
     check_finite("kf_predict", g.mean, g.cov, A, Q)
     x = _mv(A, g.mean) + (0 if u is None else u)
@@ -67,7 +67,7 @@ def _update(g: Gaussian, v, H, R, joseph: bool, where: str):
     return Gaussian(x, guard(P, f"{where}: updated covariance")), Innovation(v, S)
 
 
-def kf_update(g: Gaussian, z, H, R, joseph: bool = True, residual=None) -> tuple[Gaussian, Innovation]:
+def kf_update(g: Gaussian, z, H, *, R, joseph: bool = True, residual=None) -> tuple[Gaussian, Innovation]:
     """(3.85-3.91) for ``z = H x + w``, ``w ~ N(0, R)``."""
     check_finite("kf_update", g.mean, g.cov, z, H, R)
     zp = _mv(H, g.mean)  # (3.85)
@@ -75,7 +75,7 @@ def kf_update(g: Gaussian, z, H, R, joseph: bool = True, residual=None) -> tuple
     return _update(g, v, H, R, joseph, "kf_update")
 
 
-def ekf_predict(g: Gaussian, f, F, Q, L=None) -> Gaussian:
+def ekf_predict(g: Gaussian, f, F, *, Q, L=None) -> Gaussian:
     """(3.100, 3.103): ``x = f(x)``, ``P = F P F^T + L Q L^T`` with ``F = df/dx`` and
     ``L = df/dv`` (identity if None) evaluated at the estimate."""
     check_finite("ekf_predict", g.mean, g.cov)
@@ -86,7 +86,7 @@ def ekf_predict(g: Gaussian, f, F, Q, L=None) -> Gaussian:
     return Gaussian(x, guard(Fx @ g.cov @ _T(Fx) + Lq, "ekf_predict: predicted covariance"))
 
 
-def ekf_update(g: Gaussian, z, h, Hj, R, M=None, joseph: bool = True, residual=None) -> tuple[Gaussian, Innovation]:
+def ekf_update(g: Gaussian, z, h, *, Hj, R, M=None, joseph: bool = True, residual=None) -> tuple[Gaussian, Innovation]:
     """(3.104-3.106): ``z_pred = h(x)``, linearised with ``H = dh/dx`` and ``M = dh/dw``
     (identity if None) at the predicted estimate."""
     check_finite("ekf_update", g.mean, g.cov, z)

@@ -80,7 +80,7 @@ RESAMPLERS = {"multinomial": resample_multinomial, "stratified": resample_strati
               "systematic": resample_systematic, "residual": resample_residual}
 
 
-def sir_step(particles, logw, propagate, loglik, rng, resample: str = "systematic", ess_fraction: float = 0.5):
+def sir_step(particles, logw, propagate, *, loglik, rng, resample: str = "systematic", ess_fraction: float = 0.5):
     """One SIR step for one filter (particles (N, n), logw (N,)): propagate (``propagate(
     particles, rng)``), weight by ``loglik(particles)`` (N,), resample when the ESS is low.
     Returns (particles, normalised log-weights, whether it resampled)."""
@@ -106,7 +106,7 @@ def weighted_mean_cov(particles, logw):
     return mean, (w[:, None] * d).T @ d
 
 
-def annealed_step(particles, propagate, loglik, rng, betas, noise_scales, resample: str = "systematic"):
+def annealed_step(particles, propagate, loglik, *, rng, betas, noise_scales, resample: str = "systematic"):
     """One annealed-particle-filter step (module docstring): ``propagate`` moves the
     particles by the dynamics, then each layer m weights with ``betas[m] * loglik``,
     resamples and adds ``N(0, diag(noise_scales[m])^2)``. Returns the particles after the

@@ -51,7 +51,7 @@ def julier_weights(n: int, kappa: float = 0.0) -> SigmaWeights:
     return SigmaWeights(n + kappa, w, w.copy())
 
 
-def merwe_weights(n: int, alpha: float = 1e-3, beta: float = 2.0, kappa: float = 0.0) -> SigmaWeights:
+def merwe_weights(n: int, alpha: float = 1e-3, beta: float = 2.0, *, kappa: float = 0.0) -> SigmaWeights:
     """Scaled sigma points (Van der Merwe 2004)."""
     lam = alpha ** 2 * (n + kappa) - n
     if n + lam <= 0:
@@ -75,7 +75,7 @@ def _wmean(points, wm):
     return np.einsum("k,...kn->...n", wm, points)
 
 
-def unscented_transform(points, w: SigmaWeights, noise=None, mean_fn=None, residual=None):
+def unscented_transform(points, w: SigmaWeights, noise=None, *, mean_fn=None, residual=None):
     """Mean (..., m), covariance (..., m, m) and residuals (..., 2n+1, m) of transformed
     points, plus ``noise`` (additive covariance)."""
     mean = mean_fn(points, w.wm) if mean_fn else _wmean(points, w.wm)
@@ -86,16 +86,16 @@ def unscented_transform(points, w: SigmaWeights, noise=None, mean_fn=None, resid
     return mean, cov, d
 
 
-def ukf_predict(g: Gaussian, f, Q, w: SigmaWeights, mean_x=None, residual_x=None) -> tuple[Gaussian, np.ndarray]:
+def ukf_predict(g: Gaussian, f, Q, *, w: SigmaWeights, mean_x=None, residual_x=None) -> tuple[Gaussian, np.ndarray]:
     """(3.126-3.128): the predicted Gaussian and the propagated points."""
     check_finite("ukf_predict", g.mean, g.cov, Q)
     X = f(sigma_points(g, w, "ukf_predict: state covariance"))
     check_finite("ukf_predict: process model output", X)
-    mean, cov, _ = unscented_transform(X, w, Q, mean_x, residual_x)
+    mean, cov, _ = unscented_transform(X, w, Q, mean_fn=mean_x, residual=residual_x)
     return Gaussian(mean, guard(cov, "ukf_predict: predicted covariance")), X
 
 
-def ukf_update(g: Gaussian, z, h, R, w: SigmaWeights, points=None, mean_x=None, residual_x=None, mean_z=None,
+def ukf_update(g: Gaussian, z, h, *, R, w: SigmaWeights, points=None, mean_x=None, residual_x=None, mean_z=None,
                residual_z=None) -> tuple[Gaussian, Innovation]:
     """(3.129-3.135). ``points``: the propagated sigma points of :func:`ukf_predict` (the
     report's algorithm) or None (fresh points from ``g``)."""
@@ -103,7 +103,7 @@ def ukf_update(g: Gaussian, z, h, R, w: SigmaWeights, points=None, mean_x=None, 
     X = sigma_points(g, w, "ukf_update: predicted covariance") if points is None else points
     Z = h(X)
     check_finite("ukf_update: observation model output", Z)
-    zp, S, dz = unscented_transform(Z, w, R, mean_z, residual_z)
+    zp, S, dz = unscented_transform(Z, w, R, mean_fn=mean_z, residual=residual_z)
     S, L = guard_factor(S, "ukf_update: innovation covariance")
     dx = residual_x(X, g.mean[..., None, :]) if residual_x else X - g.mean[..., None, :]
     Pxz = np.einsum("k,...ki,...kj->...ij", w.wc, dx, dz)  # (3.132)

@@ -36,7 +36,7 @@ def conservative_boxes(centre, bound):
     return np.stack([cx - hx, cy - hy, cx + hx, cy + hy], -1)
 
 
-def visibility(Q, planes, centre, bound, X, valid, owner, ellipsoidal=None) -> np.ndarray:
+def visibility(Q, planes, centre, *, bound, X, valid, owner, ellipsoidal=None) -> np.ndarray:
     """(N, P) whether each valid sample is unoccluded by every other solid (step 4).
 
     ``Q`` (N, M, 4, 4) and ``planes`` (N, M, 2, 4) or None: the truncated solids in the camera

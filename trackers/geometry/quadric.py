@@ -88,7 +88,7 @@ def in_slab(planes, X, tol: float = 0.0) -> np.ndarray:
     return (s >= -tol).all(-1)
 
 
-def ray_entry(Q, planes, origin, direction) -> np.ndarray:
+def ray_entry(Q, planes, origin, *, direction) -> np.ndarray:
     """Where rays ``origin + t direction`` (t >= 0) first enter the truncated solid
     ``{X^T Q X <= 0} and slab``; ``inf`` where they miss it. Broadcasts over leading axes:
     ``Q`` (..., 4, 4), ``planes`` (..., 2, 4) or None, ``origin`` and ``direction`` (..., 3).
@@ -112,7 +112,7 @@ def ray_entry(Q, planes, origin, direction) -> np.ndarray:
         P = np.asarray(planes, float)
         so = np.einsum("...ki,...i->...k", P, oh)
         sd = np.einsum("...ki,...i->...k", P, dh)
-    return entry_from_coefficients(A, B, C, so, sd)
+    return entry_from_coefficients(A, B, C, so=so, sd=sd)
 
 
 @njit(cache=True)
@@ -171,7 +171,7 @@ _entry_ufunc = vectorize(["float64(float64, float64, float64, float64, float64, 
                          cache=True)(lambda A, B, C, so0, sd0, so1, sd1: entry_scalar(A, B, C, so0, sd0, so1, sd1))
 
 
-def entry_from_coefficients(A, B, C, so=None, sd=None) -> np.ndarray:
+def entry_from_coefficients(A, B, C, *, so=None, sd=None) -> np.ndarray:
     """:func:`ray_entry` from the rays' coefficients (arrays; ``so``, ``sd`` (..., 2) or None):
     :func:`entry_scalar` element-wise."""
     A, B, C = (np.asarray(v, float) for v in (A, B, C))

@@ -64,7 +64,7 @@ def _check_camera_outside(model: QuadricHand, Q, planes):
         raise qd.GeometryError(f"the camera is inside the hand's {model.names[m]} (pose {n}): no outline exists")
 
 
-def contour_samples(model: QuadricHand, Q, planes, centre, axis_cam, subset=None):
+def contour_samples(model: QuadricHand, Q, planes, *, centre, axis_cam, subset=None):
     """Samples (N, P, 3) in the camera frame, their normalised normals (N, P, 2) and
     validity (N, P) for quadrics already in the camera frame (module docstring, steps 1-3).
     ``axis_cam`` (N, M, 2, 3): the axis ends of cones and cylinders in the camera frame, whose
@@ -230,7 +230,7 @@ def sample_owner(model: QuadricHand) -> np.ndarray:
     return np.repeat(np.arange(len(per)), per)
 
 
-def hand_outline(model: QuadricHand, camera: Camera, angles_rad, world_from_hand,
+def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_hand,
                  occlusion: bool = True, subset=None) -> Outline:
     """Contour samples with normals, depths and visibility for N poses (module docstring).
     ``angles_rad`` (N, 20) or (20,), ``world_from_hand`` (N, 4, 4) or (4, 4).
@@ -249,9 +249,9 @@ def hand_outline(model: QuadricHand, camera: Camera, angles_rad, world_from_hand
         subset = np.asarray(subset, int)
         if np.any(np.diff(subset) <= 0):
             raise ValueError("subset: sample indices must be strictly increasing")
-    X, n2, valid = contour_samples(model, Q, planes, centre, axis_cam, subset)
+    X, n2, valid = contour_samples(model, Q, planes, centre=centre, axis_cam=axis_cam, subset=subset)
     owner = sample_owner(model) if subset is None else sample_owner(model)[subset]
-    vis = visibility(Q, planes, centre, model.bound_m, X, valid, owner, model.ellipsoidal) if occlusion else valid
+    vis = visibility(Q, planes, centre, bound=model.bound_m, X=X, valid=valid, owner=owner, ellipsoidal=model.ellipsoidal) if occlusion else valid
     with np.errstate(divide="ignore", invalid="ignore"):
         x = X[..., :2] / X[..., 2:3]
         uv = camera.lens_to_pixels(x)
@@ -269,14 +269,14 @@ def hand_outline(model: QuadricHand, camera: Camera, angles_rad, world_from_hand
     return Outline(uv, npx, X, X[..., 2], valid, vis & valid, owner, model.body_of[owner])
 
 
-def silhouette_mask(model: QuadricHand, camera: Camera, angles_rad, world_from_hand, margin_px: int = 2,
+def silhouette_mask(model: QuadricHand, camera: Camera, angles_rad, *, world_from_hand, margin_px: int = 2,
                     outline: Outline | None = None) -> np.ndarray:
     """The hand's filled image (H, W) bool for one pose: a pixel is set when the ray through
     its centre meets any primitive's truncated solid (the renderer's rule: a pixel shows a
     surface that covers its centre). Rays are cast inside the box of the outline samples
     (plus ``margin_px``; ``outline``: the pose's outline if the caller has it) and, per
     primitive, only inside its conservative box."""
-    o = outline if outline is not None else hand_outline(model, camera, angles_rad, world_from_hand, occlusion=False)
+    o = outline if outline is not None else hand_outline(model, camera, angles_rad, world_from_hand=world_from_hand, occlusion=False)
     w, h = camera.size_px
     mask = np.zeros((h, w), bool)
     uv = o.uv_px[0][o.valid[0]]
@@ -295,7 +295,7 @@ def silhouette_mask(model: QuadricHand, camera: Camera, angles_rad, world_from_h
         b = box[m]
         sel = ~hit & (x[..., 0] >= b[0]) & (x[..., 0] <= b[2]) & (x[..., 1] >= b[1]) & (x[..., 1] <= b[3])
         if sel.any():
-            t = qd.ray_entry(Q[0, m], planes[0, m], np.zeros(3), d[sel])
+            t = qd.ray_entry(Q[0, m], planes[0, m], np.zeros(3), direction=d[sel])
             hit[sel] = np.isfinite(t)
     mask[v0:v1 + 1, u0:u1 + 1] = hit
     return mask

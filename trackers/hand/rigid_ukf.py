@@ -120,7 +120,7 @@ class RigidHandUKF:
         z, sel = [], []
         cams = frame.rig.cameras if frame.rig is not None else self.cams  # the head's odometry where declared
         for cam, img in zip(cams, frame.images.values()):
-            o = hand_outline(self.model, cam, self.joints, W0)
+            o = hand_outline(self.model, cam, self.joints, world_from_hand=W0)
             idx = np.flatnonzero(o.visible[0])
             if len(idx) > p["max_points"]:
                 idx = idx[np.linspace(0, len(idx) - 1, p["max_points"]).round().astype(int)]
@@ -133,8 +133,8 @@ class RigidHandUKF:
             u0, v0 = (np.maximum(np.floor(uv.min(0) - reach), 0).astype(int) if len(uv) else (0, 0))
             u1, v1 = (np.minimum(np.ceil(uv.max(0) + reach), [w_img - 1, h_img - 1]).astype(int) if len(uv) else (1, 1))
             gray = np.asarray(img[v0:v1 + 1, u0:u1 + 1], np.float32).mean(axis=2)
-            off, found, _ = search_edges(gray, uv - [u0, v0], o.normal_px[0, idx], search_px, p["dog_sigma_px"],
-                                         p["min_response"])
+            off, found, _ = search_edges(gray, uv - [u0, v0], o.normal_px[0, idx], half_length_px=search_px, sigma_px=p["dog_sigma_px"],
+                                         min_response=p["min_response"])
             keep = idx[found]
             z.append(off[found])
             sel.append((cam, keep, o.uv_px[0, keep], o.normal_px[0, keep], len(idx)))
@@ -145,7 +145,7 @@ class RigidHandUKF:
         dt = float(frame.time_s) - self.t
         self.t = float(frame.time_s)
         F, Q = ca_transition(dt), ca_noise(dt, p["q_translation"], p["q_rotation"])
-        g, _ = ukf_predict(self.g, lambda X: X @ F.T, Q, self.weights)
+        g, _ = ukf_predict(self.g, lambda X: X @ F.T, Q, w=self.weights)
         self.g = g
         z, sel = self._observe(frame)
         kept = sum(len(s[1]) for s in sel)
@@ -157,14 +157,14 @@ class RigidHandUKF:
             out = []
             W = pose_matrix(X[..., :N_POSE], self.R0)
             for cam, keep, uv0, n0, _ in sel:
-                o = hand_outline(self.model, cam, np.broadcast_to(self.joints, (len(W), 20)), W, occlusion=False,
+                o = hand_outline(self.model, cam, np.broadcast_to(self.joints, (len(W), 20)), world_from_hand=W, occlusion=False,
                                  subset=keep)  # only the samples the mean chose
                 d = np.einsum("spi,pi->sp", o.uv_px - uv0, n0)
                 out.append(np.where(o.valid, d, 0.0))  # a sample a sigma point cannot show: no change
             return np.concatenate(out, axis=1)
 
         R = np.eye(len(z)) * p["edge_sigma_px"] ** 2
-        self.g, inn = ukf_update(g, z, h, R, self.weights)
+        self.g, inn = ukf_update(g, z, h, R=R, w=self.weights)
         nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
         self.bad = self.bad + 1 if nis / len(z) > p["lost_nis"] else 0
         if self.bad >= p["lost_frames"]:

@@ -57,7 +57,7 @@ def oriented_transforms(gray, edges, channels: int = 6) -> np.ndarray:
     return np.stack([distance_transform(e & (b == c)) for c in range(channels)])
 
 
-def oriented_chamfer_cost(dts, points, normals, tau: float = np.inf) -> float:
+def oriented_chamfer_cost(dts, points, normals, *, tau: float = np.inf) -> float:
     """(3.62) with each point read in the channel of its normal's orientation."""
     C = dts.shape[0]
     pts, n = np.asarray(points, float), np.asarray(normals, float)

@@ -38,7 +38,7 @@ def dog_kernel(sigma_px: float, step_px: float = STEP_PX) -> np.ndarray:
     return k / np.abs(np.convolve(np.where(s >= 0, 1.0, 0.0), k[::-1], mode="same")).max()
 
 
-def search_edges(gray, uv, normals, half_length_px: float = 10.0, sigma_px: float = 1.5,
+def search_edges(gray, uv, normals, *, half_length_px: float = 10.0, sigma_px: float = 1.5,
                  min_response: float = 8.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Offsets (n,) of the strongest edge along each normal, whether one was found (n,), and
     the signed response there (n,) (module docstring). ``gray`` (H, W) float."""

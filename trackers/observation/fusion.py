@@ -13,5 +13,5 @@ def stack(z_edge, z_col) -> np.ndarray:
     return np.concatenate([np.atleast_1d(np.asarray(z_edge, float)), np.atleast_1d(np.asarray(z_col, float))])
 
 
-def fused_loglik(edge_loglik, colour_loglik, w_edge: float = 1.0, w_colour: float = 1.0):
+def fused_loglik(edge_loglik, colour_loglik, w_edge: float = 1.0, *, w_colour: float = 1.0):
     return w_edge * np.asarray(edge_loglik, float) + w_colour * np.asarray(colour_loglik, float)
