@@ -1,5 +1,6 @@
 """The skin-blob tracker's layers (report section 2.3) on synthetic images with known truth."""
 
+import json
 import numpy as np
 import pytest
 
@@ -115,10 +116,27 @@ def test_the_harness_tracks_and_scores_a_skin_blob_scene(tmp_path):
                      log=lambda s: None)
     res = track("skin-blobs", seq, tmp_path / "res.json", train=train)
     s = score(res, tmp_path / "scores")
-    assert s["frames"] == 60 and s["objects"] > 60
+    assert s["frames"] == 60 and s["objects"] == 180  # face and two hands in every frame
     for k in ("mota", "idf1", "hota", "deta", "assa", "pixel_identity_share"):
         assert s[k] is not None and np.isfinite(s[k]) and s[k] <= 1.0
-    assert s["idf1"] > 0.3 and s["pixel_identity_share"] > 0.5
+    # measured on this excerpt: MOTA 1.0, IDF1 1.0, no switch, pixel share 0.88 (the 640x480
+    # benchmark: 1.0 / 1.0 / 0.98); the bounds allow a few frames of rendering differences
+    # between machines (5 of 180 objects), not a tracker that swaps or drops identities
+    assert s["mota"] >= 0.97 and s["idf1"] >= 0.97 and s["id_switches"] == 0
+    assert s["pixel_identity_share"] > 0.8
+    # the same labels with two hypotheses swapped from frame 30 on: the scores must see it
+    doc = json.loads(res.read_text())
+    with np.load(res.with_suffix(".labels.npz")) as z:
+        labels = z["labels"].copy()
+    ids = [k for k in np.unique(labels[30]) if k][:2]
+    late = labels[30:]
+    a, b = late == ids[0], late == ids[1]
+    late[a], late[b] = ids[1], ids[0]
+    swapped = tmp_path / "swapped.json"
+    np.savez_compressed(swapped.with_suffix(".labels.npz"), labels=labels)
+    swapped.write_text(json.dumps(doc | {"labels": swapped.with_suffix(".labels.npz").name}))
+    w = score(swapped, tmp_path / "scores_swapped")
+    assert w["id_switches"] >= 2 and w["idf1"] < 0.8 and w["pixel_identity_share"] < s["pixel_identity_share"] - 0.2
     with pytest.raises(ValueError, match="must not be the sequence tracked"):
         track("skin-blobs", seq, tmp_path / "r2.json", train=seq)
     with pytest.raises(ValueError, match="give a training sequence"):

@@ -135,9 +135,29 @@ def test_rectification_rows_disparity_and_triangulation(preset):
 
 
 def test_stereo_rig_geometry():
+    """Against the closed form of make_stereo_rig: parallel cameras B apart along the rig's x
+    (right_from_left a pure translation of -B in x), the optical centres symmetric about the
+    rig's origin; with a toe-in of t each camera turns by t towards the other, so the optical
+    axes meet on the rig's z axis at (B/2) / tan t."""
     rig = preset_rig(ROBOT_HEAD)
-    assert math.isclose(rig.baseline_m, 0.09, rel_tol=1e-12)
-    # both cameras share the rig's up direction (image y is world-down-ish) and look forward
+    B = ROBOT_HEAD["baseline_m"]
+    assert math.isclose(rig.baseline_m, B, rel_tol=1e-12)
+    world_from_rig = look_at([0, 0, 1.2], [2.0, 0.5, 1.0])
+    T = make_stereo_rig(world_from_rig, (640, 480), focal_px=500.0, baseline_m=B).right_from_left
+    assert np.allclose(T[:3, :3], np.eye(3), atol=1e-12) and np.allclose(T[:3, 3], [-B, 0, 0], atol=1e-12)
+    toe = 4.0
+    r = make_stereo_rig(world_from_rig, (640, 480), focal_px=500.0, baseline_m=B, toe_in_deg=toe)
+    rig_from = [np.linalg.inv(world_from_rig) @ c.world_from_cam for c in r.cameras]
+    assert np.allclose((rig_from[0][:3, 3] + rig_from[1][:3, 3]) / 2, 0, atol=1e-12)
+    assert np.allclose(rig_from[1][:3, 3] - rig_from[0][:3, 3], [B, 0, 0], atol=1e-12)
+    z_left, z_right = rig_from[0][:3, 2], rig_from[1][:3, 2]
+    assert math.degrees(math.acos(z_left @ z_right)) == pytest.approx(2 * toe, abs=1e-9)
+    assert z_left[0] > 0 > z_right[0]  # each looks inwards
+    meet = B / 2 / math.tan(math.radians(toe))
+    for cam in r.cameras:
+        uv, _ = cam.project((world_from_rig @ [0, 0, meet, 1])[:3])
+        assert np.allclose(uv[0], cam.K[:2, 2], atol=1e-6)
+    # the image's down direction is the world's down, projected: image y of both points down
     assert rig.left.world_from_cam[2, 1] < 0 and rig.right.world_from_cam[2, 1] < 0
 
 

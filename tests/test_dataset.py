@@ -190,11 +190,28 @@ def test_existing_output_and_foreign_partial_are_refused(tmp_path, tiny):
 
 
 def test_reader_iterates_frames(robot_head_seq):
+    """The reader against the files themselves (OpenCV reading the PNGs, FORMAT.md's
+    conventions) and against the truth the generator computed from the renderer's buffers."""
     seq = Sequence(robot_head_seq)
     frames = list(seq.frames())
+    gt = seq.groundtruth
     assert [f.index for f in frames] == [0, 1, 2]
-    assert set(frames[0].images) == {"left", "right"} and frames[0].images["left"].shape == (120, 160, 3)
-    assert seq.image("left", "depth", 0).dtype == np.float32
+    assert [f.time_s for f in frames] == pytest.approx([0, 1 / 30, 2 / 30], abs=1e-12)
+    for f in frames:
+        assert list(f.images) == ["left", "right"]  # in the rig's order
+        for c, cam in enumerate(f.images):
+            png = cv2.imread(str(robot_head_seq / cam / "rgb" / f"{f.index:06d}.png"), cv2.IMREAD_UNCHANGED)
+            assert np.array_equal(f.images[cam], png[..., ::-1])  # RGB, not OpenCV's BGR
+            raw = cv2.imread(str(robot_head_seq / cam / "depth" / f"{f.index:06d}.png"), cv2.IMREAD_UNCHANGED)
+            depth = seq.image(cam, "depth", f.index)
+            assert depth.dtype == np.float32 and np.allclose(depth, raw * 1e-4, atol=1e-7)
+            parts = seq.image(cam, "parts", f.index)
+            counts = np.bincount(parts.ravel(), minlength=gt["part_pixel_count"].shape[-1])
+            assert np.array_equal(counts, gt["part_pixel_count"][f.index, c])
+        # a still rig: the frame's rig is the calibration
+        for a, b in zip(f.rig.cameras, seq.rig.cameras):
+            assert np.allclose(a.world_from_cam, b.world_from_cam, atol=1e-12) and np.array_equal(a.K, b.K)
+    assert seq.frame(1, odometry=False).rig is None
     seq.close()
 
 

@@ -67,6 +67,8 @@ def test_a_tracker_gets_no_path_to_the_ground_truth(white_seq, tmp_path):
 
     @register("spy-for-test")
     class Spy:
+        kind, needs = "hand", "hand"
+
         def reset(self, rig, init):
             seen.append(("reset", rig, init))
 
@@ -144,6 +146,8 @@ def test_score_computes_the_nees_of_what_the_tracker_claims(white_seq, tmp_path)
 
     @register("still-for-test")
     class Still:
+        kind, needs = "hand", "hand"
+
         def reset(self, rig, init):
             self.init = init
 

@@ -8,6 +8,13 @@ name -> RGB array in the rig's order, and ``rig``: the cameras at that frame whe
 harness declares odometry, else None). The only other input is the declared ``init`` of
 :meth:`reset`, which the harness fills for methods that need a manual initialisation, and
 records that it did. Losing track is a result (:class:`Lost`), not an exception.
+
+A registered tracker class declares ``kind`` (what it estimates: ``"hand"``, an
+:class:`Estimate` per frame, or ``"blobs"``, a :class:`BlobEstimate`) and ``needs`` (what a
+sequence must show for it to be run and scored: ``"hand"``, the 26-DOF hand, or
+``"people"``, persons with skin regions); the harness refuses other sequences with a
+one-line error, and tests/test_tracker_suite.py runs every tracker on every kind of scene it
+declares.
 """
 
 from __future__ import annotations
@@ -52,11 +59,19 @@ class Lost:
 TRACKERS: dict = {}
 
 
+KINDS = ("hand", "blobs")
+NEEDS = ("hand", "people")
+
+
 def register(name: str):
-    """Class decorator: make the tracker available to ``grasp-testbed track NAME``."""
+    """Class decorator: make the tracker available to ``grasp-testbed track NAME``. The class
+    must declare ``kind`` and ``needs`` (module docstring)."""
     def deco(cls):
         if name in TRACKERS:
             raise ValueError(f"a tracker named {name!r} is already registered")
+        if getattr(cls, "kind", None) not in KINDS or getattr(cls, "needs", None) not in NEEDS:
+            raise ValueError(f"tracker {name!r}: declare kind (one of {', '.join(KINDS)}) and needs "
+                             f"(one of {', '.join(NEEDS)})")
         TRACKERS[name] = cls
         cls.name = name
         return cls

@@ -53,6 +53,13 @@ def train_skin_model(train_sequence, bins: int = 32):
     return SkinModel.fit(frames, skins, fgs, bins=bins)
 
 
+def sequence_contents(seq) -> set[str]:
+    """What a sequence shows a tracker (the ``needs`` of :mod:`trackers.protocol`): ``hand``
+    (the 26-DOF hand's truth), ``people`` (persons with skin regions)."""
+    gt = seq.groundtruth
+    return ({"hand"} if "hand_joints_rad" in gt else set()) | ({"people"} if "skin_part_ids" in gt else set())
+
+
 def hand_init(gt, init: str):
     """The declared initialisation of a hand tracker (module docstring), or None."""
     if init == "first-frame-truth":
@@ -115,7 +122,11 @@ def track(tracker_name: str, sequence, out_path, *, init: str = "first-frame-tru
     try:
         gt = seq.groundtruth
         tracker = get_tracker(tracker_name, **(params or {}))
-        kind = getattr(tracker, "kind", "hand")
+        kind = tracker.kind
+        has = sequence_contents(seq)
+        if tracker.needs not in has:
+            raise DatasetError(f"{sequence}: tracker {tracker_name} needs a sequence with {tracker.needs}; this one "
+                               f"has {', '.join(sorted(has)) or 'neither a hand nor people'}")
         doc = {"tracker": tracker_name, "kind": kind, "sequence": str(Path(sequence).resolve()), "odometry": odometry}
         if kind == "blobs":
             if train is None:
@@ -135,8 +146,6 @@ def track(tracker_name: str, sequence, out_path, *, init: str = "first-frame-tru
                     "init": "skin model from a training sequence", "train_sequence": str(Path(train).resolve()),
                     "labels": lab_path.name, "frames": [rec for rec, _ in recs]}
         else:
-            if "hand_joints_rad" not in gt:
-                raise DatasetError(f"{sequence}: groundtruth.npz: no hand truth (tracker {tracker_name} tracks a hand)")
             declared = hand_init(gt, init)
             tracker.reset(seq.rig, declared)
             steps = loop.run(tracker, seq, range(1, len(seq)), odometry=odometry, progress=progress)

@@ -26,7 +26,10 @@ from . import layer1, layer2, layer3
 
 @register("skin-blobs")
 class SkinBlobTracker:
+    """The report's three-layer skin-colour blob tracker (section 2.3) on the rig's first camera."""
+
     kind = "blobs"
+    needs = "people"
 
     def __init__(self, t_max: float = 0.6, t_min: float = 0.3, min_area: int = 600, smooth_px: float = 4.0,
                  **hypothesis_params):
