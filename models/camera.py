@@ -1,6 +1,6 @@
 """Calibrated cameras and stereo rigs in the OpenCV convention.
 
-Conventions (see ARCHITECTURE.md):
+Conventions (docs/ARCHITECTURE.md):
 - Camera frame: x right, y down, z forward (OpenCV). ``world_from_cam`` is the 4x4 pose of
   the camera in the world; ``cam_from_world`` its inverse.
 - Pixels: (u, v) = (column, row) with pixel *centres* at integer coordinates, so the centre

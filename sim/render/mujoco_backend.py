@@ -26,7 +26,7 @@ def gl_backend() -> str:
 
 class MujocoRenderer:
     """Renders the scene's stereo cameras with MuJoCo. Use as a context manager (MuJoCo's GL
-    resources must be released explicitly, see ../shared/NOTES.md)."""
+    resources must be released explicitly: OSMesa prints errors from destructors at exit otherwise)."""
 
     def __init__(self, scene, quality: str = "fast"):
         if quality not in ("fast", "high"):

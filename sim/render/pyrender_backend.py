@@ -67,7 +67,7 @@ is the rasterisation it waits for when resolving its multisampled framebuffer.
 
 Closing and EGL. pyrender's own ``OffscreenRenderer.delete()`` calls ``eglTerminate`` on the
 device's EGL display, and on EGL that is the display MuJoCo's ``GLContext`` initialises once
-per process and caches (see ../shared/NOTES.md). Terminating it breaks every open MuJoCo
+per process and caches (docs/ARCHITECTURE.md, platform notes). Terminating it breaks every open MuJoCo
 context and, measured, every MuJoCo context created later in the process too, so "close
 MuJoCo renderers first" alone is not enough. :class:`PyrenderRenderer` therefore makes its
 pyrender renderer destroy only its own EGL context (``_keep_display_alive``); with that,
