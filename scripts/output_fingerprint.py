@@ -13,9 +13,10 @@ file by file only for the other files::
 
     python scripts/output_fingerprint.py -o before.json     # on the old tree
     python scripts/output_fingerprint.py -o after.json      # on the new tree
-    python scripts/output_fingerprint.py --compare before.json after.json
+    python scripts/output_fingerprint.py --compare before.json after.json [--allow meta.json#KEY]
 
-``--compare`` prints every file that differs and exits 1 when any does.
+``--compare`` prints every entry that differs, is new or is gone, and exits 1 when any does
+(other than those given with ``--allow``).
 """
 
 from __future__ import annotations
@@ -91,21 +92,29 @@ def fingerprint(max_duration: float, only: str | None) -> dict:
     return result
 
 
-def compare(a_path: str, b_path: str) -> int:
+def compare(a_path: str, b_path: str, allow=()) -> int:
+    """Print what differs between two fingerprints; entries named in ``allow`` (a file, or a
+    ``meta.json#key``) may differ. Returns 1 when anything else does."""
     a, b = json.loads(Path(a_path).read_text()), json.loads(Path(b_path).read_text())
     bad = 0
+    allowed_seen = set()
     for name in sorted(set(a) | set(b)):
         if name not in a or name not in b:
             print(f"{name}: only in {'the first' if name in a else 'the second'}")
             bad += 1
             continue
         fa, fb = a[name].get("files", a[name]), b[name].get("files", b[name])
-        diff = sorted(k for k in set(fa) | set(fb) if fa.get(k) != fb.get(k))
-        if diff:
+        changed = sorted(k for k in set(fa) & set(fb) if fa[k] != fb[k])
+        added, removed = sorted(set(fb) - set(fa)), sorted(set(fa) - set(fb))
+        allowed_seen |= {k for k in changed + added + removed if k in allow}
+        changed, added, removed = ([k for k in ks if k not in allow] for ks in (changed, added, removed))
+        if changed or added or removed:
             bad += 1
-            print(f"{name}: {len(diff)} files differ: {', '.join(diff[:8])}{' ...' if len(diff) > 8 else ''}")
+            print(f"{name}: " + "; ".join(f"{what}: {', '.join(ks[:6])}{' ...' if len(ks) > 6 else ''}"
+                                          for what, ks in (("differ", changed), ("new", added), ("gone", removed)) if ks))
     n = len(set(a) | set(b))
-    print(f"{n - bad} of {n} sequences identical")
+    print(f"{n - bad} of {n} sequences identical" + (f" (allowed to differ: {', '.join(sorted(allowed_seen))})"
+                                                     if allowed_seen else ""))
     return 1 if bad else 0
 
 
@@ -115,9 +124,11 @@ def main(argv=None):
     ap.add_argument("--max-duration", type=float, default=2.0, help="cap on each sequence's duration_s (default 2)")
     ap.add_argument("--only", help="only scenarios whose name contains this")
     ap.add_argument("--compare", nargs=2, metavar=("A", "B"), help="compare two fingerprint files")
+    ap.add_argument("--allow", action="append", default=[], metavar="ENTRY",
+                    help="with --compare: an entry that may differ (a file, or meta.json#KEY); repeatable")
     args = ap.parse_args(argv)
     if args.compare:
-        return compare(*args.compare)
+        return compare(*args.compare, allow=set(args.allow))
     if not args.output:
         ap.error("give -o OUTPUT or --compare A B")
     os.environ.setdefault("MUJOCO_GL", "egl")
