@@ -67,6 +67,78 @@ def test_the_import_check_catches_a_leak(tmp_path):
 def test_the_exemption_covers_only_the_harness(tmp_path):
     pkg = tmp_path / "sim"
     (pkg / "harness").mkdir(parents=True)
-    (pkg / "harness" / "loop.py").write_text("from trackers.protocol import get_tracker\n")
+    (pkg / "harness" / "loop.py").write_text("from trackers.catalog import get_tracker\n")
     (pkg / "scene.py").write_text("from trackers.hand.model import QuadricHand\n")
     assert forbidden_imports(pkg, ("trackers",), ("harness",)) == ["sim/scene.py imports trackers.hand.model"]
+
+
+def module_graph(roots):
+    """{module: modules of ``roots`` it imports}, relative and function-level imports included
+    (``from . import x`` counts as importing ``pkg.x``)."""
+    mods = {}
+    for root in roots:
+        for p in sorted(root.rglob("*.py")):
+            parts = p.relative_to(root.parent).with_suffix("").parts
+            mods[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = p
+    graph = {m: set() for m in mods}
+    for m, p in mods.items():
+        pkg = m.split(".") if p.name == "__init__.py" else m.split(".")[:-1]
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    base = ".".join(pkg[:len(pkg) - node.level + 1] + ([node.module] if node.module else []))
+                names = [base] + [f"{base}.{a.name}" for a in node.names]
+            else:
+                continue
+            graph[m] |= {n for n in names if n in mods and n != m}
+    return graph
+
+
+def import_cycles(graph):
+    """The strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_module_imports_itself_in_a_circle():
+    graph = module_graph([REPO / "models", REPO / "sim", REPO / "trackers"])
+    assert "sim.render.pyrender_backend" in graph and graph["sim.scene"]
+    assert import_cycles(graph) == []
+
+
+def test_the_cycle_check_finds_a_lazy_circle(tmp_path):
+    pkg = tmp_path / "sim"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from .b import f\n")
+    (pkg / "b.py").write_text("def f():\n    from . import a\n    return a\n")
+    (pkg / "c.py").write_text("import sim.a\n")
+    assert import_cycles(module_graph([pkg])) == [["sim.a", "sim.b"]]

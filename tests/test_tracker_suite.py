@@ -13,7 +13,8 @@ from sim import scenario
 from sim.dataset import DatasetError
 from sim.harness.tracking import sequence_contents, track
 from sim.simulate import generate
-from trackers.protocol import TRACKERS, get_tracker
+import trackers.catalog  # noqa: F401  (registers the shipped trackers)
+from trackers.registry import TRACKERS
 
 SMALL = ["rig.size_px=[160,120]", "rig.focal_px=150", "rig.distortion=[0,0,0,0,0]"]
 #: one short sequence of each kind of scene: what it shows -> (scenario, overrides)
@@ -23,7 +24,6 @@ SCENES = {
     "objects only": ("demo/drop_objects.yaml", SMALL + ["duration_s=0.2"]),
 }
 
-get_tracker("skin-blobs")  # imports the shipped trackers into the registry
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,8 @@ from sim.harness.tracking import track
 from sim.simulate import generate
 from trackers.hand.rigid_ukf import pose_matrix, pose_vector
 from models.camera import StereoRig
-from trackers.protocol import TRACKERS, Estimate, Lost, register
+from trackers.protocol import Estimate, Lost
+from trackers.registry import TRACKERS, register
 
 SMALL = ["rig.size_px=[512,384]", "rig.focal_px=550", "duration_s=1.2"]
 
@@ -114,7 +115,7 @@ def test_a_tracker_started_far_from_the_hand_reports_lost(white_seq):
     """Initialised 25 cm beside the hand, the edge search finds no outline: the tracker says
     it lost track instead of returning a confident wrong pose."""
     from sim.dataset import Sequence
-    from trackers.protocol import get_tracker
+    from trackers.catalog import get_tracker
 
     seq = Sequence(white_seq)
     gt = seq.groundtruth

@@ -9,7 +9,8 @@ harness declares odometry, else None). The only other input is the declared ``in
 :meth:`reset`, which the harness fills for methods that need a manual initialisation, and
 records that it did. Losing track is a result (:class:`Lost`), not an exception.
 
-A registered tracker class declares ``kind`` (what it estimates: ``"hand"``, an
+Registration is :mod:`trackers.registry` (``register``), the shipped trackers by name are
+:func:`trackers.catalog.get_tracker`. A registered tracker class declares ``kind`` (what it estimates: ``"hand"``, an
 :class:`Estimate` per frame, or ``"blobs"``, a :class:`BlobEstimate`) and ``needs`` (what a
 sequence must show for it to be run and scored: ``"hand"``, the 26-DOF hand, or
 ``"people"``, persons with skin regions); the harness refuses other sequences with a
@@ -56,32 +57,6 @@ class Lost:
     reason: str
 
 
-TRACKERS: dict = {}
-
-
+#: What a tracker estimates (its ``kind``) and what a sequence must show for it (its ``needs``).
 KINDS = ("hand", "blobs")
 NEEDS = ("hand", "people")
-
-
-def register(name: str):
-    """Class decorator: make the tracker available to ``grasp-testbed track NAME``. The class
-    must declare ``kind`` and ``needs`` (module docstring)."""
-    def deco(cls):
-        if name in TRACKERS:
-            raise ValueError(f"a tracker named {name!r} is already registered")
-        if getattr(cls, "kind", None) not in KINDS or getattr(cls, "needs", None) not in NEEDS:
-            raise ValueError(f"tracker {name!r}: declare kind (one of {', '.join(KINDS)}) and needs "
-                             f"(one of {', '.join(NEEDS)})")
-        TRACKERS[name] = cls
-        cls.name = name
-        return cls
-    return deco
-
-
-def get_tracker(name: str, **params):
-    import trackers.blobs.tracker  # noqa: F401  (registers the shipped trackers)
-    import trackers.hand.rigid_ukf  # noqa: F401
-
-    if name not in TRACKERS:
-        raise KeyError(f"unknown tracker {name!r} (known: {', '.join(sorted(TRACKERS))})")
-    return TRACKERS[name](**params)

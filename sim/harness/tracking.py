@@ -116,7 +116,7 @@ def track(tracker_name: str, sequence, out_path, *, init: str = "first-frame-tru
     (module docstring). Blob trackers learn skin colour from the ``train`` sequence; with
     ``viz_dir`` every ``viz_every``-th frame's tracker state is drawn there (the report's
     Figure 2.9). Returns the results path."""
-    from trackers.protocol import get_tracker
+    from trackers.catalog import get_tracker
 
     seq = Sequence(sequence)
     try:

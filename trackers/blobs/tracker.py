@@ -20,7 +20,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..protocol import BlobEstimate, register
+from ..protocol import BlobEstimate
+from ..registry import register
 from . import layer1, layer2, layer3
 
 

@@ -36,7 +36,8 @@ from scipy.spatial.transform import Rotation
 from ..filters.kalman import Gaussian
 from ..filters.ukf import julier_weights, ukf_predict, ukf_update
 from ..observation.edges import search_edges
-from ..protocol import Estimate, Lost, register
+from ..protocol import Estimate, Lost
+from ..registry import register
 from .model import QuadricHand
 from .outline import hand_outline
 
