@@ -63,9 +63,21 @@ def test_three_hypotheses_keep_their_identities_through_a_merge_and_split():
                 assert top == owner[k], (i, k)
     assert len(set(owner.values())) == 3 and inside_all > 0
     assert inside_right / inside_all > 0.8
-    h = trk.supported()[0]
-    c, axes, ang = h.ellipse("position")
-    assert axes.shape == (2,) and (axes > 0).all()
+    # after the split each hypothesis sits on its disc: the centre and velocity of the closed
+    # form (the centroid of a whole rasterised disc is its centre to well under 0.5 px), and
+    # the true centre inside the 95 % position ellipse
+    paths = [((40, 92), (80, 0)), ((200, 108), (-80, 0)), ((132, 20), (0, 80))]
+    true = {owner[k]: (np.add(x0, np.multiply(v, 2.0)), np.array(v, float))
+            for k, ((x0), v) in zip((1, 2, 3), paths)}
+    assert sorted(h.id for h in trk.supported()) == sorted(true)
+    for h in trk.supported():
+        c, axes, ang = h.ellipse("position")
+        vel, _, _ = h.ellipse("velocity")
+        centre, v = true[h.id]
+        assert np.linalg.norm(c - centre) < 0.5 and np.linalg.norm(vel - v) < 2.0
+        R = np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+        d = R.T @ (centre - c)
+        assert (d ** 2 / axes ** 2).sum() <= 1.0
 
 
 def test_skin_model_learns_p_h_given_colour_and_foreground():
