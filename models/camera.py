@@ -442,25 +442,28 @@ class StereoRig:
         return Rectification(*(_frozen(m) for m in (R1, R2, P1, P2, Q)))
 
     def rectify_points(self, uv_left, uv_right, rect: Rectification | None = None):
-        """Distorted pixel coordinates -> rectified pixel coordinates in each camera."""
+        """Distorted pixel coordinates (..., 2) -> rectified pixel coordinates (..., 2) in each
+        camera."""
         rect = rect or self.rectification()
         out = []
         for cam, uv, R, P in ((self.left, uv_left, rect.R1, rect.P1), (self.right, uv_right, rect.R2, rect.P2)):
-            xy = cam.undistort_normalized(cam.pixels_to_normalized(uv))
+            uv = _points(uv, 2)
+            xy = cam.rays_from_pixels(uv.reshape(-1, 2))
             ray = np.column_stack([xy, np.ones(len(xy))]) @ R.T
             p = ray @ P[:, :3].T
-            out.append(p[:, :2] / p[:, 2:3])
+            out.append((p[:, :2] / p[:, 2:3]).reshape(uv.shape))
         return out[0], out[1]
 
     def triangulate(self, uv_left, uv_right) -> np.ndarray:
-        """Linear (DLT) triangulation of (N, 2) distorted pixel pairs -> (N, 3) world points."""
-        P = []
-        for cam in self.cameras:
-            P.append(cam.cam_from_world[:3, :])
-        xl = self.left.undistort_normalized(self.left.pixels_to_normalized(uv_left))
-        xr = self.right.undistort_normalized(self.right.pixels_to_normalized(uv_right))
+        """Linear (DLT) triangulation of (..., 2) distorted pixel pairs -> (..., 3) world points."""
+        uv_left, uv_right = _points(uv_left, 2), _points(uv_right, 2)
+        if uv_left.shape != uv_right.shape:
+            raise ValueError(f"triangulate: {uv_left.shape} left pixels against {uv_right.shape} right ones")
+        P = [cam.cam_from_world[:3, :] for cam in self.cameras]
+        xl = self.left.rays_from_pixels(uv_left.reshape(-1, 2))
+        xr = self.right.rays_from_pixels(uv_right.reshape(-1, 2))
         X = cv2.triangulatePoints(P[0], P[1], xl.T, xr.T)
-        return (X[:3] / X[3]).T
+        return (X[:3] / X[3]).T.reshape(uv_left.shape[:-1] + (3,))
 
 
 # -- presets from the report ----------------------------------------------------------------

@@ -152,7 +152,7 @@ class SequenceWriter:
     is resumed; one left by a different scenario is an error (nothing is deleted).
     """
 
-    def __init__(self, out_dir: Path, resolved_yaml: str, camera_names, outputs: dict, workers: int = 2):
+    def __init__(self, out_dir: Path, resolved_yaml: str, camera_names, *, outputs: dict, workers: int = 2):
         self.out_dir = Path(out_dir)
         self.partial = self.out_dir.parent / f".{self.out_dir.name}.partial"
         self.cameras = list(camera_names)

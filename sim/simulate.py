@@ -220,7 +220,7 @@ def generate(scn, out_dir, progress=None, *, log=print, stats: dict | None = Non
     out_dir = Path(out_dir)
     scene = build_scene(scn)
     n, spf = scn.frame_count, scn.steps_per_frame
-    writer = SequenceWriter(out_dir, scn.to_yaml(), [c.name for c in scene.cameras], scn["outputs"])
+    writer = SequenceWriter(out_dir, scn.to_yaml(), [c.name for c in scene.cameras], outputs=scn["outputs"])
     timing = {"physics_s": 0.0, "render_s": 0.0, "groundtruth_s": 0.0}
     resumed = sum(writer.frame_done(i) for i in range(n))
     if resumed:

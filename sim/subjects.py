@@ -42,7 +42,7 @@ from .scenario import Scenario
 class HandState:
     """Where the hand lives in a compiled scene."""
 
-    spec: object  # the participant's sim.hand.spec.HandSpec
+    spec: object  # the participant's models.hand.spec.HandSpec (sim.hand.spec.participant_spec)
     initial_joints_rad: np.ndarray  # (20,) JOINT_NAMES order
     qpos_adr: np.ndarray  # (20,) qpos index of each joint
     actuator_ids: np.ndarray  # (20,) position actuator of each joint
@@ -199,7 +199,7 @@ def _segments(cfg) -> list:
 def _external_state(model, prefix, ext, body, cfg, part_names) -> ExternalHumanoidState:
     """Playback of an external subject: the motions of our person ``body`` retargeted."""
     rt = Retargeter(ext, humanoid_mjspec(body), MotionSequence(_segments(cfg), body.spec, cfg["blend_s"]),
-                    math.radians(cfg["yaw_deg"]))
+                    yaw0_rad=math.radians(cfg["yaw_deg"]))
     jid = [model.joint(prefix + n).id for n in rt.hinge_names]
     root = int(model.body_jntadr[model.body(prefix + ext.root).id])
     foot_bodies = [model.body(prefix + b).id for p in ext.feet for b in ext.parts[p]]

@@ -205,3 +205,26 @@ def test_converging_pair_centres_the_look_at_point(tmp_path):
         uv, _ = cam.project(np.array([[0, 0, 0.8]]))
         # the look-at point lies on both optical axes: it projects to the principal point
         assert np.allclose(uv[0], cam.K[:2, 2], atol=1e-9)
+
+
+def test_projection_keeps_any_leading_shape():
+    """Stacks of points (poses x samples) give the same numbers as the flat list, through the
+    lens and back, and through the stereo pair (rectification and triangulation)."""
+    rig = preset_rig(ROBOT_HEAD)
+    rng = np.random.default_rng(5)
+    X = points_in_view(rig.left, rng, n=60).reshape(3, 20, 3)
+    for cam in rig.cameras:
+        uv, z = cam.project(X)
+        uv_flat, z_flat = cam.project(X.reshape(-1, 3))
+        assert uv.shape == (3, 20, 2) and z.shape == (3, 20)
+        assert np.array_equal(uv.reshape(-1, 2), uv_flat) and np.array_equal(z.ravel(), z_flat)
+        pc = cam.to_cam(X)
+        assert pc.shape == (3, 20, 3)
+        assert np.allclose(cam.rays_from_pixels(uv), pc[..., :2] / pc[..., 2:3], atol=1e-9)
+    uvl, _ = rig.left.project(X)
+    uvr, _ = rig.right.project(X)
+    assert np.abs(rig.triangulate(uvl, uvr) - X).max() < 1e-7
+    rl, rr = rig.rectify_points(uvl, uvr)
+    assert rl.shape == (3, 20, 2) and np.abs(rl[..., 1] - rr[..., 1]).max() < 1e-6
+    with pytest.raises(ValueError, match="triangulate"):
+        rig.triangulate(uvl, uvr[:2])

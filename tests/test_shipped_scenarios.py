@@ -1,7 +1,7 @@
 """Every shipped scenario is built and stepped, not only validated: its MuJoCo scene compiles
 and two camera frames of physics (or kinematic playback) run without a warning, with the
-ground truth of the last frame finite. For a set file: the first and the last sequence of
-each of its cases."""
+ground truth of the last frame finite; a panning head turns its cameras by the rate times the
+time, up to its limit. For a set file: the first and the last sequence of each of its cases."""
 
 import importlib.util
 
@@ -10,6 +10,7 @@ import pytest
 import yaml
 from conftest import REPO
 
+from models.camera import camera_to_mujoco, render_camera_for
 from sim import groundtruth, scenario
 from sim.scene import build_scene
 from sim.simulate import Simulation
@@ -46,3 +47,15 @@ def test_shipped_scenario_builds_and_steps(path, overrides):
     assert last == 1 and np.isfinite(sim.data.qpos).all()
     gt = groundtruth.geometric_truth(scene, sim.data, 1)
     assert np.isfinite(gt["keypoints_world_m"]).all()
+    r = scn["rig"]
+    if r["pan_rate_deg_s"]:  # a panning head: after its still start the cameras turn, and MuJoCo's with them
+        t = r["pan_start_s"] + 1.0
+        later = scene.cameras_at(t)
+        R = later[0].world_from_cam[:3, :3] @ scene.cameras[0].world_from_cam[:3, :3].T  # the head's turn
+        assert np.allclose(R[2], [0, 0, 1], atol=1e-12)  # about the vertical
+        turned = np.degrees(np.arctan2(R[1, 0], R[0, 0]))
+        expected = min(abs(r["pan_rate_deg_s"]), r["pan_max_deg"])
+        assert turned == pytest.approx(np.copysign(expected, r["pan_rate_deg_s"]), abs=1e-9)
+        scene.place_cameras(t)
+        mj = camera_to_mujoco(render_camera_for(later[0]))
+        assert np.allclose(scene.model.cam_pos[scene.camera_ids[0]], mj["pos"], atol=1e-12)

@@ -4,7 +4,7 @@ Chain of every digit (report eq. 3.14: a product of rigid transforms), from the 
 ``T_base = Trans(base_m) Rz(yaw) Rx(roll)`` (the rest frame), then ``Rz(abduction)
 Ry(flexion0)`` gives segment 0; ``Trans(L0 x) Ry(flexion1)`` segment 1; ``Trans(L1 x)
 Ry(flexion2)`` segment 2; the tip is ``Trans(L2 x)`` of segment 2. Angles in radians,
-:data:`sim.hand.spec.JOINT_NAMES` order. Vectorised over any number of poses.
+:data:`models.hand.spec.JOINT_NAMES` order. Vectorised over any number of poses.
 
 Segment geometry (:func:`cone_between`): each segment is the truncated cone tangent to the
 spheres at its two ends (report eqs. 3.31-3.33), so spheres and cones form one smooth

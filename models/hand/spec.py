@@ -3,7 +3,7 @@
 The tracker's quadric hand (:mod:`trackers.hand.model`) and the simulated MuJoCo hand
 (:mod:`sim.hand.mjcf`) are built from the same numbers, so projection can be validated
 exactly; this module validates the file into frozen dataclasses. The synthetic
-participants, who differ from it, are the simulator's (:mod:`sim.hand.spec`).
+participants, who differ from it, are derived from it by the simulator.
 
 Degrees of freedom (26, report section 3.1.1.3): the palm's 6-DOF pose and, for each digit
 ``d`` in :data:`DIGITS`, four joint angles in this order: ``d_abduction`` (about the digit

@@ -1,4 +1,4 @@
-"""Named hand postures (joint angles in degrees, :data:`sim.hand.spec.JOINT_NAMES` order).
+"""Named hand postures (joint angles in degrees, :data:`models.hand.spec.JOINT_NAMES` order).
 
 ``open``: digits straight, the thumb abducted away from the palm (the start posture of the
 grasp protocol, report section 3.3). ``relaxed``: the resting hand, digits slightly flexed

@@ -181,7 +181,7 @@ def hinge_rotation(axes, angles_rad) -> np.ndarray:
 class BvhMotion:
     """A BVH file as the humanoid's motion (see the module docstring)."""
 
-    def __init__(self, bvh: Bvh, spec: HumanoidSpec, mapping: dict | None = None, rest_deg: dict | None = None):
+    def __init__(self, bvh: Bvh, spec: HumanoidSpec, mapping: dict | None = None, *, rest_deg: dict | None = None):
         self.bvh = bvh
         mapping = dict(DEFAULT_MAP if mapping is None else mapping)
         self.duration_s = (len(bvh.frames) - 1) * bvh.frame_time_s

@@ -10,7 +10,7 @@ dm_control's ``humanoid_CMU.xml``) says:
     the body that carries the model's free joint.
 ``keypoints``
     ``NAME: [BODY, [x, y, z]]``: a point in a body's frame, m. Every point of the mass-spring
-    model (:data:`sim.humanoid.mjcf.MASS_SPRING_POINTS`) and ``face_center``,
+    model (:data:`models.humanoid.spec.MASS_SPRING_POINTS`) and ``face_center``,
     ``hand_center_left`` and ``hand_center_right`` are required; more are allowed.
 ``parts``
     ``PART: [BODY, ...]``: bodies drawn as one part (``head``, ``hand_left``, ...); a body not
@@ -18,7 +18,7 @@ dm_control's ``humanoid_CMU.xml``) says:
 ``skin``
     the parts whose surface is skin (each is one skin identity in the ground truth).
 ``cylinders``
-    each of the 11 cylinders of :data:`sim.humanoid.mjcf.CYLINDERS`, either ``{geom: NAME}``
+    each of the 11 cylinders of :data:`models.humanoid.spec.CYLINDERS`, either ``{geom: NAME}``
     (a capsule or cylinder geom: its axis ends and radius) or ``{from: KEYPOINT, to:
     KEYPOINT, radius_m: R}``.
 ``feet``
@@ -253,7 +253,7 @@ class Retargeter:
     It holds two private models: the external one alone (root fixed, for the solve) and the
     source person of our own humanoid (for the target directions)."""
 
-    def __init__(self, ext: ExternalModel, source_spec: mujoco.MjSpec, motion, yaw0_rad: float):
+    def __init__(self, ext: ExternalModel, source_spec: mujoco.MjSpec, motion, *, yaw0_rad: float):
         from models.humanoid.spec import JOINT_NAMES
 
         self.ext, self.motion, self.yaw0 = ext, motion, yaw0_rad

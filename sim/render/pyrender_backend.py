@@ -32,7 +32,7 @@ is ``W/2, H/2``, a symmetric frustum like MuJoCo's). Measured (320x240, f = 600 
 ``Camera.project`` of its centre (the outline of an off-axis sphere is not centred on the
 projected centre), identical to MuJoCo's centroid; without the offset it lies
 (-0.49, -0.48) px from the ellipse centre. Cameras with lens distortion are then
-resampled with the same ``_Lens.apply`` as the MuJoCo backend.
+resampled with the same :class:`sim.render.base.Lens` as the MuJoCo backend.
 
 Segmentation and depth come from one ``RenderFlags.SEG`` pass: every geom node is drawn in
 the flat colour (part id, 0, 0) (``scene.geom_part``), which decodes exactly to uint8 part

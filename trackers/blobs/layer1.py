@@ -33,7 +33,7 @@ def chroma_bins(rgb, bins: int) -> np.ndarray:
 class BackgroundModel:
     """Per-pixel running Gaussian of the grey level (module docstring)."""
 
-    def __init__(self, alpha: float = 0.02, k: float = 3.0, min_sigma: float = 6.0, learn_frames: int = 5):
+    def __init__(self, alpha: float = 0.02, k: float = 3.0, min_sigma: float = 6.0, *, learn_frames: int = 5):
         self.alpha, self.k, self.min_sigma, self.learn_frames = alpha, k, min_sigma, learn_frames
         self.mean = self.var = None
         self.seen = 0

@@ -56,7 +56,7 @@ class Hypothesis:
 
 class HypothesisTracker:
     def __init__(self, accel_px_s2: float = 2000.0, centroid_sigma_px: float = 3.0, init_speed_px_s: float = 300.0,
-                 max_missed: int = 15, min_spread_px: float = 1.5, min_share: float = 0.05, max_pixels: int = 3000):
+                 *, max_missed: int = 15, min_spread_px: float = 1.5, min_share: float = 0.05, max_pixels: int = 3000):
         self.params = dict(accel_px_s2=accel_px_s2, centroid_sigma_px=centroid_sigma_px,
                            init_speed_px_s=init_speed_px_s, max_missed=max_missed, min_spread_px=min_spread_px,
                            min_share=min_share, max_pixels=max_pixels)

@@ -32,7 +32,7 @@ class SkinBlobTracker:
     kind = "blobs"
     needs = "people"
 
-    def __init__(self, t_max: float = 0.6, t_min: float = 0.3, min_area: int = 600, smooth_px: float = 4.0,
+    def __init__(self, t_max: float = 0.6, t_min: float = 0.3, min_area: int = 600, *, smooth_px: float = 4.0,
                  **hypothesis_params):
         self.params = dict(t_max=t_max, t_min=t_min, min_area=min_area, smooth_px=smooth_px, **hypothesis_params)
         self._hyp_params = hypothesis_params
