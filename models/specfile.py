@@ -3,6 +3,7 @@ of numbers with ranges, and YAML mappings; every error names the file and the fi
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -23,15 +24,83 @@ def numbers(v, n: int, where: str, *, lo=None, hi=None, err=ValueError) -> tuple
     return tuple(number(x, f"{where}[{i}]", lo, hi=hi, err=err) for i, x in enumerate(v))
 
 
+#: How deeply a YAML document of the testbed may nest (a scenario needs about 6 levels).
+MAX_YAML_DEPTH = 32
+
+
+class StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, stricter: a key given twice in one mapping is an error (PyYAML
+    would keep the last silently), and dates stay strings (``2020-01-01`` is not a
+    ``datetime.date`` that no field takes). And kinder: ``1e-3`` is a number, as in YAML 1.2
+    and JSON (PyYAML's YAML 1.1 rules read it as a string unless written ``1.0e-3``)."""
+
+
+StrictLoader.yaml_implicit_resolvers = {
+    first: [(tag, rx) for tag, rx in resolvers if tag != "tag:yaml.org,2002:timestamp"]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float",
+                                   re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+                                   list("-+0123456789."))
+
+
+def _construct_mapping(loader, node, deep=False):
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            dup = key in seen
+        except TypeError:  # an unhashable key: the base constructor says so
+            break
+        if dup:
+            raise yaml.constructor.ConstructorError(None, None, f"the key {key!r} is given twice", key_node.start_mark)
+        seen.add(key)
+    return loader.construct_mapping_base(node, deep=deep)
+
+
+StrictLoader.construct_mapping_base = yaml.SafeLoader.construct_mapping
+StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+class NestingError(ValueError):
+    """A YAML document nested more deeply than :data:`MAX_YAML_DEPTH`."""
+
+
+def load_yaml(text: str):
+    """Parse YAML text with :class:`StrictLoader`; raises ``yaml.YAMLError`` for bad syntax or a
+    duplicate key, :class:`NestingError` for a document nested too deeply."""
+    try:
+        doc = yaml.load(text, Loader=StrictLoader)  # noqa: S506 (a SafeLoader subclass)
+    except RecursionError:
+        raise NestingError(f"nested more deeply than {MAX_YAML_DEPTH} levels") from None
+    stack = [(doc, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_YAML_DEPTH:
+            raise NestingError(f"nested more deeply than {MAX_YAML_DEPTH} levels")
+        if isinstance(node, dict):
+            stack.extend((v, depth + 1) for v in node.values())
+        elif isinstance(node, list):
+            stack.extend((v, depth + 1) for v in node)
+    return doc
+
+
 def read_mapping(path, what: str, err=ValueError) -> dict:
     """The YAML mapping in ``path`` (``what`` names the kind of file in errors)."""
     path = Path(path)
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = load_yaml(path.read_text())
     except FileNotFoundError:
         raise err(f"{path}: {what} not found") from None
+    except IsADirectoryError:
+        raise err(f"{path}: {what} is a folder, not a file") from None
+    except UnicodeDecodeError:
+        raise err(f"{path}: not a text file (a {what} is YAML)") from None
+    except NestingError as e:
+        raise err(f"{path}: {e}") from None
     except yaml.YAMLError as e:
-        raise err(f"{path}: not valid YAML ({e.__class__.__name__})") from None
+        mark = getattr(e, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise err(f"{path}: not valid YAML{where}: {getattr(e, 'problem', None) or e.__class__.__name__}") from None
     if not isinstance(raw, dict):
         raise err(f"{path}: a {what} is a YAML mapping")
     return raw

@@ -2,6 +2,8 @@
 
 Errors a user can cause (a bad scenario, a missing file, unstable physics, a folder in the
 way) print one line ``grasp-testbed: error: ...`` and exit with status 2; nothing is traced.
+``score --baseline`` exits with status 1 when a metric got worse (a regression, not an
+error), so CI can tell "worse" from "broken"; an interrupted run exits with 130.
 """
 
 from __future__ import annotations
@@ -55,6 +57,44 @@ def cmd_generate(a):
     print(out)
 
 
+def cmd_validate(a):
+    """A dry run: resolve a scenario (with its overrides) and build its MuJoCo scene, or check
+    every sequence of a set file; print the resolved scenario (or the set's sequences)."""
+    from . import scenario
+    from .studyset import expand
+
+    raw = scenario.read_yaml(a.file)
+    if isinstance(raw, dict) and raw.get("kind") == "set":
+        if a.set or a.seed is not None:
+            raise _Fail(f"{a.file}: --set and --seed apply to scenarios; a set file's cases say what they change")
+        header, jobs = expand(a.file, trials=a.trials)
+        for job in jobs:
+            scenario.load(job["base"], overrides=job["overrides"])
+        print(f"{a.file}: a set of {len(jobs)} sequences, all valid")
+        if not a.quiet:
+            for job in jobs:
+                print(f"  {job['name']}")
+        return
+    from .scene import build_scene
+
+    import mujoco
+
+    from .groundtruth import PENETRATION_REPORT_M, deepest_penetration
+    from .simulate import Simulation
+
+    scn = scenario.load(a.file, overrides=a.set, seed=a.seed)
+    scene = build_scene(scn)
+    sim = Simulation(scene)
+    mujoco.mj_forward(scene.model, sim.data)
+    depth, part_a, part_b = deepest_penetration(scene, sim.data)
+    if depth > PENETRATION_REPORT_M:
+        print(f"warning: {a.file}: the scene starts with {part_a} {1000 * depth:.1f} mm inside {part_b}", file=sys.stderr)
+    if not a.quiet:
+        print(scn.to_yaml(), end="")
+    print(f"{a.file}: valid; {scn.frame_count} frames at {scn['camera_fps']:g} fps, {scn.steps_per_frame} physics "
+          f"steps per frame, {scene.model.ngeom} geoms, {len(scene.part_names)} parts", file=sys.stderr)
+
+
 def cmd_generate_set(a):
     from .studyset import generate_set
 
@@ -91,7 +131,23 @@ def cmd_info(a):
           f"{seq.rig.left.width}x{seq.rig.left.height}, baseline {seq.rig.baseline_m * 1000:.1f} mm")
     print(f"images     {', '.join(m['images'])}; renderer {m['render_backend']} ({m['render_quality']}), GL {m['gl_backend']}")
     print(f"objects    {', '.join(gt['object_names']) or '-'}")
+    subj = m["scenario"].get("subject", {})
+    extras = m.get("scene_extras", {})
+    if subj.get("type") == "hand":
+        line = f"hand       participant {subj.get('participant')}"
+        g = extras.get("grasp")
+        if g:
+            line += (f"; {g.get('grasp')} grasp of {g.get('object')}: "
+                     + ("success" if g.get("success") else "failed (" + "; ".join(g.get("failure", [])) + ")"))
+        print(line)
+    elif subj.get("type") == "humanoid":
+        print(f"person     {extras.get('humanoid', {}).get('person', subj.get('person'))}"
+              + (f" (external model {subj['model']})" if subj.get("model") else ""))
     print(f"keypoints  {len(gt['keypoint_names'])}, parts {len(gt['part_names'])}, contacts {len(gt['contact_frame'])}")
+    pen = m.get("penetration")
+    if pen and max(pen["initial_m"], pen["max_m"]) > 0.001:
+        print(f"penetration at start {1000 * pen['initial_m']:.1f} mm ({' / '.join(pen['initial_parts'])}); deepest "
+              f"{1000 * pen['max_m']:.1f} mm at frame {pen['max_frame']} ({' / '.join(pen['max_parts'])})")
     print("versions   " + ", ".join(f"{k} {v}" for k, v in m["versions"].items() if k != "platform"))
     seq.close()
 
@@ -138,27 +194,47 @@ def cmd_track(a):
 def cmd_score(a):
     import json
 
-    from .harness.metrics import compare
+    from .harness.metrics import compare, parse_tolerances
     from .harness.scoring import score
 
+    tol = None
+    if a.tolerances:  # checked before any work is done
+        try:
+            tol = parse_tolerances(json.loads(a.tolerances))
+        except json.JSONDecodeError as e:
+            raise _Fail(f"--tolerances: not valid JSON ({e.msg} at character {e.pos})") from None
+    base = None
+    if a.baseline:
+        try:
+            base = json.loads(Path(a.baseline).read_text())
+        except json.JSONDecodeError as e:
+            raise _Fail(f"{a.baseline}: not valid JSON ({e.msg} at line {e.lineno})") from None
+        base = base.get("summary", base) if isinstance(base, dict) else None
+        if not isinstance(base, dict):
+            raise _Fail(f"{a.baseline}: not a scores.json (no summary)")
     s = score(a.results, a.output)
     for k, v in s.items():
         if k not in ("sequence",):
             print(f"{k:28s} {v}")
-    if a.baseline:
-        base = json.loads(Path(a.baseline).read_text())
-        base = base.get("summary", base)
-        tol = json.loads(a.tolerances) if a.tolerances else None
+    if base is not None:
         worse = compare(s, base, tol)
         for w in worse:
             print(f"regression: {w}", file=sys.stderr)
         if worse:
-            raise _Fail(f"{a.results}: {len(worse)} metric(s) worse than the baseline {a.baseline}")
+            print(f"grasp-testbed: regression: {a.results}: {len(worse)} metric(s) worse than the baseline "
+                  f"{a.baseline}", file=sys.stderr)
+            return EXIT_REGRESSION
         print(f"no regression against {a.baseline}")
 
 
 class _Fail(Exception):
     pass
+
+
+#: Exit statuses (documented in the README): 0 done; 1 a regression found by ``score
+#: --baseline`` (the inputs were fine, the tracker got worse); 2 bad input or a failure
+#: (one line on stderr); 130 interrupted.
+EXIT_OK, EXIT_REGRESSION, EXIT_ERROR, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def mujoco_fatal():
@@ -178,6 +254,14 @@ def main(argv=None):
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario field")
     g.add_argument("-q", "--quiet", action="store_true")
     g.set_defaults(fn=cmd_generate)
+    va = sub.add_parser("validate", help="dry run: resolve a scenario and build its scene (or check a set file), "
+                        "print the resolved scenario; nothing is written")
+    va.add_argument("file", metavar="SCENARIO_OR_SET")
+    va.add_argument("--seed", type=int, help="replace the scenario's seed")
+    va.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario field")
+    va.add_argument("--trials", type=int, help="set files: replace the set's trial axis by range(TRIALS)")
+    va.add_argument("-q", "--quiet", action="store_true", help="print only the verdict")
+    va.set_defaults(fn=cmd_validate)
     for name, fn, help_, out_help, out_required in (
             ("generate-set", cmd_generate_set, "generate every sequence of a set file (a study or a sweep)",
              "folder for the set's sequences", True),
@@ -240,19 +324,20 @@ def main(argv=None):
     from .simulate import SimulationError
 
     try:
-        a.fn(a)
+        rc = a.fn(a)
     except (ScenarioError, SimulationError, DatasetError, _Fail, OSError, KeyError, ValueError,
             zipfile.BadZipFile) as e:
-        msg = str(e).splitlines()[0] if str(e) else e.__class__.__name__
+        text = str(e.args[0]) if isinstance(e, KeyError) and e.args else str(e)
+        msg = text.splitlines()[0] if text.strip() else e.__class__.__name__
         print(f"grasp-testbed: error: {msg}", file=sys.stderr)
-        return 2
+        return EXIT_ERROR
     except mujoco_fatal() as e:
         print(f"grasp-testbed: error: MuJoCo failed: {str(e).splitlines()[0] if str(e) else e.__class__.__name__}", file=sys.stderr)
-        return 2
+        return EXIT_ERROR
     except KeyboardInterrupt:
         print("grasp-testbed: interrupted; run the same command again to resume", file=sys.stderr)
-        return 130
-    return 0
+        return EXIT_INTERRUPTED
+    return rc or EXIT_OK
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ import shutil
 import threading
 import time
 import zipfile
+import zlib
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
@@ -161,7 +162,10 @@ class SequenceWriter:
             raise DatasetError(f"{self.out_dir}: already exists (delete it or choose another -o)")
         job = self.partial / "scenario.yaml"
         if self.partial.exists():
-            if not job.is_file() or job.read_text() != resolved_yaml:
+            # a run killed before it wrote its scenario file has written nothing else that counts
+            # (frames are written after it): such a partial folder is taken over, not refused
+            unclaimed = not job.exists() and not any((self.partial / "gt").glob("*.npz"))
+            if not unclaimed and (not job.is_file() or job.read_text() != resolved_yaml):
                 raise DatasetError(f"{self.partial}: an unfinished generation of a different scenario is in the way; "
                                    "delete it or choose another -o")
         else:
@@ -274,11 +278,57 @@ def verify(path: Path) -> list[str]:
     return problems
 
 
+class GroundTruthFile:
+    """``groundtruth.npz`` opened lazily (``np.load``), as a read-only mapping of array names to
+    arrays: ``gt["keypoints_world_m"]``, ``"name" in gt``, ``gt.files``. A damaged file (a
+    truncated zip member, a corrupt array) raises DatasetError naming the file and the array
+    instead of numpy's or zipfile's exceptions."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self._npz = np.load(self.path, allow_pickle=False)
+
+    @property
+    def files(self) -> list[str]:
+        return list(self._npz.files)
+
+    def __contains__(self, key) -> bool:
+        return key in self._npz.files
+
+    def __iter__(self):
+        return iter(self._npz.files)
+
+    def __len__(self):
+        return len(self._npz.files)
+
+    def keys(self):
+        return self._npz.files
+
+    def __getitem__(self, key):
+        if key not in self._npz.files:
+            raise KeyError(f"{self.path}: no array {key!r}")
+        try:
+            return self._npz[key]
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as e:
+            raise DatasetError(f"{self.path}: {key}: damaged ({e.__class__.__name__}: {str(e)[:80]}); "
+                               "run 'grasp-testbed verify' on the sequence") from None
+
+    def get(self, key, default=None):
+        return self[key] if key in self else default
+
+    def close(self):
+        self._npz.close()
+
+
 class Sequence:
     """A sequence folder, opened lazily: images are read when asked for."""
 
     def __init__(self, path):
         self.path = Path(path)
+        if not self.path.exists():
+            raise DatasetError(f"{self.path}: not found")
+        if not self.path.is_dir():
+            raise DatasetError(f"{self.path}: not a sequence folder (a file)")
         if not (self.path / "manifest.json").is_file():
             raise DatasetError(f"{self.path}: not a complete sequence (no manifest.json)")
         try:
@@ -301,13 +351,14 @@ class Sequence:
         return yaml.safe_load((self.path / "scenario.yaml").read_text())
 
     @property
-    def groundtruth(self):
-        """The ground-truth arrays (an ``NpzFile``; arrays load on first access)."""
+    def groundtruth(self) -> "GroundTruthFile":
+        """The ground-truth arrays (a read-only mapping; arrays load on first access, and a
+        damaged one raises DatasetError naming the file and the array)."""
         if self._gt is None:
             p = self.path / "groundtruth.npz"
             try:
-                self._gt = np.load(p, allow_pickle=False)
-            except (OSError, ValueError, zipfile.BadZipFile) as e:
+                self._gt = GroundTruthFile(p)
+            except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
                 raise DatasetError(f"{p}: missing or not a valid .npz file ({e.__class__.__name__})") from None
         return self._gt
 

@@ -225,6 +225,27 @@ def _object_corners_world(scene, data) -> list[np.ndarray]:
     return out
 
 
+#: Penetrations shallower than this are the contact solver's normal working depth, not an error.
+PENETRATION_REPORT_M = 0.001
+
+
+def deepest_penetration(scene, data) -> tuple[float, str, str]:
+    """(depth in m, part, part) of the deepest contact between two different things of the
+    scene (the hand, a person, an object, the table, the floor, ...: contacts within one of
+    them, such as the hand's own segments, are not counted); (0.0, "", "") when none
+    penetrates. Contacts come from MuJoCo's collision detection at the state in ``data``."""
+    best, pair = 0.0, ("", "")
+    names = scene.part_names
+    for c in data.contact[:data.ncon]:
+        if -c.dist <= best:
+            continue
+        a, b = names[scene.geom_part[c.geom1]], names[scene.geom_part[c.geom2]]
+        if a.split("/", 1)[0] == b.split("/", 1)[0]:
+            continue
+        best, pair = float(-c.dist), (a, b)
+    return best, pair[0], pair[1]
+
+
 def contacts(model, data, frame_index: int) -> dict:
     """Active contacts: the two bodies (ids into ``body_names``, i.e. MuJoCo body id - 1,
     -1 for the world), position, normal (from body1 to body2), normal force in newtons and

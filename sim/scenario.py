@@ -77,7 +77,7 @@ PERSON = {
     "position_m": vec(3, [0.0, 0.0, 0.0], "the point between the person's feet (z is ignored: the feet stand on "
                        "the floor), m", lo=-20, hi=20, random=True),
     "yaw_deg": F("float", 0.0, "humanoid: the way the person faces at the start (0: +x), degrees", -360, 360, random=True),
-    "motions": F("list", [], "humanoid: motions played one after another (sim/humanoid/motions.py)", fields=MOTION),
+    "motions": F("list", [], "humanoid: motions played one after another (sim/humanoid/motions.py; at most 1000)", hi=1000, fields=MOTION),
     "blend_s": F("float", 0.3, "humanoid: each motion blends in from the previous one over this time, s", 0.0, 5.0),
     "top_rgb": vec(3, None, "humanoid: colour of the top, replacing the person's (0..1)", lo=0, hi=1, random=True),
     "bottom_rgb": vec(3, None, "humanoid: colour of the trousers, replacing the person's (0..1)", lo=0, hi=1, random=True),
@@ -196,6 +196,8 @@ OBJECT = {
 }
 
 def _check_objects(res: dict, source: str, base_dir: Path):
+    if len(res["objects"]) > MAX_OBJECTS:
+        raise ScenarioError(source, "objects", f"{len(res['objects'])} objects; a scene holds at most {MAX_OBJECTS}")
     """Object names: unique, not the scene's own; a user's MJCF file exists (stored resolved, so the scenario reruns from anywhere)."""
     def fail(field, msg):
         raise ScenarioError(source, field, msg)
@@ -226,10 +228,10 @@ SCHEMA = {
     "description": F("str", "", "one line shown by 'grasp-testbed scenarios'"),
     "seed": F("int", 0, "the only seed: every random value is drawn from it", 0, 2**63 - 1),
     "duration_s": F("float", REQUIRED, "simulated duration, s", 0, 3600, lo_open=True),
-    "camera_fps": F("rate", 30, "camera frame rate, Hz", 0, 1000, lo_open=True),
+    "camera_fps": F("rate", 30, "camera frame rate, Hz", 0.1, 1000),
     "sensor_hz": F("rate", 240, "tracker sensor rate with a hand subject (the report's Polhemus: 240 Hz); the camera "
-                   "period must be a whole number of sensor periods", 0, 10000, lo_open=True),
-    "physics_dt_s": F("rate", "1/960", "physics time step, s (a number or a fraction like 1/960)", 0, 0.05, lo_open=True),
+                   "period must be a whole number of sensor periods", 0.1, 10000),
+    "physics_dt_s": F("rate", "1/960", "physics time step, s (a number or a fraction like 1/960)", 1e-5, 0.05),
     "rig": F("section", fields=RIG, doc="the stereo rig"),
     "scene": F("section", fields={
         "table": F("section", fields=TABLE),
@@ -237,7 +239,7 @@ SCHEMA = {
         "lighting": F("section", fields=LIGHTING),
         "floor_color_rgb": vec(3, [0.5, 0.5, 0.5], "floor colour, 0..1", lo=0, hi=1, random=True),
     }, doc="table, background, lighting"),
-    "objects": F("list", [], "objects placed in the scene", fields=OBJECT),
+    "objects": F("list", [], "objects placed in the scene (at most 64)", hi=64, fields=OBJECT),
     "subject": F("section", fields={
         "type": F("enum", "none", "who is in the scene: none, hand (the 26-DOF hand of models/hand/) or humanoid "
                   "(a person of models/humanoid/, played kinematically)", choices=("none", "hand", "humanoid")),
@@ -246,7 +248,7 @@ SCHEMA = {
                    "file (relative to the scenario file; sim/humanoid/external.py); the motions are retargeted onto it "
                    "from our person `person`"),
         "others": F("list", [], "more people in the scene (bystanders, a second person), each played like a "
-                    "humanoid subject; with any subject type", fields=PERSON),
+                    "humanoid subject; with any subject type (at most 4)", hi=MAX_OTHERS, fields=PERSON),
         "participant": F("int", 1, "synthetic participant 1..5 (1 is the nominal hand, the tracker's model)", 1, 5),
         "position_m": vec(3, [0.0, 0.0, 1.0], "hand frame origin (wrist end of the palm) in the world; humanoid: the "
                            "point between its feet (z is ignored: the feet stand on the floor), m", lo=-20, hi=20, random=True),
@@ -310,6 +312,12 @@ def _check_timing(res: dict, source: str, base_dir: Path):
              f"multiple of {res['camera_fps']:g} fps")
     if res["duration_s"] * res["camera_fps"] < 1 - 1e-9:
         fail("duration_s", "shorter than one camera frame")
+    frames = math.floor(res["duration_s"] * res["camera_fps"] + 1e-9)
+    if frames > MAX_FRAMES:
+        fail("duration_s", f"{frames} camera frames; a sequence has at most {MAX_FRAMES} (split it, or lower camera_fps)")
+    if frames * round(ratio) > MAX_PHYSICS_STEPS:
+        fail("physics_dt_s", f"{frames * round(ratio):.3g} physics steps in all; at most {MAX_PHYSICS_STEPS:.0e} "
+             "(a larger step or a shorter duration)")
 
 
 def _check_subject(res: dict, source: str, base_dir: Path):
@@ -383,6 +391,11 @@ def _check_subject(res: dict, source: str, base_dir: Path):
             fail("subject.grasp.type", f"a {g['type']} grasp does not apply to a {otype} "
                  f"(it takes: {', '.join(GRASPS.get(otype, ())) or 'none'})")
 
+
+#: Bounds on what one scenario may ask for, so that a typo cannot make a job that never ends.
+MAX_FRAMES = 100_000  # about 55 min at 30 fps
+MAX_PHYSICS_STEPS = 50_000_000  # about 30 min of physics at 960 Hz... and hours of compute
+MAX_OBJECTS = 64  # as SCHEMA["objects"].hi
 
 #: The checks across fields, in the order they run (a grasp's object is checked before the
 #: objects get their default names).

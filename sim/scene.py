@@ -167,8 +167,13 @@ def build_scene(scn: Scenario) -> Scene:
         raise ScenarioError(scn.source, "objects", f"MuJoCo cannot compile the scene: {str(e).splitlines()[0]}") from None
 
     part_names = list(parts)
-    obj_body_ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{name}/{_root_body_name(model, name)}")
-                    for name in object_names]
+    obj_body_ids = []
+    for i, name in enumerate(object_names):
+        root = _root_body_name(model, name)
+        if root is None:
+            field = f"objects[{i}].file" if scn["objects"][i]["type"] == "mjcf" else f"objects[{i}].type"
+            raise ScenarioError(scn.source, field, f"object {name}: its MJCF's top-level body needs a name")
+        obj_body_ids.append(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{name}/{root}"))
     geom_part = _geom_parts(model, parts)
 
     site_ids = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, n) for n in kp_names], np.int64)
@@ -212,9 +217,11 @@ def _geom_parts(model, parts: dict) -> np.ndarray:
     return geom_part
 
 
-def _root_body_name(model, object_name: str) -> str:
+def _root_body_name(model, object_name: str) -> str | None:
+    """The name (without the object's prefix) of the object's top-level body; None when it has
+    no named one."""
     for b in range(model.nbody):
         n = model.body(b).name
         if n.startswith(object_name + "/") and model.body_parentid[b] == 0:
             return n.split("/", 1)[1]
-    raise RuntimeError(f"object {object_name} has no body")
+    return None

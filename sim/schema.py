@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from models.specfile import NestingError, load_yaml
+
 #: The default of a field that must be given.
 REQUIRED = object()
 
@@ -98,6 +100,8 @@ class Resolver:
         if f.kind == "list":
             if not isinstance(value, list):
                 self.fail(path, f"expected a list, got {type(value).__name__}")
+            if f.hi is not None and len(value) > f.hi:
+                self.fail(path, f"{len(value)} items; at most {f.hi:g}")
             return [self.section(f.fields, item, f"{path}[{i}]") for i, item in enumerate(value)]
         if value is None and f.default is None:
             return None
@@ -116,14 +120,19 @@ class Resolver:
             return copy.deepcopy(args[int(rng.integers(len(args)))])
         a = [self.scalar(F("vec" if f.kind == "vec" else "float", length=f.length), x, f"{path}.{kind}[{i}]") for i, x in enumerate(args)]
         lo, hi = np.asarray(a[0], float), np.asarray(a[1], float)
-        if kind == "uniform":
-            if np.any(hi < lo):
-                self.fail(f"{path}.uniform", "upper bound is below the lower bound")
-            out = rng.uniform(lo, hi)
-        else:
-            if np.any(hi < 0):
-                self.fail(f"{path}.normal", "standard deviation must be >= 0")
-            out = rng.normal(lo, hi)
+        with np.errstate(over="ignore", invalid="ignore"):
+            if kind == "uniform":
+                if np.any(hi < lo):
+                    self.fail(f"{path}.uniform", "upper bound is below the lower bound")
+                if not np.all(np.isfinite(hi - lo)):
+                    self.fail(f"{path}.uniform", "the range is too wide to draw from (its width overflows)")
+                out = rng.uniform(lo, hi)
+            else:
+                if np.any(hi < 0):
+                    self.fail(f"{path}.normal", "standard deviation must be >= 0")
+                out = rng.normal(lo, hi)
+        if not np.all(np.isfinite(out)):
+            self.fail(f"{path}.{kind}", "the drawn value is not a finite number")
         if f.kind == "int":
             return int(np.round(out))
         return out.tolist() if f.kind == "vec" else float(out)
@@ -199,9 +208,11 @@ def apply_overrides(raw: dict, overrides: list[str], source: str = "--set") -> d
             raise ScenarioError(source, item, "an override is KEY.PATH=VALUE")
         key, text = item.split("=", 1)
         try:
-            value = yaml.safe_load(text)
+            value = load_yaml(text)
+        except NestingError as e:
+            raise ScenarioError(source, key, f"value is {e}") from None
         except yaml.YAMLError as e:
-            raise ScenarioError(source, key, f"value is not valid YAML: {e.__class__.__name__}") from None
+            raise ScenarioError(source, key, f"value is not valid YAML: {getattr(e, 'problem', None) or e.__class__.__name__}") from None
         parts = key.strip().split(".")
         node = raw
         for j, part in enumerate(parts):
@@ -232,9 +243,11 @@ def read_yaml(path: str | Path, what: str = "scenario file"):
     path = Path(path)
     source = str(path)
     if not path.is_file():
-        raise ScenarioError(source, "", f"{what} not found")
+        raise ScenarioError(source, "", f"{what} not found" if not path.exists() else f"{what} is not a file")
     try:
-        return yaml.safe_load(path.read_text())
+        return load_yaml(path.read_text())
+    except NestingError as e:
+        raise ScenarioError(source, "", str(e)) from None
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(unknown position)"

@@ -46,6 +46,10 @@ def _on_mujoco_warning(msg: str):
     _last_warning[:] = [" ".join(str(msg).split())]
 
 
+#: A scene that starts with two things this far inside each other gets a warning when generated.
+WARN_PENETRATION_M = 0.005
+
+
 class SimulationError(RuntimeError):
     """The physics went wrong (a MuJoCo warning, NaN or divergence)."""
 
@@ -227,6 +231,7 @@ def generate(scn, out_dir, progress=None, *, log=print, stats: dict | None = Non
         log(f"resuming {out_dir}: {resumed} of {n} frames already written")
     sim = Simulation(scene)
     track = GraspTrack(scene)
+    pen = {"initial_m": 0.0, "initial_parts": ["", ""], "max_m": 0.0, "max_parts": ["", ""], "max_frame": -1}
     sensor_buf: list = []
     on_sample = None
     if scene.hand is not None:
@@ -251,6 +256,14 @@ def generate(scn, out_dir, progress=None, *, log=print, stats: dict | None = Non
                     writer.write_frame(i, functools.partial(_develop, renderer, caps, gt, scene, scn, i))
                 sensor_buf.clear()
                 track.record(sim.data)
+                depth, part_a, part_b = groundtruth.deepest_penetration(scene, sim.data)
+                if i == 0:
+                    pen["initial_m"], pen["initial_parts"] = depth, [part_a, part_b]
+                    if depth > WARN_PENETRATION_M:
+                        log(f"warning: {scn.source}: the scene starts with {part_a} {1000 * depth:.1f} mm inside "
+                            f"{part_b} (see meta.json penetration)")
+                if depth > pen["max_m"]:
+                    pen.update(max_m=depth, max_parts=[part_a, part_b], max_frame=i)
                 if progress:
                     progress(i + 1, n)
                 t0 = time.perf_counter()
@@ -279,6 +292,7 @@ def generate(scn, out_dir, progress=None, *, log=print, stats: dict | None = Non
         "part_names": scene.part_names,
         "visibility_tol_m": groundtruth.VISIBILITY_TOL_M,
         "scene_extras": scene.extras,
+        "penetration": pen,
         "rng_streams": {"derivation": "numpy SeedSequence([seed, stream, *indices])", "streams": dict(STREAMS)},
         "object_files": {o["name"]: {"path": str(p), "sha256": sha256(p)} for o, p in
                          ((o, Path(o["file"]) if o["type"] == "mjcf" else object_path(o["type"]))

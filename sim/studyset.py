@@ -35,6 +35,7 @@ import itertools
 import json
 import multiprocessing as mp
 import os
+import re
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -48,12 +49,29 @@ def _short(key: str) -> str:
     return {"subject.participant": "p", "subject.grasp.trial": "t"}.get(key, key.split(".")[-1])
 
 
+#: At most this many sequences in one set (a typo in a range must not expand into millions).
+MAX_SEQUENCES = 10_000
+#: A name that becomes a folder: letters, digits and ``_ . + -``, not starting with a dot, at most 120 characters.
+PLAIN_NAME = re.compile(r"[A-Za-z0-9_+-][A-Za-z0-9_.+-]{0,119}")
+
+
+def plain_name(name: str, src: str, field: str) -> str:
+    """``name`` if it can be a folder name inside the output folder (:data:`PLAIN_NAME`: no
+    path separator, no ``..``, not empty); else ScenarioError naming the field."""
+    if not isinstance(name, str) or not PLAIN_NAME.fullmatch(name):
+        raise ScenarioError(src, field, f"{name!r} cannot name a sequence folder (letters, digits and _ . + -, "
+                            "not starting with '.', at most 120 characters)")
+    return name
+
+
 def _values(src: str, key: str, spec):
-    if isinstance(spec, dict) and set(spec) == {"range"} and isinstance(spec["range"], int) and spec["range"] >= 1:
+    if isinstance(spec, dict) and set(spec) == {"range"} and isinstance(spec["range"], int) \
+            and not isinstance(spec["range"], bool) and 1 <= spec["range"] <= MAX_SEQUENCES:
         return list(range(spec["range"]))
     if isinstance(spec, list) and spec:
         return spec
-    raise ScenarioError(src, f"grid.{key}", "expected a non-empty list of values or {range: N}")
+    raise ScenarioError(src, f"grid.{key}", f"expected a non-empty list of values or {{range: N}} with 1 <= N <= "
+                        f"{MAX_SEQUENCES}")
 
 
 def expand(path, trials: int | None = None) -> tuple[dict, list[dict]]:
@@ -71,23 +89,37 @@ def expand(path, trials: int | None = None) -> tuple[dict, list[dict]]:
     base = path.parent / str(raw.get("base", ""))
     if not base.is_file():
         raise ScenarioError(src, "base", f"scenario file not found: {base}")
+    if "name" in raw:
+        plain_name(raw["name"], src, "name")
+    if not isinstance(raw.get("description", ""), str):
+        raise ScenarioError(src, "description", "expected a string")
     cases = raw.get("cases") or [{"name": raw.get("name", "case"), "set": {}}]
+    if not isinstance(cases, list):
+        raise ScenarioError(src, "cases", f"expected a list of cases, got {type(cases).__name__}")
     grid = raw.get("grid") or {}
     if not isinstance(grid, dict):
         raise ScenarioError(src, "grid", "expected a mapping of scenario keys to value lists")
-    axes = {k: _values(src, k, v) for k, v in grid.items()}
+    axes = {str(k): _values(src, k, v) for k, v in grid.items()}
     if trials is not None:
         if trials < 1:
             raise ScenarioError("--trials", "", "must be at least 1")
         axes["subject.grasp.trial"] = list(range(trials))
+    total = len(cases)
+    for values in axes.values():
+        total *= len(values)
+    if total > MAX_SEQUENCES:
+        raise ScenarioError(src, "grid", f"the set expands into {total} sequences; at most {MAX_SEQUENCES}")
     jobs, names = [], set()
     for i, case in enumerate(cases):
-        if not isinstance(case, dict) or "name" not in case or not isinstance(case.get("set", {}), dict):
+        if not isinstance(case, dict) or "name" not in case or not isinstance(case.get("set", {}), dict) \
+                or set(case) - {"name", "set"}:
             raise ScenarioError(src, f"cases[{i}]", "a case is {name: ..., set: {key: value, ...}}")
+        plain_name(case["name"], src, f"cases[{i}].name")
         for combo in itertools.product(*axes.values()) if axes else [()]:
             over = dict(case.get("set", {}))
             over.update(zip(axes, combo))
             name = "__".join([str(case["name"])] + [f"{_short(k)}{v}" for k, v in zip(axes, combo)])
+            plain_name(name, src, f"cases[{i}]" if not axes else "grid")
             if name in names:
                 raise ScenarioError(src, f"cases[{i}].name", f"sequence name {name!r} occurs twice")
             names.add(name)

@@ -133,7 +133,7 @@ def test_cli_prints_one_line_and_exits_nonzero(tmp_path, tiny):
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in r.stderr
-    assert lines[0] == f"grasp-testbed: error: {p}: camera_fps: -5.0 is out of range (must be > 0)"
+    assert lines[0] == f"grasp-testbed: error: {p}: camera_fps: -5.0 is out of range (must be >= 0.1)"
     assert not (tmp_path / "out").exists()
     r = run_cli("generate", tmp_path / "missing.yaml", "-o", tmp_path / "out")
     assert r.returncode == 2 and "missing.yaml: scenario file not found" in r.stderr

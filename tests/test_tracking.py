@@ -55,7 +55,7 @@ def test_the_ukf_tracks_the_rigid_hand_and_the_scores_say_so(white_seq, tmp_path
     # the CLI's regression mode exits non-zero against a better baseline
     base = tmp_path / "base.json"
     base.write_text(json.dumps({"summary": better}))
-    assert cli.main(["score", str(res), "-o", str(tmp_path / "s2"), "--baseline", str(base)]) == 2
+    assert cli.main(["score", str(res), "-o", str(tmp_path / "s2"), "--baseline", str(base)]) == 1  # a regression
     assert cli.main(["score", str(res), "-o", str(tmp_path / "s3"), "--baseline", str(tmp_path / "scores" / "scores.json")]) == 0
 
 

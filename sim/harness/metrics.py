@@ -106,11 +106,40 @@ def summarise(rows: list[dict]) -> dict:
             "step_time_mean_s": float(np.mean([r["step_s"] for r in rows])) if rows else None}
 
 
+def parse_tolerances(doc) -> dict:
+    """Per-metric tolerances from the user's JSON: ``{metric: tolerance}`` (the direction is the
+    default's) or ``{metric: [direction, tolerance]}`` (direction +1: lower is better, -1:
+    higher is better). A metric without a default tolerance needs the direction. ValueError
+    for anything else, naming the metric (a misspelt name is not silently ignored)."""
+    if not isinstance(doc, dict):
+        raise ValueError("--tolerances: expected a JSON object of metric -> tolerance")
+    out = {}
+    for key, v in doc.items():
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            if key not in DEFAULT_TOLERANCES:
+                raise ValueError(f"--tolerances: {key}: no such metric with a default direction (known: "
+                                 f"{', '.join(DEFAULT_TOLERANCES)}); give [direction, tolerance] for another metric")
+            direction, tol = DEFAULT_TOLERANCES[key][0], v
+        elif isinstance(v, list) and len(v) == 2 and v[0] in (1, -1) and isinstance(v[1], (int, float)) \
+                and not isinstance(v[1], bool):
+            direction, tol = v
+        else:
+            raise ValueError(f"--tolerances: {key}: expected a tolerance or [direction (1 or -1), tolerance], got {v!r}")
+        if not np.isfinite(tol) or tol < 0:
+            raise ValueError(f"--tolerances: {key}: the tolerance must be a finite number >= 0, got {tol!r}")
+        out[key] = (int(direction), float(tol))
+    return out
+
+
 def compare(new: dict, baseline: dict, tolerances: dict | None = None) -> list[str]:
     """Regressions of ``new`` against ``baseline`` (score summaries): one line per metric
     that got worse by more than its tolerance."""
     tol = dict(DEFAULT_TOLERANCES)
     tol.update(tolerances or {})
+    unknown = sorted(k for k in tolerances or {} if k not in new and k not in baseline)
+    if unknown:
+        raise ValueError(f"tolerances for metrics neither score has: {', '.join(unknown)} "
+                         f"(the scores have: {', '.join(k for k, v in new.items() if isinstance(v, (int, float)))})")
     worse = []
     for key, (direction, t) in tol.items():
         a, b = new.get(key), baseline.get(key)

@@ -88,6 +88,10 @@ def read_bvh(path) -> Bvh:
         lines = path.read_text().splitlines()
     except FileNotFoundError:
         raise BvhError(f"{src}: BVH file not found") from None
+    except IsADirectoryError:
+        raise BvhError(f"{src}: a folder, not a BVH file") from None
+    except UnicodeDecodeError:
+        raise BvhError(f"{src}: not a text file (BVH is text)") from None
     tokens = [(n + 1, t) for n, line in enumerate(lines) for t in line.split()]
     pos = 0
 

@@ -104,7 +104,11 @@ class RigidHandUKF:
 
     def reset(self, rig, init):
         """``rig``: the calibrated stereo rig (:class:`models.camera.StereoRig`); ``init``: ``world_from_hand`` (4, 4), ``joints_rad``
-        (20,) and ``time_s`` of the first frame (a manual initialisation)."""
+        (20,) and ``time_s`` of the first frame (a manual initialisation). The report's tracker
+        is initialised by hand; without an init it refuses (ValueError) rather than guess."""
+        if not init or not {"world_from_hand", "joints_rad", "time_s"} <= set(init):
+            raise ValueError(f"{self.name} needs the first frame's pose as its declared init "
+                             "(--init first-frame-truth); it has no automatic initialisation")
         self.cams = list(rig.cameras)
         self.joints = np.asarray(init["joints_rad"], float)
         x = np.zeros(3 * N_POSE)
