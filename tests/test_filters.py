@@ -255,3 +255,51 @@ def test_angle_residual_hooks_take_the_short_way_round():
     bad, _ = ukf_update(g, z, lambda X: X, R=R, w=w)
     assert abs(np.degrees(wrap(good.mean, np.radians(180.0)))[0]) < 0.01  # halfway: on the seam
     assert abs(np.degrees(bad.mean[0])) < 5  # dragged through zero, the long way
+
+
+def test_kalman_filter_smoother_and_loglik_against_pykalman_robot_data():
+    """pykalman's robot data set ships filtered and smoothed means and covariances and the
+    log-likelihoods of its EM run, computed independently (in MATLAB); our sequence filter,
+    RTS smoother and log-likelihood reproduce them to rounding (1e-9 relative: 500 steps of
+    5x5 algebra), its masked observation included."""
+    datasets = pytest.importorskip("pykalman.datasets")
+    from trackers.filters.kalman import kf_filter, rts_smooth
+
+    d = datasets.load_robot()
+    model = dict(A=d.transition_matrix, H=d.observation_matrix, u=d.transition_offsets, d=d.observation_offset,
+                 x0=d.initial_state_mean, P0=d.initial_state_covariance)
+    run = kf_filter(d.observations, Q=d.transition_covariance, R=d.observation_covariance, **model)
+    fm = np.array([g.mean for g in run.filtered])
+    fc = np.array([g.cov for g in run.filtered])
+    assert np.allclose(fm, d.filtered_state_means, rtol=1e-9, atol=1e-9)
+    assert np.allclose(fc, d.filtered_state_covariances, rtol=1e-9, atol=1e-12)
+    sm = rts_smooth(run, d.transition_matrix)
+    assert np.allclose([g.mean for g in sm], d.smoothed_state_means, rtol=1e-9, atol=1e-9)
+    assert np.allclose([g.cov for g in sm], d.smoothed_state_covariances, rtol=1e-9, atol=1e-12)
+    missing = np.ma.getmaskarray(d.observations).any(1)
+    assert missing.sum() >= 1 and np.array_equal(run.logliks == 0, missing)  # a masked step only predicts
+    # EM's first log-likelihood is that of the initial covariances
+    first = kf_filter(d.observations, Q=d.initial_transition_covariance, R=d.initial_observation_covariance, **model)
+    assert first.loglik == pytest.approx(float(d.loglikelihoods[0]), rel=1e-10)
+
+
+def test_update_loglik_is_the_gaussian_density_and_the_ekf_takes_constant_jacobians():
+    """The innovation's log-likelihood equals SciPy's multivariate normal log-density; an EKF
+    given constant matrices is the linear filter exactly."""
+    from scipy.stats import multivariate_normal
+
+    from trackers.filters.kalman import ekf_predict, ekf_update
+
+    rng = np.random.default_rng(3)
+    A = np.eye(4) + 0.1 * rng.normal(size=(4, 4))
+    H = rng.normal(size=(2, 4))
+    Q, R = np.diag([0.1, 0.2, 0.1, 0.3]), np.diag([0.5, 0.4])
+    g = Gaussian(rng.normal(size=4), np.eye(4))
+    z = rng.normal(size=2)
+    kp = kf_predict(g, A, Q)
+    ku, inn = kf_update(kp, z, H, R=R)
+    assert inn.loglik == pytest.approx(multivariate_normal(H @ kp.mean, inn.S).logpdf(z), rel=1e-12)
+    ep = ekf_predict(g, lambda x: A @ x, A, Q=Q)
+    eu, einn = ekf_update(ep, z, lambda x: H @ x, Hj=H, R=R)
+    assert np.allclose(ep.cov, kp.cov, atol=0) and np.allclose(eu.mean, ku.mean, atol=1e-15)
+    assert einn.loglik == pytest.approx(inn.loglik, rel=1e-15)

@@ -1,4 +1,6 @@
-"""Kalman filter (report Algorithm 1, eqs. 3.83-3.91) and extended Kalman filter (3.92-3.106).
+"""Kalman filter (report Algorithm 1, eqs. 3.83-3.91), extended Kalman filter (3.92-3.106),
+a whole-sequence filter with the measurements' log-likelihood (:func:`kf_filter`) and the
+Rauch-Tung-Striebel smoother (:func:`rts_smooth`).
 
 Functions, not objects: a state is a :class:`Gaussian` (mean, covariance), the models are
 arguments (matrices for the linear filter, functions and their Jacobians for the EKF), so
@@ -32,10 +34,27 @@ class Gaussian:
 
 @dataclass(frozen=True)
 class Innovation:
-    """The measurement update's innovation ``v`` (..., m) and its covariance ``S`` (..., m, m)."""
+    """The measurement update's innovation ``v`` (..., m), its covariance ``S`` (..., m, m) and
+    the log-likelihood of the measurement, ``log N(v; 0, S)`` (...,) (the Gaussian's log
+    density at the innovation: what FilterPy's ``log_likelihood`` and pykalman's
+    ``loglikelihood`` sum over a sequence)."""
 
     v: np.ndarray
     S: np.ndarray
+    loglik: np.ndarray | float | None = None
+
+
+def gaussian_loglik(v, L) -> np.ndarray:
+    """``log N(v; 0, L L^T)`` for innovations (..., m) and lower Cholesky factors (..., m, m)."""
+    y = np.linalg.solve(L, np.asarray(v)[..., None])[..., 0]  # L y = v, so y^T y = v^T S^-1 v
+    m = np.shape(v)[-1]
+    logdet = 2 * np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(-1)
+    return -0.5 * ((y * y).sum(-1) + logdet + m * np.log(2 * np.pi))
+
+
+def _matrix(M, x):
+    """A model's Jacobian: a constant matrix, or a function of the estimate."""
+    return M(x) if callable(M) else np.asarray(M, float)
 
 
 def _T(M):
@@ -64,7 +83,7 @@ def _update(g: Gaussian, v, H, R, joseph: bool, where: str):
         P = IKH @ g.cov @ _T(IKH) + K @ R @ _T(K)
     else:
         P = g.cov - K @ S @ _T(K)  # (3.91)
-    return Gaussian(x, guard(P, f"{where}: updated covariance")), Innovation(v, S)
+    return Gaussian(x, guard(P, f"{where}: updated covariance")), Innovation(v, S, gaussian_loglik(v, L))
 
 
 def kf_update(g: Gaussian, z, H, *, R, joseph: bool = True, residual=None) -> tuple[Gaussian, Innovation]:
@@ -77,22 +96,80 @@ def kf_update(g: Gaussian, z, H, *, R, joseph: bool = True, residual=None) -> tu
 
 def ekf_predict(g: Gaussian, f, F, *, Q, L=None) -> Gaussian:
     """(3.100, 3.103): ``x = f(x)``, ``P = F P F^T + L Q L^T`` with ``F = df/dx`` and
-    ``L = df/dv`` (identity if None) evaluated at the estimate."""
+    ``L = df/dv`` (identity if None) evaluated at the estimate; ``F`` and ``L`` are functions of
+    the estimate or constant matrices (a model linear in some parts)."""
     check_finite("ekf_predict", g.mean, g.cov)
-    Fx = F(g.mean)
+    Fx = _matrix(F, g.mean)
     x = f(g.mean)
-    Lq = Q if L is None else L(g.mean) @ Q @ _T(L(g.mean))
+    Lq = Q if L is None else _matrix(L, g.mean) @ Q @ _T(_matrix(L, g.mean))
     check_finite("ekf_predict: model output", x, Fx)
     return Gaussian(x, guard(Fx @ g.cov @ _T(Fx) + Lq, "ekf_predict: predicted covariance"))
 
 
 def ekf_update(g: Gaussian, z, h, *, Hj, R, M=None, joseph: bool = True, residual=None) -> tuple[Gaussian, Innovation]:
     """(3.104-3.106): ``z_pred = h(x)``, linearised with ``H = dh/dx`` and ``M = dh/dw``
-    (identity if None) at the predicted estimate."""
+    (identity if None) at the predicted estimate; ``Hj`` and ``M`` are functions of the
+    estimate or constant matrices."""
     check_finite("ekf_update", g.mean, g.cov, z)
-    Hx = Hj(g.mean)
+    Hx = _matrix(Hj, g.mean)
     zp = h(g.mean)
     check_finite("ekf_update: model output", zp, Hx)
-    Rm = R if M is None else M(g.mean) @ R @ _T(M(g.mean))
+    Rm = R if M is None else _matrix(M, g.mean) @ R @ _T(_matrix(M, g.mean))
     v = residual(z, zp) if residual else z - zp
     return _update(g, v, Hx, Rm, joseph, "ekf_update")
+
+
+@dataclass(frozen=True)
+class FilterRun:
+    """A Kalman filter over a whole sequence (:func:`kf_filter`): per step the predicted and
+    the filtered Gaussian, and the measurement's log-likelihood (0 where it was missing)."""
+
+    predicted: list
+    filtered: list
+    logliks: np.ndarray
+
+    @property
+    def loglik(self) -> float:
+        """The log-likelihood of all measurements, ``sum_t log p(z_t | z_0..t-1)``."""
+        return float(np.sum(self.logliks))
+
+
+def kf_filter(zs, *, A, Q, H, R, x0, P0, u=None, d=None) -> FilterRun:
+    """Filter a sequence of measurements ``zs`` (T, m) with the linear-Gaussian model of
+    pykalman: ``x_0 ~ N(x0, P0)``, ``x_t+1 = A x_t + u_t + w`` (``w ~ N(0, Q)``; ``u`` (T-1, n)
+    or (n,) or None), ``z_t = H x_t + d + v`` (``v ~ N(0, R)``). The first measurement updates
+    ``x_0`` itself (no prediction before it). A row of ``zs`` with a NaN, or masked in a numpy
+    masked array, is missing: that step only predicts. Joseph-form updates (module docstring)."""
+    mask = np.ma.getmaskarray(zs).any(-1) if np.ma.isMaskedArray(zs) else None
+    Z = np.ma.getdata(zs).astype(float)
+    missing = ~np.isfinite(Z).all(-1) if mask is None else (mask | ~np.isfinite(Z).all(-1))
+    T, n = len(Z), len(np.asarray(x0))
+    U = np.zeros((max(T - 1, 0), n)) if u is None else np.broadcast_to(np.asarray(u, float), (max(T - 1, 0), n))
+    D = 0.0 if d is None else np.asarray(d, float)
+    pred, filt, ll = [], [], np.zeros(T)
+    g = Gaussian(np.asarray(x0, float), np.asarray(P0, float))
+    for t in range(T):
+        if t:
+            g = kf_predict(filt[-1], A, Q, u=U[t - 1])
+        pred.append(g)
+        if not missing[t]:
+            g, inn = kf_update(g, Z[t] - D, H, R=R)
+            ll[t] = inn.loglik
+        filt.append(g)
+    return FilterRun(pred, filt, ll)
+
+
+def rts_smooth(run: FilterRun, A) -> list:
+    """Rauch-Tung-Striebel smoother: the Gaussians ``p(x_t | z_0..T-1)`` of a :func:`kf_filter`
+    run of the model with transition matrix ``A``. With ``G_t = P_t|t A^T P_t+1|t^-1``:
+    ``x_t|T = x_t|t + G_t (x_t+1|T - x_t+1|t)``, ``P_t|T = P_t|t + G_t (P_t+1|T - P_t+1|t) G_t^T``."""
+    A = np.asarray(A, float)
+    out = [run.filtered[-1]]
+    for t in range(len(run.filtered) - 2, -1, -1):
+        f, p_next, s_next = run.filtered[t], run.predicted[t + 1], out[0]
+        _, L = guard_factor(p_next.cov, "rts_smooth: predicted covariance")
+        G = _T(cho_solve(L, A @ f.cov))  # P_t|t A^T P_t+1|t^-1 (P symmetric)
+        x = f.mean + _mv(G, s_next.mean - p_next.mean)
+        P = f.cov + G @ (s_next.cov - p_next.cov) @ _T(G)
+        out.insert(0, Gaussian(x, guard(P, "rts_smooth: smoothed covariance")))
+    return out

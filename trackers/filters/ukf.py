@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .covariance import check_finite, cho_solve, guard, guard_factor, sqrt_psd
-from .kalman import Gaussian, Innovation
+from .kalman import Gaussian, Innovation, gaussian_loglik
 
 
 @dataclass(frozen=True)
@@ -111,4 +111,4 @@ def ukf_update(g: Gaussian, z, h, *, R, w: SigmaWeights, points=None, mean_x=Non
     v = residual_z(z, zp) if residual_z else z - zp
     x = g.mean + np.einsum("...ij,...j->...i", K, v)  # (3.134)
     P = g.cov - K @ S @ np.swapaxes(K, -1, -2)  # (3.135)
-    return Gaussian(x, guard(P, "ukf_update: updated covariance")), Innovation(v, S)
+    return Gaussian(x, guard(P, "ukf_update: updated covariance")), Innovation(v, S, gaussian_loglik(v, L))
