@@ -38,7 +38,7 @@ demo: setup
 	$(BIN)/grasp-testbed preview $(DEMO) -o $(DEMO)_preview.png
 
 test: setup
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadscope
 
 bench: setup
 	$(BIN)/python bench/bench_generate.py --output BENCHMARKS.md

@@ -26,6 +26,9 @@ def numbers(v, n: int, where: str, *, lo=None, hi=None, err=ValueError) -> tuple
 
 #: How deeply a YAML document of the testbed may nest (a scenario needs about 6 levels).
 MAX_YAML_DEPTH = 32
+#: How long a YAML document of the testbed may be (the largest shipped file is 5 kB; PyYAML
+#: takes about 5 s a megabyte, so a bound keeps a runaway file from looking like a hang).
+MAX_YAML_BYTES = 1_000_000
 
 
 class StrictLoader(yaml.SafeLoader):
@@ -62,12 +65,16 @@ StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _co
 
 
 class NestingError(ValueError):
-    """A YAML document nested more deeply than :data:`MAX_YAML_DEPTH`."""
+    """A YAML document nested more deeply than :data:`MAX_YAML_DEPTH`, or longer than
+    :data:`MAX_YAML_BYTES`."""
 
 
 def load_yaml(text: str):
     """Parse YAML text with :class:`StrictLoader`; raises ``yaml.YAMLError`` for bad syntax or a
-    duplicate key, :class:`NestingError` for a document nested too deeply."""
+    duplicate key, :class:`NestingError` for a document nested too deeply or longer than
+    :data:`MAX_YAML_BYTES`."""
+    if len(text) > MAX_YAML_BYTES:
+        raise NestingError(f"{len(text)} characters; a document of the testbed is at most {MAX_YAML_BYTES}")
     try:
         doc = yaml.load(text, Loader=StrictLoader)  # noqa: S506 (a SafeLoader subclass)
     except RecursionError:
