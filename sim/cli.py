@@ -184,9 +184,30 @@ def cmd_validate_projection(a):
                          log=lambda s: print(s, file=sys.stderr)))
 
 
+#: BLAS/OpenMP threads a tracker runs with (``GRASP_TESTBED_THREADS`` overrides). Measured on
+#: the 2-core machines: the trackers' small matrix products run 2-3x slower when BLAS spreads
+#: them over threads, and the benchmarks are taken on one.
+DEFAULT_TRACK_THREADS = 1
+
+
+def track_threads() -> int:
+    """The thread policy of ``track``: ``GRASP_TESTBED_THREADS`` or :data:`DEFAULT_TRACK_THREADS`."""
+    raw = os.environ.get("GRASP_TESTBED_THREADS", str(DEFAULT_TRACK_THREADS))
+    if not raw.isdigit() or int(raw) < 1:
+        raise _Fail(f"GRASP_TESTBED_THREADS: expected a whole number >= 1, got {raw!r}")
+    return int(raw)
+
+
 def cmd_track(a):
+    from threadpoolctl import threadpool_limits
+
     from .harness.tracking import track
 
+    with threadpool_limits(limits=track_threads()):
+        _track(a, track)
+
+
+def _track(a, track):
     print(track(a.tracker, a.sequence, a.output, init=a.init, odometry=not a.no_odometry,
                 progress=Progress(f"track {a.tracker}"), train=a.train, viz_dir=a.viz))
 
@@ -248,11 +269,11 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog="grasp-testbed", description="Synthetic stereo sequences with exact ground truth.")
     sub = p.add_subparsers(dest="cmd", required=True)
     g = sub.add_parser("generate", help="generate (or resume) a sequence from a scenario file")
-    g.add_argument("scenario")
+    g.add_argument("scenario", help="scenario YAML file (docs/SCENARIO_FIELDS.md lists its fields)")
     g.add_argument("-o", "--output", required=True, help="sequence folder to create")
     g.add_argument("--seed", type=int, help="replace the scenario's seed")
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario field")
-    g.add_argument("-q", "--quiet", action="store_true")
+    g.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     g.set_defaults(fn=cmd_generate)
     va = sub.add_parser("validate", help="dry run: resolve a scenario and build its scene (or check a set file), "
                         "print the resolved scenario; nothing is written")
@@ -268,39 +289,39 @@ def main(argv=None):
             ("check-grasps", cmd_check_grasps, "grasp success of every trial of a set, by physics alone (no images)",
              "CSV with one row per trial; an existing one is resumed", False)):
         gs = sub.add_parser(name, help=help_)
-        gs.add_argument("set_file")
+        gs.add_argument("set_file", help="set file (YAML with kind: set)")
         gs.add_argument("-o", "--output", required=out_required, help=out_help)
         gs.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (default 1)")
         gs.add_argument("--trials", type=int, help="replace the set's trial axis by range(TRIALS)")
         gs.set_defaults(fn=fn)
     an = sub.add_parser("analyze-grasps", help="grand-averaged sensor trajectories, via-points and variability of a grasp set")
-    an.add_argument("set_dir")
+    an.add_argument("set_dir", help="folder written by generate-set")
     an.add_argument("-o", "--output", help="folder for CSV and PNG (default: SET_DIR/analysis)")
     an.set_defaults(fn=cmd_analyze_grasps)
     i = sub.add_parser("info", help="describe a sequence")
-    i.add_argument("sequence")
+    i.add_argument("sequence", help="sequence folder")
     i.set_defaults(fn=cmd_info)
     v = sub.add_parser("verify", help="re-hash a sequence against its manifest")
-    v.add_argument("sequence")
+    v.add_argument("sequence", help="sequence folder")
     v.set_defaults(fn=cmd_verify)
     s = sub.add_parser("scenarios", help="list scenario files with their descriptions")
     s.add_argument("--dir", help="folder to list (default: the package's scenarios/)")
     s.set_defaults(fn=cmd_scenarios)
     pv = sub.add_parser("preview", help="draw a frame with its ground truth")
-    pv.add_argument("sequence")
+    pv.add_argument("sequence", help="sequence folder")
     pv.add_argument("-o", "--output", help="PNG to write (default: SEQUENCE_preview.png)")
     pv.add_argument("--frame", type=int, help="frame index (default: the last)")
     pv.set_defaults(fn=cmd_preview)
     vp = sub.add_parser("validate-projection", help="project the tracker's quadric hand at the true pose of every frame "
                         "of a hand sequence and compare with the rendered outlines and visibility")
-    vp.add_argument("sequence")
+    vp.add_argument("sequence", help="sequence folder of a hand scene")
     vp.add_argument("-o", "--output", help="folder for report.json and overlays (default: SEQUENCE_projection)")
     vp.add_argument("--worst", type=int, default=3, help="overlays of this many worst views (default 3)")
     vp.add_argument("--every", type=int, default=1, help="check every K-th frame (default 1)")
     vp.set_defaults(fn=cmd_validate_projection)
     tr = sub.add_parser("track", help="run a tracker over a sequence (it sees frames, calibration and the declared init)")
     tr.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, skin-blobs)")
-    tr.add_argument("sequence")
+    tr.add_argument("sequence", help="sequence folder to track")
     tr.add_argument("-o", "--output", required=True, help="results JSON to write")
     tr.add_argument("--init", default="first-frame-truth", choices=("first-frame-truth", "none"),
                     help="what the tracker is given at the first frame (default: the true first pose)")
@@ -312,7 +333,7 @@ def main(argv=None):
                     "hypotheses) into this folder")
     tr.set_defaults(fn=cmd_track)
     sc = sub.add_parser("score", help="score a tracker's results against the ground truth (and a baseline)")
-    sc.add_argument("results")
+    sc.add_argument("results", help="results JSON written by track")
     sc.add_argument("-o", "--output", help="folder for scores.json and errors.png (default: RESULTS without .json)")
     sc.add_argument("--baseline", help="a stored scores.json: exit non-zero when a metric got worse")
     sc.add_argument("--tolerances", help='JSON of per-metric tolerances, e.g. \'{"palm_error_mean_mm": [1, 3.0]}\'')

@@ -120,6 +120,15 @@ def write_calib(path: Path, rig: StereoRig):
         fs.write(k, np.asarray(getattr(rect, k)))
     fs.release()
     os.replace(tmp, path)
+    # the same numbers as plain JSON, for readers without OpenCV (a YAML parser cannot read
+    # FileStorage's !!opencv-matrix tags)
+    doc = {"image_width": rig.left.width, "image_height": rig.left.height}
+    for cam in rig.cameras:
+        doc |= {f"K_{cam.name}": np.asarray(cam.K).tolist(), f"D_{cam.name}": np.asarray(cam.dist).tolist(),
+                f"world_from_{cam.name}": np.asarray(cam.world_from_cam).tolist()}
+    doc |= {"R": T[:3, :3].tolist(), "T": T[:3, 3].tolist()}
+    doc |= {k: np.asarray(getattr(rect, k)).tolist() for k in ("R1", "R2", "P1", "P2", "Q")}
+    _atomic_write_bytes(path.with_suffix(".json"), json.dumps(doc, indent=1).encode())
 
 
 def read_calib(path: Path) -> StereoRig:

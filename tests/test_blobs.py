@@ -126,8 +126,15 @@ def test_the_harness_tracks_and_scores_a_skin_blob_scene(tmp_path):
                    log=lambda s: None)
     train = generate(scenario.load(REPO / "scenarios/blobs/face_hands.yaml", overrides=small, seed=7), tmp_path / "t",
                      log=lambda s: None)
-    res = track("skin-blobs", seq, tmp_path / "res.json", train=train)
+    res = track("skin-blobs", seq, tmp_path / "res.json", train=train, viz_dir=tmp_path / "viz")
     s = score(res, tmp_path / "scores")
+    import cv2
+
+    states = sorted((tmp_path / "viz").glob("state_*.png"))
+    assert len(states) == 6 and cv2.imread(str(states[-1])).shape == (240, 320, 3)  # 2 x 2 panels of 160 x 120
+    assert (tmp_path / "scores" / "blobs.png").is_file()
+    rows = json.loads((tmp_path / "scores" / "scores.json").read_text())["frames"]
+    assert len(rows) == 60 and all(r["objects"] == 3 for r in rows)
     assert s["frames"] == 60 and s["objects"] == 180  # face and two hands in every frame
     for k in ("mota", "idf1", "hota", "deta", "assa", "pixel_identity_share"):
         assert s[k] is not None and np.isfinite(s[k]) and s[k] <= 1.0

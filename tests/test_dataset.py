@@ -57,6 +57,12 @@ def test_format_is_readable_without_the_package(robot_head_seq):
     fs = cv2.FileStorage(str(d / "calib.yaml"), cv2.FILE_STORAGE_READ)
     K = fs.getNode("K_left").mat()
     assert K.shape == (3, 3) and fs.getNode("P2").mat().shape == (3, 4) and fs.getNode("Q").mat().shape == (4, 4)
+    # calib.json: the same numbers, for a reader without OpenCV
+    cj = json.loads((d / "calib.json").read_text())
+    for key in ("K_left", "D_right", "world_from_right", "R", "T", "R1", "P2", "Q"):
+        node = fs.getNode(key).mat()
+        assert np.array_equal(np.asarray(cj[key]).reshape(node.shape), node), key
+    assert (cj["image_width"], cj["image_height"]) == (160, 120)
     fs.release()
     rgb = cv2.imread(str(d / "left/rgb/000002.png"), cv2.IMREAD_UNCHANGED)
     depth = cv2.imread(str(d / "left/depth/000002.png"), cv2.IMREAD_UNCHANGED)

@@ -101,6 +101,9 @@ def blob_scores(identities, labels) -> dict:
         if c > owner.get(hk, (0, 0))[1]:
             owner[hk] = (gk, c)
     right = total = right_m = total_m = 0
+    per_frame = {"objects": [len(a) for a in hota_gt], "hypotheses": [len(a) for a in hota_tr],
+                 "matched": [int((m >= IOU_MATCH).any(1).sum()) if m.size else 0 for m in hota_sim],
+                 "pixel_identity_share": []}
     for g_img, h_img in zip(identities, labels):
         mapped = np.zeros_like(h_img)
         for hk, (gk, _) in owner.items():
@@ -108,6 +111,7 @@ def blob_scores(identities, labels) -> dict:
         sk = g_img > 0
         right += int((mapped[sk] == g_img[sk]).sum())
         total += int(sk.sum())
+        per_frame["pixel_identity_share"].append(float((mapped[sk] == g_img[sk]).mean()) if sk.any() else None)
         n, comp = cv2.connectedComponents(sk.astype(np.uint8), connectivity=8)
         for c in range(1, n):
             cm = comp == c
@@ -122,4 +126,4 @@ def blob_scores(identities, labels) -> dict:
             "hota": float(np.mean(h["HOTA"])), "deta": float(np.mean(h["DetA"])), "assa": float(np.mean(h["AssA"])),
             "pixel_identity_share": right / total if total else None,
             "pixel_identity_share_merged": right_m / total_m if total_m else None,
-            "merged_pixels": total_m}
+            "merged_pixels": total_m, "per_frame": per_frame}

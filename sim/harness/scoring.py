@@ -77,6 +77,7 @@ def _score_blobs(results_path, res: dict, out: Path) -> dict:
         groups = blob_metrics.identity_groups(gt["part_names"], skin)
         cam = res["camera"]
         identities = [blob_metrics.identity_image(seq.image(cam, "parts", i), skin, groups) for i in range(len(seq))]
+        times = [float(t) for t in gt["time_s"]]
     finally:
         seq.close()
     lab_path = Path(results_path).with_name(res.get("labels", Path(results_path).with_suffix(".labels.npz").name))
@@ -85,11 +86,40 @@ def _score_blobs(results_path, res: dict, out: Path) -> dict:
             labels = z["labels"]
     except (OSError, KeyError, ValueError) as e:
         raise DatasetError(f"{lab_path}: the label images are missing or unreadable ({e.__class__.__name__})") from None
-    summary = {"tracker": res["tracker"], "sequence": res["sequence"], "camera": cam} | blob_metrics.blob_scores(
-        identities, labels) | {"step_time_mean_s": float(np.mean([f["step_s"] for f in res["frames"]]))}
+    scores = blob_metrics.blob_scores(identities, labels)
+    per_frame = scores.pop("per_frame")
+    summary = {"tracker": res["tracker"], "sequence": res["sequence"], "camera": cam} | scores | {
+        "step_time_mean_s": float(np.mean([f["step_s"] for f in res["frames"]]))}
+    rows = [{"frame": i, "time_s": times[i]} | {k: v[i] for k, v in per_frame.items()} for i in range(len(identities))]
     out.mkdir(parents=True, exist_ok=True)
-    (out / "scores.json").write_text(json.dumps({"summary": summary}, indent=1))
+    (out / "scores.json").write_text(json.dumps({"summary": summary, "frames": rows}, indent=1))
+    _plot_blobs(rows, summary, out / "blobs.png")
     return summary
+
+
+def _plot_blobs(rows, summary, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = [r["time_s"] for r in rows]
+    fig, ax = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    ax[0].step(t, [r["objects"] for r in rows], where="mid", label="true identities present")
+    ax[0].step(t, [r["hypotheses"] for r in rows], where="mid", label="hypotheses")
+    ax[0].step(t, [r["matched"] for r in rows], where="mid", ls="--", label="identities matched (IoU >= 0.2)")
+    ax[0].set_ylabel("count")
+    ax[0].set_ylim(0, max([r["objects"] for r in rows] + [r["hypotheses"] for r in rows] + [0]) + 1)
+    ax[0].legend(loc="upper left", fontsize=8)
+    ax[0].set_title(f"{summary['tracker']}: MOTA {summary['mota']:.2f}, IDF1 {summary['idf1']:.2f}, "
+                    f"{summary['id_switches']} switches")
+    ax[1].plot(t, [r["pixel_identity_share"] if r["pixel_identity_share"] is not None else float("nan") for r in rows])
+    ax[1].set_ylim(0, 1.05)
+    ax[1].set_ylabel("skin pixels to the right identity")
+    ax[1].set_xlabel("time, s")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def _plot(rows, summary, path):

@@ -68,21 +68,46 @@ _COLOURS = np.array([(230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200)
                      (70, 240, 240), (240, 50, 230)], np.uint8)
 
 
-def render_state(tracker: SkinBlobTracker, scale: float = 0.5) -> np.ndarray:
-    """Figure 2.9 as one RGB image: input, foreground, P(H | c, f), and the hypotheses'
-    pixels in their colours with the 95 % location ellipses (magnified velocity ellipses as
-    thin lines), side by side at ``scale``."""
+def _label(panel: np.ndarray, text: str) -> np.ndarray:
+    out = panel.copy()
+    size = min(0.5, 0.95 * out.shape[1] / (19 * len(text)))  # Hershey simplex: about 19 px a character at 1.0
+    (w, h), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, size, 1)
+    cv2.rectangle(out, (0, 0), (min(out.shape[1] - 1, w + 8), h + 10), (0, 0, 0), -1)
+    cv2.putText(out, text, (4, h + 5), cv2.FONT_HERSHEY_SIMPLEX, size, (255, 255, 255), 1, cv2.LINE_AA)
+    return out
+
+
+def render_state(tracker: SkinBlobTracker, scale: float = 1.0) -> np.ndarray:
+    """Figure 2.9 as one RGB image, a 2 x 2 grid of labelled panels at ``scale`` of the input:
+    the input, layer 1's foreground, P(skin | colour, foreground), and the hypotheses: their
+    pixels in their colours, each one's extent (the 2-sigma ellipse of its pixels), its 95 %
+    position ellipse (the Kalman filter's centre uncertainty, often a few pixels) and its
+    velocity (an arrow, the motion over 0.2 s)."""
     img, fg, prob, lab, ids = tracker.last
     hyp = np.zeros_like(img)
     for h in tracker.hyp.hyps:
-        col = _COLOURS[(h.id - 1) % len(_COLOURS)]
-        hyp[ids == h.id] = col
+        hyp[ids == h.id] = _COLOURS[(h.id - 1) % len(_COLOURS)]
     for h in tracker.hyp.hyps:
         col = tuple(int(c) for c in _COLOURS[(h.id - 1) % len(_COLOURS)])
         c, axes, ang = h.ellipse("position")
-        cv2.ellipse(hyp, (int(c[0]), int(c[1])), (max(1, int(axes[0])), max(1, int(axes[1]))), np.degrees(ang), 0, 360,
-                    (255, 255, 255), 1)
-        cv2.putText(hyp, str(h.id), (int(c[0]) + 4, int(c[1]) - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.6, col, 2)
-    panels = [img, np.dstack([fg * 255] * 3).astype(np.uint8), np.dstack([prob * 255] * 3).astype(np.uint8), hyp]
-    row = np.hstack(panels)
-    return cv2.resize(row, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+        vel, _, _ = h.ellipse("velocity")
+        centre = (int(round(c[0])), int(round(c[1])))
+        vv, uu = np.nonzero(ids == h.id)
+        if len(uu) >= 3:  # the extent of the pixels the hypothesis holds
+            w, V = np.linalg.eigh(np.cov(np.stack([uu, vv]).astype(float)))
+            ext = 2 * np.sqrt(np.maximum(w, 0))
+            cv2.ellipse(hyp, centre, (max(1, int(ext[1])), max(1, int(ext[0]))),
+                        float(np.degrees(np.arctan2(V[1, 1], V[0, 1]))), 0, 360, col, 1, cv2.LINE_AA)
+        cv2.ellipse(hyp, centre, (max(1, int(axes[0])), max(1, int(axes[1]))), float(np.degrees(ang)), 0, 360,
+                    (255, 255, 255), 1, cv2.LINE_AA)
+        tip = (int(round(c[0] + 0.2 * vel[0])), int(round(c[1] + 0.2 * vel[1])))
+        cv2.arrowedLine(hyp, centre, tip, (255, 255, 255), 1, cv2.LINE_AA, tipLength=0.2)
+        cv2.putText(hyp, str(h.id), (centre[0] + 6, centre[1] - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.6, col, 2)
+    grey = lambda m: np.dstack([np.clip(m * 255, 0, 255)] * 3).astype(np.uint8)  # noqa: E731
+    top = np.hstack([_label(img, "input"), _label(grey(fg), "foreground (layer 1)")])
+    bottom = np.hstack([_label(grey(prob), "P(skin | colour, foreground)"),
+                        _label(hyp, "hypotheses: pixels, extent, 95% position, velocity")])
+    grid = np.vstack([top, bottom])
+    if scale == 1.0:
+        return grid
+    return cv2.resize(grid, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
