@@ -346,6 +346,9 @@ def main(argv=None):
 
     try:
         rc = a.fn(a)
+    except BrokenPipeError:  # the reader went away (`grasp-testbed scenarios | head`): not an error
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (so that the exit's flush does not fail again)
+        return EXIT_OK
     except (ScenarioError, SimulationError, DatasetError, _Fail, OSError, KeyError, ValueError,
             zipfile.BadZipFile) as e:
         text = str(e.args[0]) if isinstance(e, KeyError) and e.args else str(e)
