@@ -26,9 +26,11 @@ def numbers(v, n: int, where: str, *, lo=None, hi=None, err=ValueError) -> tuple
 
 #: How deeply a YAML document of the testbed may nest (a scenario needs about 6 levels).
 MAX_YAML_DEPTH = 32
-#: How long a YAML document of the testbed may be (the largest shipped file is 5 kB; PyYAML
-#: takes about 5 s a megabyte, so a bound keeps a runaway file from looking like a hang).
+#: How long a YAML document of the testbed may be, in characters (the largest shipped file is
+#: 5 kB; PyYAML takes about 5 s a megabyte, so a bound keeps a runaway file from looking like a hang).
 MAX_YAML_BYTES = 1_000_000
+#: How many values (scalars, lists, mappings) a document may expand into, aliases followed.
+MAX_YAML_VALUES = 200_000
 
 
 class StrictLoader(yaml.SafeLoader):
@@ -41,14 +43,29 @@ class StrictLoader(yaml.SafeLoader):
 StrictLoader.yaml_implicit_resolvers = {
     first: [(tag, rx) for tag, rx in resolvers if tag != "tag:yaml.org,2002:timestamp"]
     for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
-StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float",
-                                   re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
-                                   list("-+0123456789."))
+#: Floats in exponent notation without a dot (``1e-3``), which YAML 1.1 reads as strings.
+_EXP_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+$")
+StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXP_FLOAT, list("-+0123456789."))
+
+
+class StrictDumper(yaml.SafeDumper):
+    """The dumper that matches :class:`StrictLoader`: a string that the loader would read as a
+    number (``"1e3"``) is written quoted, so a dumped document reads back as it was."""
+
+
+StrictDumper.add_implicit_resolver("tag:yaml.org,2002:float", _EXP_FLOAT, list("-+0123456789."))
+
+
+def dump_yaml(doc) -> str:
+    """YAML text of ``doc`` (keys in their order) that :func:`load_yaml` reads back unchanged."""
+    return yaml.dump(doc, Dumper=StrictDumper, sort_keys=False)
 
 
 def _construct_mapping(loader, node, deep=False):
     seen = set()
     for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":  # ``<<: *anchor`` merges; its keys may be overridden
+            continue
         key = loader.construct_object(key_node, deep=True)
         try:
             dup = key in seen
@@ -65,8 +82,9 @@ StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _co
 
 
 class NestingError(ValueError):
-    """A YAML document nested more deeply than :data:`MAX_YAML_DEPTH`, or longer than
-    :data:`MAX_YAML_BYTES`."""
+    """A YAML document nested more deeply than :data:`MAX_YAML_DEPTH`, longer than
+    :data:`MAX_YAML_BYTES` characters, or expanding (through aliases) into more than
+    :data:`MAX_YAML_VALUES` values."""
 
 
 def load_yaml(text: str):
@@ -79,9 +97,12 @@ def load_yaml(text: str):
         doc = yaml.load(text, Loader=StrictLoader)  # noqa: S506 (a SafeLoader subclass)
     except RecursionError:
         raise NestingError(f"nested more deeply than {MAX_YAML_DEPTH} levels") from None
-    stack = [(doc, 1)]
+    stack, visited = [(doc, 1)], 0
     while stack:
         node, depth = stack.pop()
+        visited += 1
+        if visited > MAX_YAML_VALUES:  # aliases (``*name``) can expand a small file enormously
+            raise NestingError(f"expands into more than {MAX_YAML_VALUES} values (through aliases?)")
         if depth > MAX_YAML_DEPTH:
             raise NestingError(f"nested more deeply than {MAX_YAML_DEPTH} levels")
         if isinstance(node, dict):

@@ -21,7 +21,7 @@ time limit. Outcomes:
 
 ::
 
-    python scripts/fuzz_inputs.py --variants 10000 --seed 0      # the full run (about 15 minutes)
+    python scripts/fuzz_inputs.py --variants 10000 --seed 0      # the full run (about 6 minutes)
     python scripts/fuzz_inputs.py --variants 300 --report out.json
 
 tests/test_fuzz.py runs a few hundred variants in ``make test``.
@@ -36,6 +36,7 @@ import io
 import json
 import os
 import random
+import shutil
 import signal
 import sys
 import tempfile
@@ -103,7 +104,7 @@ def _scenario_variants(rng: random.Random, path: Path, raw_text: str, doc: dict)
     leaves = [(p, v) for p, v in _leaves(doc) if p]
     mappings = [p for p, v in _leaves(doc) if isinstance(v, dict)]
     ops = ["wrong_type", "extreme", "delete", "unknown_key", "duplicate_key", "deep", "truncate", "binary",
-           "huge", "bad_bvh", "bad_mapping", "bad_mjcf", "not_mapping", "tab"]
+           "huge", "bad_bvh", "bad_mapping", "bad_mjcf", "not_mapping", "tab", "alias_bomb"]
     op = rng.choice(ops)
     d = copy.deepcopy(doc)
     if op == "wrong_type" and leaves:
@@ -165,6 +166,11 @@ def _scenario_variants(rng: random.Random, path: Path, raw_text: str, doc: dict)
         junk = rng.choice([b"<mujoco><worldbody/></mujoco>", b"<mujoco><worldbody><geom size='0.1'/></worldbody></mujoco>",
                            b"<mujoco>", b"\x00\x01", b"<mujoco><worldbody><body><body/></body><body/></worldbody></mujoco>"])
         return Variant("scenario", _dump(d), op, invalid=True, files={"obj.xml": junk})
+    if op == "alias_bomb":
+        levels = rng.choice([3, 10, 20])
+        text = "a0: &a0 [1, 2, 3]\n" + "".join(f"a{k}: &a{k} [{', '.join([f'*a{k - 1}'] * 10)}]\n" for k in range(1, levels))
+        nested = "".join("  " + ln + "\n" for ln in text.splitlines())
+        return Variant("scenario", raw_text.rstrip("\n") + "\nextra:\n" + nested, f"{op} {levels}", invalid=True)
     if op == "not_mapping":
         return Variant("scenario", rng.choice(["- 1\n- 2\n", "just text\n", "42\n", "null\n"]), op, invalid=True)
     return Variant("scenario", raw_text.replace("\n  ", "\n\t", 1), "tab")
@@ -178,11 +184,12 @@ def _set_variants(rng: random.Random, path: Path, doc: dict, tiny_base: str):
     if op == "case_name":
         d["cases"] = [{"name": rng.choice(PATH_NAMES), "set": {}}]
         d.pop("grid", None)
-        return Variant("set", _dump(d), op, invalid=d["cases"][0]["name"] not in ("x" * 300,), escape_check=True)
+        return Variant("set", _dump(d), op, invalid=True, escape_check=True)
     if op == "grid_value":
         d["cases"] = [{"name": "c", "set": {}}]
         d["grid"] = {"description": [rng.choice(["../up", "a/b", "/abs"])]}
-        return Variant("set", _dump(d), op, invalid=True, escape_check=True)
+        # valid: a grid value that is no plain word names its sequence by its position instead
+        return Variant("set", _dump(d), op, escape_check=True)
     if op == "cases_type":
         d["cases"] = rng.choice([5, "x", [5], [{"set": {}}], [{"name": "a", "set": 3}]])
         return Variant("set", _dump(d), op, invalid=True)
@@ -209,7 +216,7 @@ def _set_variants(rng: random.Random, path: Path, doc: dict, tiny_base: str):
     d.pop("cases", None)
     d.pop("grid", None)
     d["name"] = rng.choice(PATH_NAMES)
-    return Variant("set", _dump(d), op, invalid=d["name"] not in ("x" * 300,), escape_check=True)
+    return Variant("set", _dump(d), op, invalid=True, escape_check=True)
 
 
 TINY_BASE = {"schema_version": 1, "name": "tiny", "duration_s": 0.04, "camera_fps": 25, "physics_dt_s": "1/500",
@@ -340,6 +347,7 @@ def fuzz(n: int, seed: int = 0, timeout_s: float = 20.0, progress=None, memory_g
             work = Path(tmp) / "root" / f"v{i}"
             work.mkdir(parents=True)
             outcome, detail = run_variant(v, work, timeout_s)
+            shutil.rmtree(Path(tmp) / "root")  # each variant starts from an empty root (and the scan stays small)
             counts[outcome] += 1
             examples.setdefault(outcome, []).append(f"{v.what} -> {detail}")
             if progress and (i + 1) % 50 == 0:

@@ -79,15 +79,17 @@ def cmd_validate(a):
 
     import mujoco
 
-    from .groundtruth import PENETRATION_REPORT_M, deepest_penetration
-    from .simulate import Simulation
+    from .groundtruth import deepest_penetration
+    from .simulate import WARN_PENETRATION_M, Simulation
 
+    if a.trials is not None:
+        raise _Fail(f"{a.file}: --trials applies to set files; this is a scenario")
     scn = scenario.load(a.file, overrides=a.set, seed=a.seed)
     scene = build_scene(scn)
     sim = Simulation(scene)
     mujoco.mj_forward(scene.model, sim.data)
     depth, part_a, part_b = deepest_penetration(scene, sim.data)
-    if depth > PENETRATION_REPORT_M:
+    if depth > WARN_PENETRATION_M:
         print(f"warning: {a.file}: the scene starts with {part_a} {1000 * depth:.1f} mm inside {part_b}", file=sys.stderr)
     if not a.quiet:
         print(scn.to_yaml(), end="")
@@ -193,7 +195,7 @@ DEFAULT_TRACK_THREADS = 1
 def track_threads() -> int:
     """The thread policy of ``track``: ``GRASP_TESTBED_THREADS`` or :data:`DEFAULT_TRACK_THREADS`."""
     raw = os.environ.get("GRASP_TESTBED_THREADS", str(DEFAULT_TRACK_THREADS))
-    if not raw.isdigit() or int(raw) < 1:
+    if not (raw.isascii() and raw.isdigit()) or int(raw) < 1:
         raise _Fail(f"GRASP_TESTBED_THREADS: expected a whole number >= 1, got {raw!r}")
     return int(raw)
 
@@ -258,6 +260,15 @@ class _Fail(Exception):
 EXIT_OK, EXIT_REGRESSION, EXIT_ERROR, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
+def _count(lo: int):
+    """argparse type: a whole number >= ``lo``."""
+    def parse(text):
+        if not (text.isascii() and text.lstrip("-").isdigit()) or int(text) < lo:
+            raise argparse.ArgumentTypeError(f"expected a whole number >= {lo}, got {text!r}")
+        return int(text)
+    return parse
+
+
 def mujoco_fatal():
     import mujoco
 
@@ -280,7 +291,7 @@ def main(argv=None):
     va.add_argument("file", metavar="SCENARIO_OR_SET")
     va.add_argument("--seed", type=int, help="replace the scenario's seed")
     va.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario field")
-    va.add_argument("--trials", type=int, help="set files: replace the set's trial axis by range(TRIALS)")
+    va.add_argument("--trials", type=_count(1), help="set files: replace the set's trial axis by range(TRIALS)")
     va.add_argument("-q", "--quiet", action="store_true", help="print only the verdict")
     va.set_defaults(fn=cmd_validate)
     for name, fn, help_, out_help, out_required in (
@@ -291,8 +302,8 @@ def main(argv=None):
         gs = sub.add_parser(name, help=help_)
         gs.add_argument("set_file", help="set file (YAML with kind: set)")
         gs.add_argument("-o", "--output", required=out_required, help=out_help)
-        gs.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (default 1)")
-        gs.add_argument("--trials", type=int, help="replace the set's trial axis by range(TRIALS)")
+        gs.add_argument("-j", "--jobs", type=_count(1), default=1, help="worker processes (default 1; at most 64)")
+        gs.add_argument("--trials", type=_count(1), help="replace the set's trial axis by range(TRIALS)")
         gs.set_defaults(fn=fn)
     an = sub.add_parser("analyze-grasps", help="grand-averaged sensor trajectories, via-points and variability of a grasp set")
     an.add_argument("set_dir", help="folder written by generate-set")
@@ -316,8 +327,8 @@ def main(argv=None):
                         "of a hand sequence and compare with the rendered outlines and visibility")
     vp.add_argument("sequence", help="sequence folder of a hand scene")
     vp.add_argument("-o", "--output", help="folder for report.json and overlays (default: SEQUENCE_projection)")
-    vp.add_argument("--worst", type=int, default=3, help="overlays of this many worst views (default 3)")
-    vp.add_argument("--every", type=int, default=1, help="check every K-th frame (default 1)")
+    vp.add_argument("--worst", type=_count(0), default=3, help="overlays of this many worst views (default 3)")
+    vp.add_argument("--every", type=_count(1), default=1, help="check every K-th frame (default 1)")
     vp.set_defaults(fn=cmd_validate_projection)
     tr = sub.add_parser("track", help="run a tracker over a sequence (it sees frames, calibration and the declared init)")
     tr.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, skin-blobs)")

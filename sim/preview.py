@@ -44,8 +44,14 @@ def write_preview(seq_dir, out_png=None, index: int | None = None) -> Path:
         if not 0 <= index < len(seq):
             raise ValueError(f"{seq_dir}: frame {index} is out of range (0..{len(seq) - 1})")
         out = Path(out_png) if out_png else Path(str(seq.path) + "_preview.png")
-        if not cv2.imwrite(str(out), draw_frame(seq, index)):
-            raise OSError(f"{out}: cannot write the preview image")
+        if out.suffix.lower() != ".png":
+            raise ValueError(f"{out}: the preview is a PNG file; give a name ending in .png")
+        try:
+            ok = cv2.imwrite(str(out), draw_frame(seq, index))
+        except cv2.error:
+            ok = False
+        if not ok:
+            raise OSError(f"{out}: cannot write the preview image (does its folder exist?)")
         return out
     finally:
         seq.close()

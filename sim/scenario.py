@@ -40,6 +40,7 @@ import numpy as np
 import yaml
 
 from models.objects import OBJECT_TYPES as SHIPPED_OBJECTS
+from models.specfile import dump_yaml
 
 from .schema import MISSING, REQUIRED, F, Resolver, ScenarioError, apply_overrides, read_yaml, vec
 
@@ -394,7 +395,7 @@ def _check_subject(res: dict, source: str, base_dir: Path):
 
 #: Bounds on what one scenario may ask for, so that a typo cannot make a job that never ends.
 MAX_FRAMES = 100_000  # about 55 min at 30 fps
-MAX_PHYSICS_STEPS = 50_000_000  # about 30 min of physics at 960 Hz... and hours of compute
+MAX_PHYSICS_STEPS = 50_000_000  # 14.5 h of simulated time at 960 Hz: hours of compute
 MAX_OBJECTS = 64  # as SCHEMA["objects"].hi
 
 #: The checks across fields, in the order they run (a grasp's object is checked before the
@@ -453,7 +454,7 @@ class Scenario:
         return rng_stream(self.seed, STREAMS[stream], *more)
 
     def to_yaml(self) -> str:
-        return yaml.safe_dump(self.resolved, sort_keys=False)
+        return dump_yaml(self.resolved)  # reads back unchanged with the strict loader
 
 
 def rng_stream(seed: int, stream: int, *more: int) -> np.random.Generator:

@@ -173,6 +173,8 @@ class Resolver:
     def number(self, f: F, value, path: str):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(path, f"expected a number, got {value!r}")
+        if isinstance(value, int) and abs(value) > 2**63:
+            self.fail(path, f"{str(value)[:20]}... is out of range (at most 2**63 in size)")
         if f.kind == "int":
             if isinstance(value, float) and not value.is_integer():
                 self.fail(path, f"expected an integer, got {value!r}")
@@ -218,7 +220,7 @@ def apply_overrides(raw: dict, overrides: list[str], source: str = "--set") -> d
         for j, part in enumerate(parts):
             last = j == len(parts) - 1
             if isinstance(node, list):
-                if not part.isdigit() or int(part) >= len(node):
+                if not (part.isascii() and part.isdigit()) or int(part) >= len(node):
                     raise ScenarioError(source, key, f"{part!r} is not an index of a list of {len(node)}")
                 idx = int(part)
                 if last:

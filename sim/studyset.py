@@ -64,6 +64,24 @@ def plain_name(name: str, src: str, field: str) -> str:
     return name
 
 
+def _name_text(name) -> str:
+    """A set or case name as text: numbers are taken as written (``name: 2024``)."""
+    if isinstance(name, (int, float)) and not isinstance(name, bool):
+        return str(name)
+    return name
+
+
+def _value_text(value, index: int) -> str:
+    """A grid value in a sequence name: a number or plain word as it is (``speed0.5``,
+    ``pan_rate_deg_s-10``); anything else (a list, a path-like string) by its position in the
+    axis (``position_m#2`` would not be plain, so ``position_m-v2``). The values themselves
+    are in set.json."""
+    text = str(value)
+    if isinstance(value, bool) or not (isinstance(value, (int, float, str)) and PLAIN_NAME.fullmatch(text)):
+        return f"-v{index}"
+    return text
+
+
 def _values(src: str, key: str, spec):
     if isinstance(spec, dict) and set(spec) == {"range"} and isinstance(spec["range"], int) \
             and not isinstance(spec["range"], bool) and 1 <= spec["range"] <= MAX_SEQUENCES:
@@ -86,11 +104,13 @@ def expand(path, trials: int | None = None) -> tuple[dict, list[dict]]:
             raise ScenarioError(src, key, "unknown key (expected schema_version, kind, name, description, base, cases, grid)")
     if raw.get("schema_version") != 1:
         raise ScenarioError(src, "schema_version", "expected 1")
-    base = path.parent / str(raw.get("base", ""))
+    if not isinstance(raw.get("base"), str) or not raw["base"]:
+        raise ScenarioError(src, "base", "expected the scenario file every case starts from (a path)")
+    base = path.parent / raw["base"]
     if not base.is_file():
         raise ScenarioError(src, "base", f"scenario file not found: {base}")
     if "name" in raw:
-        plain_name(raw["name"], src, "name")
+        plain_name(_name_text(raw["name"]), src, "name")
     if not isinstance(raw.get("description", ""), str):
         raise ScenarioError(src, "description", "expected a string")
     cases = raw.get("cases") or [{"name": raw.get("name", "case"), "set": {}}]
@@ -101,8 +121,8 @@ def expand(path, trials: int | None = None) -> tuple[dict, list[dict]]:
         raise ScenarioError(src, "grid", "expected a mapping of scenario keys to value lists")
     axes = {str(k): _values(src, k, v) for k, v in grid.items()}
     if trials is not None:
-        if trials < 1:
-            raise ScenarioError("--trials", "", "must be at least 1")
+        if not 1 <= trials <= MAX_SEQUENCES:
+            raise ScenarioError("--trials", "", f"must be between 1 and {MAX_SEQUENCES}")
         axes["subject.grasp.trial"] = list(range(trials))
     total = len(cases)
     for values in axes.values():
@@ -114,12 +134,14 @@ def expand(path, trials: int | None = None) -> tuple[dict, list[dict]]:
         if not isinstance(case, dict) or "name" not in case or not isinstance(case.get("set", {}), dict) \
                 or set(case) - {"name", "set"}:
             raise ScenarioError(src, f"cases[{i}]", "a case is {name: ..., set: {key: value, ...}}")
-        plain_name(case["name"], src, f"cases[{i}].name")
-        for combo in itertools.product(*axes.values()) if axes else [()]:
+        case_name = plain_name(_name_text(case["name"]), src, f"cases[{i}].name")
+        for combo_index, combo in zip(itertools.product(*(range(len(v)) for v in axes.values())),
+                                      itertools.product(*axes.values()) if axes else [()]):
             over = dict(case.get("set", {}))
             over.update(zip(axes, combo))
-            name = "__".join([str(case["name"])] + [f"{_short(k)}{v}" for k, v in zip(axes, combo)])
-            plain_name(name, src, f"cases[{i}]" if not axes else "grid")
+            name = "__".join([case_name] + [f"{_short(k)}{_value_text(v, j)}"
+                                            for k, v, j in zip(axes, combo, combo_index)])
+            plain_name(name, src, "grid")
             if name in names:
                 raise ScenarioError(src, f"cases[{i}].name", f"sequence name {name!r} occurs twice")
             names.add(name)
@@ -151,7 +173,18 @@ def _run_one(job: dict, out_dir: str) -> dict:
             "case": job["case"]}
 
 
+#: Worker processes a set may ask for (each holds a MuJoCo model and a GL context).
+MAX_JOBS = 64
+
+
+def _check_jobs(jobs) -> int:
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= MAX_JOBS:
+        raise ScenarioError("-j", "", f"the number of worker processes must be between 1 and {MAX_JOBS}, got {jobs!r}")
+    return jobs
+
+
 def generate_set(set_file, out_dir, jobs: int = 1, *, trials: int | None = None, log=print) -> Path:
+    _check_jobs(jobs)
     header, todo = expand(set_file, trials)
     out = Path(out_dir)
     # validate every case before generating anything
@@ -226,6 +259,7 @@ def check_grasps(set_file, out_csv=None, jobs: int = 1, *, trials: int | None = 
     """Grasp success of every trial of a set, by physics alone, as :func:`success_table`
     (plus the deepest penetration per case). ``out_csv`` receives one row per trial as it
     finishes; rerunning with the same file skips the trials already in it (resume)."""
+    _check_jobs(jobs)
     _, todo = expand(set_file, trials)
     for job in todo:
         try:
@@ -235,10 +269,14 @@ def check_grasps(set_file, out_csv=None, jobs: int = 1, *, trials: int | None = 
     done: dict = {}
     if out_csv is not None and Path(out_csv).is_file():
         with open(out_csv, newline="") as f:
-            for row in csv.DictReader(f):
-                row["success"] = row["success"] == "True"
-                row["penetration_m"] = float(row["penetration_m"])
-                done[row["name"]] = row
+            for n, row in enumerate(csv.DictReader(f), start=2):
+                try:
+                    row["success"] = row["success"] == "True"
+                    row["penetration_m"] = float(row["penetration_m"])
+                    done[row["name"]] = row
+                except (KeyError, TypeError, ValueError):
+                    raise ScenarioError(str(out_csv), f"line {n}", "not a row of check-grasps (an interrupted or "
+                                        "edited file?); delete the line or the file to check those trials again") from None
         log(f"resuming {out_csv}: {len(done)} of {len(todo)} trials already checked")
     rest = [j for j in todo if j["name"] not in done]
     new_file = out_csv is not None and not Path(out_csv).is_file()

@@ -57,13 +57,36 @@ def test_set_case_names_cannot_leave_the_output_folder(tmp_path, name):
     assert sorted(q.name for q in tmp_path.iterdir()) == ["base.yaml", "set.yaml"]  # nothing written anywhere
 
 
-def test_grid_values_and_set_names_are_names_too(tmp_path):
-    p = _set_file(tmp_path, grid={"description": ["../up"]})
-    with pytest.raises(ScenarioError, match="grid: .*cannot name a sequence folder"):
-        expand(p)
+def test_grid_values_that_are_no_plain_word_name_their_sequence_by_position(tmp_path):
+    """A grid value with a path in it, or a list, cannot become part of a folder name: the
+    sequence is named by the value's position on its axis, and set.json keeps the value."""
+    _, jobs = expand(_set_file(tmp_path, grid={"rig.look_at_m": [[0, 0, 0.8], [0, 0.1, 0.8]]}))
+    assert [j["name"] for j in jobs] == ["a__look_at_m-v0", "a__look_at_m-v1"]
+    p = _set_file(tmp_path, grid={"description": ["../up", "fine"]})
+    _, jobs = expand(p)
+    assert [j["name"] for j in jobs] == ["a__description-v0", "a__descriptionfine"]
+    assert jobs[0]["values"] == {"description": "../up"}
+    out = tmp_path / "runs" / "out"
+    rc, lines = cli_run("generate-set", p, "-o", out, "-j", "1")
+    assert rc == 0, lines
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["base.yaml", "runs", "set.yaml"]
+    assert sorted(q.name for q in (tmp_path / "runs").iterdir()) == ["out"]
+    assert json.loads((out / "set.json").read_text())["sequences"][0]["values"] == {"description": "../up"}
     p = _set_file(tmp_path, name="../s")
     with pytest.raises(ScenarioError, match="name: .*cannot name"):
         expand(p)
+    assert expand(_set_file(tmp_path, name=2024, cases=[{"name": 7, "set": {}}]))[1][0]["name"] == "7"
+
+
+def test_aliases_are_read_but_cannot_explode(tmp_path):
+    doc = yaml.safe_dump(TINY)
+    p = tmp_path / "alias.yaml"
+    p.write_text(doc.replace("look_at_m:\n", "look_at_m: &target\n", 1) + "extra_target: *target\n")
+    one_error(*cli_run("validate", p), str(p), "extra_target")  # read, then refused as an unknown key
+    bomb = tmp_path / "bomb.yaml"
+    levels = "a0: &a0 [1, 2, 3]\n" + "".join(f"a{k}: &a{k} [{', '.join([f'*a{k - 1}'] * 10)}]\n" for k in range(1, 12))
+    bomb.write_text(levels)
+    one_error(*cli_run("validate", bomb), str(bomb), "through aliases")
 
 
 @pytest.mark.parametrize("changes, field", [
@@ -200,3 +223,72 @@ def test_regressions_exit_1_and_errors_exit_2(hand_seq, tmp_path):
     assert rc == cli.EXIT_REGRESSION == 1 and any(ln.startswith("grasp-testbed: regression:") for ln in lines)
     assert cli_run("score", tmp_path / "missing.json")[0] == cli.EXIT_ERROR == 2
     assert np.isfinite(s["palm_error_mean_mm"])
+
+
+def test_more_bad_arguments_get_one_line(hand_seq, tmp_path):
+    p = _set_file(tmp_path)
+    one_error(*cli_run("validate", p, "--trials", str(10**12)), "--trials")
+    with pytest.raises(SystemExit):  # argparse refuses before anything runs
+        cli_run("generate-set", p, "-o", tmp_path / "o", "-j", "0")
+    one_error(*cli_run("preview", hand_seq, "-o", tmp_path / "no" / "such" / "dir.png"), "cannot write")
+    one_error(*cli_run("preview", hand_seq, "-o", tmp_path / "x.jpg"), "PNG")
+    one_error(*cli_run("preview", hand_seq, "--frame", "99999"), "out of range")
+    one_error(*cli_run("validate", write_scenario(tmp_path / "s.yaml", TINY), "--trials", "2"), "set files")
+    # a resolved scenario that holds a string looking like a number reads back as it was
+    from models.specfile import dump_yaml
+
+    doc = TINY | {"name": "1e3", "description": "2e5"}
+    (tmp_path / "n.yaml").write_text(dump_yaml(doc))  # (PyYAML's own dumper would leave 1e3 unquoted)
+    scn = scenario.load(tmp_path / "n.yaml")
+    again = tmp_path / "again.yaml"
+    again.write_text(scn.to_yaml())
+    assert scenario.load(again).resolved == scn.resolved
+
+
+def test_malformed_results_and_baselines(hand_seq, tmp_path):
+    assert cli_run("track", "ukf-rigid-hand", hand_seq, "-o", tmp_path / "r.json")[0] == 0
+    doc = json.loads((tmp_path / "r.json").read_text())
+    for n, frames in enumerate([5, [1], [{"frame": 99999, "step_s": 0.1, "lost": "x"}],
+                                [{"frame": -1, "step_s": 0.1, "lost": "x"}],
+                                [{"frame": 1, "step_s": 0.1, "world_from_hand": "x", "joints_rad": [0] * 20}]]):
+        bad = tmp_path / f"bad{n}.json"
+        bad.write_text(json.dumps(doc | {"frames": frames}))
+        one_error(*cli_run("score", bad, "-o", tmp_path / f"s{n}"), str(bad), "frames")
+    assert cli_run("score", tmp_path / "r.json", "-o", tmp_path / "s")[0] == 0
+    s = json.loads((tmp_path / "s" / "scores.json").read_text())["summary"]
+    weird = tmp_path / "weird.json"
+    weird.write_text(json.dumps({"summary": s | {"palm_error_mean_mm": "low"}}))
+    one_error(*cli_run("score", tmp_path / "r.json", "-o", tmp_path / "s9", "--baseline", weird), "palm_error_mean_mm")
+    from sim.harness.metrics import compare
+
+    assert compare(s | {"palm_error_mean_mm": float("nan")}, s)  # a metric that became NaN is worse
+
+
+def test_a_diverging_tracker_is_one_line(hand_seq, tmp_path):
+    from trackers.registry import TRACKERS, register
+
+    @register("diverging-for-test")
+    class Diverging:
+        kind, needs = "hand", "hand"
+
+        def reset(self, rig, init):
+            pass
+
+        def step(self, frame):
+            raise FloatingPointError("covariance is not finite")  # what trackers.filters' FilterError is
+
+    try:
+        one_error(*cli_run("track", "diverging-for-test", hand_seq, "-o", tmp_path / "r.json"), "frame 1",
+                  "covariance is not finite")
+    finally:
+        TRACKERS.pop("diverging-for-test")
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_a_damaged_check_grasps_csv(tmp_path):
+    (tmp_path / "base.yaml").write_text((REPO / "scenarios/grasp/cylinder_cylindrical.yaml").read_text())
+    p = tmp_path / "set.yaml"
+    p.write_text(yaml.safe_dump({"schema_version": 1, "kind": "set", "name": "g", "base": "base.yaml"}))
+    csv = tmp_path / "c.csv"
+    csv.write_text("name,case,success,penetration_m\ng,g,True\n")
+    one_error(*cli_run("check-grasps", p, "-o", csv), "c.csv", "line 2")

@@ -25,7 +25,10 @@ def run(tracker, seq, frames, *, odometry: bool = True, progress=None, after_ste
     for n, i in enumerate(frames):
         f = seq.frame(i, "rgb", odometry=odometry)
         t0 = time.perf_counter()
-        r = tracker.step(f)
+        try:
+            r = tracker.step(f)
+        except ArithmeticError as e:  # trackers.filters' FilterError: a filter diverged (non-finite state)
+            raise ValueError(f"{seq.path}: frame {i}: the tracker failed: {str(e).splitlines()[0] if str(e) else e!r}") from None
         dt = time.perf_counter() - t0
         if after_step is not None:
             after_step(i, tracker)

@@ -114,14 +114,16 @@ def parse_tolerances(doc) -> dict:
     if not isinstance(doc, dict):
         raise ValueError("--tolerances: expected a JSON object of metric -> tolerance")
     out = {}
+    def number(x):
+        return isinstance(x, (int, float)) and not isinstance(x, bool) and abs(x) < 1e300
+
     for key, v in doc.items():
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
+        if number(v):
             if key not in DEFAULT_TOLERANCES:
                 raise ValueError(f"--tolerances: {key}: no such metric with a default direction (known: "
                                  f"{', '.join(DEFAULT_TOLERANCES)}); give [direction, tolerance] for another metric")
             direction, tol = DEFAULT_TOLERANCES[key][0], v
-        elif isinstance(v, list) and len(v) == 2 and v[0] in (1, -1) and isinstance(v[1], (int, float)) \
-                and not isinstance(v[1], bool):
+        elif isinstance(v, list) and len(v) == 2 and type(v[0]) is int and v[0] in (1, -1) and number(v[1]):
             direction, tol = v
         else:
             raise ValueError(f"--tolerances: {key}: expected a tolerance or [direction (1 or -1), tolerance], got {v!r}")
@@ -145,6 +147,8 @@ def compare(new: dict, baseline: dict, tolerances: dict | None = None) -> list[s
         a, b = new.get(key), baseline.get(key)
         if b is None:
             continue
-        if a is None or direction * (a - b) > t:
+        if isinstance(b, bool) or not isinstance(b, (int, float)):
+            raise ValueError(f"baseline: {key}: expected a number, got {b!r}")
+        if a is None or not np.isfinite(a) or direction * (a - b) > t:  # a metric that became NaN got worse
             worse.append(f"{key}: {a} against the baseline's {b} (tolerance {t})")
     return worse

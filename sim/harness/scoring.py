@@ -28,7 +28,30 @@ def _read_results(results_path) -> dict:
     for key in ("tracker", "sequence", "frames"):
         if not isinstance(res, dict) or key not in res:
             raise DatasetError(f"{p}: {key}: missing (not a results file of grasp-testbed track)")
+    if not isinstance(res["frames"], list):
+        raise DatasetError(f"{p}: frames: expected a list of per-frame results")
+    hand = res.get("kind", "hand") != "blobs"
+    for n, fr in enumerate(res["frames"]):
+        where = f"{p}: frames[{n}]"
+        if not isinstance(fr, dict) or type(fr.get("frame")) is not int or fr["frame"] < 0:
+            raise DatasetError(f"{where}: expected a mapping with a frame index (a whole number >= 0)")
+        if not isinstance(fr.get("step_s"), (int, float)) or isinstance(fr.get("step_s"), bool):
+            raise DatasetError(f"{where}.step_s: expected the step's time in seconds")
+        if hand and "lost" not in fr:
+            for key, shape in (("world_from_hand", (4, 4)), ("joints_rad", (20,))):
+                try:
+                    ok = np.shape(np.asarray(fr.get(key), float)) == shape
+                except (TypeError, ValueError):
+                    ok = False
+                if not ok:
+                    raise DatasetError(f"{where}.{key}: expected {'x'.join(map(str, shape))} numbers (or 'lost')")
     return res
+
+
+def _check_frame_range(res, n_frames: int, path: str):
+    for n, fr in enumerate(res["frames"]):
+        if fr["frame"] >= n_frames:
+            raise DatasetError(f"{path}: frames[{n}].frame: {fr['frame']} is beyond the sequence's {n_frames} frames")
 
 
 def score(results_path, out_dir=None) -> dict:
@@ -38,10 +61,10 @@ def score(results_path, out_dir=None) -> dict:
     out = Path(out_dir) if out_dir else Path(results_path).with_suffix("")
     if res.get("kind") == "blobs":
         return _score_blobs(results_path, res, out)
-    return _score_hand(res, out)
+    return _score_hand(res, out, results_path)
 
 
-def _score_hand(res: dict, out: Path) -> dict:
+def _score_hand(res: dict, out: Path, results_path) -> dict:
     from models.hand.kinematics import POINT_NAMES
     from models.hand.spec import load_spec
 
@@ -51,6 +74,7 @@ def _score_hand(res: dict, out: Path) -> dict:
         names = list(gt["keypoint_names"])
         kp_idx = [names.index(f"hand/{p}") for p in POINT_NAMES]
         spec = load_spec()
+        _check_frame_range(res, len(seq), str(results_path))
         rows = []
         for fr in res["frames"]:
             i = fr["frame"]

@@ -166,7 +166,7 @@ def load_mapping(path) -> ExternalModel:
         if not isinstance(raw[key], list) or not raw[key]:
             raise ExternalModelError(f"{src}: {key}: expected a non-empty list of parts")
         for p in raw[key]:
-            if p not in parts:
+            if not isinstance(p, str) or p not in parts:
                 raise ExternalModelError(f"{src}: {key}: no part {p!r} (parts: {', '.join(parts)})")
     cyl = {}
     craw = raw["cylinders"] if isinstance(raw["cylinders"], dict) else {}
@@ -183,7 +183,7 @@ def load_mapping(path) -> ExternalModel:
             cyl[name] = ("geom", str(v["geom"]))
         elif isinstance(v, dict) and set(v) == {"from", "to", "radius_m"}:
             for k in ("from", "to"):
-                if v[k] not in kps:
+                if not isinstance(v[k], str) or v[k] not in kps:
                     raise ExternalModelError(f"{where}.{k}: no keypoint {v[k]!r}")
             r = v["radius_m"]
             if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 < r < 1:

@@ -137,15 +137,27 @@ class FilterRun:
 def kf_filter(zs, *, A, Q, H, R, x0, P0, u=None, d=None) -> FilterRun:
     """Filter a sequence of measurements ``zs`` (T, m) with the linear-Gaussian model of
     pykalman: ``x_0 ~ N(x0, P0)``, ``x_t+1 = A x_t + u_t + w`` (``w ~ N(0, Q)``; ``u`` (T-1, n)
-    or (n,) or None), ``z_t = H x_t + d + v`` (``v ~ N(0, R)``). The first measurement updates
+    or (T, n) or (n,) or None; step t uses row t-1, as pykalman), ``z_t = H x_t + d_t + v``
+    (``v ~ N(0, R)``; ``d`` (m,) or (T, m) or None). The first measurement updates
     ``x_0`` itself (no prediction before it). A row of ``zs`` with a NaN, or masked in a numpy
     masked array, is missing: that step only predicts. Joseph-form updates (module docstring)."""
     mask = np.ma.getmaskarray(zs).any(-1) if np.ma.isMaskedArray(zs) else None
     Z = np.ma.getdata(zs).astype(float)
+    if Z.ndim != 2 or not len(Z):
+        raise ValueError(f"kf_filter: measurements must be (T, m) with T >= 1, got shape {Z.shape}")
     missing = ~np.isfinite(Z).all(-1) if mask is None else (mask | ~np.isfinite(Z).all(-1))
-    T, n = len(Z), len(np.asarray(x0))
-    U = np.zeros((max(T - 1, 0), n)) if u is None else np.broadcast_to(np.asarray(u, float), (max(T - 1, 0), n))
-    D = 0.0 if d is None else np.asarray(d, float)
+    T, m, n = len(Z), Z.shape[1], len(np.asarray(x0))
+    U = np.zeros((T, n)) if u is None else np.asarray(u, float)
+    if U.shape == (n,):
+        U = np.broadcast_to(U, (T, n))
+    if U.ndim != 2 or U.shape[1] != n or len(U) < T - 1:
+        raise ValueError(f"kf_filter: transition offsets u must be (n,) or (T-1, n) or (T, n) with n = {n}, "
+                         f"got shape {U.shape}")
+    D = np.zeros((T, m)) if d is None else np.asarray(d, float)
+    if D.shape == (m,):
+        D = np.broadcast_to(D, (T, m))
+    if D.shape != (T, m):
+        raise ValueError(f"kf_filter: observation offsets d must be (m,) or (T, m) with m = {m}, got shape {D.shape}")
     pred, filt, ll = [], [], np.zeros(T)
     g = Gaussian(np.asarray(x0, float), np.asarray(P0, float))
     for t in range(T):
@@ -153,7 +165,7 @@ def kf_filter(zs, *, A, Q, H, R, x0, P0, u=None, d=None) -> FilterRun:
             g = kf_predict(filt[-1], A, Q, u=U[t - 1])
         pred.append(g)
         if not missing[t]:
-            g, inn = kf_update(g, Z[t] - D, H, R=R)
+            g, inn = kf_update(g, Z[t] - D[t], H, R=R)
             ll[t] = inn.loglik
         filt.append(g)
     return FilterRun(pred, filt, ll)
@@ -164,6 +176,8 @@ def rts_smooth(run: FilterRun, A) -> list:
     run of the model with transition matrix ``A``. With ``G_t = P_t|t A^T P_t+1|t^-1``:
     ``x_t|T = x_t|t + G_t (x_t+1|T - x_t+1|t)``, ``P_t|T = P_t|t + G_t (P_t+1|T - P_t+1|t) G_t^T``."""
     A = np.asarray(A, float)
+    if not run.filtered:
+        return []
     out = [run.filtered[-1]]
     for t in range(len(run.filtered) - 2, -1, -1):
         f, p_next, s_next = run.filtered[t], run.predicted[t + 1], out[0]
