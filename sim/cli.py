@@ -97,6 +97,29 @@ def cmd_validate(a):
           f"steps per frame, {scene.model.ngeom} geoms, {len(scene.part_names)} parts", file=sys.stderr)
 
 
+def _params(items) -> dict:
+    """``--param key=value`` (values as YAML) -> {key: value}."""
+    from models.specfile import load_yaml
+
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise _Fail(f"--param: {item!r}: a tracker parameter is KEY=VALUE")
+        key, text = item.split("=", 1)
+        out[key.strip()] = load_yaml(text)
+    return out
+
+
+def cmd_study(a):
+    from threadpoolctl import threadpool_limits
+
+    from .harness.study import run_study
+
+    with threadpool_limits(limits=track_threads()):
+        print(run_study(a.tracker, a.set_file, a.output, trials=a.trials, only=a.only, jobs=a.jobs, params=_params(a.param),
+                        init=a.init, train=a.train, breakdown=a.breakdown, log=lambda s: print(s, file=sys.stderr)))
+
+
 def cmd_generate_set(a):
     from .studyset import generate_set
 
@@ -305,6 +328,20 @@ def main(argv=None):
         gs.add_argument("-j", "--jobs", type=_count(1), default=1, help="worker processes (default 1; at most 64)")
         gs.add_argument("--trials", type=_count(1), help="replace the set's trial axis by range(TRIALS)")
         gs.set_defaults(fn=fn)
+    st = sub.add_parser("study", help="a tracker over a failure family: generate a set, track and score every "
+                        "sequence, aggregate each metric against each swept variable (study.csv, aggregate.csv, PNG)")
+    st.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, skin-blobs)")
+    st.add_argument("set_file", help="set file (YAML with kind: set)")
+    st.add_argument("-o", "--output", required=True, help="study folder (sequences/, results/, scores/, CSV, PNG)")
+    st.add_argument("-j", "--jobs", type=_count(1), default=1, help="worker processes for generation (default 1)")
+    st.add_argument("--trials", type=_count(1), help="replace the set's trial axis by range(TRIALS)")
+    st.add_argument("--only", action="append", default=[], metavar="KEY=VALUE", help="only the sequences with this grid value")
+    st.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="a tracker parameter")
+    st.add_argument("--init", default="first-frame-truth", choices=("first-frame-truth", "none"))
+    st.add_argument("--train", help="blob trackers: the training sequence of their skin-colour model")
+    st.add_argument("--breakdown", metavar="METRIC>T", help="report where METRIC's mean first crosses T "
+                    "(e.g. 'keypoint_error_mean_mm>20' or 'mota<0.8')")
+    st.set_defaults(fn=cmd_study)
     an = sub.add_parser("analyze-grasps", help="grand-averaged sensor trajectories, via-points and variability of a grasp set")
     an.add_argument("set_dir", help="folder written by generate-set")
     an.add_argument("-o", "--output", help="folder for CSV and PNG (default: SET_DIR/analysis)")

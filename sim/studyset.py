@@ -183,9 +183,33 @@ def _check_jobs(jobs) -> int:
     return jobs
 
 
-def generate_set(set_file, out_dir, jobs: int = 1, *, trials: int | None = None, log=print) -> Path:
+def select(jobs: list[dict], only, src: str) -> list[dict]:
+    """The jobs whose grid values match every ``KEY=VALUE`` of ``only`` (the value parsed as
+    YAML, so ``--only rig.pan_rate_deg_s=10`` matches the number 10). ScenarioError for a key
+    that is no axis of the set, or a selection that matches nothing."""
+    from models.specfile import load_yaml
+
+    out = list(jobs)
+    for item in only or []:
+        if "=" not in item:
+            raise ScenarioError("--only", item, "a selection is KEY=VALUE (a grid axis and one of its values)")
+        key, text = item.split("=", 1)
+        axes = sorted({k for j in jobs for k in j["values"]})
+        if key not in axes:
+            raise ScenarioError("--only", key, f"not an axis of {src} (axes: {', '.join(axes) or 'none'})")
+        value = load_yaml(text)
+        out = [j for j in out if j["values"].get(key) == value]
+        if not out:
+            raise ScenarioError("--only", item, f"no sequence of {src} has this value")
+    return out
+
+
+def generate_set(set_file, out_dir, jobs: int = 1, *, trials: int | None = None, only=None, log=print) -> Path:
+    """Generate (or resume, or keep) every sequence of a set file, or those that ``only``
+    selects (:func:`select`); writes ``set.json`` and ``summary.csv`` for what was made."""
     _check_jobs(jobs)
     header, todo = expand(set_file, trials)
+    todo = select(todo, only, str(set_file))
     out = Path(out_dir)
     # validate every case before generating anything
     for job in todo:

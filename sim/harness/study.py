@@ -1,0 +1,184 @@
+"""Where does a tracker break? ``grasp-testbed study TRACKER SET.yaml -o DIR``: one command
+from a failure family (a set file) to a curve.
+
+1. The set's sequences are generated into ``DIR/sequences/`` (:func:`sim.studyset.generate_set`:
+   resumable, a finished sequence is kept; ``only`` selects a subset by grid value).
+2. The tracker runs on every sequence (``DIR/results/NAME.json``) and each result is scored
+   (``DIR/scores/NAME/scores.json``). A sequence already scored by the same tracker with the
+   same settings is not run again, so an interrupted study resumes.
+3. Aggregation: ``DIR/study.csv`` has one row per sequence (its grid values and every summary
+   metric); ``DIR/aggregate.csv`` has, for every swept variable and every value of it, each
+   metric's mean over the other axes (seeds, trials, other variables) with a 95 % interval
+   (mean +- t(0.975, n-1) s / sqrt(n); none for n = 1); ``DIR/NAME_VARIABLE.png`` plots the main
+   metrics against each variable; ``DIR/study.json`` records the settings and the *breakdown
+   point* of each variable: the first value, in the axis's order, at which a stated metric's
+   mean crosses a stated threshold (``breakdown="keypoint_error_mean_mm>20"``).
+
+Blob trackers learn skin colour from a training sequence (``train``), the same one for every
+sequence of the study.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..studyset import expand, generate_set, select
+
+#: Metrics plotted per results kind (all are in study.csv and aggregate.csv).
+PLOTTED = {"hand": ("keypoint_error_mean_mm", "share_under_20mm", "lost_frames"),
+           "blobs": ("mota", "idf1", "id_switches")}
+_BREAKDOWN = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(<|>)\s*(-?[0-9.]+(?:[eE][-+]?[0-9]+)?)\s*$")
+
+
+def parse_breakdown(text: str | None):
+    """``"METRIC>T"`` or ``"METRIC<T"`` -> (metric, op, threshold); None for None."""
+    if text is None:
+        return None
+    m = _BREAKDOWN.match(text)
+    if not m:
+        raise ValueError(f"--breakdown: expected METRIC>THRESHOLD or METRIC<THRESHOLD, got {text!r}")
+    return m[1], m[2], float(m[3])
+
+
+def interval95(values) -> tuple[float, float | None]:
+    """(mean, half-width of the 95 % interval of the mean: Student's t, None for one value)."""
+    from scipy.stats import t
+
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
+    if not len(v):
+        return float("nan"), None
+    if len(v) == 1:
+        return float(v[0]), None
+    return float(v.mean()), float(t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v)))
+
+
+def _settings_key(tracker, params, init, train) -> str:
+    doc = json.dumps({"tracker": tracker, "params": params or {}, "init": init,
+                      "train": str(Path(train).resolve()) if train else None}, sort_keys=True)
+    return hashlib.sha256(doc.encode()).hexdigest()[:16]
+
+
+def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, only=None, jobs: int = 1,
+              params: dict | None = None, init: str = "first-frame-truth", train=None, breakdown: str | None = None,
+              log=print) -> Path:
+    """Generate, track, score and aggregate (module docstring); returns ``out_dir``."""
+    from trackers.catalog import get_tracker
+
+    from .scoring import score
+    from .tracking import track
+
+    kind = get_tracker(tracker, **(params or {})).kind  # an unknown tracker or parameter fails first
+    rule = parse_breakdown(breakdown)
+    out = Path(out_dir)
+    header, all_jobs = expand(set_file, trials)
+    chosen = select(all_jobs, only, str(set_file))
+    seq_dir = out / "sequences"
+    generate_set(set_file, seq_dir, jobs, trials=trials, only=only, log=log)
+    key = _settings_key(tracker, params, init, train)
+    rows = []
+    for n, job in enumerate(chosen, 1):
+        name = job["name"]
+        res_path, score_dir = out / "results" / f"{name}.json", out / "scores" / name
+        done = score_dir / "scores.json"
+        summary = None
+        if done.is_file():
+            prev = json.loads(done.read_text())
+            if prev.get("study_settings") == key:
+                summary = prev["summary"]
+        if summary is None:
+            track(tracker, seq_dir / name, res_path, init=init, params=params, train=train)
+            summary = score(res_path, score_dir)
+            doc = json.loads(done.read_text())
+            doc["study_settings"] = key
+            done.write_text(json.dumps(doc, indent=1))
+            log(f"[{n}/{len(chosen)}] {name} tracked and scored")
+        else:
+            log(f"[{n}/{len(chosen)}] {name} already scored")
+        rows.append({"name": name, "case": job["case"], **job["values"],
+                     **{k: v for k, v in summary.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}})
+    axes = [k for k in (all_jobs[0]["values"] if all_jobs else {}) if len({json.dumps(j["values"][k]) for j in chosen}) > 1]
+    metrics = sorted({k for r in rows for k in r} - {"name", "case"} - {k for j in all_jobs for k in j["values"]})
+    _write_csv(out / "study.csv", rows, ["name", "case", *[k for k in (all_jobs[0]["values"] if all_jobs else {})], *metrics])
+    agg, breakdowns = [], {}
+    for axis in axes:
+        order = []
+        for j in all_jobs:  # the axis's own order
+            if j["values"][axis] not in order:
+                order.append(j["values"][axis])
+        order = [v for v in order if any(r[axis] == v for r in rows)]
+        for v in order:
+            group = [r for r in rows if r[axis] == v]
+            for m in metrics:
+                mean, half = interval95([r.get(m) for r in group])
+                agg.append({"variable": axis, "value": json.dumps(v), "metric": m, "n": len(group), "mean": mean,
+                            "ci95": half})
+        if rule is not None:
+            metric, op, thr = rule
+            if metric not in metrics:
+                raise ValueError(f"--breakdown: {metric} is not a metric of these scores (metrics: {', '.join(metrics)})")
+            crossed = None
+            for v in order:
+                mean, _ = interval95([r.get(metric) for r in rows if r[axis] == v])
+                if (mean > thr) if op == ">" else (mean < thr):
+                    crossed = v
+                    break
+            breakdowns[axis] = {"metric": metric, "op": op, "threshold": thr, "value": crossed}
+        _plot(out / f"{header['name']}_{axis.split('.')[-1]}.png", axis, order, rows, PLOTTED.get(kind, ()),
+              tracker, breakdowns.get(axis))
+    _write_csv(out / "aggregate.csv", agg, ["variable", "value", "metric", "n", "mean", "ci95"])
+    (out / "study.json").write_text(json.dumps({
+        "tracker": tracker, "params": params or {}, "init": init, "train": str(train) if train else None,
+        "set": header, "only": list(only or []), "sequences": [r["name"] for r in rows], "variables": axes,
+        "breakdown": breakdowns}, indent=1))
+    return out
+
+
+def _write_csv(path: Path, rows: list[dict], columns: list[str]):
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, columns, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (json.dumps(v) if isinstance(v, (list, dict)) else v) for k, v in r.items()})
+    tmp.replace(path)
+
+
+def _plot(path: Path, axis: str, order: list, rows: list[dict], metrics, tracker: str, breakdown):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics = [m for m in metrics if any(m in r for r in rows)]
+    if not metrics:
+        return
+    numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in order)
+    x = np.asarray(order, float) if numeric else np.arange(len(order))
+    fig, axs = plt.subplots(len(metrics), 1, figsize=(7, 2.2 * len(metrics)), sharex=True, squeeze=False)
+    for ax, m in zip(axs[:, 0], metrics):
+        stats = [interval95([r.get(m) for r in rows if r[axis] == v]) for v in order]
+        mean = np.array([s[0] for s in stats])
+        half = np.array([s[1] if s[1] is not None else 0.0 for s in stats])
+        ax.errorbar(x, mean, yerr=half, marker="o", capsize=3)
+        for v, xv in zip(order, x):  # every sequence, faintly
+            ys = [r.get(m) for r in rows if r[axis] == v and r.get(m) is not None]
+            ax.plot([xv] * len(ys), ys, ".", color="0.6", ms=4)
+        if breakdown and breakdown["metric"] == m:
+            ax.axhline(breakdown["threshold"], color="r", lw=0.8, ls="--")
+        ax.set_ylabel(m, fontsize=8)
+    axs[-1, 0].set_xlabel(axis)
+    if not numeric:
+        axs[-1, 0].set_xticks(x, [str(v) for v in order])
+    title = f"{tracker} against {axis}"
+    if breakdown:
+        title += f": {breakdown['metric']} {breakdown['op']} {breakdown['threshold']:g} from {breakdown['value']}"
+    axs[0, 0].set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
