@@ -8,5 +8,6 @@
 - :mod:`.scoring`: ``grasp-testbed score``, reading a results file and its sequence, and the
   regression check against a baseline;
 - :mod:`.projection`: ``validate-projection``, the tracker's quadric hand against the renderer;
-- :mod:`.analysis`: ``analyze-grasps``, trajectories and variability of a grasp set.
+- :mod:`.analysis`: ``analyze-grasps``, trajectories and variability of a grasp set;
+- :mod:`.study`: ``study``, a set file through a tracker: failure curves and breakdown points.
 """
