@@ -260,7 +260,7 @@ def cmd_score(a):
             raise _Fail(f"{a.baseline}: not a scores.json (no summary)")
     s = score(a.results, a.output)
     for k, v in s.items():
-        if k not in ("sequence",):
+        if k not in ("sequence", "scenario_sha256"):
             print(f"{k:28s} {v}")
     if base is not None:
         worse = compare(s, base, tol)

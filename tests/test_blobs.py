@@ -156,6 +156,12 @@ def test_the_harness_tracks_and_scores_a_skin_blob_scene(tmp_path):
     swapped.write_text(json.dumps(doc | {"labels": swapped.with_suffix(".labels.npz").name}))
     w = score(swapped, tmp_path / "scores_swapped")
     assert w["id_switches"] >= 2 and w["idf1"] < 0.8 and w["pixel_identity_share"] < s["pixel_identity_share"] - 0.2
+    # and the default blob tolerances call it a regression against the first score
+    from sim.harness.metrics import compare
+
+    worse = compare(w, s)
+    assert any(x.startswith("idf1") for x in worse) and any(x.startswith("id_switches") for x in worse)
+    assert compare(s, s) == []
     with pytest.raises(ValueError, match="must not be the sequence tracked"):
         track("skin-blobs", seq, tmp_path / "r2.json", train=seq)
     with pytest.raises(ValueError, match="give a training sequence"):

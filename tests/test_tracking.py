@@ -57,6 +57,9 @@ def test_the_ukf_tracks_the_rigid_hand_and_the_scores_say_so(white_seq, tmp_path
     base.write_text(json.dumps({"summary": better}))
     assert cli.main(["score", str(res), "-o", str(tmp_path / "s2"), "--baseline", str(base)]) == 1  # a regression
     assert cli.main(["score", str(res), "-o", str(tmp_path / "s3"), "--baseline", str(tmp_path / "scores" / "scores.json")]) == 0
+    other = tmp_path / "other.json"  # a baseline of another tracker is not a baseline of this one
+    other.write_text(json.dumps({"summary": dict(s, tracker="skin-blobs")}))
+    assert cli.main(["score", str(res), "-o", str(tmp_path / "s4"), "--baseline", str(other)]) == 2
 
 
 def test_a_tracker_gets_no_path_to_the_ground_truth(white_seq, tmp_path):
@@ -171,3 +174,7 @@ def test_score_computes_the_nees_of_what_the_tracker_claims(white_seq, tmp_path)
         assert r["nis_per_dof"] == 3.0
     assert rows[-1]["nees"] > rows[1]["nees"]  # the hand moves away from where the tracker stays
     seq.close()
+    summary = json.loads((tmp_path / "s" / "scores.json").read_text())["summary"]
+    # NIS 12 on 4 dof every frame is far above chi-square(4)'s mean; the NEES grows with the motion
+    assert summary["nis_consistency"] == "overconfident" and summary["nees_consistency"] == "overconfident"
+    assert summary["kind"] == "hand" and summary["tracker"] == "still-for-test" and len(summary["scenario_sha256"]) == 64

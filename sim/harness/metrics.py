@@ -26,11 +26,34 @@ import numpy as np
 
 LOST_MM = 40.0
 SHARES_MM = (10.0, 20.0, 40.0)
-#: metric -> (direction: +1 lower is better / -1 higher is better, tolerance)
+#: metric -> (direction: +1 lower is better / -1 higher is better, tolerance), hand trackers
 DEFAULT_TOLERANCES = {"palm_error_mean_mm": (1, 2.0), "keypoint_error_mean_mm": (1, 2.0),
                       "reprojection_error_mean_px": (1, 1.0), "share_under_10mm": (-1, 0.05),
                       "share_under_20mm": (-1, 0.05), "share_under_40mm": (-1, 0.02), "lost_frames": (1, 0),
                       "missed_lost_frames": (1, 0)}
+#: the same for blob trackers (the identity and detection scores of blob_metrics)
+BLOB_TOLERANCES = {"mota": (-1, 0.02), "idf1": (-1, 0.02), "hota": (-1, 0.02), "id_switches": (1, 0),
+                   "pixel_identity_share": (-1, 0.02), "pixel_identity_share_merged": (-1, 0.05)}
+TOLERANCES = {"hand": DEFAULT_TOLERANCES, "blobs": BLOB_TOLERANCES}
+#: What a score and its baseline must share to be compared.
+PROVENANCE = ("kind", "tracker", "scenario_sha256")
+
+
+def consistency(values, dofs) -> tuple[float | None, str | None]:
+    """(mean per degree of freedom, verdict) of chi-square statistics (NEES or NIS) with their
+    degrees of freedom: ``consistent`` when the mean lies inside the two-sided 95 % interval of
+    the mean of chi-square variables of those degrees of freedom, ``overconfident`` above it
+    (the filter's covariance is too small for its errors), ``underconfident`` below it; (None,
+    None) without any."""
+    from scipy.stats import chi2
+
+    v = [(x, d) for x, d in zip(values, dofs) if x is not None and d and np.isfinite(x)]
+    if not v:
+        return None, None
+    total, dof = sum(x for x, _ in v), sum(d for _, d in v)
+    lo, hi = chi2.ppf(0.025, dof), chi2.ppf(0.975, dof)
+    verdict = "overconfident" if total > hi else "underconfident" if total < lo else "consistent"
+    return total / dof, verdict
 
 
 def rotation_error(world_from_est, world_from_true) -> np.ndarray:
@@ -82,6 +105,7 @@ def hand_frame_errors(estimate: dict, truth: dict, cameras, *, spec) -> dict:
         row["nees"] = float(nees(e, np.asarray(estimate["pose_cov"], float)))
     if estimate.get("nis") is not None and estimate.get("nis_dof"):
         row["nis_per_dof"] = float(estimate["nis"]) / float(estimate["nis_dof"])
+        row["nis"], row["nis_dof"] = float(estimate["nis"]), int(estimate["nis_dof"])
     return row
 
 
@@ -103,6 +127,8 @@ def summarise(rows: list[dict]) -> dict:
             "lost_frames": int(sum(r["lost"] for r in rows)),
             "missed_lost_frames": int(sum(1 for r in tracked if r["keypoint_error_mm"] > LOST_MM)),
             "nees_mean": mean("nees"), "nis_per_dof_mean": mean("nis_per_dof"),
+            "nees_consistency": consistency([r.get("nees") for r in tracked], [6] * len(tracked))[1],
+            "nis_consistency": consistency([r.get("nis") for r in tracked], [r.get("nis_dof") for r in tracked])[1],
             "step_time_mean_s": float(np.mean([r["step_s"] for r in rows])) if rows else None}
 
 
@@ -117,12 +143,13 @@ def parse_tolerances(doc) -> dict:
     def number(x):
         return isinstance(x, (int, float)) and not isinstance(x, bool) and abs(x) < 1e300
 
+    known = DEFAULT_TOLERANCES | BLOB_TOLERANCES
     for key, v in doc.items():
         if number(v):
-            if key not in DEFAULT_TOLERANCES:
+            if key not in known:
                 raise ValueError(f"--tolerances: {key}: no such metric with a default direction (known: "
-                                 f"{', '.join(DEFAULT_TOLERANCES)}); give [direction, tolerance] for another metric")
-            direction, tol = DEFAULT_TOLERANCES[key][0], v
+                                 f"{', '.join(known)}); give [direction, tolerance] for another metric")
+            direction, tol = known[key][0], v
         elif isinstance(v, list) and len(v) == 2 and type(v[0]) is int and v[0] in (1, -1) and number(v[1]):
             direction, tol = v
         else:
@@ -135,8 +162,14 @@ def parse_tolerances(doc) -> dict:
 
 def compare(new: dict, baseline: dict, tolerances: dict | None = None) -> list[str]:
     """Regressions of ``new`` against ``baseline`` (score summaries): one line per metric
-    that got worse by more than its tolerance."""
-    tol = dict(DEFAULT_TOLERANCES)
+    that got worse by more than its tolerance, under the default tolerances of the score's kind
+    (:data:`TOLERANCES`) updated by ``tolerances``. ValueError when the two do not describe the
+    same thing (:data:`PROVENANCE`: another kind of tracker, another tracker, another scenario)."""
+    for key in PROVENANCE:
+        a, b = new.get(key), baseline.get(key)
+        if a is not None and b is not None and a != b:
+            raise ValueError(f"the score and its baseline do not describe the same thing: {key} {a!r} against {b!r}")
+    tol = dict(TOLERANCES.get(new.get("kind", "hand"), DEFAULT_TOLERANCES))
     tol.update(tolerances or {})
     unknown = sorted(k for k in tolerances or {} if k not in new and k not in baseline)
     if unknown:

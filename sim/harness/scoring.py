@@ -7,6 +7,7 @@ writes (``scores.json``, a plot); the numbers come from the pure functions of
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -54,6 +55,15 @@ def _check_frame_range(res, n_frames: int, path: str):
             raise DatasetError(f"{path}: frames[{n}].frame: {fr['frame']} is beyond the sequence's {n_frames} frames")
 
 
+def _provenance(res: dict, kind: str) -> dict:
+    """What a score is of: the kind of results, the tracker and its parameters, the sequence and
+    the SHA-256 of its resolved scenario (so that a baseline of another scene is refused)."""
+    scen = Path(res["sequence"]) / "scenario.yaml"
+    digest = hashlib.sha256(scen.read_bytes()).hexdigest() if scen.is_file() else None
+    return {"kind": kind, "tracker": res["tracker"], "params": res.get("params", {}), "sequence": res["sequence"],
+            "scenario_sha256": digest}
+
+
 def score(results_path, out_dir=None) -> dict:
     """Score a results file; writes ``scores.json`` (and, for hand trackers, ``errors.png``)
     into ``out_dir`` (default: the results path without ``.json``). Returns the summary."""
@@ -86,7 +96,7 @@ def _score_hand(res: dict, out: Path, results_path) -> dict:
             rows.append(row)
     finally:
         seq.close()
-    summary = {"tracker": res["tracker"], "sequence": res["sequence"], "init": res.get("init")} | metrics.summarise(rows)
+    summary = _provenance(res, "hand") | {"init": res.get("init")} | metrics.summarise(rows)
     out.mkdir(parents=True, exist_ok=True)
     (out / "scores.json").write_text(json.dumps({"summary": summary, "frames": rows}, indent=1))
     _plot(rows, summary, out / "errors.png")
@@ -112,7 +122,7 @@ def _score_blobs(results_path, res: dict, out: Path) -> dict:
         raise DatasetError(f"{lab_path}: the label images are missing or unreadable ({e.__class__.__name__})") from None
     scores = blob_metrics.blob_scores(identities, labels)
     per_frame = scores.pop("per_frame")
-    summary = {"tracker": res["tracker"], "sequence": res["sequence"], "camera": cam} | scores | {
+    summary = _provenance(res, "blobs") | {"camera": cam} | scores | {
         "step_time_mean_s": float(np.mean([f["step_s"] for f in res["frames"]]))}
     rows = [{"frame": i, "time_s": times[i]} | {k: v[i] for k, v in per_frame.items()} for i in range(len(identities))]
     out.mkdir(parents=True, exist_ok=True)
