@@ -144,9 +144,35 @@ def cmd_analyze_grasps(a):
     print(analyze(a.set_dir, a.output, log=lambda s: print(s, file=sys.stderr)))
 
 
+def _info_set(path):
+    from .studyset import read_set
+
+    doc = read_set(path)
+    h, seqs = doc["set"], doc["sequences"]
+    print(f"set        {path}")
+    print(f"name       {h.get('name')} (from {h.get('source')}): {h.get('description', '')}")
+    print(f"sequences  {len(seqs)}, {sum(r.get('frames', 0) for r in seqs)} frames in all")
+    cases = {}
+    for r in seqs:
+        cases[r.get("case")] = cases.get(r.get("case"), 0) + 1
+    print("cases      " + ", ".join(f"{c} ({n})" for c, n in cases.items()))
+    axes = {}
+    for r in seqs:
+        for k, v in r.get("values", {}).items():
+            axes.setdefault(k, [])
+            if v not in axes[k]:
+                axes[k].append(v)
+    for k, vs in axes.items():
+        print(f"grid       {k}: {', '.join(map(str, vs))}")
+    for case, t in doc.get("success", {}).items():
+        print(f"grasps     {case}: {t['succeeded']}/{t['trials']} succeeded")
+
+
 def cmd_info(a):
     from .dataset import Sequence
 
+    if _is_set_folder(a.sequence):
+        return _info_set(a.sequence)
     seq = Sequence(a.sequence)
     m = seq.meta
     gt = seq.groundtruth
@@ -177,9 +203,25 @@ def cmd_info(a):
     seq.close()
 
 
+def _is_set_folder(path) -> bool:
+    p = Path(path)
+    return p.is_dir() and not (p / "manifest.json").exists() and (p / "set.json").is_file()
+
+
 def cmd_verify(a):
     from .dataset import verify
+    from .studyset import verify_set
 
+    if _is_set_folder(a.sequence):
+        problems = verify_set(a.sequence)
+        if problems:
+            for p in problems[:20]:
+                print(p, file=sys.stderr)
+            raise _Fail(f"{a.sequence}: {len(problems)} problem(s) in the set's sequences")
+        from .studyset import read_set
+
+        print(f"{a.sequence}: OK, {len(read_set(a.sequence)['sequences'])} sequences complete and intact")
+        return
     problems = verify(Path(a.sequence))
     if problems:
         for p in problems[:20]:
@@ -346,11 +388,11 @@ def main(argv=None):
     an.add_argument("set_dir", help="folder written by generate-set")
     an.add_argument("-o", "--output", help="folder for CSV and PNG (default: SET_DIR/analysis)")
     an.set_defaults(fn=cmd_analyze_grasps)
-    i = sub.add_parser("info", help="describe a sequence")
-    i.add_argument("sequence", help="sequence folder")
+    i = sub.add_parser("info", help="describe a sequence or a set folder")
+    i.add_argument("sequence", help="sequence folder, or a set folder of generate-set")
     i.set_defaults(fn=cmd_info)
-    v = sub.add_parser("verify", help="re-hash a sequence against its manifest")
-    v.add_argument("sequence", help="sequence folder")
+    v = sub.add_parser("verify", help="re-hash a sequence (or every sequence of a set folder) against its manifest")
+    v.add_argument("sequence", help="sequence folder, or a set folder of generate-set")
     v.set_defaults(fn=cmd_verify)
     s = sub.add_parser("scenarios", help="list scenario files with their descriptions")
     s.add_argument("--dir", help="folder to list (default: the package's scenarios/)")

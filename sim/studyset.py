@@ -249,6 +249,39 @@ def generate_set(set_file, out_dir, jobs: int = 1, *, trials: int | None = None,
     return out
 
 
+def read_set(out_dir) -> dict:
+    """The ``set.json`` of a set folder (written by :func:`generate_set`); ScenarioError-free
+    DatasetError when the folder is not one."""
+    from .dataset import DatasetError
+
+    p = Path(out_dir) / "set.json"
+    try:
+        doc = json.loads(p.read_text())
+        doc["set"], doc["sequences"]
+    except FileNotFoundError:
+        raise DatasetError(f"{out_dir}: neither a sequence (no manifest.json) nor a set folder (no set.json)") from None
+    except (ValueError, KeyError, TypeError) as e:
+        raise DatasetError(f"{p}: not a set.json of generate-set ({e.__class__.__name__})") from None
+    return doc
+
+
+def verify_set(out_dir) -> list[str]:
+    """Problems of a set folder: every sequence of its ``set.json`` complete and intact
+    (:func:`sim.dataset.verify`) and its manifest the one the set recorded."""
+    from .dataset import verify
+
+    doc, problems = read_set(out_dir), []
+    for r in doc["sequences"]:
+        seq = Path(out_dir) / r["name"]
+        found = verify(seq)
+        problems += [f"{r['name']}: {p}" for p in found]
+        if not found:
+            digest = hashlib.sha256((seq / "manifest.json").read_bytes()).hexdigest()
+            if digest != r.get("manifest_sha256"):
+                problems.append(f"{r['name']}: manifest.json differs from the one set.json recorded")
+    return problems
+
+
 def success_table(results) -> dict:
     """Grasp success rate per case (object x grasp type)."""
     table: dict = {}

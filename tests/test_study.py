@@ -65,3 +65,18 @@ def test_a_subset_and_bad_selections(noise_set, tmp_path):
     assert cli.main(["study", "ukf-rigid-hand", str(noise_set), "-o", str(out), "--only", "rig.baseline_m=1"]) == 2
     assert cli.main(["study", "ukf-rigid-hand", str(noise_set), "-o", str(out), "--only", "seed=7"]) == 2
     assert cli.main(["study", "no-such-tracker", str(noise_set), "-o", str(out)]) == 2
+
+
+def test_info_and_verify_understand_set_folders(noise_set, tmp_path, capsys):
+    out = tmp_path / "set"
+    assert cli.main(["generate-set", str(noise_set), "-o", str(out), "--trials", "1"]) == 0
+    capsys.readouterr()
+    assert cli.main(["info", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "sequences  4" in text and "noise.pixel_sigma: 0, 60" in text
+    assert cli.main(["verify", str(out)]) == 0
+    assert "4 sequences complete and intact" in capsys.readouterr().out
+    victim = next(p for p in sorted(out.iterdir()) if p.is_dir()) / "meta.json"
+    victim.write_text(victim.read_text() + " ")
+    assert cli.main(["verify", str(out)]) == 2
+    assert cli.main(["info", str(tmp_path)]) == 2  # neither a sequence nor a set
