@@ -1,0 +1,13 @@
+# Hand failure family (report 3.1.5): clutter. The rigid hand before a cluttered wall with 0 to 40
+# items (edges that are not the hand's), as in the report's cluttered-background experiment.
+schema_version: 1
+kind: set
+name: hand_clutter
+description: The rigid hand before a textured wall with 0 to 40 clutter items.
+base: ../tracking/white_rigid.yaml
+cases:
+  - name: clutter
+    set: {duration_s: 3.0, rig.size_px: [512, 384], rig.focal_px: 550, scene.background.type: clutter,
+          scene.background.distance_m: 0.8, scene.floor_color_rgb: [0.5, 0.5, 0.5], scene.lighting.ambient: 0.4}
+grid:
+  scene.background.clutter_count: [0, 10, 20, 40]
