@@ -275,7 +275,7 @@ def cmd_track(a):
 
 
 def _track(a, track):
-    print(track(a.tracker, a.sequence, a.output, init=a.init, odometry=not a.no_odometry,
+    print(track(a.tracker, a.sequence, a.output, init=a.init, params=_params(a.param), odometry=not a.no_odometry,
                 progress=Progress(f"track {a.tracker}"), train=a.train, viz_dir=a.viz))
 
 
@@ -372,7 +372,7 @@ def main(argv=None):
         gs.set_defaults(fn=fn)
     st = sub.add_parser("study", help="a tracker over a failure family: generate a set, track and score every "
                         "sequence, aggregate each metric against each swept variable (study.csv, aggregate.csv, PNG)")
-    st.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, skin-blobs)")
+    st.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, skin-blobs) or package.module:Class")
     st.add_argument("set_file", help="set file (YAML with kind: set)")
     st.add_argument("-o", "--output", required=True, help="study folder (sequences/, results/, scores/, CSV, PNG)")
     st.add_argument("-j", "--jobs", type=_count(1), default=1, help="worker processes for generation (default 1)")
@@ -410,7 +410,10 @@ def main(argv=None):
     vp.add_argument("--every", type=_count(1), default=1, help="check every K-th frame (default 1)")
     vp.set_defaults(fn=cmd_validate_projection)
     tr = sub.add_parser("track", help="run a tracker over a sequence (it sees frames, calibration and the declared init)")
-    tr.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, skin-blobs)")
+    tr.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, skin-blobs), or a user's tracker "
+                    "by import path, package.module:Class")
+    tr.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                    help="a tracker parameter (the value as YAML: --param q_rotation=20)")
     tr.add_argument("sequence", help="sequence folder to track")
     tr.add_argument("-o", "--output", required=True, help="results JSON to write")
     tr.add_argument("--init", default="first-frame-truth", choices=("first-frame-truth", "none"),

@@ -178,3 +178,33 @@ def test_score_computes_the_nees_of_what_the_tracker_claims(white_seq, tmp_path)
     # NIS 12 on 4 dof every frame is far above chi-square(4)'s mean; the NEES grows with the motion
     assert summary["nis_consistency"] == "overconfident" and summary["nees_consistency"] == "overconfident"
     assert summary["kind"] == "hand" and summary["tracker"] == "still-for-test" and len(summary["scenario_sha256"]) == 64
+
+
+def test_a_users_tracker_by_import_path(white_seq, tmp_path, monkeypatch):
+    """A tracker outside this repository, given as package.module:Class with parameters on the
+    command line, runs and is scored like a shipped one; a class that does not declare what
+    it is, a missing class and an unknown parameter are refused in one line."""
+    (tmp_path / "my_trackers.py").write_text(
+        "from trackers.protocol import Estimate\n"
+        "class Still:\n"
+        "    kind, needs = 'hand', 'hand'\n"
+        "    def __init__(self, lag=0):\n"
+        "        self.params = {'lag': lag}\n"
+        "    def reset(self, rig, init):\n"
+        "        self.init = init\n"
+        "    def step(self, frame):\n"
+        "        return Estimate(self.init['world_from_hand'], self.init['joints_rad'])\n"
+        "class Vague:\n"
+        "    def reset(self, rig, init): pass\n"
+        "    def step(self, frame): pass\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "r.json"
+    assert cli.main(["track", "my_trackers:Still", str(white_seq), "-o", str(out), "--param", "lag=3"]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["tracker"] == "my_trackers:Still" and doc["params"] == {"lag": 3} and len(doc["frames"]) == 35
+    assert cli.main(["score", str(out), "-o", str(tmp_path / "s")]) == 0
+    for bad in ("my_trackers:Vague", "my_trackers:Nothing", "no_such_module:X"):
+        assert cli.main(["track", bad, str(white_seq), "-o", str(tmp_path / "b.json")]) == 2
+    assert cli.main(["track", "my_trackers:Still", str(white_seq), "-o", str(tmp_path / "b.json"),
+                     "--param", "speed=2"]) == 2
+    assert not (tmp_path / "b.json").exists()

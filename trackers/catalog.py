@@ -6,12 +6,43 @@ from __future__ import annotations
 
 from .blobs import tracker as _skin_blobs  # noqa: F401  (registers skin-blobs)
 from .hand import rigid_ukf as _rigid_ukf  # noqa: F401  (registers ukf-rigid-hand)
+from .protocol import KINDS, NEEDS
 from .registry import TRACKERS
 
 
-def get_tracker(name: str, **params):
-    """A new tracker of the registered ``name``, made with ``params``; KeyError naming the
-    known trackers for an unknown name."""
+def tracker_class(name: str):
+    """The class of a registered tracker ``name``, or of a user's tracker given by import path,
+    ``package.module:Class`` (it need not be registered; it must declare ``kind`` and ``needs``
+    as :mod:`trackers.protocol` says). KeyError or ValueError naming what is wrong."""
+    if ":" in name:
+        import importlib
+
+        module, _, attr = name.partition(":")
+        try:
+            mod = importlib.import_module(module)
+        except ImportError as e:
+            raise ValueError(f"tracker {name!r}: cannot import {module!r} ({e})") from None
+        cls = getattr(mod, attr, None)
+        if cls is None or not isinstance(cls, type):
+            raise ValueError(f"tracker {name!r}: {module!r} has no class {attr!r}")
+        if getattr(cls, "kind", None) not in KINDS or getattr(cls, "needs", None) not in NEEDS:
+            raise ValueError(f"tracker {name!r}: the class must declare kind (one of {', '.join(KINDS)}) and needs "
+                             f"(one of {', '.join(NEEDS)})")
+        for method in ("reset", "step"):
+            if not callable(getattr(cls, method, None)):
+                raise ValueError(f"tracker {name!r}: the class has no {method}() method")
+        return cls
     if name not in TRACKERS:
-        raise KeyError(f"unknown tracker {name!r} (known: {', '.join(sorted(TRACKERS))})")
-    return TRACKERS[name](**params)
+        raise KeyError(f"unknown tracker {name!r} (known: {', '.join(sorted(TRACKERS))}; or give "
+                       "package.module:Class)")
+    return TRACKERS[name]
+
+
+def get_tracker(name: str, **params):
+    """A new tracker (:func:`tracker_class`) made with ``params``; a parameter the tracker does
+    not take is a ValueError naming it."""
+    cls = tracker_class(name)
+    try:
+        return cls(**params)
+    except TypeError as e:
+        raise ValueError(f"tracker {name}: {e}") from None
