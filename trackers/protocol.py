@@ -53,10 +53,22 @@ class BlobEstimate:
 
 
 @dataclass
+class KeypointEstimate:
+    """A keypoint tracker's or detector's answer for one frame, by the sequence's keypoint
+    names (``hand/index_tip``, ``person/head``, ...): ``points_3d_m`` {name: (3,) world, m}
+    and/or ``points_2d_px`` {camera: {name: (2,) distorted pixel}}, and optional ``confidence``
+    {name: score}. A keypoint left out counts as missed."""
+
+    points_3d_m: dict | None = None
+    points_2d_px: dict | None = None
+    confidence: dict | None = None
+
+
+@dataclass
 class Lost:
     reason: str
 
 
 #: What a tracker estimates (its ``kind``) and what a sequence must show for it (its ``needs``).
-KINDS = ("hand", "blobs")
+KINDS = ("hand", "blobs", "keypoints")
 NEEDS = ("hand", "people")

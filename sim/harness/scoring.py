@@ -31,13 +31,23 @@ def _read_results(results_path) -> dict:
             raise DatasetError(f"{p}: {key}: missing (not a results file of grasp-testbed track)")
     if not isinstance(res["frames"], list):
         raise DatasetError(f"{p}: frames: expected a list of per-frame results")
-    hand = res.get("kind", "hand") != "blobs"
+    hand = res.get("kind", "hand") == "hand"
+    if res.get("kind", "hand") not in ("hand", "blobs", "keypoints"):
+        raise DatasetError(f"{p}: kind: {res.get('kind')!r} is not a results kind (hand, blobs, keypoints)")
     for n, fr in enumerate(res["frames"]):
         where = f"{p}: frames[{n}]"
         if not isinstance(fr, dict) or type(fr.get("frame")) is not int or fr["frame"] < 0:
             raise DatasetError(f"{where}: expected a mapping with a frame index (a whole number >= 0)")
         if not isinstance(fr.get("step_s"), (int, float)) or isinstance(fr.get("step_s"), bool):
             raise DatasetError(f"{where}.step_s: expected the step's time in seconds")
+        if res.get("kind") == "keypoints" and "lost" not in fr:
+            k3, k2 = fr.get("keypoints_3d_m", {}), fr.get("keypoints_2d_px", {})
+            if not isinstance(k3, dict) or not isinstance(k2, dict) or not all(isinstance(v, dict) for v in k2.values()):
+                raise DatasetError(f"{where}: keypoints_3d_m is {{name: [x, y, z]}} and keypoints_2d_px "
+                                   "{camera: {name: [u, v]}}")
+            for name, pt in list(k3.items()) + [(n, q) for v in k2.values() for n, q in v.items()]:
+                if not isinstance(pt, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in pt):
+                    raise DatasetError(f"{where}: {name}: expected a list of numbers, got {pt!r}")
         if hand and "lost" not in fr:
             for key, shape in (("world_from_hand", (4, 4)), ("joints_rad", (20,))):
                 try:
@@ -71,7 +81,35 @@ def score(results_path, out_dir=None) -> dict:
     out = Path(out_dir) if out_dir else Path(results_path).with_suffix("")
     if res.get("kind") == "blobs":
         return _score_blobs(results_path, res, out)
+    if res.get("kind") == "keypoints":
+        return _score_keypoints(res, out, results_path)
     return _score_hand(res, out, results_path)
+
+
+def _score_keypoints(res: dict, out: Path, results_path) -> dict:
+    from . import keypoint_metrics
+
+    seq = Sequence(res["sequence"])
+    try:
+        gt = seq.groundtruth
+        _check_frame_range(res, len(seq), str(results_path))
+        idx = [fr["frame"] for fr in res["frames"]]
+        truth = {"world": gt["keypoints_world_m"][idx], "uv": gt["keypoints_uv_px"][idx],
+                 "in_image": gt["keypoints_in_image"][idx], "unoccluded": gt["keypoints_unoccluded"][idx]}
+        names, cameras = [str(n) for n in gt["keypoint_names"]], seq.camera_names
+    finally:
+        seq.close()
+    estimates = [None if "lost" in fr else fr for fr in res["frames"]]
+    try:
+        scores = keypoint_metrics.keypoint_scores(estimates, truth, names, cameras)
+    except ValueError as e:
+        raise DatasetError(f"{results_path}: {e}") from None
+    summary = _provenance(res, "keypoints") | {"init": res.get("init"), "frames": len(res["frames"]),
+                                               "lost_frames": sum(e is None for e in estimates)} | scores | {
+        "step_time_mean_s": float(np.mean([f["step_s"] for f in res["frames"]])) if res["frames"] else None}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scores.json").write_text(json.dumps({"summary": summary}, indent=1))
+    return summary
 
 
 def _score_hand(res: dict, out: Path, results_path) -> dict:

@@ -32,7 +32,7 @@ from ..studyset import expand, generate_set, select
 
 #: Metrics plotted per results kind (all are in study.csv and aggregate.csv).
 PLOTTED = {"hand": ("keypoint_error_mean_mm", "share_under_20mm", "lost_frames"),
-           "blobs": ("mota", "idf1", "id_switches")}
+           "blobs": ("mota", "idf1", "id_switches"), "keypoints": ("mpjpe_mm", "pck3d_20mm", "pck2d_10px")}
 _BREAKDOWN = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(<|>)\s*(-?[0-9.]+(?:[eE][-+]?[0-9]+)?)\s*$")
 
 

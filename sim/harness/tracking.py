@@ -83,6 +83,24 @@ def _hand_record(tracker_name, i, r, dt) -> dict:
     raise TypeError(f"tracker {tracker_name} returned {type(r).__name__}, not an Estimate or Lost")
 
 
+def _keypoint_record(tracker_name, i, r, dt) -> dict:
+    from trackers.protocol import KeypointEstimate, Lost
+
+    if isinstance(r, Lost):
+        return {"frame": i, "lost": r.reason, "step_s": dt}
+    if isinstance(r, KeypointEstimate):
+        rec = {"frame": i, "step_s": dt}
+        if r.points_3d_m is not None:
+            rec["keypoints_3d_m"] = {n: np.asarray(p, float).tolist() for n, p in r.points_3d_m.items()}
+        if r.points_2d_px is not None:
+            rec["keypoints_2d_px"] = {c: {n: np.asarray(p, float).tolist() for n, p in pts.items()}
+                                      for c, pts in r.points_2d_px.items()}
+        if r.confidence is not None:
+            rec["confidence"] = {n: float(v) for n, v in r.confidence.items()}
+        return rec
+    raise TypeError(f"tracker {tracker_name} returned {type(r).__name__}, not a KeypointEstimate or Lost")
+
+
 def _blob_record(tracker_name, i, r, dt, shape) -> tuple[dict, np.ndarray]:
     from trackers.protocol import BlobEstimate, Lost
 
@@ -145,6 +163,12 @@ def track(tracker_name: str, sequence, out_path, *, init: str = "first-frame-tru
             doc |= {"params": getattr(tracker, "params", params or {}), "camera": seq.camera_names[0],
                     "init": "skin model from a training sequence", "train_sequence": str(Path(train).resolve()),
                     "labels": lab_path.name, "frames": [rec for rec, _ in recs]}
+        elif kind == "keypoints":  # detectors: every frame; a declared init only where there is a hand
+            declared = hand_init(gt, init) if "hand_joints_rad" in gt else None
+            tracker.reset(seq.rig, declared)
+            steps = loop.run(tracker, seq, range(1 if declared else 0, len(seq)), odometry=odometry, progress=progress)
+            doc |= {"params": getattr(tracker, "params", params or {}), "init": init if declared else "none",
+                    "frames": [_keypoint_record(tracker_name, i, r, dt) for i, r, dt in steps]}
         else:
             declared = hand_init(gt, init)
             tracker.reset(seq.rig, declared)
