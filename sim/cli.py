@@ -275,8 +275,13 @@ def cmd_track(a):
 
 
 def _track(a, track):
+    if a.tracker_cmd is not None and a.sequence is None:  # track --tracker-cmd CMD SEQUENCE: one positional
+        a.tracker, a.sequence = None, a.tracker
+    if a.sequence is None:
+        raise _Fail("track: give TRACKER SEQUENCE, or --tracker-cmd CMD SEQUENCE")
     print(track(a.tracker, a.sequence, a.output, init=a.init, params=_params(a.param), odometry=not a.no_odometry,
-                progress=Progress(f"track {a.tracker}"), train=a.train, viz_dir=a.viz))
+                progress=Progress(f"track {a.tracker or 'cmd'}"), train=a.train, viz_dir=a.viz,
+                tracker_cmd=a.tracker_cmd))
 
 
 def cmd_score(a):
@@ -414,7 +419,9 @@ def main(argv=None):
                     "by import path, package.module:Class")
     tr.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                     help="a tracker parameter (the value as YAML: --param q_rotation=20)")
-    tr.add_argument("sequence", help="sequence folder to track")
+    tr.add_argument("sequence", nargs="?", help="sequence folder to track")
+    tr.add_argument("--tracker-cmd", metavar="CMD", help="run a program in its own process instead, speaking the frame "
+                    "protocol of FORMAT.md on its stdin and stdout (then give only SEQUENCE)")
     tr.add_argument("-o", "--output", required=True, help="results JSON to write")
     tr.add_argument("--init", default="first-frame-truth", choices=("first-frame-truth", "none"),
                     help="what the tracker is given at the first frame (default: the true first pose)")

@@ -102,3 +102,52 @@ def test_a_keypoint_tracker_through_the_harness(seq_dir, tmp_path, monkeypatch):
     expect = 1000 * np.mean([np.linalg.norm(gt["keypoints_world_m"][i, w] - p0) for i in range(1, len(seq))])
     seq.close()
     assert s["mpjpe_mm"] == pytest.approx(expect, rel=1e-9) and s["keypoints_3d"] == ["hand/wrist"]
+
+
+STAND_IN = r'''
+import json, sys
+import cv2
+init = None
+for line in sys.stdin:
+    msg = json.loads(line)
+    if msg["type"] == "hello":
+        out = {"kind": "keypoints", "needs": "hand", "name": "stand-in", "params": {"version": 1}}
+    elif msg["type"] == "reset":
+        init = msg["init"]
+        assert len(msg["rig"]["cameras"]) == 2
+        out = {"ok": True}
+    elif msg["type"] == "frame":
+        img = cv2.imread(msg["images"]["left"])
+        assert img is not None and img.shape[2] == 3
+        if msg["index"] == 3:
+            out = {"lost": "planted"}
+        else:
+            p = [row[3] for row in init["world_from_hand"][:3]]
+            out = {"keypoints_3d_m": {"hand/wrist": p}, "confidence": {"hand/wrist": 0.5}}
+    else:
+        break
+    print(json.dumps(out), flush=True)
+'''
+
+
+def test_a_program_in_its_own_process(seq_dir, tmp_path):
+    """The frame protocol: a stand-in detector script, run as its own process, is given the
+    calibration, the declared init and each frame's images as files (never the sequence's
+    path), and its answers are scored like any keypoint results."""
+    import sys
+
+    script = tmp_path / "stand_in.py"
+    script.write_text(STAND_IN)
+    out = tmp_path / "r.json"
+    assert cli.main(["track", "--tracker-cmd", f"{sys.executable} {script}", str(seq_dir), "-o", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["tracker"] == "cmd:stand-in" and doc["params"] == {"version": 1} and doc["kind"] == "keypoints"
+    assert [f["frame"] for f in doc["frames"] if "lost" in f] == [3]
+    s = _score(out, tmp_path / "s")
+    assert s["lost_frames"] == 1 and s["mpjpe_mm"] is not None and s["keypoints_3d"] == ["hand/wrist"]
+    for bad in ("print('not json')", "import sys; sys.exit(3)",
+                "import json,sys; print(json.dumps({'kind': 'poses', 'needs': 'hand'}), flush=True)"):
+        (tmp_path / "bad.py").write_text(bad)
+        assert cli.main(["track", "--tracker-cmd", f"{sys.executable} {tmp_path / 'bad.py'}", str(seq_dir),
+                         "-o", str(tmp_path / "b.json")]) == 2
+    assert not (tmp_path / "b.json").exists()

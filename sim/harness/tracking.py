@@ -128,18 +128,30 @@ def _viz(viz_dir, every):
     return draw
 
 
-def track(tracker_name: str, sequence, out_path, *, init: str = "first-frame-truth", params: dict | None = None,
-          odometry: bool = True, progress=None, train=None, viz_dir=None, viz_every: int = 10) -> Path:
+def track(tracker_name: str | None, sequence, out_path, *, init: str = "first-frame-truth", params: dict | None = None,
+          odometry: bool = True, progress=None, train=None, viz_dir=None, viz_every: int = 10,
+          tracker_cmd: str | None = None) -> Path:
     """Run a registered tracker over a sequence; write its results JSON to ``out_path``
     (module docstring). Blob trackers learn skin colour from the ``train`` sequence; with
     ``viz_dir`` every ``viz_every``-th frame's tracker state is drawn there (the report's
     Figure 2.9). Returns the results path."""
     from trackers.catalog import get_tracker
 
+    if (tracker_name is None) == (tracker_cmd is None):
+        raise ValueError("track: give a tracker name or --tracker-cmd, not both or neither")
     seq = Sequence(sequence)
+    tracker = None
     try:
         gt = seq.groundtruth
-        tracker = get_tracker(tracker_name, **(params or {}))
+        if tracker_cmd is not None:  # a program in its own process (sim/harness/subprocess_tracker.py)
+            from .subprocess_tracker import SubprocessTracker
+
+            if params:
+                raise ValueError("--param goes to registered trackers; a --tracker-cmd program takes its own arguments")
+            tracker = SubprocessTracker(tracker_cmd)
+            tracker_name = f"cmd:{tracker.name}"
+        else:
+            tracker = get_tracker(tracker_name, **(params or {}))
         kind = tracker.kind
         has = sequence_contents(seq)
         if tracker.needs not in has:
@@ -179,6 +191,8 @@ def track(tracker_name: str, sequence, out_path, *, init: str = "first-frame-tru
                     "frames": [_hand_record(tracker_name, i, r, dt) for i, r, dt in steps]}
     finally:
         seq.close()
+        if tracker is not None and hasattr(tracker, "close"):
+            tracker.close()
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
