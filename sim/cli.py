@@ -305,7 +305,9 @@ def cmd_score(a):
         base = base.get("summary", base) if isinstance(base, dict) else None
         if not isinstance(base, dict):
             raise _Fail(f"{a.baseline}: not a scores.json (no summary)")
-    s = score(a.results, a.output)
+    if a.iou is not None and not 0 < a.iou <= 1:
+        raise _Fail(f"--iou: expected an IoU in (0, 1], got {a.iou}")
+    s = score(a.results, a.output, iou_match=a.iou)
     for k, v in s.items():
         if k not in ("sequence", "scenario_sha256"):
             print(f"{k:28s} {v}")
@@ -435,6 +437,7 @@ def main(argv=None):
     sc = sub.add_parser("score", help="score a tracker's results against the ground truth (and a baseline)")
     sc.add_argument("results", help="results JSON written by track")
     sc.add_argument("-o", "--output", help="folder for scores.json and errors.png (default: RESULTS without .json)")
+    sc.add_argument("--iou", type=float, help="blob trackers: the IoU a match needs (default 0.2; MOTChallenge's is 0.5)")
     sc.add_argument("--baseline", help="a stored scores.json: exit non-zero when a metric got worse")
     sc.add_argument("--tolerances", help='JSON of per-metric tolerances, e.g. \'{"palm_error_mean_mm": [1, 3.0]}\'')
     sc.set_defaults(fn=cmd_score)

@@ -20,6 +20,8 @@ Hypotheses: the tracker's label image. Objects are matched by mask IoU (a match 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import cv2
 import numpy as np
 
@@ -55,7 +57,7 @@ def identity_image(parts, skin_ids, groups) -> np.ndarray:
     return out
 
 
-def blob_scores(identities, labels) -> dict:
+def blob_scores(identities, labels, *, iou_match: float = IOU_MATCH) -> dict:
     """Scores of a blob tracker (module docstring) from the truth and the estimates alone.
 
     Args:
@@ -74,7 +76,7 @@ def blob_scores(identities, labels) -> dict:
         gids = [int(k) for k in np.unique(g_img) if k and (g_img == k).sum() >= MIN_GT_PIXELS]
         hids = [int(k) for k in np.unique(h_img) if k]
         iou = _ious(g_img, gids, h_img, hids)
-        dist = np.where(iou >= IOU_MATCH, 1 - iou, np.nan)
+        dist = np.where(iou >= iou_match, 1 - iou, np.nan)
         acc.update(gids, hids, dist)
         hota_gt.append(np.array(gids, int))
         hota_tr.append(np.array(hids, int))
@@ -102,7 +104,7 @@ def blob_scores(identities, labels) -> dict:
             owner[hk] = (gk, c)
     right = total = right_m = total_m = 0
     per_frame = {"objects": [len(a) for a in hota_gt], "hypotheses": [len(a) for a in hota_tr],
-                 "matched": [int((m >= IOU_MATCH).any(1).sum()) if m.size else 0 for m in hota_sim],
+                 "matched": [int((m >= iou_match).any(1).sum()) if m.size else 0 for m in hota_sim],
                  "pixel_identity_share": []}
     for g_img, h_img in zip(identities, labels):
         mapped = np.zeros_like(h_img)
@@ -126,4 +128,59 @@ def blob_scores(identities, labels) -> dict:
             "hota": float(np.mean(h["HOTA"])), "deta": float(np.mean(h["DetA"])), "assa": float(np.mean(h["AssA"])),
             "pixel_identity_share": right / total if total else None,
             "pixel_identity_share_merged": right_m / total_m if total_m else None,
-            "merged_pixels": total_m, "per_frame": per_frame}
+            "merged_pixels": total_m, "iou_match": iou_match, "per_frame": per_frame}
+
+
+def read_motchallenge(path) -> dict:
+    """A MOTChallenge text file (``frame, id, left, top, width, height, conf, x, y, z`` per line,
+    frames from 1) -> {frame: [(id, left, top, width, height)]}. ValueError naming the file
+    and the line for anything else."""
+    out: dict = {}
+    for n, line in enumerate(Path(path).read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        parts = line.replace(" ", "").split(",")
+        try:
+            frame, ident = int(float(parts[0])), int(float(parts[1]))
+            box = tuple(float(v) for v in parts[2:6])
+        except (ValueError, IndexError):
+            raise ValueError(f"{path}: line {n}: expected frame,id,left,top,width,height,... (MOTChallenge)") from None
+        if len(box) != 4 or box[2] < 0 or box[3] < 0:
+            raise ValueError(f"{path}: line {n}: a box needs a width and height >= 0")
+        out.setdefault(frame, []).append((ident, *box))
+    return out
+
+
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU of (N, 4) and (M, 4) boxes given as left, top, width, height -> (N, M)."""
+    a, b = np.asarray(a, float).reshape(-1, 4), np.asarray(b, float).reshape(-1, 4)
+    ax1, ay1, bx1, by1 = a[:, :1], a[:, 1:2], b[None, :, 0], b[None, :, 1]
+    ax2, ay2 = ax1 + a[:, 2:3], ay1 + a[:, 3:4]
+    bx2, by2 = bx1 + b[None, :, 2], by1 + b[None, :, 3]
+    iw = np.clip(np.minimum(ax2, bx2) - np.maximum(ax1, bx1), 0, None)
+    ih = np.clip(np.minimum(ay2, by2) - np.maximum(ay1, by1), 0, None)
+    inter = iw * ih
+    union = a[:, 2:3] * a[:, 3:4] + b[None, :, 2] * b[None, :, 3] - inter
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(union > 0, inter / union, 0.0)
+
+
+def box_scores(truth: dict, hypotheses: dict, *, iou_match: float = 0.5) -> dict:
+    """CLEAR-MOT and identity scores of boxes with ids (MOTChallenge's protocol: a match needs
+    IoU >= ``iou_match``, 0.5 by default) through py-motmetrics, with our own IoU: ``truth``
+    and ``hypotheses`` map frame -> [(id, left, top, width, height)]."""
+    import motmetrics as mm
+
+    acc = mm.MOTAccumulator(auto_id=True)
+    for f in sorted(set(truth) | set(hypotheses)):
+        g, h = truth.get(f, []), hypotheses.get(f, [])
+        iou = box_iou([x[1:] for x in g], [x[1:] for x in h]) if g and h else np.zeros((len(g), len(h)))
+        acc.update([x[0] for x in g], [x[0] for x in h], np.where(iou >= iou_match, 1 - iou, np.nan))
+    row = mm.metrics.create().compute(acc, metrics=["mota", "motp", "idf1", "idp", "idr", "recall", "precision",
+                                                    "num_switches", "num_false_positives", "num_misses",
+                                                    "num_objects", "num_unique_objects"], name="seq").loc["seq"]
+    return {"mota": float(row["mota"]), "motp": float(row["motp"]), "idf1": float(row["idf1"]),
+            "idp": float(row["idp"]), "idr": float(row["idr"]), "recall": float(row["recall"]),
+            "precision": float(row["precision"]), "id_switches": int(row["num_switches"]),
+            "false_positives": int(row["num_false_positives"]), "misses": int(row["num_misses"]),
+            "objects": int(row["num_objects"]), "unique_objects": int(row["num_unique_objects"]), "iou_match": iou_match}

@@ -74,13 +74,15 @@ def _provenance(res: dict, kind: str) -> dict:
             "scenario_sha256": digest}
 
 
-def score(results_path, out_dir=None) -> dict:
+def score(results_path, out_dir=None, *, iou_match: float | None = None) -> dict:
     """Score a results file; writes ``scores.json`` (and, for hand trackers, ``errors.png``)
     into ``out_dir`` (default: the results path without ``.json``). Returns the summary."""
     res = _read_results(results_path)
     out = Path(out_dir) if out_dir else Path(results_path).with_suffix("")
     if res.get("kind") == "blobs":
-        return _score_blobs(results_path, res, out)
+        return _score_blobs(results_path, res, out, iou_match)
+    if iou_match is not None:
+        raise ValueError("--iou applies to blob trackers' results")
     if res.get("kind") == "keypoints":
         return _score_keypoints(res, out, results_path)
     return _score_hand(res, out, results_path)
@@ -141,7 +143,7 @@ def _score_hand(res: dict, out: Path, results_path) -> dict:
     return summary
 
 
-def _score_blobs(results_path, res: dict, out: Path) -> dict:
+def _score_blobs(results_path, res: dict, out: Path, iou_match: float | None = None) -> dict:
     seq = Sequence(res["sequence"])
     try:
         gt = seq.groundtruth
@@ -158,7 +160,8 @@ def _score_blobs(results_path, res: dict, out: Path) -> dict:
             labels = z["labels"]
     except (OSError, KeyError, ValueError) as e:
         raise DatasetError(f"{lab_path}: the label images are missing or unreadable ({e.__class__.__name__})") from None
-    scores = blob_metrics.blob_scores(identities, labels)
+    scores = blob_metrics.blob_scores(identities, labels, iou_match=blob_metrics.IOU_MATCH if iou_match is None
+                                      else iou_match)
     per_frame = scores.pop("per_frame")
     summary = _provenance(res, "blobs") | {"camera": cam} | scores | {
         "step_time_mean_s": float(np.mean([f["step_s"] for f in res["frames"]]))}
