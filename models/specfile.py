@@ -112,17 +112,26 @@ def load_yaml(text: str):
     return doc
 
 
-def read_mapping(path, what: str, err=ValueError) -> dict:
-    """The YAML mapping in ``path`` (``what`` names the kind of file in errors)."""
+def read_text(path, what: str, err=ValueError, kind: str = "text") -> str:
+    """The text of ``path``; ``err`` (naming the file and ``what`` it should be) when it is
+    missing, a folder, or not text (``kind`` says what text: "YAML", "BVH")."""
     path = Path(path)
     try:
-        raw = load_yaml(path.read_text())
+        return path.read_text()
     except FileNotFoundError:
         raise err(f"{path}: {what} not found") from None
     except IsADirectoryError:
         raise err(f"{path}: {what} is a folder, not a file") from None
     except UnicodeDecodeError:
-        raise err(f"{path}: not a text file (a {what} is YAML)") from None
+        raise err(f"{path}: not a text file (a {what} is {kind})") from None
+
+
+def read_mapping(path, what: str, err=ValueError) -> dict:
+    """The YAML mapping in ``path`` (``what`` names the kind of file in errors)."""
+    path = Path(path)
+    text = read_text(path, what, err, "YAML")
+    try:
+        raw = load_yaml(text)
     except NestingError as e:
         raise err(f"{path}: {e}") from None
     except yaml.YAMLError as e:

@@ -82,19 +82,22 @@ def keypoint_scores(estimates: list, truth: dict, names: list[str], cameras: lis
                 vis2[bool(truth["unoccluded"][f, c, k])].append(err)
     out = {"keypoints_3d": asked3, "keypoints_2d": asked2}
     if asked3:
-        all3 = [x for n in asked3 for x in e3[n]]
-        s = _stats(all3, PCK3D_MM, AUC3D_MM, "mm")
-        out |= {"mpjpe_mm": s["mean_mm"], "pck3d_20mm": s["pck"][20], "pck3d_auc_20_50mm": s["auc"],
-                "pck3d": s["pck"], "missing_3d": s["failures"],
-                "per_keypoint_3d": {n: _stats(e3[n], PCK3D_MM, AUC3D_MM, "mm")["mean_mm"] for n in asked3},
-                "per_visibility_3d": {("unoccluded" if v else "occluded"): _stats(x, PCK3D_MM, AUC3D_MM, "mm")
-                                      for v, x in vis3.items() if x}}
+        out |= _summary("3d", e3, vis3, PCK3D_MM, AUC3D_MM, "mm", {"mpjpe_mm": "mean", "pck3d_20mm": 20,
+                                                                   "pck3d_auc_20_50mm": "auc"})
     if asked2:
-        all2 = [x for n in asked2 for x in e2[n]]
-        s = _stats(all2, PCK2D_PX, AUC2D_PX, "px")
-        out |= {"error2d_mean_px": s["mean_px"], "pck2d_10px": s["pck"][10], "pck2d_auc_0_30px": s["auc"],
-                "pck2d": s["pck"], "missing_2d": s["failures"],
-                "per_keypoint_2d": {n: _stats(e2[n], PCK2D_PX, AUC2D_PX, "px")["mean_px"] for n in asked2},
-                "per_visibility_2d": {("unoccluded" if v else "occluded"): _stats(x, PCK2D_PX, AUC2D_PX, "px")
-                                      for v, x in vis2.items() if x}}
+        out |= _summary("2d", e2, vis2, PCK2D_PX, AUC2D_PX, "px", {"error2d_mean_px": "mean", "pck2d_10px": 10,
+                                                                   "pck2d_auc_0_30px": "auc"})
     return out
+
+
+def _summary(dim: str, errors: dict, by_visibility: dict, thresholds, auc_range, unit: str, headline: dict) -> dict:
+    """The summary entries of one dimension: the headline figures (``name: "mean" | "auc" |
+    threshold``), the PCK curve, the failures, and the breakdowns per keypoint and visibility."""
+    s = _stats([x for v in errors.values() for x in v], thresholds, auc_range, unit)
+    pick = {"mean": s[f"mean_{unit}"], "auc": s["auc"]}
+    out = {name: pick[what] if isinstance(what, str) else s["pck"][what] for name, what in headline.items()}
+    return out | {f"pck{dim}": s["pck"], f"missing_{dim}": s["failures"],
+                  f"per_keypoint_{dim}": {n: _stats(e, thresholds, auc_range, unit)[f"mean_{unit}"]
+                                          for n, e in errors.items()},
+                  f"per_visibility_{dim}": {("unoccluded" if v else "occluded"): _stats(x, thresholds, auc_range, unit)
+                                            for v, x in by_visibility.items() if x}}

@@ -34,6 +34,7 @@ from scipy.spatial.transform import Rotation
 
 from .mjcf import _axis
 from models.humanoid.spec import JOINT_DOFS, JOINT_NAMES, HumanoidSpec
+from models.specfile import read_text
 
 C = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # ours_from_bvh
 
@@ -84,14 +85,7 @@ class Bvh:
 def read_bvh(path) -> Bvh:
     path = Path(path)
     src = str(path)
-    try:
-        lines = path.read_text().splitlines()
-    except FileNotFoundError:
-        raise BvhError(f"{src}: BVH file not found") from None
-    except IsADirectoryError:
-        raise BvhError(f"{src}: a folder, not a BVH file") from None
-    except UnicodeDecodeError:
-        raise BvhError(f"{src}: not a text file (BVH is text)") from None
+    lines = read_text(path, "BVH file", BvhError, "BVH").splitlines()
     tokens = [(n + 1, t) for n, line in enumerate(lines) for t in line.split()]
     pos = 0
 
