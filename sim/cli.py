@@ -332,6 +332,14 @@ class _Fail(Exception):
 EXIT_OK, EXIT_REGRESSION, EXIT_ERROR, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the command line's one-line errors: ``grasp-testbed: error: ...`` and status
+    2 (``--help`` still prints the usage)."""
+
+    def error(self, message):
+        self.exit(EXIT_ERROR, f"grasp-testbed: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def _count(lo: int):
     """argparse type: a whole number >= ``lo``."""
     def parse(text):
@@ -349,7 +357,7 @@ def mujoco_fatal():
 
 def main(argv=None):
     _setup_gl()
-    p = argparse.ArgumentParser(prog="grasp-testbed", description="Synthetic stereo sequences with exact ground truth.")
+    p = _Parser(prog="grasp-testbed", description="Synthetic stereo sequences with exact ground truth.")
     sub = p.add_subparsers(dest="cmd", required=True)
     g = sub.add_parser("generate", help="generate (or resume) a sequence from a scenario file")
     g.add_argument("scenario", help="scenario YAML file (docs/SCENARIO_FIELDS.md lists its fields)")

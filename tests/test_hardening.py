@@ -228,8 +228,11 @@ def test_regressions_exit_1_and_errors_exit_2(hand_seq, tmp_path):
 def test_more_bad_arguments_get_one_line(hand_seq, tmp_path):
     p = _set_file(tmp_path)
     one_error(*cli_run("validate", p, "--trials", str(10**12)), "--trials")
-    with pytest.raises(SystemExit):  # argparse refuses before anything runs
-        cli_run("generate-set", p, "-o", tmp_path / "o", "-j", "0")
+    err = io.StringIO()
+    with pytest.raises(SystemExit) as e, contextlib.redirect_stderr(err):  # refused before anything runs
+        cli.main(["generate-set", str(p), "-o", str(tmp_path / "o"), "-j", "0"])
+    assert e.value.code == 2 and err.getvalue().count("\n") == 1 and err.getvalue().startswith("grasp-testbed: error:")
+    assert not (tmp_path / "o").exists()
     one_error(*cli_run("preview", hand_seq, "-o", tmp_path / "no" / "such" / "dir.png"), "cannot write")
     one_error(*cli_run("preview", hand_seq, "-o", tmp_path / "x.jpg"), "PNG")
     one_error(*cli_run("preview", hand_seq, "--frame", "99999"), "out of range")
