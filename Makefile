@@ -27,6 +27,12 @@ $(STAMP)/venv: pyproject.toml $(STAMP)/system
 
 setup: $(STAMP)/venv
 
+# the tests also drive a real headless browser over the HTML reports
+$(STAMP)/test-system: scripts/install-system-packages.sh
+	@mkdir -p $(STAMP)
+	scripts/install-system-packages.sh chromium chromium-driver
+	@touch $@
+
 demo: setup
 	@if [ -d $(DEMO) ] && $(BIN)/grasp-testbed verify $(DEMO) >/dev/null 2>&1; then \
 	  echo "$(DEMO) is already complete and intact"; \
@@ -37,8 +43,8 @@ demo: setup
 	$(BIN)/grasp-testbed info $(DEMO)
 	$(BIN)/grasp-testbed preview $(DEMO) -o $(DEMO)_preview.png
 
-test: setup
-	$(BIN)/python -m pytest -q -n 2 --dist loadscope
+test: setup $(STAMP)/test-system
+	GRASP_TESTBED_REQUIRE_BROWSER=1 $(BIN)/python -m pytest -q -n 2 --dist loadscope
 
 bench: setup
 	$(BIN)/python bench/bench_generate.py --output BENCHMARKS.md
@@ -47,6 +53,7 @@ bench: setup
 	$(BIN)/python bench/bench_projection.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_tracking.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_blobs.py --append BENCHMARKS.md
+	$(BIN)/python bench/bench_executor.py --append BENCHMARKS.md
 
 clean:
 	rm -rf $(STAMP) output

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Debian packages for headless OpenGL: EGL through Mesa (llvmpipe), OSMesa as the fallback.
-# Installs only what is missing; needs root (or sudo) the first time.
+# Installs only what is missing; needs root (or sudo) the first time. Extra package names given as
+# arguments are installed too (make test adds chromium, the headless browser of the report tests).
 set -euo pipefail
-pkgs=(libegl1 libegl-mesa0 libgbm1 libgl1-mesa-dri libopengl0 libgl1 libosmesa6)
+pkgs=(libegl1 libegl-mesa0 libgbm1 libgl1-mesa-dri libopengl0 libgl1 libosmesa6 "$@")
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -9,6 +9,7 @@ error), so CI can tell "worse" from "broken"; an interrupted run exits with 130.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -116,26 +117,49 @@ def cmd_study(a):
     from .harness.study import run_study
 
     with threadpool_limits(limits=track_threads()):
-        print(run_study(a.tracker, a.set_file, a.output, trials=a.trials, only=a.only, jobs=a.jobs, params=_params(a.param),
-                        init=a.init, train=a.train, breakdown=a.breakdown, log=lambda s: print(s, file=sys.stderr)))
+        out = run_study(a.tracker, a.set_file, a.output, trials=a.trials, only=a.only, jobs=a.jobs,
+                        params=_params(a.param), init=a.init, train=a.train, breakdown=a.breakdown,
+                        log=lambda s: print(s, file=sys.stderr), executor=a.executor, scheduler=a.scheduler,
+                        threads=track_threads())
+    print(out)
+    return _report_failed(json.loads((out / "study.json").read_text()).get("failed", []), "sequences of the study")
+
+
+def _report_failed(failed: list, what: str) -> int:
+    """EXIT_ERROR with one line naming the tasks that failed (their worker kept dying); the
+    rest of the run is written."""
+    if not failed:
+        return EXIT_OK
+    names = ", ".join(f["name"] for f in failed[:5]) + (" ..." if len(failed) > 5 else "")
+    print(f"grasp-testbed: error: {len(failed)} {what} failed ({names}): {failed[0]['error']}; "
+          "the others are done, run the same command again to retry", file=sys.stderr)
+    return EXIT_ERROR
 
 
 def cmd_generate_set(a):
     from .studyset import generate_set
 
-    print(generate_set(a.set_file, a.output, jobs=a.jobs, trials=a.trials, log=lambda s: print(s, file=sys.stderr)))
+    from .studyset import failed_tasks
+
+    out = generate_set(a.set_file, a.output, jobs=a.jobs, trials=a.trials, log=lambda s: print(s, file=sys.stderr),
+                       executor=a.executor, scheduler=a.scheduler)
+    print(out)
+    return _report_failed(failed_tasks(out), "sequences")
 
 
 def cmd_check_grasps(a):
     from .studyset import check_grasps
 
-    table = check_grasps(a.set_file, a.output, jobs=a.jobs, trials=a.trials, log=lambda s: print(s, file=sys.stderr))
+    failed: list = []
+    table = check_grasps(a.set_file, a.output, jobs=a.jobs, trials=a.trials, log=lambda s: print(s, file=sys.stderr),
+                         executor=a.executor, scheduler=a.scheduler, failed=failed)
     total = sum(t["trials"] for t in table.values())
     ok = sum(t["succeeded"] for t in table.values())
     for case, t in table.items():
         print(f"{case}: {t['succeeded']}/{t['trials']} succeeded ({100 * t['rate']:.0f} %), "
               f"deepest penetration {1000 * t['max_penetration_m']:.1f} mm")
     print(f"all: {ok}/{total} succeeded ({100 * ok / max(total, 1):.1f} %)")
+    return _report_failed(failed, "trials")
 
 
 def cmd_analyze_grasps(a):
@@ -285,8 +309,6 @@ def _track(a, track):
 
 
 def cmd_score(a):
-    import json
-
     from .harness.metrics import compare, parse_tolerances
     from .harness.scoring import score
 
@@ -312,7 +334,11 @@ def cmd_score(a):
         if k not in ("sequence", "scenario_sha256"):
             print(f"{k:28s} {v}")
     if base is not None:
+        from .harness.report import write_score_report
+
         worse = compare(s, base, tol)
+        out = Path(a.output) if a.output else Path(a.results).with_suffix("")
+        write_score_report(a.results, out, regressions=worse, baseline=a.baseline)
         for w in worse:
             print(f"regression: {w}", file=sys.stderr)
         if worse:
@@ -347,6 +373,13 @@ def _count(lo: int):
             raise argparse.ArgumentTypeError(f"expected a whole number >= {lo}, got {text!r}")
         return int(text)
     return parse
+
+
+def _executor_options(p):
+    p.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="where the tasks run: a local process pool of -j workers (default), or Dask")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="with --executor dask: join this cluster "
+                   "(tcp://host:8786); without it a LocalCluster of -j workers is started")
 
 
 def mujoco_fatal():
@@ -384,13 +417,15 @@ def main(argv=None):
         gs.add_argument("-o", "--output", required=out_required, help=out_help)
         gs.add_argument("-j", "--jobs", type=_count(1), default=1, help="worker processes (default 1; at most 64)")
         gs.add_argument("--trials", type=_count(1), help="replace the set's trial axis by range(TRIALS)")
+        _executor_options(gs)
         gs.set_defaults(fn=fn)
     st = sub.add_parser("study", help="a tracker over a failure family: generate a set, track and score every "
                         "sequence, aggregate each metric against each swept variable (study.csv, aggregate.csv, PNG)")
     st.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, skin-blobs) or package.module:Class")
     st.add_argument("set_file", help="set file (YAML with kind: set)")
     st.add_argument("-o", "--output", required=True, help="study folder (sequences/, results/, scores/, CSV, PNG)")
-    st.add_argument("-j", "--jobs", type=_count(1), default=1, help="worker processes for generation (default 1)")
+    st.add_argument("-j", "--jobs", type=_count(1), default=1, help="worker processes for generation and tracking "
+                    "(default 1: tracking in this process)")
     st.add_argument("--trials", type=_count(1), help="replace the set's trial axis by range(TRIALS)")
     st.add_argument("--only", action="append", default=[], metavar="KEY=VALUE", help="only the sequences with this grid value")
     st.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="a tracker parameter")
@@ -398,6 +433,7 @@ def main(argv=None):
     st.add_argument("--train", help="blob trackers: the training sequence of their skin-colour model")
     st.add_argument("--breakdown", metavar="METRIC>T", help="report where METRIC's mean first crosses T "
                     "(e.g. 'keypoint_error_mean_mm>20' or 'mota<0.8')")
+    _executor_options(st)
     st.set_defaults(fn=cmd_study)
     an = sub.add_parser("analyze-grasps", help="grand-averaged sensor trajectories, via-points and variability of a grasp set")
     an.add_argument("set_dir", help="folder written by generate-set")

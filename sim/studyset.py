@@ -33,11 +33,9 @@ import csv
 import hashlib
 import itertools
 import json
-import multiprocessing as mp
 import os
 import re
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 
@@ -151,6 +149,15 @@ def expand(path, trials: int | None = None) -> tuple[dict, list[dict]]:
     return header, jobs
 
 
+def _run_task(task) -> dict:
+    return _run_one(*task)
+
+
+def failed_tasks(out_dir) -> list[dict]:
+    """The sequences of a set folder whose generation failed (``failed`` of set.json)."""
+    return read_set(out_dir).get("failed", [])
+
+
 def _run_one(job: dict, out_dir: str) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
@@ -204,9 +211,15 @@ def select(jobs: list[dict], only, src: str) -> list[dict]:
     return out
 
 
-def generate_set(set_file, out_dir, jobs: int = 1, *, trials: int | None = None, only=None, log=print) -> Path:
+def generate_set(set_file, out_dir, jobs: int = 1, *, trials: int | None = None, only=None, log=print,
+                 executor: str = "local", scheduler: str | None = None) -> Path:
     """Generate (or resume, or keep) every sequence of a set file, or those that ``only``
-    selects (:func:`select`); writes ``set.json`` and ``summary.csv`` for what was made."""
+    selects (:func:`select`); writes ``set.json`` and ``summary.csv`` for what was made. The
+    tasks run on ``executor`` (:mod:`sim.executor`); a sequence whose worker kept dying is
+    listed under ``failed`` in set.json (and returned by :func:`failed_tasks`), the others are
+    made all the same."""
+    from .executor import TaskFailed, run_tasks
+
     _check_jobs(jobs)
     header, todo = expand(set_file, trials)
     todo = select(todo, only, str(set_file))
@@ -218,20 +231,24 @@ def generate_set(set_file, out_dir, jobs: int = 1, *, trials: int | None = None,
         except ScenarioError as e:
             raise ScenarioError(f"{set_file} (case {job['name']})", e.field, e.message) from None
     out.mkdir(parents=True, exist_ok=True)
-    results, t0 = [], time.perf_counter()
-    ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no GL state is inherited
-    with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx) as pool:
-        futures = {pool.submit(_run_one, j, str(out)): j for j in todo}
-        for n, fut in enumerate(as_completed(futures), 1):
-            r = fut.result()
-            results.append(r)
-            el = time.perf_counter() - t0
-            g = r["grasp"]
-            outcome = "" if g is None else (" success" if g["success"] else " FAILED: " + "; ".join(g["failure"]))
-            log(f"[{n}/{len(todo)}] {r['name']} {r['status']}{outcome}  (eta {el / n * (len(todo) - n):.0f} s)")
+    results, failed, t0 = [], [], time.perf_counter()
+    tasks = [(j, str(out)) for j in todo]
+    for n, (i, r) in enumerate(run_tasks(_run_task, tasks, executor=executor, jobs=jobs, scheduler=scheduler), 1):
+        el = time.perf_counter() - t0
+        if isinstance(r, TaskFailed):
+            failed.append({"name": todo[i]["name"], "error": r.message})
+            log(f"[{n}/{len(todo)}] {todo[i]['name']} FAILED: {r.message}")
+            continue
+        results.append(r)
+        g = r["grasp"]
+        outcome = "" if g is None else (" success" if g["success"] else " FAILED: " + "; ".join(g["failure"]))
+        log(f"[{n}/{len(todo)}] {r['name']} {r['status']}{outcome}  (eta {el / n * (len(todo) - n):.0f} s)")
     results.sort(key=lambda r: r["name"])
     summary = success_table(results)
+    failed.sort(key=lambda r: r["name"])
     doc = {"set": header, "sequences": results, "success": summary}
+    if failed:
+        doc["failed"] = failed
     tmp = out / "set.json.tmp"
     tmp.write_text(json.dumps(doc, indent=1))
     os.replace(tmp, out / "set.json")
@@ -312,10 +329,15 @@ def _check_one(job: dict) -> dict:
             "digits_in_contact": " ".join(v["digits_in_contact"]), "failure": "; ".join(v["failure"])}
 
 
-def check_grasps(set_file, out_csv=None, jobs: int = 1, *, trials: int | None = None, log=print) -> dict:
+def check_grasps(set_file, out_csv=None, jobs: int = 1, *, trials: int | None = None, log=print,
+                 executor: str = "local", scheduler: str | None = None, failed: list | None = None) -> dict:
     """Grasp success of every trial of a set, by physics alone, as :func:`success_table`
     (plus the deepest penetration per case). ``out_csv`` receives one row per trial as it
-    finishes; rerunning with the same file skips the trials already in it (resume)."""
+    finishes; rerunning with the same file skips the trials already in it (resume). Trials
+    whose worker kept dying (:mod:`sim.executor`) are appended to ``failed`` and left out."""
+    from .executor import TaskFailed, run_tasks
+
+    failed = [] if failed is None else failed
     _check_jobs(jobs)
     _, todo = expand(set_file, trials)
     for job in todo:
@@ -342,20 +364,20 @@ def check_grasps(set_file, out_csv=None, jobs: int = 1, *, trials: int | None = 
         w = csv.DictWriter(f, CHECK_COLUMNS) if f is not None else None
         if new_file:
             w.writeheader()
-        ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx) as pool:
-            futures = [pool.submit(_check_one, j) for j in rest]
-            for n, fut in enumerate(as_completed(futures), 1):
-                r = fut.result()
-                done[r["name"]] = r
-                if w is not None:
-                    w.writerow(r)
-                    f.flush()
-                el = time.perf_counter() - t0
-                if n % 10 == 0 or n == len(rest) or not r["success"]:
-                    log(f"[{n}/{len(rest)}] {r['name']}" + (" success" if r["success"] else " FAILED: " + r["failure"])
-                        + f"  (eta {el / n * (len(rest) - n):.0f} s)")
-    rows = [done[j["name"]] for j in todo]
+        for n, (i, r) in enumerate(run_tasks(_check_one, rest, executor=executor, jobs=jobs, scheduler=scheduler), 1):
+            if isinstance(r, TaskFailed):
+                failed.append({"name": rest[i]["name"], "error": r.message})
+                log(f"[{n}/{len(rest)}] {rest[i]['name']} not checked: {r.message}")
+                continue
+            done[r["name"]] = r
+            if w is not None:
+                w.writerow(r)
+                f.flush()
+            el = time.perf_counter() - t0
+            if n % 10 == 0 or n == len(rest) or not r["success"]:
+                log(f"[{n}/{len(rest)}] {r['name']}" + (" success" if r["success"] else " FAILED: " + r["failure"])
+                    + f"  (eta {el / n * (len(rest) - n):.0f} s)")
+    rows = [done[j["name"]] for j in todo if j["name"] in done]
     table = success_table([{"case": r["case"], "grasp": {"success": r["success"]}} for r in rows])
     for case, t in table.items():
         t["max_penetration_m"] = max(float(r["penetration_m"]) for r in rows if r["case"] == case)

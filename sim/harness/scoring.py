@@ -75,17 +75,22 @@ def _provenance(res: dict, kind: str) -> dict:
 
 
 def score(results_path, out_dir=None, *, iou_match: float | None = None) -> dict:
-    """Score a results file; writes ``scores.json`` (and, for hand trackers, ``errors.png``)
-    into ``out_dir`` (default: the results path without ``.json``). Returns the summary."""
+    """Score a results file; writes ``scores.json``, a plot (``errors.png`` for hand trackers,
+    ``blobs.png`` for blob trackers) and ``report.html`` (:mod:`.report`) into ``out_dir`` (default: the results path without ``.json``). Returns the summary."""
+    from .report import write_score_report
+
     res = _read_results(results_path)
     out = Path(out_dir) if out_dir else Path(results_path).with_suffix("")
     if res.get("kind") == "blobs":
-        return _score_blobs(results_path, res, out, iou_match)
-    if iou_match is not None:
+        summary = _score_blobs(results_path, res, out, iou_match)
+    elif iou_match is not None:
         raise ValueError("--iou applies to blob trackers' results")
-    if res.get("kind") == "keypoints":
-        return _score_keypoints(res, out, results_path)
-    return _score_hand(res, out, results_path)
+    elif res.get("kind") == "keypoints":
+        summary = _score_keypoints(res, out, results_path)
+    else:
+        summary = _score_hand(res, out, results_path)
+    write_score_report(results_path, out)
+    return summary
 
 
 def _score_keypoints(res: dict, out: Path, results_path) -> dict:

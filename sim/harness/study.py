@@ -7,7 +7,7 @@ from a failure family (a set file) to a curve.
    (``DIR/scores/NAME/scores.json``). A sequence already scored by the same tracker with the
    same settings is not run again, so an interrupted study resumes.
 3. Aggregation: ``DIR/study.csv`` has one row per sequence (its grid values and every summary
-   metric); ``DIR/aggregate.csv`` has, for every swept variable and every value of it, each
+   metric but the timings, which go to ``DIR/timing.csv``); ``DIR/aggregate.csv`` has, for every swept variable and every value of it, each
    metric's mean over the other axes (seeds, trials, other variables) with a 95 % interval
    (mean +- t(0.975, n-1) s / sqrt(n); none for n = 1); ``DIR/NAME_VARIABLE.png`` plots the main
    metrics against each variable; ``DIR/study.json`` records the settings and the *breakdown
@@ -29,10 +29,15 @@ from pathlib import Path
 import numpy as np
 
 from ..studyset import expand, generate_set, select
+from .report import write_study_report
 
 #: Metrics plotted per results kind (all are in study.csv and aggregate.csv).
 PLOTTED = {"hand": ("keypoint_error_mean_mm", "share_under_20mm", "lost_frames"),
            "blobs": ("mota", "idf1", "id_switches"), "keypoints": ("mpjpe_mm", "pck3d_20mm", "pck2d_10px")}
+#: Metrics that measure the machine rather than the tracker's output: kept out of study.csv and
+#: aggregate.csv (which are then the same bytes on any executor and any machine) and written to
+#: ``timing.csv`` instead, one row per sequence.
+TIMING = ("step_time_mean_s",)
 _BREAKDOWN = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(<|>)\s*(-?[0-9.]+(?:[eE][-+]?[0-9]+)?)\s*$")
 
 
@@ -64,14 +69,41 @@ def _settings_key(tracker, params, init, train) -> str:
     return hashlib.sha256(doc.encode()).hexdigest()[:16]
 
 
-def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, only=None, jobs: int = 1,
-              params: dict | None = None, init: str = "first-frame-truth", train=None, breakdown: str | None = None,
-              log=print) -> Path:
-    """Generate, track, score and aggregate (module docstring); returns ``out_dir``."""
-    from trackers.catalog import get_tracker
+def _track_and_score(task: dict) -> dict:
+    """One sequence of a study: track, score, stamp the settings key; returns the summary.
+    Runs in a worker (any executor) or in this process."""
+    from threadpoolctl import threadpool_limits
 
     from .scoring import score
     from .tracking import track
+
+    with threadpool_limits(limits=task["threads"]):
+        track(task["tracker"], task["sequence"], task["results"], init=task["init"], params=task["params"],
+              train=task["train"])
+        summary = score(task["results"], task["scores"])
+    done = Path(task["scores"]) / "scores.json"
+    doc = json.loads(done.read_text())
+    doc["study_settings"] = task["key"]
+    tmp = done.with_name("scores.json.tmp")
+    tmp.write_text(json.dumps(doc, indent=1))
+    tmp.replace(done)
+    return summary
+
+
+def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, only=None, jobs: int = 1,
+              params: dict | None = None, init: str = "first-frame-truth", train=None, breakdown: str | None = None,
+              log=print, executor: str = "local", scheduler: str | None = None, threads: int = 1) -> Path:
+    """Generate, track, score and aggregate (module docstring); returns ``out_dir``.
+
+    Generation and the tracking of each sequence are tasks of ``executor``
+    (:mod:`sim.executor`); with the local executor and ``jobs=1`` the tracking runs in this
+    process. ``threads`` is each tracking task's BLAS/OpenMP thread limit. A sequence whose
+    task failed (its worker kept dying) is listed under ``failed`` in study.json and left out of
+    the aggregates; the others are studied all the same."""
+    from trackers.catalog import get_tracker
+
+    from ..executor import TaskFailed, run_tasks
+    from ..studyset import failed_tasks
 
     kind = get_tracker(tracker, **(params or {})).kind  # an unknown tracker or parameter fails first
     rule = parse_breakdown(breakdown)
@@ -79,31 +111,49 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
     header, all_jobs = expand(set_file, trials)
     chosen = select(all_jobs, only, str(set_file))
     seq_dir = out / "sequences"
-    generate_set(set_file, seq_dir, jobs, trials=trials, only=only, log=log)
+    generate_set(set_file, seq_dir, jobs, trials=trials, only=only, log=log, executor=executor, scheduler=scheduler)
+    failed = {f["name"]: f["error"] for f in failed_tasks(seq_dir)}
     key = _settings_key(tracker, params, init, train)
-    rows = []
-    for n, job in enumerate(chosen, 1):
+    summaries, tasks = {}, []
+    for job in chosen:
         name = job["name"]
+        if name in failed:
+            continue
         res_path, score_dir = out / "results" / f"{name}.json", out / "scores" / name
         done = score_dir / "scores.json"
-        summary = None
         if done.is_file():
             prev = json.loads(done.read_text())
             if prev.get("study_settings") == key:
-                summary = prev["summary"]
-        if summary is None:
-            track(tracker, seq_dir / name, res_path, init=init, params=params, train=train)
-            summary = score(res_path, score_dir)
-            doc = json.loads(done.read_text())
-            doc["study_settings"] = key
-            done.write_text(json.dumps(doc, indent=1))
-            log(f"[{n}/{len(chosen)}] {name} tracked and scored")
+                summaries[name] = prev["summary"]
+                log(f"{name} already scored")
+                continue
+        tasks.append({"tracker": tracker, "sequence": str(seq_dir / name), "results": str(res_path),
+                      "scores": str(score_dir), "init": init, "params": params or {},
+                      "train": str(train) if train else None, "key": key, "threads": threads, "name": name})
+    if executor == "local" and jobs == 1:
+        outcomes = ((i, _track_and_score(t)) for i, t in enumerate(tasks))
+    else:
+        outcomes = run_tasks(_track_and_score, tasks, executor=executor, jobs=jobs, scheduler=scheduler)
+    for n, (i, summary) in enumerate(outcomes, 1):
+        name = tasks[i]["name"]
+        if isinstance(summary, TaskFailed):
+            failed[name] = summary.message
+            log(f"[{n}/{len(tasks)}] {name} FAILED: {summary.message}")
         else:
-            log(f"[{n}/{len(chosen)}] {name} already scored")
-        rows.append({"name": name, "case": job["case"], **job["values"],
-                     **{k: v for k, v in summary.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}})
+            summaries[name] = summary
+            log(f"[{n}/{len(tasks)}] {name} tracked and scored")
+    rows = []
+    for job in chosen:  # in the set's order, whichever worker finished first
+        if job["name"] in summaries:
+            rows.append({"name": job["name"], "case": job["case"], **job["values"],
+                         **{k: v for k, v in summaries[job["name"]].items()
+                            if isinstance(v, (int, float)) and not isinstance(v, bool)}})
+    if not rows:
+        raise ValueError(f"{set_file}: no sequence of the study could be tracked ({len(failed)} failed)")
     axes = [k for k in (all_jobs[0]["values"] if all_jobs else {}) if len({json.dumps(j["values"][k]) for j in chosen}) > 1]
-    metrics = sorted({k for r in rows for k in r} - {"name", "case"} - {k for j in all_jobs for k in j["values"]})
+    metrics = sorted({k for r in rows for k in r} - {"name", "case"} - {k for j in all_jobs for k in j["values"]}
+                     - set(TIMING))
+    _write_csv(out / "timing.csv", rows, ["name", *[t for t in TIMING if any(t in r for r in rows)]])
     _write_csv(out / "study.csv", rows, ["name", "case", *[k for k in (all_jobs[0]["values"] if all_jobs else {})], *metrics])
     agg, breakdowns = [], {}
     for axis in axes:
@@ -135,7 +185,8 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
     (out / "study.json").write_text(json.dumps({
         "tracker": tracker, "params": params or {}, "init": init, "train": str(train) if train else None,
         "set": header, "only": list(only or []), "sequences": [r["name"] for r in rows], "variables": axes,
-        "breakdown": breakdowns}, indent=1))
+        "breakdown": breakdowns, "failed": [{"name": k, "error": v} for k, v in sorted(failed.items())]}, indent=1))
+    write_study_report(out, headline=PLOTTED.get(kind, ()))
     return out
 
 

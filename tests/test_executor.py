@@ -1,0 +1,133 @@
+"""Where the tasks run (sim/executor.py): a Dask cluster gives the same study files as the local
+pool, and a worker that dies mid-task costs that task, not the study."""
+
+import json
+import os
+
+import pytest
+import yaml
+from conftest import REPO
+
+from sim import cli, executor
+
+distributed = pytest.importorskip("distributed")
+
+#: A tracker that kills its own worker process: once (``KILL_ONCE`` names a file that is
+#: removed as it dies), or on every sequence whose first image is noisy (``kill_noisy=True``,
+#: the pixel_sigma 60 half of the set: the image's mean absolute difference between
+#: neighbouring pixels is ~6 grey levels on the clean render and ~60 with noise).
+KILLER = '''
+import os
+import numpy as np
+from trackers.protocol import Estimate
+
+class Killer:
+    kind, needs = "hand", "hand"
+
+    def __init__(self, kill_noisy=False):
+        self.params = {"kill_noisy": kill_noisy}
+
+    def reset(self, rig, init):
+        self.init = init
+
+    def step(self, frame):
+        if frame.index == 3:
+            img = next(iter(frame.images.values())).astype(float)
+            noisy = np.abs(np.diff(img, axis=1)).mean() > 30
+            once = os.environ.get("KILL_ONCE", "")
+            if (self.params["kill_noisy"] and noisy) or (once and os.path.exists(once) and not os.remove(once)):
+                os._exit(9)
+        return Estimate(self.init["world_from_hand"], self.init["joints_rad"])
+'''
+
+
+@pytest.fixture
+def noise_set(tmp_path):
+    base = yaml.safe_load((REPO / "scenarios/tracking/white_rigid.yaml").read_text())
+    base.update(duration_s=0.2)
+    base["rig"].update(size_px=[160, 120], focal_px=170)
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    doc = {"schema_version": 1, "kind": "set", "name": "noise", "base": "base.yaml",
+           "cases": [{"name": "n", "set": {}}], "grid": {"noise.pixel_sigma": [0, 60], "seed": [0, 1]}}
+    p = tmp_path / "set.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+@pytest.fixture
+def killer(tmp_path, monkeypatch):
+    mod = tmp_path / "mods"
+    mod.mkdir()
+    (mod / "killer_tracker.py").write_text(KILLER)
+    # spawned workers (the local pool's and Dask's) find the module through the environment
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(mod), str(REPO), os.environ.get("PYTHONPATH", "")]))
+    monkeypatch.setenv("KILL_ONCE", str(tmp_path / "kill-once"))  # the file exists only while a kill is wanted
+    monkeypatch.syspath_prepend(str(mod))
+    return "killer_tracker:Killer"
+
+
+@pytest.fixture
+def cluster():
+    import dask
+
+    # one retry is enough to show the rescheduling (Dask's default is 3)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                      silence_logs=40) as c:
+            yield c
+
+
+def _files(study):
+    return {n: (study / n).read_bytes() for n in ("study.csv", "aggregate.csv")}
+
+
+def test_dask_and_local_give_byte_identical_study_files(noise_set, tmp_path, cluster):
+    local, dask_out = tmp_path / "local", tmp_path / "dask"
+    assert cli.main(["study", "ukf-rigid-hand", str(noise_set), "-o", str(local), "-j", "2"]) == 0
+    assert cli.main(["study", "ukf-rigid-hand", str(noise_set), "-o", str(dask_out), "--executor", "dask",
+                     "--scheduler", cluster.scheduler_address]) == 0
+    assert _files(local) == _files(dask_out)
+    # the sequences themselves are the same too (manifest hashes in set.json)
+    shas = [{r["name"]: r["manifest_sha256"] for r in json.loads((d / "sequences/set.json").read_text())["sequences"]}
+            for d in (local, dask_out)]
+    assert shas[0] == shas[1] and len(shas[0]) == 4
+
+
+def test_a_killed_dask_worker_costs_the_task_not_the_study(noise_set, tmp_path, killer, cluster, capsys):
+    ref = tmp_path / "ref"
+    assert cli.main(["study", killer, str(noise_set), "-o", str(ref)]) == 0
+    # a worker dies once mid-task: Dask runs the task again elsewhere, the study is complete
+    marker = tmp_path / "kill-once"
+    marker.write_text("")
+    once = tmp_path / "once"
+    args = ["--executor", "dask", "--scheduler", cluster.scheduler_address]
+    assert cli.main(["study", killer, str(noise_set), "-o", str(once), *args]) == 0
+    assert not marker.exists() and _files(once) == _files(ref)
+    # a task that always kills its worker fails alone: the clean sequences are studied, exit 2
+    capsys.readouterr()
+    bad = tmp_path / "bad"
+    assert cli.main(["study", killer, str(noise_set), "-o", str(bad), "--param", "kill_noisy=true", *args]) == 2
+    err = capsys.readouterr().err
+    assert "2 sequences of the study failed" in err and "worker died" in err
+    study = json.loads((bad / "study.json").read_text())
+    assert sorted(f["name"] for f in study["failed"]) == ["n__pixel_sigma60__seed0", "n__pixel_sigma60__seed1"]
+    assert sorted(study["sequences"]) == ["n__pixel_sigma0__seed0", "n__pixel_sigma0__seed1"]
+
+
+def test_a_killed_local_worker_costs_the_task_not_the_study(noise_set, tmp_path, killer, monkeypatch, capsys):
+    monkeypatch.setattr(executor, "MAX_ATTEMPTS", 1)  # isolate a suspect after its first loss
+    bad = tmp_path / "bad"
+    assert cli.main(["study", killer, str(noise_set), "-o", str(bad), "-j", "2", "--param", "kill_noisy=true"]) == 2
+    assert "2 sequences of the study failed" in capsys.readouterr().err
+    study = json.loads((bad / "study.json").read_text())
+    assert sorted(f["name"] for f in study["failed"]) == ["n__pixel_sigma60__seed0", "n__pixel_sigma60__seed1"]
+    rows = (bad / "study.csv").read_text().splitlines()
+    assert len(rows) == 3  # the header and the two clean sequences, which shared a pool with the culprits
+
+
+def test_bad_executor_choices_are_one_line_errors(noise_set, tmp_path, capsys):
+    assert cli.main(["generate-set", str(noise_set), "-o", str(tmp_path / "s"), "--scheduler", "tcp://x:1"]) == 2
+    assert "--scheduler needs --executor dask" in capsys.readouterr().err
+    assert cli.main(["check-grasps", str(noise_set), "--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot reach a Dask scheduler" in err and len(err.strip().splitlines()) == 1
