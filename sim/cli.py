@@ -329,7 +329,17 @@ def cmd_score(a):
             raise _Fail(f"{a.baseline}: not a scores.json (no summary)")
     if a.iou is not None and not 0 < a.iou <= 1:
         raise _Fail(f"--iou: expected an IoU in (0, 1], got {a.iou}")
-    s = score(a.results, a.output, iou_match=a.iou)
+    if a.results.endswith(".txt"):  # MOTChallenge boxes of any program
+        from .harness.scoring import score_boxes
+
+        if a.sequence is None:
+            raise _Fail(f"{a.results}: a MOTChallenge file names no sequence: give --sequence SEQUENCE")
+        s = score_boxes(a.results, a.sequence, a.output, camera=a.camera, tracker=a.tracker, iou_match=a.iou)
+    else:
+        for opt in ("sequence", "camera", "tracker"):
+            if getattr(a, opt) is not None:
+                raise _Fail(f"--{opt} applies to MOTChallenge text results (a .txt file); {a.results} names its own")
+        s = score(a.results, a.output, iou_match=a.iou)
     for k, v in s.items():
         if k not in ("sequence", "scenario_sha256"):
             print(f"{k:28s} {v}")
@@ -479,9 +489,14 @@ def main(argv=None):
                     "hypotheses) into this folder")
     tr.set_defaults(fn=cmd_track)
     sc = sub.add_parser("score", help="score a tracker's results against the ground truth (and a baseline)")
-    sc.add_argument("results", help="results JSON written by track")
+    sc.add_argument("results", help="results JSON written by track (or by any program, FORMAT.md), or a "
+                    "MOTChallenge text file of boxes and ids (.txt, with --sequence)")
+    sc.add_argument("--sequence", help="MOTChallenge results: the sequence they are of")
+    sc.add_argument("--camera", help="MOTChallenge results: the camera they are of (default: the rig's first)")
+    sc.add_argument("--tracker", help="MOTChallenge results: the tracker's name in the scores (default: the file's name)")
     sc.add_argument("-o", "--output", help="folder for scores.json and errors.png (default: RESULTS without .json)")
-    sc.add_argument("--iou", type=float, help="blob trackers: the IoU a match needs (default 0.2; MOTChallenge's is 0.5)")
+    sc.add_argument("--iou", type=float, help="blob trackers: the IoU a match needs (default 0.2 for label images; "
+                    "0.5, MOTChallenge's, for boxes)")
     sc.add_argument("--baseline", help="a stored scores.json: exit non-zero when a metric got worse")
     sc.add_argument("--tolerances", help='JSON of per-metric tolerances, e.g. \'{"palm_error_mean_mm": [1, 3.0]}\'')
     sc.set_defaults(fn=cmd_score)

@@ -165,17 +165,47 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.where(union > 0, inter / union, 0.0)
 
 
-def box_scores(truth: dict, hypotheses: dict, *, iou_match: float = 0.5) -> dict:
+def label_boxes(images, min_pixels: int = 1) -> dict:
+    """Boxes of the ids of label images (0: none) in MOTChallenge's convention: frame -> [(id,
+    left, top, width, height)], frames from 1 (image ``k`` of the list is frame ``k + 1``) and
+    1-based pixel indices (the top-left pixel is (1, 1); a box covers the pixels ``left ..
+    left + width - 1``). An id counts where it covers at least ``min_pixels`` pixels."""
+    from scipy import ndimage
+
+    out: dict = {}
+    for f, img in enumerate(images, 1):
+        img = np.asarray(img)
+        counts = np.bincount(img.ravel().clip(0), minlength=1) if img.size else np.zeros(1, int)
+        for k, sl in enumerate(ndimage.find_objects(img.clip(0)), 1):
+            if sl is not None and counts[k] >= min_pixels:
+                rows, cols = sl
+                out.setdefault(f, []).append((k, float(cols.start + 1), float(rows.start + 1),
+                                              float(cols.stop - cols.start), float(rows.stop - rows.start)))
+    return out
+
+
+def write_motchallenge(path, boxes: dict):
+    """Boxes (frame -> [(id, left, top, width, height)]) as a MOTChallenge text file: ``frame, id,
+    left, top, width, height, 1, -1, -1, -1`` per line (confidence 1, no 3D position), sorted by
+    frame and id; readable by :func:`read_motchallenge` and by py-motmetrics' ``mot15-2D``."""
+    lines = [f"{f},{b[0]},{b[1]:g},{b[2]:g},{b[3]:g},{b[4]:g},1,-1,-1,-1"
+             for f in sorted(boxes) for b in sorted(boxes[f], key=lambda b: b[0])]
+    Path(path).write_text("\n".join(lines) + ("\n" if lines else ""))
+
+
+def box_scores(truth: dict, hypotheses: dict, *, iou_match: float = 0.5, per_frame: bool = False) -> dict:
     """CLEAR-MOT and identity scores of boxes with ids (MOTChallenge's protocol: a match needs
     IoU >= ``iou_match``, 0.5 by default) through py-motmetrics, with our own IoU: ``truth``
-    and ``hypotheses`` map frame -> [(id, left, top, width, height)]."""
+    and ``hypotheses`` map frame -> [(id, left, top, width, height)]. With ``per_frame``, also
+    ``per_frame``: frame -> {objects, hypotheses, matched, misses, false_positives, switches}."""
     import motmetrics as mm
 
-    acc = mm.MOTAccumulator(auto_id=True)
-    for f in sorted(set(truth) | set(hypotheses)):
+    acc = mm.MOTAccumulator(auto_id=False)
+    frames = sorted(set(truth) | set(hypotheses))
+    for f in frames:
         g, h = truth.get(f, []), hypotheses.get(f, [])
         iou = box_iou([x[1:] for x in g], [x[1:] for x in h]) if g and h else np.zeros((len(g), len(h)))
-        acc.update([x[0] for x in g], [x[0] for x in h], np.where(iou >= iou_match, 1 - iou, np.nan))
+        acc.update([x[0] for x in g], [x[0] for x in h], np.where(iou >= iou_match, 1 - iou, np.nan), frameid=f)
     row = mm.metrics.create().compute(acc, metrics=["mota", "motp", "idf1", "idp", "idr", "recall", "precision",
                                                     "num_switches", "num_false_positives", "num_misses",
                                                     "num_objects", "num_unique_objects"], name="seq").loc["seq"]
@@ -183,4 +213,17 @@ def box_scores(truth: dict, hypotheses: dict, *, iou_match: float = 0.5) -> dict
             "idp": float(row["idp"]), "idr": float(row["idr"]), "recall": float(row["recall"]),
             "precision": float(row["precision"]), "id_switches": int(row["num_switches"]),
             "false_positives": int(row["num_false_positives"]), "misses": int(row["num_misses"]),
-            "objects": int(row["num_objects"]), "unique_objects": int(row["num_unique_objects"]), "iou_match": iou_match}
+            "objects": int(row["num_objects"]), "unique_objects": int(row["num_unique_objects"]), "iou_match": iou_match,
+            **({"per_frame": _box_events(acc.mot_events, frames, truth, hypotheses)} if per_frame else {})}
+
+
+def _box_events(events, frames, truth, hypotheses) -> dict:
+    out = {f: {"objects": len(truth.get(f, [])), "hypotheses": len(hypotheses.get(f, [])), "matched": 0, "misses": 0,
+               "false_positives": 0, "switches": 0} for f in frames}
+    key = {"MATCH": "matched", "SWITCH": "switches", "MISS": "misses", "FP": "false_positives"}
+    for (f, _), kind in events["Type"].items():
+        if kind in key:
+            out[f][key[kind]] += 1
+    for f in out:  # a switch is a match too
+        out[f]["matched"] += out[f]["switches"]
+    return out

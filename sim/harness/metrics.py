@@ -38,7 +38,11 @@ BLOB_TOLERANCES = {"mota": (-1, 0.02), "idf1": (-1, 0.02), "hota": (-1, 0.02), "
 KEYPOINT_TOLERANCES = {"mpjpe_mm": (1, 2.0), "pck3d_20mm": (-1, 0.05), "pck3d_auc_20_50mm": (-1, 0.05),
                        "error2d_mean_px": (1, 1.0), "pck2d_10px": (-1, 0.05), "pck2d_auc_0_30px": (-1, 0.05),
                        "lost_frames": (1, 0)}
-TOLERANCES = {"hand": DEFAULT_TOLERANCES, "blobs": BLOB_TOLERANCES, "keypoints": KEYPOINT_TOLERANCES}
+#: the same for boxes of a MOTChallenge file (blob_metrics.box_scores)
+BOX_TOLERANCES = {"mota": (-1, 0.02), "idf1": (-1, 0.02), "id_switches": (1, 0), "recall": (-1, 0.02),
+                  "precision": (-1, 0.02)}
+TOLERANCES = {"hand": DEFAULT_TOLERANCES, "blobs": BLOB_TOLERANCES, "keypoints": KEYPOINT_TOLERANCES,
+              "boxes": BOX_TOLERANCES}
 #: What a score and its baseline must share to be compared.
 PROVENANCE = ("kind", "tracker", "scenario_sha256")
 
@@ -147,7 +151,7 @@ def parse_tolerances(doc) -> dict:
     def number(x):
         return isinstance(x, (int, float)) and not isinstance(x, bool) and abs(x) < 1e300
 
-    known = DEFAULT_TOLERANCES | BLOB_TOLERANCES | KEYPOINT_TOLERANCES
+    known = DEFAULT_TOLERANCES | BLOB_TOLERANCES | KEYPOINT_TOLERANCES | BOX_TOLERANCES
     for key, v in doc.items():
         if number(v):
             if key not in known:

@@ -18,7 +18,8 @@ What counts as a failed frame, per results kind (the choice is the report's, the
 not depend on it): *hand*: lost, or a mean keypoint error above ``LOST_MM`` (40 mm, the
 "missed lost" rule of :mod:`.metrics`); *keypoints*: lost, or a mean 3D error above 40 mm, or
 a mean 2D error above 20 px in the first camera; *blobs*: any miss or false positive (an
-identity present and unmatched, or a hypothesis matched to none). The worst frames are those of
+identity present and unmatched, or a hypothesis matched to none), and the same for *boxes* (a
+MOTChallenge file). The worst frames are those of
 the largest per-frame error (the count of misses and false positives for blobs; a lost frame
 is the worst of all).
 """
@@ -131,6 +132,21 @@ def _draw_points(img, pts, colour, s, label=None):
     return out
 
 
+def _draw_boxes(img, boxes, colour, s, label):
+    """MOTChallenge boxes (1-based pixel indices) with their ids."""
+    import cv2
+
+    out = img.copy()
+    for ident, left, top, w, h in boxes:
+        x0, y0 = (left - 1) * s, (top - 1) * s
+        cv2.rectangle(out, (int(round(x0)), int(round(y0))), (int(round(x0 + w * s)), int(round(y0 + h * s))), colour, 1,
+                      cv2.LINE_AA)
+        cv2.putText(out, str(ident), (int(round(x0)), max(10, int(round(y0)) - 2)), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
+                    colour, 1, cv2.LINE_AA)
+    cv2.putText(out, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv2.LINE_AA)
+    return out
+
+
 _PALETTE = np.array([[230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48], [145, 30, 180],
                      [70, 240, 240], [240, 50, 230], [210, 245, 60], [250, 190, 212]], np.uint8)
 
@@ -161,6 +177,11 @@ class _Drawer:
         self.uv = gt["keypoints_uv_px"]
         self.in_image = gt["keypoints_in_image"]
         self.labels = None
+        if self.kind == "boxes":
+            from .blob_metrics import read_motchallenge
+
+            self.boxes = read_motchallenge(res["boxes_file"])
+            self.truth_boxes = read_motchallenge(res["truth_file"]) if Path(res["truth_file"]).stat().st_size else {}
         if self.kind == "blobs":
             from . import blob_metrics
 
@@ -210,6 +231,8 @@ class _Drawer:
     def estimate(self, i, caption=True) -> np.ndarray:
         img, s = _scale(self.seq.image(self.cam, "rgb", i))
         tag = f"frame {i}: estimate" if caption else f"{i}"
+        if self.kind == "boxes":
+            return _draw_boxes(img, self.boxes.get(i + 1, []), (255, 40, 40), s, tag)
         if self.kind == "blobs":
             return _draw_labels(img, self.labels[i], s, tag)
         uv = self._estimate_uv(i)
@@ -219,6 +242,8 @@ class _Drawer:
 
     def truth(self, i) -> np.ndarray:
         img, s = _scale(self.seq.image(self.cam, "rgb", i))
+        if self.kind == "boxes":
+            return _draw_boxes(img, self.truth_boxes.get(i + 1, []), (40, 220, 40), s, f"frame {i}: truth")
         if self.kind == "blobs":
             from . import blob_metrics
 
@@ -240,7 +265,7 @@ def frame_badness(res: dict, doc: dict, seq) -> tuple[dict, set]:
             bad[r["frame"]] = e
             if e > LOST_MM:
                 failed.add(r["frame"])
-    elif kind == "blobs":
+    elif kind in ("blobs", "boxes"):
         for r in doc.get("frames", []):
             e = (r["objects"] - r["matched"]) + max(0, r["hypotheses"] - r["matched"])
             bad[r["frame"]] = float(e)
@@ -282,9 +307,14 @@ def write_score_report(results_path, out_dir, *, regressions: list[str] | None =
     from ..dataset import Sequence
 
     results_path, out = Path(results_path), Path(out_dir)
-    res = json.loads(results_path.read_text())
     doc = json.loads((out / "scores.json").read_text())
     s = doc["summary"]
+    if s.get("kind") == "boxes":  # a MOTChallenge file: its frames are the scores' frames
+        res = {"kind": "boxes", "tracker": s["tracker"], "sequence": s["sequence"], "camera": s["camera"],
+               "boxes_file": str(results_path), "truth_file": str(out / "gt.txt"),
+               "frames": [{"frame": r["frame"]} for r in doc["frames"]]}
+    else:
+        res = json.loads(results_path.read_text())
     sections = []
     prov = [["tracker", _esc(s.get("tracker"))], ["kind", _esc(s.get("kind"))],
             ["parameters", _esc(json.dumps(s.get("params", {})))], ["sequence", _esc(s.get("sequence"))],

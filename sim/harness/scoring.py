@@ -177,6 +177,66 @@ def _score_blobs(results_path, res: dict, out: Path, iou_match: float | None = N
     return summary
 
 
+#: The IoU a box match needs by default: MOTChallenge's.
+BOX_IOU_MATCH = 0.5
+
+
+def score_boxes(mot_path, sequence, out_dir=None, *, camera: str | None = None, tracker: str | None = None,
+                iou_match: float | None = None) -> dict:
+    """Score a MOTChallenge text file (boxes with ids, written by any program) against a
+    sequence's skin identities in one camera (the rig's first unless ``camera``): the truth
+    boxes are the bounding boxes of each identity's pixels (:func:`.blob_metrics.label_boxes`
+    of the identity images, an identity present where it covers at least ``MIN_GT_PIXELS``),
+    in MOTChallenge's frame and pixel convention (frames from 1). Writes ``scores.json``,
+    ``gt.txt`` (those truth boxes as a MOTChallenge file, for other tools) and ``report.html``
+    into ``out_dir`` (default: the file's path without ``.txt``). Returns the summary, of kind
+    ``boxes``, with the CLEAR-MOT and identity scores of :func:`.blob_metrics.box_scores`."""
+    from .report import write_score_report
+
+    mot_path = Path(mot_path)
+    try:
+        hyp = blob_metrics.read_motchallenge(mot_path)
+    except FileNotFoundError:
+        raise DatasetError(f"{mot_path}: results file not found") from None
+    except UnicodeDecodeError:
+        raise DatasetError(f"{mot_path}: not a MOTChallenge text file (not text)") from None
+    except ValueError as e:
+        raise DatasetError(str(e)) from None
+    seq = Sequence(sequence)
+    try:
+        cam = camera or seq.camera_names[0]
+        if cam not in seq.camera_names:
+            raise DatasetError(f"--camera: {cam!r} is not a camera of {sequence} ({', '.join(seq.camera_names)})")
+        gt = seq.groundtruth
+        skin = list(gt["skin_part_ids"])
+        groups = blob_metrics.identity_groups(gt["part_names"], skin)
+        n = len(seq)
+        truth = blob_metrics.label_boxes(
+            (blob_metrics.identity_image(seq.image(cam, "parts", i), skin, groups) for i in range(n)),
+            min_pixels=blob_metrics.MIN_GT_PIXELS)
+        times = [float(t) for t in gt["time_s"]]
+    finally:
+        seq.close()
+    beyond = sorted(f for f in hyp if not 1 <= f <= n)
+    if beyond:
+        raise DatasetError(f"{mot_path}: frame {beyond[0]} is outside the sequence's frames 1..{n} (MOTChallenge counts from 1)")
+    iou = BOX_IOU_MATCH if iou_match is None else iou_match
+    scores = blob_metrics.box_scores(truth, hyp, iou_match=iou, per_frame=True)
+    per_frame = scores.pop("per_frame")
+    res = {"tracker": tracker or mot_path.stem, "params": {}, "sequence": str(Path(sequence).resolve())}
+    summary = _provenance(res, "boxes") | {"camera": cam, "results": str(mot_path.resolve())} | scores
+    rows = [{"frame": i, "time_s": times[i]} | per_frame.get(i + 1, {"objects": 0, "hypotheses": 0, "matched": 0,
+                                                                      "misses": 0, "false_positives": 0, "switches": 0})
+            for i in range(n)]
+    out = Path(out_dir) if out_dir else mot_path.with_suffix("")
+    out.mkdir(parents=True, exist_ok=True)
+    blob_metrics.write_motchallenge(out / "gt.txt", truth)
+    (out / "scores.json").write_text(json.dumps({"summary": summary, "frames": rows}, indent=1))
+    _plot_blobs(rows, summary, out / "blobs.png")
+    write_score_report(mot_path, out)
+    return summary
+
+
 def _plot_blobs(rows, summary, path):
     import matplotlib
 
@@ -187,15 +247,23 @@ def _plot_blobs(rows, summary, path):
     fig, ax = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     ax[0].step(t, [r["objects"] for r in rows], where="mid", label="true identities present")
     ax[0].step(t, [r["hypotheses"] for r in rows], where="mid", label="hypotheses")
-    ax[0].step(t, [r["matched"] for r in rows], where="mid", ls="--", label="identities matched (IoU >= 0.2)")
+    ax[0].step(t, [r["matched"] for r in rows], where="mid", ls="--",
+               label=f"identities matched (IoU >= {summary.get('iou_match', blob_metrics.IOU_MATCH):g})")
     ax[0].set_ylabel("count")
     ax[0].set_ylim(0, max([r["objects"] for r in rows] + [r["hypotheses"] for r in rows] + [0]) + 1)
     ax[0].legend(loc="upper left", fontsize=8)
     ax[0].set_title(f"{summary['tracker']}: MOTA {summary['mota']:.2f}, IDF1 {summary['idf1']:.2f}, "
                     f"{summary['id_switches']} switches")
-    ax[1].plot(t, [r["pixel_identity_share"] if r["pixel_identity_share"] is not None else float("nan") for r in rows])
-    ax[1].set_ylim(0, 1.05)
-    ax[1].set_ylabel("skin pixels to the right identity")
+    if "pixel_identity_share" in rows[0]:
+        ax[1].plot(t, [r["pixel_identity_share"] if r["pixel_identity_share"] is not None else float("nan") for r in rows])
+        ax[1].set_ylim(0, 1.05)
+        ax[1].set_ylabel("skin pixels to the right identity")
+    else:  # boxes
+        ax[1].step(t, [r["misses"] for r in rows], where="mid", label="misses")
+        ax[1].step(t, [r["false_positives"] for r in rows], where="mid", label="false positives")
+        ax[1].step(t, [r["switches"] for r in rows], where="mid", ls="--", label="switches")
+        ax[1].legend(loc="upper left", fontsize=8)
+        ax[1].set_ylabel("count")
     ax[1].set_xlabel("time, s")
     fig.tight_layout()
     fig.savefig(path, dpi=100)

@@ -27,6 +27,7 @@ command and the frame.
 from __future__ import annotations
 
 import json
+import os
 import shlex
 import subprocess
 import tempfile
@@ -59,6 +60,19 @@ def _jsonable(x):
     return x
 
 
+def _absolute_paths(argv: list[str]) -> list[str]:
+    """The program runs in its private frame folder, so a relative path of the command line
+    (``examples/x/.venv/bin/python examples/x/detect.py``) would point nowhere there: every
+    word that contains a ``/`` and names an existing file or folder relative to the caller's
+    working folder is made absolute. Other words are left as they are."""
+    out = []
+    for word in argv:
+        p = Path(word)
+        # abspath, not resolve: a virtual environment's python is a symlink that must stay one
+        out.append(os.path.abspath(word) if "/" in word and not p.is_absolute() and p.exists() else word)
+    return out
+
+
 class SubprocessTracker:
     """The harness's side of the frame protocol: looks like a tracker (``kind``, ``needs``,
     ``reset``, ``step``) and forwards to the program."""
@@ -67,7 +81,7 @@ class SubprocessTracker:
         self.command, self.timeout_s = command, timeout_s
         self._tmp = tempfile.TemporaryDirectory(prefix="grasp-testbed-frames-")
         try:
-            self.proc = subprocess.Popen(shlex.split(command), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+            self.proc = subprocess.Popen(_absolute_paths(shlex.split(command)), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                          text=True, bufsize=1, cwd=self._tmp.name)
         except (OSError, ValueError) as e:
             raise ProtocolError(f"--tracker-cmd {command!r}: cannot start it ({e})") from None

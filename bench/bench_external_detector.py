@@ -1,0 +1,121 @@
+"""Benchmark: a real, pretrained hand-landmark detector from a registry package, run as an
+external program in its own virtual environment through ``track --tracker-cmd`` and scored as
+keypoints (MPJPE, PCK and AUC in 3D and 2D, per keypoint).
+
+The detector is examples/mediapipe_hands/detect.py (MediaPipe Hands 0.10.14, which needs NumPy
+< 2: its own environment, ``examples/mediapipe_hands/.venv``, made here from its
+requirements.txt when it is missing). The sequences: the report's rigid-motion scene before a
+white background and a cylinder grasp, both 640x480 stereo; each is generated fresh into a
+temporary folder. Each score's report.html is kept under ``output/bench_external_detector/``.
+
+Usage: python bench/bench_external_detector.py [--append BENCHMARKS.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import benchmd
+
+benchmd.environment(one_core=True)
+
+REPO = Path(__file__).resolve().parent.parent
+MARK = "<!-- bench_external_detector -->"
+EXAMPLE = REPO / "examples" / "mediapipe_hands"
+#: label -> (scenario, overrides): the rigid scene scaled from 1024x768 to 640x480 with its field of
+#: view kept, 2 s; the grasp as shipped (the grasp-lab rig, 640x480, 4 s)
+SCENES = {"rigid motion, white background": ("scenarios/tracking/white_rigid.yaml",
+                                             ["rig.size_px=[640,480]", "rig.focal_px=687.5", "duration_s=2.0"]),
+          "cylinder grasp": ("scenarios/grasp/cylinder_cylindrical.yaml", [])}
+
+
+def ensure_venv() -> Path:
+    py = EXAMPLE / ".venv" / "bin" / "python"
+    if not py.exists():
+        print("bench_external_detector: making examples/mediapipe_hands/.venv ...", file=sys.stderr, flush=True)
+        subprocess.run([sys.executable, "-m", "venv", str(EXAMPLE / ".venv")], check=True)
+        subprocess.run([str(py), "-m", "pip", "install", "-q", "-r", str(EXAMPLE / "requirements.txt")], check=True)
+    return py
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
+    a = ap.parse_args()
+    sys.path.insert(0, str(REPO))
+    from sim import scenario
+    from sim.harness.scoring import score
+    from sim.harness.tracking import track
+    from sim.simulate import generate
+
+    py = ensure_venv()
+    version = subprocess.run([str(py), "-c", "import mediapipe, numpy; print(mediapipe.__version__, numpy.__version__)"],
+                             capture_output=True, text=True, check=True).stdout.split()
+    cmd = f"{py} {EXAMPLE / 'detect.py'}"
+    keep = REPO / "output" / "bench_external_detector"
+    keep.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix="bench_extdet_"))
+    rows = []
+    try:
+        for label, (path, extra) in SCENES.items():
+            print(f"bench_external_detector: {label} ...", file=sys.stderr, flush=True)
+            scn = scenario.load(REPO / path, overrides=extra)
+            seq = generate(scn, tmp / Path(path).stem, log=lambda s: None)
+            res = tmp / f"{Path(path).stem}.json"
+            t0 = time.perf_counter()
+            track(None, seq, res, tracker_cmd=cmd)
+            wall = time.perf_counter() - t0
+            out = keep / Path(path).stem
+            s = score(res, out)
+            doc = json.loads(res.read_text())
+            n = len(doc["frames"])
+            both = sum(1 for f in doc["frames"] if "keypoints_3d_m" in f)
+            rows.append({"label": label, "frames": n, "found": n - s["lost_frames"], "both": both, "wall_s": wall,
+                         "summary": s, "report": out / "report.html"})
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    lines = [MARK, "", "## An external keypoint detector through the frame protocol (bench/bench_external_detector.py)", "",
+             f"MediaPipe Hands {version[0]} (pretrained on photographs; NumPy {version[1]} in its own virtual "
+             "environment, `examples/mediapipe_hands/`), run by `grasp-testbed track --tracker-cmd` over two "
+             "640x480 stereo hand sequences (2 s of rigid motion, a whole 4 s grasp) and scored as keypoints against the testbed's 21 "
+             "hand keypoints. 3D points are its 2D landmarks triangulated from the two views (frames where both "
+             "cameras found the hand). PCK2D and the 2D error are over the first camera and the second together.", "",
+             "| sequence | frames with a hand (either camera) | both cameras | 2D error | PCK2D@10px | AUC 0-30 px "
+             "| MPJPE | PCK3D@20mm | AUC 20-50 mm | time per stereo frame |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+
+    def f(x, fmt):
+        return "n/a" if x is None else format(x, fmt)
+
+    for r in rows:
+        s = r["summary"]
+        lines.append(f"| {r['label']} | {r['found']}/{r['frames']} | {r['both']}/{r['frames']} | "
+                     f"{f(s.get('error2d_mean_px'), '.1f')} px | {f(s.get('pck2d_10px'), '.2f')} | "
+                     f"{f(s.get('pck2d_auc_0_30px'), '.2f')} | {f(s.get('mpjpe_mm'), '.0f')} mm | "
+                     f"{f(s.get('pck3d_20mm'), '.2f')} | {f(s.get('pck3d_auc_20_50mm'), '.2f')} | "
+                     f"{1000 * r['wall_s'] / r['frames']:.0f} ms |")
+    lines += ["", "Mean 2D error per digit (px, both cameras; the keypoints of a digit averaged):", "",
+              "| sequence | wrist | thumb | index | middle | ring | little |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        per = r["summary"].get("per_keypoint_2d") or {}
+        cells = []
+        for d in ("wrist", "thumb", "index", "middle", "ring", "little"):
+            v = [x for k, x in per.items() if k.split("/")[-1].startswith(d) and x is not None]
+            cells.append(f"{sum(v) / len(v):.1f}" if v else "n/a")
+        lines.append(f"| {r['label']} | " + " | ".join(cells) + " |")
+    lines += ["", "Misses count as failures at every threshold (FORMAT.md). The rendered hand is the tracker's own "
+              "quadric model, which the detector was never trained on; its report.html pages (worst frames with the "
+              f"estimate over the image) are written to `{keep.relative_to(REPO)}/`.", ""]
+    path = benchmd.replace_section(a.append, MARK, lines)
+    print(f"appended to {path}")
+
+
+if __name__ == "__main__":
+    main()
