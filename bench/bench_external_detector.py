@@ -91,14 +91,14 @@ def main():
              "| MPJPE | PCK3D@20mm | AUC 20-50 mm | time per stereo frame |",
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
 
-    def f(x, fmt):
-        return "n/a" if x is None else format(x, fmt)
+    def f(x, fmt, unit=""):
+        return "n/a" if x is None else format(x, fmt) + unit
 
     for r in rows:
         s = r["summary"]
         lines.append(f"| {r['label']} | {r['found']}/{r['frames']} | {r['both']}/{r['frames']} | "
-                     f"{f(s.get('error2d_mean_px'), '.1f')} px | {f(s.get('pck2d_10px'), '.2f')} | "
-                     f"{f(s.get('pck2d_auc_0_30px'), '.2f')} | {f(s.get('mpjpe_mm'), '.0f')} mm | "
+                     f"{f(s.get('error2d_mean_px'), '.1f', ' px')} | {f(s.get('pck2d_10px'), '.2f')} | "
+                     f"{f(s.get('pck2d_auc_0_30px'), '.2f')} | {f(s.get('mpjpe_mm'), '.0f', ' mm')} | "
                      f"{f(s.get('pck3d_20mm'), '.2f')} | {f(s.get('pck3d_auc_20_50mm'), '.2f')} | "
                      f"{1000 * r['wall_s'] / r['frames']:.0f} ms |")
     lines += ["", "Mean 2D error per digit (px, both cameras; the keypoints of a digit averaged):", "",
@@ -110,7 +110,8 @@ def main():
             v = [x for k, x in per.items() if k.split("/")[-1].startswith(d) and x is not None]
             cells.append(f"{sum(v) / len(v):.1f}" if v else "n/a")
         lines.append(f"| {r['label']} | " + " | ".join(cells) + " |")
-    lines += ["", "Misses count as failures at every threshold (FORMAT.md). The rendered hand is the tracker's own "
+    lines += ["", "n/a: not measured (3D only where both cameras found the hand in some frame). "
+              "Misses count as failures at every threshold (FORMAT.md). The rendered hand is the tracker's own "
               "quadric model, which the detector was never trained on; its report.html pages (worst frames with the "
               f"estimate over the image) are written to `{keep.relative_to(REPO)}/`.", ""]
     path = benchmd.replace_section(a.append, MARK, lines)

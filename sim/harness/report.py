@@ -190,6 +190,8 @@ class _Drawer:
                 self.labels = z["labels"]
             skin = list(gt["skin_part_ids"])
             self._skin, self._groups = skin, blob_metrics.identity_groups(gt["part_names"], skin)
+        self.named = {n for fr in res["frames"] for n in list(fr.get("keypoints_3d_m") or {})
+                      + [m for v in (fr.get("keypoints_2d_px") or {}).values() for m in v]}
         if self.kind == "hand":
             from models.hand.kinematics import POINT_NAMES
             from models.hand.spec import load_spec
@@ -219,10 +221,8 @@ class _Drawer:
     def _truth_uv(self, i):
         if self.kind == "hand":
             idx = self.hand_idx
-        elif self.kind == "keypoints":
-            fr = self.frames.get(i) or {}
-            named = set((fr.get("keypoints_2d_px") or {}).get(self.cam) or {}) | set(fr.get("keypoints_3d_m") or {})
-            idx = [k for k, n in enumerate(self.names) if n in named] or list(range(len(self.names)))
+        elif self.kind == "keypoints":  # the keypoints the results name in any frame, as the scores count them
+            idx = [k for k, n in enumerate(self.names) if n in self.named]
         else:
             idx = []
         c = self.cam_index
@@ -294,6 +294,50 @@ def frame_badness(res: dict, doc: dict, seq) -> tuple[dict, set]:
     return bad, failed
 
 
+def worst_frames(bad: dict, n: int = WORST, apart: int = 2 * STRIP_HALF + 1) -> list[int]:
+    """The ``n`` worst frames, at least ``apart`` frames from each other (a run of lost frames
+    shows once), worst first; ties go to the earlier frame."""
+    out: list[int] = []
+    for i in sorted(bad, key=lambda i: (-bad[i], i)):
+        if all(abs(i - j) >= apart for j in out):
+            out.append(i)
+            if len(out) == n:
+                break
+    return out
+
+
+def _plot_badness(bad: dict, failed: set, kind: str) -> str | None:
+    """A per-frame error plot (for the kinds whose score writes none): data URI."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not bad:
+        return None
+    frames = sorted(bad)
+    y = np.array([bad[i] for i in frames], float)
+    fig, ax = plt.subplots(figsize=(8, 2.6))
+    ax.plot(frames, np.where(np.isfinite(y), y, np.nan), label="mean error (3D mm, else 2D px)")
+    lost = [i for i in frames if not np.isfinite(bad[i])]
+    if lost:
+        ax.plot(lost, [0] * len(lost), "rx", label="lost")
+    bad_f = [i for i in frames if i in failed and np.isfinite(bad[i])]
+    if bad_f:
+        ax.plot(bad_f, [bad[i] for i in bad_f], "r.", label="failed")
+    ax.set_xlabel("frame")
+    ax.set_ylabel("error")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(f"{kind}: per-frame error", fontsize=9)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
+
+
 def failure_starts(failed: set) -> list[int]:
     """The first frame of each run of consecutive failed frames."""
     return [f for f in sorted(failed) if f - 1 not in failed]
@@ -341,8 +385,12 @@ def write_score_report(results_path, out_dir, *, regressions: list[str] | None =
     seq = Sequence(res["sequence"])
     try:
         bad, failed = frame_badness(res, doc, seq)
+        if plot is None:
+            uri = _plot_badness(bad, failed, res.get("kind", "hand"))
+            if uri:
+                sections.append(f"<h2>Over time</h2><img alt='per-frame error' src='{uri}'>")
         drawer = _Drawer(res, results_path, seq)
-        worst = sorted(bad, key=lambda i: (-bad[i], i))[:WORST]
+        worst = worst_frames(bad)
         figs = []
         for i in worst:
             cap = f"frame {i}: " + ("lost" if not np.isfinite(bad[i]) else f"error {bad[i]:.3g}")

@@ -9,7 +9,8 @@ from a failure family (a set file) to a curve.
 3. Aggregation: ``DIR/study.csv`` has one row per sequence (its grid values and every summary
    metric but the timings, which go to ``DIR/timing.csv``); ``DIR/aggregate.csv`` has, for every swept variable and every value of it, each
    metric's mean over the other axes (seeds, trials, other variables) with a 95 % interval
-   (mean +- t(0.975, n-1) s / sqrt(n); none for n = 1); ``DIR/NAME_VARIABLE.png`` plots the main
+   (mean +- t(0.975, n-1) s / sqrt(n); none for n = 1); a set of several cases has the variable
+   ``case`` too, its values the case names in the set's order; ``DIR/NAME_VARIABLE.png`` plots the main
    metrics against each variable; ``DIR/study.json`` records the settings and the *breakdown
    point* of each variable: the first value, in the axis's order, at which a stated metric's
    mean crosses a stated threshold (``breakdown="keypoint_error_mean_mm>20"``).
@@ -150,7 +151,12 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
                             if isinstance(v, (int, float)) and not isinstance(v, bool)}})
     if not rows:
         raise ValueError(f"{set_file}: no sequence of the study could be tracked ({len(failed)} failed)")
+    def value(job, axis):
+        return job["case"] if axis == "case" else job["values"][axis]
+
     axes = [k for k in (all_jobs[0]["values"] if all_jobs else {}) if len({json.dumps(j["values"][k]) for j in chosen}) > 1]
+    if len({j["case"] for j in chosen}) > 1:  # the cases of a set are a variable too, in the set's order
+        axes.insert(0, "case")
     metrics = sorted({k for r in rows for k in r} - {"name", "case"} - {k for j in all_jobs for k in j["values"]}
                      - set(TIMING))
     _write_csv(out / "timing.csv", rows, ["name", *[t for t in TIMING if any(t in r for r in rows)]])
@@ -159,8 +165,8 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
     for axis in axes:
         order = []
         for j in all_jobs:  # the axis's own order
-            if j["values"][axis] not in order:
-                order.append(j["values"][axis])
+            if value(j, axis) not in order:
+                order.append(value(j, axis))
         order = [v for v in order if any(r[axis] == v for r in rows)]
         for v in order:
             group = [r for r in rows if r[axis] == v]
