@@ -42,3 +42,18 @@ def tiny():
 def write_scenario(path: Path, doc) -> Path:
     path.write_text(yaml.safe_dump(doc, sort_keys=False) if not isinstance(doc, str) else doc)
     return path
+
+
+def small_hand_set(folder: Path, grid: dict, *, duration_s: float = 0.3, size_px=(256, 192), focal_px: float = 275,
+                   name: str = "noise") -> Path:
+    """A set file of the rigid white-background hand scene, small and short, over ``grid``
+    (one case ``n``); returns its path (the base scenario is written beside it)."""
+    base = yaml.safe_load((REPO / "scenarios/tracking/white_rigid.yaml").read_text())
+    base.update(duration_s=duration_s)
+    base["rig"].update(size_px=list(size_px), focal_px=focal_px)
+    (folder / "base.yaml").write_text(yaml.safe_dump(base))
+    doc = {"schema_version": 1, "kind": "set", "name": name, "base": "base.yaml",
+           "cases": [{"name": "n", "set": {}}], "grid": grid}
+    p = folder / "set.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    return p

@@ -5,8 +5,7 @@ import json
 import os
 
 import pytest
-import yaml
-from conftest import REPO
+from conftest import REPO, small_hand_set
 
 from sim import cli, executor
 
@@ -43,15 +42,8 @@ class Killer:
 
 @pytest.fixture
 def noise_set(tmp_path):
-    base = yaml.safe_load((REPO / "scenarios/tracking/white_rigid.yaml").read_text())
-    base.update(duration_s=0.2)
-    base["rig"].update(size_px=[160, 120], focal_px=170)
-    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
-    doc = {"schema_version": 1, "kind": "set", "name": "noise", "base": "base.yaml",
-           "cases": [{"name": "n", "set": {}}], "grid": {"noise.pixel_sigma": [0, 60], "seed": [0, 1]}}
-    p = tmp_path / "set.yaml"
-    p.write_text(yaml.safe_dump(doc))
-    return p
+    return small_hand_set(tmp_path, {"noise.pixel_sigma": [0, 60], "seed": [0, 1]}, duration_s=0.2,
+                          size_px=(160, 120), focal_px=170)
 
 
 @pytest.fixture

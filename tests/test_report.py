@@ -9,8 +9,7 @@ import shutil
 
 import numpy as np
 import pytest
-import yaml
-from conftest import REPO
+from conftest import REPO, small_hand_set
 
 from sim import cli
 
@@ -129,15 +128,10 @@ def test_the_browser_check_catches_a_broken_image(hand_seq, offset_tracker, tmp_
 
 
 def test_a_study_report_links_its_sequences_and_renders(tmp_path, browser):
-    base = yaml.safe_load((REPO / "scenarios/tracking/white_rigid.yaml").read_text())
-    base.update(duration_s=0.2)
-    base["rig"].update(size_px=[160, 120], focal_px=170)
-    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
-    doc = {"schema_version": 1, "kind": "set", "name": "noise", "base": "base.yaml",
-           "cases": [{"name": "n", "set": {}}], "grid": {"noise.pixel_sigma": [0, 60]}}
-    (tmp_path / "set.yaml").write_text(yaml.safe_dump(doc))
+    set_file = small_hand_set(tmp_path, {"noise.pixel_sigma": [0, 60]}, duration_s=0.2, size_px=(160, 120),
+                              focal_px=170)
     out = tmp_path / "study"
-    assert cli.main(["study", "ukf-rigid-hand", str(tmp_path / "set.yaml"), "-o", str(out),
+    assert cli.main(["study", "ukf-rigid-hand", str(set_file), "-o", str(out),
                      "--breakdown", "keypoint_error_mean_mm>1000"]) == 0
     page = out / "report.html"
     text = page.read_text()

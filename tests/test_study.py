@@ -4,8 +4,7 @@ import csv
 import json
 
 import pytest
-import yaml
-from conftest import REPO
+from conftest import small_hand_set
 
 from sim import cli
 from sim.harness.study import interval95, parse_breakdown
@@ -13,15 +12,7 @@ from sim.harness.study import interval95, parse_breakdown
 
 @pytest.fixture
 def noise_set(tmp_path):
-    base = yaml.safe_load((REPO / "scenarios/tracking/white_rigid.yaml").read_text())
-    base.update(duration_s=0.3)
-    base["rig"].update(size_px=[256, 192], focal_px=275)
-    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
-    doc = {"schema_version": 1, "kind": "set", "name": "noise", "base": "base.yaml",
-           "cases": [{"name": "n", "set": {}}], "grid": {"noise.pixel_sigma": [0, 60], "seed": [0, 1]}}
-    p = tmp_path / "set.yaml"
-    p.write_text(yaml.safe_dump(doc))
-    return p
+    return small_hand_set(tmp_path, {"noise.pixel_sigma": [0, 60], "seed": [0, 1]})
 
 
 def test_interval_and_breakdown_parsing():
