@@ -123,3 +123,23 @@ def test_bad_executor_choices_are_one_line_errors(noise_set, tmp_path, capsys):
     assert cli.main(["check-grasps", str(noise_set), "--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"]) == 2
     err = capsys.readouterr().err
     assert "cannot reach a Dask scheduler" in err and len(err.strip().splitlines()) == 1
+
+
+def test_check_grasps_on_dask_gives_the_local_rows(tmp_path, cluster):
+    """The physics-only grasp check through the cluster: the same CSV rows as the local pool
+    (sorted: rows are appended as trials finish)."""
+    from sim.studyset import check_grasps
+
+    doc = {"schema_version": 1, "kind": "set", "name": "pinch",
+           "base": str(REPO / "scenarios/grasp/cylinder_cylindrical.yaml"),
+           "cases": [{"name": "matchbox_pinch", "set": {"objects.0.type": "matchbox", "objects.0.name": "matchbox",
+                                                        "subject.grasp.type": "pinch", "subject.grasp.object": "matchbox"}}],
+           "grid": {"subject.participant": [1], "subject.grasp.trial": {"range": 2}}}
+    p = tmp_path / "set.yaml"
+    p.write_text(json.dumps(doc))  # JSON is YAML
+    tables = {}
+    for name, kw in (("local", {"jobs": 2}), ("dask", {"executor": "dask", "scheduler": cluster.scheduler_address})):
+        tables[name] = check_grasps(p, tmp_path / f"{name}.csv", log=lambda s: None, **kw)
+    assert tables["local"] == tables["dask"] and tables["local"]["matchbox_pinch"]["trials"] == 2
+    rows = {n: sorted((tmp_path / f"{n}.csv").read_text().splitlines()) for n in ("local", "dask")}
+    assert rows["local"] == rows["dask"] and len(rows["local"]) == 3

@@ -71,3 +71,30 @@ def test_info_and_verify_understand_set_folders(noise_set, tmp_path, capsys):
     victim.write_text(victim.read_text() + " ")
     assert cli.main(["verify", str(out)]) == 2
     assert cli.main(["info", str(tmp_path)]) == 2  # neither a sequence nor a set
+
+
+def test_a_tracker_that_raises_fails_its_sequence_not_the_study(noise_set, tmp_path, monkeypatch, capsys):
+    """A tracker whose code raises on the noisy sequences: those are listed as failed with the
+    error, the clean ones are scored and aggregated, and the command exits with status 2."""
+    (tmp_path / "fragile.py").write_text(
+        "import numpy as np\n"
+        "from trackers.protocol import Estimate\n"
+        "class Fragile:\n"
+        "    kind, needs = 'hand', 'hand'\n"
+        "    def __init__(self):\n"
+        "        self.params = {}\n"
+        "    def reset(self, rig, init):\n"
+        "        self.init = init\n"
+        "    def step(self, frame):\n"
+        "        img = next(iter(frame.images.values())).astype(float)\n"
+        "        if np.abs(np.diff(img, axis=1)).mean() > 30:\n"
+        "            raise RuntimeError('cannot stand noise')\n"
+        "        return Estimate(self.init['world_from_hand'], self.init['joints_rad'])\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "study"
+    assert cli.main(["study", "fragile:Fragile", str(noise_set), "-o", str(out)]) == 2
+    assert "2 sequences of the study failed" in capsys.readouterr().err
+    study = json.loads((out / "study.json").read_text())
+    assert {f["error"] for f in study["failed"]} == {"the tracker raised RuntimeError: cannot stand noise"}
+    assert sorted(study["sequences"]) == ["n__pixel_sigma0__seed0", "n__pixel_sigma0__seed1"]
+    assert len(list(csv.DictReader(open(out / "study.csv")))) == 2 and (out / "report.html").is_file()

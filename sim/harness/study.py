@@ -71,16 +71,23 @@ def _settings_key(tracker, params, init, train) -> str:
 
 
 def _track_and_score(task: dict) -> dict:
-    """One sequence of a study: track, score, stamp the settings key; returns the summary.
-    Runs in a worker (any executor) or in this process."""
+    """One sequence of a study: track, score, stamp the settings key; returns the summary, or a
+    :class:`sim.executor.TaskFailed` when the tracker raised (a tracker that crashes on one
+    sequence fails that sequence, not the study). Runs in a worker (any executor) or in this
+    process."""
     from threadpoolctl import threadpool_limits
 
+    from ..executor import TaskFailed
     from .scoring import score
     from .tracking import track
 
     with threadpool_limits(limits=task["threads"]):
-        track(task["tracker"], task["sequence"], task["results"], init=task["init"], params=task["params"],
-              train=task["train"])
+        try:
+            track(task["tracker"], task["sequence"], task["results"], init=task["init"], params=task["params"],
+                  train=task["train"])
+        except Exception as e:  # noqa: BLE001 - any error of the tracker's code is that sequence's failure
+            text = str(e).splitlines()[0] if str(e).strip() else ""
+            return TaskFailed(f"the tracker raised {e.__class__.__name__}" + (f": {text}" if text else ""))
         summary = score(task["results"], task["scores"])
     done = Path(task["scores"]) / "scores.json"
     doc = json.loads(done.read_text())

@@ -25,7 +25,9 @@ weights (3.116) with ``kappa``.
 
 Lost track: when fewer than ``lost_fraction`` of the kept samples find an edge, or when the
 normalised innovation (NIS per degree of freedom) stays above ``lost_nis`` for
-``lost_frames`` frames, the tracker returns :class:`trackers.protocol.Lost`.
+``lost_frames`` frames, the tracker returns :class:`trackers.protocol.Lost`; so it does when
+the estimate has run into the camera (a diverged filter: the camera inside the model, where
+no outline exists). It keeps predicting from its last state after a loss.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from scipy.spatial.transform import Rotation
 
 from ..filters.kalman import Gaussian
 from ..filters.ukf import julier_weights, ukf_predict, ukf_update
+from ..geometry.quadric import GeometryError
 from ..observation.edges import search_edges
 from ..protocol import Estimate, Lost
 from ..registry import register
@@ -155,6 +158,12 @@ class RigidHandUKF:
         F, Q = ca_transition(dt), ca_noise(dt, p["q_translation"], p["q_rotation"])
         g, _ = ukf_predict(self.g, lambda X: X @ F.T, Q, w=self.weights)
         self.g = g
+        try:
+            return self._update(frame, g, p)
+        except GeometryError as e:  # the estimate ran into the camera: a divergence, reported as lost
+            return Lost(f"diverged: {e}")
+
+    def _update(self, frame, g, p):
         z, sel = self._observe(frame)
         kept = sum(len(s[1]) for s in sel)
         tried = sum(s[4] for s in sel)
