@@ -3,7 +3,9 @@
 
 - ``ukf-rigid-hand`` over out-of-plane rotation, pixel noise and clutter
   (scenarios/studies/hand_out_of_plane.yaml, hand_noise.yaml, hand_clutter.yaml); breakdown:
-  the mean keypoint error above 20 mm;
+  fewer than 80 % of the frames within 20 mm (``share_under_20mm<0.8``; lost frames count as
+  failures). Not the mean error: a filter that diverges by metres while claiming to track
+  makes a mean over seeds meaningless, and a lost frame has no error at all;
 - ``skin-blobs`` over arm speed, camera motion and the two-people distance
   (scenarios/studies/arm_speed.yaml, camera_motion.yaml, two_people_distance.yaml), its skin
   model learned from a training sequence of the same base scene with seed 7 (3 s); breakdown:
@@ -32,13 +34,13 @@ benchmd.environment(one_core=True)
 
 REPO = Path(__file__).resolve().parent.parent
 MARK = "<!-- bench_studies -->"
-HAND = ("keypoint_error_mean_mm", "share_under_20mm", "lost_frames")
+HAND = ("share_under_20mm", "keypoint_error_mean_mm", "lost_frames", "missed_lost_frames")
 BLOBS = ("mota", "idf1", "id_switches")
 #: name -> (tracker, set file, training scene or None, breakdown rule, metrics shown)
 STUDIES = {
-    "hand_out_of_plane": ("ukf-rigid-hand", "hand_out_of_plane.yaml", None, "keypoint_error_mean_mm>20", HAND),
-    "hand_noise": ("ukf-rigid-hand", "hand_noise.yaml", None, "keypoint_error_mean_mm>20", HAND),
-    "hand_clutter": ("ukf-rigid-hand", "hand_clutter.yaml", None, "keypoint_error_mean_mm>20", HAND),
+    "hand_out_of_plane": ("ukf-rigid-hand", "hand_out_of_plane.yaml", None, "share_under_20mm<0.8", HAND),
+    "hand_noise": ("ukf-rigid-hand", "hand_noise.yaml", None, "share_under_20mm<0.8", HAND),
+    "hand_clutter": ("ukf-rigid-hand", "hand_clutter.yaml", None, "share_under_20mm<0.8", HAND),
     "arm_speed": ("skin-blobs", "arm_speed.yaml", "scenarios/body/wave.yaml", "mota<0.8", BLOBS),
     "camera_motion": ("skin-blobs", "camera_motion.yaml", "scenarios/body/wave.yaml", "mota<0.8", BLOBS),
     "two_people_distance": ("skin-blobs", "two_people_distance.yaml", "scenarios/blobs/two_people.yaml", "mota<0.8",

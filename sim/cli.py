@@ -126,13 +126,13 @@ def cmd_study(a):
 
 
 def _report_failed(failed: list, what: str) -> int:
-    """EXIT_ERROR with one line naming the tasks that failed (their worker kept dying); the
-    rest of the run is written."""
+    """EXIT_ERROR with one line naming the tasks that failed (a worker that kept dying, a tracker
+    that raised, results that could not be scored); the rest of the run is written."""
     if not failed:
         return EXIT_OK
     names = ", ".join(f["name"] for f in failed[:5]) + (" ..." if len(failed) > 5 else "")
     print(f"grasp-testbed: error: {len(failed)} {what} failed ({names}): {failed[0]['error']}; "
-          "the others are done, run the same command again to retry", file=sys.stderr)
+          "the others are done (the same command runs only the failed ones again)", file=sys.stderr)
     return EXIT_ERROR
 
 

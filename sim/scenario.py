@@ -179,6 +179,9 @@ BACKGROUND = {
     "color2_rgb": vec(3, [0.45, 0.5, 0.6], "second texture colour, 0..1", lo=0, hi=1, random=True),
     "distance_m": F("float", 1.5, "wall distance behind the look-at point, m", 0.2, 15, random=True),
     "clutter_count": F("int", 8, "number of static clutter objects (type clutter)", 0, 60),
+    "clutter_height_m": F("vec", None, "[low, high]: each clutter item's height drawn uniformly in this range, so that "
+                          "it can rise behind a hand at table height (default: small items, up to 0.5 m)",
+                          lo=0.02, hi=3.0, length=2),
     "furniture": F("bool", False, "office furniture against the wall: a desk with a monitor and a chair, a bookshelf, "
                    "a picture (sim/furniture.py); with any type"),
 }
@@ -294,6 +297,13 @@ SCHEMA = {
 
 
 
+def _check_scene(res: dict, source: str, base_dir: Path):
+    """The scene: a clutter height range runs from low to high."""
+    h = res["scene"]["background"]["clutter_height_m"]
+    if h is not None and h[0] > h[1]:
+        raise ScenarioError(source, "scene.background.clutter_height_m", f"expected [low, high] with low <= high, got {h}")
+
+
 def _check_timing(res: dict, source: str, base_dir: Path):
     """The clocks: the camera period a whole number of physics steps and of sensor periods; at least one frame."""
     def fail(field, msg):
@@ -400,7 +410,7 @@ MAX_OBJECTS = 64  # as SCHEMA["objects"].hi
 
 #: The checks across fields, in the order they run (a grasp's object is checked before the
 #: objects get their default names).
-CHECKS = (_check_timing, _check_rig, _check_subject, _check_objects)
+CHECKS = (_check_timing, _check_rig, _check_scene, _check_subject, _check_objects)
 
 #: The named random streams of a scenario (:meth:`Scenario.rng`): name -> stream number. The
 #: numbers are part of the format: a stream's draws are ``SeedSequence([seed, number, *more])``,

@@ -18,8 +18,9 @@ Every case x grid point becomes one sequence folder ``OUT/<case>__<key>-<value>.
 validated before anything is generated, so a bad case fails the whole set at once with its
 name. Generation runs ``-j`` worker processes (each with its own OpenGL context); a
 sequence that is already complete and intact is skipped and a half-written one resumes, so
-the same command finishes an interrupted set. When all are done, ``OUT/set.json`` lists
-every sequence with the SHA-256 of its manifest and its outcome (grasp success where there
+the same command finishes an interrupted set. A finished sequence made from another scenario
+than the set now gives for its name (an edited set file) is an error, not reused. When all
+are done, ``OUT/set.json`` lists every sequence with the SHA-256 of its manifest and its outcome (grasp success where there
 is one), and ``OUT/summary.csv`` has one row per sequence.
 
 :func:`check_grasps` runs the same expansion through the physics alone (no rendering,
@@ -161,15 +162,18 @@ def failed_tasks(out_dir) -> list[dict]:
 def _run_one(job: dict, out_dir: str) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
-    from .dataset import verify
+    from .dataset import DatasetError, verify
     from .simulate import generate
 
     dest = Path(out_dir) / job["name"]
     t0 = time.perf_counter()
+    scn = scenario_mod.load(job["base"], overrides=job["overrides"])
     if dest.is_dir() and not verify(dest):
+        if (dest / "scenario.yaml").read_text() != scn.to_yaml():  # the set file changed since
+            raise DatasetError(f"{dest}: made from another scenario than the set now gives for {job['name']} (was "
+                               "the set file edited?); delete it, or generate into another folder")
         status = "kept"
     else:
-        scn = scenario_mod.load(job["base"], overrides=job["overrides"])
         generate(scn, dest, log=lambda s: None)
         status = "generated"
     meta = json.loads((dest / "meta.json").read_text())
@@ -218,9 +222,10 @@ def generate_set(set_file, out_dir, jobs: int = 1, *, trials: int | None = None,
     tasks run on ``executor`` (:mod:`sim.executor`); a sequence whose worker kept dying is
     listed under ``failed`` in set.json (and returned by :func:`failed_tasks`), the others are
     made all the same."""
-    from .executor import TaskFailed, run_tasks
+    from .executor import TaskFailed, check_executor, run_tasks
 
     _check_jobs(jobs)
+    check_executor(executor, scheduler)
     header, todo = expand(set_file, trials)
     todo = select(todo, only, str(set_file))
     out = Path(out_dir)
@@ -335,10 +340,11 @@ def check_grasps(set_file, out_csv=None, jobs: int = 1, *, trials: int | None = 
     (plus the deepest penetration per case). ``out_csv`` receives one row per trial as it
     finishes; rerunning with the same file skips the trials already in it (resume). Trials
     whose worker kept dying (:mod:`sim.executor`) are appended to ``failed`` and left out."""
-    from .executor import TaskFailed, run_tasks
+    from .executor import TaskFailed, check_executor, run_tasks
 
     failed = [] if failed is None else failed
     _check_jobs(jobs)
+    check_executor(executor, scheduler)
     _, todo = expand(set_file, trials)
     for job in todo:
         try:

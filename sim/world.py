@@ -7,6 +7,11 @@ Parts: ``floor``, ``wall``, ``clutter`` (all clutter items together), ``table``,
 Keypoints: every site of an object file becomes a keypoint ``OBJECT/SITE``; the table
 contributes its four top corners.
 
+Clutter items stand on the floor between the look-at point and the wall; they are small (up
+to about 0.5 m) unless ``scene.background.clutter_height_m`` gives a height range, which makes
+them boxes and cylinders of that height (columns that rise behind a hand held at table height,
+the clutter a hand tracker's edge search meets).
+
 Randomness: the wall texture, the clutter layout and the furniture are drawn from the
 scenario's named streams (``wall_texture``, ``clutter``, ``furniture``:
 :meth:`sim.scenario.Scenario.rng`); the drawn clutter and furniture layouts go into the
@@ -130,6 +135,11 @@ def add_static_world(a: Assembly, scn: Scenario):
             across = rng.uniform(-1.6, 1.6)
             size = rng.uniform(0.05, 0.25, 3)
             rgba = list(rng.uniform(0.1, 0.95, 3)) + [1.0]
+            if bg["clutter_height_m"] is not None:  # columns of a drawn height (drawn after the rest:
+                # without the option the stream, and so the layout, is what it always was)
+                height = rng.uniform(*bg["clutter_height_m"])
+                kind = "box" if kind == "sphere" else kind  # a sphere has no height of its own
+                size[2] = height / 2 if kind == "box" else height / 4
             xy = np.array(rigcfg["look_at_m"][:2]) + view * along + side * across
             g = world.add_geom()
             g.name = f"clutter{i}"

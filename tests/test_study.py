@@ -98,3 +98,15 @@ def test_a_tracker_that_raises_fails_its_sequence_not_the_study(noise_set, tmp_p
     assert {f["error"] for f in study["failed"]} == {"the tracker raised RuntimeError: cannot stand noise"}
     assert sorted(study["sequences"]) == ["n__pixel_sigma0__seed0", "n__pixel_sigma0__seed1"]
     assert len(list(csv.DictReader(open(out / "study.csv")))) == 2 and (out / "report.html").is_file()
+
+
+def test_an_edited_set_file_does_not_reuse_old_sequences(noise_set, tmp_path, capsys):
+    """A finished sequence is kept only if the set still gives the same scenario for its name."""
+    out = tmp_path / "seqs"
+    assert cli.main(["generate-set", str(noise_set), "-o", str(out)]) == 0
+    base = noise_set.parent / "base.yaml"
+    base.write_text(base.read_text().replace("duration_s: 0.3", "duration_s: 0.4"))
+    capsys.readouterr()
+    assert cli.main(["generate-set", str(noise_set), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "made from another scenario" in err and len(err.strip().splitlines()) == 1

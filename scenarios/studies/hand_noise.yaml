@@ -7,7 +7,8 @@ description: The rigid hand with pixel noise of 0 to 40 grey levels, three seeds
 base: ../tracking/white_rigid.yaml
 cases:
   - name: noise
-    set: {duration_s: 3.0, rig.size_px: [512, 384], rig.focal_px: 550}
+    # the motion of hand_out_of_plane's out20 case, which the tracker follows without noise
+    set: {duration_s: 3.0, rig.size_px: [512, 384], rig.focal_px: 550, subject.motion.rotation_deg: [20, 20, 25]}
 grid:
   noise.pixel_sigma: [0, 5, 10, 20, 40]
   seed: [0, 1, 2]

@@ -134,8 +134,10 @@ def blob_scores(identities, labels, *, iou_match: float = IOU_MATCH) -> dict:
 def read_motchallenge(path) -> dict:
     """A MOTChallenge text file (``frame, id, left, top, width, height, conf, x, y, z`` per line,
     frames from 1) -> {frame: [(id, left, top, width, height)]}. ValueError naming the file
-    and the line for anything else."""
+    and the line for anything else: a value that is no finite number, a negative size, or an
+    id given twice in one frame (a tracker's results give each identity one box per frame)."""
     out: dict = {}
+    seen: dict = {}
     for n, line in enumerate(Path(path).read_text().splitlines(), 1):
         if not line.strip():
             continue
@@ -145,8 +147,14 @@ def read_motchallenge(path) -> dict:
             box = tuple(float(v) for v in parts[2:6])
         except (ValueError, IndexError):
             raise ValueError(f"{path}: line {n}: expected frame,id,left,top,width,height,... (MOTChallenge)") from None
-        if len(box) != 4 or box[2] < 0 or box[3] < 0:
+        if len(box) != 4 or not all(np.isfinite(box)):
+            raise ValueError(f"{path}: line {n}: expected four finite numbers left,top,width,height")
+        if box[2] < 0 or box[3] < 0:
             raise ValueError(f"{path}: line {n}: a box needs a width and height >= 0")
+        if (frame, ident) in seen:
+            raise ValueError(f"{path}: line {n}: id {ident} has a box in frame {frame} already (line "
+                             f"{seen[frame, ident]}); results give one box per identity and frame")
+        seen[frame, ident] = n
         out.setdefault(frame, []).append((ident, *box))
     return out
 

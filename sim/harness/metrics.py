@@ -186,7 +186,7 @@ def compare(new: dict, baseline: dict, tolerances: dict | None = None) -> list[s
     worse = []
     for key, (direction, t) in tol.items():
         a, b = new.get(key), baseline.get(key)
-        if b is None:
+        if b is None or (isinstance(b, float) and not np.isfinite(b)):  # the baseline has no value to keep
             continue
         if isinstance(b, bool) or not isinstance(b, (int, float)):
             raise ValueError(f"baseline: {key}: expected a number, got {b!r}")

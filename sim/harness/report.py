@@ -120,12 +120,19 @@ def _scale(img: np.ndarray):
     return cv2.resize(img, (THUMB_W, max(1, round(img.shape[0] * s))), interpolation=cv2.INTER_AREA), s
 
 
+def _on_canvas(x, size: int) -> bool:
+    """Whether a drawn coordinate is finite and near enough to the image to draw (OpenCV
+    refuses coordinates beyond its integer range; a point far outside draws nothing anyway)."""
+    return bool(np.isfinite(x)) and -4 * size <= x <= 5 * size
+
+
 def _draw_points(img, pts, colour, s, label=None):
     import cv2
 
     out = img.copy()
+    h, w = img.shape[:2]
     for p in pts:
-        if p is not None and np.all(np.isfinite(p)):
+        if p is not None and _on_canvas(p[0] * s, w) and _on_canvas(p[1] * s, h):
             cv2.circle(out, (int(round(p[0] * s)), int(round(p[1] * s))), 3, colour, -1, lineType=cv2.LINE_AA)
     if label:
         cv2.putText(out, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv2.LINE_AA)
@@ -137,8 +144,11 @@ def _draw_boxes(img, boxes, colour, s, label):
     import cv2
 
     out = img.copy()
+    H, W = img.shape[:2]
     for ident, left, top, w, h in boxes:
         x0, y0 = (left - 1) * s, (top - 1) * s
+        if not (_on_canvas(x0, W) and _on_canvas(y0, H) and _on_canvas(x0 + w * s, W) and _on_canvas(y0 + h * s, H)):
+            continue
         cv2.rectangle(out, (int(round(x0)), int(round(y0))), (int(round(x0 + w * s)), int(round(y0 + h * s))), colour, 1,
                       cv2.LINE_AA)
         cv2.putText(out, str(ident), (int(round(x0)), max(10, int(round(y0)) - 2)), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
@@ -237,7 +247,9 @@ class _Drawer:
             return _draw_labels(img, self.labels[i], s, tag)
         uv = self._estimate_uv(i)
         if uv is None:
-            return _draw_points(img, [], (255, 40, 40), s, f"frame {i}: LOST" if caption else f"{i} lost")
+            fr = self.frames.get(i)
+            why = "lost" if fr is None or "lost" in fr else f"nothing in {self.cam}"
+            return _draw_points(img, [], (255, 40, 40), s, f"frame {i}: {why}" if caption else f"{i} {why}")
         return _draw_points(img, list(uv), (255, 40, 40), s, tag)
 
     def truth(self, i) -> np.ndarray:
@@ -261,7 +273,7 @@ def frame_badness(res: dict, doc: dict, seq) -> tuple[dict, set]:
     bad, failed = {}, set()
     if kind == "hand":
         for r in doc.get("frames", []):
-            e = np.inf if r["lost"] else r["keypoint_error_mm"]
+            e = np.inf if r["lost"] else _finite_or_inf(r["keypoint_error_mm"])
             bad[r["frame"]] = e
             if e > LOST_MM:
                 failed.add(r["frame"])
@@ -288,10 +300,15 @@ def frame_badness(res: dict, doc: dict, seq) -> tuple[dict, set]:
                   for n, p in k2.items() if n in index and gt["keypoints_in_image"][i, 0, index[n]]]
             m3 = float(np.mean(e3)) if e3 else 0.0
             m2 = float(np.mean(e2)) if e2 else 0.0
-            bad[i] = m3 if e3 else m2
-            if m3 > LOST_MM or m2 > KEYPOINT_FAIL_2D_PX:
+            bad[i] = _finite_or_inf(m3 if e3 else m2)
+            if not np.isfinite(bad[i]) or m3 > LOST_MM or m2 > KEYPOINT_FAIL_2D_PX:
                 failed.add(i)
     return bad, failed
+
+
+def _finite_or_inf(x) -> float:
+    x = float(x)
+    return x if np.isfinite(x) else np.inf
 
 
 def worst_frames(bad: dict, n: int = WORST, apart: int = 2 * STRIP_HALF + 1) -> list[int]:
@@ -348,8 +365,6 @@ def failure_starts(failed: set) -> list[int]:
 def write_score_report(results_path, out_dir, *, regressions: list[str] | None = None,
                        baseline: str | None = None) -> Path:
     """``out_dir/report.html`` for a scored results file (its ``scores.json`` in ``out_dir``)."""
-    from ..dataset import Sequence
-
     results_path, out = Path(results_path), Path(out_dir)
     doc = json.loads((out / "scores.json").read_text())
     s = doc["summary"]
@@ -382,6 +397,22 @@ def write_score_report(results_path, out_dir, *, regressions: list[str] | None =
     plot = next((p for p in (out / "errors.png", out / "blobs.png") if p.is_file()), None)
     if plot is not None:
         sections.append(f"<h2>Over time</h2><img alt='{_esc(plot.name)}' src='{_file_uri(plot)}'>")
+    try:
+        sections += _frame_sections(res, doc, results_path, plot)
+    except Exception as e:  # noqa: BLE001 - a page without frames is better than no page
+        sections.append(f"<h2>Frames</h2><p class='bad'>the frames could not be drawn: {_esc(e.__class__.__name__)}: "
+                        f"{_esc(str(e).splitlines()[0] if str(e) else '')}</p>")
+    sections.append(_settings_section({"results": str(results_path), "scored": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())}))
+    path = out / "report.html"
+    _write(path, _page(f"{s.get('tracker')} on {Path(str(s.get('sequence'))).name}", sections))
+    return path
+
+
+def _frame_sections(res: dict, doc: dict, results_path: Path, plot) -> list[str]:
+    """The per-frame plot (where the score drew none), the worst frames and the failure strips."""
+    from ..dataset import Sequence
+
+    sections = []
     seq = Sequence(res["sequence"])
     try:
         bad, failed = frame_badness(res, doc, seq)
@@ -410,10 +441,7 @@ def write_score_report(results_path, out_dir, *, regressions: list[str] | None =
         sections.append("<h2>Around each failure</h2>" + text + "".join(strips))
     finally:
         seq.close()
-    sections.append(_settings_section({"results": str(results_path), "scored": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())}))
-    path = out / "report.html"
-    _write(path, _page(f"{s.get('tracker')} on {Path(str(s.get('sequence'))).name}", sections))
-    return path
+    return sections
 
 
 def _settings_section(settings: dict) -> str:
@@ -428,8 +456,10 @@ def write_study_report(out_dir, *, headline: tuple[str, ...] = ()) -> Path:
 
     out = Path(out_dir)
     study = json.loads((out / "study.json").read_text())
-    rows = list(csv.DictReader(open(out / "study.csv", newline="")))
-    agg = list(csv.DictReader(open(out / "aggregate.csv", newline="")))
+    with open(out / "study.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    with open(out / "aggregate.csv", newline="") as f:
+        agg = list(csv.DictReader(f))
     sections = []
     settings = {k: study[k] for k in ("tracker", "params", "init", "train", "only") if k in study}
     settings["set"] = study["set"].get("source", study["set"].get("name"))
@@ -467,9 +497,9 @@ def write_study_report(out_dir, *, headline: tuple[str, ...] = ()) -> Path:
     sections.append("<h2>Sequences</h2>" + _table(seq_rows, ["sequence", *[m for m in headline if rows and m in rows[0]]]))
     if metric is not None:
         higher_is_worse = metric not in ("mota", "idf1", "hota") and not metric.startswith(("share_", "pck"))
-        def worse(r):
+        def worse(r):  # a sequence without the metric (lost in every frame) is the worst
             v = _num(r.get(metric))
-            return -np.inf if not np.isfinite(v) else (v if higher_is_worse else -v)
+            return (np.inf if not np.isfinite(v) else (v if higher_is_worse else -v), _num(r.get("lost_frames")) or 0.0)
 
         ranked = sorted(rows, key=worse, reverse=True)
         figs = []

@@ -86,9 +86,11 @@ def _track_and_score(task: dict) -> dict:
             track(task["tracker"], task["sequence"], task["results"], init=task["init"], params=task["params"],
                   train=task["train"])
         except Exception as e:  # noqa: BLE001 - any error of the tracker's code is that sequence's failure
-            text = str(e).splitlines()[0] if str(e).strip() else ""
-            return TaskFailed(f"the tracker raised {e.__class__.__name__}" + (f": {text}" if text else ""))
-        summary = score(task["results"], task["scores"])
+            return TaskFailed(f"the tracker raised {_one_line(e)}")
+        try:
+            summary = score(task["results"], task["scores"])
+        except Exception as e:  # noqa: BLE001 - results the scorer refuses fail that sequence too
+            return TaskFailed(f"its results could not be scored: {_one_line(e)}")
     done = Path(task["scores"]) / "scores.json"
     doc = json.loads(done.read_text())
     doc["study_settings"] = task["key"]
@@ -96,6 +98,11 @@ def _track_and_score(task: dict) -> dict:
     tmp.write_text(json.dumps(doc, indent=1))
     tmp.replace(done)
     return summary
+
+
+def _one_line(e: Exception) -> str:
+    text = str(e).splitlines()[0] if str(e).strip() else ""
+    return e.__class__.__name__ + (f": {text}" if text else "")
 
 
 def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, only=None, jobs: int = 1,
@@ -106,13 +113,15 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
     Generation and the tracking of each sequence are tasks of ``executor``
     (:mod:`sim.executor`); with the local executor and ``jobs=1`` the tracking runs in this
     process. ``threads`` is each tracking task's BLAS/OpenMP thread limit. A sequence whose
-    task failed (its worker kept dying) is listed under ``failed`` in study.json and left out of
-    the aggregates; the others are studied all the same."""
+    task failed (its worker kept dying, the tracker raised, or its results could not be scored)
+    is listed under ``failed`` in study.json with the reason and left out of the aggregates; the
+    others are studied all the same."""
     from trackers.catalog import get_tracker
 
-    from ..executor import TaskFailed, run_tasks
+    from ..executor import TaskFailed, check_executor, run_tasks
     from ..studyset import failed_tasks
 
+    check_executor(executor, scheduler)
     kind = get_tracker(tracker, **(params or {})).kind  # an unknown tracker or parameter fails first
     rule = parse_breakdown(breakdown)
     out = Path(out_dir)
@@ -156,8 +165,14 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
             rows.append({"name": job["name"], "case": job["case"], **job["values"],
                          **{k: v for k, v in summaries[job["name"]].items()
                             if isinstance(v, (int, float)) and not isinstance(v, bool)}})
-    if not rows:
-        raise ValueError(f"{set_file}: no sequence of the study could be tracked ({len(failed)} failed)")
+    if not rows:  # record why, then refuse: there is nothing to aggregate
+        (out / "study.json").write_text(json.dumps({
+            "tracker": tracker, "params": params or {}, "init": init, "train": str(train) if train else None,
+            "set": header, "only": list(only or []), "sequences": [], "variables": [], "breakdown": {},
+            "failed": [{"name": k, "error": v} for k, v in sorted(failed.items())]}, indent=1))
+        first = next(iter(sorted(failed.items())), ("", "nothing was selected"))
+        raise ValueError(f"{set_file}: no sequence of the study could be tracked ({len(failed)} failed; "
+                         f"{first[0]}: {first[1]})")
     def value(job, axis):
         return job["case"] if axis == "case" else job["values"][axis]
 
