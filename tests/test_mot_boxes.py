@@ -129,3 +129,32 @@ def test_bad_motchallenge_inputs_are_one_line_errors(blob_seq, tmp_path, capsys)
         assert cli.main(args) == 2
         err = capsys.readouterr().err
         assert says in err and len(err.strip().splitlines()) == 1
+
+
+def test_an_empty_result_is_standard_json_and_its_own_baseline(blob_seq, tmp_path):
+    """A program that found nothing: precision has no value (null, not NaN, in scores.json),
+    and the score compared with itself is no regression."""
+    from sim import cli
+
+    empty = tmp_path / "empty.txt"
+    empty.write_text("")
+    assert cli.main(["score", str(empty), "--sequence", str(blob_seq), "-o", str(tmp_path / "e")]) == 0
+    text = (tmp_path / "e/scores.json").read_text()
+
+    def no_constants(name):
+        raise AssertionError(f"{name} in scores.json")
+
+    s = json.loads(text, parse_constant=no_constants)["summary"]
+    assert s["precision"] is None and s["recall"] == 0.0 and s["misses"] == s["objects"] > 0
+    assert cli.main(["score", str(empty), "--sequence", str(blob_seq), "-o", str(tmp_path / "e2"),
+                     "--baseline", str(tmp_path / "e/scores.json")]) == 0
+
+
+def test_motchallenge_reader_refuses_repeated_ids_and_non_numbers(tmp_path):
+    f = tmp_path / "r.txt"
+    f.write_text("1,1,5,5,10,10,1,-1,-1,-1\n1,1,7,7,10,10,1,-1,-1,-1\n")
+    with pytest.raises(ValueError, match="line 2: id 1 has a box in frame 1 already"):
+        read_motchallenge(f)
+    f.write_text("1,1,5,nan,10,10,1,-1,-1,-1\n")
+    with pytest.raises(ValueError, match="line 1: expected four finite numbers"):
+        read_motchallenge(f)

@@ -141,3 +141,18 @@ def test_a_study_report_links_its_sequences_and_renders(tmp_path, browser):
     severe, bad, n = load(browser, page)
     assert severe == [] and bad == [] and n >= 2  # the curve and a worst frame at least
     assert screenshot(browser, tmp_path / "shot.png").std() > 20
+
+
+def test_a_report_survives_estimates_far_off_the_image(hand_seq, tmp_path):
+    """A detector that reports a keypoint at 1e10 px: scored (a large error), and the page is
+    written with the point left undrawn (OpenCV cannot draw beyond its integer range)."""
+    from sim.dataset import Sequence
+
+    n = len(Sequence(hand_seq))
+    frames = [{"frame": i, "step_s": 0.01, "keypoints_2d_px": {"left": {"hand/wrist": [1e10, -1e10]}}}
+              for i in range(1, n)]
+    res = tmp_path / "far.json"
+    res.write_text(json.dumps({"tracker": "far", "kind": "keypoints", "sequence": str(hand_seq), "frames": frames}))
+    assert cli.main(["score", str(res), "-o", str(tmp_path / "s")]) == 0
+    text = (tmp_path / "s/report.html").read_text()
+    assert "Worst frames" in text and "could not be drawn" not in text

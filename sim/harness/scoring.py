@@ -59,6 +59,23 @@ def _read_results(results_path) -> dict:
     return res
 
 
+def json_safe(x):
+    """``x`` with every NaN or infinite float replaced by None, so that the file is standard JSON
+    (``null``) that any reader accepts: a metric without a value (MOTA of a sequence without
+    any identity, precision without a hypothesis) is ``null``, as a lost frame's error is."""
+    if isinstance(x, float):
+        return x if np.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    return x
+
+
+def _write_scores(path: Path, doc: dict):
+    path.write_text(json.dumps(json_safe(doc), indent=1, allow_nan=False))
+
+
 def _check_frame_range(res, n_frames: int, path: str):
     for n, fr in enumerate(res["frames"]):
         if fr["frame"] >= n_frames:
@@ -90,7 +107,7 @@ def score(results_path, out_dir=None, *, iou_match: float | None = None) -> dict
     else:
         summary = _score_hand(res, out, results_path)
     write_score_report(results_path, out)
-    return summary
+    return json_safe(summary)  # as scores.json has it
 
 
 def _score_keypoints(res: dict, out: Path, results_path) -> dict:
@@ -115,7 +132,7 @@ def _score_keypoints(res: dict, out: Path, results_path) -> dict:
                                                "lost_frames": sum(e is None for e in estimates)} | scores | {
         "step_time_mean_s": float(np.mean([f["step_s"] for f in res["frames"]])) if res["frames"] else None}
     out.mkdir(parents=True, exist_ok=True)
-    (out / "scores.json").write_text(json.dumps({"summary": summary}, indent=1))
+    _write_scores(out / "scores.json", {"summary": summary})
     return summary
 
 
@@ -143,7 +160,7 @@ def _score_hand(res: dict, out: Path, results_path) -> dict:
         seq.close()
     summary = _provenance(res, "hand") | {"init": res.get("init")} | metrics.summarise(rows)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "scores.json").write_text(json.dumps({"summary": summary, "frames": rows}, indent=1))
+    _write_scores(out / "scores.json", {"summary": summary, "frames": rows})
     _plot(rows, summary, out / "errors.png")
     return summary
 
@@ -172,7 +189,7 @@ def _score_blobs(results_path, res: dict, out: Path, iou_match: float | None = N
         "step_time_mean_s": float(np.mean([f["step_s"] for f in res["frames"]]))}
     rows = [{"frame": i, "time_s": times[i]} | {k: v[i] for k, v in per_frame.items()} for i in range(len(identities))]
     out.mkdir(parents=True, exist_ok=True)
-    (out / "scores.json").write_text(json.dumps({"summary": summary, "frames": rows}, indent=1))
+    _write_scores(out / "scores.json", {"summary": summary, "frames": rows})
     _plot_blobs(rows, summary, out / "blobs.png")
     return summary
 
@@ -231,10 +248,10 @@ def score_boxes(mot_path, sequence, out_dir=None, *, camera: str | None = None, 
     out = Path(out_dir) if out_dir else mot_path.with_suffix("")
     out.mkdir(parents=True, exist_ok=True)
     blob_metrics.write_motchallenge(out / "gt.txt", truth)
-    (out / "scores.json").write_text(json.dumps({"summary": summary, "frames": rows}, indent=1))
+    _write_scores(out / "scores.json", {"summary": summary, "frames": rows})
     _plot_blobs(rows, summary, out / "blobs.png")
     write_score_report(mot_path, out)
-    return summary
+    return json_safe(summary)
 
 
 def _plot_blobs(rows, summary, path):
