@@ -159,6 +159,21 @@ def failed_tasks(out_dir) -> list[dict]:
     return read_set(out_dir).get("failed", [])
 
 
+def _same_scenario(path: Path, scn) -> bool:
+    """Whether a finished sequence's resolved scenario is ``scn``. The stored file is resolved
+    again by this version's schema first, so that a field added since (whose default keeps the
+    old behaviour) does not count as a difference; a file that no longer resolves is compared
+    as text."""
+    text = scn.to_yaml()
+    stored = path.read_text()
+    if stored == text:
+        return True
+    try:
+        return scenario_mod.load(path).to_yaml() == text
+    except (ScenarioError, OSError, ValueError):
+        return False
+
+
 def _run_one(job: dict, out_dir: str) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
@@ -169,7 +184,7 @@ def _run_one(job: dict, out_dir: str) -> dict:
     t0 = time.perf_counter()
     scn = scenario_mod.load(job["base"], overrides=job["overrides"])
     if dest.is_dir() and not verify(dest):
-        if (dest / "scenario.yaml").read_text() != scn.to_yaml():  # the set file changed since
+        if not _same_scenario(dest / "scenario.yaml", scn):  # the set file changed since
             raise DatasetError(f"{dest}: made from another scenario than the set now gives for {job['name']} (was "
                                "the set file edited?); delete it, or generate into another folder")
         status = "kept"

@@ -1,6 +1,7 @@
 """grasp-testbed study: a failure family through one command (sim/harness/study.py)."""
 
 import csv
+import hashlib
 import json
 
 import pytest
@@ -110,3 +111,21 @@ def test_an_edited_set_file_does_not_reuse_old_sequences(noise_set, tmp_path, ca
     assert cli.main(["generate-set", str(noise_set), "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert "made from another scenario" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_sequence_from_before_a_new_schema_field_is_still_kept(noise_set, tmp_path, capsys):
+    """A field added to the schema later (its default keeps the old behaviour) is no difference:
+    a stored scenario.yaml without it is resolved again before the comparison."""
+    out = tmp_path / "seqs"
+    assert cli.main(["generate-set", str(noise_set), "-o", str(out)]) == 0
+    for seq in sorted(out.glob("n__*")):
+        p = seq / "scenario.yaml"
+        text = p.read_text()
+        assert "clutter_height_m: null\n" in text
+        p.write_text(text.replace("    clutter_height_m: null\n", ""))  # as an older version wrote it,
+        manifest = json.loads((seq / "manifest.json").read_text())  # with its own manifest
+        manifest["sha256"]["scenario.yaml"] = hashlib.sha256(p.read_bytes()).hexdigest()
+        (seq / "manifest.json").write_text(json.dumps(manifest, indent=1))
+    capsys.readouterr()
+    assert cli.main(["generate-set", str(noise_set), "-o", str(out)]) == 0
+    assert capsys.readouterr().err.count(" kept") == 4
