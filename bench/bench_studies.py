@@ -96,8 +96,8 @@ def main():
     for name, d in done.items():
         study = d["study"]
         lines += [f"### {name}: `{d['tracker']}` over `scenarios/studies/{d['set']}`", "",
-                  f"{study['set'].get('description', '')} {len(study['sequences'])} sequences, {d['wall_s']:.0f} s "
-                  "(generation, tracking and scoring; a rerun reuses finished work)."
+                  f"{study['set'].get('description', '')} {len(study['sequences'])} sequences; {d['wall_s']:.0f} s in "
+                  "this run for generation, tracking and scoring (work finished by an earlier run is reused)."
                   + (f" Skin model trained on `{d['train']}` with seed 7 (3 s)." if d["train"] else ""), ""]
         for axis in study["variables"]:
             if axis == "seed":

@@ -3,7 +3,7 @@
 schema_version: 1
 kind: set
 name: hand_clutter
-description: The rigid hand before a textured wall with 0 to 40 clutter columns rising behind it.
+description: The rigid hand before a textured wall with 0 to 40 clutter columns rising behind it, three layouts each.
 base: ../tracking/white_rigid.yaml
 cases:
   - name: clutter
@@ -12,3 +12,4 @@ cases:
           subject.motion.rotation_deg: [20, 20, 25], scene.background.clutter_height_m: [0.6, 1.6]}
 grid:
   scene.background.clutter_count: [0, 10, 20, 40]
+  seed: [0, 1, 2]  # three clutter layouts per count (the layout is drawn from the scenario's seed)
