@@ -26,7 +26,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 SCENARIO = REPO / "scenarios" / "demo" / "drop_objects.yaml"
-CONFIGS = [("mujoco", "fast"), ("mujoco", "high"), ("pyrender", "fast"), ("pyrender", "high")]
+CONFIGS = [("mujoco", "draft"), ("mujoco", "fast"), ("mujoco", "high"), ("pyrender", "fast"), ("pyrender", "high")]
 
 
 def child(backend: str, quality: str, frames: int) -> dict:

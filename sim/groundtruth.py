@@ -12,6 +12,9 @@ the rendered buffers:
 - ``keypoints_unoccluded``: the same test, except that the keypoint's own part does not
   occlude it: true when the pixel shows the keypoint's own part or passes the depth test.
   This is the flag to use for interior points such as centres and joints.
+- ``keypoints_visibility``: COCO's flag per camera and keypoint, 0 outside the image, 1
+  occluded, 2 visible, where a joint centre counts as visible when the camera sees the front
+  of that joint (:mod:`sim.visibility` has the rule). The flag to score detectors with.
 - ``keypoints_rendered_depth_m``: the rendered depth at the keypoint's pixel (0 where the
   keypoint is outside the image), so users can apply their own rule.
 - ``part_pixel_count`` / ``part_bbox_px``: from the part-id image, boxes as
@@ -31,6 +34,8 @@ import mujoco
 import numpy as np
 
 from models.transforms import transform_from_pos_quat
+
+from .visibility import visibility_flags
 
 #: Depth-test tolerance. Rendered depth is float32 from a reversed-Z buffer (error < 0.01 mm
 #: at 3 m, measured on a plane) but triangles approximate curved surfaces: with the scene's
@@ -61,6 +66,8 @@ def static_truth(scene) -> dict:
         "object_names": np.array(scene.object_names, dtype="<U64") if scene.object_names else np.zeros(0, "<U1"),
         "keypoint_names": np.array(scene.keypoint_names),
         "keypoint_part": scene.keypoint_part.astype(np.int32),
+        "keypoint_radius_m": np.asarray(scene.keypoint_radius_m, np.float64),  # sim/visibility.py
+        "keypoint_allowed_parts": np.asarray(scene.keypoint_allowed, bool),  # (K, P)
         "part_names": np.array(scene.part_names),
         **_hand_static(scene),
         **_humanoid_static(scene),
@@ -161,6 +168,7 @@ def geometric_truth(scene, data, frame_index: int) -> dict:
         "keypoints_in_image": inside,
         "keypoints_visible": np.zeros((C, K), bool),
         "keypoints_unoccluded": np.zeros((C, K), bool),
+        "keypoints_visibility": np.zeros((C, K), np.uint8),
         "keypoints_rendered_depth_m": np.zeros((C, K), np.float32),
         "part_pixel_count": np.zeros((C, P), np.int64),
         "part_bbox_px": np.full((C, P, 4), -1, np.int32),
@@ -173,7 +181,7 @@ def geometric_truth(scene, data, frame_index: int) -> dict:
 def image_truth(scene, out: dict, views) -> dict:
     """Fill the image-space arrays of ``out`` (from :func:`geometric_truth`) from the rendered
     views of its tick. Needs no simulator state, so it may run on another thread."""
-    P = len(scene.part_names)
+    P, K = len(scene.part_names), len(scene.keypoint_names)
     for c, cam in enumerate(scene.cameras):
         v = views[c]
         out["part_pixel_count"][c], out["part_bbox_px"][c] = part_stats(v.parts, P)
@@ -188,6 +196,11 @@ def image_truth(scene, out: dict, views) -> dict:
         passes = (d == 0) | (z <= d + VISIBILITY_TOL_M)
         out["keypoints_visible"][c, idx] = passes
         out["keypoints_unoccluded"][c, idx] = passes | (v.parts[row, col] == scene.keypoint_part[idx])
+        seen, depth = np.zeros(K, np.int64), np.zeros(K, np.float32)
+        seen[idx], depth[idx] = v.parts[row, col], d
+        out["keypoints_visibility"][c] = visibility_flags(out["keypoints_in_image"][c], out["keypoints_depth_m"][c], depth,
+                                                          seen, scene.keypoint_allowed, scene.keypoint_radius_m,
+                                                          VISIBILITY_TOL_M)
     if scene.people:  # skin regions: each skin part is one identity
         skin = [q for p in scene.people for q in p.skin_part_ids]
         for c in range(len(scene.cameras)):

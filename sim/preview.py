@@ -1,7 +1,7 @@
 """Preview image of a sequence frame: left and right side by side with the ground truth
-drawn on top (keypoints: green when not hidden by another part (``keypoints_unoccluded``:
-a joint centre inside its own finger counts as seen), red when occluded; object boxes from the
-projected 3D bounding boxes in yellow, with the object's name)."""
+drawn on top (keypoints by COCO's visibility flag ``keypoints_visibility``: green visible, red
+occluded (:mod:`sim.visibility`; ``keypoints_unoccluded`` in sequences without the flag); object
+boxes from the projected 3D bounding boxes in yellow, with the object's name)."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ def draw_frame(seq: Sequence, index: int) -> np.ndarray:
     for c, cam in enumerate(seq.camera_names):
         img = seq.image(cam, "rgb", index)[..., ::-1].copy()  # BGR for OpenCV drawing
         uv = gt["keypoints_uv_px"][index, c]
-        vis = gt["keypoints_unoccluded"][index, c]
+        vis = (gt["keypoints_visibility"][index, c] == 2) if "keypoints_visibility" in gt else gt["keypoints_unoccluded"][index, c]
         inside = gt["keypoints_in_image"][index, c]
         for (u, v), ok, on in zip(uv, vis, inside):
             if on:

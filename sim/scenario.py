@@ -286,7 +286,9 @@ SCHEMA = {
     }),
     "render": F("section", fields={
         "backend": F("enum", "mujoco", "renderer: mujoco or pyrender", choices=("mujoco", "pyrender")),
-        "quality": F("enum", "fast", "fast: no shadows (MuJoCo: no anti-aliasing either); high: shadows and 4x anti-aliasing", choices=("fast", "high")),
+        "quality": F("enum", "fast", "fast: 4x anti-aliasing, no shadows; high: anti-aliasing and shadows; draft: "
+                       "neither (MuJoCo's jagged edges, the fastest; pyrender anti-aliases always). Part ids and depth are "
+                       "exact in all three", choices=("draft", "fast", "high")),
     }),
     "outputs": F("section", fields={
         "rgb": F("bool", True, "write colour images"),

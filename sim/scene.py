@@ -59,6 +59,8 @@ class Scene:
     hand: HandState | None = None
     humanoid: HumanoidState | None = None
     bystanders: tuple = ()  # more people (HumanoidState), subject.others
+    keypoint_allowed: np.ndarray | None = None  # (K, P) parts that may show keypoint k (sim/visibility.py)
+    keypoint_radius_m: np.ndarray | None = None  # (K,) its depth inside its own geoms (sim/visibility.py)
     _panned: bool = False
 
     @property
@@ -187,10 +189,14 @@ def build_scene(scn: Scenario) -> Scene:
             raise ScenarioError(scn.source, f"objects[{i}].file", f"object {object_names[i]} has no geoms")
     hand_st = hand_state(model, scn, hand, object_names=object_names, object_body_ids=obj_body_ids, extras=extras)
     humanoid_st, bystanders = people_states(model, scn, people, external=external, part_names=part_names, extras=extras)
-    return Scene(scenario=scn, spec=spec, model=model, rig_motion=RigMotion.from_scenario(scn, rig), camera_ids=cam_ids,
-                 part_names=part_names, geom_part=geom_part, keypoint_names=kp_names, keypoint_site_ids=site_ids,
-                 keypoint_part=kp_part, object_names=object_names, object_body_ids=np.array(obj_body_ids, np.int64),
-                 object_geoms=obj_geoms, extras=extras, hand=hand_st, humanoid=humanoid_st, bystanders=bystanders)
+    scene = Scene(scenario=scn, spec=spec, model=model, rig_motion=RigMotion.from_scenario(scn, rig), camera_ids=cam_ids,
+                  part_names=part_names, geom_part=geom_part, keypoint_names=kp_names, keypoint_site_ids=site_ids,
+                  keypoint_part=kp_part, object_names=object_names, object_body_ids=np.array(obj_body_ids, np.int64),
+                  object_geoms=obj_geoms, extras=extras, hand=hand_st, humanoid=humanoid_st, bystanders=bystanders)
+    from .visibility import allowed_parts, keypoint_radii
+
+    scene.keypoint_allowed, scene.keypoint_radius_m = allowed_parts(scene), keypoint_radii(scene)
+    return scene
 
 
 def _geom_parts(model, parts: dict) -> np.ndarray:

@@ -14,8 +14,9 @@ threshold).
   keypoint is in that camera's image; PCK at each threshold of :data:`PCK2D_PX`; AUC over 0-30 px
   (the mean of PCK at 0, 1, ..., 30 px).
 - **Per keypoint** and **per visibility class**: the same errors split by keypoint name and by
-  the truth's ``keypoints_unoccluded`` (in 2D: in that camera; in 3D: in at least one camera),
-  which says whether the point is hidden by *another* part (FORMAT.md).
+  the truth's visibility (in 2D: in that camera; in 3D: in at least one camera): COCO's flag
+  ``keypoints_visibility == 2`` (:mod:`sim.visibility`: the camera sees the keypoint or the
+  front of its joint), or ``keypoints_unoccluded`` for sequences written before that flag.
 """
 
 from __future__ import annotations

@@ -118,8 +118,10 @@ def _score_keypoints(res: dict, out: Path, results_path) -> dict:
         gt = seq.groundtruth
         _check_frame_range(res, len(seq), str(results_path))
         idx = [fr["frame"] for fr in res["frames"]]
+        # visibility in COCO's sense where the sequence has it (sim/visibility.py), else the older flag
+        seen = (gt["keypoints_visibility"] == 2) if "keypoints_visibility" in gt else gt["keypoints_unoccluded"]
         truth = {"world": gt["keypoints_world_m"][idx], "uv": gt["keypoints_uv_px"][idx],
-                 "in_image": gt["keypoints_in_image"][idx], "unoccluded": gt["keypoints_unoccluded"][idx]}
+                 "in_image": gt["keypoints_in_image"][idx], "unoccluded": seen[idx]}
         names, cameras = [str(n) for n in gt["keypoint_names"]], seq.camera_names
     finally:
         seq.close()

@@ -2,11 +2,18 @@
 the optical axis, and part ids (:class:`sim.render.base.View`).
 
 Quality presets (pyrender always anti-aliases colour, see its module):
-- ``fast``: no anti-aliasing (offsamples 0), no shadows, no reflections. RGB and
-  segmentation are two render passes; depth is read from the segmentation pass.
-- ``high``: 4x multisample anti-aliasing and shadows for RGB; depth and segmentation still
-  come from a separate non-multisampled pass, because averaged id colours at edges would
-  be wrong ids.
+- ``fast`` (the default): multisample anti-aliasing (:data:`MSAA_SAMPLES`) of the RGB image,
+  no shadows, no reflections;
+- ``high``: the same with shadows;
+- ``draft``: no anti-aliasing (jagged edges), no shadows: the fastest (BENCHMARKS.md).
+
+Either way RGB and segmentation are two render passes: the part ids and the depth come from a
+separate pass without multisampling (offsamples 0), because averaged id colours at an edge
+would be wrong ids and an averaged depth a depth of nothing; depth is read from that pass.
+So the part-id and depth images are exact, pixel for pixel, while the RGB image's edges are
+smooth. (Until the realistic-hand release ``fast`` rendered RGB without anti-aliasing, as
+``draft`` does now.) On llvmpipe the multisampled pass costs about 7 ms per 640x480 view
+whatever the sample count (2 and 4 measured the same), so 4 it is.
 """
 
 from __future__ import annotations
@@ -19,6 +26,11 @@ import numpy as np
 from .base import Lens, View
 
 
+#: Multisamples of the RGB pass (fast and high).
+MSAA_SAMPLES = 4
+QUALITIES = ("draft", "fast", "high")
+
+
 def gl_backend() -> str:
     """The OpenGL platform MuJoCo renders with (``egl``, ``osmesa`` or ``glfw``)."""
     return mujoco.GLContext.__module__.rsplit(".", 1)[-1] if hasattr(mujoco, "GLContext") else "none"
@@ -29,8 +41,8 @@ class MujocoRenderer:
     resources must be released explicitly: OSMesa prints errors from destructors at exit otherwise)."""
 
     def __init__(self, scene, quality: str = "fast"):
-        if quality not in ("fast", "high"):
-            raise ValueError(f"unknown render quality {quality!r} (fast or high)")
+        if quality not in QUALITIES:
+            raise ValueError(f"unknown render quality {quality!r} ({', '.join(QUALITIES)})")
         self.scene, self.quality = scene, quality
         model = scene.model
         self.lenses = [Lens(c) for c in scene.cameras]
@@ -46,8 +58,8 @@ class MujocoRenderer:
             saved = model.vis.quality.offsamples
             model.vis.quality.offsamples = 0
             self._ctx_exact = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
-            if quality == "high":
-                model.vis.quality.offsamples = 4
+            if quality != "draft":
+                model.vis.quality.offsamples = MSAA_SAMPLES
                 self._ctx_aa = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
             model.vis.quality.offsamples = saved
         except Exception:

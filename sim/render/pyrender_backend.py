@@ -232,8 +232,8 @@ class PyrenderRenderer:
     closing this one (see the module docstring)."""
 
     def __init__(self, scene, quality: str = "fast"):
-        if quality not in ("fast", "high"):
-            raise ValueError(f"unknown render quality {quality!r} (fast or high)")
+        if quality not in ("draft", "fast", "high"):
+            raise ValueError(f"unknown render quality {quality!r} (draft, fast or high)")
         self.scene, self.quality = scene, quality
         self._closed = True
         model = scene.model
