@@ -29,6 +29,7 @@ class Assembly:
     keypoint_names: list = field(default_factory=list)
     keypoint_parts: list = field(default_factory=list)
     extras: dict = field(default_factory=dict)
+    skin: object = None  # the realistic hand's sim.hand.appearance.SkinLayout, when the scene has one
 
     @property
     def world(self):

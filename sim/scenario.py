@@ -254,6 +254,11 @@ SCHEMA = {
         "others": F("list", [], "more people in the scene (bystanders, a second person), each played like a "
                     "humanoid subject; with any subject type (at most 4)", hi=MAX_OTHERS, fields=PERSON),
         "participant": F("int", 1, "synthetic participant 1..5 (1 is the nominal hand, the tracker's model)", 1, 5),
+        "hand_appearance": F("enum", "realistic", "hand: realistic (one skinned surface with palm flesh, thenar, webbing, "
+                             "forearm and nails, sim/hand/appearance.py) or model (the tracker's quadric hand exactly, as "
+                             "validate-projection needs); the physics is the same", choices=("realistic", "model")),
+        "sleeve_rgb": F("vec", None, "hand, realistic: a sleeve of this colour over the forearm from 5 cm behind the "
+                        "wrist (default: none, a bare forearm)", lo=0, hi=1, length=3),
         "position_m": vec(3, [0.0, 0.0, 1.0], "hand frame origin (wrist end of the palm) in the world; humanoid: the "
                            "point between its feet (z is ignored: the feet stand on the floor), m", lo=-20, hi=20, random=True),
         "euler_deg": vec(3, [0.0, 0.0, 0.0], "hand orientation, intrinsic x-y-z Euler angles, degrees "
@@ -355,6 +360,11 @@ def _check_subject(res: dict, source: str, base_dir: Path):
             lo, hi = np.degrees(limits[JOINT_NAMES.index(name)])
             if not lo - 1e-9 <= deg <= hi + 1e-9:
                 fail(f"subject.joints_deg.{name}", f"{deg:g} is outside the joint's range [{lo:g}, {hi:g}] degrees")
+        if subj["hand_appearance"] == "realistic" and res["render"]["backend"] != "mujoco":
+            fail("subject.hand_appearance", f"realistic needs render.backend mujoco ({res['render']['backend']} draws "
+                 "the model hand); set subject.hand_appearance: model")
+        if subj["sleeve_rgb"] is not None and subj["hand_appearance"] != "realistic":
+            fail("subject.sleeve_rgb", "a sleeve needs subject.hand_appearance: realistic")
     elif subj["joints_deg"]:
         fail("subject.joints_deg", "joint angles need a subject of type hand")
     people = ([("subject", subj)] if subj["type"] == "humanoid" else []) + [

@@ -61,6 +61,7 @@ class Scene:
     bystanders: tuple = ()  # more people (HumanoidState), subject.others
     keypoint_allowed: np.ndarray | None = None  # (K, P) parts that may show keypoint k (sim/visibility.py)
     keypoint_radius_m: np.ndarray | None = None  # (K,) its depth inside its own geoms (sim/visibility.py)
+    skin: object = None  # sim.hand.appearance.SkinUpdater of a realistic hand (the renderer calls it per frame)
     _panned: bool = False
 
     @property
@@ -196,6 +197,10 @@ def build_scene(scn: Scenario) -> Scene:
     from .visibility import allowed_parts, keypoint_radii
 
     scene.keypoint_allowed, scene.keypoint_radius_m = allowed_parts(scene), keypoint_radii(scene)
+    if a.skin is not None:
+        from .hand.appearance import SkinUpdater
+
+        scene.skin = SkinUpdater(model, a.skin)
     return scene
 
 

@@ -77,6 +77,17 @@ def add_hand(a: Assembly, scn: Scenario):
             parts[f"hand/{body}"] = []
         for s_name in site_names:
             a.keypoint("hand/" + s_name, None)  # the part of the site's body, filled in after compiling
+        if subj["hand_appearance"] == "realistic":
+            from .hand.appearance import attach_skin
+
+            a.skin = attach_skin(spec, hand, parts, sleeve_rgb=subj["sleeve_rgb"])
+            a.extras["hand_appearance"] = {"appearance": "realistic", "technique": "implicit surface meshed once, "
+                                           "linear blend skinning (sim/hand/appearance.py)",
+                                           "vertices": int(len(a.skin.hand.vertices)),
+                                           "triangles": int(len(a.skin.hand.faces)),
+                                           "sleeve_rgb": subj["sleeve_rgb"]}
+        else:
+            a.extras["hand_appearance"] = {"appearance": "model"}
     return hand
 
 

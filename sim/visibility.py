@@ -6,8 +6,8 @@ when, at its (distorted, rounded) pixel, the rendered surface
 
 - is not nearer than the keypoint by more than ``VISIBILITY_TOL_M`` (nothing covers it: the
   depth test of ``keypoints_visible``), or
-- belongs to the keypoint's own part, a neighbouring part (the parent or a child of the
-  keypoint's body in the kinematic tree) or, for a hand keypoint, the palm, and lies no nearer
+- belongs to the keypoint's own part, a neighbouring part (the part of the parent or of a
+  child of the keypoint's body in the kinematic tree) or, for a hand keypoint, the palm, and lies no nearer
   than the keypoint's depth minus its radius (:func:`keypoint_radii`) minus
   :data:`SELF_DEPTH_TOL_M`. For a joint centre seen face on this is the surface point of that
   joint facing the camera; seen obliquely (a finger pointing away, a knuckle behind the heel
@@ -60,13 +60,17 @@ def allowed_parts(scene) -> np.ndarray:
     allowed = np.zeros((K, P), bool)
     palm = scene.part_names.index("hand/palm") if "hand/palm" in scene.part_names else None
     geom_part = np.asarray(scene.geom_part)
+    index = {p: i for i, p in enumerate(scene.part_names)}
     for k, (name, sid) in enumerate(zip(scene.keypoint_names, scene.keypoint_site_ids)):
         allowed[k, scene.keypoint_part[k]] = True
         if not _is_subject(name):
             continue
-        bodies = neighbour_bodies(m, int(m.site_bodyid[sid]))
-        geoms = np.flatnonzero(np.isin(m.geom_bodyid, list(bodies)))
-        allowed[k, np.unique(geom_part[geoms])] = True
+        for b in neighbour_bodies(m, int(m.site_bodyid[sid])):
+            bname = m.body(b).name
+            if bname in index:  # a body that is a part of its own (the hand's segments, a person's bodies)
+                allowed[k, index[bname]] = True
+            else:  # else the parts of its geoms (an external humanoid's mapped parts)
+                allowed[k, np.unique(geom_part[m.geom_bodyid == b])] = True
         if palm is not None and name.startswith("hand/"):
             allowed[k, palm] = True
         allowed[k, 0] = False  # part 0 is "none": never a surface

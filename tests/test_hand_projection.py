@@ -37,7 +37,8 @@ def _lab(tmp_path, participant, size=(400, 300), focal=500.0):
            "rig": {"preset": "grasp-lab", "size_px": list(size), "focal_px": focal, "distortion": [0, 0, 0, 0, 0],
                    "position_m": [-0.33, 0.0, 1.03], "look_at_m": HAND_AT.tolist()},
            "scene": {"table": {"enabled": False}},
-           "subject": {"type": "hand", "participant": participant, "position_m": HAND_AT.tolist()}}
+           "subject": {"type": "hand", "participant": participant, "position_m": HAND_AT.tolist(),
+                       "hand_appearance": "model"}}  # the exact quadric look the projection is checked against
     p = tmp_path / f"lab{participant}.yaml"
     p.write_text(yaml.safe_dump(doc))
     return build_scene(scenario.load(p))
@@ -196,7 +197,8 @@ def test_validate_projection_on_a_generated_hand_sequence(tmp_path, capsys):
     nominal participant): a report with pooled figures within the renderer-agreement bounds
     (the lens warps the part images nearest-neighbour, so bounds are the test's, not the
     200-pose ones), and overlays of the worst views."""
-    scn = scenario.load(REPO_SCEN, overrides=["duration_s=0.5", "rig.size_px=[320,240]", "rig.focal_px=400"])
+    scn = scenario.load(REPO_SCEN, overrides=["duration_s=0.5", "rig.size_px=[320,240]", "rig.focal_px=400",
+                                              "subject.hand_appearance=model"])
     seq = generate(scn, tmp_path / "seq", log=lambda s: None)
     assert cli.main(["validate-projection", str(seq), "-o", str(tmp_path / "check"), "--worst", "2", "--every", "3"]) == 0
     rep = json.loads((tmp_path / "check" / "report.json").read_text())

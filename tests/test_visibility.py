@@ -15,8 +15,11 @@ from sim.visibility import OCCLUDED, OUTSIDE, SELF_DEPTH_TOL_M, VISIBLE
 TOL_M = 0.005  # sim/groundtruth.py VISIBILITY_TOL_M
 
 CASES = {  # an open hand, a grasp (the object and the fingers occlude), a person turning, two people
-    "open_hand": ("scenarios/grasp/hand_still.yaml", ["duration_s=0.3"]),
-    "grasp": ("scenarios/grasp/cylinder_cylindrical.yaml", ["duration_s=3.0", "camera_fps=5"]),
+    # the hands as the model draws them: the ray cast meets the physics geometry, which the
+    # realistic hand only approximates (the flag itself reads whatever is rendered)
+    "open_hand": ("scenarios/grasp/hand_still.yaml", ["duration_s=0.3", "subject.hand_appearance=model"]),
+    "grasp": ("scenarios/grasp/cylinder_cylindrical.yaml", ["duration_s=3.0", "camera_fps=5",
+                                                           "subject.hand_appearance=model"]),
     "turn": ("scenarios/body/wave.yaml", ["duration_s=3.0", "camera_fps=5", "subject.motions=[{type: stance, duration_s: 0.5}, "
              "{type: turn, duration_s: 1.0, yaw_deg: 90}, {type: wave, arm: right, duration_s: 1.5}]"]),
     "two_people": ("scenarios/blobs/two_people.yaml", ["duration_s=3.0", "camera_fps=5"]),

@@ -127,6 +127,11 @@ class MujocoRenderer:
         w, h = lens.render_cam.size_px
         rect = mujoco.MjrRect(0, 0, w, h)
         self._gl.make_current()
+        if self.scene.skin is not None:  # a realistic hand: its meshes follow the joints
+            for mid in self.scene.skin.update(data):
+                for c in (self._ctx_exact, self._ctx_aa):
+                    if c is not None:
+                        mujoco.mjr_uploadMesh(self.scene.model, c, mid)
         # pass 1: colour
         ctx = self._ctx_aa or self._ctx_exact
         mujoco.mjv_updateScene(self.scene.model, data, self._opt, None, self._cams[index],

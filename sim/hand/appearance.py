@@ -1,0 +1,468 @@
+"""The rendered hand of ``subject.hand_appearance: realistic``: one skinned surface with palm
+flesh, a thenar and a hypothenar eminence, webbing, a forearm, nails and an optional sleeve.
+Only what the cameras see changes: the physics keeps the hand's simple collision geoms
+(:mod:`sim.hand.mjcf`), so grasps are the same; the tracker keeps the report's quadric hand.
+
+Technique: an implicit surface meshed once per participant, then linear blend skinning.
+
+1. **Shape** (:func:`hand_sdf`): a signed distance field in the hand frame at the meshing pose
+   :data:`MESH_POSE` (fingers straight and a little spread, so that neighbouring fingers do
+   not touch). The digits are the spec's round cones between the joint spheres (the model's
+   own segments, radii times :data:`DIGIT_RADIUS_SCALE`). The palm is a tapered rounded box
+   inside the spec's palm, with a thenar eminence over the thumb's metacarpal, a hypothenar
+   eminence, and a forearm of elliptic section. The palm pieces are merged with a smooth
+   minimum (blend radius :data:`PALM_BLEND_M`). Each digit is merged with the palm the same
+   way (:data:`WEB_BLEND_M`), which makes the knuckles' webbing and the thumb's first web
+   space. Digits are merged with each other by a plain minimum, so fingers stay separate.
+2. **Mesh**: marching cubes (scikit-image) at :data:`VOXEL_M`.
+3. **Skinning weights**: each vertex belongs to its nearest digit when it lies within that
+   digit's flesh (:data:`DIGIT_REACH`), otherwise to the palm. Along its digit the weights
+   blend linearly between neighbouring bones over half a joint radius either side of each
+   joint (palm to segment 0 at the base, segment 0 to 1 at joint 1, 1 to 2 at joint 2); at
+   the thumb's base, inside the thenar, over :data:`THUMB_BASE_BLEND` radii.
+4. **Per frame** (:meth:`RealisticHand.deform`): every vertex is moved by its bones' motion
+   since the meshing pose, ``v = sum_b w_b T_b(q) T_b(q_mesh)^-1 v_mesh``, with the bones'
+   poses relative to the palm read from the simulator. Normals are recomputed from the faces.
+5. **Parts**: each triangle belongs to the bone of its largest weight. The part-id images
+   keep the truth's parts (``hand/palm``, ``hand/DIGIT_S``), and the forearm becomes the part
+   ``hand/forearm`` (skin), the sleeve ``hand/sleeve`` (cloth).
+
+Nails are small ellipsoids on the distal segments, skin-toned pink. Everything is in the
+participant's skin tone; see :func:`skin_rgb`. How far this surface lies from the model's is
+:func:`surface_departure` (tested).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from models.hand.kinematics import BODY_NAMES, forward_kinematics
+from models.hand.spec import HandSpec
+
+VOXEL_M = 0.0016
+PALM_BLEND_M = 0.012
+WEB_BLEND_M = 0.009
+DIGIT_RADIUS_SCALE = 0.95
+DIGIT_REACH = 1.45  # a vertex within this many radii of a digit's axis belongs to the digit
+FOREARM_LENGTH_M = 0.15
+THUMB_BASE_BLEND = 2.5  # half-width of the thumb's base blend, in base radii (step 3)
+SLEEVE_START_M = 0.05  # behind the wrist end of the palm
+#: The meshing pose: abduction spreads the fingers (index radial, little ulnar), 5 degrees of
+#: flexion at every joint, the thumb half-way to the open posture's abduction (so that skinning
+#: deforms the thenar least over the postures the grasp programs use).
+MESH_POSE = {"thumb": (np.radians(20), np.radians(5), np.radians(5), np.radians(5)), "index": (np.radians(6), np.radians(5), np.radians(5), np.radians(5)),
+             "middle": (np.radians(1), np.radians(5), np.radians(5), np.radians(5)),
+             "ring": (np.radians(-5), np.radians(5), np.radians(5), np.radians(5)),
+             "little": (np.radians(-11), np.radians(5), np.radians(5), np.radians(5))}
+
+
+def _smin(a, b, k):
+    """Polynomial smooth minimum (blend radius k)."""
+    h = np.clip(0.5 + 0.5 * (b - a) / k, 0.0, 1.0)
+    return b * (1 - h) + a * h - k * h * (1 - h)
+
+
+def _round_cone(p, a, b, ra, rb):
+    """Signed distance to the round cone between spheres (a, ra) and (b, rb) (exact)."""
+    ba = b - a
+    l2 = float(ba @ ba)
+    rr = ra - rb
+    a2 = l2 - rr * rr
+    il2 = 1.0 / l2
+    pa = p - a
+    y = pa @ ba
+    z = y - l2
+    x2 = np.sum((pa * l2 - np.outer(y, ba)) ** 2, axis=1)
+    y2, z2 = y * y * l2, z * z * l2
+    k = np.sign(rr) * rr * rr * x2
+    d = (np.sqrt(np.maximum(x2 * a2 * il2, 0)) + y * rr) * il2 - ra
+    d = np.where(np.sign(y) * a2 * y2 < k, np.sqrt(x2 + y2) * il2 - ra, d)
+    return np.where(np.sign(z) * a2 * z2 > k, np.sqrt(x2 + z2) * il2 - rb, d)
+
+
+def _ellipsoid(p, c, R, r):
+    """Approximate signed distance to an ellipsoid (centre c, rotation R, semi-axes r)."""
+    q = (p - c) @ R
+    k0 = np.linalg.norm(q / r, axis=1)
+    k1 = np.linalg.norm(q / (r * r), axis=1)
+    return k0 * (k0 - 1.0) / np.maximum(k1, 1e-12)
+
+
+def _rounded_box(p, c, h, rad):
+    q = np.abs(p - c) - h
+    return np.linalg.norm(np.maximum(q, 0), axis=1) + np.minimum(q.max(axis=1), 0) - rad
+
+
+def _rot_z(deg):
+    t = np.radians(deg)
+    return np.array([[np.cos(t), -np.sin(t), 0], [np.sin(t), np.cos(t), 0], [0, 0, 1]])
+
+
+def mesh_pose_angles(spec: HandSpec) -> np.ndarray:
+    return np.concatenate([MESH_POSE[d.name] for d in spec.digits])
+
+
+def digit_chains(spec: HandSpec, angles) -> list[dict]:
+    """Per digit at ``angles`` (hand frame): joint centres (4, 3) base..tip and radii (4,)."""
+    fk = forward_kinematics(spec, angles)
+    out = []
+    for k, d in enumerate(spec.digits):
+        pts = fk["points"][4 * k:4 * k + 4]
+        out.append({"name": d.name, "points": pts, "radii": np.asarray(d.radii_m) * DIGIT_RADIUS_SCALE,
+                    "bones": [1 + 3 * k, 2 + 3 * k, 3 + 3 * k]})
+    return out
+
+
+def palm_sdf(spec: HandSpec, p: np.ndarray, forearm: bool = True) -> np.ndarray:
+    """The palm's flesh: a tapered rounded box, thenar, hypothenar, forearm (module docstring)."""
+    pl = spec.palm
+    L, a, b = pl.length_m, pl.half_width_m, pl.half_thickness_m
+    x = p[:, 0]
+    taper = 1.0 + 0.22 * np.clip((0.45 * L - x) / (0.45 * L), 0, 1)  # narrower towards the wrist
+    q = p.copy()
+    q[:, 1] *= taper
+    rad = 0.8 * b
+    d = _rounded_box(q, np.array([0.5 * L, 0.0, 0.0]), np.array([0.5 * L + 0.3 * pl.cap_length_m - rad, a - rad, b - rad]),
+                     rad) / taper
+    thumb = next(dd for dd in spec.digits if dd.name == "thumb")
+    tb = np.asarray(thumb.base_m)
+    # thenar: over the thumb's metacarpal, towards the palm's centre, on the palmar side
+    c_th = np.array([0.45 * tb[0] + 0.2 * L, 0.55 * tb[1], -0.45 * b])
+    d = _smin(d, _ellipsoid(p, c_th, _rot_z(35), np.array([0.36 * L, 0.42 * a, 0.75 * b])), PALM_BLEND_M)
+    # hypothenar: the ulnar edge of the palm, palmar side
+    c_hy = np.array([0.42 * L, -0.68 * a, -0.35 * b])
+    d = _smin(d, _ellipsoid(p, c_hy, np.eye(3), np.array([0.42 * L, 0.32 * a, 0.72 * b])), PALM_BLEND_M)
+    if forearm:
+        s = a / b  # an elliptic section: the forearm's depth is its width over s
+        w = p.copy()
+        w[:, 2] *= s * 0.7
+        fa = _round_cone(w, np.array([-0.2 * L, 0.0, 0.0]), np.array([-FOREARM_LENGTH_M, 0.0, 0.0]), 0.72 * a, 0.82 * a)
+        d = _smin(d, fa / (s * 0.7), PALM_BLEND_M * 1.5)
+    return d
+
+
+def hand_sdf(spec: HandSpec, p: np.ndarray, angles=None) -> np.ndarray:
+    """Signed distance (m) of points ``p`` (N, 3), hand frame, to the realistic hand at
+    ``angles`` (default :data:`MESH_POSE`)."""
+    angles = mesh_pose_angles(spec) if angles is None else angles
+    palm = palm_sdf(spec, p)
+    total = np.full(len(p), np.inf)
+    for ch in digit_chains(spec, angles):
+        P, R = ch["points"], ch["radii"]
+        dig = np.minimum.reduce([_round_cone(p, P[s], P[s + 1], R[s], R[s + 1]) for s in range(3)])
+        total = np.minimum(total, _smin(palm, dig, WEB_BLEND_M))
+    return total
+
+
+def _bounds(spec: HandSpec, angles, pad=0.012):
+    pts = forward_kinematics(spec, angles)["points"]
+    lo = np.minimum(pts.min(0), [-FOREARM_LENGTH_M - 0.04, -spec.palm.half_width_m * 1.3, -0.05]) - pad
+    hi = np.maximum(pts.max(0), [spec.palm.length_m, spec.palm.half_width_m * 1.3, 0.04]) + pad
+    return lo, hi
+
+
+@dataclass
+class RealisticHand:
+    """The skinned mesh of one participant: template vertices (hand frame, meshing pose),
+    triangles, per-vertex bone weights over BODY_NAMES, the part of every triangle, and the
+    bones' meshing-pose frames."""
+
+    spec: HandSpec
+    vertices: np.ndarray  # (V, 3)
+    faces: np.ndarray  # (F, 3)
+    weights: np.ndarray  # (V, 16)
+    face_part: np.ndarray  # (F,) index into PART_NAMES
+    bind_inv: np.ndarray  # (16, 4, 4) inverse of palm_from_bone at the meshing pose
+    sleeve: dict | None = None  # {"vertices", "faces"} (rigid with the palm) or None
+    submeshes: list = field(default_factory=list)
+
+    def deform(self, palm_from_bone: np.ndarray) -> np.ndarray:
+        """(V, 3) vertices in the palm frame for bone poses ``palm_from_bone`` (16, 4, 4)."""
+        M = palm_from_bone @ self.bind_inv  # (16, 4, 4): bone motion since the meshing pose
+        vh = np.c_[self.vertices, np.ones(len(self.vertices))]
+        out = np.zeros_like(self.vertices)
+        for b in np.flatnonzero(self.weights.any(axis=0)):
+            w = self.weights[:, b]
+            sel = w > 0
+            out[sel] += w[sel, None] * (vh[sel] @ M[b].T)[:, :3]
+        return out
+
+
+#: Parts of the realistic hand: the truth's parts, then the forearm; the sleeve is its own mesh.
+PART_NAMES = tuple(f"hand/{b}" for b in BODY_NAMES) + ("hand/forearm",)
+
+
+def build_realistic_hand(spec: HandSpec, *, sleeve: bool = False) -> RealisticHand:
+    """Mesh and skin the participant's hand (module docstring); about a second."""
+    from skimage.measure import marching_cubes
+
+    q = mesh_pose_angles(spec)
+    lo, hi = _bounds(spec, q)
+    n = np.ceil((hi - lo) / VOXEL_M).astype(int) + 1
+    axes = [lo[i] + VOXEL_M * np.arange(n[i]) for i in range(3)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    sdf = np.empty(len(grid))
+    step = 400_000
+    for i in range(0, len(grid), step):
+        sdf[i:i + step] = hand_sdf(spec, grid[i:i + step], q)
+    verts, faces, _, _ = marching_cubes(sdf.reshape(n), level=0.0, spacing=(VOXEL_M,) * 3)
+    verts = verts + lo  # scikit-image's winding is already outward for a field negative inside
+    weights, forearm_v = _skin_weights(spec, q, verts)
+    fk = forward_kinematics(spec, q)["bodies"]
+    bind_inv = np.linalg.inv(fk)
+    wf = weights[faces].mean(axis=1)
+    face_part = wf.argmax(axis=1)
+    face_part[forearm_v[faces].all(axis=1)] = len(BODY_NAMES)  # the forearm's own part
+    sl = _sleeve(spec) if sleeve else None
+    return RealisticHand(spec, verts, faces, weights, face_part, bind_inv, sl)
+
+
+def _skin_weights(spec: HandSpec, q, verts):
+    """(V, 16) weights and the (V,) forearm mask (module docstring, step 3)."""
+    V = len(verts)
+    weights = np.zeros((V, len(BODY_NAMES)))
+    best = np.full(V, np.inf)
+    owner = np.full(V, -1)
+    params = np.zeros(V)
+    chains = digit_chains(spec, q)
+    for k, ch in enumerate(chains):
+        P, R = ch["points"], ch["radii"]
+        # nearest point on the polyline base..tip: distance, arc position, radius there
+        seg_len = np.linalg.norm(np.diff(P, axis=0), axis=1)
+        start = np.r_[0, np.cumsum(seg_len)]
+        d_best = np.full(V, np.inf)
+        t_best = np.zeros(V)
+        r_best = np.zeros(V)
+        for s in range(3):
+            a, b = P[s], P[s + 1]
+            ab = b - a
+            u = np.clip((verts - a) @ ab / (ab @ ab), 0, 1)
+            dist = np.linalg.norm(verts - (a + np.outer(u, ab)), axis=1)
+            # before the base (u = 0 on segment 0) the arc position runs negative into the palm
+            along = start[s] + u * seg_len[s]
+            if s == 0:
+                along = np.where(u == 0, (verts - a) @ (ab / seg_len[0]), along)
+            better = dist < d_best
+            d_best = np.where(better, dist, d_best)
+            t_best = np.where(better, along, t_best)
+            r_best = np.where(better, R[s] + u * (R[s + 1] - R[s]), r_best)
+        mine = (d_best < DIGIT_REACH * r_best + 0.002) & (d_best / r_best < best) & (t_best > -R[0])
+        best = np.where(mine, d_best / r_best, best)
+        owner = np.where(mine, k, owner)
+        params = np.where(mine, t_best, params)
+        chains[k]["start"] = start
+    weights[owner < 0, 0] = 1.0
+    for k, ch in enumerate(chains):
+        sel = owner == k
+        if not sel.any():
+            continue
+        t = params[sel]
+        R, start, bones = ch["radii"], ch["start"], ch["bones"]
+        chain = [0] + bones  # palm, segment 0, 1, 2
+        w = np.zeros((sel.sum(), 4))
+        # joint j between chain[j] and chain[j + 1] sits at arc position start[j]
+        # the thumb's base (its carpometacarpal joint) lies inside the thenar: a wide blend spreads
+        # the metacarpal's motion over the eminence instead of folding the skin at the joint
+        base_half = (THUMB_BASE_BLEND if ch["name"] == "thumb" else 0.5) * R[0]
+        joints = [(start[0], base_half), (start[1], 0.5 * R[1]), (start[2], 0.5 * R[2])]
+        w[:, 0] = 1.0
+        for j, (tj, hj) in enumerate(joints):
+            f = np.clip((t - (tj - hj)) / (2 * hj), 0, 1)  # 0 before the joint's blend, 1 after
+            w[:, j + 1] = w[:, j] * f
+            w[:, j] *= 1 - f
+        weights[np.ix_(np.flatnonzero(sel), chain)] = w
+    forearm = (verts[:, 0] < -0.2 * spec.palm.length_m) & (owner < 0)
+    return weights, forearm
+
+
+def _sleeve(spec: HandSpec) -> dict:
+    """A cloth tube over the forearm from SLEEVE_START_M behind the wrist (rigid with the palm)."""
+    a, b = spec.palm.half_width_m, spec.palm.half_thickness_m
+    n_ring, n_len = 48, 12
+    x = np.linspace(-SLEEVE_START_M - 0.2 * spec.palm.length_m, -FOREARM_LENGTH_M - 0.03, n_len)
+    t = 2 * np.pi * np.arange(n_ring) / n_ring
+    ry = 0.9 * a + 0.05 * a * np.linspace(0, 1, n_len)[:, None]
+    rz = ry * (b / a) / 0.7 * 1.02
+    verts = np.stack([np.broadcast_to(x[:, None], (n_len, n_ring)), ry * np.cos(t), rz * np.sin(t)], -1).reshape(-1, 3)
+    faces = []
+    for i in range(n_len - 1):
+        for j in range(n_ring):
+            a0, a1 = i * n_ring + j, i * n_ring + (j + 1) % n_ring
+            b0, b1 = a0 + n_ring, a1 + n_ring
+            faces += [(a0, a1, b1), (a0, b1, b0)]
+    return {"vertices": verts, "faces": np.array(faces)}
+
+
+def vertex_normals(verts: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals (unit)."""
+    fn = np.cross(verts[faces[:, 1]] - verts[faces[:, 0]], verts[faces[:, 2]] - verts[faces[:, 0]])
+    vn = np.zeros_like(verts)
+    for k in range(3):
+        np.add.at(vn, faces[:, k], fn)
+    return vn / np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
+
+
+def skin_rgb(spec: HandSpec) -> tuple:
+    return tuple(spec.skin_rgb)
+
+
+def nail_rgb(spec: HandSpec) -> tuple:
+    """Nails: the skin tone lightened towards pink-white."""
+    s = np.asarray(spec.skin_rgb)
+    return tuple(float(v) for v in 0.45 * s + 0.55 * np.array([0.97, 0.86, 0.84]))
+
+
+def surface_departure(spec: HandSpec, hand: RealisticHand) -> dict:
+    """How far the realistic surface lies from the model's (the union of the spec's spheres and
+    round cones and the palm): over the realistic mesh's vertices outside the forearm, the
+    largest distance inside the model and outside it, m."""
+    from models.hand.kinematics import cone_between  # noqa: F401  (the model's own geometry)
+
+    q = mesh_pose_angles(spec)
+    v = hand.vertices[~(hand.vertices[:, 0] < -0.2 * spec.palm.length_m)]
+    model = _model_sdf(spec, v, q)
+    return {"max_outside_m": float(max(model.max(), 0.0)), "max_inside_m": float(max(-model.min(), 0.0))}
+
+
+def _model_sdf(spec: HandSpec, p, q):
+    """Signed distance to the model hand (sphere-swept digit cones, elliptic-cylinder palm with
+    ellipsoid caps), hand frame."""
+    pl = spec.palm
+    L, a, b, c = pl.length_m, pl.half_width_m, pl.half_thickness_m, pl.cap_length_m
+    # the palm: elliptic cylinder 0..L closed by half-ellipsoids (approximate distance)
+    e = np.linalg.norm(p[:, 1:] / [a, b], axis=1)
+    cyl = np.maximum((e - 1) * min(a, b), np.maximum(-p[:, 0], p[:, 0] - L))
+    caps = np.minimum(_ellipsoid(p, np.zeros(3), np.eye(3), np.array([c, a, b])),
+                      _ellipsoid(p, np.array([L, 0, 0]), np.eye(3), np.array([c, a, b])))
+    d = np.minimum(cyl, caps)
+    for ch in digit_chains(spec, q):
+        P = ch["points"]
+        R = ch["radii"] / DIGIT_RADIUS_SCALE
+        for s in range(3):
+            d = np.minimum(d, _round_cone(p, P[s], P[s + 1], R[s], R[s + 1]))
+    return d
+
+
+# --------------------------------------------------------------------------- the scene's side
+
+_CACHE: dict = {}
+
+
+def realistic_hand_for(spec: HandSpec, sleeve: bool) -> RealisticHand:
+    """:func:`build_realistic_hand`, once per participant and process."""
+    key = (spec.name, spec.participant, float(spec.hand_length_m), sleeve)
+    if key not in _CACHE:
+        _CACHE[key] = build_realistic_hand(spec, sleeve=sleeve)
+    return _CACHE[key]
+
+
+@dataclass
+class SkinLayout:
+    """What :func:`attach_skin` added to the MjSpec: per mesh its name, the template vertex
+    indices it takes (or ``None`` for the rigid sleeve) and its faces."""
+
+    hand: RealisticHand
+    meshes: list  # (mesh name, geom name, vertex index array or None, faces (local))
+
+
+def attach_skin(mjspec, hand_spec: HandSpec, parts: dict, *, prefix: str = "hand/", sleeve_rgb=None) -> SkinLayout:
+    """Add the realistic hand to an attached hand in ``mjspec``: one visual mesh geom per part
+    on the palm body (the vertices are rewritten every frame by :class:`SkinUpdater`), nails on
+    the distal segments, the sleeve; the model's own geoms move to geom group 3, which the
+    renderers do not draw. Registers the skin geoms in ``parts`` by name."""
+    import mujoco
+
+    hand = realistic_hand_for(hand_spec, sleeve_rgb is not None)
+    palm = mjspec.body(prefix + "palm")
+    for g in mjspec.geoms:  # the model hand stays for the physics, out of sight
+        if g.name.startswith(prefix) and g.parent.name.startswith(prefix):
+            g.group = 3
+    rgba = [*skin_rgb(hand_spec), 1.0]
+    meshes = []
+    for k, part in enumerate(PART_NAMES):
+        faces = hand.faces[hand.face_part == k]
+        if not len(faces):
+            continue
+        used, local = np.unique(faces, return_inverse=True)
+        mesh_name, geom_name = f"{prefix}skin_{part.split('/', 1)[1]}", f"{prefix}skin_{part.split('/', 1)[1]}"
+        _add_mesh_geom(mjspec, palm, mesh_name, geom_name, hand.vertices[used], local.reshape(-1, 3), rgba)
+        parts.setdefault(part, []).append(geom_name)
+        meshes.append((mesh_name, geom_name, used, local.reshape(-1, 3)))
+    if hand.sleeve is not None:
+        name = f"{prefix}sleeve"
+        _add_mesh_geom(mjspec, palm, name, name, hand.sleeve["vertices"], hand.sleeve["faces"], [*sleeve_rgb, 1.0])
+        parts.setdefault("hand/sleeve", []).append(name)
+        meshes.append((name, name, None, hand.sleeve["faces"]))
+    nail = [*nail_rgb(hand_spec), 1.0]
+    for d in hand_spec.digits:
+        body = mjspec.body(f"{prefix}{d.name}_2")
+        r, L = d.radii_m[3] * DIGIT_RADIUS_SCALE, d.lengths_m[2]
+        g = body.add_geom()
+        g.name, g.type = f"{prefix}{d.name}_nail", mujoco.mjtGeom.mjGEOM_ELLIPSOID
+        g.size = [0.7 * r, 0.62 * r, 0.16 * r]
+        g.pos = [L - 0.35 * r, 0.0, 0.86 * r]
+        g.rgba, g.contype, g.conaffinity, g.group, g.density = nail, 0, 0, 1, 0.0
+    return SkinLayout(hand, meshes)
+
+
+def _add_mesh_geom(mjspec, body, mesh_name, geom_name, verts, faces, rgba):
+    import mujoco
+
+    m = mjspec.add_mesh()
+    m.name = mesh_name
+    m.uservert = np.asarray(verts, np.float32).ravel().tolist()
+    m.userface = np.asarray(faces, np.int32).ravel().tolist()
+    m.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+    g = body.add_geom()
+    g.name, g.type, g.meshname = geom_name, mujoco.mjtGeom.mjGEOM_MESH, mesh_name
+    g.rgba, g.contype, g.conaffinity, g.group, g.density = list(rgba), 0, 0, 1, 0.0
+
+
+class SkinUpdater:
+    """After the compile: moves the skin meshes to the hand's pose of the moment. ``update(data)``
+    rewrites the meshes' vertices and normals in the model (once per simulated time) and returns
+    the mesh ids whose GPU copies must be uploaded again (:func:`mujoco.mjr_uploadMesh`)."""
+
+    def __init__(self, model, layout: SkinLayout, prefix: str = "hand/"):
+        import mujoco
+
+        self.model, self.layout = model, layout
+        self.palm = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, prefix + "palm")
+        self.bones = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, prefix + b) for b in BODY_NAMES])
+        self.items = []
+        for mesh_name, geom_name, used, faces in layout.meshes:
+            mid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_MESH, mesh_name)
+            gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, geom_name)
+            n = int(model.mesh_vertnum[mid])
+            if used is not None and n != len(used):
+                raise RuntimeError(f"mesh {mesh_name}: MuJoCo kept {n} of {len(used)} vertices")
+            R = np.zeros(9)
+            mujoco.mju_quat2Mat(R, model.geom_quat[gid])
+            self.items.append((mid, used, faces, model.geom_pos[gid].copy(), R.reshape(3, 3), n))
+        self.mesh_ids = [it[0] for it in self.items]
+        self._time = None
+
+    def update(self, data) -> list:
+        if self._time == data.time:
+            return []
+        self._time = data.time
+        m = self.model
+        Rp, pp = data.xmat[self.palm].reshape(3, 3), data.xpos[self.palm]
+        T = np.zeros((len(self.bones), 4, 4))
+        T[:, 3, 3] = 1
+        T[:, :3, :3] = np.einsum("ji,bjk->bik", Rp, data.xmat[self.bones].reshape(-1, 3, 3))
+        T[:, :3, 3] = (data.xpos[self.bones] - pp) @ Rp
+        hand = self.layout.hand
+        verts = hand.deform(T)  # palm frame
+        normals = vertex_normals(verts, hand.faces)  # over the whole surface: no seams between parts
+        for mid, used, faces, gpos, gR, n in self.items:
+            if used is None:  # the sleeve moves with the palm: nothing to do
+                continue
+            adr = m.mesh_vertadr[mid]
+            m.mesh_vert[adr:adr + n] = (verts[used] - gpos) @ gR  # the geom's (the mesh's) frame
+            if m.mesh_normalnum[mid] == n:
+                nadr = m.mesh_normaladr[mid]
+                m.mesh_normal[nadr:nadr + n] = normals[used] @ gR
+        return [it[0] for it in self.items if it[1] is not None]

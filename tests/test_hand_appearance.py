@@ -1,0 +1,95 @@
+"""The realistic rendered hand (sim/hand/appearance.py): close to the model hand, its joints
+inside it, the same physics, a silhouette that follows the joints, and clear errors."""
+
+import mujoco
+import numpy as np
+import pytest
+from conftest import REPO
+
+from models.hand.kinematics import forward_kinematics
+from models.hand.spec import load_spec
+from sim import scenario
+from sim.dataset import Sequence
+from sim.hand.appearance import build_realistic_hand, mesh_pose_angles, surface_departure
+from sim.hand.postures import posture_rad
+from sim.scenario import ScenarioError
+from sim.simulate import generate
+
+#: Stated bounds (FORMAT.md): the realistic surface adds palm flesh, eminences and webbing
+#: outside the model (up to 12 mm, the thenar over the thumb's metacarpal) and is slimmer than
+#: the model's digits (radii x 0.95) and palm corners (up to 7 mm inside).
+MAX_OUTSIDE_M, MAX_INSIDE_M = 0.012, 0.007
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return build_realistic_hand(load_spec())
+
+
+def winding_number(verts, faces, points):
+    """Generalised winding number of a closed triangle mesh at each point (1 inside, 0 outside)."""
+    a = verts[faces[:, 0]][None] - points[:, None]
+    b = verts[faces[:, 1]][None] - points[:, None]
+    c = verts[faces[:, 2]][None] - points[:, None]
+    la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
+    det = np.einsum("pfi,pfi->pf", a, np.cross(b, c))
+    den = la * lb * lc + np.einsum("pfi,pfi->pf", a, b) * lc + np.einsum("pfi,pfi->pf", b, c) * la \
+        + np.einsum("pfi,pfi->pf", c, a) * lb
+    return np.arctan2(det, den).sum(axis=1) / (2 * np.pi)
+
+
+def test_the_realistic_surface_stays_near_the_model(hand):
+    d = surface_departure(load_spec(), hand)
+    assert d["max_outside_m"] <= MAX_OUTSIDE_M and d["max_inside_m"] <= MAX_INSIDE_M, d
+
+
+@pytest.mark.parametrize("posture", ["open", "relaxed", "fist"])
+def test_every_joint_centre_lies_inside_the_skinned_hand(hand, posture):
+    """At the grasp programs' postures the deformed surface still holds every joint centre and
+    tip centre of the truth (winding number ~1), so the keypoints sit inside the hand seen."""
+    spec = load_spec()
+    q = posture_rad(posture, spec.limits_rad)
+    bodies = forward_kinematics(spec, q)["bodies"]
+    verts = hand.deform(bodies)
+    w = winding_number(verts, hand.faces, forward_kinematics(spec, q)["points"])
+    assert np.all(w > 0.9), dict(zip(range(20), np.round(w, 2)))
+    # and the meshing pose gives back the template itself
+    assert np.allclose(hand.deform(forward_kinematics(spec, mesh_pose_angles(spec))["bodies"]), hand.vertices, atol=1e-12)
+
+
+def _grasp(tmp_path, appearance, extra=()):
+    scn = scenario.load(REPO / "scenarios/grasp/cylinder_cylindrical.yaml",
+                        overrides=["duration_s=2.5", "camera_fps=10", "rig.position_m=[0.45, -0.25, 1.05]",
+                                   f"subject.hand_appearance={appearance}", *extra])
+    return Sequence(generate(scn, tmp_path / appearance, log=lambda s: None))
+
+
+def test_same_physics_and_a_silhouette_that_follows_the_joints(tmp_path):
+    """Only the look changes: the state of every frame is identical; and the realistic hand's
+    pixels cover the model hand's (IoU of the two hand masks, the forearm left out) as the
+    grasp closes."""
+    real, model = _grasp(tmp_path, "realistic"), _grasp(tmp_path, "model")
+    assert np.array_equal(real.groundtruth["qpos"], model.groundtruth["qpos"])
+    parts = [str(p) for p in real.groundtruth["part_names"]]
+    hand_ids = [k for k, p in enumerate(parts) if p.startswith("hand/") and p not in ("hand/forearm", "hand/sleeve")]
+    ious = []
+    for i in range(0, len(real), 5):
+        a = np.isin(real.image("left", "parts", i), hand_ids)
+        b = np.isin(model.image("left", "parts", i), hand_ids)
+        ious.append((a & b).sum() / max((a | b).sum(), 1))
+    assert min(ious) > 0.7, np.round(ious, 2)
+    assert "hand/forearm" in parts and (real.image("left", "parts", 0) == parts.index("hand/forearm")).any()
+
+
+def test_appearance_errors_are_one_line(tmp_path):
+    src = REPO / "scenarios/grasp/hand_still.yaml"
+    with pytest.raises(ScenarioError, match="realistic needs render.backend mujoco"):
+        scenario.load(src, overrides=["render.backend=pyrender"])
+    with pytest.raises(ScenarioError, match="a sleeve needs"):
+        scenario.load(src, overrides=["subject.hand_appearance=model", "subject.sleeve_rgb=[0.2, 0.3, 0.6]"])
+    scn = scenario.load(src, overrides=["subject.sleeve_rgb=[0.2, 0.3, 0.6]", "duration_s=0.1"])
+    from sim.scene import build_scene
+
+    scene = build_scene(scn)
+    assert "hand/sleeve" in scene.part_names
+    assert mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_GEOM, "hand/sleeve") >= 0
