@@ -33,7 +33,31 @@ EXAMPLE = REPO / "examples" / "mediapipe_hands"
 #: view kept, 2 s; the grasp as shipped (the grasp-lab rig, 640x480, 4 s)
 SCENES = {"rigid motion, white background": ("scenarios/tracking/white_rigid.yaml",
                                              ["rig.size_px=[640,480]", "rig.focal_px=687.5", "duration_s=2.0"]),
-          "cylinder grasp": ("scenarios/grasp/cylinder_cylindrical.yaml", [])}
+          "cylinder grasp, camera 0.5 m away": ("scenarios/grasp/cylinder_cylindrical.yaml",
+                                                ["rig.position_m=[0.45, -0.25, 1.05]"]),
+          "cylinder grasp, grasp-lab camera": ("scenarios/grasp/cylinder_cylindrical.yaml", [])}
+#: the rendered hand before (the model's quadrics) and after (the realistic hand) issue 15
+APPEARANCES = ("model", "realistic")
+
+
+def _big_visible_frames(seq_dir) -> set:
+    """Frames where the hand is unoccluded in the left camera (every one of its 21 anatomical
+    keypoints in view, none hidden: COCO flag 2) and its keypoints span at least 120 px."""
+    from sim.dataset import Sequence
+
+    s = Sequence(seq_dir)
+    gt = s.groundtruth
+    names = [str(n) for n in gt["keypoint_names"]]
+    sel = [names.index("hand/wrist")] + [names.index(f"hand/{d}_{p}") for d in ("thumb", "index", "middle", "ring", "little")
+                                         for p in ("base", "joint1", "joint2", "tip_end")]
+    out = set()
+    for i in range(1, len(s)):
+        flags = gt["keypoints_visibility"][i, 0, sel]
+        uv = gt["keypoints_uv_px"][i, 0, sel]
+        if (flags == 2).all() and (uv.max(0) - uv.min(0)).max() >= 120:
+            out.add(i)
+    s.close()
+    return out
 
 
 def ensure_venv() -> Path:
@@ -65,51 +89,64 @@ def main():
     rows = []
     try:
         for label, (path, extra) in SCENES.items():
-            print(f"bench_external_detector: {label} ...", file=sys.stderr, flush=True)
-            scn = scenario.load(REPO / path, overrides=extra)
-            seq = generate(scn, tmp / Path(path).stem, log=lambda s: None)
-            res = tmp / f"{Path(path).stem}.json"
-            t0 = time.perf_counter()
-            track(None, seq, res, tracker_cmd=cmd)
-            wall = time.perf_counter() - t0
-            out = keep / Path(path).stem
-            s = score(res, out)
-            doc = json.loads(res.read_text())
-            n = len(doc["frames"])
-            both = sum(1 for f in doc["frames"] if "keypoints_3d_m" in f)
-            rows.append({"label": label, "frames": n, "found": n - s["lost_frames"], "both": both, "wall_s": wall,
-                         "summary": s, "report": out / "report.html"})
+            for look in APPEARANCES:
+                print(f"bench_external_detector: {label}, {look} hand ...", file=sys.stderr, flush=True)
+                scn = scenario.load(REPO / path, overrides=[*extra, f"subject.hand_appearance={look}"])
+                name = f"{Path(path).stem}_{len(rows)}_{look}"
+                seq = generate(scn, tmp / name, log=lambda s: None)
+                res = tmp / f"{name}.json"
+                t0 = time.perf_counter()
+                track(None, seq, res, tracker_cmd=cmd)
+                wall = time.perf_counter() - t0
+                out = keep / name
+                s = score(res, out)
+                doc = json.loads(res.read_text())
+                n = len(doc["frames"])
+                both = sum(1 for f in doc["frames"] if "keypoints_3d_m" in f)
+                big = _big_visible_frames(seq)
+                found_big = sum(1 for f in doc["frames"] if f["frame"] in big and "lost" not in f)
+                rows.append({"label": f"{label}, {look}", "frames": n, "found": n - s["lost_frames"], "both": both,
+                             "big": len(big), "found_big": found_big, "wall_s": wall, "summary": s,
+                             "report": out / "report.html"})
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     lines = [MARK, "", "## An external keypoint detector through the frame protocol (bench/bench_external_detector.py)", "",
              f"MediaPipe Hands {version[0]} (pretrained on photographs; NumPy {version[1]} in its own virtual "
-             "environment, `examples/mediapipe_hands/`), run by `grasp-testbed track --tracker-cmd` over two "
-             "640x480 stereo hand sequences (2 s of rigid motion, a whole 4 s grasp) and scored as keypoints against the testbed's 21 "
-             "hand keypoints. 3D points are its 2D landmarks triangulated from the two views (frames where both "
+             "environment, `examples/mediapipe_hands/`), run by `grasp-testbed track --tracker-cmd` over 640x480 "
+             "stereo hand sequences (2 s of rigid motion; a whole 4 s grasp with the camera 0.5 m from the hand and "
+             "with the grasp lab's camera at 1.1 m), each rendered twice, with the model's quadric hand "
+             "(`subject.hand_appearance: model`, before issue 15) and the realistic hand (after), and scored as keypoints "
+             "against the testbed's 21 hand keypoints (its tips against the fingertips' ends). 3D points are its 2D landmarks triangulated from the two views (frames where both "
              "cameras found the hand). PCK2D and the 2D error are over the first camera and the second together.", "",
-             "| sequence | frames with a hand (either camera) | both cameras | 2D error | PCK2D@10px | AUC 0-30 px "
+             "| sequence, rendered hand | frames with a hand (either camera) | of the frames where the hand is unoccluded "
+             "and at least 120 px across (left camera) | both cameras | 2D error | PCK2D@10px | AUC 0-30 px "
              "| MPJPE | PCK3D@20mm | AUC 20-50 mm | time per stereo frame |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
 
     def f(x, fmt, unit=""):
         return "n/a" if x is None else format(x, fmt) + unit
 
     for r in rows:
         s = r["summary"]
-        lines.append(f"| {r['label']} | {r['found']}/{r['frames']} | {r['both']}/{r['frames']} | "
+        lines.append(f"| {r['label']} | {r['found']}/{r['frames']} | {r['found_big']}/{r['big']} | {r['both']}/{r['frames']} | "
                      f"{f(s.get('error2d_mean_px'), '.1f', ' px')} | {f(s.get('pck2d_10px'), '.2f')} | "
                      f"{f(s.get('pck2d_auc_0_30px'), '.2f')} | {f(s.get('mpjpe_mm'), '.0f', ' mm')} | "
                      f"{f(s.get('pck3d_20mm'), '.2f')} | {f(s.get('pck3d_auc_20_50mm'), '.2f')} | "
                      f"{1000 * r['wall_s'] / r['frames']:.0f} ms |")
     lines += ["", "Mean 2D error per digit (px, both cameras; the keypoints of a digit averaged):", "",
-              "| sequence | wrist | thumb | index | middle | ring | little |", "|---|---:|---:|---:|---:|---:|---:|"]
+              "| sequence, rendered hand | wrist | thumb | index | middle | ring | little | thumb / other fingers |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         per = r["summary"].get("per_keypoint_2d") or {}
         cells = []
+        means = {}
         for d in ("wrist", "thumb", "index", "middle", "ring", "little"):
             v = [x for k, x in per.items() if k.split("/")[-1].startswith(d) and x is not None]
-            cells.append(f"{sum(v) / len(v):.1f}" if v else "n/a")
-        lines.append(f"| {r['label']} | " + " | ".join(cells) + " |")
+            means[d] = sum(v) / len(v) if v else None
+            cells.append(f"{means[d]:.1f}" if v else "n/a")
+        others = [means[d] for d in ("index", "middle", "ring", "little") if means[d] is not None]
+        ratio = f"{means['thumb'] / (sum(others) / len(others)):.2f}" if means["thumb"] and others else "n/a"
+        lines.append(f"| {r['label']} | " + " | ".join(cells) + f" | {ratio} |")
     lines += ["", "n/a: not measured (3D only where both cameras found the hand in some frame). "
               "Misses count as failures at every threshold (FORMAT.md). The rendered hand is the tracker's own "
               "quadric model, which the detector was never trained on; its report.html pages (worst frames with the "

@@ -179,9 +179,12 @@ def _attach_person(a: Assembly, prefix, body):
     child = humanoid_mjspec(body)
     site_names = [s.name for s in child.sites]
     body_names = [b.name for b in child.bodies if b.name and b.name != "world"]
+    has_hair = any(g.name == "hair" for g in child.geoms)
     a.spec.attach(child, prefix=prefix, frame=a.world.add_frame())
     for b in body_names:
         a.parts[prefix + b] = []
+    if has_hair:  # hair is not skin: a part of its own
+        a.parts[prefix + "hair"] = [prefix + "hair"]
     for s_name in site_names:
         if not s_name.startswith("cyl_"):
             a.keypoint(prefix + s_name, None)

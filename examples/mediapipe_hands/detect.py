@@ -13,7 +13,7 @@ What it reports, per frame (kind ``keypoints``):
 - ``keypoints_2d_px``: in every camera where MediaPipe finds a hand, its 21 landmarks under the
   testbed's names (MediaPipe's order is the testbed's: the wrist, then per digit thumb to little
   the base, two joints and the tip; the thumb's base is its carpometacarpal joint, a finger's its
-  knuckle). MediaPipe gives coordinates normalised to the image, 0 at the left edge of the first
+  knuckle; a tip is the fingertip's end, ``DIGIT_tip_end``). MediaPipe gives coordinates normalised to the image, 0 at the left edge of the first
   pixel; the testbed puts pixel centres at integers, so u = x W - 0.5, v = y H - 0.5.
 - ``keypoints_3d_m``: where both cameras found the hand, each landmark triangulated from the two
   views with the calibration the harness sent (lens undone by ``cv2.undistortPoints``, linear
@@ -34,8 +34,10 @@ import sys
 import cv2
 import numpy as np
 
+#: MediaPipe's 21 landmarks under the testbed's names; its tips are on the fingertips' ends,
+#: which the testbed's truth has as ``DIGIT_tip_end`` (``DIGIT_tip`` is the tip sphere's centre).
 NAMES = ["hand/wrist"] + [f"hand/{d}_{p}" for d in ("thumb", "index", "middle", "ring", "little")
-                          for p in ("base", "joint1", "joint2", "tip")]
+                          for p in ("base", "joint1", "joint2", "tip_end")]
 
 
 def camera_matrices(rig):

@@ -63,6 +63,7 @@
             <site name="thumb_joint2"/>
             <geom name="thumb_tip_sphere" type="sphere" size="0.0089999999999999993" pos="0.0292 0 0"/>
             <site name="thumb_tip" pos="0.0292 0 0"/>
+            <site name="thumb_tip_end" pos="0.038199999999999998 0 0"/>
           </body>
         </body>
       </body>
@@ -88,6 +89,7 @@
             <site name="index_joint2"/>
             <geom name="index_tip_sphere" type="sphere" size="0.0074999999999999997" pos="0.017899999999999999 0 0"/>
             <site name="index_tip" pos="0.017899999999999999 0 0"/>
+            <site name="index_tip_end" pos="0.025399999999999999 0 0"/>
           </body>
         </body>
       </body>
@@ -113,6 +115,7 @@
             <site name="middle_joint2"/>
             <geom name="middle_tip_sphere" type="sphere" size="0.0077999999999999996" pos="0.02 0 0"/>
             <site name="middle_tip" pos="0.02 0 0"/>
+            <site name="middle_tip_end" pos="0.027799999999999998 0 0"/>
           </body>
         </body>
       </body>
@@ -138,6 +141,7 @@
             <site name="ring_joint2"/>
             <geom name="ring_tip_sphere" type="sphere" size="0.0073000000000000001" pos="0.019800000000000002 0 0"/>
             <site name="ring_tip" pos="0.019800000000000002 0 0"/>
+            <site name="ring_tip_end" pos="0.027100000000000003 0 0"/>
           </body>
         </body>
       </body>
@@ -163,6 +167,7 @@
             <site name="little_joint2"/>
             <geom name="little_tip_sphere" type="sphere" size="0.0064999999999999997" pos="0.0172 0 0"/>
             <site name="little_tip" pos="0.0172 0 0"/>
+            <site name="little_tip_end" pos="0.023699999999999999 0 0"/>
           </body>
         </body>
       </body>

@@ -194,6 +194,8 @@ def hand_xml(spec: HandSpec) -> str:
             if s == 2:
                 lines.append(f'{pad}  <geom name="{d.name}_tip_sphere" type="sphere" size="{R[3]:.17g}" pos="{L[2]:.17g} 0 0"/>')
                 lines.append(f'{pad}  <site name="{d.name}_tip" pos="{L[2]:.17g} 0 0"/>')
+                # the fingertip's end, where hand-landmark datasets put the tip (a surface point)
+                lines.append(f'{pad}  <site name="{d.name}_tip_end" pos="{L[2] + R[3]:.17g} 0 0"/>')
             pad += "  "
         for s in reversed(range(3)):
             pad = pad[:-2]

@@ -53,6 +53,42 @@ def _axis(joint: str, dof: str, side: str | None) -> str:
     return " ".join(f"{v:g}" for v in a)
 
 
+#: Hair colour per person [est]: dark brown, black, fair, brown, black.
+HAIR_RGB = {1: (0.20, 0.13, 0.08), 2: (0.06, 0.05, 0.05), 3: (0.62, 0.48, 0.30), 4: (0.33, 0.21, 0.12),
+            5: (0.05, 0.04, 0.04)}
+
+
+def face_geoms(r: float, zc: float, z_top: float, person: int) -> list[str]:
+    """A face on the head capsule (radius ``r``, its middle at height ``zc`` and the centre of its
+    top hemisphere at ``z_top``, head frame: x forward, y left, z up): eyes (white, iris, pupil),
+    eyebrows, a nose and ears in the skin material, lips, and hair over the top and the back
+    of the head (a sphere a little larger than the head's top, set back so that it stays off the
+    face). Visual only (no contact, no mass). The hair is the part ``hair``, not skin; the
+    other features belong to the head (the face's skin region keeps its outline)."""
+    hair = _f(*HAIR_RGB.get(person, HAIR_RGB[1]), 1)
+    out = []
+    for side, y in (("left", 0.32 * r), ("right", -0.32 * r)):
+        x, z = 0.93 * r, zc + 0.16 * r
+        out.append(f'<geom name="eye_{side}" type="sphere" size="{0.14 * r:.9g}" pos="{_f(x - 0.10 * r, y, z)}" '
+                   f'rgba="0.93 0.92 0.90 1" mass="0"/>')
+        out.append(f'<geom name="iris_{side}" type="sphere" size="{0.075 * r:.9g}" pos="{_f(x - 0.005 * r, y, z)}" '
+                   f'rgba="0.25 0.17 0.10 1" mass="0"/>')
+        out.append(f'<geom name="pupil_{side}" type="sphere" size="{0.04 * r:.9g}" pos="{_f(x + 0.035 * r, y, z)}" '
+                   f'rgba="0.02 0.02 0.02 1" mass="0"/>')
+        out.append(f'<geom name="brow_{side}" type="capsule" size="{0.035 * r:.9g}" '
+                   f'fromto="{_f(0.9 * r, y - 0.13 * r, z + 0.24 * r, 0.9 * r, y + 0.13 * r, z + 0.26 * r)}" '
+                   f'rgba="{hair}" mass="0"/>')
+        out.append(f'<geom name="ear_{side}" type="ellipsoid" size="{_f(0.12 * r, 0.09 * r, 0.30 * r)}" '
+                   f'pos="{_f(0.0, np.sign(y) * 0.97 * r, zc)}" material="skin" mass="0"/>')
+    out.append(f'<geom name="nose" type="ellipsoid" size="{_f(0.16 * r, 0.12 * r, 0.24 * r)}" '
+               f'pos="{_f(0.98 * r, 0.0, zc - 0.05 * r)}" material="skin" mass="0"/>')
+    out.append(f'<geom name="lips" type="ellipsoid" size="{_f(0.08 * r, 0.28 * r, 0.075 * r)}" '
+               f'pos="{_f(0.93 * r, 0.0, zc - 0.55 * r)}" rgba="0.62 0.30 0.28 1" mass="0"/>')
+    out.append(f'<geom name="hair" type="sphere" size="{1.07 * r:.9g}" pos="{_f(-0.2 * r, 0.0, z_top + 0.12 * r)}" '
+               f'rgba="{hair}" mass="0"/>')
+    return out
+
+
 def _f(*v) -> str:
     return " ".join(f"{x:.9g}" for x in v)
 
@@ -119,6 +155,7 @@ def humanoid_xml(body: Body) -> str:
     zc = (seg["head"][0][2] + seg["head"][1][2]) / 2
     lines.append(f'          <site name="head" pos="0 0 {zc:.9g}"/>')
     lines.append(f'          <site name="face_center" pos="{r["head"]:.9g} 0 {zc:.9g}"/>')
+    lines += [f"          {g}" for g in face_geoms(r["head"], zc, seg["head"][1][2], body.person)]
     lines.append("        </body>")
     def limb(pad, s, pos, *, chain, end):
         """A three-body limb: ``chain`` is (body, joint, material, mass fraction, site,
