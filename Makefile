@@ -56,6 +56,7 @@ bench: setup
 	$(BIN)/python bench/bench_executor.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_studies.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_external_detector.py --append BENCHMARKS.md
+	$(BIN)/python bench/bench_faces.py --append BENCHMARKS.md
 
 clean:
 	rm -rf $(STAMP) output
