@@ -17,7 +17,9 @@ from models.camera import StereoRig
 from trackers.protocol import Estimate, Lost
 from trackers.registry import TRACKERS, register
 
-SMALL = ["rig.size_px=[512,384]", "rig.focal_px=550", "duration_s=1.2"]
+#: The report's experiment: the tracker against a rendering of its own quadric model (the
+#: realistic default hand's model mismatch is measured by the baseline and the studies instead)
+SMALL = ["rig.size_px=[512,384]", "rig.focal_px=550", "duration_s=1.2", "subject.hand_appearance=model"]
 
 
 @pytest.fixture(scope="module")

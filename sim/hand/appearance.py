@@ -34,14 +34,18 @@ participant's skin tone; see :func:`skin_rgb`. How far this surface lies from th
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from models.hand.kinematics import BODY_NAMES, forward_kinematics
 from models.hand.spec import HandSpec
 
-VOXEL_M = 0.0016
+VOXEL_M = 0.002
 PALM_BLEND_M = 0.012
 WEB_BLEND_M = 0.009
 DIGIT_RADIUS_SCALE = 0.95
@@ -181,13 +185,12 @@ class RealisticHand:
     def deform(self, palm_from_bone: np.ndarray) -> np.ndarray:
         """(V, 3) vertices in the palm frame for bone poses ``palm_from_bone`` (16, 4, 4)."""
         M = palm_from_bone @ self.bind_inv  # (16, 4, 4): bone motion since the meshing pose
-        vh = np.c_[self.vertices, np.ones(len(self.vertices))]
-        out = np.zeros_like(self.vertices)
-        for b in np.flatnonzero(self.weights.any(axis=0)):
-            w = self.weights[:, b]
-            sel = w > 0
-            out[sel] += w[sel, None] * (vh[sel] @ M[b].T)[:, :3]
-        return out
+        if not hasattr(self, "_top"):  # every vertex has at most two bones (a blend across one joint)
+            order = np.argsort(-self.weights, axis=1)[:, :2]
+            self._top = order
+            self._topw = np.take_along_axis(self.weights, order, axis=1)
+        A = np.einsum("vk,vkij->vij", self._topw, M[self._top])  # (V, 4, 4) blended transforms
+        return np.einsum("vij,vj->vi", A[:, :3, :3], self.vertices) + A[:, :3, 3]
 
 
 #: Parts of the realistic hand: the truth's parts, then the forearm; the sleeve is its own mesh.
@@ -298,9 +301,8 @@ def _sleeve(spec: HandSpec) -> dict:
 def vertex_normals(verts: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted vertex normals (unit)."""
     fn = np.cross(verts[faces[:, 1]] - verts[faces[:, 0]], verts[faces[:, 2]] - verts[faces[:, 0]])
-    vn = np.zeros_like(verts)
-    for k in range(3):
-        np.add.at(vn, faces[:, k], fn)
+    idx = faces.ravel()
+    vn = np.stack([np.bincount(idx, weights=np.repeat(fn[:, c], 3), minlength=len(verts)) for c in range(3)], axis=1)
     return vn / np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
 
 
@@ -350,12 +352,50 @@ def _model_sdf(spec: HandSpec, p, q):
 _CACHE: dict = {}
 
 
+#: Part of the disk cache's key: raise it whenever the shape, the meshing or the skinning changes.
+CACHE_VERSION = 1
+
+
+def cache_dir() -> Path:
+    """Where meshed hands are kept between runs: ``GRASP_TESTBED_CACHE`` or ~/.cache/grasp-testbed."""
+    return Path(os.environ.get("GRASP_TESTBED_CACHE") or Path.home() / ".cache" / "grasp-testbed")
+
+
+def _cache_key(spec: HandSpec, sleeve: bool) -> str:
+    consts = (CACHE_VERSION, VOXEL_M, PALM_BLEND_M, WEB_BLEND_M, DIGIT_RADIUS_SCALE, DIGIT_REACH, FOREARM_LENGTH_M,
+              SLEEVE_START_M, THUMB_BASE_BLEND, sorted((k, tuple(v)) for k, v in MESH_POSE.items()), sleeve)
+    return hashlib.sha256(repr((dataclasses.astuple(spec), consts)).encode()).hexdigest()[:24]
+
+
 def realistic_hand_for(spec: HandSpec, sleeve: bool) -> RealisticHand:
-    """:func:`build_realistic_hand`, once per participant and process."""
-    key = (spec.name, spec.participant, float(spec.hand_length_m), sleeve)
-    if key not in _CACHE:
-        _CACHE[key] = build_realistic_hand(spec, sleeve=sleeve)
-    return _CACHE[key]
+    """:func:`build_realistic_hand`, once per participant: kept in this process and on disk
+    (:func:`cache_dir`, keyed by the spec and every constant of the shape), so a set of many
+    sequences meshes each participant once. A cache file that cannot be read is rebuilt."""
+    key = _cache_key(spec, sleeve)
+    if key in _CACHE:
+        return _CACHE[key]
+    path = cache_dir() / f"hand_{key}.npz"
+    hand = None
+    try:
+        with np.load(path) as z:
+            sl = {"vertices": z["sleeve_vertices"], "faces": z["sleeve_faces"]} if "sleeve_vertices" in z else None
+            hand = RealisticHand(spec, z["vertices"], z["faces"], z["weights"], z["face_part"], z["bind_inv"], sl)
+    except (OSError, KeyError, ValueError):
+        hand = None
+    if hand is None:
+        hand = build_realistic_hand(spec, sleeve=sleeve)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+            extra = {"sleeve_vertices": hand.sleeve["vertices"], "sleeve_faces": hand.sleeve["faces"]} if hand.sleeve else {}
+            with open(tmp, "wb") as f:
+                np.savez(f, vertices=hand.vertices, faces=hand.faces, weights=hand.weights, face_part=hand.face_part,
+                         bind_inv=hand.bind_inv, **extra)
+            os.replace(tmp, path)
+        except OSError:  # a read-only home: no cache, the same hand
+            pass
+    _CACHE[key] = hand
+    return hand
 
 
 @dataclass
