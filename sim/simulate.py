@@ -131,6 +131,12 @@ def _rounded_gaussian_table(sigma: float) -> np.ndarray:
     return k[np.searchsorted(cdf, u)].astype(np.int16)
 
 
+#: Raised whenever the same scenario would render or record differently (2: anti-aliased RGB by
+#: default, the realistic hand, faces, COCO visibility). generate-set reuses a finished sequence
+#: only if it was made by this version (sim/studyset.py).
+GENERATOR_VERSION = 2
+
+
 def apply_noise(rgb: np.ndarray, noise: dict, *, rng: np.random.Generator) -> np.ndarray:
     """Blur, then additive Gaussian pixel noise rounded to grey levels (see module docstring);
     ``rng``: the frame's and camera's generator (stream ``pixel_noise``)."""
@@ -279,6 +285,7 @@ def generate(scn, out_dir, progress=None, *, log=print, stats: dict | None = Non
         log(f"grasp {h.program.grasp} of {h.program.object_name}: "
             + ("success" if verdict["success"] else "failed: " + "; ".join(verdict["failure"])))
     meta = {
+        "generator_version": GENERATOR_VERSION,
         "scenario": scn.resolved,
         "scenario_source": scn.source,
         "seed": scn.seed,

@@ -19,7 +19,8 @@ validated before anything is generated, so a bad case fails the whole set at onc
 name. Generation runs ``-j`` worker processes (each with its own OpenGL context); a
 sequence that is already complete and intact is skipped and a half-written one resumes, so
 the same command finishes an interrupted set. A finished sequence made from another scenario
-than the set now gives for its name (an edited set file) is an error, not reused. When all
+than the set now gives for its name (an edited set file), or by an older generator
+(``meta.json`` ``generator_version``), is an error, not reused. When all
 are done, ``OUT/set.json`` lists every sequence with the SHA-256 of its manifest and its outcome (grasp success where there
 is one), and ``OUT/summary.csv`` has one row per sequence.
 
@@ -178,12 +179,17 @@ def _run_one(job: dict, out_dir: str) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
     from .dataset import DatasetError, verify
-    from .simulate import generate
+    from .simulate import GENERATOR_VERSION, generate
 
     dest = Path(out_dir) / job["name"]
     t0 = time.perf_counter()
     scn = scenario_mod.load(job["base"], overrides=job["overrides"])
     if dest.is_dir() and not verify(dest):
+        made_by = json.loads((dest / "meta.json").read_text()).get("generator_version", 1)
+        if made_by != GENERATOR_VERSION:
+            raise DatasetError(f"{dest}: made by an older generator (version {made_by}; this one is "
+                               f"{GENERATOR_VERSION}: it renders and records differently); delete it, or generate "
+                               "into another folder")
         if not _same_scenario(dest / "scenario.yaml", scn):  # the set file changed since
             raise DatasetError(f"{dest}: made from another scenario than the set now gives for {job['name']} (was "
                                "the set file edited?); delete it, or generate into another folder")

@@ -129,3 +129,20 @@ def test_a_sequence_from_before_a_new_schema_field_is_still_kept(noise_set, tmp_
     capsys.readouterr()
     assert cli.main(["generate-set", str(noise_set), "-o", str(out)]) == 0
     assert capsys.readouterr().err.count(" kept") == 4
+
+
+def test_a_sequence_of_an_older_generator_is_not_reused(noise_set, tmp_path, capsys):
+    """A finished sequence made by an older generator (which rendered differently) is refused,
+    not mixed into a set made by this one."""
+    out = tmp_path / "seqs"
+    assert cli.main(["generate-set", str(noise_set), "-o", str(out)]) == 0
+    seq = sorted(out.glob("n__*"))[0]
+    meta = json.loads((seq / "meta.json").read_text())
+    del meta["generator_version"]  # as version 1 wrote it
+    (seq / "meta.json").write_text(json.dumps(meta))
+    manifest = json.loads((seq / "manifest.json").read_text())
+    manifest["sha256"]["meta.json"] = hashlib.sha256((seq / "meta.json").read_bytes()).hexdigest()
+    (seq / "manifest.json").write_text(json.dumps(manifest, indent=1))
+    capsys.readouterr()
+    assert cli.main(["generate-set", str(noise_set), "-o", str(out)]) == 2
+    assert "made by an older generator (version 1" in capsys.readouterr().err
