@@ -245,6 +245,10 @@ def check_sequence(path, out_dir=None, worst: int = 3, *, every: int = 1, progre
         raise DatasetError(f"{path}: groundtruth.npz: no hand_joints_rad (not a hand sequence)")
     if "parts" not in seq.meta["images"] or "depth" not in seq.meta["images"]:
         raise DatasetError(f"{path}: meta.json: images: the check needs the part and depth images")
+    appearance = seq.meta.get("scene_extras", {}).get("hand_appearance", {}).get("appearance", "model")
+    if appearance != "model":
+        log(f"{path}: the sequence renders the {appearance} hand, so the figures measure the model mismatch "
+            "as well as the projection; generate with subject.hand_appearance=model to check the projection alone")
     out = Path(out_dir) if out_dir else Path(str(Path(path).resolve()) + "_projection")
     out.mkdir(parents=True, exist_ok=True)
     parts = list(gt["part_names"])
@@ -267,7 +271,8 @@ def check_sequence(path, out_dir=None, worst: int = 3, *, every: int = 1, progre
             keep.append((one["contour_mean_px"] if one["contour_mean_px"] is not None else -1.0, i, name, len(scores) - 1))
         if progress:
             progress(n + 1, len(frames))
-    report = {"sequence": str(Path(path).resolve()), "model": "nominal hand (models/hand/hand_spec.yaml)",
+    report = {"sequence": str(Path(path).resolve()), "hand_appearance": appearance,
+              "model": "nominal hand (models/hand/hand_spec.yaml)",
               "participant": int(gt["hand_participant"]), "frames_checked": len(frames),
               "summary": summarise(scores), "views": rows, "overlays": []}
     for _, i, name, k in sorted(keep, reverse=True)[:worst]:
