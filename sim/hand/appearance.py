@@ -320,8 +320,6 @@ def surface_departure(spec: HandSpec, hand: RealisticHand) -> dict:
     """How far the realistic surface lies from the model's (the union of the spec's spheres and
     round cones and the palm): over the realistic mesh's vertices outside the forearm, the
     largest distance inside the model and outside it, m."""
-    from models.hand.kinematics import cone_between  # noqa: F401  (the model's own geometry)
-
     q = mesh_pose_angles(spec)
     v = hand.vertices[~(hand.vertices[:, 0] < -0.2 * spec.palm.length_m)]
     model = _model_sdf(spec, v, q)
@@ -463,7 +461,8 @@ def _add_mesh_geom(mjspec, body, mesh_name, geom_name, verts, faces, rgba):
 class SkinUpdater:
     """After the compile: moves the skin meshes to the hand's pose of the moment. ``update(data)``
     rewrites the meshes' vertices and normals in the model (once per simulated time) and returns
-    the mesh ids whose GPU copies must be uploaded again (:func:`mujoco.mjr_uploadMesh`)."""
+    the ids of the meshes that move, whose GPU copies a renderer must upload again
+    (:func:`mujoco.mjr_uploadMesh`) when it has not done so for this time."""
 
     def __init__(self, model, layout: SkinLayout, prefix: str = "hand/"):
         import mujoco
@@ -482,11 +481,12 @@ class SkinUpdater:
             mujoco.mju_quat2Mat(R, model.geom_quat[gid])
             self.items.append((mid, used, faces, model.geom_pos[gid].copy(), R.reshape(3, 3), n))
         self.mesh_ids = [it[0] for it in self.items]
+        self.mesh_ids_moving = [it[0] for it in self.items if it[1] is not None]
         self._time = None
 
     def update(self, data) -> list:
-        if self._time == data.time:
-            return []
+        if self._time == data.time:  # already posed for this instant (another camera, another renderer)
+            return self.mesh_ids_moving
         self._time = data.time
         m = self.model
         Rp, pp = data.xmat[self.palm].reshape(3, 3), data.xpos[self.palm]
@@ -505,4 +505,4 @@ class SkinUpdater:
             if m.mesh_normalnum[mid] == n:
                 nadr = m.mesh_normaladr[mid]
                 m.mesh_normal[nadr:nadr + n] = normals[used] @ gR
-        return [it[0] for it in self.items if it[1] is not None]
+        return self.mesh_ids_moving

@@ -87,6 +87,7 @@ class MujocoRenderer:
         self._c = float(np.float32(-0.5) * c_coef - np.float32(0.5))
         self._d = float(np.float32(-0.5) * d_coef)
         self._zfar = float(zf)
+        self._skin_time = None  # the simulated time this renderer's copies of the skin meshes show
         self._closed = False
 
     def __enter__(self):
@@ -127,11 +128,12 @@ class MujocoRenderer:
         w, h = lens.render_cam.size_px
         rect = mujoco.MjrRect(0, 0, w, h)
         self._gl.make_current()
-        if self.scene.skin is not None:  # a realistic hand: its meshes follow the joints
+        if self.scene.skin is not None and self._skin_time != data.time:  # a realistic hand follows the joints
             for mid in self.scene.skin.update(data):
                 for c in (self._ctx_exact, self._ctx_aa):
                     if c is not None:
                         mujoco.mjr_uploadMesh(self.scene.model, c, mid)
+            self._skin_time = data.time
         # pass 1: colour
         ctx = self._ctx_aa or self._ctx_exact
         mujoco.mjv_updateScene(self.scene.model, data, self._opt, None, self._cams[index],
