@@ -291,7 +291,7 @@ SCHEMA = {
     }),
     "render": F("section", fields={
         "backend": F("enum", "mujoco", "renderer: mujoco or pyrender", choices=("mujoco", "pyrender")),
-        "quality": F("enum", "fast", "fast: 4x anti-aliasing, no shadows; high: anti-aliasing and shadows; draft: "
+        "quality": F("enum", "fast", "fast: anti-aliased colour (2x2 supersampling with MuJoCo), no shadows; high: anti-aliasing and shadows; draft: "
                        "neither (MuJoCo's jagged edges, the fastest; pyrender anti-aliases always). Part ids and depth are "
                        "exact in all three", choices=("draft", "fast", "high")),
     }),

@@ -93,3 +93,65 @@ def test_appearance_errors_are_one_line(tmp_path):
     scene = build_scene(scn)
     assert "hand/sleeve" in scene.part_names
     assert mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_GEOM, "hand/sleeve") >= 0
+
+
+def test_skin_texture_maps_each_side_and_draws_creases_over_the_joints(tmp_path):
+    """The texture's mapping puts every vertex's texel at the vertex's own hand-frame x-y, on
+    the side its faces face; and in a render of the open palm the flexion crease over the
+    middle finger's middle joint is darker than the skin half-way along the segment before it,
+    both read at the palm's surface under the joint (the joint centre moved by the digit's
+    radius along the palm's normal, projected by the camera model: at an oblique view that is
+    several pixels from the joint centre's own projection)."""
+    from sim.hand.appearance import realistic_hand_for
+    from sim.hand.skin_texture import TEXELS_ACROSS, TEXELS_ALONG, SkinTexture, face_sides
+    from sim.render.mujoco_backend import MujocoRenderer
+    from sim.scene import build_scene
+
+    spec = load_spec()
+    h = realistic_hand_for(spec, False)
+    skin = SkinTexture(h)
+    tc = skin.texcoords(h.vertices)
+    ftc = skin.face_texcoords(h.vertices, h.faces)
+    side = face_sides(h.vertices, h.faces)
+    # back faces use the left half, palm faces the right half
+    u = tc[ftc.ravel(), 0].reshape(-1, 3)
+    assert np.all(u[side == 0] <= 0.5) and np.all(u[side == 1] >= 0.5)
+    # inverse mapping: texel -> hand-frame x-y, within half a texel of the vertex
+    back = tc[: len(h.vertices)]
+    x = skin.lo[0] + back[:, 1] * (skin.hi[0] - skin.lo[0])
+    y = skin.lo[1] + back[:, 0] * 2 * (skin.hi[1] - skin.lo[1])
+    texel_m = (skin.hi[0] - skin.lo[0]) / TEXELS_ALONG
+    assert np.abs(np.c_[x, y] - h.vertices[:, :2]).max() < 0.5 * texel_m + 1e-9
+    assert skin.image.shape == (TEXELS_ALONG, 2 * TEXELS_ACROSS, 3)
+    # the tone is the participant's: the back's mean within 5 % of skin_rgb
+    mean_back = skin.image[:, :TEXELS_ACROSS].reshape(-1, 3).mean(0) / 255
+    assert np.allclose(mean_back, spec.skin_rgb, rtol=0.05), (mean_back, spec.skin_rgb)
+
+    scn = scenario.load(REPO / "scenarios/grasp/hand_still.yaml",
+                        overrides=["subject.position_m=[-0.12, 0.06, 1.05]", "rig.position_m=[-0.12, 0.06, 1.45]",
+                                   "rig.look_at_m=[-0.05, 0.06, 1.05]", "rig.size_px=[640, 480]",
+                                   "objects.0.position_m=[0.5, 0.5, 0.75]", "noise.pixel_sigma=0"])
+    sc = build_scene(scn)
+    data = mujoco.MjData(sc.model)
+    mujoco.mj_forward(sc.model, data)
+    with MujocoRenderer(sc, "fast") as r:
+        view = r.render(data, 0)
+    cam = sc.cameras[0]
+    bid = lambda n: mujoco.mj_name2id(sc.model, mujoco.mjtObj.mjOBJ_BODY, n)
+    base, pip = data.xpos[bid("hand/middle_0")], data.xpos[bid("hand/middle_1")]
+    radius = spec.digit("middle").radii_m[1] * 0.95
+    palmar = -data.xmat[bid("hand/palm")].reshape(3, 3)[:, 2]  # the hand frame's z points out of the back
+    assert palmar @ (cam.center_m - pip) > 0, "the camera must see the palm"
+    surface = np.array([pip, 0.5 * (base + pip)]) + radius * palmar
+    uv, _ = cam.project(surface)
+    lum = view.rgb.astype(float).mean(-1)
+
+    def around(p, k=1):
+        c, rr = int(round(p[0])), int(round(p[1]))
+        return lum[rr - k:rr + k + 1, c - k:c + k + 1]
+
+    parts = [str(p) for p in sc.part_names]
+    for p in uv:  # both points are on the middle finger in the image
+        assert parts[view.parts[int(round(p[1])), int(round(p[0]))]].startswith("hand/middle"), parts[view.parts[int(round(p[1])), int(round(p[0]))]]
+    # the darkest pixel near the joint (the crease is ~1 px wide here) against the segment's skin
+    assert around(uv[0], 2).min() < 0.9 * np.median(around(uv[1], 2)), (around(uv[0], 2).min(), np.median(around(uv[1], 2)))

@@ -14,14 +14,15 @@ SPHERE_XML = """<mujoco><worldbody><body name="ball"><freejoint/>
 R_M = 0.05
 
 
-def sphere_scene(tmp_path, preset, offset_m, size=(320, 240), focal=300.0):
+def sphere_scene(tmp_path, preset, offset_m, size=(320, 240), focal=300.0, distortion=None):
     (tmp_path / "ball.xml").write_text(SPHERE_XML.format(r=R_M))
     eye = np.array([-1.0, 0.0, 1.0])
     target = np.array([0.0, 0.0, 1.0])
     doc = {
         "schema_version": 1, "name": "sphere", "duration_s": 0.1,
         "rig": {"preset": preset, "size_px": list(size), "focal_px": focal, "toe_in_deg": 0.0,
-                "position_m": eye.tolist(), "look_at_m": target.tolist()},
+                "position_m": eye.tolist(), "look_at_m": target.tolist(),
+                **({} if distortion is None else {"distortion": list(distortion)})},
         "scene": {"table": {"enabled": False}, "background": {"distance_m": 3.0}},
         "objects": [{"type": "mjcf", "name": "ball", "file": "ball.xml",
                      "position_m": (target + np.asarray(offset_m)).tolist()}],
@@ -134,3 +135,34 @@ def test_quality_presets_render_the_same_geometry(tmp_path):
     assert 0 < (diff > 0).mean() < 0.9
     with pytest.raises(ValueError, match="quality"):
         MujocoRenderer(sc, "ultra")
+
+
+def test_fast_rgb_is_the_box_filtered_double_size_render(tmp_path):
+    """The anti-aliasing is 2x2 supersampling: the fast image equals a draft render of the same
+    ideal camera at twice the size and focal length, averaged over 2x2 blocks (here with NumPy).
+    Tolerance: 1 grey level for OpenCV's rounding of the mean; 0.5 % of the pixels may differ
+    more (the rim, where two GL contexts may rasterise an edge sample differently)."""
+    sc, data = sphere_scene(tmp_path, "grasp-lab", [0, 0.02, 0.01], distortion=[0] * 5)
+    with MujocoRenderer(sc, "fast") as r:
+        fast = r.render(data, 0)
+    with MujocoRenderer(sc, "draft") as r:
+        draft = r.render(data, 0)
+    big_sc, big_data = sphere_scene(tmp_path, "grasp-lab", [0, 0.02, 0.01], size=(640, 480), focal=600.0,
+                                    distortion=[0] * 5)
+    with MujocoRenderer(big_sc, "draft") as r:
+        big = r.render(big_data, 0)
+    ref = big.rgb.astype(float).reshape(240, 2, 320, 2, 3).mean((1, 3))
+    diff = np.abs(fast.rgb.astype(float) - ref).max(-1)
+    assert (diff <= 1.0).mean() > 0.995, (diff > 1).mean()
+    # the anti-aliasing changes the sphere's rim (pixels whose 4-neighbours have another part
+    # id), not the shading inside it
+    p = draft.parts
+    rim = np.zeros_like(p, bool)
+    rim[1:-1, 1:-1] = ((p[1:-1, 1:-1] != p[:-2, 1:-1]) | (p[1:-1, 1:-1] != p[2:, 1:-1])
+                       | (p[1:-1, 1:-1] != p[1:-1, :-2]) | (p[1:-1, 1:-1] != p[1:-1, 2:]))
+    change = np.abs(fast.rgb.astype(int) - draft.rgb.astype(int)).max(-1)
+    assert rim.sum() > 100
+    assert (change[rim] > 10).mean() > 0.3, (change[rim] > 10).mean()
+    assert (change[~rim] > 10).mean() < 0.01, (change[~rim] > 10).mean()
+    # ids and depth stay those of the exact pass
+    assert np.array_equal(fast.parts, draft.parts) and np.array_equal(fast.depth_m, draft.depth_m)

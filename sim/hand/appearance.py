@@ -27,8 +27,9 @@ Technique: an implicit surface meshed once per participant, then linear blend sk
    keep the truth's parts (``hand/palm``, ``hand/DIGIT_S``), and the forearm becomes the part
    ``hand/forearm`` (skin), the sleeve ``hand/sleeve`` (cloth).
 
-Nails are small ellipsoids on the distal segments, skin-toned pink. Everything is in the
-participant's skin tone; see :func:`skin_rgb`. How far this surface lies from the model's is
+Nails are small ellipsoids on the distal segments, skin-toned pink. The skin is textured in
+the participant's tone (:func:`skin_rgb`) with mottling, knuckle creases and the palm's
+flexion creases: :mod:`sim.hand.skin_texture`. How far this surface lies from the model's is
 :func:`surface_departure` (tested).
 """
 
@@ -311,9 +312,10 @@ def skin_rgb(spec: HandSpec) -> tuple:
 
 
 def nail_rgb(spec: HandSpec) -> tuple:
-    """Nails: the skin tone lightened towards pink-white."""
+    """Nails: the skin tone pinker (the nail bed shows through the plate) and a little darker: a
+    nail faces the lights squarely and would otherwise render white."""
     s = np.asarray(spec.skin_rgb)
-    return tuple(float(v) for v in 0.45 * s + 0.55 * np.array([0.97, 0.86, 0.84]))
+    return tuple(float(v) for v in 0.9 * (0.8 * s + 0.2 * np.array([0.92, 0.72, 0.72])))
 
 
 def surface_departure(spec: HandSpec, hand: RealisticHand) -> dict:
@@ -417,23 +419,38 @@ def attach_skin(mjspec, hand_spec: HandSpec, parts: dict, *, prefix: str = "hand
     for g in mjspec.geoms:  # the model hand stays for the physics, out of sight
         if g.name.startswith(prefix) and g.parent.name.startswith(prefix):
             g.group = 3
-    rgba = [*skin_rgb(hand_spec), 1.0]
+    from .skin_texture import SkinTexture, TEXELS_ACROSS, TEXELS_ALONG
+
+    skin = SkinTexture(hand)
+    tex = mjspec.add_texture()
+    tex.name, tex.type = f"{prefix}skin_tex", mujoco.mjtTexture.mjTEXTURE_2D
+    tex.width, tex.height, tex.nchannel = 2 * TEXELS_ACROSS, TEXELS_ALONG, 3
+    tex.data = skin.image.tobytes()
+    mat = mjspec.add_material()
+    mat.name, mat.rgba, mat.texuniform, mat.texrepeat = f"{prefix}skin_mat", [1, 1, 1, 1], False, [1, 1]
+    mat.specular, mat.shininess = 0.25, 0.3
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
     meshes = []
     for k, part in enumerate(PART_NAMES):
         faces = hand.faces[hand.face_part == k]
         if not len(faces):
             continue
         used, local = np.unique(faces, return_inverse=True)
+        local = local.reshape(-1, 3)
         mesh_name, geom_name = f"{prefix}skin_{part.split('/', 1)[1]}", f"{prefix}skin_{part.split('/', 1)[1]}"
-        _add_mesh_geom(mjspec, palm, mesh_name, geom_name, hand.vertices[used], local.reshape(-1, 3), rgba)
+        sub = hand.vertices[used]
+        _add_mesh_geom(mjspec, palm, mesh_name, geom_name, sub, local, [1, 1, 1, 1], material=mat.name,
+                       texcoords=skin.texcoords(sub), face_texcoords=skin.face_texcoords(sub, local))
         parts.setdefault(part, []).append(geom_name)
-        meshes.append((mesh_name, geom_name, used, local.reshape(-1, 3)))
+        meshes.append((mesh_name, geom_name, used, local))
     if hand.sleeve is not None:
         name = f"{prefix}sleeve"
         _add_mesh_geom(mjspec, palm, name, name, hand.sleeve["vertices"], hand.sleeve["faces"], [*sleeve_rgb, 1.0])
         parts.setdefault("hand/sleeve", []).append(name)
         meshes.append((name, name, None, hand.sleeve["faces"]))
     nail = [*nail_rgb(hand_spec), 1.0]
+    nail_mat = mjspec.add_material()  # a soft sheen: the default specular makes white blobs of them
+    nail_mat.name, nail_mat.rgba, nail_mat.specular, nail_mat.shininess = f"{prefix}nail_mat", nail, 0.05, 0.2
     for d in hand_spec.digits:
         body = mjspec.body(f"{prefix}{d.name}_2")
         r, L = d.radii_m[3] * DIGIT_RADIUS_SCALE, d.lengths_m[2]
@@ -441,20 +458,27 @@ def attach_skin(mjspec, hand_spec: HandSpec, parts: dict, *, prefix: str = "hand
         g.name, g.type = f"{prefix}{d.name}_nail", mujoco.mjtGeom.mjGEOM_ELLIPSOID
         g.size = [0.7 * r, 0.62 * r, 0.16 * r]
         g.pos = [L - 0.35 * r, 0.0, 0.86 * r]
+        g.material = nail_mat.name
         g.rgba, g.contype, g.conaffinity, g.group, g.density = nail, 0, 0, 1, 0.0
     return SkinLayout(hand, meshes)
 
 
-def _add_mesh_geom(mjspec, body, mesh_name, geom_name, verts, faces, rgba):
+def _add_mesh_geom(mjspec, body, mesh_name, geom_name, verts, faces, rgba, *, material=None, texcoords=None,
+                   face_texcoords=None):
     import mujoco
 
     m = mjspec.add_mesh()
     m.name = mesh_name
     m.uservert = np.asarray(verts, np.float32).ravel().tolist()
     m.userface = np.asarray(faces, np.int32).ravel().tolist()
+    if texcoords is not None:
+        m.usertexcoord = np.asarray(texcoords, np.float32).ravel().tolist()
+        m.userfacetexcoord = np.asarray(face_texcoords, np.int32).ravel().tolist()
     m.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
     g = body.add_geom()
     g.name, g.type, g.meshname = geom_name, mujoco.mjtGeom.mjGEOM_MESH, mesh_name
+    if material is not None:
+        g.material = material
     g.rgba, g.contype, g.conaffinity, g.group, g.density = list(rgba), 0, 0, 1, 0.0
 
 

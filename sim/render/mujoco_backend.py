@@ -2,32 +2,43 @@
 the optical axis, and part ids (:class:`sim.render.base.View`).
 
 Quality presets (pyrender always anti-aliases colour, see its module):
-- ``fast`` (the default): multisample anti-aliasing (:data:`MSAA_SAMPLES`) of the RGB image,
-  no shadows, no reflections;
+- ``fast`` (the default): anti-aliased RGB by supersampling: the colour pass is drawn at
+  :data:`SUPERSAMPLE` times the width and height and box-filtered down (each output pixel the
+  mean of a 2x2 grid of samples); no shadows, no reflections;
 - ``high``: the same with shadows;
 - ``draft``: no anti-aliasing (jagged edges), no shadows: the fastest (BENCHMARKS.md).
 
 Either way RGB and segmentation are two render passes: the part ids and the depth come from a
-separate pass without multisampling (offsamples 0), because averaged id colours at an edge
+separate pass at the output size without anti-aliasing, because averaged id colours at an edge
 would be wrong ids and an averaged depth a depth of nothing; depth is read from that pass.
 So the part-id and depth images are exact, pixel for pixel, while the RGB image's edges are
-smooth. (Until the realistic-hand release ``fast`` rendered RGB without anti-aliasing, as
-``draft`` does now.) On llvmpipe the multisampled pass costs about 7 ms per 640x480 view
-whatever the sample count (2 and 4 measured the same), so 4 it is.
+smooth. The downsampling runs in :meth:`MujocoRenderer.develop` (the writer threads), not on
+the rendering thread.
+
+Why supersampling and not MuJoCo's multisampling (``offsamples``): on llvmpipe, the software
+OpenGL of a machine without a GPU, the two cost about the same (per 640x480 view, both passes:
+15 ms without anti-aliasing, 25 ms with 4x multisampling, 27 ms with 2x2 supersampling; in
+the generation pipeline, where the writer threads share the two cores, the whole job ran at
+the same rate with either). Supersampling also smooths what multisampling leaves aliased (the
+wall's and the skin's textures, specular highlights), needs no multisample framebuffer, and is
+exactly testable: the image equals a render at twice the size averaged over 2x2 blocks
+(tests/test_render.py). (Until the realistic-hand release ``fast`` rendered RGB without
+anti-aliasing, as ``draft`` does now; then for one release with 4x multisampling.)
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import mujoco
 import numpy as np
 
 from .base import Lens, View
 
 
-#: Multisamples of the RGB pass (fast and high).
-MSAA_SAMPLES = 4
+#: Supersampling factor per axis of the RGB pass (fast and high).
+SUPERSAMPLE = 2
 QUALITIES = ("draft", "fast", "high")
 
 
@@ -46,8 +57,9 @@ class MujocoRenderer:
         self.scene, self.quality = scene, quality
         model = scene.model
         self.lenses = [Lens(c) for c in scene.cameras]
-        w = max(l.render_cam.width for l in self.lenses)
-        h = max(l.render_cam.height for l in self.lenses)
+        self._ss = 1 if quality == "draft" else SUPERSAMPLE
+        w = max(l.render_cam.width for l in self.lenses) * self._ss
+        h = max(l.render_cam.height for l in self.lenses) * self._ss
         if len(scene.part_names) > 256:
             raise ValueError(f"{len(scene.part_names)} parts do not fit the uint8 part images (at most 256)")
         self._closed = True  # until every resource exists
@@ -55,13 +67,15 @@ class MujocoRenderer:
         self._gl = mujoco.GLContext(w, h)
         try:
             self._gl.make_current()
-            saved = model.vis.quality.offsamples
+            g = model.vis.global_
+            saved = model.vis.quality.offsamples, g.offwidth, g.offheight
             model.vis.quality.offsamples = 0
+            g.offwidth, g.offheight = w // self._ss, h // self._ss
             self._ctx_exact = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
-            if quality != "draft":
-                model.vis.quality.offsamples = MSAA_SAMPLES
+            if self._ss > 1:
+                g.offwidth, g.offheight = w, h
                 self._ctx_aa = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
-            model.vis.quality.offsamples = saved
+            model.vis.quality.offsamples, g.offwidth, g.offheight = saved
         except Exception:
             self._closed = False
             self.close()
@@ -134,16 +148,18 @@ class MujocoRenderer:
                     if c is not None:
                         mujoco.mjr_uploadMesh(self.scene.model, c, mid)
             self._skin_time = data.time
-        # pass 1: colour
+        # pass 1: colour, supersampled unless draft
         ctx = self._ctx_aa or self._ctx_exact
         mujoco.mjv_updateScene(self.scene.model, data, self._opt, None, self._cams[index],
                                mujoco.mjtCatBit.mjCAT_ALL, self._scn)
         self._set_flags(segment=False)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
-        mujoco.mjr_render(rect, self._scn, ctx)
-        rgb = np.empty((h, w, 3), np.uint8)
-        mujoco.mjr_readPixels(rgb, None, rect, ctx)
-        # pass 2: ids and depth, never multisampled
+        k = self._ss
+        big = mujoco.MjrRect(0, 0, w * k, h * k)
+        mujoco.mjr_render(big, self._scn, ctx)
+        rgb = np.empty((h * k, w * k, 3), np.uint8)
+        mujoco.mjr_readPixels(rgb, None, big, ctx)
+        # pass 2: ids and depth at the output size, never anti-aliased
         self._set_flags(segment=True)
         ctx = self._ctx_exact
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
@@ -165,7 +181,10 @@ class MujocoRenderer:
         with np.errstate(divide="ignore"):
             depth = (self._d / (cap.zbuf.astype(np.float64) + self._c)).astype(np.float32)
         depth[(depth >= self._zfar * 0.999) | (parts == 0)] = 0
-        rgb, depth, parts = np.flipud(cap.rgb), np.flipud(depth), np.flipud(parts)
+        rgb = cap.rgb
+        if rgb.shape[:2] != ids.shape[:2]:  # supersampled: box filter, 2x2 samples per pixel
+            rgb = cv2.resize(rgb, (ids.shape[1], ids.shape[0]), interpolation=cv2.INTER_AREA)
+        rgb, depth, parts = np.flipud(rgb), np.flipud(depth), np.flipud(parts)
         return self.lenses[cap.index].apply(np.ascontiguousarray(rgb), np.ascontiguousarray(depth),
                                             np.ascontiguousarray(parts))
 
