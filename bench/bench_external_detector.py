@@ -22,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 import benchmd
 
 benchmd.environment(one_core=True)
@@ -30,34 +32,81 @@ REPO = Path(__file__).resolve().parent.parent
 MARK = "<!-- bench_external_detector -->"
 EXAMPLE = REPO / "examples" / "mediapipe_hands"
 #: label -> (scenario, overrides): the rigid scene scaled from 1024x768 to 640x480 with its field of
-#: view kept, 2 s; the grasp as shipped (the grasp-lab rig, 640x480, 4 s)
-SCENES = {"rigid motion, white background": ("scenarios/tracking/white_rigid.yaml",
-                                             ["rig.size_px=[640,480]", "rig.focal_px=687.5", "duration_s=2.0"]),
+#: view kept, 2 s, in three postures; the grasp as shipped (the grasp-lab rig, 640x480, 4 s) and with
+#: the camera 0.5 m from the hand
+RIGID = ["rig.size_px=[640,480]", "rig.focal_px=687.5", "duration_s=2.0"]
+SCENES = {"relaxed hand, rigid motion, white background": ("scenarios/tracking/white_rigid.yaml", RIGID),
+          "open hand, rigid motion, white background": ("scenarios/tracking/white_rigid.yaml",
+                                                        RIGID + ["subject.posture=open"]),
+          "pointing hand, rigid motion, white background": ("scenarios/tracking/white_rigid.yaml",
+                                                            RIGID + ["subject.posture=point"]),
           "cylinder grasp, camera 0.5 m away": ("scenarios/grasp/cylinder_cylindrical.yaml",
                                                 ["rig.position_m=[0.45, -0.25, 1.05]"]),
           "cylinder grasp, grasp-lab camera": ("scenarios/grasp/cylinder_cylindrical.yaml", [])}
 #: the rendered hand before (the model's quadrics) and after (the realistic hand) issue 15
 APPEARANCES = ("model", "realistic")
+#: the detector's 21 landmarks (its tips are the fingertips' ends)
+LANDMARKS = ["hand/wrist"] + [f"hand/{d}_{p}" for d in ("thumb", "index", "middle", "ring", "little")
+                              for p in ("base", "joint1", "joint2", "tip_end")]
+MIN_BOX_PX = 120
 
 
-def _big_visible_frames(seq_dir) -> set:
-    """Frames where the hand is unoccluded in the left camera (every one of its 21 anatomical
-    keypoints in view, none hidden: COCO flag 2) and its keypoints span at least 120 px."""
+def unoccluded_frames(seq_dir, camera: int = 0) -> set:
+    """Frames where the hand is unoccluded in a camera and at least MIN_BOX_PX across: all 21
+    landmarks inside the image, none hidden by anything but the hand itself (a landmark that is
+    hidden, COCO flag 1, must have a hand part at its pixel: self-occlusion is the posture's,
+    which a detector has to handle; an object or the image border in front of it is not), and
+    the landmarks' box at least MIN_BOX_PX in width or height. Frame 0 is left out: the harness
+    gives it to a tracker as its initialisation, and a tracker reports from frame 1 on."""
     from sim.dataset import Sequence
 
     s = Sequence(seq_dir)
     gt = s.groundtruth
     names = [str(n) for n in gt["keypoint_names"]]
-    sel = [names.index("hand/wrist")] + [names.index(f"hand/{d}_{p}") for d in ("thumb", "index", "middle", "ring", "little")
-                                         for p in ("base", "joint1", "joint2", "tip_end")]
+    parts = [str(p) for p in gt["part_names"]]
+    hand_part = np.array([p.startswith("hand/") for p in parts])
+    sel = [names.index(n) for n in LANDMARKS]
+    cam = s.camera_names[camera]
     out = set()
     for i in range(1, len(s)):
-        flags = gt["keypoints_visibility"][i, 0, sel]
-        uv = gt["keypoints_uv_px"][i, 0, sel]
-        if (flags == 2).all() and (uv.max(0) - uv.min(0)).max() >= 120:
-            out.add(i)
+        flags = gt["keypoints_visibility"][i, camera, sel]
+        uv = gt["keypoints_uv_px"][i, camera, sel]
+        if (flags == 0).any() or (uv.max(0) - uv.min(0)).max() < MIN_BOX_PX:
+            continue
+        hidden = flags == 1
+        if hidden.any():
+            img = s.image(cam, "parts", i)
+            px = np.rint(uv[hidden]).astype(int)
+            px[:, 0] = np.clip(px[:, 0], 0, img.shape[1] - 1)
+            px[:, 1] = np.clip(px[:, 1], 0, img.shape[0] - 1)
+            if not hand_part[img[px[:, 1], px[:, 0]]].all():
+                continue
+        out.add(i)
     s.close()
     return out
+
+
+def digit_errors(results_path, seq_dir, frames: set, camera: int = 0) -> dict:
+    """Mean 2D error (px) per digit in one camera over ``frames`` where the detector found the
+    hand there (the wrist on its own; a digit's four landmarks averaged)."""
+    from sim.dataset import Sequence
+
+    doc = json.loads(Path(results_path).read_text())
+    s = Sequence(seq_dir)
+    gt = s.groundtruth
+    names = [str(n) for n in gt["keypoint_names"]]
+    cam = s.camera_names[camera]
+    err = {d: [] for d in ("wrist", "thumb", "index", "middle", "ring", "little")}
+    for fr in doc["frames"]:
+        est = (fr.get("keypoints_2d_px") or {}).get(cam)
+        if fr["frame"] not in frames or not est:
+            continue
+        for n in LANDMARKS:
+            if n in est:
+                e = float(np.linalg.norm(np.subtract(est[n], gt["keypoints_uv_px"][fr["frame"], camera, names.index(n)])))
+                err[n.split("/")[1].split("_")[0]].append(e)
+    s.close()
+    return {d: (float(np.mean(v)) if v else None) for d, v in err.items()}
 
 
 def ensure_venv() -> Path:
@@ -72,11 +121,14 @@ def ensure_venv() -> Path:
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
+    ap.add_argument("--only", default="", help="run only the sequences whose label contains this (a trial run)")
+    ap.add_argument("--looks", default=",".join(APPEARANCES), help="comma-separated hand appearances to render")
     a = ap.parse_args()
     sys.path.insert(0, str(REPO))
     from sim import scenario
     from sim.harness.scoring import score
     from sim.harness.tracking import track
+    from sim.dataset import Sequence
     from sim.simulate import generate
 
     py = ensure_venv()
@@ -89,7 +141,9 @@ def main():
     rows = []
     try:
         for label, (path, extra) in SCENES.items():
-            for look in APPEARANCES:
+            if a.only not in label:
+                continue
+            for look in a.looks.split(","):
                 print(f"bench_external_detector: {label}, {look} hand ...", file=sys.stderr, flush=True)
                 scn = scenario.load(REPO / path, overrides=[*extra, f"subject.hand_appearance={look}"])
                 name = f"{Path(path).stem}_{len(rows)}_{look}"
@@ -103,17 +157,18 @@ def main():
                 doc = json.loads(res.read_text())
                 n = len(doc["frames"])
                 both = sum(1 for f in doc["frames"] if "keypoints_3d_m" in f)
-                big = _big_visible_frames(seq)
-                found_big = sum(1 for f in doc["frames"] if f["frame"] in big and "lost" not in f)
+                big = unoccluded_frames(seq)
+                left = Sequence(seq).camera_names[0]
+                found_big = sum(1 for f in doc["frames"] if f["frame"] in big and left in (f.get("keypoints_2d_px") or {}))
                 rows.append({"label": f"{label}, {look}", "frames": n, "found": n - s["lost_frames"], "both": both,
                              "big": len(big), "found_big": found_big, "wall_s": wall, "summary": s,
-                             "report": out / "report.html"})
+                             "digits_big": digit_errors(res, seq, big), "report": out / "report.html"})
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     lines = [MARK, "", "## An external keypoint detector through the frame protocol (bench/bench_external_detector.py)", "",
              f"MediaPipe Hands {version[0]} (pretrained on photographs; NumPy {version[1]} in its own virtual "
              "environment, `examples/mediapipe_hands/`), run by `grasp-testbed track --tracker-cmd` over 640x480 "
-             "stereo hand sequences (2 s of rigid motion; a whole 4 s grasp with the camera 0.5 m from the hand and "
+             "stereo hand sequences (2 s of rigid motion of a relaxed, an open and a pointing hand; a whole 4 s grasp with the camera 0.5 m from the hand and "
              "with the grasp lab's camera at 1.1 m), each rendered twice, with the model's quadric hand "
              "(`subject.hand_appearance: model`, before issue 15) and the realistic hand (after), and scored as keypoints "
              "against the testbed's 21 hand keypoints (its tips against the fingertips' ends). 3D points are its 2D landmarks triangulated from the two views (frames where both "
@@ -133,23 +188,31 @@ def main():
                      f"{f(s.get('pck2d_auc_0_30px'), '.2f')} | {f(s.get('mpjpe_mm'), '.0f', ' mm')} | "
                      f"{f(s.get('pck3d_20mm'), '.2f')} | {f(s.get('pck3d_auc_20_50mm'), '.2f')} | "
                      f"{1000 * r['wall_s'] / r['frames']:.0f} ms |")
-    lines += ["", "Mean 2D error per digit (px, both cameras; the keypoints of a digit averaged):", "",
-              "| sequence, rendered hand | wrist | thumb | index | middle | ring | little | thumb / other fingers |",
-              "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines += ["", f"Mean 2D error per digit (px, left camera) over the frames where the hand is unoccluded and at least "
+              f"{MIN_BOX_PX} px across and the detector found it there (a digit's four landmarks averaged):", "",
+              "| sequence, rendered hand | frames | wrist | thumb | index | middle | ring | little | thumb / other fingers |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
-        per = r["summary"].get("per_keypoint_2d") or {}
-        cells = []
-        means = {}
-        for d in ("wrist", "thumb", "index", "middle", "ring", "little"):
-            v = [x for k, x in per.items() if k.split("/")[-1].startswith(d) and x is not None]
-            means[d] = sum(v) / len(v) if v else None
-            cells.append(f"{means[d]:.1f}" if v else "n/a")
+        means = r["digits_big"]
+        cells = [f"{means[d]:.1f}" if means[d] is not None else "n/a"
+                 for d in ("wrist", "thumb", "index", "middle", "ring", "little")]
         others = [means[d] for d in ("index", "middle", "ring", "little") if means[d] is not None]
         ratio = f"{means['thumb'] / (sum(others) / len(others)):.2f}" if means["thumb"] and others else "n/a"
-        lines.append(f"| {r['label']} | " + " | ".join(cells) + f" | {ratio} |")
+        lines.append(f"| {r['label']} | {r['found_big']} | " + " | ".join(cells) + f" | {ratio} |")
+    big = [r for r in rows if r["label"].endswith("realistic")]
+    n_big, n_found = sum(r["big"] for r in big), sum(r["found_big"] for r in big)
+    if n_big:
+        rates = [(r["found_big"] / r["big"], r["label"]) for r in big if r["big"]]
+        lo, hi = min(rates), max(rates)
+        lines += ["", f"Goal (issue 15): the realistic hand detected in at least 90 % of the frames where it is unoccluded "
+                  f"and at least {MIN_BOX_PX} px across: {n_found}/{n_big} = {100 * n_found / n_big:.0f} % over the "
+                  f"realistic rows together ({'reached' if n_found >= 0.9 * n_big else 'NOT reached'}); per sequence from "
+                  f"{100 * lo[0]:.0f} % ({lo[1]}) to {100 * hi[0]:.0f} %."]
     lines += ["", "n/a: not measured (3D only where both cameras found the hand in some frame). "
-              "Misses count as failures at every threshold (FORMAT.md). The rendered hand is the tracker's own "
-              "quadric model, which the detector was never trained on; its report.html pages (worst frames with the "
+              "Misses count as failures at every threshold (FORMAT.md). Unoccluded: every landmark inside the left "
+              "image and none hidden by anything but the hand itself (self-occlusion is the posture's, which a "
+              "detector must handle; an object in front of the hand is not). The model rows render the tracker's "
+              "quadric hand, the realistic rows the default hand. The report.html pages (worst frames with the "
               f"estimate over the image) are written to `{keep.relative_to(REPO)}/`.", ""]
     path = benchmd.replace_section(a.append, MARK, lines)
     print(f"appended to {path}")

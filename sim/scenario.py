@@ -263,7 +263,8 @@ SCHEMA = {
                            "point between its feet (z is ignored: the feet stand on the floor), m", lo=-20, hi=20, random=True),
         "euler_deg": vec(3, [0.0, 0.0, 0.0], "hand orientation, intrinsic x-y-z Euler angles, degrees "
                           "(hand frame: x to the fingers, y to the thumb, z out of the back)", lo=-360, hi=360, random=True),
-        "posture": F("enum", "relaxed", "joint angles to start from: open, relaxed or fist", choices=("open", "relaxed", "fist")),
+        "posture": F("enum", "relaxed", "joint angles to start from: open, relaxed, fist or point (the index straight)",
+                     choices=("open", "relaxed", "fist", "point")),
         "joints_deg": F("mapping", {}, "joint angles (degrees) that replace the posture's, by joint name"),
         "motion": F("section", fields={
             "type": F("enum", "none", "hand motion without a grasp: none, or rigid (the palm moves in 6 DOF about its start "

@@ -43,7 +43,7 @@ def test_the_realistic_surface_stays_near_the_model(hand):
     assert d["max_outside_m"] <= MAX_OUTSIDE_M and d["max_inside_m"] <= MAX_INSIDE_M, d
 
 
-@pytest.mark.parametrize("posture", ["open", "relaxed", "fist"])
+@pytest.mark.parametrize("posture", ["open", "relaxed", "fist", "point"])
 def test_every_joint_centre_lies_inside_the_skinned_hand(hand, posture):
     """At the grasp programs' postures the deformed surface still holds every joint centre and
     tip centre of the truth (winding number ~1), so the keypoints sit inside the hand seen."""
@@ -155,3 +155,27 @@ def test_skin_texture_maps_each_side_and_draws_creases_over_the_joints(tmp_path)
         assert parts[view.parts[int(round(p[1])), int(round(p[0]))]].startswith("hand/middle"), parts[view.parts[int(round(p[1])), int(round(p[0]))]]
     # the darkest pixel near the joint (the crease is ~1 px wide here) against the segment's skin
     assert around(uv[0], 2).min() < 0.9 * np.median(around(uv[1], 2)), (around(uv[0], 2).min(), np.median(around(uv[1], 2)))
+
+
+def test_thumb_postures_against_the_anthropometric_sources():
+    """The thumb's posture in closed form (forward kinematics of the nominal spec): in the open
+    posture its metacarpal is abducted from the index within [A65]'s 70 degrees of CMC
+    abduction and points palmar of the palm's plane; adducted (relaxed, point) it lies within
+    35 degrees of the index and its tip reaches past the index's knuckle, beside the proximal
+    phalanx, as a real thumb does ([B92] proportions; sim/hand/postures.py)."""
+    spec = load_spec()
+
+    def thumb(name):
+        P = forward_kinematics(spec, posture_rad(name, spec.limits_rad))["points"]
+        th, ix = P[1] - P[0], P[5] - P[4]
+        ang = np.degrees(np.arccos(th @ ix / np.linalg.norm(th) / np.linalg.norm(ix)))
+        return ang, np.degrees(np.arcsin(th[2] / np.linalg.norm(th))), P[3][0] - P[4][0]
+
+    ang, elev, _ = thumb("open")
+    assert 45 < ang <= 70 and elev < 0, (ang, elev)
+    for name in ("relaxed", "point"):
+        ang, elev, reach = thumb(name)
+        assert ang <= 35 and 0 < reach < spec.digit("index").lengths_m[0], (name, ang, reach)
+    th, mid = spec.digit("thumb").lengths_m, spec.digit("middle").lengths_m
+    assert np.isclose(sum(th) / spec.hand_length_m, 0.605, atol=0.005)
+    assert np.isclose(sum(mid) / spec.hand_length_m, 0.544, atol=0.005)
