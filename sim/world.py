@@ -74,7 +74,10 @@ def add_static_world(a: Assembly, scn: Scenario):
     # floor
     floor = world.add_geom()
     floor.name, floor.type = "floor", mujoco.mjtGeom.mjGEOM_PLANE
-    floor.size = [30, 30, 0.1]
+    # size[2] is MuJoCo's grid spacing for drawing the plane: 0.5 m cells light the floor the
+    # same to within a few grey levels of 0.1 m ones and draw 25 times fewer quads (7 ms less
+    # per stereo frame on llvmpipe, BENCHMARKS.md)
+    floor.size = [30, 30, 0.5]
     floor.rgba = list(sc["floor_color_rgb"]) + [1]
     parts["floor"].append("floor")
 

@@ -102,14 +102,14 @@ def test_skin_texture_maps_each_side_and_draws_creases_over_the_joints(tmp_path)
     both read at the palm's surface under the joint (the joint centre moved by the digit's
     radius along the palm's normal, projected by the camera model: at an oblique view that is
     several pixels from the joint centre's own projection)."""
-    from sim.hand.appearance import realistic_hand_for
+    from sim.hand.appearance import digit_chains, realistic_hand_for
     from sim.hand.skin_texture import TEXELS_ACROSS, TEXELS_ALONG, SkinTexture, face_sides
     from sim.render.mujoco_backend import MujocoRenderer
     from sim.scene import build_scene
 
     spec = load_spec()
     h = realistic_hand_for(spec, False)
-    skin = SkinTexture(h)
+    skin = SkinTexture(h, digit_chains(spec, mesh_pose_angles(spec)))
     tc = skin.texcoords(h.vertices)
     ftc = skin.face_texcoords(h.vertices, h.faces)
     side = face_sides(h.vertices, h.faces)

@@ -421,7 +421,7 @@ def attach_skin(mjspec, hand_spec: HandSpec, parts: dict, *, prefix: str = "hand
             g.group = 3
     from .skin_texture import SkinTexture, TEXELS_ACROSS, TEXELS_ALONG
 
-    skin = SkinTexture(hand)
+    skin = SkinTexture(hand, digit_chains(hand_spec, mesh_pose_angles(hand_spec)))
     tex = mjspec.add_texture()
     tex.name, tex.type = f"{prefix}skin_tex", mujoco.mjtTexture.mjTEXTURE_2D
     tex.width, tex.height, tex.nchannel = 2 * TEXELS_ACROSS, TEXELS_ALONG, 3

@@ -53,11 +53,13 @@ def face_sides(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 class SkinTexture:
     """The texture image and its mapping for one realistic hand (module docstring)."""
 
-    def __init__(self, hand):
+    def __init__(self, hand, chains: list):
+        """``hand``: a :class:`sim.hand.appearance.RealisticHand`; ``chains``: its digits at the
+        meshing pose (:func:`sim.hand.appearance.digit_chains`), where the creases go."""
         v = hand.vertices
         self.lo = v[:, :2].min(0) - 0.002
         self.hi = v[:, :2].max(0) + 0.002
-        self.image = _paint(hand, self)
+        self.image = _paint(hand.spec, chains, self)
 
     def texel(self, xy: np.ndarray, side: int) -> np.ndarray:
         """Texel coordinates (column, row), floats, of hand-frame points ``xy`` (N, 2) on a side."""
@@ -139,10 +141,7 @@ def _patch(dark, grid_xy, c, radius, depth):
     dark[w] *= (1.0 - depth * blob).astype(np.float32)
 
 
-def _paint(hand, tex: SkinTexture) -> np.ndarray:
-    from .appearance import digit_chains, mesh_pose_angles
-
-    spec = hand.spec
+def _paint(spec, chains, tex: SkinTexture) -> np.ndarray:
     rng = np.random.default_rng(_seed(spec))
     H, W = TEXELS_ALONG, TEXELS_ACROSS
     rows = tex.lo[0] + (np.arange(H) + 0.5) / H * (tex.hi[0] - tex.lo[0])
@@ -151,7 +150,6 @@ def _paint(hand, tex: SkinTexture) -> np.ndarray:
     m_per_px = (tex.hi[0] - tex.lo[0]) / H
     base = np.asarray(spec.skin_rgb, np.float32)
     palm_base = (1 - PALM_LIGHTEN) * base + PALM_LIGHTEN * np.array([0.93, 0.74, 0.68], np.float32)
-    chains = digit_chains(spec, mesh_pose_angles(spec))
     L, a = spec.palm.length_m, spec.palm.half_width_m
     sides = []
     for side, colour in ((0, base), (1, palm_base)):
