@@ -155,6 +155,21 @@ def sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+#: niceness added to the writer threads (Linux): rendering, which the next frame waits for, gets the
+#: cores first, and the writers take the time the renderer leaves (BENCHMARKS.md)
+WRITER_NICENESS = 10
+
+
+def _yield_to_rendering():
+    """Thread initializer of the writers: lower this thread's scheduling priority (Linux, where a
+    thread's id is a task id; elsewhere, or where it is not permitted, nothing changes)."""
+    try:
+        tid = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + WRITER_NICENESS))
+    except (AttributeError, OSError):
+        pass
+
+
 class SequenceWriter:
     """Writes one sequence into ``.NAME.partial`` and publishes it as ``NAME``.
 
@@ -185,7 +200,7 @@ class SequenceWriter:
         (self.partial / "gt").mkdir(exist_ok=True)
         if not job.is_file():
             _atomic_write_bytes(job, resolved_yaml.encode())
-        self._pool = ThreadPoolExecutor(max_workers=workers)
+        self._pool = ThreadPoolExecutor(max_workers=workers, initializer=_yield_to_rendering)
         self._pending: list[Future] = []
         self.max_pending = 4 * workers
         self.encode_s = 0.0  # develop, image truth, encode and write, summed over worker threads

@@ -21,6 +21,7 @@ import json
 import platform
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
@@ -145,7 +146,7 @@ def apply_noise(rgb: np.ndarray, noise: dict, *, rng: np.random.Generator) -> np
         rgb = cv2.GaussianBlur(rgb, (0, 0), noise["blur_sigma_px"])
     if noise["pixel_sigma"] > 0:
         table = _rounded_gaussian_table(float(noise["pixel_sigma"]))
-        n = table[rng.integers(0, 65536, size=rgb.shape, dtype=np.uint16)]
+        n = np.take(table, rng.integers(0, 65536, size=rgb.shape, dtype=np.uint16))  # take: twice as fast as []
         rgb = np.clip(rgb.astype(np.int16) + n, 0, 255).astype(np.uint8)
     return rgb
 
@@ -223,8 +224,15 @@ def grasp_trial(scn) -> dict:
 def generate(scn, out_dir, progress=None, *, log=print, stats: dict | None = None) -> Path:
     """Generate (or resume) the sequence of resolved scenario ``scn`` into ``out_dir``.
 
+    With the MuJoCo renderer the physics of frame i + 1 runs on a second thread while frame i
+    is drawn: everything that reads the state of frame i (the renderer's
+    :meth:`~sim.render.mujoco_backend.MujocoRenderer.prepare`, the geometric truth, contacts)
+    is done before the physics moves on, and the drawing reads only what ``prepare`` kept.
+    (MuJoCo releases the GIL in ``mj_step`` and in its OpenGL calls.)
+
     ``progress(done, total)`` is called after each frame. ``stats``, when given, receives
-    per-stage seconds (main thread: physics, render (GL capture), groundtruth (geometric);
+    per-stage seconds (main thread: physics (with the overlap: waiting for it), render (GL
+    capture), groundtruth (geometric);
     writer threads, summed: encode_write (develop buffers, noise, image truth, PNG encode,
     write); write_wait, finish) and the frame counts. Returns the published folder.
     """
@@ -246,24 +254,42 @@ def generate(scn, out_dir, progress=None, *, log=print, stats: dict | None = Non
             pos, quat = sensors.read_sensors(sim.data, scene.hand.sensor_site_ids)
             mpos, mquat = sensors.measure(pos, quat, scn.rng("sensor_noise", k))
             sensor_buf.append((k, sim.data.time, pos, quat, mpos, mquat))
+    frames = sim.frames(n, spf, scn.steps_per_sample, on_sample=on_sample)
+    ahead = None  # the physics of the next frame, running while this frame is drawn
+    physics = ThreadPoolExecutor(max_workers=1, thread_name_prefix="physics")
     try:
         with make_renderer(scene, scn["render"]["backend"], scn["render"]["quality"]) as renderer:
-            t0 = time.perf_counter()
-            for i in sim.frames(n, spf, scn.steps_per_sample, on_sample=on_sample):
+            overlap = hasattr(renderer, "prepare")
+            while True:
+                t0 = time.perf_counter()
+                i = ahead.result() if ahead is not None else next(frames, None)
+                ahead = None
+                if i is None:
+                    break
                 t1 = time.perf_counter()
                 timing["physics_s"] += t1 - t0
-                if not writer.frame_done(i):
-                    caps = [renderer.capture(sim.data, c) for c in range(len(scene.cameras))]
+                todo = not writer.frame_done(i)
+                cams = range(len(scene.cameras))
+                if todo:  # everything that reads the state of frame i, before the physics moves on
+                    preps = [renderer.prepare(sim.data, c) for c in cams] if overlap else None
+                    caps = None if overlap else [renderer.capture(sim.data, c) for c in cams]
                     t2 = time.perf_counter()
                     gt = groundtruth.geometric_truth(scene, sim.data, i)
                     if scene.hand is not None:
                         gt.update(groundtruth.sensor_truth(sensor_buf, i))
                     timing["render_s"] += t2 - t1
                     timing["groundtruth_s"] += time.perf_counter() - t2
-                    writer.write_frame(i, functools.partial(_develop, renderer, caps, gt, scene, scn, i))
                 sensor_buf.clear()
                 track.record(sim.data)
                 depth, part_a, part_b = groundtruth.deepest_penetration(scene, sim.data)
+                if overlap:
+                    ahead = physics.submit(next, frames, None)
+                if todo:
+                    t3 = time.perf_counter()
+                    if overlap:
+                        caps = [renderer.draw(p) for p in preps]
+                    timing["render_s"] += time.perf_counter() - t3
+                    writer.write_frame(i, functools.partial(_develop, renderer, caps, gt, scene, scn, i))
                 if i == 0:
                     pen["initial_m"], pen["initial_parts"] = depth, [part_a, part_b]
                     if depth > WARN_PENETRATION_M:
@@ -273,9 +299,14 @@ def generate(scn, out_dir, progress=None, *, log=print, stats: dict | None = Non
                     pen.update(max_m=depth, max_parts=[part_a, part_b], max_frame=i)
                 if progress:
                     progress(i + 1, n)
-                t0 = time.perf_counter()
         writer.flush()
     finally:
+        if ahead is not None:  # an error while the physics ran ahead: let it finish, keep the first error
+            try:
+                ahead.result()
+            except Exception:
+                pass
+        physics.shutdown(wait=True)
         writer.close()
     static = groundtruth.static_truth(scene)
     if track.active:

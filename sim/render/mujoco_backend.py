@@ -84,7 +84,8 @@ class MujocoRenderer:
             if ctx is not None:
                 mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
                 ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
-        self._scn = mujoco.MjvScene(model, maxgeom=max(1000, 4 * model.ngeom))
+        # one abstract scene per camera: prepare() fills it from the state, draw() only reads it
+        self._scns = [mujoco.MjvScene(model, maxgeom=max(1000, 4 * model.ngeom)) for _ in scene.camera_ids]
         self._opt = mujoco.MjvOption()
         self._opt.sitegroup[:] = 0  # keypoint sites are ground truth, not scenery
         self._cams = []
@@ -120,8 +121,8 @@ class MujocoRenderer:
                 ctx.free()
         self._gl.free()
 
-    def _set_flags(self, segment: bool):
-        f = self._scn.flags
+    def _set_flags(self, scn, segment: bool):
+        f = scn.flags
         f[mujoco.mjtRndFlag.mjRND_SEGMENT] = segment
         f[mujoco.mjtRndFlag.mjRND_IDCOLOR] = segment
         f[mujoco.mjtRndFlag.mjRND_SHADOW] = self.quality == "high" and not segment
@@ -136,11 +137,15 @@ class MujocoRenderer:
         """The GL part of :meth:`render`: draw and read back the raw buffers. Must run on the
         thread that owns the renderer; :meth:`develop` may then run on any thread, which
         lets generation overlap rendering with decoding and encoding."""
+        return self.draw(self.prepare(data, index))
+
+    def prepare(self, data, index: int) -> int:
+        """The half of :meth:`capture` that reads ``data``: the skin meshes posed and uploaded
+        and camera ``index``'s abstract scene filled. After it, ``data`` may change (the next
+        physics steps may run) while :meth:`draw` draws what was prepared. Returns the token
+        for :meth:`draw`."""
         if self._closed:
             raise RuntimeError("renderer is closed")
-        lens = self.lenses[index]
-        w, h = lens.render_cam.size_px
-        rect = mujoco.MjrRect(0, 0, w, h)
         self._gl.make_current()
         if self.scene.skin is not None and self._skin_time != data.time:  # a realistic hand follows the joints
             for mid in self.scene.skin.update(data):
@@ -148,26 +153,38 @@ class MujocoRenderer:
                     if c is not None:
                         mujoco.mjr_uploadMesh(self.scene.model, c, mid)
             self._skin_time = data.time
+        mujoco.mjv_updateScene(self.scene.model, data, self._opt, None, self._cams[index],
+                               mujoco.mjtCatBit.mjCAT_ALL, self._scns[index])
+        return index
+
+    def draw(self, index: int) -> "_Capture":
+        """Draw and read back what :meth:`prepare` left for camera ``index`` (no access to the
+        simulation state)."""
+        if self._closed:
+            raise RuntimeError("renderer is closed")
+        lens = self.lenses[index]
+        scn = self._scns[index]
+        w, h = lens.render_cam.size_px
+        rect = mujoco.MjrRect(0, 0, w, h)
+        self._gl.make_current()
         # pass 1: colour, supersampled unless draft
         ctx = self._ctx_aa or self._ctx_exact
-        mujoco.mjv_updateScene(self.scene.model, data, self._opt, None, self._cams[index],
-                               mujoco.mjtCatBit.mjCAT_ALL, self._scn)
-        self._set_flags(segment=False)
+        self._set_flags(scn, segment=False)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
         k = self._ss
         big = mujoco.MjrRect(0, 0, w * k, h * k)
-        mujoco.mjr_render(big, self._scn, ctx)
+        mujoco.mjr_render(big, scn, ctx)
         rgb = np.empty((h * k, w * k, 3), np.uint8)
         mujoco.mjr_readPixels(rgb, None, big, ctx)
         # pass 2: ids and depth at the output size, never anti-aliased
-        self._set_flags(segment=True)
+        self._set_flags(scn, segment=True)
         ctx = self._ctx_exact
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
-        mujoco.mjr_render(rect, self._scn, ctx)
+        mujoco.mjr_render(rect, scn, ctx)
         ids = np.empty((h, w, 3), np.uint8)
         zbuf = np.empty((h, w), np.float32)
         mujoco.mjr_readPixels(ids, zbuf, rect, ctx)
-        return _Capture(index, rgb, ids, zbuf, self._id_table())
+        return _Capture(index, rgb, ids, zbuf, self._id_table(scn))
 
     def develop(self, cap: "_Capture") -> View:
         """Raw buffers -> :class:`View`: decode part ids, metric depth, flip to row 0 at the
@@ -188,13 +205,13 @@ class MujocoRenderer:
         return self.lenses[cap.index].apply(np.ascontiguousarray(rgb), np.ascontiguousarray(depth),
                                             np.ascontiguousarray(parts))
 
-    def _id_table(self) -> np.ndarray:
+    def _id_table(self, scn) -> np.ndarray:
         """Segmentation colour -> part id for the scene just drawn. MuJoCo writes segid+1 of
         each scene geom as a colour (red = low byte); scene geoms map to model geoms through
         objid."""
-        n = self._scn.ngeom
+        n = scn.ngeom
         lut = np.zeros(256 * 256 if n >= 255 else 256, np.uint8)
-        for g in self._scn.geoms[:n]:
+        for g in scn.geoms[:n]:
             if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.objid >= 0:
                 lut[g.segid + 1] = self._geom_part[g.objid]
         return lut
