@@ -179,3 +179,18 @@ def test_thumb_postures_against_the_anthropometric_sources():
     th, mid = spec.digit("thumb").lengths_m, spec.digit("middle").lengths_m
     assert np.isclose(sum(th) / spec.hand_length_m, 0.605, atol=0.005)
     assert np.isclose(sum(mid) / spec.hand_length_m, 0.544, atol=0.005)
+
+
+def test_the_skin_does_not_depend_on_where_the_spec_file_lies():
+    """The texture's seed and the mesh cache's key come from the participant's numbers: a spec
+    loaded from a copy of the file elsewhere gives the same skin (reproducible across clones)."""
+    import dataclasses
+
+    from sim.hand.appearance import _cache_key
+    from sim.hand.skin_texture import _seed
+
+    spec = load_spec()
+    moved = dataclasses.replace(spec, source="/elsewhere/hand_spec.yaml")
+    assert _seed(spec) == _seed(moved) and _cache_key(spec, False) == _cache_key(moved, False)
+    other = dataclasses.replace(spec, participant=spec.participant + 1)
+    assert _seed(other) != _seed(spec)

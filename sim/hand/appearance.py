@@ -364,6 +364,7 @@ def cache_dir() -> Path:
 def _cache_key(spec: HandSpec, sleeve: bool) -> str:
     consts = (CACHE_VERSION, VOXEL_M, PALM_BLEND_M, WEB_BLEND_M, DIGIT_RADIUS_SCALE, DIGIT_REACH, FOREARM_LENGTH_M,
               SLEEVE_START_M, THUMB_BASE_BLEND, sorted((k, tuple(v)) for k, v in MESH_POSE.items()), sleeve)
+    spec = dataclasses.replace(spec, source="")  # where the spec file lies does not shape the hand
     return hashlib.sha256(repr((dataclasses.astuple(spec), consts)).encode()).hexdigest()[:24]
 
 

@@ -29,6 +29,7 @@ palmar crease anatomy of the hand-surgery atlases (the creases lie over the join
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 
 import cv2
@@ -82,6 +83,9 @@ class SkinTexture:
 
 
 def _seed(spec) -> int:
+    """The participant's texture seed: from the spec's numbers and names, not from where the spec
+    file lies (the same skin in every checkout)."""
+    spec = dataclasses.replace(spec, source="")
     return int.from_bytes(hashlib.sha256(repr(spec).encode()).digest()[:8], "little")
 
 
