@@ -80,7 +80,22 @@ PNG_PARAMS = {
 }
 
 
-def _write_png(path: Path, img: np.ndarray, kind: str = "rgb"):
+try:  # Rich Geldreich's fpng: colour PNGs 5x faster than libpng, about 40 % larger (BENCHMARKS.md)
+    import fpng as _fpng
+except ImportError:  # a platform without its wheel: libpng (OpenCV) for every image
+    _fpng = None
+
+#: Encoders of colour images (``outputs.rgb_png``): ``fast`` fpng (6x faster to write than
+#: ``compact`` on the demo frames, 1.4 ms against 7.6 ms, files 40 % larger: 440 KB against
+#: 314 KB; libpng where fpng is not installed), ``compact`` libpng with :data:`PNG_PARAMS`.
+#: Both are lossless standard PNG: a reader cannot tell them apart but by size.
+RGB_PNG = ("fast", "compact")
+
+
+def _write_png(path: Path, img: np.ndarray, kind: str = "rgb", *, rgb_png: str = "compact"):
+    if kind == "rgb" and rgb_png == "fast" and _fpng is not None:
+        _atomic_write_bytes(path, _fpng.from_ndarray(np.ascontiguousarray(img)))
+        return
     if img.ndim == 3:
         img = img[..., ::-1]  # RGB -> OpenCV's BGR
     ok, buf = cv2.imencode(".png", img, PNG_PARAMS[kind])
@@ -182,6 +197,7 @@ class SequenceWriter:
         self.partial = self.out_dir.parent / f".{self.out_dir.name}.partial"
         self.cameras = list(camera_names)
         self.kinds = [k for k, key in (("rgb", "rgb"), ("depth", "depth"), ("parts", "segmentation")) if outputs[key]]
+        self.rgb_png = outputs.get("rgb_png", "compact")
         if self.out_dir.exists():
             raise DatasetError(f"{self.out_dir}: already exists (delete it or choose another -o)")
         job = self.partial / "scenario.yaml"
@@ -240,7 +256,7 @@ class SequenceWriter:
         for cam, v in zip(self.cameras, views):
             for kind in self.kinds:
                 img = v.rgb if kind == "rgb" else depth_to_png(v.depth_m) if kind == "depth" else v.parts
-                _write_png(self.partial / cam / kind / f"{name}.png", img, kind)
+                _write_png(self.partial / cam / kind / f"{name}.png", img, kind, rgb_png=self.rgb_png)
         _save_npz(self.partial / "gt" / f"{name}.npz", gt)
 
     def flush(self):

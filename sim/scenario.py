@@ -300,6 +300,8 @@ SCHEMA = {
         "rgb": F("bool", True, "write colour images"),
         "depth": F("bool", True, "write depth images"),
         "segmentation": F("bool", True, "write part segmentation images"),
+        "rgb_png": F("enum", "fast", "colour PNG encoder: fast (fpng, 5x faster to write, files about 40 % larger) or "
+                     "compact (libpng); both lossless", choices=("fast", "compact")),
     }),
 }
 

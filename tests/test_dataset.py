@@ -279,3 +279,27 @@ def test_damaged_sequence_is_a_one_line_error(tmp_path, tiny, damage):
     r = subprocess.run([sys.executable, "-m", "sim.cli", "info", str(d)], cwd=REPO, capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     assert r.stderr.startswith("grasp-testbed: error: ") and damage in r.stderr
+
+
+def test_fast_and_compact_colour_pngs_hold_the_same_pixels(tmp_path, tiny, monkeypatch):
+    """outputs.rgb_png changes the encoder, not the image: fpng's files and libpng's decode to
+    the same pixels (OpenCV reads both); without fpng installed, fast falls back to libpng."""
+    import copy
+
+    import sim.dataset as ds
+
+    compact = copy.deepcopy(tiny)
+    compact.setdefault("outputs", {})["rgb_png"] = "compact"
+    a, b = gen(tmp_path, tiny, "fast"), gen(tmp_path, compact, "compact")
+    rgb = [p for p in image_files(a) if p.parts[1] == "rgb"]
+    assert rgb
+    for rel in rgb:
+        fa, fb = cv2.imread(str(a / rel), cv2.IMREAD_UNCHANGED), cv2.imread(str(b / rel), cv2.IMREAD_UNCHANGED)
+        assert fa.dtype == np.uint8 and np.array_equal(fa, fb), rel
+        if ds._fpng is not None:
+            assert (a / rel).read_bytes() != (b / rel).read_bytes()  # really another encoder
+    monkeypatch.setattr(ds, "_fpng", None)
+    out = tmp_path / "x.png"
+    img = (np.arange(48 * 3, dtype=np.uint8).reshape(4, 12, 3))
+    ds._write_png(out, img, "rgb", rgb_png="fast")
+    assert np.array_equal(cv2.imread(str(out))[..., ::-1], img)
