@@ -26,6 +26,8 @@ BASELINES = REPO / "tests" / "baselines"
 CASES = {
     "ukf-rigid-hand": ("scenarios/tracking/white_rigid.yaml",
                        ["rig.size_px=[512,384]", "rig.focal_px=550", "duration_s=1.0"], None),
+    # the reach and the close of the study's grasp, the model's own look (the realistic hand: the studies)
+    "ukf-hand": ("scenarios/grasp/cylinder_cylindrical.yaml", ["duration_s=2.4", "subject.hand_appearance=model"], None),
     "skin-blobs": ("scenarios/blobs/face_hands.yaml",
                    ["rig.size_px=[160,120]", "rig.focal_px=135", "rig.distortion=[0,0,0,0,0]", "duration_s=2.0"],
                    {"seed": 7}),

@@ -4,6 +4,7 @@ Per frame (:func:`hand_frame_errors`):
 - palm error: distance of the estimated palm origin from the true one, mm;
 - keypoint error: the 20 joint centres and tips of the estimated hand (its pose and angles
   through the nominal hand's kinematics) against the true keypoints, mean, mm;
+- fingertip error: the same for the 5 tips alone (the tip spheres' centres), mean, mm;
 - reprojection error: the same points projected by each camera, mean, px;
 - joint-angle error: RMS over the 20 angles, degrees;
 - NEES of the 6-D pose error (position, and the rotation vector of ``R_est^T R_true``)
@@ -13,7 +14,8 @@ Per frame (:func:`hand_frame_errors`):
 Summary (:func:`summarise`): means, the share of frames under 10 / 20 / 40 mm keypoint
 error, the frames reported lost, and the frames *missed lost* (keypoint error above
 :data:`LOST_MM` while the tracker claimed to track). Lost frames count as failures in the
-shares.
+shares. For a grasp, :func:`phase_summary` splits the errors by the trial's phases
+(:func:`grasp_phase`).
 
 Regression (:func:`compare`): each metric of a new summary against a baseline's, within a
 per-metric tolerance (:data:`DEFAULT_TOLERANCES`, in the metric's units); worse beyond it is
@@ -25,6 +27,8 @@ from __future__ import annotations
 import numpy as np
 
 LOST_MM = 40.0
+#: rows of the 5 tips among the 20 points of models.hand.kinematics.POINT_NAMES (base, joint1, joint2, tip per digit)
+TIP_INDEX = np.arange(3, 20, 4)
 SHARES_MM = (10.0, 20.0, 40.0)
 #: metric -> (direction: +1 lower is better / -1 higher is better, tolerance), hand trackers
 DEFAULT_TOLERANCES = {"palm_error_mean_mm": (1, 2.0), "keypoint_error_mean_mm": (1, 2.0),
@@ -74,8 +78,8 @@ def rotation_error(world_from_est, world_from_true) -> np.ndarray:
 def reprojection_error_px(points_est, points_true, cameras) -> float:
     """Mean image distance, over cameras and points, of (N, 3) estimated world points from
     the true ones; points that a camera does not image (behind it, beyond its lens) are left
-    out. NaN when no camera images any pair."""
-    rep = []
+    out. NaN when no camera images any pair (or there is no camera)."""
+    rep = [np.zeros(0)]
     for cam in cameras:
         a, _ = cam.project(points_est)
         b, _ = cam.project(points_true)
@@ -104,8 +108,10 @@ def hand_frame_errors(estimate: dict, truth: dict, cameras, *, spec) -> dict:
     Wt = np.asarray(truth["world_from_hand"], float)
     pts = forward_kinematics(spec, q, W)["points"]
     true_pts = np.asarray(truth["points_m"], float)
+    err = np.linalg.norm(pts - true_pts, axis=1)
     row = {"palm_error_mm": 1000 * float(np.linalg.norm(W[:3, 3] - Wt[:3, 3])),
-           "keypoint_error_mm": 1000 * float(np.linalg.norm(pts - true_pts, axis=1).mean()),
+           "keypoint_error_mm": 1000 * float(err.mean()),
+           "fingertip_error_mm": 1000 * float(err[TIP_INDEX].mean()),
            "reprojection_error_px": reprojection_error_px(pts, true_pts, cameras),
            "joint_error_deg": float(np.degrees(np.sqrt(np.mean((q - np.asarray(truth["joints_rad"])) ** 2))))}
     if estimate.get("pose_cov") is not None:
@@ -130,6 +136,7 @@ def summarise(rows: list[dict]) -> dict:
     kp = np.array([r["keypoint_error_mm"] if not r["lost"] else np.inf for r in rows])
     return {"frames": n,
             "palm_error_mean_mm": mean("palm_error_mm"), "keypoint_error_mean_mm": mean("keypoint_error_mm"),
+            "fingertip_error_mean_mm": mean("fingertip_error_mm"),
             "reprojection_error_mean_px": mean("reprojection_error_px"), "joint_error_mean_deg": mean("joint_error_deg"),
             **{f"share_under_{int(t)}mm": float((kp < t).mean()) if n else None for t in SHARES_MM},
             "lost_frames": int(sum(r["lost"] for r in rows)),
@@ -138,6 +145,33 @@ def summarise(rows: list[dict]) -> dict:
             "nees_consistency": consistency([r.get("nees") for r in tracked], [6] * len(tracked))[1],
             "nis_consistency": consistency([r.get("nis") for r in tracked], [r.get("nis_dof") for r in tracked])[1],
             "step_time_mean_s": float(np.mean([r["step_s"] for r in rows])) if rows else None}
+
+
+#: The phases of a grasp trial, by the grasp program's times (meta.json scene_extras.grasp):
+#: reach until the digits start to close, close until the lift starts, hold from the lift on
+#: (the object in the hand, lifted and held).
+PHASES = ("reach", "close", "hold")
+
+
+def grasp_phase(time_s: float, grasp: dict) -> str:
+    """The phase of :data:`PHASES` at ``time_s`` of a trial with program times ``grasp``
+    (``close_start_s``, ``lift_start_s``)."""
+    if time_s < grasp["close_start_s"]:
+        return "reach"
+    return "close" if time_s < grasp["lift_start_s"] else "hold"
+
+
+def phase_summary(rows: list[dict]) -> dict:
+    """Per phase (rows carry ``phase``): frames, lost frames, mean keypoint and fingertip
+    error (mm) over the tracked frames."""
+    out = {}
+    for ph in PHASES:
+        sel = [r for r in rows if r.get("phase") == ph]
+        tracked = [r for r in sel if not r["lost"]]
+        out[ph] = {"frames": len(sel), "lost_frames": len(sel) - len(tracked),
+                   **{f"{k}_mean_mm": (float(np.mean([r[f"{k}_mm"] for r in tracked])) if tracked else None)
+                      for k in ("keypoint_error", "fingertip_error")}}
+    return out
 
 
 def parse_tolerances(doc) -> dict:

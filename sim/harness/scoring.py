@@ -149,10 +149,15 @@ def _score_hand(res: dict, out: Path, results_path) -> dict:
         kp_idx = [names.index(f"hand/{p}") for p in POINT_NAMES]
         spec = load_spec()
         _check_frame_range(res, len(seq), str(results_path))
+        grasp = (seq.meta.get("scene_extras") or {}).get("grasp")
+        if not (isinstance(grasp, dict) and {"close_start_s", "lift_start_s"} <= set(grasp)):
+            grasp = None  # not a grasp trial: no phases
         rows = []
         for fr in res["frames"]:
             i = fr["frame"]
             row = {"frame": i, "time_s": float(gt["time_s"][i]), "step_s": fr["step_s"], "lost": "lost" in fr}
+            if grasp:
+                row["phase"] = metrics.grasp_phase(row["time_s"], grasp)
             if not row["lost"]:
                 truth = {"world_from_hand": palm_pose(gt, i), "joints_rad": gt["hand_joints_rad"][i],
                          "points_m": gt["keypoints_world_m"][i][kp_idx]}
@@ -161,6 +166,8 @@ def _score_hand(res: dict, out: Path, results_path) -> dict:
     finally:
         seq.close()
     summary = _provenance(res, "hand") | {"init": res.get("init")} | metrics.summarise(rows)
+    if grasp:
+        summary["phases"] = metrics.phase_summary(rows)
     out.mkdir(parents=True, exist_ok=True)
     _write_scores(out / "scores.json", {"summary": summary, "frames": rows})
     _plot(rows, summary, out / "errors.png")

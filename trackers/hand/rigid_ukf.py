@@ -10,17 +10,14 @@ world-frame angles). Dynamics: constant acceleration driven by white jerk, per c
 discretised block ``q [[dt^5/20, dt^4/8, dt^3/6], [dt^4/8, dt^3/3, dt^2/2], [dt^3/6, dt^2/2,
 dt]]`` with spectral densities ``q_translation`` (m^2/s^5) and ``q_rotation`` (rad^2/s^5).
 
-Observation, per camera and frame. The hand model (nominal spec, the init's digit angles)
-is projected at the predicted mean; of its visible outline samples at most
-``max_points`` per camera are kept (evenly along the sample order); along each kept
-sample's normal :func:`trackers.observation.edges.search_edges` finds the strongest edge
-within ``search_m`` (6 mm at the hand's depth, in pixels: 12 px at 1024x768 and 0.55 m;
-a fixed pixel range reaches the neighbouring finger's edges in smaller images).
-The measurement is its offset ``s`` along the normal; the model's prediction for a sigma
-point is ``n^T (x_i - x_mean)``, the same sample of the sigma point's projection relative to
-the mean's, along the mean's normal: the report's innovation ``n^T (e - x)``. The
-observation vector thus has a fixed size for all sigma points (the report's requirement),
-set by the mean pose. Noise: ``edge_sigma_px`` per component. Sigma points: the report's
+Observation, per camera and frame: :mod:`trackers.hand.edge_measurement` with the hand model
+(nominal spec, the init's digit angles) at the predicted mean: at most ``max_points`` visible
+outline samples per camera, the strongest edge within ``search_m`` along each normal (6 mm at
+the hand's depth, in pixels: 12 px at 1024x768 and 0.55 m; a fixed pixel range reaches the
+neighbouring finger's edges in smaller images), the edge's offset along the normal as the
+measurement and ``n^T (x_i - x_mean)`` as a sigma point's prediction (the report's
+innovation ``n^T (e - x)``, one fixed-size vector for all sigma points, the report's
+requirement). Noise: ``edge_sigma_px`` per component. Sigma points: the report's
 weights (3.116) with ``kappa``.
 
 Lost track: when fewer than ``lost_fraction`` of the kept samples find an edge, or when the
@@ -38,11 +35,10 @@ from scipy.spatial.transform import Rotation
 from ..filters.kalman import Gaussian
 from ..filters.ukf import julier_weights, ukf_predict, ukf_update
 from ..geometry.quadric import GeometryError
-from ..observation.edges import search_edges
 from ..protocol import Estimate, Lost
 from ..registry import register
+from .edge_measurement import EdgeMeasurement, measure_edges, predict_offsets
 from .model import QuadricHand
-from .outline import hand_outline
 
 N_POSE = 6
 
@@ -124,32 +120,13 @@ class RigidHandUKF:
         self.t = float(init["time_s"])
         self.bad = 0
 
-    def _observe(self, frame):
-        """Measurement vector and the function h of sigma points (module docstring)."""
+    def _observe(self, frame) -> EdgeMeasurement:
+        """The edge measurement at the predicted mean (:mod:`trackers.hand.edge_measurement`)."""
         p = self.params
-        W0 = pose_matrix(self.g.mean[:N_POSE], self.R0)
-        z, sel = [], []
         cams = frame.rig.cameras if frame.rig is not None else self.cams  # the head's odometry where declared
-        for cam, img in zip(cams, frame.images.values()):
-            o = hand_outline(self.model, cam, self.joints, world_from_hand=W0)
-            idx = np.flatnonzero(o.visible[0])
-            if len(idx) > p["max_points"]:
-                idx = idx[np.linspace(0, len(idx) - 1, p["max_points"]).round().astype(int)]
-            depth = float(np.median(o.depth_m[0, idx])) if len(idx) else 1.0
-            search_px = max(3.0, p["search_m"] * cam.K[0, 0] / depth)
-            uv = o.uv_px[0, idx]
-            # grey levels (the mean of R, G, B) only in the box the searches can reach
-            reach = search_px + 4 * p["dog_sigma_px"] + 2
-            h_img, w_img = img.shape[:2]
-            u0, v0 = (np.maximum(np.floor(uv.min(0) - reach), 0).astype(int) if len(uv) else (0, 0))
-            u1, v1 = (np.minimum(np.ceil(uv.max(0) + reach), [w_img - 1, h_img - 1]).astype(int) if len(uv) else (1, 1))
-            gray = np.asarray(img[v0:v1 + 1, u0:u1 + 1], np.float32).mean(axis=2)
-            off, found, _ = search_edges(gray, uv - [u0, v0], o.normal_px[0, idx], half_length_px=search_px, sigma_px=p["dog_sigma_px"],
-                                         min_response=p["min_response"])
-            keep = idx[found]
-            z.append(off[found])
-            sel.append((cam, keep, o.uv_px[0, keep], o.normal_px[0, keep], len(idx)))
-        return np.concatenate(z) if z else np.zeros(0), sel
+        return measure_edges(self.model, cams, list(frame.images.values()), joints_rad=self.joints,
+                             world_from_hand=pose_matrix(self.g.mean[:N_POSE], self.R0), max_points=p["max_points"],
+                             search_m=p["search_m"], dog_sigma_px=p["dog_sigma_px"], min_response=p["min_response"])
 
     def step(self, frame):
         p = self.params
@@ -164,22 +141,16 @@ class RigidHandUKF:
             return Lost(f"diverged: {e}")
 
     def _update(self, frame, g, p):
-        z, sel = self._observe(frame)
-        kept = sum(len(s[1]) for s in sel)
-        tried = sum(s[4] for s in sel)
+        m = self._observe(frame)
+        kept, tried = m.found, m.searched
         if tried == 0 or kept < p["lost_fraction"] * tried or kept < 6:
             return Lost(f"only {kept} of {tried} outline samples found an edge")
 
         def h(X):
-            out = []
             W = pose_matrix(X[..., :N_POSE], self.R0)
-            for cam, keep, uv0, n0, _ in sel:
-                o = hand_outline(self.model, cam, np.broadcast_to(self.joints, (len(W), 20)), world_from_hand=W, occlusion=False,
-                                 subset=keep)  # only the samples the mean chose
-                d = np.einsum("spi,pi->sp", o.uv_px - uv0, n0)
-                out.append(np.where(o.valid, d, 0.0))  # a sample a sigma point cannot show: no change
-            return np.concatenate(out, axis=1)
+            return predict_offsets(self.model, m, joints_rad=np.broadcast_to(self.joints, (len(W), 20)), world_from_hand=W)
 
+        z = m.z
         R = np.eye(len(z)) * p["edge_sigma_px"] ** 2
         self.g, inn = ukf_update(g, z, h, R=R, w=self.weights)
         nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
@@ -190,16 +161,20 @@ class RigidHandUKF:
                         {"edges": int(kept), "samples": int(tried)})
 
     def _pose_cov(self) -> np.ndarray:
-        """The state's pose covariance carried to the protocol's coordinates (position and
-        the rotation vector of the error in the estimated hand frame) by the Jacobian of
-        the Euler angles' increments, taken numerically."""
-        th = self.g.mean[3:6]
-        R = Rotation.from_euler("XYZ", th)
-        J = np.zeros((3, 3))
-        for k in range(3):
-            d = np.zeros(3)
-            d[k] = 1e-6
-            J[:, k] = (R.inv() * Rotation.from_euler("XYZ", th + d)).as_rotvec() / 1e-6
-        T = np.eye(N_POSE)
-        T[3:, 3:] = J
-        return T @ self.g.cov[:N_POSE, :N_POSE] @ T.T
+        return pose_covariance(self.g.mean[3:6], self.g.cov[:N_POSE, :N_POSE])
+
+
+def pose_covariance(theta, cov6) -> np.ndarray:
+    """A (6, 6) covariance over ``[x, y, z, theta_x, theta_y, theta_z]`` (the state's
+    relative Euler angles ``theta``) carried to the protocol's coordinates (position and the
+    rotation vector of the error in the estimated hand frame) by the Jacobian of the Euler
+    angles' increments, taken numerically."""
+    R = Rotation.from_euler("XYZ", theta)
+    J = np.zeros((3, 3))
+    for k in range(3):
+        d = np.zeros(3)
+        d[k] = 1e-6
+        J[:, k] = (R.inv() * Rotation.from_euler("XYZ", np.asarray(theta) + d)).as_rotvec() / 1e-6
+    T = np.eye(N_POSE)
+    T[3:, 3:] = J
+    return T @ cov6 @ T.T

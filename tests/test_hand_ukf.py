@@ -1,0 +1,97 @@
+"""The 26-DOF UKF (ukf-hand) on a grasp, and the scores a grasp study reads: fingertip error
+and the errors per phase of the trial."""
+
+import numpy as np
+import pytest
+from conftest import REPO
+
+from models.hand.kinematics import POINT_NAMES, forward_kinematics
+from models.hand.spec import load_spec
+from sim import scenario
+from sim.dataset import Sequence
+from sim.groundtruth import palm_pose
+from sim.harness.metrics import grasp_phase, hand_frame_errors, phase_summary
+from sim.harness.scoring import score
+from sim.harness.tracking import track
+from sim.simulate import generate
+
+
+def test_fingertip_error_and_phases_in_closed_form():
+    """A palm moved 10 mm: every error is 10 mm. The index's distal joint bent alone: the
+    palm is exact, and the fingertip error is the index tip's displacement over five."""
+    spec = load_spec()
+    q = np.radians(np.linspace(0, 30, 20))
+    W = np.eye(4)
+    truth = {"world_from_hand": W, "joints_rad": q, "points_m": forward_kinematics(spec, q, W)["points"]}
+    moved = W.copy()
+    moved[:3, 3] = [0.006, 0.0, 0.008]
+    row = hand_frame_errors({"world_from_hand": moved, "joints_rad": q}, truth, [], spec=spec)
+    assert row["palm_error_mm"] == pytest.approx(10) and row["fingertip_error_mm"] == pytest.approx(10)
+    bent = q.copy()
+    k = 4 + 3  # index (the second digit), flexion of its distal joint
+    bent[k] += np.radians(40)
+    row = hand_frame_errors({"world_from_hand": W, "joints_rad": bent}, truth, [], spec=spec)
+    tip = POINT_NAMES.index("index_tip")
+    d = np.linalg.norm(forward_kinematics(spec, bent, W)["points"][tip] - truth["points_m"][tip])
+    assert row["palm_error_mm"] == 0 and row["fingertip_error_mm"] == pytest.approx(1000 * d / 5)
+    grasp = {"close_start_s": 1.0, "lift_start_s": 2.0}
+    assert [grasp_phase(t, grasp) for t in (0.0, 0.99, 1.0, 1.99, 2.0, 5.0)] == ["reach", "reach", "close", "close", "hold", "hold"]
+    rows = [{"phase": "reach", "lost": False, "keypoint_error_mm": 2.0, "fingertip_error_mm": 4.0},
+            {"phase": "reach", "lost": True}, {"phase": "hold", "lost": False, "keypoint_error_mm": 6.0, "fingertip_error_mm": 8.0}]
+    ph = phase_summary(rows)
+    assert ph["reach"] == {"frames": 2, "lost_frames": 1, "keypoint_error_mean_mm": 2.0, "fingertip_error_mean_mm": 4.0}
+    assert ph["close"]["frames"] == 0 and ph["close"]["fingertip_error_mean_mm"] is None
+
+
+@pytest.fixture(scope="module")
+def grasp_seq(tmp_path_factory):
+    """The study's cylinder grasp (grasp-lab rig, 640x480, 4 s), rendered with the model's own
+    quadric hand (the report's setting: no model mismatch)."""
+    scn = scenario.load(REPO / "scenarios/grasp/cylinder_cylindrical.yaml", overrides=["subject.hand_appearance=model"])
+    return generate(scn, tmp_path_factory.mktemp("grasp") / "g", log=lambda s: None)
+
+
+def _frozen_fingertip_error(seq_dir) -> dict:
+    """Per phase, the fingertip error of the true palm with the fingers held at their first
+    angles: what a tracker with frozen fingers could reach at best."""
+    s = Sequence(seq_dir)
+    gt, spec = s.groundtruth, load_spec()
+    names = list(gt["keypoint_names"])
+    idx = [names.index(f"hand/{p}") for p in POINT_NAMES]
+    grasp = s.meta["scene_extras"]["grasp"]
+    out: dict = {}
+    for i in range(1, len(s)):
+        pts = forward_kinematics(spec, gt["hand_joints_rad"][0], palm_pose(gt, i))["points"]
+        e = 1000 * np.linalg.norm(pts - gt["keypoints_world_m"][i][idx], axis=1)[3::4].mean()
+        out.setdefault(grasp_phase(float(gt["time_s"][i]), grasp), []).append(e)
+    s.close()
+    return {k: float(np.mean(v)) for k, v in out.items()}
+
+
+def test_the_26_dof_ukf_follows_the_closing_fingers_where_the_rigid_tracker_fails(grasp_seq, tmp_path):
+    """Stated bounds (measured 34 mm and 42 mm on this sequence; deterministic): ukf-hand tracks
+    all frames with a mean fingertip error under 45 mm, while ukf-rigid-hand loses more than
+    half of them; in the hold its fingertips are within 0.7 of the error of fixed fingers on
+    the true palm (measured 0.47), which a tracker whose angles stay frozen cannot reach."""
+    hand = score(track("ukf-hand", grasp_seq, tmp_path / "hand.json"), tmp_path / "hand")
+    rigid = score(track("ukf-rigid-hand", grasp_seq, tmp_path / "rigid.json"), tmp_path / "rigid")
+    assert rigid["lost_frames"] > rigid["frames"] / 2, rigid["lost_frames"]
+    assert hand["lost_frames"] == 0 and hand["fingertip_error_mean_mm"] < 45, hand["fingertip_error_mean_mm"]
+    frozen = _frozen_fingertip_error(grasp_seq)
+    assert set(hand["phases"]) == {"reach", "close", "hold"} and hand["phases"]["hold"]["frames"] > 20
+    assert hand["phases"]["hold"]["fingertip_error_mean_mm"] < 0.7 * frozen["hold"], (hand["phases"], frozen)
+
+
+def test_joint_limits_bound_the_estimate():
+    """The estimate's angles never leave the participant's range: the predicted and updated
+    means are clipped (trackers/hand/ukf_hand.py), and clip() is the limits exactly."""
+    from trackers.hand.ukf_hand import HandUKF
+
+    t = HandUKF()
+    lim = t.limits
+    q = np.stack([lim[:, 0] - 0.3, lim[:, 1] + 0.3, lim.mean(1)])
+    c = t.clip(q)
+    assert np.allclose(c[0], lim[:, 0]) and np.allclose(c[1], lim[:, 1]) and np.allclose(c[2], q[2])
+    x = np.zeros(52)
+    x[6:26] = lim[:, 1] + 1.0
+    assert np.allclose(t._clip_points(x)[6:26], lim[:, 1]) and np.all(t._clip_points(x)[26:] == 0)

@@ -1,0 +1,79 @@
+"""The edge measurement of the report's hand trackers (section 3.1.2.2), shared by the rigid
+and the articulated UKF.
+
+At a reference pose (the filter's predicted mean) the quadric hand is projected in each
+camera; of its visible outline samples at most ``max_points`` per camera are kept (evenly
+along the sample order), and along each kept sample's normal
+:func:`trackers.observation.edges.search_edges` finds the strongest edge within ``search_m``
+(metres at the hand's depth, turned into pixels per camera). The measurement is the edge's
+offset ``s`` along the normal; the prediction for another pose (a sigma point) is
+``n^T (x_i - x_ref)``: the same sample of that pose's projection relative to the reference's,
+along the reference's normal (the report's innovation ``n^T (e - x)``). The measurement
+vector so has one fixed size for all sigma points, set by the reference pose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..observation.edges import search_edges
+from .outline import hand_outline
+
+
+@dataclass(frozen=True)
+class EdgeMeasurement:
+    """One frame's measurement: ``z`` (M,) the edge offsets (px), and per camera the camera,
+    the kept sample indices, their reference positions (K, 2) and normals (K, 2) and how many
+    samples were searched."""
+
+    z: np.ndarray
+    per_camera: list  # of (camera, keep (K,), uv_ref (K, 2), normal_ref (K, 2), searched)
+
+    @property
+    def found(self) -> int:
+        return sum(len(c[1]) for c in self.per_camera)
+
+    @property
+    def searched(self) -> int:
+        return sum(c[4] for c in self.per_camera)
+
+
+def measure_edges(model, cameras, images, *, joints_rad, world_from_hand, max_points: int, search_m: float,
+                  dog_sigma_px: float, min_response: float) -> EdgeMeasurement:
+    """Search every camera's image for the edges of the hand at the reference pose (module
+    docstring). ``images``: RGB arrays in the cameras' order."""
+    z, per = [], []
+    for cam, img in zip(cameras, images):
+        o = hand_outline(model, cam, joints_rad, world_from_hand=world_from_hand)
+        idx = np.flatnonzero(o.visible[0])
+        if len(idx) > max_points:
+            idx = idx[np.linspace(0, len(idx) - 1, max_points).round().astype(int)]
+        depth = float(np.median(o.depth_m[0, idx])) if len(idx) else 1.0
+        search_px = max(3.0, search_m * cam.K[0, 0] / depth)
+        uv = o.uv_px[0, idx]
+        # grey levels (the mean of R, G, B) only in the box the searches can reach
+        reach = search_px + 4 * dog_sigma_px + 2
+        h_img, w_img = img.shape[:2]
+        u0, v0 = (np.maximum(np.floor(uv.min(0) - reach), 0).astype(int) if len(uv) else (0, 0))
+        u1, v1 = (np.minimum(np.ceil(uv.max(0) + reach), [w_img - 1, h_img - 1]).astype(int) if len(uv) else (1, 1))
+        gray = np.asarray(img[v0:v1 + 1, u0:u1 + 1], np.float32).mean(axis=2)
+        off, found, _ = search_edges(gray, uv - [u0, v0], o.normal_px[0, idx], half_length_px=search_px,
+                                     sigma_px=dog_sigma_px, min_response=min_response)
+        keep = idx[found]
+        z.append(off[found])
+        per.append((cam, keep, o.uv_px[0, keep], o.normal_px[0, keep], len(idx)))
+    return EdgeMeasurement(np.concatenate(z) if z else np.zeros(0), per)
+
+
+def predict_offsets(model, m: EdgeMeasurement, *, joints_rad, world_from_hand) -> np.ndarray:
+    """(N, M) the measurement predicted for N poses (joints (N, 20), world_from_hand (N, 4,
+    4)): each kept sample's displacement from its reference position along the reference
+    normal. A sample a pose cannot show predicts no change (0)."""
+    out = []
+    for cam, keep, uv0, n0, _ in m.per_camera:
+        o = hand_outline(model, cam, joints_rad, world_from_hand=world_from_hand, occlusion=False, subset=keep)
+        d = np.einsum("spi,pi->sp", o.uv_px - uv0, n0)
+        out.append(np.where(o.valid, d, 0.0))
+    return np.concatenate(out, axis=1) if out else np.zeros((len(world_from_hand), 0))
