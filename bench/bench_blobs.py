@@ -3,7 +3,8 @@
 The skin-blob scenes (``scenarios/blobs/face_hands.yaml``: hands across the face, over each
 other, out of view and back; ``two_people.yaml``: a second person) and two failure cases
 (face_hands with the camera panning from 2 s),
-each generated once into ``output/experiments/`` with a training sequence of another seed
+each generated once into ``output/experiments/`` (reused while it verifies and the generator
+version is the same) with a training sequence of another seed
 (seed 7, 3 s), tracked by ``skin-blobs`` on the first camera and scored
 (py-motmetrics, TrackEval, the pixel identity share). One core (BLAS threads = 1); the step
 time is the tracker's own.
@@ -18,6 +19,7 @@ import benchmd
 benchmd.environment(one_core=True)
 
 import argparse  # noqa: E402
+import shutil  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -34,11 +36,11 @@ CASES = {
 
 def _generate(name, path, overrides, seed=None, extra=()):
     from sim import scenario
-    from sim.dataset import verify
     from sim.simulate import generate
 
     out = REPO / "output" / "experiments" / name
-    if not (out.exists() and not verify(out)):
+    if not benchmd.reusable(out):
+        shutil.rmtree(out, ignore_errors=True)  # unfinished, damaged or of an older generator
         print(f"bench_blobs: generating {name} ...", file=sys.stderr, flush=True)
         generate(scenario.load(REPO / path, overrides=[*overrides, *extra], seed=seed), out, log=lambda s: None)
     return out

@@ -131,7 +131,7 @@ def write_report(path: Path, results, frames, repeats):
         f"- OpenGL: {gl_renderer()} (MUJOCO_GL={os.environ.get('MUJOCO_GL', 'egl')})",
         "- Job: the scenario `scenarios/demo/drop_objects.yaml` (four objects dropped on the table; the demo of the first release) at 640x480, both cameras, RGB + depth + "
         f"part ids as PNG plus ground truth, written to disk; {frames} stereo frames; best of {repeats} runs per row, "
-        "each in a fresh process. The main thread steps the physics, draws and reads back both views and computes the geometric ground truth; two writer threads decode the buffers, apply the lens and noise, compute the image-space ground truth and encode the PNGs.",
+        "each in a fresh process. The main thread draws and reads back both views and computes the geometric ground truth; with the MuJoCo backend the physics of the next frame runs on a second thread meanwhile (with pyrender the main thread steps it first); two writer threads, at a lower scheduling priority, decode the buffers, apply the lens and noise, compute the image-space ground truth and encode the PNGs.",
         "",
         "## Generation speed (stereo frames per second)",
         "",
@@ -148,7 +148,7 @@ def write_report(path: Path, results, frames, repeats):
         "",
         "## Time per stereo frame by stage (ms)",
         "",
-        "| backend | quality | physics | render: GL draw + read-back, 2 views | geometric ground truth | writer threads: develop, noise, image truth, PNG encode, write | main thread waiting for writers | finish (npz, manifest) per job | MB per frame |",
+        "| backend | quality | physics (MuJoCo: waiting for it) | render: GL draw + read-back, 2 views | geometric ground truth | writer threads: develop, noise, image truth, PNG encode, write | main thread waiting for writers | finish (npz, manifest) per job | MB per frame |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in results:
@@ -163,7 +163,7 @@ def write_report(path: Path, results, frames, repeats):
         "writers were behind: where it is large, the writers, not rendering, limit the rate. The pyrender backend "
         "has no separate read-back step, so its whole rendering counts as 'render'.",
         "",
-        f"Goal (issue 2): at least 15 stereo frames per second with the default MuJoCo backend. "
+        f"Goal (issues 2 and 15: with the default quality, anti-aliased since issue 15): at least 15 stereo frames per second with the default MuJoCo backend. "
         + ("Reached" if goal["fps_total"] >= 15 else "NOT reached")
         + f": {goal['fps_total']:.1f} fps for the whole job, {goal['fps_loop']:.1f} fps in the frame loop.",
         "",

@@ -1,8 +1,9 @@
 """Benchmark and experiment: the report's stereo UKF hand tracker (section 3.1.4), filter steps.
 
 1. The experiment: three stereo sequences at 1024x768 (generated once into
-   ``output/experiments/`` and reused): the hand moving rigidly in 6 DOF before a white
-   background (``scenarios/tracking/white_rigid.yaml``, 200 frames), the same motion before
+   ``output/experiments/`` and reused while they verify and the generator version is the
+   same): the hand moving rigidly in 6 DOF before a white background
+   (``scenarios/tracking/white_rigid.yaml``, 200 frames), the same motion before
    clutter, and a grasp trial of the study (``scenarios/demo/cup_grasp.yaml`` at 1024x768:
    the fingers move while the tracker holds them fixed). ``ukf-rigid-hand`` tracks each
    from the true first pose; the scores go into the table.
@@ -24,6 +25,7 @@ import benchmd
 benchmd.environment(one_core=True)
 
 import argparse  # noqa: E402
+import shutil  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -43,12 +45,13 @@ EXPERIMENTS = {
 
 def _sequence(label, path, overrides, log):
     from sim import scenario
-    from sim.dataset import Sequence, verify
+    from sim.dataset import Sequence
     from sim.simulate import generate
 
     out = REPO / "output" / "experiments" / label.split(",")[0].split(" (")[0].replace(" ", "_")
-    if out.exists() and not verify(out):
+    if benchmd.reusable(out):
         return out
+    shutil.rmtree(out, ignore_errors=True)  # unfinished, damaged or of an older generator
     log(f"bench_tracking: generating {out.name} ...")
     generate(scenario.load(REPO / path, overrides=overrides), out, log=lambda s: None)
     Sequence(out).close()

@@ -37,3 +37,22 @@ def replace_section(path, mark: str, lines: list[str]) -> Path:
     parts = [text.rstrip(), "\n".join(lines).strip()] + ([tail.strip()] if tail.strip() else [])
     path.write_text("\n\n".join(parts) + "\n")
     return path
+
+
+def reusable(seq_dir) -> bool:
+    """Whether a sequence a benchmark generated earlier can stand for a fresh one: it is
+    complete (its manifest verifies) and made by this generator version (an older one renders
+    differently: its figures would be of another testbed)."""
+    import json
+    from pathlib import Path
+
+    from sim.dataset import verify
+    from sim.simulate import GENERATOR_VERSION
+
+    seq_dir = Path(seq_dir)
+    if not seq_dir.is_dir() or verify(seq_dir):
+        return False
+    try:
+        return json.loads((seq_dir / "meta.json").read_text()).get("generator_version", 1) == GENERATOR_VERSION
+    except (OSError, ValueError):
+        return False
