@@ -352,3 +352,43 @@ def test_the_compiled_sampler_equals_the_conic_functions(seed):
     sub = np.sort(rng.choice(v0.shape[1], 100, replace=False))
     X2, n2, v2 = contour_samples(model, Q, planes, centre=centre, axis_cam=axis, subset=sub)
     assert (v2 == v0[:, sub]).all() and np.abs(X2[v2] - X0[:, sub][v2]).max() < 1e-9
+
+
+@pytest.mark.parametrize("dist", [[0, 0, 0, 0, 0], [-0.3, 0.12, 0.001, -0.002, -0.02]])
+def test_the_compiled_lens_equals_the_camera_model(dist):
+    """The outline's pixels are Camera.lens_to_pixels of its samples exactly, and its normals
+    are the normalised-image normals carried through the lens: the same as mapping a step of
+    1e-5 along the tangent and the normal through lens_to_pixels (to the step's own error,
+    about 1e-6 with the distorted lens), with the same NaN pattern."""
+    from trackers.hand.outline import _lens_kernel, contour_samples
+
+    model = QuadricHand()
+    rng = np.random.default_rng(4)
+    lim = model.spec.limits_rad
+    cfw = np.eye(4)
+    cfw[2, 3] = 0.4
+    cam = Camera("c", np.array([[540.5, 0, 319.5], [0, 540.5, 239.5], [0, 0, 1]]), np.array(dist, float), np.linalg.inv(cfw), (640, 480))
+    n = 20
+    q = rng.uniform(lim[:, 0], lim[:, 1], (n, 20))
+    W = np.tile(np.eye(4), (n, 1, 1))
+    W[:, :3, :3] = Rotation.random(n, random_state=3).as_matrix()
+    W[:, :3, 3] = rng.uniform(-0.05, 0.05, (n, 3))
+    cfb = cam.cam_from_world @ model.body_poses(q, W)
+    Q, planes, centre = model.placed(cfb)
+    axis = np.stack([(cfb[:, pr.body] @ np.concatenate([pr.axis_m, np.ones((2, 1))], 1).T).transpose(0, 2, 1)[..., :3]
+                     if pr.axis_m is not None else np.zeros((n, 2, 3)) for pr in model.primitives], 1)
+    X, n2, _ = contour_samples(model, Q, planes, centre=centre, axis_cam=axis)
+    uv, npx = _lens_kernel(X, n2, cam.K, cam.dist, cam.max_radius if cam.has_distortion else np.inf, cam.has_distortion)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = X[..., :2] / X[..., 2:3]
+        ref = cam.lens_to_pixels(x)
+        eps = 1e-5
+        du = cam.lens_to_pixels(x + eps * np.stack([-n2[..., 1], n2[..., 0]], -1)) - ref
+        out = cam.lens_to_pixels(x + eps * n2) - ref
+    ok = np.isfinite(ref).all(-1)
+    assert ok.sum() > 1000 and np.array_equal(np.isfinite(uv).all(-1), ok)
+    assert np.allclose(uv[ok], ref[ok], rtol=0, atol=1e-9)
+    nref = np.stack([du[..., 1], -du[..., 0]], -1)
+    nref = np.where((np.einsum("...i,...i->...", nref, out) < 0)[..., None], -nref, nref)
+    nref /= np.linalg.norm(nref, axis=-1, keepdims=True)
+    assert np.abs(npx[ok] - nref[ok]).max() < 1e-5

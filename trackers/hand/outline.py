@@ -252,21 +252,62 @@ def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_h
     X, n2, valid = contour_samples(model, Q, planes, centre=centre, axis_cam=axis_cam, subset=subset)
     owner = sample_owner(model) if subset is None else sample_owner(model)[subset]
     vis = visibility(Q, planes, centre, bound=model.bound_m, X=X, valid=valid, owner=owner, ellipsoidal=model.ellipsoidal) if occlusion else valid
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x = X[..., :2] / X[..., 2:3]
-        uv = camera.lens_to_pixels(x)
-        # normals through the lens: map a small step along the tangent and turn it back
-        eps = 1e-5
-        tang = np.stack([-n2[..., 1], n2[..., 0]], -1)
-        du = camera.lens_to_pixels(x + eps * tang) - uv
-        nout = camera.lens_to_pixels(x + eps * n2) - uv
-        npx = np.stack([du[..., 1], -du[..., 0]], -1)
-        npx = np.where((np.einsum("...i,...i->...", npx, nout) < 0)[..., None], -npx, npx)
-        npx = npx / np.linalg.norm(npx, axis=-1, keepdims=True)
+    uv, npx = _lens_kernel(X, n2, np.ascontiguousarray(camera.K, float), np.asarray(camera.dist, float),
+                           float(camera.max_radius) if camera.has_distortion else np.inf, bool(camera.has_distortion))
     w, h = camera.size_px
     inside = (uv[..., 0] >= -0.5) & (uv[..., 0] < w - 0.5) & (uv[..., 1] >= -0.5) & (uv[..., 1] < h - 0.5)
     valid = valid & np.isfinite(uv).all(-1) & inside
     return Outline(uv, npx, X, X[..., 2], valid, vis & valid, owner, model.body_of[owner])
+
+
+@njit(cache=True)
+def _lens_kernel(X, n2, K, dist, max_radius, distorted):
+    """Pixels (N, P, 2) and unit pixel normals (N, P, 2) of camera-frame samples ``X`` with
+    normalised-image normals ``n2``: :meth:`models.camera.Camera.lens_to_pixels` per sample,
+    and the normal carried through the lens by its Jacobian (the tangent mapped by
+    ``K J_lens``, turned back to a normal on the side where ``K J_lens n`` points). NaN where
+    the sample is not a point in front of the camera or lies beyond the lens's
+    ``max_radius``. Checked against the NumPy camera model in tests/test_hand_projection.py."""
+    N, P = X.shape[0], X.shape[1]
+    uv = np.full((N, P, 2), np.nan)
+    npx = np.full((N, P, 2), np.nan)
+    k1, k2, p1, p2, k3 = dist[0], dist[1], dist[2], dist[3], dist[4]
+    fx, s, cx, fy, cy = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]
+    for n in range(N):
+        for p in range(P):
+            z = X[n, p, 2]
+            if not (z == z) or z == 0.0:
+                continue
+            x, y = X[n, p, 0] / z, X[n, p, 1] / z
+            if distorted:
+                if np.hypot(x, y) > max_radius:
+                    continue
+                r2 = x * x + y * y
+                rad = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+                drad = k1 + r2 * (2 * k2 + 3 * k3 * r2)
+                xd = x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+                yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+                a = rad + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x  # d xd / dx
+                b = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y  # d xd / dy = d yd / dx
+                d = rad + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x  # d yd / dy
+                c = b
+            else:
+                xd, yd, a, b, c, d = x, y, 1.0, 0.0, 0.0, 1.0
+            uv[n, p, 0] = fx * xd + s * yd + cx
+            uv[n, p, 1] = fy * yd + cy
+            nx, ny = n2[n, p, 0], n2[n, p, 1]
+            tx, ty = -ny, nx
+            # J = [[fx, s], [0, fy]] @ [[a, b], [c, d]]
+            j00, j01, j10, j11 = fx * a + s * c, fx * b + s * d, fy * c, fy * d
+            dtu, dtv = j00 * tx + j01 * ty, j10 * tx + j11 * ty  # the tangent in pixels
+            onu, onv = j00 * nx + j01 * ny, j10 * nx + j11 * ny  # the outward normal's image
+            mx, my = dtv, -dtu
+            if mx * onu + my * onv < 0:
+                mx, my = -mx, -my
+            L = np.hypot(mx, my)
+            if L > 0:
+                npx[n, p, 0], npx[n, p, 1] = mx / L, my / L
+    return uv, npx
 
 
 def silhouette_mask(model: QuadricHand, camera: Camera, angles_rad, *, world_from_hand, margin_px: int = 2,
