@@ -30,6 +30,7 @@ class Assembly:
     keypoint_parts: list = field(default_factory=list)
     extras: dict = field(default_factory=dict)
     skin: object = None  # the realistic hand's sim.hand.appearance.SkinLayout, when the scene has one
+    images: bool = True  # False: the scene is stepped, never drawn (what only the cameras see is left out)
 
     @property
     def world(self):

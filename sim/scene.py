@@ -152,10 +152,13 @@ def _options(scn: Scenario, rig) -> mujoco.MjSpec:
     return spec
 
 
-def build_scene(scn: Scenario) -> Scene:
-    """Assemble and compile the MuJoCo model of a resolved scenario (module docstring)."""
+def build_scene(scn: Scenario, *, images: bool = True) -> Scene:
+    """Assemble and compile the MuJoCo model of a resolved scenario (module docstring).
+    ``images=False``: a scene that is only stepped (``check-grasps``): the realistic hand's
+    skin, which only the cameras see, is left out (its geoms have no mass and no contacts, so
+    the physics is the same: tests/test_hand_appearance.py)."""
     rig = rig_from_scenario(scn)
-    a = Assembly(_options(scn, rig))
+    a = Assembly(_options(scn, rig), images=images)
     add_static_world(a, scn)
     object_names = add_objects(a, scn)
     hand = add_hand(a, scn)

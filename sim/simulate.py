@@ -204,8 +204,8 @@ def grasp_trial(scn) -> dict:
     """The physics of a grasp scenario alone (no rendering, nothing written) and its verdict:
     the same one :func:`generate` stores, since rendering does not touch the physics. Adds
     ``penetration_m``, the deepest hand-object or digit-digit contact over the camera frames
-    (where :func:`generate` records contacts)."""
-    scene = build_scene(scn)
+    (where :func:`generate` records contacts). The scene is built without images (no skin)."""
+    scene = build_scene(scn, images=False)
     track = GraspTrack(scene)
     if not track.active:
         raise ValueError(f"{scn.source}: subject.grasp.type is none: there is no grasp to judge")

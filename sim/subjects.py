@@ -77,7 +77,7 @@ def add_hand(a: Assembly, scn: Scenario):
             parts[f"hand/{body}"] = []
         for s_name in site_names:
             a.keypoint("hand/" + s_name, None)  # the part of the site's body, filled in after compiling
-        if subj["hand_appearance"] == "realistic":
+        if subj["hand_appearance"] == "realistic" and a.images:  # visual only: the physics is the same without it
             from .hand.appearance import attach_skin
 
             a.skin = attach_skin(spec, hand, parts, sleeve_rgb=subj["sleeve_rgb"])
@@ -86,6 +86,8 @@ def add_hand(a: Assembly, scn: Scenario):
                                            "vertices": int(len(a.skin.hand.vertices)),
                                            "triangles": int(len(a.skin.hand.faces)),
                                            "sleeve_rgb": subj["sleeve_rgb"]}
+        elif subj["hand_appearance"] == "realistic":
+            a.extras["hand_appearance"] = {"appearance": "realistic", "skin": "left out: a scene without images"}
         else:
             a.extras["hand_appearance"] = {"appearance": "model"}
     return hand

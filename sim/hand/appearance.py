@@ -422,7 +422,10 @@ def attach_skin(mjspec, hand_spec: HandSpec, parts: dict, *, prefix: str = "hand
             g.group = 3
     from .skin_texture import SkinTexture, TEXELS_ACROSS, TEXELS_ALONG
 
-    skin = SkinTexture(hand, digit_chains(hand_spec, mesh_pose_angles(hand_spec)))
+    key = ("texture", _cache_key(hand_spec, sleeve_rgb is not None))
+    if key not in _CACHE:  # once per participant and process (0.17 s)
+        _CACHE[key] = SkinTexture(hand, digit_chains(hand_spec, mesh_pose_angles(hand_spec)))
+    skin = _CACHE[key]
     tex = mjspec.add_texture()
     tex.name, tex.type = f"{prefix}skin_tex", mujoco.mjtTexture.mjTEXTURE_2D
     tex.width, tex.height, tex.nchannel = 2 * TEXELS_ACROSS, TEXELS_ALONG, 3
