@@ -392,3 +392,31 @@ def test_the_compiled_lens_equals_the_camera_model(dist):
     nref = np.where((np.einsum("...i,...i->...", nref, out) < 0)[..., None], -nref, nref)
     nref /= np.linalg.norm(nref, axis=-1, keepdims=True)
     assert np.abs(npx[ok] - nref[ok]).max() < 1e-5
+
+
+def test_grouped_occlusion_pretests_give_the_same_visibility():
+    """The occlusion test's groups (palm, digits) only skip work: random poses give the same
+    visible flags with the groups, with one group, and with every solid a group of its own."""
+    from trackers.geometry.occlusion import visibility
+    from trackers.hand.outline import contour_samples, sample_owner
+
+    model = QuadricHand()
+    rng = np.random.default_rng(5)
+    lim = model.spec.limits_rad
+    cfw = np.eye(4)
+    cfw[2, 3] = 0.35
+    cam = Camera("c", np.array([[600.0, 0, 319.5], [0, 600, 239.5], [0, 0, 1]]), np.zeros(5), np.linalg.inv(cfw), (640, 480))
+    n = 30
+    q = rng.uniform(lim[:, 0], lim[:, 1], (n, 20))
+    W = np.tile(np.eye(4), (n, 1, 1))
+    W[:, :3, :3] = Rotation.random(n, random_state=5).as_matrix()
+    cfb = cam.cam_from_world @ model.body_poses(q, W)
+    Q, planes, centre = model.placed(cfb)
+    axis = np.stack([(cfb[:, pr.body] @ np.concatenate([pr.axis_m, np.ones((2, 1))], 1).T).transpose(0, 2, 1)[..., :3]
+                     if pr.axis_m is not None else np.zeros((n, 2, 3)) for pr in model.primitives], 1)
+    X, _, valid = contour_samples(model, Q, planes, centre=centre, axis_cam=axis)
+    kw = dict(bound=model.bound_m, X=X, valid=valid, owner=sample_owner(model), ellipsoidal=model.ellipsoidal)
+    a = visibility(Q, planes, centre, **kw, groups=model.groups)
+    assert 0.1 < a[valid].mean() < 0.9  # both visible and hidden samples are being decided
+    assert np.array_equal(a, visibility(Q, planes, centre, **kw))
+    assert np.array_equal(a, visibility(Q, planes, centre, **kw, groups=np.arange(len(model.primitives))))

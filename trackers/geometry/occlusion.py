@@ -36,7 +36,7 @@ def conservative_boxes(centre, bound):
     return np.stack([cx - hx, cy - hy, cx + hx, cy + hy], -1)
 
 
-def visibility(Q, planes, centre, *, bound, X, valid, owner, ellipsoidal=None) -> np.ndarray:
+def visibility(Q, planes, centre, *, bound, X, valid, owner, ellipsoidal=None, groups=None) -> np.ndarray:
     """(N, P) whether each valid sample is unoccluded by every other solid (step 4).
 
     ``Q`` (N, M, 4, 4) and ``planes`` (N, M, 2, 4) or None: the truncated solids in the camera
@@ -48,21 +48,36 @@ def visibility(Q, planes, centre, *, bound, X, valid, owner, ellipsoidal=None) -
     solid in front of the sample exactly when ``B < 0``, ``B^2 >= A C`` and the near root
     ``C / (-B + sqrt(B^2 - A C))`` is below ``1 - tol``; the others by
     :func:`trackers.geometry.quadric.entry_scalar`. A sample's tests stop at its first
-    occluder. Compiled with numba; the loops are over poses, samples and solids."""
+    occluder. ``groups`` (M,) int: a group per solid (the hand's palm and each digit); the
+    pre-tests are made first for a group's union box and nearest point, then for its
+    solids, so a sample far from a digit skips the digit's solids at once (the result is the
+    same as without groups: a solid is tested exactly when it passes its own pre-tests).
+    Compiled with numba; the loops are over poses, samples, groups and solids."""
     N, M = Q.shape[:2]
     ell = np.zeros(M, bool) if ellipsoidal is None else np.asarray(ellipsoidal, bool)
     box = conservative_boxes(centre, bound)  # (N, M, 4)
     near = centre[..., 2] - np.asarray(bound, float)[None, :]  # (N, M)
+    g = np.zeros(M, np.int64) if groups is None else np.asarray(groups, np.int64)
+    members = np.argsort(g, kind="stable")
+    start = np.searchsorted(g[members], np.arange(g.max() + 2))  # (G + 1,) offsets into members
+    G = len(start) - 1
+    gbox = np.stack([np.minimum.reduceat(box[..., members, 0], start[:-1], axis=1),
+                     np.minimum.reduceat(box[..., members, 1], start[:-1], axis=1),
+                     np.maximum.reduceat(box[..., members, 2], start[:-1], axis=1),
+                     np.maximum.reduceat(box[..., members, 3], start[:-1], axis=1)], -1) if G else np.zeros((N, 0, 4))
+    gnear = np.minimum.reduceat(near[:, members], start[:-1], axis=1)
     P = np.full((N, M, 2, 4), np.nan) if planes is None else np.ascontiguousarray(planes, float)
     return _visibility_kernel(np.ascontiguousarray(Q, float), P, np.ascontiguousarray(box), np.ascontiguousarray(near),
                               ell, np.ascontiguousarray(X, float), np.ascontiguousarray(valid, bool),
-                              np.ascontiguousarray(owner, np.int64), 1.0 - OCCLUSION_REL_TOL)
+                              np.ascontiguousarray(owner, np.int64), 1.0 - OCCLUSION_REL_TOL,
+                              np.ascontiguousarray(gbox), np.ascontiguousarray(gnear), members.astype(np.int64),
+                              start.astype(np.int64))
 
 
 @njit(cache=True)
-def _visibility_kernel(Q, planes, box, near, ell, X, valid, owner, limit):
+def _visibility_kernel(Q, planes, box, near, ell, X, valid, owner, limit, gbox, gnear, members, start):
     N, P = valid.shape
-    M = Q.shape[1]
+    G = len(start) - 1
     visible = np.zeros((N, P), np.bool_)
     for n in range(N):
         for p in range(P):
@@ -71,29 +86,36 @@ def _visibility_kernel(Q, planes, box, near, ell, X, valid, owner, limit):
             dx, dy, dz = X[n, p, 0], X[n, p, 1], X[n, p, 2]
             x, y = dx / dz, dy / dz
             vis = True
-            for m in range(M):
-                if m == owner[p] or dz <= near[n, m]:
+            for gi in range(G):
+                gb = gbox[n, gi]
+                if dz <= gnear[n, gi] or x < gb[0] or x > gb[2] or y < gb[1] or y > gb[3]:
                     continue
-                b = box[n, m]
-                if x < b[0] or x > b[2] or y < b[1] or y > b[3]:
-                    continue
-                q = Q[n, m]
-                A = (q[0, 0] * dx * dx + q[1, 1] * dy * dy + q[2, 2] * dz * dz
-                     + 2 * (q[0, 1] * dx * dy + q[0, 2] * dx * dz + q[1, 2] * dy * dz))
-                B = q[0, 3] * dx + q[1, 3] * dy + q[2, 3] * dz
-                C = q[3, 3]
-                if ell[m]:
-                    disc = B * B - A * C
-                    if disc >= 0 and B < 0 and C / (-B + np.sqrt(disc)) < limit:
-                        vis = False
-                        break
-                else:
-                    pl = planes[n, m]
-                    so0, so1 = pl[0, 3], pl[1, 3]
-                    sd0 = pl[0, 0] * dx + pl[0, 1] * dy + pl[0, 2] * dz
-                    sd1 = pl[1, 0] * dx + pl[1, 1] * dy + pl[1, 2] * dz
-                    if qd.entry_scalar(A, B, C, so0, sd0, so1, sd1) < limit:
-                        vis = False
-                        break
+                for j in range(start[gi], start[gi + 1]):
+                    m = members[j]
+                    if m == owner[p] or dz <= near[n, m]:
+                        continue
+                    b = box[n, m]
+                    if x < b[0] or x > b[2] or y < b[1] or y > b[3]:
+                        continue
+                    q = Q[n, m]
+                    A = (q[0, 0] * dx * dx + q[1, 1] * dy * dy + q[2, 2] * dz * dz
+                         + 2 * (q[0, 1] * dx * dy + q[0, 2] * dx * dz + q[1, 2] * dy * dz))
+                    B = q[0, 3] * dx + q[1, 3] * dy + q[2, 3] * dz
+                    C = q[3, 3]
+                    if ell[m]:
+                        disc = B * B - A * C
+                        if disc >= 0 and B < 0 and C / (-B + np.sqrt(disc)) < limit:
+                            vis = False
+                            break
+                    else:
+                        pl = planes[n, m]
+                        so0, so1 = pl[0, 3], pl[1, 3]
+                        sd0 = pl[0, 0] * dx + pl[0, 1] * dy + pl[0, 2] * dz
+                        sd1 = pl[1, 0] * dx + pl[1, 1] * dy + pl[1, 2] * dz
+                        if qd.entry_scalar(A, B, C, so0, sd0, so1, sd1) < limit:
+                            vis = False
+                            break
+                if not vis:
+                    break
             visible[n, p] = vis
     return visible

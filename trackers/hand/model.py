@@ -131,6 +131,8 @@ class QuadricHand:
         self._centre = np.stack([np.append(pr.centre_m, 1.0) for pr in self.primitives])
         self.bound_m = np.array([pr.bound_m for pr in self.primitives])
         self.ellipsoidal = np.array([pr.kind in ("sphere", "ellipsoid") for pr in self.primitives])
+        #: the occlusion test's groups: 0 the palm, 1 + k digit k (its bodies 1 + 3k .. 3 + 3k)
+        self.groups = np.where(self.body_of == 0, 0, 1 + (self.body_of - 1) // 3)
 
     def body_poses(self, angles_rad, world_from_hand=None) -> np.ndarray:
         """(N, 16, 4, 4) world_from_body (eq. 3.14, :func:`forward_kinematics`)."""

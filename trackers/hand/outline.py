@@ -251,7 +251,8 @@ def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_h
             raise ValueError("subset: sample indices must be strictly increasing")
     X, n2, valid = contour_samples(model, Q, planes, centre=centre, axis_cam=axis_cam, subset=subset)
     owner = sample_owner(model) if subset is None else sample_owner(model)[subset]
-    vis = visibility(Q, planes, centre, bound=model.bound_m, X=X, valid=valid, owner=owner, ellipsoidal=model.ellipsoidal) if occlusion else valid
+    vis = (visibility(Q, planes, centre, bound=model.bound_m, X=X, valid=valid, owner=owner, ellipsoidal=model.ellipsoidal,
+                      groups=model.groups) if occlusion else valid)
     uv, npx = _lens_kernel(X, n2, np.ascontiguousarray(camera.K, float), np.asarray(camera.dist, float),
                            float(camera.max_radius) if camera.has_distortion else np.inf, bool(camera.has_distortion))
     w, h = camera.size_px
