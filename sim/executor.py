@@ -10,7 +10,8 @@ differ in order and timing, not in content.)
 
 ``local``: ``jobs`` worker processes started by ``spawn``, so that no OpenGL state is
 inherited; at most ``jobs`` tasks are handed to the pool at a time, so a worker's death
-implicates only the tasks that were running. ``dask``: ``scheduler=None`` starts a
+implicates only the tasks that were running; the same holds for Dask (at most one task per
+worker thread in flight). ``dask``: ``scheduler=None`` starts a
 ``distributed.LocalCluster`` of ``jobs`` single-threaded worker processes on this machine;
 ``scheduler="tcp://host:8786"`` joins an existing cluster, whose workers must have the
 testbed installed and see the output folder at the same path (a shared file system).
@@ -172,10 +173,28 @@ def _run_dask(fn, items, jobs, scheduler):
             # keys unique to this run (a shared cluster must not merge two users' tasks), in item order
             run = uuid.uuid4().hex[:12]
             name = getattr(fn, "__name__", "task").strip("_")
-            futures = [client.submit(fn, item, pure=False, key=f"{name}-{run}-{i}") for i, item in enumerate(items)]
-            index = {f.key: i for i, f in enumerate(futures)}
+            # at most one task per worker thread in flight: Dask counts a worker's death against
+            # every task assigned to that worker, so a task queued behind one that kills its
+            # worker would be blamed too (and, after allowed-failures deaths, fail unrun)
+            limit = max(1, sum(client.nthreads().values()))
+            todo = iter(enumerate(items))
+            index, live = {}, set()
+            done = as_completed()
+
+            def submit_next():
+                nxt = next(todo, None)
+                if nxt is not None:
+                    i, item = nxt
+                    f = client.submit(fn, item, pure=False, key=f"{name}-{run}-{i}")
+                    index[f.key] = i
+                    live.add(f)
+                    done.add(f)
+
             try:
-                for fut in as_completed(futures):
+                for _ in range(limit):
+                    submit_next()
+                for fut in done:
+                    live.discard(fut)
                     i = index[fut.key]
                     try:
                         result = fut.result()
@@ -183,8 +202,9 @@ def _run_dask(fn, items, jobs, scheduler):
                         result = TaskFailed(f"its worker died too often ({str(e).splitlines()[0][:200]})")
                     yield i, result
                     fut.release()
+                    submit_next()
             except BaseException:
-                client.cancel(futures)
+                client.cancel(list(live))
                 raise
     finally:
         if cluster is not None:
