@@ -13,13 +13,14 @@ an acceleration state follows late and overshoots, and it keeps the state at 52 
 points instead of 157).
 
 Joint limits (the participant's range of motion, :attr:`models.hand.spec.HandSpec.limits_rad`)
-are respected by clipping sigma points: every sigma point's angles are clipped to the limits
-before the process model's output is averaged and before it is projected, and the updated
-mean's angles are clipped again (the "projected sigma points" of constrained unscented
-filters; a truncated update would need the joint limits in the measurement, which gains
-little where the edges already pin the fingers). So a pose beyond a joint's limit is never
-drawn, and the estimate is always a hand the participant can make. The covariance is left as
-the update made it.
+are respected by clipping the means: the predicted and the updated mean's angles are clipped
+to the limits; the sigma points are drawn and projected unclipped (the quadric hand draws
+any angle). Clipping the sigma points themselves (the "projected sigma points" of
+constrained unscented filters) was tried first and biased the mean away from every limit the
+hand rests at: the open hand's straight fingers, at their extension limits, flexed by a
+degree per frame while the hand stood still. A truncated update would need the limits in the
+measurement, which gains little where the edges pin the fingers. So the estimate is always a
+hand the participant can make; the covariance is left as the filter made it.
 
 Observation: the rigid tracker's edges (:mod:`trackers.hand.edge_measurement`) with the hand
 drawn at the predicted mean's joint angles, each sigma point projected with its own: the
@@ -120,6 +121,7 @@ class HandUKF:
         return np.clip(joints, self.limits[:, 0], self.limits[:, 1])
 
     def _clip_points(self, X) -> np.ndarray:
+        """State vectors (..., 52) with their joint angles clipped (a copy)."""
         X = np.array(X, float)
         X[..., 6:N_DOF] = self.clip(X[..., 6:N_DOF])
         return X
@@ -140,7 +142,7 @@ class HandUKF:
     def _update(self, frame, g, p):
         cams = frame.rig.cameras if frame.rig is not None else self.cams
         mean = g.mean
-        m = measure_edges(self.model, cams, list(frame.images.values()), joints_rad=self.clip(mean[6:N_DOF]),
+        m = measure_edges(self.model, cams, list(frame.images.values()), joints_rad=mean[6:N_DOF],
                           world_from_hand=pose_matrix(mean[:6], self.R0), max_points=p["max_points"],
                           search_m=p["search_m"], dog_sigma_px=p["dog_sigma_px"], min_response=p["min_response"])
         if m.searched == 0 or m.found < p["lost_fraction"] * m.searched or m.found < 6:
@@ -161,8 +163,7 @@ class HandUKF:
         z, Zi = m.z[inl], Z[:, inl]
         R = np.eye(len(z)) * p["edge_sigma_px"] ** 2
         upd, inn = ukf_update(g, z, lambda X_: Zi, R=R, w=self.weights)  # the same deterministic sigma points
-        x = upd.mean.copy()
-        x[6:N_DOF] = self.clip(x[6:N_DOF])
+        x = self._clip_points(upd.mean)
         self.g = Gaussian(x, upd.cov)
         nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
         self.bad = self.bad + 1 if nis / len(z) > p["lost_nis"] else 0
