@@ -125,3 +125,25 @@ def annealed_step(particles, propagate, loglik, *, rng, betas, noise_scales, res
         x = x[RESAMPLERS[resample](np.exp(logw), rng)]
         x = x + rng.normal(size=x.shape) * np.asarray(noise_scales[m], float)
     raise AssertionError("unreachable")
+
+
+def annealing_exponent(loglik, survival: float, *, upper: float = 1.0, iterations: int = 40) -> float:
+    """Deutscher et al.'s adaptive annealing rate: the exponent ``beta`` in ``(0, upper]`` at
+    which the weights ``exp(beta * loglik)`` keep an effective sample size of ``survival * N``
+    (the ESS falls monotonically as ``beta`` grows; bisection on ``log beta``). ``upper``
+    when even that keeps more than ``survival * N``."""
+    ll = np.asarray(loglik, float)
+    N = len(ll)
+    if not 0 < survival < 1:
+        raise ValueError(f"annealing survival rate must lie in (0, 1), got {survival}")
+    target = survival * N
+    if effective_sample_size(upper * ll) >= target:
+        return float(upper)
+    lo, hi = np.log(upper) - 40.0, np.log(upper)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if effective_sample_size(np.exp(mid) * ll) >= target:
+            lo = mid
+        else:
+            hi = mid
+    return float(np.exp(lo))

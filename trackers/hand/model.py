@@ -144,9 +144,18 @@ class QuadricHand:
 
     def placed(self, frame_from_body) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Quadrics (N, M, 4, 4), slabs (N, M, 2, 4) and bounding-sphere centres (N, M, 3) in
-        the frame that ``frame_from_body`` (N, 16, 4, 4) maps the bodies into."""
-        H = frame_from_body[:, self.body_of]  # (N, M, 4, 4)
-        Q = qd.transform(self._Q, H)
-        planes = qd.transform_planes(self._planes, H)
-        centre = np.einsum("nmij,mj->nmi", H, self._centre)[..., :3]
+        the frame that ``frame_from_body`` (N, 16, 4, 4, rigid) maps the bodies into
+        (:func:`trackers.geometry.quadric.transform` and ``transform_planes`` with the rigid
+        inverse written out)."""
+        F = np.asarray(frame_from_body, float)
+        # the bodies' poses are rigid: their inverses in closed form, once per body (3.13 needs H^-1)
+        Fi = np.zeros_like(F)
+        Rt = np.swapaxes(F[..., :3, :3], -1, -2)
+        Fi[..., :3, :3] = Rt
+        Fi[..., :3, 3] = -np.einsum("...ij,...j->...i", Rt, F[..., :3, 3])
+        Fi[..., 3, 3] = 1.0
+        Hi = Fi[:, self.body_of]  # (N, M, 4, 4)
+        Q = np.swapaxes(Hi, -1, -2) @ self._Q @ Hi
+        planes = np.einsum("...ji,...kj->...ki", Hi, self._planes)
+        centre = np.einsum("nmij,mj->nmi", F[:, self.body_of], self._centre)[..., :3]
         return Q, planes, centre

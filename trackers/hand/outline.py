@@ -231,16 +231,19 @@ def sample_owner(model: QuadricHand) -> np.ndarray:
 
 
 def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_hand,
-                 occlusion: bool = True, subset=None) -> Outline:
+                 occlusion: bool = True, subset=None, bodies=None, placed=None) -> Outline:
     """Contour samples with normals, depths and visibility for N poses (module docstring).
     ``angles_rad`` (N, 20) or (20,), ``world_from_hand`` (N, 4, 4) or (4, 4).
     ``occlusion=False`` skips the occlusion test (``visible`` is then ``valid``): for
     sigma points whose samples are read at indices chosen on the mean pose; ``subset``
     (sorted sample indices) computes those samples alone, in that order (then
-    ``primitive``/``body`` are the subset's)."""
-    bodies = model.body_poses(angles_rad, world_from_hand)  # (N, 16, 4, 4)
+    ``primitive``/``body`` are the subset's); ``bodies``: the poses' world_from_body
+    (N, 16, 4, 4) where the caller has them (several cameras, one kinematics), ``placed``
+    :meth:`QuadricHand.placed` of them in this camera likewise."""
+    if bodies is None:
+        bodies = model.body_poses(angles_rad, world_from_hand)  # (N, 16, 4, 4)
     cam_from_body = camera.cam_from_world @ bodies
-    Q, planes, centre = model.placed(cam_from_body)
+    Q, planes, centre = placed if placed is not None else model.placed(cam_from_body)
     _check_camera_outside(model, Q, planes)
     axis_cam = np.stack([  # axis ends of cones and cylinders, camera frame
         (cam_from_body[:, pr.body] @ np.concatenate([pr.axis_m, np.ones((2, 1))], 1).T).transpose(0, 2, 1)[..., :3]

@@ -1,0 +1,319 @@
+"""The fused image likelihood of the hand's particle filter (report sections 3.1.2.3-3.1.2.6):
+the oriented chamfer cost with truncation (3.61-3.62) and the skin-silhouette term
+(3.63-3.64), in every camera, for a stack of poses at once.
+
+Per frame (:func:`frame_evidence`), per camera: Canny edges split by gradient orientation
+into ``channels`` bins and distance-transformed (:func:`trackers.observation.chamfer.oriented_transforms`),
+and the skin log-ratio image ``log p_skin - log p_bg`` (:mod:`trackers.observation.skin`),
+clipped to ``+-ratio_clip`` (one saturated pixel must not outweigh a finger) and summed over
+blocks of ``factor x factor`` pixels: the reduced-resolution silhouette image.
+
+Per pose (:meth:`HandLikelihood.loglik`), per camera:
+
+- chamfer: the quadric hand's outline with self-occlusion (:func:`trackers.hand.outline.hand_outline`)
+  at every ``stride``-th sample (the coarser samples a chamfer needs); each visible sample
+  reads the transform of its normal's orientation bin bilinearly, ``min(DT^2, tau)``;
+  the cost is the mean over the visible samples (``tau`` when none is);
+- silhouette: the ray through the centre of every block in the outline's box is cast
+  against the primitives' truncated solids (the same entry test as the occlusion test,
+  :func:`trackers.geometry.quadric.entry_scalar`); the block's summed log-ratio counts when
+  it hits. At ``factor = 1`` this is :func:`trackers.hand.outline.silhouette_mask` exactly
+  (tested).
+
+Fusion (3.1.2.6): ``log L = - w_edge * cost / (2 sigma^2) + w_silhouette * S / factor^2``
+summed over the cameras, where ``S`` is the silhouette sum (so ``S / factor^2`` is a mean
+log-ratio times the block count, independent of ``factor`` in expectation). The weights
+stand for the pixels' dependence the cues ignore: ``w_edge`` is the number of independent
+edge residuals per camera (about one per 1.5 cm of outline: ``w_edge = 40``), and
+``w_silhouette = 0.02`` counts one independent pixel in fifty. Both were chosen so that, on
+rendered grasps at 640x480, the likelihood along each DOF through the true pose peaks within
+the probe test's tolerance and a 1 mm palm step changes ``log L`` by order one
+(tests/test_hand_likelihood.py).
+
+The digits' partitions of the particle filter evaluate the likelihood of one digit alone
+(``parts``): its own outline samples (still occluded by the whole hand) and its own
+primitives' silhouette.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from models.camera import Camera
+
+from ..geometry import quadric as qd
+from ..geometry.occlusion import conservative_boxes
+from ..observation.chamfer import edge_map, oriented_transforms
+from ..observation.skin import ColourGaussian, log_ratio_image
+from .model import QuadricHand
+from .outline import hand_outline, sample_owner, silhouette_mask
+
+
+@dataclass(frozen=True)
+class CameraEvidence:
+    """One camera's evidence for one frame: ``dts`` (C, H, W) the oriented distance
+    transforms; ``block_sum`` (Hb, Wb) the clipped log-ratio summed per block; ``block_rays``
+    (Hb, Wb, 2) the ideal normalised ray of every block's centre; ``factor`` the block size;
+    ``offset`` the image pixel of the transforms' first pixel (a region of interest)."""
+
+    camera: Camera
+    dts: np.ndarray
+    block_sum: np.ndarray
+    block_rays: np.ndarray
+    factor: int
+    offset: tuple = (0, 0)  # the transforms' pixel (0, 0) in the image
+
+
+def pooled(img, factor: int) -> np.ndarray:
+    """(H // f, W // f) sums of ``img`` (H, W) over f x f blocks (a ragged border dropped)."""
+    h, w = img.shape[0] // factor * factor, img.shape[1] // factor * factor
+    return img[:h, :w].reshape(h // factor, factor, w // factor, factor).sum(axis=(1, 3))
+
+
+def block_rays(camera: Camera, factor: int) -> np.ndarray:
+    """The viewing rays (Hb, Wb, 2) of the blocks' centres (pixel ``(k + 0.5) f - 0.5``)."""
+    w, h = camera.size_px
+    u = (np.arange(w // factor) + 0.5) * factor - 0.5
+    v = (np.arange(h // factor) + 0.5) * factor - 0.5
+    uu, vv = np.meshgrid(u, v)
+    return camera.rays_from_pixels(np.stack([uu, vv], -1))
+
+
+_RAYS_CACHE: dict = {}
+
+
+def _cached_rays(camera: Camera, factor: int) -> np.ndarray:
+    key = (camera.K.tobytes(), np.asarray(camera.dist, float).tobytes(), tuple(camera.size_px), factor)
+    if key not in _RAYS_CACHE:
+        _RAYS_CACHE[key] = block_rays(camera, factor)
+    return _RAYS_CACHE[key]
+
+
+def frame_evidence(images, cameras, *, skin: ColourGaussian | None, background: ColourGaussian | None,
+                   channels: int = 6, canny=(40, 100), factor: int = 4, ratio_clip: float = 5.0,
+                   rois=None) -> list[CameraEvidence]:
+    """The per-frame precomputation (module docstring) for RGB ``images`` in the cameras'
+    order. Without a skin model the silhouette term is zero. ``rois``: per camera a pixel box
+    ``(u0, v0, u1, v1)`` (or None: the whole image) to which the evidence is restricted (the
+    region the particles can reach): the transforms are computed inside it alone (a sample
+    outside it costs ``tau``, as one outside the image) and the silhouette's blocks outside it
+    count zero. Block boundaries stay those of the whole image."""
+    out = []
+    for c, (cam, img) in enumerate(zip(cameras, images)):
+        w, h = cam.size_px
+        roi = None if rois is None else rois[c]
+        if roi is None:
+            u0, v0, u1, v1 = 0, 0, w, h
+        else:  # snapped outwards to the block grid, clipped to the image
+            u0, v0 = max(0, int(roi[0]) // factor * factor), max(0, int(roi[1]) // factor * factor)
+            u1, v1 = min(w, -(-int(np.ceil(roi[2] + 1)) // factor) * factor), min(h, -(-int(np.ceil(roi[3] + 1)) // factor) * factor)
+            if u1 - u0 < 2 * factor or v1 - v0 < 2 * factor:
+                u0, v0, u1, v1 = 0, 0, w, h
+        crop = np.asarray(img)[v0:v1, u0:u1]
+        gray = crop.astype(np.float32).mean(axis=2)
+        dts = oriented_transforms(gray, edge_map(gray, *canny), channels).astype(np.float32)
+        bs = np.zeros((h // factor, w // factor))
+        if skin is not None and background is not None:
+            lr = np.clip(log_ratio_image(crop, skin, background), -ratio_clip, ratio_clip)
+            p = pooled(lr, factor)
+            bs[v0 // factor:v0 // factor + p.shape[0], u0 // factor:u0 // factor + p.shape[1]] = p
+        out.append(CameraEvidence(cam, dts, bs, _cached_rays(cam, factor), factor, (u0, v0)))
+    return out
+
+
+def fit_colour_models(model: QuadricHand, cameras, images, *, joints_rad, world_from_hand, erode_px: int = 3,
+                      margin_px: int = 12) -> tuple[ColourGaussian, ColourGaussian]:
+    """Skin and background colour Gaussians from the first frame, given the declared initial
+    pose: the model's silhouette there, eroded by ``erode_px``, is the skin sample (the report
+    segments it by hand); the pixels farther than ``margin_px`` from it are the background
+    sample. Pools all cameras."""
+    import cv2
+
+    skin_px, bg_px = [], []
+    for cam, img in zip(cameras, images):
+        m = silhouette_mask(model, cam, joints_rad, world_from_hand=world_from_hand).astype(np.uint8)
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * erode_px + 1,) * 2)
+        inner = cv2.erode(m, k) > 0
+        outer = cv2.dilate(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * margin_px + 1,) * 2)) == 0
+        img = np.asarray(img)
+        skin_px.append(img[inner])
+        bg_px.append(img[outer][::7])  # a thinned sample of the background is enough for two moments
+    s, b = np.concatenate(skin_px), np.concatenate(bg_px)
+    one = np.ones((len(s), 1), bool)
+    return ColourGaussian.fit(s[:, None, :], one), ColourGaussian.fit(b[:, None, :], np.ones((len(b), 1), bool))
+
+
+@njit(cache=True)
+def _chamfer_kernel(dts, uv, nrm, visible, tau):
+    """Per pose: the mean of ``min(DT^2, tau)`` over its visible samples (each read in the
+    channel of its normal's orientation, bilinearly; outside the image: ``tau``) and how
+    many there were."""
+    C, H, W = dts.shape
+    N, P = visible.shape
+    cost = np.empty(N)
+    count = np.zeros(N, np.int64)
+    for n in range(N):
+        s = 0.0
+        c = 0
+        for p in range(P):
+            if not visible[n, p]:
+                continue
+            c += 1
+            u, v = uv[n, p, 0], uv[n, p, 1]
+            if not (u >= 0 and u <= W - 1 and v >= 0 and v <= H - 1):
+                s += tau
+                continue
+            a = np.arctan2(nrm[n, p, 1], nrm[n, p, 0]) % np.pi
+            b = min(int(a / np.pi * C), C - 1)
+            u = min(u, W - 1.000001)
+            v = min(v, H - 1.000001)
+            u0, v0 = int(u), int(v)
+            du, dv = u - u0, v - v0
+            d = ((1 - du) * (1 - dv) * dts[b, v0, u0] + du * (1 - dv) * dts[b, v0, u0 + 1]
+                 + (1 - du) * dv * dts[b, v0 + 1, u0] + du * dv * dts[b, v0 + 1, u0 + 1])
+            s += min(d * d, tau)
+        count[n] = c
+        cost[n] = s / c if c else tau
+    return cost, count
+
+
+@njit(cache=True)
+def _silhouette_kernel(Q, planes, use, block_sum, rays, bounds, pbounds):
+    """Per pose: the summed block values whose centre ray hits any used primitive's
+    truncated solid, and how many blocks hit. ``bounds`` (N, 4): the block index box
+    ``[i0, j0, i1, j1]`` (inclusive) of the pose; ``pbounds`` (N, M, 4) each primitive's (a
+    primitive is ray-tested only inside its own box, and a block only until a primitive hits)."""
+    N, M = Q.shape[0], Q.shape[1]
+    total = np.zeros(N)
+    hits = np.zeros(N, np.int64)
+    Hb, Wb = block_sum.shape
+    hit = np.zeros((Hb, Wb), np.bool_)
+    for n in range(N):
+        i0, j0, i1, j1 = bounds[n, 0], bounds[n, 1], bounds[n, 2], bounds[n, 3]
+        if i1 < i0 or j1 < j0:
+            continue
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                hit[j, i] = False
+        for m in range(M):
+            if not use[m]:
+                continue
+            a0, b0 = max(i0, pbounds[n, m, 0]), max(j0, pbounds[n, m, 1])
+            a1, b1 = min(i1, pbounds[n, m, 2]), min(j1, pbounds[n, m, 3])
+            Qm = Q[n, m]
+            pl = planes[n, m]
+            for j in range(b0, b1 + 1):
+                for i in range(a0, a1 + 1):
+                    if hit[j, i]:
+                        continue
+                    x, y = rays[j, i, 0], rays[j, i, 1]
+                    # the ray t (x, y, 1) from the camera centre: A t^2 + 2 B t + C
+                    A = (x * (Qm[0, 0] * x + Qm[0, 1] * y + Qm[0, 2]) + y * (Qm[1, 0] * x + Qm[1, 1] * y + Qm[1, 2])
+                         + (Qm[2, 0] * x + Qm[2, 1] * y + Qm[2, 2]))
+                    B = Qm[3, 0] * x + Qm[3, 1] * y + Qm[3, 2]
+                    t = qd.entry_scalar(A, B, Qm[3, 3], pl[0, 3], pl[0, 0] * x + pl[0, 1] * y + pl[0, 2],
+                                        pl[1, 3], pl[1, 0] * x + pl[1, 1] * y + pl[1, 2])
+                    if t < np.inf:
+                        hit[j, i] = True
+                        total[n] += block_sum[j, i]
+                        hits[n] += 1
+    return total, hits
+
+
+def _block_range(lo_px, hi_px, factor, shape):
+    """Inclusive block indices (..., 4) ``[i0, j0, i1, j1]`` whose centres can lie in the
+    pixel box ``[lo_px, hi_px]`` (..., 2), plus one block for the lens's bowing of box edges."""
+    hb, wb = shape
+    i0 = np.ceil((lo_px + 0.5) / factor - 0.5) - 1
+    i1 = np.floor((hi_px + 0.5) / factor - 0.5) + 1
+    top = np.array([wb - 1, hb - 1])
+    ok = np.isfinite(i0).all(-1) & np.isfinite(i1).all(-1)
+    i0 = np.clip(np.nan_to_num(i0), 0, top)
+    i1 = np.clip(np.nan_to_num(i1), -1, top)
+    out = np.concatenate([i0, i1], -1).astype(np.int64)
+    return out, ok
+
+
+class HandLikelihood:
+    """The fused log-likelihood of stacks of hand poses (module docstring); the parameters
+    are its named constants. ``model``: the tracker's quadric hand."""
+
+    def __init__(self, model: QuadricHand, *, tau_px2: float = 100.0, sigma_px: float = 3.0, w_edge: float = 40.0,
+                 w_silhouette: float = 0.02, stride: int = 3, digit_of_joint=None):
+        self.model = model
+        self.tau, self.sigma, self.w_edge, self.w_sil, self.stride = tau_px2, sigma_px, w_edge, w_silhouette, stride
+        owner = sample_owner(model)
+        group = model.groups[owner]
+        coarse = np.arange(len(owner)) % stride == 0
+        #: per part (None: the whole hand, k: the palm group 0 or digit k's group), the coarse
+        #: sample indices and the primitives it draws
+        self._subset = {None: np.flatnonzero(coarse)}
+        self._prims = {None: np.ones(len(model.primitives), bool)}
+        for g in np.unique(model.groups):
+            self._subset[int(g)] = np.flatnonzero(coarse & (group == g))
+            self._prims[int(g)] = model.groups == g
+
+    def terms(self, evidence: list[CameraEvidence], joints_rad, world_from_hand, *, part: int | None = None) -> dict:
+        """The terms per pose and camera: ``chamfer`` (N, cams) mean truncated squared
+        distance (px^2), ``visible`` (N, cams) samples it averaged, ``silhouette`` (N, cams)
+        summed log-ratio, ``blocks`` (N, cams) blocks inside the silhouette."""
+        q = np.asarray(joints_rad, float).reshape(-1, 20)
+        W = np.asarray(world_from_hand, float)
+        W = np.broadcast_to(W, (len(q), 4, 4)) if W.ndim == 2 else W
+        subset, use = self._subset[part], self._prims[part]
+        N, K = len(q), len(evidence)
+        out = {k: np.zeros((N, K)) for k in ("chamfer", "visible", "silhouette", "blocks")}
+        bodies = self.model.body_poses(q, W)
+        for c, ev in enumerate(evidence):
+            cam = ev.camera
+            placed = self.model.placed(cam.cam_from_world @ bodies)
+            o = hand_outline(self.model, cam, q, world_from_hand=W, subset=subset, bodies=bodies, placed=placed)
+            uv = o.uv_px - np.asarray(ev.offset, float) if ev.offset != (0, 0) else o.uv_px
+            cost, count = _chamfer_kernel(ev.dts, np.ascontiguousarray(uv), np.ascontiguousarray(o.normal_px),
+                                          np.ascontiguousarray(o.visible), float(self.tau))
+            out["chamfer"][:, c], out["visible"][:, c] = cost, count
+            if self.w_sil:
+                tot, hits = self.silhouette(ev, placed, o, use)
+                out["silhouette"][:, c], out["blocks"][:, c] = tot, hits
+        return out
+
+    def silhouette(self, ev: CameraEvidence, placed, outline, use):
+        """(summed log-ratio, blocks) per pose of the primitives ``use`` (M,) bool, for the
+        poses' primitives ``placed`` in the camera (:meth:`QuadricHand.placed`) and their
+        ``outline``."""
+        cam = ev.camera
+        Q, planes, centre = placed
+        box = conservative_boxes(centre, self.model.bound_m)  # (N, M, 4) normalised
+        shape = ev.block_sum.shape
+        uv = np.where(outline.valid[..., None], outline.uv_px, np.nan)
+        margin = 3.0 + self.stride * 2.0  # the coarse samples' gaps (2 mm at the hand's depth is a few px)
+        with np.errstate(invalid="ignore"):
+            lo, hi = np.nanmin(uv, axis=1) - margin, np.nanmax(uv, axis=1) + margin
+        bounds, ok = _block_range(lo, hi, ev.factor, shape)
+        bounds[~ok] = [1, 1, 0, 0]  # nothing to scan
+        # each primitive's box: the conservative normalised box's corners and edge midpoints through the lens
+        x0, y0, x1, y1 = np.moveaxis(box, -1, 0)
+        xm, ym = (x0 + x1) / 2, (y0 + y1) / 2
+        pts = np.stack([np.stack(p, -1) for p in ((x0, y0), (x1, y0), (x0, y1), (x1, y1), (xm, y0), (xm, y1),
+                                                   (x0, ym), (x1, ym))], -2)  # (N, M, 8, 2)
+        finite = np.isfinite(pts).all((-1, -2))
+        with np.errstate(invalid="ignore", over="ignore"):
+            px = cam.lens_to_pixels(np.where(finite[..., None, None], pts, 0.0))
+            plo, phi = px.min(-2), px.max(-2)
+        pb, pok = _block_range(plo, phi, ev.factor, shape)
+        whole = np.array([0, 0, shape[1] - 1, shape[0] - 1])
+        pb[~(pok & finite)] = whole  # unbounded or beyond the lens: the pose's box bounds it
+        return _silhouette_kernel(np.ascontiguousarray(Q), np.ascontiguousarray(planes), use, ev.block_sum,
+                                  ev.block_rays, bounds, np.ascontiguousarray(pb))
+
+    def fuse(self, t: dict, factor: int) -> np.ndarray:
+        """log L (N,) from :meth:`terms` (module docstring)."""
+        edge = -self.w_edge * t["chamfer"] / (2 * self.sigma ** 2)
+        sil = self.w_sil * t["silhouette"] / factor ** 2
+        return (edge + sil).sum(axis=1)
+
+    def loglik(self, evidence, joints_rad, world_from_hand, *, part: int | None = None) -> np.ndarray:
+        return self.fuse(self.terms(evidence, joints_rad, world_from_hand, part=part), evidence[0].factor)

@@ -1,0 +1,192 @@
+"""A particle filter over the hand's 26 DOF (section 3.1.5: "particle filters for the
+multi-modal posterior of grasping"): annealed (Deutscher, Blake and Reid 2000) and
+partitioned (MacCormick and Isard 2000), in stereo: ``pf-hand``.
+
+State: the 26 pose coordinates of :mod:`trackers.hand.ukf_hand` (the palm's position, its
+rotation as intrinsic x-y-z Euler angles relative to the initial orientation, the 20 joint
+angles in :data:`models.hand.spec.JOINT_NAMES` order). The particles are equally weighted
+after every frame; the estimate is their mean, its covariance their spread.
+
+Per frame:
+
+1. **Dynamics**: every particle moves by the estimate's velocity over the last frame times
+   ``velocity_gain`` and by Gaussian noise of ``sigma_m`` (palm position), ``sigma_rad``
+   (palm rotation) and ``sigma_joint_rad`` (finger angles) per frame at 30 fps (scaled by
+   ``sqrt(dt * 30)``); joint angles are clipped to the participant's limits (a proposal
+   truncated at the limits: the mass that would leave the range sits on it, where a hand
+   often rests -- the open hand's straight fingers; unlike the UKF's clipped sigma points this
+   biases nothing, the likelihood weighs the clipped particles like any other).
+2. **Annealing layers** ``m = 0 .. layers - 1``, each a pass over the **partitions**: the
+   palm (its 6 DOF, weighted by the whole hand's likelihood, since the palm carries the
+   digits), then each digit (its 4 angles, weighted by that digit's own outline and
+   silhouette, occluded by the whole hand: :class:`trackers.hand.likelihood.HandLikelihood`
+   with ``part``). Per partition: from layer 1 on its coordinates are diffused by the dynamics'
+   noise times ``shrink ** m`` (layer 0 uses the dynamics' own spread); the particles are
+   weighted by ``exp(beta * log L)`` with ``beta`` chosen so that the effective sample size
+   is ``survival * N`` (Deutscher's adaptive rate, :func:`trackers.filters.particle.annealing_exponent`),
+   and resampled (``resample``: one of :data:`trackers.filters.particle.RESAMPLERS`).
+   ``partitioned=False`` is the plain annealed filter: one partition of all 26 coordinates,
+   the whole hand's likelihood.
+3. **Evidence and lost track**: the likelihood's terms at the estimate. Track is lost, from
+   the tracker's own evidence only, when the mean truncated squared chamfer distance of the
+   estimate's visible outline (both cameras) stays above ``lost_chamfer_px2`` for
+   ``lost_frames`` frames; the tracker then returns :class:`trackers.protocol.Lost` and
+   searches a wider prior (the dynamics' noise times ``recover_scale``, one more layer) every
+   frame until the evidence is back under the threshold, when it reports estimates again.
+
+Colour models: the skin and background Gaussians are fitted at the first step from that
+frame's images and the declared initial pose (its silhouette eroded, the pixels well outside
+it: :func:`trackers.hand.likelihood.fit_colour_models`; the report segments the first frame
+by hand). Randomness: ``numpy.random.default_rng(seed)``, so a run is reproducible.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..filters.particle import RESAMPLERS, annealing_exponent, effective_sample_size, normalise_log_weights
+from ..geometry.quadric import GeometryError
+from ..protocol import Estimate, Lost
+from ..registry import register
+from .likelihood import HandLikelihood, fit_colour_models, frame_evidence
+from .model import QuadricHand
+from .outline import hand_outline
+from .rigid_ukf import pose_covariance, pose_matrix, pose_vector
+
+N_DOF = 26
+
+
+@register("pf-hand")
+class HandPF:
+    """See the module docstring; the parameters are its named constants, and those of
+    :class:`trackers.hand.likelihood.HandLikelihood` (``tau_px2``, ``sigma_px``, ``w_edge``,
+    ``w_silhouette``, ``stride``) and of :func:`trackers.hand.likelihood.frame_evidence`
+    (``factor``: the silhouette's block size)."""
+
+    kind = "hand"
+    needs = "hand"
+
+    def __init__(self, particles: int = 64, layers: int = 3, *, partitioned: bool = True, survival: float = 0.5,
+                 sigma_m: float = 0.004, sigma_rad: float = 0.04, sigma_joint_rad: float = 0.08, velocity_gain: float = 0.5,
+                 shrink: float = 0.5, resample: str = "systematic", tau_px2: float = 100.0, sigma_px: float = 3.0,
+                 w_edge: float = 40.0, w_silhouette: float = 0.02, stride: int = 3, factor: int = 4,
+                 lost_chamfer_px2: float = 40.0, lost_frames: int = 3, recover_scale: float = 3.0, final_beta_one: bool = True, roi_margin_m: float = 0.06,
+                 seed: int = 0):
+        if resample not in RESAMPLERS:
+            raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
+        if int(particles) < 2 or int(layers) < 1:
+            raise ValueError(f"pf-hand: needs at least 2 particles and 1 layer (got {particles}, {layers})")
+        self.params = dict(particles=int(particles), layers=int(layers), partitioned=bool(partitioned), survival=survival,
+                           sigma_m=sigma_m, sigma_rad=sigma_rad, sigma_joint_rad=sigma_joint_rad,
+                           velocity_gain=velocity_gain, shrink=shrink, resample=resample, tau_px2=tau_px2,
+                           sigma_px=sigma_px, w_edge=w_edge, w_silhouette=w_silhouette, stride=int(stride),
+                           factor=int(factor), lost_chamfer_px2=lost_chamfer_px2, lost_frames=int(lost_frames),
+                           recover_scale=recover_scale, final_beta_one=bool(final_beta_one), roi_margin_m=roi_margin_m,
+                           seed=int(seed))
+        self.model = QuadricHand()
+        self.limits = self.model.spec.limits_rad
+        self.likelihood = HandLikelihood(self.model, tau_px2=tau_px2, sigma_px=sigma_px, w_edge=w_edge,
+                                         w_silhouette=w_silhouette, stride=int(stride))
+        self.sigma = np.r_[[sigma_m] * 3, [sigma_rad] * 3, [sigma_joint_rad] * 20]
+        palm = (None, np.arange(6))
+        digits = [(1 + k, 6 + 4 * k + np.arange(4)) for k in range(5)]
+        self.partitions = [palm] + digits if partitioned else [(None, np.arange(N_DOF))]
+
+    def reset(self, rig, init):
+        """``rig``: the calibrated stereo rig; ``init``: ``world_from_hand`` (4, 4),
+        ``joints_rad`` (20,) and ``time_s`` of the first frame (a manual initialisation, as
+        the report's tracker; without one it refuses with a ValueError)."""
+        if not init or not {"world_from_hand", "joints_rad", "time_s"} <= set(init):
+            raise ValueError(f"{self.name} needs the first frame's pose as its declared init "
+                             "(--init first-frame-truth); it has no automatic initialisation")
+        self.cams = list(rig.cameras)
+        self.rng = np.random.default_rng(self.params["seed"])
+        self.R0 = np.asarray(init["world_from_hand"], float)[:3, :3].copy()
+        x = np.r_[pose_vector(init["world_from_hand"], self.R0), self.clip(np.asarray(init["joints_rad"], float))]
+        self.mean, self.velocity = x, np.zeros(N_DOF)
+        self.X = np.repeat(x[None], self.params["particles"], 0)
+        self.t = float(init["time_s"])
+        self.colours = None
+        self.bad, self.lost = 0, False
+
+    def clip(self, joints) -> np.ndarray:
+        """Joint angles (..., 20) clipped to the participant's limits."""
+        return np.clip(joints, self.limits[:, 0], self.limits[:, 1])
+
+    def _loglik(self, ev, X, part):
+        return self.likelihood.loglik(ev, X[:, 6:], pose_matrix(X[:, :6], self.R0), part=part)
+
+    def step(self, frame):
+        p = self.params
+        dt = float(frame.time_s) - self.t
+        self.t = float(frame.time_s)
+        cams = frame.rig.cameras if frame.rig is not None else self.cams
+        images = list(frame.images.values())
+        try:
+            if self.colours is None:
+                self.colours = fit_colour_models(self.model, cams, images, joints_rad=self.mean[6:],
+                                                 world_from_hand=pose_matrix(self.mean[:6], self.R0))
+            ev = frame_evidence(images, cams, skin=self.colours[0], background=self.colours[1], factor=p["factor"],
+                                rois=self._rois(cams, dt, p))
+            return self._filter(ev, dt, p)
+        except GeometryError as e:  # a particle set that ran into the camera: a divergence, reported as lost
+            self.lost = True
+            return Lost(f"diverged: {e}")
+
+    def _rois(self, cams, dt, p):
+        """Per camera the pixel box the particles can reach this frame: the outline of the
+        predicted mean widened by ``roi_margin_m`` (metres at the hand's depth; doubled while
+        the track is lost) plus the predicted motion."""
+        x = self.mean + p["velocity_gain"] * self.velocity * dt
+        q, W = x[6:], pose_matrix(x[:6], self.R0)
+        bodies = self.model.body_poses(q, W)
+        out = []
+        for cam in cams:
+            o = hand_outline(self.model, cam, q, world_from_hand=W, occlusion=False, subset=self.likelihood._subset[None],
+                             bodies=bodies)
+            uv = o.uv_px[0][o.valid[0]]
+            if not len(uv):
+                out.append(None)
+                continue
+            z = float(np.median(o.depth_m[0][o.valid[0]]))
+            m = p["roi_margin_m"] * (2 if self.lost else 1) * cam.K[0, 0] / max(z, 1e-3)
+            out.append((uv[:, 0].min() - m, uv[:, 1].min() - m, uv[:, 0].max() + m, uv[:, 1].max() + m))
+        return out
+
+    def _filter(self, ev, dt, p):
+        rng, N = self.rng, p["particles"]
+        wide = p["recover_scale"] if self.lost else 1.0
+        layers = p["layers"] + (1 if self.lost else 0)
+        step_sigma = self.sigma * np.sqrt(max(dt, 1e-6) * 30.0) * wide
+        X = self.X + p["velocity_gain"] * self.velocity * dt
+        ess = []
+        for m in range(layers):
+            for part, dims in self.partitions:
+                # a partition's noise just before its own weighting (partitioned sampling): the
+                # palm is chosen while the digits keep their previous angles, and so on
+                X[:, dims] += rng.normal(size=(N, len(dims))) * step_sigma[dims] * p["shrink"] ** m
+                X[:, 6:] = self.clip(X[:, 6:])
+                ll = self._loglik(ev, X, part)
+                beta = 1.0 if m == layers - 1 and p["final_beta_one"] else annealing_exponent(ll, p["survival"])
+                logw = normalise_log_weights(beta * ll)
+                ess.append(float(effective_sample_size(logw)))
+                X = X[RESAMPLERS[p["resample"]](np.exp(logw), rng)]
+        mean = X.mean(0)
+        mean[6:] = self.clip(mean[6:])
+        self.velocity = (mean - self.mean) / dt if dt > 0 else np.zeros(N_DOF)
+        self.mean, self.X = mean, X
+        W = pose_matrix(mean[:6], self.R0)
+        t = self.likelihood.terms(ev, mean[None, 6:], W[None])
+        vis = t["visible"][0]
+        chamfer = float((t["chamfer"][0] * vis).sum() / vis.sum()) if vis.sum() else float(p["tau_px2"])
+        self.bad = self.bad + 1 if chamfer > p["lost_chamfer_px2"] else 0
+        info = {"chamfer_px2": chamfer, "visible_samples": int(vis.sum()), "layers": layers,
+                "ess_min": min(ess), "ess_mean": float(np.mean(ess))}
+        if self.bad >= p["lost_frames"] or (self.lost and self.bad):
+            self.lost = True
+            self.velocity = np.zeros(N_DOF)
+            return Lost(f"the estimate's outline is {np.sqrt(chamfer):.1f} px from the edges (rms, truncated) "
+                        f"for {self.bad} frames")
+        self.lost = False
+        cov = np.cov(X[:, :6].T)
+        return Estimate(W, mean[6:].copy(), pose_covariance(mean[3:6], cov), None, None, info)
