@@ -275,6 +275,18 @@ def cmd_validate_projection(a):
                          log=lambda s: print(s, file=sys.stderr)))
 
 
+def cmd_probe(a):
+    from .harness.probe import probe_sequence
+
+    params = _params(a.param)
+    out = a.output or f"{str(a.sequence).rstrip('/')}_probe"
+    doc = probe_sequence(a.sequence, a.frame or [0], out, params=params, steps=a.steps,
+                         log=lambda s: print(s, file=sys.stderr))
+    for f in doc["frames"]:
+        print(f"frame {f['frame']}: {f['within_tolerance']} of 26 DOF peak within tolerance")
+    print(Path(out) / "probe.json")
+
+
 #: BLAS/OpenMP threads a tracker runs with (``GRASP_TESTBED_THREADS`` overrides). Measured on
 #: the 2-core machines: the trackers' small matrix products run 2-3x slower when BLAS spreads
 #: them over threads, and the benchmarks are taken on one.
@@ -431,7 +443,7 @@ def main(argv=None):
         gs.set_defaults(fn=fn)
     st = sub.add_parser("study", help="a tracker over a failure family: generate a set, track and score every "
                         "sequence, aggregate each metric against each swept variable (study.csv, aggregate.csv, PNG)")
-    st.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, ukf-hand, skin-blobs) or package.module:Class")
+    st.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, ukf-hand, pf-hand, skin-blobs) or package.module:Class")
     st.add_argument("set_file", help="set file (YAML with kind: set)")
     st.add_argument("-o", "--output", required=True, help="study folder (sequences/, results/, scores/, CSV, PNG)")
     st.add_argument("-j", "--jobs", type=_count(1), default=1, help="worker processes for generation and tracking "
@@ -470,8 +482,17 @@ def main(argv=None):
     vp.add_argument("--worst", type=_count(0), default=3, help="overlays of this many worst views (default 3)")
     vp.add_argument("--every", type=_count(1), default=1, help="check every K-th frame (default 1)")
     vp.set_defaults(fn=cmd_validate_projection)
+    pr = sub.add_parser("probe", help="the hand particle filter's likelihood along each DOF through the true pose of "
+                        "chosen frames (where does it peak, how flat is it): why a hand tracker fails")
+    pr.add_argument("sequence", help="sequence folder of a hand scene")
+    pr.add_argument("--frame", type=_count(0), action="append", help="frame index (repeatable; default 0)")
+    pr.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                    help="a likelihood parameter of pf-hand (tau_px2, sigma_px, w_edge, w_silhouette, stride, factor)")
+    pr.add_argument("--steps", type=_count(3), default=41, help="samples across each DOF's span (default 41)")
+    pr.add_argument("-o", "--output", help="folder for probe.json and the plots (default: SEQUENCE_probe)")
+    pr.set_defaults(fn=cmd_probe)
     tr = sub.add_parser("track", help="run a tracker over a sequence (it sees frames, calibration and the declared init)")
-    tr.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, ukf-hand, skin-blobs), or a user's tracker "
+    tr.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, ukf-hand, pf-hand, skin-blobs), or a user's tracker "
                     "by import path, package.module:Class")
     tr.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                     help="a tracker parameter (the value as YAML: --param q_rotation=20)")

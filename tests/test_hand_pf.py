@@ -1,0 +1,152 @@
+"""The hand particle filter (pf-hand) and its likelihood: the compiled kernels against the
+exact NumPy functions, the likelihood's peak at the true pose of rendered frames (the probe),
+and tracking a grasp whose fingers close."""
+
+import numpy as np
+import pytest
+from conftest import REPO
+from test_hand_ukf import _frozen_fingertip_error
+
+from models.camera import Camera
+from sim import scenario
+from sim.harness.probe import TOLERANCE, probe_pose, probe_sequence
+from sim.harness.scoring import score
+from sim.harness.tracking import track
+from sim.simulate import generate
+from trackers.filters.particle import annealing_exponent, effective_sample_size
+from trackers.hand.likelihood import CameraEvidence, HandLikelihood, _chamfer_kernel, block_rays, pooled
+from trackers.hand.model import QuadricHand
+from trackers.hand.outline import hand_outline, silhouette_mask
+from trackers.observation.chamfer import oriented_chamfer_cost
+
+
+def _camera(size=(320, 240), dist=(0.0, 0, 0, 0, 0)):
+    K = np.array([[300.0, 0, 159.5], [0, 300, 119.5], [0, 0, 1]])
+    cam_from_world = np.eye(4)
+    cam_from_world[2, 3] = 0.35
+    return Camera("c", K, np.asarray(dist, float), np.linalg.inv(cam_from_world), size)
+
+
+def _poses(n, rng, model):
+    from scipy.spatial.transform import Rotation
+
+    lim = model.spec.limits_rad
+    q = rng.uniform(lim[:, 0], lim[:, 1], (n, 20))
+    W = np.tile(np.eye(4), (n, 1, 1))
+    W[:, :3, :3] = Rotation.random(n, random_state=3).as_matrix()
+    W[:, :3, 3] = rng.uniform(-0.02, 0.02, (n, 3))
+    return q, W
+
+
+@pytest.mark.parametrize("dist", [(0.0, 0, 0, 0, 0), (-0.2, 0.05, 0.001, -0.001, 0.0)])
+def test_the_compiled_silhouette_at_full_resolution_is_the_exact_mask(dist):
+    """At block size 1 the silhouette kernel casts the same rays as silhouette_mask (the
+    renderer's rule, one ray per pixel centre): the same pixel count, and the same sum over
+    a random image, for random poses, with and without lens distortion."""
+    model = QuadricHand()
+    cam = _camera(dist=dist)
+    rng = np.random.default_rng(0)
+    q, W = _poses(6, rng, model)
+    img = rng.normal(size=(240, 320))
+    ev = CameraEvidence(cam, np.zeros((1, 240, 320), np.float32), pooled(img, 1), block_rays(cam, 1), 1)
+    lik = HandLikelihood(model)
+    bodies = model.body_poses(q, W)
+    placed = model.placed(cam.cam_from_world @ bodies)
+    o = hand_outline(model, cam, q, world_from_hand=W, subset=lik._subset[None], bodies=bodies, placed=placed)
+    total, hits = lik.silhouette(ev, placed, o, np.ones(len(model.primitives), bool))
+    for n in range(len(q)):
+        mask = silhouette_mask(model, cam, q[n], world_from_hand=W[n])
+        assert hits[n] == mask.sum() > 200, (n, hits[n], mask.sum())
+        assert total[n] == pytest.approx(img[mask].sum(), abs=1e-9)
+
+
+def test_pooled_blocks_sum_their_pixels():
+    img = np.arange(48.0).reshape(6, 8)
+    p = pooled(img, 2)
+    assert p.shape == (3, 4) and p[1, 2] == img[2:4, 4:6].sum()
+
+
+def test_the_compiled_chamfer_is_the_oriented_chamfer_cost():
+    """The kernel's mean of min(DT^2, tau) in the normal's orientation channel equals
+    trackers.observation.chamfer.oriented_chamfer_cost (bilinear reads, tau outside)."""
+    rng = np.random.default_rng(1)
+    dts = (rng.random((6, 60, 80)) * 12).astype(np.float32)
+    uv = rng.uniform(-5, 85, (3, 50, 2))
+    nrm = rng.normal(size=(3, 50, 2))
+    nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
+    vis = rng.random((3, 50)) < 0.7
+    cost, count = _chamfer_kernel(dts, uv, nrm, vis, 49.0)
+    for n in range(3):
+        ref = oriented_chamfer_cost(dts.astype(float), uv[n][vis[n]], nrm[n][vis[n]], tau=49.0)
+        assert count[n] == vis[n].sum() and cost[n] == pytest.approx(ref, rel=1e-5)
+
+
+def test_the_annealing_exponent_keeps_the_stated_survival():
+    """Deutscher's rate: at the returned beta the effective sample size is survival * N
+    (bisection to 1e-9 relative in beta); a likelihood too flat to reach it gives beta = 1."""
+    ll = np.random.default_rng(2).normal(size=200) * 30
+    b = annealing_exponent(ll, 0.5)
+    assert effective_sample_size(b * ll) == pytest.approx(100, rel=1e-3) and 0 < b < 1
+    assert annealing_exponent(ll * 1e-6, 0.5) == 1.0
+    with pytest.raises(ValueError, match="survival"):
+        annealing_exponent(ll, 1.5)
+
+
+@pytest.fixture(scope="module")
+def grasp_seq(tmp_path_factory):
+    """The study's cylinder grasp (grasp-lab rig, 640x480, 4 s) with the model's own hand."""
+    scn = scenario.load(REPO / "scenarios/grasp/cylinder_cylindrical.yaml", overrides=["subject.hand_appearance=model"])
+    return generate(scn, tmp_path_factory.mktemp("grasp") / "g", log=lambda s: None)
+
+
+def test_the_likelihood_peaks_at_the_true_pose(grasp_seq, tmp_path):
+    """The probe (grasp-testbed probe): along each of the 26 DOF through the true pose of
+    rendered frames in the reach, the close and the hold, the fused likelihood's maximum lies
+    within the stated tolerance (sim/harness/probe.py: 2 mm, 1 degree of palm rotation, 10
+    degrees of finger angle; measured: all 26 in these frames). A pose 6 mm off the truth is
+    found off by the same probe, so the test can fail."""
+    doc = probe_sequence(grasp_seq, [10, 50, 90], tmp_path / "probe", plot=False)
+    for f in doc["frames"]:
+        off = [(r["dof"], r["argmax_offset"]) for r in f["dofs"] if not r["within_tolerance"]]
+        assert not off, (f["frame"], off)
+    assert (tmp_path / "probe" / "probe.json").exists()
+
+    from sim.dataset import Sequence
+    from sim.groundtruth import palm_pose
+    from trackers.hand.likelihood import fit_colour_models, frame_evidence
+    from trackers.hand.rigid_ukf import pose_vector
+
+    s = Sequence(grasp_seq)
+    gt, cams = s.groundtruth, list(s.rig.cameras)
+    model = QuadricHand()
+    skin, bg = fit_colour_models(model, cams, [s.image(c, "rgb", 0) for c in s.camera_names],
+                                 joints_rad=gt["hand_joints_rad"][0], world_from_hand=palm_pose(gt, 0))
+    ev = frame_evidence([s.image(c, "rgb", 90) for c in s.camera_names], cams, skin=skin, background=bg)
+    W = palm_pose(gt, 90)
+    x = np.r_[pose_vector(W, W[:3, :3]), gt["hand_joints_rad"][90]]
+    x[1] += 0.006
+    rows = probe_pose(HandLikelihood(model), ev, x, W[:3, :3])
+    s.close()
+    assert not rows[1]["within_tolerance"] and rows[1]["argmax_offset"] == pytest.approx(-0.006, abs=TOLERANCE["position"])
+
+
+def test_pf_hand_follows_the_closing_fingers(grasp_seq, tmp_path):
+    """Stated bounds (the run is seeded; measured 13 mm): pf-hand tracks every frame of the
+    grasp with a mean fingertip error under 25 mm, and in the hold its fingertips are within
+    0.7 of the error of fixed fingers on the true palm, which frozen finger angles cannot
+    reach (test_hand_ukf.py: the rigid tracker loses more than half of this sequence)."""
+    hand = score(track("pf-hand", grasp_seq, tmp_path / "pf.json"), tmp_path / "pf")
+    assert hand["lost_frames"] == 0 and hand["fingertip_error_mean_mm"] < 25, hand["fingertip_error_mean_mm"]
+    frozen = _frozen_fingertip_error(grasp_seq)
+    assert hand["phases"]["hold"]["fingertip_error_mean_mm"] < 0.7 * frozen["hold"], (hand["phases"], frozen)
+
+
+def test_pf_hand_refuses_bad_settings():
+    from trackers.catalog import get_tracker
+
+    with pytest.raises(ValueError, match="resampling"):
+        get_tracker("pf-hand", resample="best")
+    with pytest.raises(ValueError, match="particles"):
+        get_tracker("pf-hand", particles=1)
+    with pytest.raises(ValueError, match="init"):
+        get_tracker("pf-hand").reset(None, None)
