@@ -303,3 +303,40 @@ def test_update_loglik_is_the_gaussian_density_and_the_ekf_takes_constant_jacobi
     eu, einn = ekf_update(ep, z, lambda x: H @ x, Hj=H, R=R)
     assert np.allclose(ep.cov, kp.cov, atol=0) and np.allclose(eu.mean, ku.mean, atol=1e-15)
     assert einn.loglik == pytest.approx(inn.loglik, rel=1e-15)
+
+
+def test_ukf_update_with_a_true_noise_gives_the_joseph_covariance():
+    """A linear model (the UKF is then exact): the gain of the assumed noise R, the covariance
+    under the true noise R_true is the Joseph form (I - K H) P (I - K H)^T + K R_true K^T in
+    closed form; the mean is the update's."""
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(4, 4))
+    P = A @ A.T + np.eye(4)
+    g = Gaussian(rng.normal(size=4), P)
+    H = rng.normal(size=(6, 4))
+    R, R_true = np.eye(6) * 0.5, np.eye(6) * 3.0
+    z = rng.normal(size=6)
+    w = julier_weights(4, 0.0)
+    plain, _ = ukf_update(g, z, lambda X: X @ H.T, R=R, w=w)
+    honest, _ = ukf_update(g, z, lambda X: X @ H.T, R=R, w=w, R_true=R_true)
+    K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+    I_KH = np.eye(4) - K @ H
+    assert np.allclose(honest.mean, plain.mean)
+    assert np.allclose(honest.cov, I_KH @ P @ I_KH.T + K @ R_true @ K.T, atol=1e-9)
+
+
+def test_the_correlation_time_of_an_ar1_sequence():
+    """Residuals r_k = rho r_{k-1} + e_k have the integrated autocorrelation (1 + rho) / (1 - rho)
+    (9 for rho = 0.8); independent ones 1. 20,000 samples in 10 runs: the estimate within 10 %."""
+    from trackers.hand.edge_measurement import correlation_time
+
+    rng = np.random.default_rng(5)
+    runs = []
+    for _ in range(10):
+        r = np.zeros(2000)
+        e = rng.normal(size=2000)
+        for k in range(1, 2000):
+            r[k] = 0.8 * r[k - 1] + e[k]
+        runs.append(r)
+    assert correlation_time(np.concatenate(runs), [2000] * 10, max_lag=60) == pytest.approx(9.0, rel=0.1)
+    assert correlation_time(rng.normal(size=5000), [5000]) == pytest.approx(1.0, abs=0.1)

@@ -69,7 +69,7 @@ def _frozen_fingertip_error(seq_dir) -> dict:
 
 
 def test_the_26_dof_ukf_follows_the_closing_fingers_where_the_rigid_tracker_fails(grasp_seq, tmp_path):
-    """Stated bounds (measured 34 mm and 42 mm on this sequence; deterministic): ukf-hand tracks
+    """Stated bounds (measured 26 mm, and 90 of 119 frames lost by the rigid tracker; deterministic): ukf-hand tracks
     all frames with a mean fingertip error under 45 mm, while ukf-rigid-hand loses more than
     half of them; in the hold its fingertips are within 0.7 of the error of fixed fingers on
     the true palm (measured 0.47), which a tracker whose angles stay frozen cannot reach."""

@@ -96,9 +96,12 @@ def ukf_predict(g: Gaussian, f, Q, *, w: SigmaWeights, mean_x=None, residual_x=N
 
 
 def ukf_update(g: Gaussian, z, h, *, R, w: SigmaWeights, points=None, mean_x=None, residual_x=None, mean_z=None,
-               residual_z=None) -> tuple[Gaussian, Innovation]:
+               residual_z=None, R_true=None) -> tuple[Gaussian, Innovation]:
     """(3.129-3.135). ``points``: the propagated sigma points of :func:`ukf_predict` (the
-    report's algorithm) or None (fresh points from ``g``)."""
+    report's algorithm) or None (fresh points from ``g``). ``R_true``: where the gain is
+    computed with a noise ``R`` other than the one the measurement has, the covariance of the
+    estimate that gain makes (the Joseph form, in the unscented filter's terms ``P - K S K^T +
+    K (R_true - R) K^T``); the mean is the same."""
     check_finite("ukf_update", g.mean, g.cov, z, R)
     X = sigma_points(g, w, "ukf_update: predicted covariance") if points is None else points
     Z = h(X)
@@ -111,4 +114,6 @@ def ukf_update(g: Gaussian, z, h, *, R, w: SigmaWeights, points=None, mean_x=Non
     v = residual_z(z, zp) if residual_z else z - zp
     x = g.mean + np.einsum("...ij,...j->...i", K, v)  # (3.134)
     P = g.cov - K @ S @ np.swapaxes(K, -1, -2)  # (3.135)
+    if R_true is not None:
+        P = P + K @ (np.asarray(R_true, float) - R) @ np.swapaxes(K, -1, -2)
     return Gaussian(x, guard(P, "ukf_update: updated covariance")), Innovation(v, S, gaussian_loglik(v, L))

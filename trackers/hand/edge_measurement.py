@@ -77,3 +77,38 @@ def predict_offsets(model, m: EdgeMeasurement, *, joints_rad, world_from_hand) -
         d = np.einsum("spi,pi->sp", o.uv_px - uv0, n0)
         out.append(np.where(o.valid, d, 0.0))
     return np.concatenate(out, axis=1) if out else np.zeros((len(world_from_hand), 0))
+
+
+def correlation_time(residuals, lengths, max_lag: int = 25) -> float:
+    """The integrated autocorrelation ``tau = 1 + 2 sum_k rho_k`` of edge residuals along the
+    outline: ``residuals`` (M,) in the measurement's order, ``lengths`` the number of them per
+    camera (runs that are not correlated with each other). ``rho_k`` is the lag-k product sum
+    over the lag-0 one, the residuals' mean not removed (a shared offset is an error every
+    sample makes: fully correlated); the sum stops at the first ``rho_k <= 0`` or at
+    ``max_lag`` (Geyer's initial positive sequence). 1 for independent residuals, about the
+    number of samples one error spans otherwise."""
+    r = np.asarray(residuals, float)
+    runs = np.split(r, np.cumsum(lengths)[:-1]) if len(lengths) else []
+    r0 = sum(float(x @ x) for x in runs)
+    if r0 <= 0:
+        return 1.0
+    tau = 1.0
+    for k in range(1, max_lag + 1):
+        rk = sum(float(x[:-k] @ x[k:]) for x in runs if len(x) > k) / r0
+        if rk <= 0:
+            break
+        tau += 2 * rk
+    return tau
+
+
+def inflated_noise(m: EdgeMeasurement, residuals, sigma_px: float, max_lag: int = 25) -> tuple[float, float, float]:
+    """The edge noise variance an honest update uses, from the post-fit residuals of a first
+    update with ``sigma_px``: ``tau * max(sigma_px^2, mean(r^2))`` (:func:`correlation_time`:
+    ``M`` residuals correlated over ``tau`` samples carry the information of ``M / tau``
+    independent ones). Returns (variance, tau, robust spread of the residuals: 1.4826 times
+    their median absolute value, which edges of other surfaces do not move)."""
+    r = np.asarray(residuals, float)
+    lengths = [len(c[1]) for c in m.per_camera]
+    tau = correlation_time(r, lengths, max_lag)
+    ms = float(np.mean(r * r)) if len(r) else 0.0
+    return tau * max(sigma_px ** 2, ms), tau, float(1.4826 * np.median(np.abs(r))) if len(r) else 0.0

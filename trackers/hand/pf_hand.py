@@ -3,8 +3,11 @@ multi-modal posterior of grasping"): annealed (Deutscher, Blake and Reid 2000) a
 partitioned (MacCormick and Isard 2000), in stereo: ``pf-hand``.
 
 State: the 26 pose coordinates of :mod:`trackers.hand.ukf_hand` (the palm's position, its
-rotation as intrinsic x-y-z Euler angles relative to the initial orientation, the 20 joint
-angles in :data:`models.hand.spec.JOINT_NAMES` order). The particles are equally weighted
+rotation as intrinsic x-y-z Euler angles relative to a reference orientation, the 20 joint
+angles in :data:`models.hand.spec.JOINT_NAMES` order). The reference is moved to the
+estimate at every frame and the particles' angles re-expressed exactly, so they stay near
+zero, far from the angles' singularity at 90 degrees, which a hand turned onto its side to
+grasp reaches relative to its start. The particles are equally weighted
 after every frame; the estimate is their mean, its covariance their spread.
 
 Per frame:
@@ -38,20 +41,29 @@ Colour models: the skin and background Gaussians are fitted at the first step fr
 frame's images and the declared initial pose (its silhouette eroded, the pixels well outside
 it: :func:`trackers.hand.likelihood.fit_colour_models`; the report segments the first frame
 by hand). Randomness: ``numpy.random.default_rng(seed)``, so a run is reproducible.
+
+Covariance: the palm's weighted spread in the last layer (the full likelihood, before its
+resampling) plus that layer's diffusion kernel (the finest step the search takes), carried
+to the protocol's coordinates (:func:`trackers.hand.rigid_ukf.pose_covariance`). It measures
+the posterior's width around the mode the particles found, not the chance that the mode is
+wrong, which is what dominates the error of a filter with few particles; the NEES says how
+far apart the two are (BENCHMARKS.md).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from ..filters.particle import RESAMPLERS, annealing_exponent, effective_sample_size, normalise_log_weights
+from ..filters.particle import (RESAMPLERS, annealing_exponent, effective_sample_size, normalise_log_weights,
+                                weighted_mean_cov)
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
 from .likelihood import HandLikelihood, fit_colour_models, frame_evidence
 from .model import QuadricHand
 from .outline import hand_outline
-from .rigid_ukf import pose_covariance, pose_matrix, pose_vector
+from .rigid_ukf import euler_jacobian, pose_covariance, pose_matrix, pose_vector
 
 N_DOF = 26
 
@@ -70,7 +82,8 @@ class HandPF:
                  sigma_m: float = 0.004, sigma_rad: float = 0.04, sigma_joint_rad: float = 0.08, velocity_gain: float = 0.5,
                  shrink: float = 0.5, resample: str = "systematic", tau_px2: float = 100.0, sigma_px: float = 3.0,
                  w_edge: float = 40.0, w_silhouette: float = 0.02, stride: int = 3, factor: int = 4,
-                 lost_chamfer_px2: float = 40.0, lost_frames: int = 3, recover_scale: float = 3.0, final_beta_one: bool = True, roi_margin_m: float = 0.06,
+                 lost_chamfer_px2: float = 40.0, lost_frames: int = 3, recover_scale: float = 3.0, final_beta_one: bool = True, roi_margin_m: float = 0.06, pivot_m: float = 0.045,
+                 reanchor: bool = True,
                  seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
@@ -82,7 +95,7 @@ class HandPF:
                            sigma_px=sigma_px, w_edge=w_edge, w_silhouette=w_silhouette, stride=int(stride),
                            factor=int(factor), lost_chamfer_px2=lost_chamfer_px2, lost_frames=int(lost_frames),
                            recover_scale=recover_scale, final_beta_one=bool(final_beta_one), roi_margin_m=roi_margin_m,
-                           seed=int(seed))
+                           pivot_m=pivot_m, reanchor=bool(reanchor), seed=int(seed))
         self.model = QuadricHand()
         self.limits = self.model.spec.limits_rad
         self.likelihood = HandLikelihood(self.model, tau_px2=tau_px2, sigma_px=sigma_px, w_edge=w_edge,
@@ -126,6 +139,8 @@ class HandPF:
             if self.colours is None:
                 self.colours = fit_colour_models(self.model, cams, images, joints_rad=self.mean[6:],
                                                  world_from_hand=pose_matrix(self.mean[:6], self.R0))
+            if p["reanchor"]:
+                self._reanchor()
             ev = frame_evidence(images, cams, skin=self.colours[0], background=self.colours[1], factor=p["factor"],
                                 rois=self._rois(cams, dt, p))
             return self._filter(ev, dt, p)
@@ -153,6 +168,28 @@ class HandPF:
             out.append((uv[:, 0].min() - m, uv[:, 1].min() - m, uv[:, 0].max() + m, uv[:, 1].max() + m))
         return out
 
+    def _pivot_shift(self, before, after) -> np.ndarray:
+        """(N, 3) the translation that keeps the pivot (``pivot_m`` along the palm's x axis
+        from the wrist: the palm's middle) where it was when the rotation changed from
+        ``before`` to ``after`` (N, 6): the palm's rotation noise turns the hand about its
+        middle, not about the wrist, so that a rotation does not also swing the fingertips
+        by centimetres (the position and the rotation noise are then nearly independent)."""
+        c = np.array([self.params["pivot_m"], 0.0, 0.0])
+        Ra, Rb = pose_matrix(before)[:, :3, :3], pose_matrix(after)[:, :3, :3]
+        return (self.R0 @ (Ra - Rb)) @ c
+
+    def _reanchor(self):
+        """The Euler angles' reference moved to the estimate (:func:`trackers.hand.rigid_ukf.reanchor`):
+        every particle's rotation re-expressed exactly, the velocity's angular part by the
+        Jacobian at the mean."""
+        theta = self.mean[3:6].copy()
+        R0 = self.R0 @ Rotation.from_euler("XYZ", theta).as_matrix()
+        R = self.R0 @ Rotation.from_euler("XYZ", self.X[:, 3:6]).as_matrix()
+        self.X[:, 3:6] = Rotation.from_matrix(R0.T @ R).as_euler("XYZ")
+        self.velocity[3:6] = euler_jacobian(theta) @ self.velocity[3:6]
+        self.mean[3:6] = 0.0
+        self.R0 = R0
+
     def _filter(self, ev, dt, p):
         rng, N = self.rng, p["particles"]
         wide = p["recover_scale"] if self.lost else 1.0
@@ -164,12 +201,19 @@ class HandPF:
             for part, dims in self.partitions:
                 # a partition's noise just before its own weighting (partitioned sampling): the
                 # palm is chosen while the digits keep their previous angles, and so on
-                X[:, dims] += rng.normal(size=(N, len(dims))) * step_sigma[dims] * p["shrink"] ** m
+                before = X[:, :6].copy() if part is None else None
+                noise = rng.normal(size=(N, len(dims))) * step_sigma[dims] * p["shrink"] ** m
+                X[:, dims] += noise
                 X[:, 6:] = self.clip(X[:, 6:])
+                if before is not None and p["pivot_m"]:
+                    X[:, :3] += self._pivot_shift(before, X[:, :6])
                 ll = self._loglik(ev, X, part)
                 beta = 1.0 if m == layers - 1 and p["final_beta_one"] else annealing_exponent(ll, p["survival"])
                 logw = normalise_log_weights(beta * ll)
                 ess.append(float(effective_sample_size(logw)))
+                if m == layers - 1 and part is None:  # the palm's spread under the last layer's weights
+                    kernel = (step_sigma[:6] * p["shrink"] ** m) ** 2
+                    cov = weighted_mean_cov(X[:, :6], logw)[1] + np.diag(kernel)
                 X = X[RESAMPLERS[p["resample"]](np.exp(logw), rng)]
         mean = X.mean(0)
         mean[6:] = self.clip(mean[6:])
@@ -188,5 +232,4 @@ class HandPF:
             return Lost(f"the estimate's outline is {np.sqrt(chamfer):.1f} px from the edges (rms, truncated) "
                         f"for {self.bad} frames")
         self.lost = False
-        cov = np.cov(X[:, :6].T)
         return Estimate(W, mean[6:].copy(), pose_covariance(mean[3:6], cov), None, None, info)

@@ -3,10 +3,11 @@ edge observation model of section 3.1.2.2, the digits held at their initial angl
 
 State (3.136): ``[x, y, z, theta_x, theta_y, theta_z]`` (the palm's position in metres and
 its rotation as intrinsic x-y-z Euler angles), their rates and their accelerations: 18
-numbers. The angles are taken relative to the initial orientation, ``R = R_0 Rx Ry Rz``, so
-they start at zero and stay far from the Euler angles' singularity at 90 degrees whatever
-way the hand faces (a hand pointing up, as in the report's experiment, is exactly there in
-world-frame angles). Dynamics: constant acceleration driven by white jerk, per coordinate the
+numbers. The angles are taken relative to a reference orientation, ``R = R_0 Rx Ry Rz``, moved to
+the estimate before every prediction (:func:`reanchor`), so they stay near zero and far
+from the Euler angles' singularity at 90 degrees whatever way the hand faces and turns (a
+hand pointing up, as in the report's experiment, is exactly there in world-frame angles; a
+hand turned onto its side to grasp reaches it relative to its start). Dynamics: constant acceleration driven by white jerk, per coordinate the
 discretised block ``q [[dt^5/20, dt^4/8, dt^3/6], [dt^4/8, dt^3/3, dt^2/2], [dt^3/6, dt^2/2,
 dt]]`` with spectral densities ``q_translation`` (m^2/s^5) and ``q_rotation`` (rad^2/s^5).
 
@@ -20,9 +21,23 @@ innovation ``n^T (e - x)``, one fixed-size vector for all sigma points, the repo
 requirement). Noise: ``edge_sigma_px`` per component. Sigma points: the report's
 weights (3.116) with ``kappa``.
 
+Honest covariance (``inflate``, on by default): neighbouring edge residuals are not
+independent (one pose error, one shading bias moves a run of samples together), so an update
+that counts every residual as independent information is overconfident (NEES 166 where 6 is
+expected on the report's white-background sequence). After the update with ``edge_sigma_px``
+the post-fit residuals give the noise the measurement really has: their integrated
+autocorrelation along the outline ``tau`` and their mean square
+(:func:`trackers.hand.edge_measurement.inflated_noise`), ``R_true = tau * max(sigma^2,
+mean r^2) I``. The state is updated with the nominal gain (it tracks best; an update with
+the inflated noise itself lags the motion and loses 13 of 36 frames at 512x384), and the
+covariance is the one that gain really has under ``R_true`` (the Joseph form,
+:func:`trackers.filters.ukf.ukf_update` with ``R_true``). Measured: NEES 6.3 on that sequence
+(consistent), the same 2 mm error.
+
 Lost track: when fewer than ``lost_fraction`` of the kept samples find an edge, or when the
-normalised innovation (NIS per degree of freedom) stays above ``lost_nis`` for
-``lost_frames`` frames, the tracker returns :class:`trackers.protocol.Lost`; so it does when
+normalised innovation (NIS per degree of freedom, of the nominal update) stays above
+``lost_nis``, or the post-fit residuals' robust spread (1.4826 times their median absolute
+value) above ``lost_residual_px``, for ``lost_frames`` frames, the tracker returns :class:`trackers.protocol.Lost`; so it does when
 the estimate has run into the camera (a diverged filter: the camera inside the model, where
 no outline exists). It keeps predicting from its last state after a loss.
 """
@@ -37,7 +52,7 @@ from ..filters.ukf import julier_weights, ukf_predict, ukf_update
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
-from .edge_measurement import EdgeMeasurement, measure_edges, predict_offsets
+from .edge_measurement import EdgeMeasurement, inflated_noise, measure_edges, predict_offsets
 from .model import QuadricHand
 
 N_POSE = 6
@@ -93,11 +108,13 @@ class RigidHandUKF:
     def __init__(self, kappa: float = 0.0, edge_sigma_px: float = 2.0, search_m: float = 0.006, *, dog_sigma_px: float = 1.5,
                  min_response: float = 6.0, max_points: int = 120, q_translation: float = 2.0, q_rotation: float = 40.0,
                  init_sigma_m: float = 0.002, init_sigma_rad: float = 0.02, lost_fraction: float = 0.2,
-                 lost_nis: float = 25.0, lost_frames: int = 3):
+                 lost_nis: float = 25.0, lost_frames: int = 3, inflate: bool = True, lost_residual_px: float = 4.0,
+                 max_lag: int = 25):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, init_sigma_m=init_sigma_m, init_sigma_rad=init_sigma_rad,
-                           lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames)
+                           lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames, inflate=bool(inflate),
+                           lost_residual_px=lost_residual_px, max_lag=int(max_lag))
         self.weights = julier_weights(3 * N_POSE, kappa)
         self.model = QuadricHand()
 
@@ -133,6 +150,7 @@ class RigidHandUKF:
         dt = float(frame.time_s) - self.t
         self.t = float(frame.time_s)
         F, Q = ca_transition(dt), ca_noise(dt, p["q_translation"], p["q_rotation"])
+        self.R0, self.g = reanchor(self.R0, self.g, (3, 3 + N_POSE, 3 + 2 * N_POSE))
         g, _ = ukf_predict(self.g, lambda X: X @ F.T, Q, w=self.weights)
         self.g = g
         try:
@@ -152,29 +170,62 @@ class RigidHandUKF:
 
         z = m.z
         R = np.eye(len(z)) * p["edge_sigma_px"] ** 2
-        self.g, inn = ukf_update(g, z, h, R=R, w=self.weights)
+        first, inn = ukf_update(g, z, h, R=R, w=self.weights)
         nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
-        self.bad = self.bad + 1 if nis / len(z) > p["lost_nis"] else 0
+        residual = z - h(first.mean[None])[0]
+        var, tau, rms = inflated_noise(m, residual, p["edge_sigma_px"], p["max_lag"])
+        if p["inflate"]:  # the same gain, its covariance under the residuals' correlation and size (module docstring)
+            self.g, _ = ukf_update(g, z, h, R=R, w=self.weights, R_true=np.eye(len(z)) * var)
+        else:
+            self.g = first
+        self.bad = self.bad + 1 if nis / len(z) > p["lost_nis"] or rms > p["lost_residual_px"] else 0
         if self.bad >= p["lost_frames"]:
-            return Lost(f"innovation too large for {self.bad} frames (NIS/dof {nis / len(z):.1f})")
+            return Lost(f"the edges do not fit for {self.bad} frames (NIS/dof {nis / len(z):.1f}, "
+                        f"residual rms {rms:.1f} px)")
         return Estimate(pose_matrix(self.g.mean[:N_POSE], self.R0), self.joints.copy(), self._pose_cov(), nis, len(z),
-                        {"edges": int(kept), "samples": int(tried)})
+                        {"edges": int(kept), "samples": int(tried), "residual_rms_px": rms, "correlation_time": tau})
 
     def _pose_cov(self) -> np.ndarray:
         return pose_covariance(self.g.mean[3:6], self.g.cov[:N_POSE, :N_POSE])
 
 
-def pose_covariance(theta, cov6) -> np.ndarray:
-    """A (6, 6) covariance over ``[x, y, z, theta_x, theta_y, theta_z]`` (the state's
-    relative Euler angles ``theta``) carried to the protocol's coordinates (position and the
-    rotation vector of the error in the estimated hand frame) by the Jacobian of the Euler
-    angles' increments, taken numerically."""
+def euler_jacobian(theta) -> np.ndarray:
+    """(3, 3) the rotation vector, in the rotated frame, of small increments of the intrinsic
+    x-y-z Euler angles at ``theta`` (numerical; the identity at zero)."""
     R = Rotation.from_euler("XYZ", theta)
     J = np.zeros((3, 3))
     for k in range(3):
         d = np.zeros(3)
         d[k] = 1e-6
         J[:, k] = (R.inv() * Rotation.from_euler("XYZ", np.asarray(theta) + d)).as_rotvec() / 1e-6
+    return J
+
+
+def pose_covariance(theta, cov6) -> np.ndarray:
+    """A (6, 6) covariance over ``[x, y, z, theta_x, theta_y, theta_z]`` (the state's
+    relative Euler angles ``theta``) carried to the protocol's coordinates (position and the
+    rotation vector of the error in the estimated hand frame) by the Jacobian of the Euler
+    angles' increments."""
     T = np.eye(N_POSE)
-    T[3:, 3:] = J
+    T[3:, 3:] = euler_jacobian(theta)
     return T @ cov6 @ T.T
+
+
+def reanchor(R0, g: Gaussian, rotation_blocks) -> tuple[np.ndarray, Gaussian]:
+    """Move the Euler angles' reference orientation to the estimate's: ``R0 <- R0 R(theta)``,
+    the mean's angles (at ``rotation_blocks[0]``) to zero, and every block of three rotation
+    coordinates (the angles, their rates, their accelerations: the start indices
+    ``rotation_blocks``) carried by :func:`euler_jacobian` (the rates' values too, to first
+    order). The angles so stay small whatever way the hand turns: the x-y-z Euler angles are
+    singular at ``theta_y = +-90 degrees``, which a hand turned onto its side for a grasp
+    reaches (relative to its start) within a second."""
+    x, P = g.mean.copy(), g.cov
+    a = rotation_blocks[0]
+    theta = x[a:a + 3].copy()
+    J = euler_jacobian(theta)
+    T = np.eye(len(x))
+    for b in rotation_blocks:
+        T[b:b + 3, b:b + 3] = J
+    x = T @ x
+    x[a:a + 3] = 0.0
+    return np.asarray(R0) @ Rotation.from_euler("XYZ", theta).as_matrix(), Gaussian(x, T @ P @ T.T)

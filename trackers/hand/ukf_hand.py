@@ -2,8 +2,8 @@
 "applied without any modifications to rigid and articulated models"): ``ukf-hand``.
 
 State: the 26 pose coordinates ``[x, y, z, theta_x, theta_y, theta_z, q_1 .. q_20]`` (the
-palm's position, its rotation as intrinsic x-y-z Euler angles relative to the initial
-orientation as in :mod:`trackers.hand.rigid_ukf`, and the joint angles in
+palm's position, its rotation as intrinsic x-y-z Euler angles relative to a reference
+orientation moved to the estimate every frame, as in :mod:`trackers.hand.rigid_ukf`, and the joint angles in
 :data:`models.hand.spec.JOINT_NAMES` order) and their rates: 52 numbers. Dynamics: constant
 velocity driven by white acceleration, per coordinate the discretised block
 ``q [[dt^3/3, dt^2/2], [dt^2/2, dt]]`` with spectral densities ``q_translation`` (m^2/s^3),
@@ -31,12 +31,20 @@ the edges 0.8 px inside the outline on average (1.1 px on the palm: shading and 
 edges next to the palm's pull the response's peak inwards), 0.7 px 0.2 px; with 20 joint
 angles free, such a bias is absorbed as flexion (the fingers drifted 1 degree per frame while
 the hand stood still). An edge offset beyond ``gate`` standard deviations of its predicted
-distribution is left out. Lost track as in the rigid tracker (too few edges found, or the
-normalised innovation too large for ``lost_frames`` frames).
+distribution is left out. Lost track as in the rigid tracker (too few edges found, the
+normalised innovation or the residuals' spread too large for ``lost_frames`` frames).
 
-Measured (tests/test_tracking.py, BENCHMARKS.md): on the study's cylinder grasp it tracks
-every frame with a fingertip error of about 34 mm (the rigid tracker loses 96 of 119 frames);
-in the hold its fingertips are half as far off as fixed fingers on the true palm would be.
+The rigid tracker's honest covariance (``inflate``) is off by default here: the Joseph
+covariance under correlated residuals is larger, the next frame's gain larger with it, and
+over 20 finger angles that the edges pin only loosely the filter then diverges within a few
+frames (measured on the report's white-background sequence: 193 of 199 frames lost). So the
+NEES of this filter is overconfident (BENCHMARKS.md gives it).
+
+Measured (tests/test_hand_ukf.py, BENCHMARKS.md): on the study's cylinder grasp (the model's
+appearance) it tracks every frame with a fingertip error of about 26 mm (the rigid tracker
+loses most of them). The process noise is the rigid tracker's (``q_translation`` 2,
+``q_rotation`` 40): with a quarter of it the filter lags the reach (palm 18 mm per frame)
+and loses the hand as the fingers close.
 """
 
 from __future__ import annotations
@@ -48,9 +56,9 @@ from ..filters.ukf import julier_weights, sigma_points, ukf_predict, ukf_update
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
-from .edge_measurement import measure_edges, predict_offsets
+from .edge_measurement import EdgeMeasurement, inflated_noise, measure_edges, predict_offsets
 from .model import QuadricHand
-from .rigid_ukf import pose_covariance, pose_matrix, pose_vector
+from .rigid_ukf import pose_covariance, pose_matrix, pose_vector, reanchor
 
 N_DOF = 26
 
@@ -83,15 +91,16 @@ class HandUKF:
     needs = "hand"
 
     def __init__(self, kappa: float = 0.0, edge_sigma_px: float = 2.0, search_m: float = 0.006, *, dog_sigma_px: float = 0.7,
-                 min_response: float = 6.0, max_points: int = 160, q_translation: float = 0.5, q_rotation: float = 10.0,
+                 min_response: float = 6.0, max_points: int = 160, q_translation: float = 2.0, q_rotation: float = 40.0,
                  q_joint: float = 20.0, init_sigma_m: float = 0.002, init_sigma_rad: float = 0.02,
                  init_sigma_joint_rad: float = 0.03, gate: float = 3.0, lost_fraction: float = 0.2, lost_nis: float = 25.0,
-                 lost_frames: int = 3):
+                 lost_frames: int = 3, inflate: bool = False, lost_residual_px: float = 4.0, max_lag: int = 25):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, q_joint=q_joint, init_sigma_m=init_sigma_m,
                            init_sigma_rad=init_sigma_rad, init_sigma_joint_rad=init_sigma_joint_rad, gate=gate,
-                           lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames)
+                           lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames,
+                           inflate=bool(inflate), lost_residual_px=lost_residual_px, max_lag=int(max_lag))
         self.weights = julier_weights(2 * N_DOF, kappa)
         self.model = QuadricHand()
         self.limits = self.model.spec.limits_rad
@@ -131,6 +140,7 @@ class HandUKF:
         dt = float(frame.time_s) - self.t
         self.t = float(frame.time_s)
         F = cv_transition(dt)
+        self.R0, self.g = reanchor(self.R0, self.g, (3, 3 + N_DOF))
         g, _ = ukf_predict(self.g, lambda X: X @ F.T, cv_noise(dt, self.q), w=self.weights)
         g = Gaussian(self._clip_points(g.mean), g.cov)
         try:
@@ -163,11 +173,31 @@ class HandUKF:
         z, Zi = m.z[inl], Z[:, inl]
         R = np.eye(len(z)) * p["edge_sigma_px"] ** 2
         upd, inn = ukf_update(g, z, lambda X_: Zi, R=R, w=self.weights)  # the same deterministic sigma points
+        nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
+        # the honest noise from the first update's post-fit residuals (edge_measurement.inflated_noise)
+        xm = self._clip_points(upd.mean)
+        gated = _gated(m, inl)
+        residual = z - predict_offsets(self.model, gated, joints_rad=xm[None, 6:N_DOF],
+                                       world_from_hand=pose_matrix(xm[None, :6], self.R0))[0]
+        var, tau, spread = inflated_noise(gated, residual, p["edge_sigma_px"], p["max_lag"])
+        if p["inflate"]:  # the same gain, its covariance under the residuals' correlation and size
+            upd, _ = ukf_update(g, z, lambda X_: Zi, R=R, w=self.weights, R_true=np.eye(len(z)) * var)
         x = self._clip_points(upd.mean)
         self.g = Gaussian(x, upd.cov)
-        nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
-        self.bad = self.bad + 1 if nis / len(z) > p["lost_nis"] else 0
+        self.bad = self.bad + 1 if nis / len(z) > p["lost_nis"] or spread > p["lost_residual_px"] else 0
         if self.bad >= p["lost_frames"]:
-            return Lost(f"innovation too large for {self.bad} frames (NIS/dof {nis / len(z):.1f})")
+            return Lost(f"the edges do not fit for {self.bad} frames (NIS/dof {nis / len(z):.1f}, "
+                        f"residual spread {spread:.1f} px)")
         return Estimate(pose_matrix(x[:6], self.R0), x[6:N_DOF].copy(), pose_covariance(x[3:6], self.g.cov[:6, :6]), nis,
-                        len(z), {"edges": int(m.found), "samples": int(m.searched), "gated": int((~inl).sum())})
+                        len(z), {"edges": int(m.found), "samples": int(m.searched), "gated": int((~inl).sum()),
+                                 "residual_spread_px": spread, "correlation_time": tau})
+
+
+def _gated(m: EdgeMeasurement, inl) -> EdgeMeasurement:
+    """The measurement with only the offsets inside the gate ``inl`` (M,) bool."""
+    per, k = [], 0
+    for cam, keep, uv0, n0, searched in m.per_camera:
+        sel = inl[k:k + len(keep)]
+        per.append((cam, keep[sel], uv0[sel], n0[sel], searched))
+        k += len(keep)
+    return EdgeMeasurement(m.z[inl], per)
