@@ -120,7 +120,7 @@ def cmd_study(a):
         out = run_study(a.tracker, a.set_file, a.output, trials=a.trials, only=a.only, jobs=a.jobs,
                         params=_params(a.param), init=a.init, train=a.train, breakdown=a.breakdown,
                         log=lambda s: print(s, file=sys.stderr), executor=a.executor, scheduler=a.scheduler,
-                        threads=track_threads())
+                        threads=track_threads(), sequences=a.sequences)
     print(out)
     return _report_failed(json.loads((out / "study.json").read_text()).get("failed", []), "sequences of the study")
 
@@ -448,6 +448,8 @@ def main(argv=None):
     st.add_argument("-o", "--output", required=True, help="study folder (sequences/, results/, scores/, CSV, PNG)")
     st.add_argument("-j", "--jobs", type=_count(1), default=1, help="worker processes for generation and tracking "
                     "(default 1: tracking in this process)")
+    st.add_argument("--sequences", help="the set's sequence folder (default OUTPUT/sequences): studies of several "
+                    "trackers over one set share it, generated once")
     st.add_argument("--trials", type=_count(1), help="replace the set's trial axis by range(TRIALS)")
     st.add_argument("--only", action="append", default=[], metavar="KEY=VALUE", help="only the sequences with this grid value")
     st.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="a tracker parameter")

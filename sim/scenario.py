@@ -284,6 +284,8 @@ SCHEMA = {
             "go_time_s": F("float", 0.3, "time of the go signal", 0, 60, random=True),
             "lift_m": F("float", 0.05, "how far the palm lifts after closing", 0.0, 0.3),
             "approach_deg": F("float", 90.0, "horizontal direction the hand comes from (90: from +y)", -360, 360, random=True),
+            "speed": F("float", 1.0, "the programme's speed: every phase (reach, pre-shape, close, lift) takes 1/speed "
+                       "of its time (1: the report's protocol)", 0.2, 5.0, random=True),
         }),
     }),
     "noise": F("section", fields={

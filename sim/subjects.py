@@ -138,7 +138,8 @@ def hand_state(model, scn: Scenario, hand, *, object_names, object_body_ids, ext
         if g["type"] != "none":
             o = next(o for o in scn["objects"] if o["name"] == g["object"])
             program = plan(g["type"], o["type"], o["name"], object_pos=o["position_m"], object_yaw_rad=math.radians(o["euler_deg"][2]), hand_spec=hand,
-                           rng=scn.rng("grasp_trial", g["trial"]), go_time_s=g["go_time_s"], lift_m=g["lift_m"], approach_deg=g["approach_deg"])
+                           rng=scn.rng("grasp_trial", g["trial"]), go_time_s=g["go_time_s"], lift_m=g["lift_m"], approach_deg=g["approach_deg"],
+                           speed=g["speed"])
             oid = object_names.index(o["name"])
             hand_state = dataclasses.replace(hand_state, program=program, grasp_object_body=int(object_body_ids[oid]),
                                              digit_bodies={d: {model.body(f"hand/{d}_{k}").id for k in range(3)}

@@ -107,8 +107,11 @@ def _one_line(e: Exception) -> str:
 
 def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, only=None, jobs: int = 1,
               params: dict | None = None, init: str = "first-frame-truth", train=None, breakdown: str | None = None,
-              log=print, executor: str = "local", scheduler: str | None = None, threads: int = 1) -> Path:
+              log=print, executor: str = "local", scheduler: str | None = None, threads: int = 1,
+              sequences=None) -> Path:
     """Generate, track, score and aggregate (module docstring); returns ``out_dir``.
+    ``sequences``: the set's sequence folder (default ``out_dir/sequences``), so that the
+    studies of several trackers over one set generate it once and share it.
 
     Generation and the tracking of each sequence are tasks of ``executor``
     (:mod:`sim.executor`); with the local executor and ``jobs=1`` the tracking runs in this
@@ -127,7 +130,7 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
     out = Path(out_dir)
     header, all_jobs = expand(set_file, trials)
     chosen = select(all_jobs, only, str(set_file))
-    seq_dir = out / "sequences"
+    seq_dir = Path(sequences) if sequences is not None else out / "sequences"
     generate_set(set_file, seq_dir, jobs, trials=trials, only=only, log=log, executor=executor, scheduler=scheduler)
     failed = {f["name"]: f["error"] for f in failed_tasks(seq_dir)}
     key = _settings_key(tracker, params, init, train)

@@ -212,11 +212,12 @@ class GraspProgram:
 
 def plan(grasp: str, object_type: str, object_name: str, *, object_pos, object_yaw_rad: float, hand_spec,
          rng: np.random.Generator, go_time_s: float = 0.3, lift_m: float = 0.05,
-         approach_deg: float = 90.0) -> GraspProgram:
+         approach_deg: float = 90.0, speed: float = 1.0) -> GraspProgram:
     """Plan one trial of ``grasp`` on an object standing at ``object_pos`` (base centre).
 
     ``approach_deg``: the horizontal direction the hand comes from, measured like a yaw
-    (90: from +y, the subject sitting on the +y side of the table)."""
+    (90: from +y, the subject sitting on the +y side of the table). ``speed``: every phase
+    takes ``1 / speed`` of its time (the trial's random draws are the same at any speed)."""
     if grasp not in GRASPS.get(object_type, ()):
         raise ValueError(f"a {grasp} grasp does not apply to a {object_type} "
                          f"(it takes: {', '.join(GRASPS.get(object_type, ())) or 'none'})")
@@ -227,7 +228,9 @@ def plan(grasp: str, object_type: str, object_name: str, *, object_pos, object_y
     base = np.asarray(object_pos, float)
     p = hand_spec.palm
     jit = lambda sd: rng.normal(0, sd)  # noqa: E731
-    dur = lambda t: t * rng.uniform(0.9, 1.1)  # noqa: E731
+    if not speed > 0:
+        raise ValueError(f"grasp speed must be positive, got {speed}")
+    dur = lambda t: t * rng.uniform(0.9, 1.1) / speed  # noqa: E731  (the same draws at any speed)
 
     # grasp pose of the hand frame
     pl = PLACEMENTS[(grasp, object_type)]

@@ -1,0 +1,280 @@
+"""Benchmark: the three hand trackers side by side (issue: tracking the grasping hand in all
+26 DOF, report section 3.1.5).
+
+Three parts, each saving its figures to ``output/hand_bench/PART.json`` (so the section can be
+rebuilt from parts run at different times; ``--parts`` chooses what runs now):
+
+- ``curve``: error against time per frame on the study's cylinder grasp (participant 1, the
+  model's own appearance, grasp-lab rig 640x480, 4 s): ``ukf-rigid-hand``, ``ukf-hand`` and
+  ``pf-hand`` at several particle counts and annealing layers, one core (BLAS/OpenMP on one
+  thread), nothing else running. The plot goes to ``docs/studies/hand_trackers_curve.png``.
+- ``families``: ``grasp-testbed study`` of every tracker over the hand failure families
+  (out-of-plane rotation, pixel noise, object occlusion, participant, clutter: the rigid
+  hand's sets of scenarios/studies at 512x384; the grasp's opening and closing speed:
+  scenarios/studies/grasp_speed.yaml), one generated set shared by the three trackers
+  (``--sequences``); breakdown: fewer than 80 % of the frames within 20 mm
+  (``share_under_20mm<0.8``, lost frames count as failures). Noise and clutter: seed 0 only.
+- ``grasps``: the trackers on the grasp study's six cases (scenarios/studies/hand_grasps.yaml):
+  participant 1 with the model's appearance and the realistic one (``--trials`` trials per
+  case), participants 2-5 realistic (one trial each), and participant 1 realistic before the
+  cluttered wall (one trial). Reported per slice: the share of sequences that meet the
+  issue's goal (mean fingertip error under 10 mm with the model appearance, 15 mm otherwise,
+  and no lost frame), the mean fingertip error and the lost frames.
+
+Usage: python bench/bench_hand_trackers.py [--append BENCHMARKS.md] [--parts curve families grasps]
+       [--trials 2] [-j 2]
+"""
+
+from __future__ import annotations
+
+import benchmd
+
+benchmd.environment(one_core=True)
+
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import json  # noqa: E402
+import os  # noqa: E402
+import shutil  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+MARK = "<!-- bench_hand_trackers -->"
+OUT = REPO / "output" / "hand_bench"
+TRACKERS = ("ukf-rigid-hand", "ukf-hand", "pf-hand")
+#: pf-hand settings of the curve: (particles, layers)
+PF_SETTINGS = ((16, 1), (16, 3), (32, 2), (32, 3), (64, 3), (128, 3))
+#: family -> (set file, --only selections)
+FAMILIES = {
+    "out-of-plane rotation": ("hand_out_of_plane.yaml", []),
+    "pixel noise": ("hand_noise.yaml", ["seed=0"]),
+    "object occlusion": ("hand_occlusion.yaml", []),
+    "participant": ("hand_participant.yaml", []),
+    "clutter": ("hand_clutter.yaml", ["seed=0"]),
+    "grasp speed": ("grasp_speed.yaml", []),
+}
+RULE = "share_under_20mm<0.8"
+#: grasp slices: name -> (--only selections, trials, the goal's fingertip bound in mm)
+SLICES = {
+    "participant 1, model appearance": (["subject.participant=1", "scene.background.type=texture",
+                                         "subject.hand_appearance=model"], None, 10.0),
+    "participant 1, realistic": (["subject.participant=1", "scene.background.type=texture",
+                                  "subject.hand_appearance=realistic"], None, 15.0),
+    **{f"participant {k}, realistic": ([f"subject.participant={k}", "scene.background.type=texture",
+                                         "subject.hand_appearance=realistic"], 1, 15.0) for k in (2, 3, 4, 5)},
+    "participant 1, realistic, clutter": (["subject.participant=1", "scene.background.type=clutter",
+                                           "subject.hand_appearance=realistic"], 1, 15.0),
+}
+
+
+def log(s):
+    print("  " + s, file=sys.stderr, flush=True)
+
+
+def part_curve(a) -> dict:
+    from sim import scenario
+    from sim.dataset import verify
+    from sim.harness.scoring import score
+    from sim.harness.tracking import track
+    from sim.simulate import generate
+
+    seq = OUT / "curve_grasp_model"
+    if not (seq.is_dir() and not verify(seq)):
+        generate(scenario.load(REPO / "scenarios/grasp/cylinder_cylindrical.yaml",
+                               overrides=["subject.hand_appearance=model"]), seq, log=lambda s: None)
+    runs = [("ukf-rigid-hand", {}), ("ukf-hand", {})] + [("pf-hand", {"particles": n, "layers": m}) for n, m in PF_SETTINGS]
+    rows = []
+    for tracker, params in runs:
+        tag = tracker + "".join(f"_{k}{v}" for k, v in params.items())
+        print(f"bench_hand_trackers: curve {tag} ...", file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        res = track(tracker, seq, OUT / "curve" / f"{tag}.json", params=params)
+        wall = time.perf_counter() - t0
+        s = score(res, OUT / "curve" / tag)
+        rows.append({"tracker": tracker, "params": params, "step_s": s["step_time_mean_s"], "wall_s": wall,
+                     "fingertip_mm": s["fingertip_error_mean_mm"], "palm_mm": s["palm_error_mean_mm"],
+                     "keypoint_mm": s["keypoint_error_mean_mm"], "lost": s["lost_frames"], "frames": s["frames"],
+                     "nees": s["nees_mean"], "phases": {k: v["fingertip_error_mean_mm"] for k, v in s["phases"].items()}})
+    _plot_curve(rows, REPO / "docs" / "studies" / "hand_trackers_curve.png")
+    return {"rows": rows, "sequence": "scenarios/grasp/cylinder_cylindrical.yaml with subject.hand_appearance=model"}
+
+
+def _plot_curve(rows, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    pf = [r for r in rows if r["tracker"] == "pf-hand"]
+    for layers in sorted({r["params"]["layers"] for r in pf}):
+        pts = sorted((r["step_s"], r["fingertip_mm"], r["params"]["particles"]) for r in pf if r["params"]["layers"] == layers)
+        ax.plot([1000 * p[0] for p in pts], [p[1] for p in pts], "o-", label=f"pf-hand, {layers} layer(s)")
+        for t, e, n in pts:
+            ax.annotate(f"{n}", (1000 * t, e), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    for r in rows:
+        if r["tracker"] != "pf-hand":
+            ax.plot(1000 * r["step_s"], r["fingertip_mm"], "s", ms=8, label=f"{r['tracker']} ({r['lost']} lost)")
+    ax.axvline(200, color="grey", ls=":", lw=1)
+    ax.text(205, ax.get_ylim()[1] * 0.95, "5 fps", fontsize=8, color="grey", va="top")
+    ax.axhline(10, color="r", ls=":", lw=1)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("time per stereo frame, ms (one core)")
+    ax.set_ylabel("mean fingertip error, mm")
+    ax.set_title("Cylinder grasp, participant 1, model appearance, 640x480 (numbers: particles)", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def _study(tracker, set_file, out, seqs, only, trials, jobs):
+    from sim.harness.study import run_study
+
+    return run_study(tracker, set_file, out, only=only or None, trials=trials, jobs=jobs, breakdown=RULE, log=log,
+                     sequences=seqs)
+
+
+def part_families(a) -> dict:
+    result = {}
+    figs = REPO / "docs" / "studies"
+    for fam, (set_name, only) in FAMILIES.items():
+        set_file = REPO / "scenarios" / "studies" / set_name
+        base = OUT / "families" / Path(set_name).stem
+        per = {}
+        for tracker in TRACKERS:
+            print(f"bench_hand_trackers: {fam} / {tracker} ...", file=sys.stderr, flush=True)
+            out = _study(tracker, set_file, base / tracker, base / "sequences", only, None, a.jobs)
+            study = json.loads((out / "study.json").read_text())
+            agg = list(csv.DictReader(open(out / "aggregate.csv", newline="")))
+            axis = next(v for v in study["variables"] if v != "seed")
+            vals = []
+            for r in agg:
+                if r["variable"] == axis and r["metric"] == "share_under_20mm":
+                    v = r["value"].strip('"')
+                    get = lambda m: next((float(x["mean"]) for x in agg if x["variable"] == axis and x["value"] == r["value"]  # noqa: E731
+                                          and x["metric"] == m and x["mean"] not in ("", "nan")), None)
+                    vals.append({"value": v, "share_under_20mm": get("share_under_20mm"),
+                                 "fingertip_mm": get("fingertip_error_mean_mm"), "lost": get("lost_frames")})
+            b = study["breakdown"].get(axis) or {}
+            per[tracker] = {"axis": axis, "values": vals, "breakdown": b.get("value"), "failed": len(study.get("failed", []))}
+            png = out / f"{study['set']['name']}_{axis.split('.')[-1]}.png"
+            if png.is_file():
+                shutil.copyfile(png, figs / f"{study['set']['name']}_{axis.split('.')[-1]}_{tracker}.png")
+        result[fam] = {"set": set_name, "only": only, "trackers": per}
+    return result
+
+
+def part_grasps(a) -> dict:
+    set_file = REPO / "scenarios" / "studies" / "hand_grasps.yaml"
+    seqs = OUT / "grasps" / "sequences"
+    result = {}
+    for sl, (only, trials, bound) in SLICES.items():
+        trials = trials or a.trials
+        result[sl] = {"only": only, "trials": trials, "bound_mm": bound, "trackers": {}}
+        for tracker in TRACKERS:
+            print(f"bench_hand_trackers: grasps {sl} / {tracker} ...", file=sys.stderr, flush=True)
+            tag = sl.replace(",", "").replace(" ", "_")
+            out = _study(tracker, set_file, OUT / "grasps" / tag / tracker, seqs, only, trials, a.jobs)
+            rows = list(csv.DictReader(open(out / "study.csv", newline="")))
+            tips = [float(r["fingertip_error_mean_mm"]) if r["fingertip_error_mean_mm"] not in ("", "nan") else np.inf
+                    for r in rows]
+            lost = [int(float(r["lost_frames"])) for r in rows]
+            ok = [t < bound and n == 0 for t, n in zip(tips, lost)]
+            finite = [t for t in tips if np.isfinite(t)]
+            result[sl]["trackers"][tracker] = {
+                "sequences": len(rows), "meet_goal": int(sum(ok)),
+                "fingertip_mean_mm": float(np.mean(finite)) if finite else None,
+                "fingertip_median_mm": float(np.median(finite)) if finite else None,
+                "lost_mean": float(np.mean(lost)) if lost else None, "frames": int(float(rows[0]["frames"])) if rows else 0}
+    return result
+
+
+def render(a) -> list[str]:
+    import platform
+
+    parts = {p: json.loads((OUT / f"{p}.json").read_text()) for p in ("curve", "families", "grasps")
+             if (OUT / f"{p}.json").is_file()}
+    lines = [MARK, "", "## The hand trackers side by side (bench/bench_hand_trackers.py)", "",
+             "`ukf-rigid-hand` (the report's 6-DOF tracker), `ukf-hand` (its UKF with the 20 joint angles) and `pf-hand` "
+             "(annealed, partitioned particle filter over 26 DOF, fused oriented chamfer and skin silhouette), all "
+             "started from the true first pose. BLAS/OpenMP on one thread per tracking task. "
+             f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}.", ""]
+    if "curve" in parts:
+        c = parts["curve"]
+        lines += ["### Error against time per frame", "",
+                  f"One sequence ({c['sequence']}, 119 tracked stereo frames), one tracker at a time on one core. "
+                  "pf-hand's cost is particles x layers x (the whole hand + five digits) likelihood evaluations per frame.", "",
+                  "| tracker | particles | layers | time per frame (ms) | frames/s | fingertip (mm) | palm (mm) | reach / close / hold fingertip (mm) | lost | NEES |",
+                  "|---|---:|---:|---:|---:|---:|---:|---|---:|---:|"]
+        for r in c["rows"]:
+            ph = r["phases"]
+            f = lambda v: "n/a" if v is None else f"{v:.1f}"  # noqa: E731
+            lines.append(f"| {r['tracker']} | {r['params'].get('particles', '')} | {r['params'].get('layers', '')} | "
+                         f"{1000 * r['step_s']:.0f} | {1 / r['step_s']:.1f} | {f(r['fingertip_mm'])} | {f(r['palm_mm'])} | "
+                         f"{f(ph.get('reach'))} / {f(ph.get('close'))} / {f(ph.get('hold'))} | {r['lost']} | "
+                         f"{f(r['nees'])} |")
+        lines += ["", "![error against time](docs/studies/hand_trackers_curve.png)", ""]
+    if "families" in parts:
+        lines += ["### Failure families (grasp-testbed study)", "",
+                  f"Per family and value: share of frames within 20 mm (lost frames count as failures) / mean fingertip "
+                  f"error (mm) / lost frames, per tracker. Breakdown: the first value where `{RULE}`.", ""]
+        for fam, d in parts["families"].items():
+            trs = d["trackers"]
+            axis = next(iter(trs.values()))["axis"]
+            lines += [f"**{fam}** (`scenarios/studies/{d['set']}`" + (f", `--only {' '.join(d['only'])}`" if d["only"] else "")
+                      + f", axis `{axis}`)", "", "| value | " + " | ".join(trs) + " |", "|---|" + "---|" * len(trs)]
+            values = [v["value"] for v in next(iter(trs.values()))["values"]]
+            for k, v in enumerate(values):
+                cells = []
+                for t in trs.values():
+                    x = t["values"][k] if k < len(t["values"]) else {}
+                    f = lambda y, fmt: "n/a" if y is None else format(y, fmt)  # noqa: E731
+                    cells.append(f"{f(x.get('share_under_20mm'), '.2f')} / {f(x.get('fingertip_mm'), '.1f')} / "
+                                 f"{f(x.get('lost'), '.0f')}")
+                lines.append(f"| {v} | " + " | ".join(cells) + " |")
+            lines.append("| breakdown | " + " | ".join("not reached" if t["breakdown"] is None else f"**{t['breakdown']}**"
+                                                        for t in trs.values()) + " |")
+            lines.append("")
+    if "grasps" in parts:
+        lines += ["### The grasp study's trials (scenarios/studies/hand_grasps.yaml)", "",
+                  "Goal per sequence: mean fingertip error under the bound and no lost frame. Six cases (cylinder "
+                  "cylindrical and spherical, cup cylindrical and spherical, box spherical, matchbox pinch) x trials.", "",
+                  "| slice | trials per case | bound (mm) | tracker | meet the goal | fingertip mean / median (mm) | lost frames (mean) |",
+                  "|---|---:|---:|---|---:|---|---:|"]
+        for sl, d in parts["grasps"].items():
+            for tr, t in d["trackers"].items():
+                f = lambda v: "n/a" if v is None else f"{v:.1f}"  # noqa: E731
+                lines.append(f"| {sl} | {d['trials']} | {d['bound_mm']:g} | {tr} | {t['meet_goal']} of {t['sequences']} "
+                             f"({100 * t['meet_goal'] / max(t['sequences'], 1):.0f} %) | {f(t['fingertip_mean_mm'])} / "
+                             f"{f(t['fingertip_median_mm'])} | {f(t['lost_mean'])} of {t['frames']} |")
+        lines.append("")
+    return lines
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
+    ap.add_argument("--parts", nargs="+", choices=("curve", "families", "grasps"), default=["curve", "families", "grasps"])
+    ap.add_argument("--trials", type=int, default=2, help="trials per case of the participant-1 grasp slices")
+    ap.add_argument("-j", "--jobs", type=int, default=2)
+    a = ap.parse_args()
+    sys.path.insert(0, str(REPO))
+    OUT.mkdir(parents=True, exist_ok=True)
+    for p in a.parts:
+        t0 = time.perf_counter()
+        doc = {"part_curve": part_curve, "part_families": part_families, "part_grasps": part_grasps}[f"part_{p}"](a)
+        doc["wall_s"] = time.perf_counter() - t0
+        (OUT / f"{p}.json").write_text(json.dumps(doc, indent=1))
+    path = benchmd.replace_section(a.append, MARK, render(a))
+    print(f"appended to {path}")
+
+
+if __name__ == "__main__":
+    main()
