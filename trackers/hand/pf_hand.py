@@ -63,7 +63,7 @@ from ..registry import register
 from .likelihood import HandLikelihood, fit_colour_models, frame_evidence
 from .model import QuadricHand
 from .outline import hand_outline
-from .rigid_ukf import euler_jacobian, pose_covariance, pose_matrix, pose_vector
+from .rigid_ukf import euler_jacobian, pose_covariance, pose_matrix, pose_vector, require_manual_init
 
 N_DOF = 26
 
@@ -109,9 +109,7 @@ class HandPF:
         """``rig``: the calibrated stereo rig; ``init``: ``world_from_hand`` (4, 4),
         ``joints_rad`` (20,) and ``time_s`` of the first frame (a manual initialisation, as
         the report's tracker; without one it refuses with a ValueError)."""
-        if not init or not {"world_from_hand", "joints_rad", "time_s"} <= set(init):
-            raise ValueError(f"{self.name} needs the first frame's pose as its declared init "
-                             "(--init first-frame-truth); it has no automatic initialisation")
+        require_manual_init(self.name, init)
         self.cams = list(rig.cameras)
         self.rng = np.random.default_rng(self.params["seed"])
         self.R0 = np.asarray(init["world_from_hand"], float)[:3, :3].copy()

@@ -58,6 +58,14 @@ from .model import QuadricHand
 N_POSE = 6
 
 
+def require_manual_init(name: str, init) -> None:
+    """The hand trackers' manual initialisation (the report's): ``init`` must give the first
+    frame's ``world_from_hand``, ``joints_rad`` and ``time_s``; ValueError otherwise."""
+    if not init or not {"world_from_hand", "joints_rad", "time_s"} <= set(init):
+        raise ValueError(f"{name} needs the first frame's pose as its declared init "
+                         "(--init first-frame-truth); it has no automatic initialisation")
+
+
 def pose_matrix(pose6, R0=None) -> np.ndarray:
     """world_from_hand (..., 4, 4) of (..., 6) [x, y, z, theta_x, theta_y, theta_z], the angles
     relative to the orientation ``R0`` (identity by default)."""
@@ -122,9 +130,7 @@ class RigidHandUKF:
         """``rig``: the calibrated stereo rig (:class:`models.camera.StereoRig`); ``init``: ``world_from_hand`` (4, 4), ``joints_rad``
         (20,) and ``time_s`` of the first frame (a manual initialisation). The report's tracker
         is initialised by hand; without an init it refuses (ValueError) rather than guess."""
-        if not init or not {"world_from_hand", "joints_rad", "time_s"} <= set(init):
-            raise ValueError(f"{self.name} needs the first frame's pose as its declared init "
-                             "(--init first-frame-truth); it has no automatic initialisation")
+        require_manual_init(self.name, init)
         self.cams = list(rig.cameras)
         self.joints = np.asarray(init["joints_rad"], float)
         x = np.zeros(3 * N_POSE)
