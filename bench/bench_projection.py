@@ -61,6 +61,30 @@ def main():
             times.append(time.perf_counter() - t0)
             print(f"bench_projection: {n} poses in {times[-1]:.2f} s", file=sys.stderr, flush=True)
         rows.append((n, o.primitive.size, n / min(times), [n / t for t in times], float(o.visible.mean())))
+    # what pf-hand's likelihood evaluates per camera: every 3rd outline sample with occlusion,
+    # the oriented chamfer read, and the silhouette at 1/4 resolution (trackers/hand/likelihood.py)
+    from trackers.hand.likelihood import HandLikelihood, frame_evidence
+
+    lik = HandLikelihood(model)
+    img = np.full((480, 640, 3), 200, np.uint8)
+    img[::7] = 40  # edges to read
+    ev = frame_evidence([img], [cam], skin=None, background=None)
+    ev[0] = ev[0].__class__(ev[0].camera, ev[0].dts, rng.normal(size=ev[0].block_sum.shape), ev[0].block_rays, 4)
+    lrows = []
+    for part, label in ((None, "whole hand"), (1, "one digit (the thumb)")):
+        for n, reps in ((100, 5), (1000, 2)):
+            q = rng.uniform(lim[:, 0], lim[:, 1], (n, 20))
+            W = np.tile(np.eye(4), (n, 1, 1))
+            W[:, :3, :3] = Rotation.random(n, random_state=2).as_matrix()
+            W[:, :3, 3] = rng.uniform(-0.02, 0.02, (n, 3))
+            lik.loglik(ev, q[:2], W[:2], part=part)
+            times = []
+            for _ in range(reps):
+                t0 = time.perf_counter()
+                lik.loglik(ev, q, W, part=part)
+                times.append(time.perf_counter() - t0)
+            lrows.append((label, n, n / min(times)))
+            print(f"bench_projection: likelihood {label} {n} poses in {min(times):.2f} s", file=sys.stderr, flush=True)
     lines = [MARK, "", "## Quadric hand projection (bench/bench_projection.py)", "",
              "Full-hand outlines with visibility (38 truncated quadrics; every outline sample's pixel, normal, depth and "
              "visible flag) for one 640x480 camera, the hand 0.4 m away, random poses; one core (BLAS/OpenMP threads = 1), "
@@ -72,6 +96,14 @@ def main():
     best = max(r[2] for r in rows)
     lines += ["", f"Best: {best:.0f} poses/s, {100 * best / GOAL:.0f} % of the goal"
               + (" (reached)." if best >= GOAL else " (not reached)."), ""]
+    lines += ["What pf-hand's likelihood evaluates per camera and pose (trackers/hand/likelihood.py): every 3rd "
+              "outline sample with the occlusion test, the oriented chamfer read at each visible one, and the "
+              "silhouette by a ray per 4x4 block (the same camera and random poses):", "",
+              "| part | poses per call | poses per second |", "|---|---:|---:|"]
+    lines += [f"| {label} | {n} | {r:.0f} |" for label, n, r in lrows]
+    lbest = max(r for label, n, r in lrows if label == "whole hand")
+    lines += ["", f"Whole hand: {lbest:.0f} poses/s, {100 * lbest / GOAL:.0f} % of the goal"
+              + (" (reached)." if lbest >= GOAL else " (not reached)."), ""]
     path = benchmd.replace_section(a.append, MARK, lines)
     print(f"appended to {path}")
 

@@ -28,6 +28,8 @@ CASES = {
                        ["rig.size_px=[512,384]", "rig.focal_px=550", "duration_s=1.0"], None),
     # the reach and the close of the study's grasp, the model's own look (the realistic hand: the studies)
     "ukf-hand": ("scenarios/grasp/cylinder_cylindrical.yaml", ["duration_s=2.4", "subject.hand_appearance=model"], None),
+    # the reach alone (the particle filter takes 0.4 s a frame; its grasp is tests/test_hand_pf.py)
+    "pf-hand": ("scenarios/grasp/cylinder_cylindrical.yaml", ["duration_s=1.5", "subject.hand_appearance=model"], None),
     "skin-blobs": ("scenarios/blobs/face_hands.yaml",
                    ["rig.size_px=[160,120]", "rig.focal_px=135", "rig.distortion=[0,0,0,0,0]", "duration_s=2.0"],
                    {"seed": 7}),

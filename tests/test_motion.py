@@ -51,6 +51,21 @@ def test_trial_variability_comes_from_the_generator():
     assert not np.allclose(a.palm.at(1.0)[0], c.palm.at(1.0)[0])
 
 
+def test_grasp_speed_divides_every_phase_and_keeps_the_draws():
+    """subject.grasp.speed: the same trial at twice the speed reaches every phase in half the
+    time after the go signal, at the same poses (the trial's draws do not depend on it)."""
+    spec = load_spec()
+    kw = dict(object_pos=[0, 0, 0.75], object_yaw_rad=0.0, hand_spec=spec, go_time_s=0.3)
+    a = plan("cylindrical", "cylinder", "c", rng=np.random.default_rng(3), **kw)
+    b = plan("cylindrical", "cylinder", "c", rng=np.random.default_rng(3), speed=2.0, **kw)
+    for key in ("via_time_s", "pregrasp_time_s", "close_start_s", "lift_start_s", "hold_start_s"):
+        assert b.summary()[key] - 0.3 == pytest.approx((a.summary()[key] - 0.3) / 2), key
+    ta, tb = a.lift_start_s, b.lift_start_s
+    assert np.allclose(a.palm.at(ta)[0], b.palm.at(tb)[0]) and np.allclose(a.joints.at(ta), b.joints.at(tb))
+    with pytest.raises(ValueError, match="speed"):
+        plan("cylindrical", "cylinder", "c", rng=np.random.default_rng(3), speed=0.0, **kw)
+
+
 def test_judge_fails_a_dropped_object_and_passes_a_held_one():
     spec = load_spec()
     prog = plan("cylindrical", "cylinder", "c", object_pos=[0, 0, 0.75], object_yaw_rad=0.0, hand_spec=spec, rng=np.random.default_rng(0))

@@ -48,6 +48,22 @@ def test_a_study_over_pixel_noise(noise_set, tmp_path, capsys):
     assert err.count("already scored") == 4 and "tracked and scored" not in err
 
 
+def test_studies_of_two_trackers_share_one_set(noise_set, tmp_path, capsys):
+    """study --sequences: the second tracker's study finds the set generated and keeps it
+    (no sequence is generated again, none lands in its own folder), and both study.csv list
+    the same sequences."""
+    shared = tmp_path / "seqs"
+    only = ["--only", "seed=0"]
+    assert cli.main(["study", "ukf-rigid-hand", str(noise_set), "-o", str(tmp_path / "a"), "--sequences", str(shared)] + only) == 0
+    capsys.readouterr()
+    assert cli.main(["study", "ukf-hand", str(noise_set), "-o", str(tmp_path / "b"), "--sequences", str(shared)] + only) == 0
+    err = capsys.readouterr().err
+    assert "generated" not in err and err.count("kept") == 2
+    assert not (tmp_path / "a" / "sequences").exists() and not (tmp_path / "b" / "sequences").exists()
+    names = [[r["name"] for r in csv.DictReader(open(tmp_path / d / "study.csv"))] for d in ("a", "b")]
+    assert names[0] == names[1] and len(names[0]) == 2
+
+
 def test_a_subset_and_bad_selections(noise_set, tmp_path):
     out = tmp_path / "only"
     assert cli.main(["study", "ukf-rigid-hand", str(noise_set), "-o", str(out), "--only", "noise.pixel_sigma=60"]) == 0

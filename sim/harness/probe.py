@@ -77,6 +77,10 @@ def probe_sequence(sequence, frames, out_dir, *, params: dict | None = None, ste
 
     params = dict(params or {})
     factor = int(params.pop("factor", 4))
+    known = ("tau_px2", "sigma_px", "w_edge", "w_silhouette", "stride")
+    bad = sorted(set(params) - set(known))
+    if bad:
+        raise ValueError(f"--param {bad[0]}: not a likelihood parameter (known: {', '.join(known)}, factor)")
     seq = Sequence(sequence)
     try:
         if "hand" not in sequence_contents(seq):

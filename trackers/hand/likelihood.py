@@ -223,6 +223,21 @@ def _silhouette_kernel(Q, planes, use, block_sum, rays, bounds, pbounds):
     return total, hits
 
 
+@njit(cache=True)
+def _valid_box(uv, valid):
+    """Per pose the box (lo (N, 2), hi (N, 2)) of its valid samples; +inf / -inf without any."""
+    N, P = valid.shape
+    lo = np.full((N, 2), np.inf)
+    hi = np.full((N, 2), -np.inf)
+    for n in range(N):
+        for p in range(P):
+            if valid[n, p]:
+                for k in range(2):
+                    lo[n, k] = min(lo[n, k], uv[n, p, k])
+                    hi[n, k] = max(hi[n, k], uv[n, p, k])
+    return lo, hi
+
+
 def _block_range(lo_px, hi_px, factor, shape):
     """Inclusive block indices (..., 4) ``[i0, j0, i1, j1]`` whose centres can lie in the
     pixel box ``[lo_px, hi_px]`` (..., 2), plus one block for the lens's bowing of box edges."""
@@ -288,10 +303,9 @@ class HandLikelihood:
         Q, planes, centre = placed
         box = conservative_boxes(centre, self.model.bound_m)  # (N, M, 4) normalised
         shape = ev.block_sum.shape
-        uv = np.where(outline.valid[..., None], outline.uv_px, np.nan)
         margin = 3.0 + self.stride * 2.0  # the coarse samples' gaps (2 mm at the hand's depth is a few px)
-        with np.errstate(invalid="ignore"):
-            lo, hi = np.nanmin(uv, axis=1) - margin, np.nanmax(uv, axis=1) + margin
+        lo, hi = _valid_box(outline.uv_px, outline.valid)  # no valid sample: +-inf, not scanned
+        lo, hi = lo - margin, hi + margin
         bounds, ok = _block_range(lo, hi, ev.factor, shape)
         bounds[~ok] = [1, 1, 0, 0]  # nothing to scan
         # each primitive's box: the conservative normalised box's corners and edge midpoints through the lens
