@@ -196,6 +196,39 @@ def part_grasps(a) -> dict:
     return result
 
 
+def evidence_table() -> list[str]:
+    """pf-hand's own lost-track evidence against its error: over every tracked frame of the
+    participant-1 grasp slices, the estimate's chamfer cost (``info.chamfer_px2``, what the
+    tracker compares with ``lost_chamfer_px2``) in bins, and the share of those frames whose
+    fingertip error exceeds 40 mm (the scores' missed-lost rule)."""
+    xs, ys = [], []
+    for tag in ("participant_1_model_appearance", "participant_1_realistic"):
+        base = OUT / "grasps" / tag / "pf-hand"
+        for res in sorted((base / "results").glob("*.json")):
+            sc = base / "scores" / res.stem / "scores.json"
+            if not sc.is_file():
+                continue
+            err = {f["frame"]: f.get("fingertip_error_mm") for f in json.loads(sc.read_text())["frames"]}
+            for f in json.loads(res.read_text())["frames"]:
+                if "info" in f and err.get(f["frame"]) is not None:
+                    xs.append(f["info"]["chamfer_px2"])
+                    ys.append(err[f["frame"]])
+    if not xs:
+        return []
+    xs, ys = np.asarray(xs), np.asarray(ys)
+    lines = ["pf-hand's own evidence against its error (every tracked frame of the participant-1 slices above): "
+             "the estimate's mean truncated squared chamfer distance, which the tracker compares with "
+             "`lost_chamfer_px2` (default 40) to report Lost.", "",
+             "| chamfer at the estimate (px^2) | frames | fingertip error > 40 mm | median fingertip error (mm) |",
+             "|---|---:|---:|---:|"]
+    for lo, hi in ((0, 5), (5, 10), (10, 15), (15, 20), (20, 30), (30, 40), (40, np.inf)):
+        m = (xs >= lo) & (xs < hi)
+        if m.any():
+            lines.append(f"| {lo}-{hi if np.isfinite(hi) else ''} | {int(m.sum())} | {100 * (ys[m] > 40).mean():.0f} % | "
+                         f"{np.median(ys[m]):.1f} |")
+    return lines + [""]
+
+
 def render(a) -> list[str]:
     import platform
 
@@ -255,13 +288,15 @@ def render(a) -> list[str]:
                              f"({100 * t['meet_goal'] / max(t['sequences'], 1):.0f} %) | {f(t['fingertip_mean_mm'])} / "
                              f"{f(t['fingertip_median_mm'])} | {f(t['lost_mean'])} of {t['frames']} |")
         lines.append("")
+        lines += evidence_table()
     return lines
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
-    ap.add_argument("--parts", nargs="+", choices=("curve", "families", "grasps"), default=["curve", "families", "grasps"])
+    ap.add_argument("--parts", nargs="*", choices=("curve", "families", "grasps"), default=["curve", "families", "grasps"],
+                    help="parts to run now (none: rebuild the section from the saved parts)")
     ap.add_argument("--trials", type=int, default=2, help="trials per case of the participant-1 grasp slices")
     ap.add_argument("-j", "--jobs", type=int, default=2)
     a = ap.parse_args()

@@ -11,7 +11,8 @@
   model learned from a training sequence of the same base scene with seed 7 (3 s); breakdown:
   MOTA below 0.8.
 
-The studies go to ``output/studies/NAME/`` (resumable: a rerun reuses what is there); the plot
+The studies go to ``output/studies/NAME/`` (resumable: a rerun reuses what is there; with
+``--only`` the other studies' figures are those their last run left there); the plot
 of each swept variable is copied to ``docs/studies/`` for BENCHMARKS.md. BLAS on one thread per
 tracking task, ``-j 2`` workers.
 
@@ -64,7 +65,18 @@ def main():
     figs = REPO / "docs" / "studies"
     figs.mkdir(parents=True, exist_ok=True)
     done = {}
-    for name in a.only or STUDIES:
+    for name in STUDIES:
+        if a.only and name not in a.only:  # not run now: its figures as the last run left them, if any
+            out = root / name
+            if (out / "study.json").is_file() and (out / "bench_wall.json").is_file():
+                tracker, set_file, train_scene, rule, shown = STUDIES[name]
+                study = json.loads((out / "study.json").read_text())
+                agg = list(csv.DictReader(open(out / "aggregate.csv", newline="")))
+                plots = [f"{study['set']['name']}_{ax.split('.')[-1]}.png" for ax in study["variables"]]
+                done[name] = {"tracker": tracker, "set": set_file, "rule": rule, "shown": shown, "study": study,
+                              "agg": agg, "plots": [p for p in plots if (figs / p).is_file()],
+                              "wall_s": json.loads((out / "bench_wall.json").read_text())["wall_s"], "train": train_scene}
+            continue
         tracker, set_file, train_scene, rule, shown = STUDIES[name]
         train = None
         if train_scene:
@@ -76,6 +88,7 @@ def main():
         out = run_study(tracker, REPO / "scenarios" / "studies" / set_file, root / name, jobs=a.jobs, train=train,
                         breakdown=rule, log=lambda s: print("  " + s, file=sys.stderr, flush=True))
         wall = time.perf_counter() - t0
+        (out / "bench_wall.json").write_text(json.dumps({"wall_s": wall}))
         study = json.loads((out / "study.json").read_text())
         agg = list(csv.DictReader(open(out / "aggregate.csv", newline="")))
         plots = []
