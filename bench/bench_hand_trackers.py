@@ -257,8 +257,12 @@ def render(a) -> list[str]:
     if "families" in parts:
         lines += ["### Failure families (grasp-testbed study)", "",
                   f"Per family and value: share of frames within 20 mm (lost frames count as failures) / mean fingertip "
-                  f"error (mm) / lost frames, per tracker. Breakdown: the first value where `{RULE}`.", ""]
+                  f"error (mm) / lost frames, per tracker. Breakdown: the first value where `{RULE}`. The rigid "
+                  "hand's families (all but the grasp speed) are 3 s at 512x384 with the default, realistic hand; "
+                  "the grasp speed family is the study's cylinder grasp at 640x480, realistic.", ""]
         for fam, d in parts["families"].items():
+            if not isinstance(d, dict):  # wall_s
+                continue
             trs = d["trackers"]
             axis = next(iter(trs.values()))["axis"]
             lines += [f"**{fam}** (`scenarios/studies/{d['set']}`" + (f", `--only {' '.join(d['only'])}`" if d["only"] else "")
@@ -278,10 +282,16 @@ def render(a) -> list[str]:
     if "grasps" in parts:
         lines += ["### The grasp study's trials (scenarios/studies/hand_grasps.yaml)", "",
                   "Goal per sequence: mean fingertip error under the bound and no lost frame. Six cases (cylinder "
-                  "cylindrical and spherical, cup cylindrical and spherical, box spherical, matchbox pinch) x trials.", "",
+                  "cylindrical and spherical, cup cylindrical and spherical, box spherical, matchbox pinch) x trials. "
+                  "The cylindrical grasps come from the side; the spherical and pinch grasps from above, the hand "
+                  "turning from palm up to palm down during the reach. The clutter slice puts the clutter columns "
+                  "on the wall behind the table, of which the grasp-lab camera, looking down at the table, sees "
+                  "little.", "",
                   "| slice | trials per case | bound (mm) | tracker | meet the goal | fingertip mean / median (mm) | lost frames (mean) |",
                   "|---|---:|---:|---|---:|---|---:|"]
         for sl, d in parts["grasps"].items():
+            if not isinstance(d, dict):  # wall_s
+                continue
             for tr, t in d["trackers"].items():
                 f = lambda v: "n/a" if v is None else f"{v:.1f}"  # noqa: E731
                 lines.append(f"| {sl} | {d['trials']} | {d['bound_mm']:g} | {tr} | {t['meet_goal']} of {t['sequences']} "
