@@ -13,21 +13,28 @@ after every frame; the estimate is their mean, its covariance their spread.
 Per frame:
 
 1. **Dynamics**: every particle moves by the estimate's velocity over the last frame times
-   ``velocity_gain`` and by Gaussian noise of ``sigma_m`` (palm position), ``sigma_rad``
+   ``velocity_gain``; its noise, Gaussian with ``sigma_m`` (palm position), ``sigma_rad``
    (palm rotation) and ``sigma_joint_rad`` (finger angles) per frame at 30 fps (scaled by
-   ``sqrt(dt * 30)``); joint angles are clipped to the participant's limits (a proposal
-   truncated at the limits: the mass that would leave the range sits on it, where a hand
-   often rests -- the open hand's straight fingers; unlike the UKF's clipped sigma points this
-   biases nothing, the likelihood weighs the clipped particles like any other).
+   ``sqrt(dt * 30)``), is added partition by partition in step 2. The palm's rotation noise
+   turns the hand about its middle (``pivot_m`` from the wrist along the palm), not about
+   the wrist, so that a rotation does not also swing the fingertips by centimetres. Joint
+   angles are clipped to the participant's limits after every move (a proposal truncated at
+   the limits: the mass that would leave the range sits on it, where a hand often rests --
+   the open hand's straight fingers; unlike the UKF's clipped sigma points this biases
+   nothing, the likelihood weighs the clipped particles like any other).
 2. **Annealing layers** ``m = 0 .. layers - 1``, each a pass over the **partitions**: the
    palm (its 6 DOF, weighted by the whole hand's likelihood, since the palm carries the
    digits), then each digit (its 4 angles, weighted by that digit's own outline and
    silhouette, occluded by the whole hand: :class:`trackers.hand.likelihood.HandLikelihood`
-   with ``part``). Per partition: from layer 1 on its coordinates are diffused by the dynamics'
-   noise times ``shrink ** m`` (layer 0 uses the dynamics' own spread); the particles are
-   weighted by ``exp(beta * log L)`` with ``beta`` chosen so that the effective sample size
-   is ``survival * N`` (Deutscher's adaptive rate, :func:`trackers.filters.particle.annealing_exponent`),
-   and resampled (``resample``: one of :data:`trackers.filters.particle.RESAMPLERS`).
+   with ``part``). Per partition: its coordinates get the dynamics' noise times
+   ``shrink ** m`` just before its own weighting (partitioned sampling: the palm is chosen
+   while the digits keep their previous angles; adding all the noise first let the
+   fingers' noise choose the palm, and a still hand drifted); the particles are weighted by
+   ``exp(beta * log L)`` with ``beta`` chosen so that the effective sample size is
+   ``survival * N`` (Deutscher's adaptive rate, :func:`trackers.filters.particle.annealing_exponent`),
+   ``beta = 1`` in the last layer (``final_beta_one``: the likelihood itself; the adaptive
+   rate there left the estimate as wide as the prior, 36 against 24 mm on the cylinder
+   grasp), and resampled (``resample``: one of :data:`trackers.filters.particle.RESAMPLERS`).
    ``partitioned=False`` is the plain annealed filter: one partition of all 26 coordinates,
    the whole hand's likelihood.
 3. **Evidence and lost track**: the likelihood's terms at the estimate. Track is lost, from
