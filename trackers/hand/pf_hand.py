@@ -33,7 +33,7 @@ Per frame:
    ``exp(beta * log L)`` with ``beta`` chosen so that the effective sample size is
    ``survival * N`` (Deutscher's adaptive rate, :func:`trackers.filters.particle.annealing_exponent`),
    ``beta = 1`` in the last layer (``final_beta_one``: the likelihood itself; the adaptive
-   rate there left the estimate as wide as the prior, 36 against 24 mm on the cylinder
+   rate there left the estimate as wide as the prior: 44 against 24 mm over the reach of the cylinder
    grasp), and resampled (``resample``: one of :data:`trackers.filters.particle.RESAMPLERS`).
    ``partitioned=False`` is the plain annealed filter: one partition of all 26 coordinates,
    the whole hand's likelihood.
