@@ -52,7 +52,7 @@ def test_the_compiled_silhouette_at_full_resolution_is_the_exact_mask(dist):
     lik = HandLikelihood(model)
     bodies = model.body_poses(q, W)
     placed = model.placed(cam.cam_from_world @ bodies)
-    o = hand_outline(model, cam, q, world_from_hand=W, subset=lik._subset[None], bodies=bodies, placed=placed)
+    o = hand_outline(model, cam, q, world_from_hand=W, subset=lik.samples(), bodies=bodies, placed=placed)
     total, hits = lik.silhouette(ev, placed, o, np.ones(len(model.primitives), bool))
     for n in range(len(q)):
         mask = silhouette_mask(model, cam, q[n], world_from_hand=W[n])

@@ -271,6 +271,12 @@ class HandLikelihood:
             self._subset[int(g)] = np.flatnonzero(coarse & (group == g))
             self._prims[int(g)] = model.groups == g
 
+    def samples(self, part: int | None = None) -> np.ndarray:
+        """The coarse outline sample indices (:func:`trackers.hand.outline.sample_owner`
+        order) the likelihood reads for ``part`` (None: the whole hand; 0 the palm, 1 + k
+        digit k)."""
+        return self._subset[part]
+
     def terms(self, evidence: list[CameraEvidence], joints_rad, world_from_hand, *, part: int | None = None) -> dict:
         """The terms per pose and camera: ``chamfer`` (N, cams) mean truncated squared
         distance (px^2), ``visible`` (N, cams) samples it averaged, ``silhouette`` (N, cams)

@@ -162,7 +162,7 @@ class HandPF:
         bodies = self.model.body_poses(q, W)
         out = []
         for cam in cams:
-            o = hand_outline(self.model, cam, q, world_from_hand=W, occlusion=False, subset=self.likelihood._subset[None],
+            o = hand_outline(self.model, cam, q, world_from_hand=W, occlusion=False, subset=self.likelihood.samples(),
                              bodies=bodies)
             uv = o.uv_px[0][o.valid[0]]
             if not len(uv):
