@@ -134,11 +134,17 @@ def _plot_curve(rows, path):
     plt.close(fig)
 
 
-def _study(tracker, set_file, out, seqs, only, trials, jobs):
+#: a setting other than the default, run on the participant-1 slices beside it: pf-hand's
+#: lost-track threshold at 15 px^2, where its own evidence (the table below) separates the
+#: failures (it then searches its wider prior and recovers)
+VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.0})}
+
+
+def _study(tracker, set_file, out, seqs, only, trials, jobs, params=None):
     from sim.harness.study import run_study
 
     return run_study(tracker, set_file, out, only=only or None, trials=trials, jobs=jobs, breakdown=RULE, log=log,
-                     sequences=seqs)
+                     sequences=seqs, params=params)
 
 
 def part_families(a) -> dict:
@@ -178,17 +184,21 @@ def part_grasps(a) -> dict:
     for sl, (only, trials, bound) in SLICES.items():
         trials = trials or a.trials
         result[sl] = {"only": only, "trials": trials, "bound_mm": bound, "trackers": {}}
-        for tracker in TRACKERS:
-            print(f"bench_hand_trackers: grasps {sl} / {tracker} ...", file=sys.stderr, flush=True)
+        runs = [(t, t, None) for t in TRACKERS]
+        if sl.startswith("participant 1,") and "clutter" not in sl:
+            runs += [(label, t, params) for label, (t, params) in VARIANTS.items()]
+        for label, tracker, params in runs:
+            print(f"bench_hand_trackers: grasps {sl} / {label} ...", file=sys.stderr, flush=True)
             tag = sl.replace(",", "").replace(" ", "_")
-            out = _study(tracker, set_file, OUT / "grasps" / tag / tracker, seqs, only, trials, a.jobs)
+            folder = label.replace(", ", "__").replace("=", "")
+            out = _study(tracker, set_file, OUT / "grasps" / tag / folder, seqs, only, trials, a.jobs, params)
             rows = list(csv.DictReader(open(out / "study.csv", newline="")))
             tips = [float(r["fingertip_error_mean_mm"]) if r["fingertip_error_mean_mm"] not in ("", "nan") else np.inf
                     for r in rows]
             lost = [int(float(r["lost_frames"])) for r in rows]
             ok = [t < bound and n == 0 for t, n in zip(tips, lost)]
             finite = [t for t in tips if np.isfinite(t)]
-            result[sl]["trackers"][tracker] = {
+            result[sl]["trackers"][label] = {
                 "sequences": len(rows), "meet_goal": int(sum(ok)),
                 "fingertip_mean_mm": float(np.mean(finite)) if finite else None,
                 "fingertip_median_mm": float(np.median(finite)) if finite else None,
@@ -286,7 +296,10 @@ def render(a) -> list[str]:
                   "The cylindrical grasps come from the side; the spherical and pinch grasps from above, the hand "
                   "turning from palm up to palm down during the reach. The clutter slice puts the clutter columns "
                   "on the wall behind the table, of which the grasp-lab camera, looking down at the table, sees "
-                  "little.", "",
+                  "little. The row `pf-hand, lost_chamfer_px2=15` (participant 1 only) is pf-hand with its lost-track "
+                  "threshold at 15 px^2 instead of 40, where its own evidence separates the failures (the table below, "
+                  "from the default's runs on the same sequences: a setting chosen on them, not tested apart); while "
+                  "lost it searches a wider prior and comes back.", "",
                   "| slice | trials per case | bound (mm) | tracker | meet the goal | fingertip mean / median (mm) | lost frames (mean) |",
                   "|---|---:|---:|---|---:|---|---:|"]
         for sl, d in parts["grasps"].items():
