@@ -52,9 +52,7 @@ def probe_pose(likelihood, evidence, x_true, R0, *, steps: int = 41, span_scale:
         X = np.repeat(np.asarray(x_true, float)[None], steps, 0)
         X[:, d] += off
         t = likelihood.terms(evidence, X[:, 6:], pose_matrix(X[:, :6], R0))
-        f = evidence[0].factor
-        edge = (-likelihood.w_edge * t["chamfer"] / (2 * likelihood.sigma ** 2)).sum(1)
-        sil = (likelihood.w_sil * t["silhouette"] / f ** 2).sum(1)
+        edge, sil = likelihood.cues(t, evidence[0].factor)
         ll = edge + sil
         k = int(np.argmax(ll))
         out.append({"dof": DOF_NAMES[d], "kind": kind, "offsets": off.tolist(), "loglik": ll.tolist(),

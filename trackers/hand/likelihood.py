@@ -257,7 +257,7 @@ class HandLikelihood:
     are its named constants. ``model``: the tracker's quadric hand."""
 
     def __init__(self, model: QuadricHand, *, tau_px2: float = 100.0, sigma_px: float = 3.0, w_edge: float = 40.0,
-                 w_silhouette: float = 0.02, stride: int = 3, digit_of_joint=None):
+                 w_silhouette: float = 0.02, stride: int = 3):
         self.model = model
         self.tau, self.sigma, self.w_edge, self.w_sil, self.stride = tau_px2, sigma_px, w_edge, w_silhouette, stride
         owner = sample_owner(model)
@@ -329,11 +329,17 @@ class HandLikelihood:
         return _silhouette_kernel(np.ascontiguousarray(Q), np.ascontiguousarray(planes), use, ev.block_sum,
                                   ev.block_rays, bounds, np.ascontiguousarray(pb))
 
-    def fuse(self, t: dict, factor: int) -> np.ndarray:
-        """log L (N,) from :meth:`terms` (module docstring)."""
+    def cues(self, t: dict, factor: int) -> tuple[np.ndarray, np.ndarray]:
+        """The edge and the silhouette log-likelihood (N,) each, summed over the cameras, from
+        :meth:`terms` (module docstring); their sum is :meth:`fuse`."""
         edge = -self.w_edge * t["chamfer"] / (2 * self.sigma ** 2)
         sil = self.w_sil * t["silhouette"] / factor ** 2
-        return (edge + sil).sum(axis=1)
+        return edge.sum(axis=1), sil.sum(axis=1)
+
+    def fuse(self, t: dict, factor: int) -> np.ndarray:
+        """log L (N,) from :meth:`terms` (module docstring)."""
+        edge, sil = self.cues(t, factor)
+        return edge + sil
 
     def loglik(self, evidence, joints_rad, world_from_hand, *, part: int | None = None) -> np.ndarray:
         return self.fuse(self.terms(evidence, joints_rad, world_from_hand, part=part), evidence[0].factor)
