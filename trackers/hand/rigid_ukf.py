@@ -48,7 +48,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..filters.kalman import Gaussian
-from ..filters.ukf import julier_weights, ukf_predict, ukf_update
+from ..filters.ukf import julier_weights, sigma_points, ukf_predict, ukf_update
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
@@ -176,20 +176,21 @@ class RigidHandUKF:
 
         z = m.z
         R = np.eye(len(z)) * p["edge_sigma_px"] ** 2
-        first, inn = ukf_update(g, z, h, R=R, w=self.weights)
+        Z = h(sigma_points(g, self.weights, "ukf-rigid-hand: predicted covariance"))  # projected once for both updates
+        first, inn = ukf_update(g, z, lambda X: Z, R=R, w=self.weights)
         nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
         residual = z - h(first.mean[None])[0]
-        var, tau, rms = inflated_noise(m, residual, p["edge_sigma_px"], p["max_lag"])
+        var, tau, spread = inflated_noise(m, residual, p["edge_sigma_px"], p["max_lag"])
         if p["inflate"]:  # the same gain, its covariance under the residuals' correlation and size (module docstring)
-            self.g, _ = ukf_update(g, z, h, R=R, w=self.weights, R_true=np.eye(len(z)) * var)
+            self.g, _ = ukf_update(g, z, lambda X: Z, R=R, w=self.weights, R_true=np.eye(len(z)) * var)
         else:
             self.g = first
-        self.bad = self.bad + 1 if nis / len(z) > p["lost_nis"] or rms > p["lost_residual_px"] else 0
+        self.bad = self.bad + 1 if nis / len(z) > p["lost_nis"] or spread > p["lost_residual_px"] else 0
         if self.bad >= p["lost_frames"]:
             return Lost(f"the edges do not fit for {self.bad} frames (NIS/dof {nis / len(z):.1f}, "
-                        f"residual rms {rms:.1f} px)")
+                        f"residual spread {spread:.1f} px)")
         return Estimate(pose_matrix(self.g.mean[:N_POSE], self.R0), self.joints.copy(), self._pose_cov(), nis, len(z),
-                        {"edges": int(kept), "samples": int(tried), "residual_rms_px": rms, "correlation_time": tau})
+                        {"edges": int(kept), "samples": int(tried), "residual_spread_px": spread, "correlation_time": tau})
 
     def _pose_cov(self) -> np.ndarray:
         return pose_covariance(self.g.mean[3:6], self.g.cov[:N_POSE, :N_POSE])
