@@ -288,6 +288,11 @@ def render(a) -> list[str]:
                 lines.append(f"| {v} | " + " | ".join(cells) + " |")
             lines.append("| breakdown | " + " | ".join("not reached" if t["breakdown"] is None else f"**{t['breakdown']}**"
                                                         for t in trs.values()) + " |")
+            stem = f"{Path(d['set']).stem}_{axis.split('.')[-1]}"
+            pngs = [f"[{tr}](docs/studies/{stem}_{tr}.png)" for tr in trs
+                    if (REPO / "docs" / "studies" / f"{stem}_{tr}.png").is_file()]
+            if pngs:
+                lines += ["", "Curves: " + ", ".join(pngs) + "."]
             lines.append("")
     if "grasps" in parts:
         lines += ["### The grasp study's trials (scenarios/studies/hand_grasps.yaml)", "",
