@@ -454,7 +454,8 @@ def main(argv=None):
     st.add_argument("--only", action="append", default=[], metavar="KEY=VALUE", help="only the sequences with this grid value")
     st.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="a tracker parameter")
     st.add_argument("--init", default="first-frame-truth", choices=("first-frame-truth", "none"))
-    st.add_argument("--train", help="blob trackers: the training sequence of their skin-colour model")
+    st.add_argument("--train", help="the training sequence (or folder of sequences) of a skin-colour model: blob "
+                    "trackers always, hand trackers with --init none")
     st.add_argument("--breakdown", metavar="METRIC>T", help="report where METRIC's mean first crosses T "
                     "(e.g. 'keypoint_error_mean_mm>20' or 'mota<0.8')")
     _executor_options(st)
@@ -507,7 +508,8 @@ def main(argv=None):
     tr.add_argument("--no-odometry", action="store_true",
                     help="do not give the tracker the rig's pose per frame (a panning head's own odometry); "
                     "it then has only the calibration of frame 0")
-    tr.add_argument("--train", help="blob trackers: the training sequence their skin-colour model is learned from")
+    tr.add_argument("--train", help="the training sequence (or folder of sequences) a skin-colour model is learned "
+                    "from: blob trackers always, hand trackers with --init none (never the tracked sequence)")
     tr.add_argument("--viz", help="blob trackers: draw every 10th frame's state (input, foreground, probabilities, "
                     "hypotheses) into this folder")
     tr.set_defaults(fn=cmd_track)

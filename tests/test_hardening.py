@@ -189,7 +189,7 @@ def test_a_truncated_groundtruth_file(hand_seq, tmp_path):
 
 def test_track_without_init_and_bad_tolerances(hand_seq, tmp_path):
     one_error(*cli_run("track", "ukf-rigid-hand", hand_seq, "-o", tmp_path / "r.json", "--init", "none"),
-              "first-frame-truth")
+              "--train")
     assert not (tmp_path / "r.json").exists()
     assert cli_run("track", "ukf-rigid-hand", hand_seq, "-o", tmp_path / "r.json")[0] == 0
     res = tmp_path / "r.json"

@@ -113,7 +113,8 @@ def hand_frame_errors(estimate: dict, truth: dict, cameras, *, spec) -> dict:
            "keypoint_error_mm": 1000 * float(err.mean()),
            "fingertip_error_mm": 1000 * float(err[TIP_INDEX].mean()),
            "reprojection_error_px": reprojection_error_px(pts, true_pts, cameras),
-           "joint_error_deg": float(np.degrees(np.sqrt(np.mean((q - np.asarray(truth["joints_rad"])) ** 2))))}
+           "joint_error_deg": float(np.degrees(np.sqrt(np.mean((q - np.asarray(truth["joints_rad"])) ** 2)))),
+           "rotation_error_deg": float(np.degrees(np.linalg.norm(rotation_error(W, Wt))))}
     if estimate.get("pose_cov") is not None:
         e = np.concatenate([Wt[:3, 3] - W[:3, 3], rotation_error(W, Wt)])
         row["nees"] = float(nees(e, np.asarray(estimate["pose_cov"], float)))
@@ -145,6 +146,29 @@ def summarise(rows: list[dict]) -> dict:
             "nees_consistency": consistency([r.get("nees") for r in tracked], [6] * len(tracked))[1],
             "nis_consistency": consistency([r.get("nis") for r in tracked], [r.get("nis_dof") for r in tracked])[1],
             "step_time_mean_s": float(np.mean([r["step_s"] for r in rows])) if rows else None}
+
+
+#: An automatic initialisation meets the goal when its first estimate is this close to the truth
+#: (the hand-tracking issue's 20 mm at the palm and 15 degrees).
+INIT_GOAL_MM, INIT_GOAL_DEG = 20.0, 15.0
+
+
+def initialisation_summary(rows: list[dict]) -> dict:
+    """A self-initialised run (``--init none``, rows from frame 0): the first frame with an
+    estimate (``frame``; None when the hand was never found), its palm, rotation and
+    fingertip errors, the time the frames up to it took (``time_s``), and whether it meets
+    :data:`INIT_GOAL_MM` and :data:`INIT_GOAL_DEG` (``within_goal``; the scores carry each as
+    ``init_<key>``, ``within_goal`` as 1.0 or 0.0 so that a study's mean is the share)."""
+    spent = 0.0
+    for r in rows:
+        spent += r["step_s"]
+        if not r["lost"]:
+            return {"frame": r["frame"], "time_s": spent, "palm_error_mm": r["palm_error_mm"],
+                    "rotation_error_deg": r["rotation_error_deg"], "fingertip_error_mm": r["fingertip_error_mm"],
+                    "joint_error_deg": r["joint_error_deg"],
+                    "within_goal": bool(r["palm_error_mm"] <= INIT_GOAL_MM and r["rotation_error_deg"] <= INIT_GOAL_DEG)}
+    return {"frame": None, "time_s": spent, "palm_error_mm": None, "rotation_error_deg": None,
+            "fingertip_error_mm": None, "joint_error_deg": None, "within_goal": False}
 
 
 #: The phases of a grasp trial, by the grasp program's times (meta.json scene_extras.grasp):

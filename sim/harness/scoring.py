@@ -166,6 +166,9 @@ def _score_hand(res: dict, out: Path, results_path) -> dict:
     finally:
         seq.close()
     summary = _provenance(res, "hand") | {"init": res.get("init")} | metrics.summarise(rows)
+    if res.get("init") == "none":
+        init = metrics.initialisation_summary(rows)  # flat keys, so that a study aggregates them
+        summary |= {f"init_{k}": (float(v) if isinstance(v, bool) else v) for k, v in init.items()}
     if grasp:
         summary["phases"] = metrics.phase_summary(rows)
     out.mkdir(parents=True, exist_ok=True)

@@ -8,7 +8,10 @@ initialisation gets it through ``init``:
 
 - hand trackers: ``init="first-frame-truth"`` hands over the true palm pose and joint angles
   of frame 0 and its time (a manual initialisation), and tracking starts at frame 1;
-  ``init="none"`` gives nothing;
+  ``init="none"`` gives no pose, and tracking starts at frame 0, whose step holds the
+  tracker's own initialisation (its time and its error are scored as any frame's); with a
+  ``train`` sequence (or a folder of them) the tracker gets the skin-colour histogram learned
+  there (:func:`train_hand_skin_model`), which is how it finds the hand;
 - blob trackers (``kind = "blobs"``): the skin-colour model learned from a *training*
   sequence (:func:`train_skin_model`), never the one tracked; tracking starts at frame 0.
 
@@ -53,11 +56,63 @@ def train_skin_model(train_sequence, bins: int = 32):
     return SkinModel.fit(frames, skins, fgs, bins=bins)
 
 
+#: The hand skin table's chroma bins: finer than the blob tracker's 32, so that a wooden
+#: table's chroma (YCrCb about (151, 103) on the study's scenes) falls in other cells than the
+#: hands' (154-158, 105-108).
+HAND_SKIN_BINS = 64
+#: (Blurring the counts over the chroma plane, so that tones between the training participants'
+#: count as skin, was tried and dropped: the table's many counts spill into the skin cells beside
+#: them, and on the study's scenes the hand's mean P fell from 0.71 to 0.24.)
+
+
+def _training_sequences(train) -> list[Path]:
+    """A training sequence, or every sequence (a folder with meta.json) under a folder."""
+    path = Path(train)
+    if (path / "meta.json").exists():
+        return [path]
+    found = sorted(p.parent for p in path.glob("*/meta.json"))
+    if not found:
+        raise DatasetError(f"{train}: neither a sequence nor a folder of sequences (no meta.json)")
+    return found
+
+
+def train_hand_skin_model(train, bins: int = HAND_SKIN_BINS, every: int = 10):
+    """A hand tracker's skin-colour table for ``--init none``: ``P(H | c)`` with no foreground
+    (which a tracker does not have on its first frame), a Gaussian skin locus against a
+    histogram of everything else (:meth:`trackers.blobs.layer1.SkinModel.fit_locus`: it
+    generalises to a participant's tone that training did not show, where a ratio of counts
+    calls it unseen), from every ``every``-th frame of both cameras of the training
+    sequence(s) ``train`` (a sequence or a folder of them), their skin being the hand's parts
+    and the forearm (not the sleeve)."""
+    from trackers.blobs.layer1 import SkinModel
+
+    frames, skins = [], []
+    for path in _training_sequences(train):
+        seq = Sequence(path)
+        try:
+            gt = seq.groundtruth
+            if "hand_joints_rad" not in gt:
+                raise DatasetError(f"{path}: groundtruth.npz: no hand_joints_rad (not a hand sequence)")
+            ids = [i for i, n in enumerate(gt["part_names"]) if str(n).startswith("hand/") and str(n) != "hand/sleeve"]
+            for cam in seq.camera_names:
+                for i in range(0, len(seq), every):
+                    frames.append(seq.image(cam, "rgb", i))
+                    skins.append(np.isin(seq.image(cam, "parts", i), ids))
+        finally:
+            seq.close()
+    return SkinModel.fit_locus(frames, skins, bins=bins)
+
+
 def sequence_contents(seq) -> set[str]:
     """What a sequence shows a tracker (the ``needs`` of :mod:`trackers.protocol`): ``hand``
     (the 26-DOF hand's truth), ``people`` (persons with skin regions)."""
     gt = seq.groundtruth
     return ({"hand"} if "hand_joints_rad" in gt else set()) | ({"people"} if "skin_part_ids" in gt else set())
+
+
+def _check_training(train, sequence):
+    if Path(sequence).resolve() in [p.resolve() for p in _training_sequences(train)]:
+        raise ValueError("the training sequence must not be the sequence tracked")
 
 
 def hand_init(gt, init: str):
@@ -161,8 +216,7 @@ def track(tracker_name: str | None, sequence, out_path, *, init: str = "first-fr
         if kind == "blobs":
             if train is None:
                 raise ValueError(f"tracker {tracker_name} learns skin colour: give a training sequence (--train)")
-            if Path(train).resolve() == Path(sequence).resolve():
-                raise ValueError("the training sequence must not be the sequence tracked")
+            _check_training(train, sequence)
             tracker.reset(seq.rig, {"skin_model": train_skin_model(train)})
             steps = loop.run(tracker, seq, range(len(seq)), odometry=odometry, progress=progress,
                              after_step=_viz(viz_dir, viz_every))
@@ -183,11 +237,19 @@ def track(tracker_name: str | None, sequence, out_path, *, init: str = "first-fr
                     "frames": [_keypoint_record(tracker_name, i, r, dt) for i, r, dt in steps]}
         else:
             declared = hand_init(gt, init)
+            if declared is None:  # --init none: the tracker finds the hand itself, from frame 0
+                if train is not None:
+                    _check_training(train, sequence)
+                    declared = {"skin_model": train_hand_skin_model(train)}
+                    doc["train_sequence"] = str(Path(train).resolve())
+                note = "none: the tracker initialises itself on frame 0" + (
+                    " (skin-colour histogram from the training sequence)" if train is not None else "")
+            else:
+                note = "the true palm pose and joint angles of frame 0 (a manual initialisation)"
             tracker.reset(seq.rig, declared)
-            steps = loop.run(tracker, seq, range(1, len(seq)), odometry=odometry, progress=progress)
-            doc |= {"params": getattr(tracker, "params", params or {}), "init": init,
-                    "init_note": "the true palm pose and joint angles of frame 0 (a manual initialisation)"
-                    if declared else None,
+            first = 0 if init == "none" else 1
+            steps = loop.run(tracker, seq, range(first, len(seq)), odometry=odometry, progress=progress)
+            doc |= {"params": getattr(tracker, "params", params or {}), "init": init, "init_note": note,
                     "frames": [_hand_record(tracker_name, i, r, dt) for i, r, dt in steps]}
     finally:
         seq.close()

@@ -83,6 +83,38 @@ class SkinModel:
             raise ValueError("a skin model needs at least one training frame")
         return cls((s + a) / (n + 2 * a), bins)
 
+    @classmethod
+    def fit_locus(cls, frames, skin_masks, *, bins: int = 64, a: float = 1.0, inflate: float = 1.5) -> SkinModel:
+        """A colour-only model (no foreground: both rows alike) that generalises across skin
+        tones: ``p(c | skin)`` a Gaussian over the chroma of the training frames' skin pixels
+        (the skin locus; its covariance times ``inflate ** 2``, so that a tone between or just
+        beyond the training ones is still skin), ``p(c | not skin)`` the histogram of the other
+        pixels with ``a`` added to every cell (a colour never seen is unlikely, not
+        impossible), and ``P(H)`` the skin pixels' share; the table is Bayes' rule per cell.
+        Against :meth:`fit`'s ratio of counts, an unseen colour (a red cup) is not skin, where
+        the ratio gives it 1/2, and a participant whose tone lies between the training
+        participants' cells is skin, where the ratio gives 1/2 too."""
+        skin_c, bg = [], np.zeros(bins * bins)
+        for rgb, skin in zip(frames, skin_masks):
+            ycc = cv2.cvtColor(np.ascontiguousarray(rgb, np.uint8), cv2.COLOR_RGB2YCrCb)[..., 1:].astype(float)
+            m = np.asarray(skin, bool)
+            skin_c.append(ycc[m])
+            bg += np.bincount(chroma_bins(rgb, bins)[~m].ravel(), minlength=bins * bins)
+        x = np.concatenate(skin_c) if skin_c else np.zeros((0, 2))
+        if len(x) < 3:
+            raise ValueError(f"a skin locus needs at least 3 skin pixels, got {len(x)}")
+        mean, cov = x.mean(0), np.cov(x.T) * inflate ** 2 + np.eye(2)
+        step = 256 / bins
+        centre = (np.arange(bins) + 0.5) * step
+        cr, cb = np.meshgrid(centre, centre, indexing="ij")  # cell cr * bins + cb, as chroma_bins
+        d = np.stack([cr.ravel(), cb.ravel()], -1) - mean
+        p_skin = np.exp(-0.5 * np.einsum("ni,ij,nj->n", d, np.linalg.inv(cov), d)) * step ** 2 \
+            / (2 * np.pi * np.sqrt(np.linalg.det(cov)))
+        p_bg = (bg + a) / (bg.sum() + a * bins * bins)
+        prior = len(x) / (len(x) + bg.sum())
+        table = p_skin * prior / (p_skin * prior + p_bg * (1 - prior))
+        return cls(np.stack([table, table]), bins)
+
     def probability(self, rgb, foreground) -> np.ndarray:
         """``P(H | C, F)`` (H, W) float32 of a frame."""
         idx = chroma_bins(rgb, self.bins)

@@ -94,9 +94,12 @@ def _cached_rays(camera: Camera, factor: int) -> np.ndarray:
 
 def frame_evidence(images, cameras, *, skin: ColourGaussian | None, background: ColourGaussian | None,
                    channels: int = 6, canny=(40, 100), factor: int = 4, ratio_clip: float = 5.0,
-                   rois=None) -> list[CameraEvidence]:
+                   rois=None, skin_table=None) -> list[CameraEvidence]:
     """The per-frame precomputation (module docstring) for RGB ``images`` in the cameras'
-    order. Without a skin model the silhouette term is zero. ``rois``: per camera a pixel box
+    order. Without a skin model the silhouette term is zero. ``skin_table``: instead of the
+    two Gaussians, a learned skin histogram (:class:`trackers.blobs.layer1.SkinModel`, the
+    colour-only row: no foreground), whose log-odds ``log P / (1 - P)`` is the log-ratio
+    (:func:`skin_log_odds`). ``rois``: per camera a pixel box
     ``(u0, v0, u1, v1)`` (or None: the whole image) to which the evidence is restricted (the
     region the particles can reach): the transforms are computed inside it alone (a sample
     outside it costs ``tau``, as one outside the image) and the silhouette's blocks outside it
@@ -116,12 +119,25 @@ def frame_evidence(images, cameras, *, skin: ColourGaussian | None, background: 
         gray = crop.astype(np.float32).mean(axis=2)
         dts = oriented_transforms(gray, edge_map(gray, *canny), channels).astype(np.float32)
         bs = np.zeros((h // factor, w // factor))
-        if skin is not None and background is not None:
+        lr = None
+        if skin_table is not None:
+            lr = np.clip(skin_log_odds(skin_table, crop), -ratio_clip, ratio_clip)
+        elif skin is not None and background is not None:
             lr = np.clip(log_ratio_image(crop, skin, background), -ratio_clip, ratio_clip)
+        if lr is not None:
             p = pooled(lr, factor)
             bs[v0 // factor:v0 // factor + p.shape[0], u0 // factor:u0 // factor + p.shape[1]] = p
         out.append(CameraEvidence(cam, dts, bs, _cached_rays(cam, factor), factor, (u0, v0)))
     return out
+
+
+def skin_log_odds(skin_table, rgb, floor: float = 0.01) -> np.ndarray:
+    """(H, W) ``log P / (1 - P)`` of a learned skin histogram's colour-only probability
+    (``foreground`` all False: a hand tracker has no background model), ``P`` kept in
+    ``[floor, 1 - floor]``: the log-ratio ``log p(c | skin) - log p(c | not skin)`` up to the
+    prior's constant, which is the same for every pose."""
+    P = np.clip(skin_table.probability(rgb, np.zeros(np.asarray(rgb).shape[:2], bool)), floor, 1 - floor)
+    return np.log(P / (1 - P))
 
 
 def fit_colour_models(model: QuadricHand, cameras, images, *, joints_rad, world_from_hand, erode_px: int = 3,

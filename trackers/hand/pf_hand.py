@@ -70,7 +70,8 @@ from ..registry import register
 from .likelihood import HandLikelihood, fit_colour_models, frame_evidence
 from .model import QuadricHand
 from .outline import hand_outline
-from .rigid_ukf import euler_jacobian, pose_covariance, pose_matrix, pose_vector, require_manual_init
+from .autoinit import AutoInitialiser, has_declared_pose, skin_table_of, try_initialise
+from .rigid_ukf import euler_jacobian, pose_covariance, pose_matrix, pose_vector
 
 N_DOF = 26
 
@@ -115,17 +116,31 @@ class HandPF:
     def reset(self, rig, init):
         """``rig``: the calibrated stereo rig; ``init``: ``world_from_hand`` (4, 4),
         ``joints_rad`` (20,) and ``time_s`` of the first frame (a manual initialisation, as
-        the report's tracker; without one it refuses with a ValueError)."""
-        require_manual_init(self.name, init)
+        the report's tracker), or, for ``--init none``, only ``skin_model``: a learned skin
+        histogram with which the first step finds the hand itself
+        (:class:`trackers.hand.autoinit.AutoInitialiser`) and the silhouette term is scored
+        (instead of the Gaussians fitted at a declared pose)."""
         self.cams = list(rig.cameras)
         self.rng = np.random.default_rng(self.params["seed"])
-        self.R0 = np.asarray(init["world_from_hand"], float)[:3, :3].copy()
-        x = np.r_[pose_vector(init["world_from_hand"], self.R0), self.clip(np.asarray(init["joints_rad"], float))]
-        self.mean, self.velocity = x, np.zeros(N_DOF)
-        self.X = np.repeat(x[None], self.params["particles"], 0)
-        self.t = float(init["time_s"])
+        self.skin_table = (init or {}).get("skin_model")
         self.colours = None
         self.bad, self.lost = 0, False
+        self.auto = None
+        if has_declared_pose(init):
+            self._start(np.asarray(init["world_from_hand"], float)[None], np.asarray(init["joints_rad"], float)[None],
+                        float(init["time_s"]))
+        else:
+            self.auto = AutoInitialiser(self.likelihood, skin_table_of(self.name, init), factor=self.params["factor"])
+            self.t = None
+
+    def _start(self, W, q, time_s, best: int = 0):
+        """Particles at the poses ``W`` (K, 4, 4), ``q`` (K, 20) (repeated to the particle count),
+        the estimate at pose ``best``, at rest."""
+        self.R0 = W[best, :3, :3].copy()
+        X = np.column_stack([pose_vector(W, self.R0), self.clip(q)])
+        self.mean, self.velocity = X[best].copy(), np.zeros(N_DOF)
+        self.X = X[np.arange(self.params["particles"]) % len(X)]
+        self.t = time_s
 
     def clip(self, joints) -> np.ndarray:
         """Joint angles (..., 20) clipped to the participant's limits."""
@@ -136,22 +151,41 @@ class HandPF:
 
     def step(self, frame):
         p = self.params
-        dt = float(frame.time_s) - self.t
-        self.t = float(frame.time_s)
         cams = frame.rig.cameras if frame.rig is not None else self.cams
         images = list(frame.images.values())
+        if self.auto is not None:
+            return self._initialise(frame, cams, images)
+        dt = float(frame.time_s) - self.t
+        self.t = float(frame.time_s)
         try:
-            if self.colours is None:
+            if self.colours is None and self.skin_table is None:
                 self.colours = fit_colour_models(self.model, cams, images, joints_rad=self.mean[6:],
                                                  world_from_hand=pose_matrix(self.mean[:6], self.R0))
             if p["reanchor"]:
                 self._reanchor()
-            ev = frame_evidence(images, cams, skin=self.colours[0], background=self.colours[1], factor=p["factor"],
+            skin, bg = self.colours if self.colours is not None else (None, None)
+            ev = frame_evidence(images, cams, skin=skin, background=bg, skin_table=self.skin_table, factor=p["factor"],
                                 rois=self._rois(cams, dt, p))
             return self._filter(ev, dt, p)
         except GeometryError as e:  # a particle set that ran into the camera: a divergence, reported as lost
             self.lost = True
             return Lost(f"diverged: {e}")
+
+    def _initialise(self, frame, cams, images):
+        """``--init none``: the automatic initialisation on this frame; its final particles
+        become the filter's, its best hypothesis the estimate. Lost (and tried again on the
+        next frame) when the hand is not found."""
+        res = try_initialise(self.auto, cams, images, self.rng)
+        if isinstance(res, Lost):
+            return res
+        self.auto = None
+        self._start(res.world_from_hand[:1], res.joints_rad[:1], float(frame.time_s))
+        X = np.column_stack([pose_vector(res.particles_W, self.R0), self.clip(res.particles_q)])
+        self.X = X[np.arange(self.params["particles"]) * len(X) // self.params["particles"]]  # equal weights: thinned
+        cov = np.cov(self.X[:, :6].T) + np.diag((self.sigma[:6] * 0.5) ** 2)
+        info = {"initialisation": res.info | {"hypotheses": len(res.loglik), "best_loglik": float(res.loglik[0])}}
+        return Estimate(res.world_from_hand[0], self.mean[6:].copy(), pose_covariance(self.mean[3:6], cov), None, None,
+                        info)
 
     def _rois(self, cams, dt, p):
         """Per camera the pixel box the particles can reach this frame: the outline of the

@@ -53,17 +53,10 @@ from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
 from .edge_measurement import EdgeMeasurement, inflated_noise, measure_edges, predict_offsets
+from .autoinit import SelfInitialising
 from .model import QuadricHand
 
 N_POSE = 6
-
-
-def require_manual_init(name: str, init) -> None:
-    """The hand trackers' manual initialisation (the report's): ``init`` must give the first
-    frame's ``world_from_hand``, ``joints_rad`` and ``time_s``; ValueError otherwise."""
-    if not init or not {"world_from_hand", "joints_rad", "time_s"} <= set(init):
-        raise ValueError(f"{name} needs the first frame's pose as its declared init "
-                         "(--init first-frame-truth); it has no automatic initialisation")
 
 
 def pose_matrix(pose6, R0=None) -> np.ndarray:
@@ -79,9 +72,11 @@ def pose_matrix(pose6, R0=None) -> np.ndarray:
 
 
 def pose_vector(W, R0=None) -> np.ndarray:
+    """(..., 6) of world_from_hand (..., 4, 4): the inverse of :func:`pose_matrix`."""
     W = np.asarray(W, float)
-    R = W[:3, :3] if R0 is None else np.asarray(R0).T @ W[:3, :3]
-    return np.concatenate([W[:3, 3], Rotation.from_matrix(R).as_euler("XYZ")])
+    R = W[..., :3, :3] if R0 is None else np.asarray(R0).T @ W[..., :3, :3]
+    angles = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_euler("XYZ").reshape(R.shape[:-2] + (3,))
+    return np.concatenate([W[..., :3, 3], angles], axis=-1)
 
 
 def ca_transition(dt: float) -> np.ndarray:
@@ -107,7 +102,7 @@ def ca_noise(dt: float, q_translation: float, q_rotation: float) -> np.ndarray:
 
 
 @register("ukf-rigid-hand")
-class RigidHandUKF:
+class RigidHandUKF(SelfInitialising):
     """See the module docstring; the parameters are its named constants."""
 
     kind = "hand"
@@ -127,10 +122,14 @@ class RigidHandUKF:
         self.model = QuadricHand()
 
     def reset(self, rig, init):
-        """``rig``: the calibrated stereo rig (:class:`models.camera.StereoRig`); ``init``: ``world_from_hand`` (4, 4), ``joints_rad``
-        (20,) and ``time_s`` of the first frame (a manual initialisation). The report's tracker
-        is initialised by hand; without an init it refuses (ValueError) rather than guess."""
-        require_manual_init(self.name, init)
+        """``rig``: the calibrated stereo rig (:class:`models.camera.StereoRig`); ``init``:
+        ``world_from_hand`` (4, 4), ``joints_rad`` (20,) and ``time_s`` of the first frame (a
+        manual initialisation, the report's), or for ``--init none`` only ``skin_model``, a
+        learned skin histogram with which the first steps find the hand
+        (:class:`trackers.hand.autoinit.SelfInitialising`; the joints stay at the posture
+        found); with neither, a ValueError."""
+        if self._wait_for_hand(rig, init):  # --init none: the first steps find the hand
+            return
         self.cams = list(rig.cameras)
         self.joints = np.asarray(init["joints_rad"], float)
         x = np.zeros(3 * N_POSE)
@@ -152,6 +151,8 @@ class RigidHandUKF:
                              search_m=p["search_m"], dog_sigma_px=p["dog_sigma_px"], min_response=p["min_response"])
 
     def step(self, frame):
+        if self.auto is not None:
+            return self._auto_step(frame)
         p = self.params
         dt = float(frame.time_s) - self.t
         self.t = float(frame.time_s)

@@ -57,8 +57,9 @@ from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
 from .edge_measurement import EdgeMeasurement, inflated_noise, measure_edges, predict_offsets
+from .autoinit import SelfInitialising
 from .model import QuadricHand
-from .rigid_ukf import pose_covariance, pose_matrix, pose_vector, require_manual_init, reanchor
+from .rigid_ukf import pose_covariance, pose_matrix, pose_vector, reanchor
 
 N_DOF = 26
 
@@ -83,7 +84,7 @@ def cv_noise(dt: float, q: np.ndarray) -> np.ndarray:
 
 
 @register("ukf-hand")
-class HandUKF:
+class HandUKF(SelfInitialising):
     """See the module docstring; the parameters are its named constants (those it shares
     with ``ukf-rigid-hand`` mean the same)."""
 
@@ -108,8 +109,11 @@ class HandUKF:
     def reset(self, rig, init):
         """``rig``: the calibrated stereo rig; ``init``: ``world_from_hand`` (4, 4),
         ``joints_rad`` (20,) and ``time_s`` of the first frame (a manual initialisation, as
-        the report's tracker; without one it refuses with a ValueError)."""
-        require_manual_init(self.name, init)
+        the report's tracker), or for ``--init none`` only ``skin_model``, a learned skin
+        histogram with which the first steps find the hand
+        (:class:`trackers.hand.autoinit.SelfInitialising`); with neither, a ValueError."""
+        if self._wait_for_hand(rig, init):  # --init none: the first steps find the hand
+            return
         self.cams = list(rig.cameras)
         self.R0 = np.asarray(init["world_from_hand"], float)[:3, :3].copy()
         x = np.zeros(2 * N_DOF)
@@ -134,6 +138,8 @@ class HandUKF:
         return X
 
     def step(self, frame):
+        if self.auto is not None:
+            return self._auto_step(frame)
         p = self.params
         dt = float(frame.time_s) - self.t
         self.t = float(frame.time_s)

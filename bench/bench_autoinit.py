@@ -1,0 +1,169 @@
+"""Benchmark: the hand trackers' automatic initialisation (``--init none``; issue: the hand
+tracker without help, report section 3.1.5).
+
+Through ``grasp-testbed study`` on the grasp study's six cases (scenarios/studies/hand_grasps.yaml,
+``--trials`` trials each, grasp-lab rig 640x480), per hand appearance (the model's own, the
+realistic hand) and participant 1-5:
+
+- the skin-colour histogram of participant k is learned from the *other* participants'
+  training sequences (scenarios/studies/hand_skin_training.yaml: trial 4 of one case, same
+  appearance and background), linked into one folder per participant, so the tracked skin
+  tone is never seen in training;
+- ``ukf-hand --init none`` and the same tracker from the true first pose; reported: the share
+  of sequences whose first estimate is within 20 mm (palm) and 15 degrees of the truth, the
+  median palm and rotation errors of that estimate, the initialisation's time, and the
+  fingertip error of the whole trial from either start (the goal: within 20 % of each other);
+- ``pf-hand`` the same, participant 1 (its tracking costs half a second a frame).
+
+Each study is resumable (its folder under ``output/autoinit_bench``); one core per job
+(BLAS/OpenMP on one thread), ``-j`` jobs.
+
+Usage: python bench/bench_autoinit.py [--append BENCHMARKS.md] [--trials 1] [-j 2] [--sequences DIR]
+"""
+
+from __future__ import annotations
+
+import benchmd
+
+benchmd.environment(one_core=True)
+
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+MARK = "<!-- bench_autoinit -->"
+OUT = REPO / "output" / "autoinit_bench"
+SETS = REPO / "scenarios" / "studies"
+PARTICIPANTS = (1, 2, 3, 4, 5)
+#: slice -> (appearance, background, trackers, participants)
+SLICES = {
+    "model appearance": ("model", "texture", ("ukf-hand",), PARTICIPANTS),
+    "realistic": ("realistic", "texture", ("ukf-hand",), PARTICIPANTS),
+    "model appearance, pf-hand": ("model", "texture", ("pf-hand",), (1,)),
+    "realistic, pf-hand": ("realistic", "texture", ("pf-hand",), (1,)),
+}
+
+
+def log(s):
+    print(s, file=sys.stderr, flush=True)
+
+
+def training_folder(appearance, background, k) -> Path:
+    """A folder of links to the training sequences of every participant but ``k``."""
+    src = OUT / "training"
+    folder = OUT / "train" / f"{appearance}_{background}_not_p{k}"
+    folder.mkdir(parents=True, exist_ok=True)
+    for seq in sorted(src.glob(f"*__hand_appearance{appearance}__type{background}__p*")):
+        if seq.name.endswith(f"__p{k}"):
+            continue
+        link = folder / seq.name
+        if not link.exists():
+            link.symlink_to(seq.resolve(), target_is_directory=True)
+    return folder
+
+
+def _num(r, key):
+    v = r.get(key, "")
+    return float(v) if v not in ("", "nan", "None") else np.nan
+
+
+def run(a) -> dict:
+    from sim.harness.study import run_study
+    from sim.studyset import generate_set
+
+    generate_set(SETS / "hand_skin_training.yaml", OUT / "training", jobs=a.jobs, log=log)
+    seqs = Path(a.sequences) if a.sequences else OUT / "sequences"
+    result = {}
+    for sl, (appearance, background, trackers, people) in SLICES.items():
+        rows = []
+        for tracker in trackers:
+            for k in people:
+                only = [f"subject.hand_appearance={appearance}", f"scene.background.type={background}",
+                        f"subject.participant={k}"]
+                tag = f"{appearance}_{background}_p{k}"
+                log(f"bench_autoinit: {sl} / {tracker} / participant {k} ...")
+                none = run_study(tracker, SETS / "hand_grasps.yaml", OUT / "studies" / tracker / f"{tag}_none",
+                                 only=only, trials=a.trials, jobs=a.jobs, init="none",
+                                 train=training_folder(appearance, background, k), log=log, sequences=seqs)
+                truth = run_study(tracker, SETS / "hand_grasps.yaml", OUT / "studies" / tracker / f"{tag}_truth",
+                                  only=only, trials=a.trials, jobs=a.jobs, log=log, sequences=seqs)
+                by_truth = {r["name"]: r for r in csv.DictReader(open(truth / "study.csv", newline=""))}
+                for r in csv.DictReader(open(none / "study.csv", newline="")):
+                    t = by_truth.get(r["name"], {})
+                    rows.append({"tracker": tracker, "participant": k, "name": r["name"],
+                                 "within": _num(r, "init_within_goal"), "palm_mm": _num(r, "init_palm_error_mm"),
+                                 "rot_deg": _num(r, "init_rotation_error_deg"), "init_s": _num(r, "init_time_s"),
+                                 "init_frame": _num(r, "init_frame"),
+                                 "tip_none_mm": _num(r, "fingertip_error_mean_mm"),
+                                 "tip_truth_mm": _num(t, "fingertip_error_mean_mm"),
+                                 "lost_none": _num(r, "lost_frames"), "lost_truth": _num(t, "lost_frames")})
+        result[sl] = {"appearance": appearance, "background": background, "rows": rows}
+    return result
+
+
+def _fmt(x, f="{:.0f}"):
+    return "-" if x is None or not np.isfinite(x) else f.format(x)
+
+
+def render(doc, a) -> list[str]:
+    import os
+    import platform
+
+    lines = [MARK, "## Automatic initialisation of the hand trackers (`--init none`)", "",
+             f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}.  ",
+             f"Grasp study, six cases x {doc['trials']} trial(s), grasp-lab rig 640x480, textured wall; the skin "
+             "histogram of participant k learned from the other participants' training sequences "
+             "(scenarios/studies/hand_skin_training.yaml); one core per job, BLAS/OpenMP on one thread; "
+             f"run `python bench/bench_autoinit.py` ({doc['wall_s'] / 60:.0f} min with -j {a.jobs}). Goal: the first "
+             "estimate within 20 mm (palm) and 15 degrees on at least 90 % of sequences for every participant, "
+             "and tracking from it within 20 % of tracking from the true first pose.", "",
+             "| slice | tracker | participant | sequences | init within goal | palm error median (mm) | "
+             "rotation error median (deg) | init time mean (s) | fingertip, from init none (mm) | "
+             "fingertip, from truth (mm) | lost frames none / truth |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for sl, part in doc["slices"].items():
+        rows = part["rows"]
+        for tracker in sorted({r["tracker"] for r in rows}):
+            for k in sorted({r["participant"] for r in rows if r["tracker"] == tracker}):
+                rs = [r for r in rows if r["tracker"] == tracker and r["participant"] == k]
+                col = lambda key: np.array([r[key] for r in rs], float)  # noqa: E731
+                within = np.nan_to_num(col("within"))
+                lines.append(
+                    f"| {sl} | {tracker} | {k} | {len(rs)} | {within.sum():.0f}/{len(rs)} ({100 * within.mean():.0f} %) | "
+                    f"{_fmt(np.nanmedian(col('palm_mm')))} | {_fmt(np.nanmedian(col('rot_deg')))} | "
+                    f"{_fmt(np.nanmean(col('init_s')), '{:.1f}')} | {_fmt(np.nanmean(col('tip_none_mm')))} | "
+                    f"{_fmt(np.nanmean(col('tip_truth_mm')))} | {_fmt(np.nanmean(col('lost_none')))} / "
+                    f"{_fmt(np.nanmean(col('lost_truth')))} |")
+    lines.append("")
+    return lines
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
+    ap.add_argument("--trials", type=int, default=1)
+    ap.add_argument("-j", "--jobs", type=int, default=2)
+    ap.add_argument("--sequences", help="the hand_grasps set's sequence folder to share (default: under output/)")
+    ap.add_argument("--render-only", action="store_true", help="rebuild the section from the saved figures")
+    a = ap.parse_args()
+    sys.path.insert(0, str(REPO))
+    OUT.mkdir(parents=True, exist_ok=True)
+    saved = OUT / "autoinit.json"
+    if not a.render_only:
+        t0 = time.perf_counter()
+        doc = {"slices": run(a), "trials": a.trials}
+        doc["wall_s"] = time.perf_counter() - t0
+        saved.write_text(json.dumps(doc, indent=1))
+    doc = json.loads(saved.read_text())
+    path = benchmd.replace_section(a.append, MARK, render(doc, a))
+    print(f"appended to {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,439 @@
+"""Automatic initialisation of the hand trackers (``--init none``; report section 3.1.5: the
+tracker "is initialised manually"; the detection scheme is Stenger et al.'s hierarchical
+search over model templates, scored by the tracking likelihood itself).
+
+What it is given: the calibrated rig, the first frame's images and a skin-colour histogram
+learned from *training* sequences (:class:`trackers.blobs.layer1.SkinModel`, the blob
+tracker's layer 1 with the colour-only row: a hand tracker has no background model on its
+first frame). Nothing of the tracked sequence's truth.
+
+1. **Find the hand in each view** (the blob tracker's layers 1-2): the skin probability,
+   hysteresis blobs (:func:`trackers.blobs.layer2.blobs`), the ``blobs_per_view`` largest (a
+   skin-coloured object may be larger than the hand; the likelihood tells them apart). Each
+   blob pair across the views whose ends lie within ``pair_px`` per end of each other's
+   epipolar lines is a candidate. A blob's principal axis gives two ends (the mean of the blob's pixels in the last ``end_share`` along the
+   axis at each end): with a forearm in view, one is the fingertips and the other the arm's
+   end or the image border; without, the fingertips and the wrist.
+2. **Triangulate**: the ends are paired across the views and triangulated
+   (:meth:`models.camera.StereoRig.triangulate`): a 3D segment along the hand. A hand that
+   lies along the epipolar lines (a horizontal hand before a horizontal rig) leaves the
+   pairing open, so both pairings whose summed epipolar distance is within ``pairing_px`` of
+   the better one are kept (and must triangulate in front of both cameras, at most
+   ``max_segment_m`` apart: a hand and a forearm; the wrong pairing of a horizontal hand
+   triangulates metres away); the likelihood chooses between them.
+3. **Template bank, coarse** (:data:`POSTURES_DEG`: the tracker's own generic postures, not the
+   scene's): for each end taken as the fingertips' end, each posture, each roll about the
+   segment (``rolls``), each tilt of the hand's axis off the segment (``tilts_deg`` about the
+   two other axes) and each shift along it (``shifts_m``), the wrist is placed so that the
+   posture's farthest point from the wrist along the hand's axis lies at the end. Every
+   template is scored by the tracker's fused likelihood
+   (:class:`trackers.hand.likelihood.HandLikelihood`) in both views.
+4. **Fine**: the ``keep`` best distinct templates (``distinct_m`` / ``distinct_deg`` apart) seed an
+   annealed, partitioned particle search (the palm by the whole hand's likelihood, then each
+   digit by its own; the noise shrinks by ``shrink`` per layer; the exponent keeps half of the
+   particles' effective size, :func:`trackers.filters.particle.annealing_exponent`). Each seed
+   has its own ``particles / keep`` particles, resampled among themselves: one set for all
+   let the first layer's leader take every particle, and a hand turned palm-down for
+   palm-up (whose outline is nearly the same) won over the right seed before it was refined. Its
+   best particles, by likelihood, are the hypotheses handed to the tracker: ``pf-hand`` takes
+   the final particle set, the UKFs the best.
+5. **Polish**: every hypothesis climbs the likelihood by a compass search over the palm's 6
+   coordinates, then the ``polish_top`` leading ones over all 26 (:meth:`AutoInitialiser._polish`); the particles' search leaves the pose a
+   few steps of its noise from the peak, along the depth most (the stereo pair's weakest
+   direction), which a 1 mm step resolves.
+
+What it cannot tell apart: a flat, open hand and the same hand turned palm-up about its long
+axis (the digits' angles adjusted) have nearly the same outline and silhouette in both views,
+and the likelihood often prefers the turned one by a few log-units (measured on the study's
+start pose with the model's own appearance: 178 degrees off, log-likelihood 0.5 against -3.5
+at the truth). ``pf-hand`` keeps every seed's particles, so both readings travel on until the
+closing fingers (which bend one way only) decide; the first estimate is the likelier one.
+
+Failure is a result: no skin blob in one of the views, or ends that do not triangulate in
+front of both cameras, raise :class:`InitialisationFailed` (the tracker reports Lost and
+tries again on the next frame).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from models.hand.kinematics import forward_kinematics
+from models.hand.spec import DIGITS, JOINT_NAMES
+
+from ..blobs.layer2 import blobs
+from ..filters.particle import RESAMPLERS, annealing_exponent, normalise_log_weights
+from .likelihood import HandLikelihood, frame_evidence
+
+#: The template bank's postures (degrees: abduction, flexion0..2 per digit; thumb first). Generic
+#: hand shapes of reaching and grasping, the tracker's prior knowledge: a flat hand, a relaxed
+#: one, a cylindrical and a spherical pre-shape half closed, a pinch pre-shape.
+POSTURES_DEG = {
+    "flat": {"thumb": (40, 0, 0, 0), "finger": (0, 0, 0, 0)},
+    "relaxed": {"thumb": (25, 15, 10, 10), "finger": (0, 20, 25, 10)},
+    "cylinder": {"thumb": (30, 20, 20, 15), "finger": (0, 35, 40, 20)},
+    "sphere": {"thumb": (35, 15, 15, 10), "finger": (0, 25, 35, 20)},
+    "pinch": {"thumb": (30, 25, 20, 20), "finger": (0, 30, 35, 20), "index": (0, 40, 40, 25)},
+}
+
+
+class InitialisationFailed(RuntimeError):
+    """The hand was not found in this frame (no blob in a view, or ends that do not triangulate)."""
+
+
+def posture(name: str, limits_rad) -> np.ndarray:
+    """(20,) radians of a :data:`POSTURES_DEG` posture, clipped to ``limits_rad`` (20, 2)."""
+    table = POSTURES_DEG[name]
+    deg = {}
+    for d in DIGITS:
+        vals = table.get(d, table["thumb" if d == "thumb" else "finger"])
+        for j, v in zip(("abduction", "flexion0", "flexion1", "flexion2"), vals):
+            deg[f"{d}_{j}"] = v
+    q = np.radians([deg[n] for n in JOINT_NAMES])
+    return np.clip(q, limits_rad[:, 0], limits_rad[:, 1])
+
+
+@dataclass
+class Initialisation:
+    """The initialisation's answer: ``world_from_hand`` (K, 4, 4) and ``joints_rad`` (K, 20) of
+    the hypotheses, best first, their ``loglik`` (K,); the final particle set (``particles_W``,
+    ``particles_q``); ``info`` (blob areas, templates scored, time)."""
+
+    world_from_hand: np.ndarray
+    joints_rad: np.ndarray
+    loglik: np.ndarray
+    particles_W: np.ndarray
+    particles_q: np.ndarray
+    info: dict = field(default_factory=dict)
+
+
+def largest_blobs(prob, n: int, *, t_max: float = 0.6, t_min: float = 0.3, min_area: int = 150) -> list[np.ndarray]:
+    """The ``n`` largest hysteresis blobs (layer 2) of a skin probability image, as masks,
+    largest first (fewer when there are fewer)."""
+    lab, k = blobs(prob, t_max, t_min, min_area=min_area)
+    areas = np.bincount(lab.ravel(), minlength=k + 1)[1:]
+    return [lab == 1 + int(i) for i in np.argsort(-areas)[:n]]
+
+
+def blob_ends(mask, end_share: float = 0.04) -> np.ndarray:
+    """(2, 2) pixel (u, v) of the two ends of a blob along its principal axis: the mean of its
+    pixels in the first and the last ``end_share`` of their order along the axis."""
+    v, u = np.nonzero(mask)
+    pts = np.column_stack([u, v]).astype(float)
+    c = pts.mean(0)
+    w, V = np.linalg.eigh(np.cov((pts - c).T))
+    s = (pts - c) @ V[:, -1]
+    order = np.argsort(s)
+    k = max(3, int(end_share * len(s)))
+    return np.stack([pts[order[:k]].mean(0), pts[order[-k:]].mean(0)])
+
+
+def epipolar_px(rig, uv_left, uv_right) -> np.ndarray:
+    """Distance (px, in the right image's normalised plane times its focal length) of right pixels
+    from the epipolar lines of left pixels, (..., 2) each."""
+    T = rig.right_from_left
+    t = T[:3, 3]
+    E = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]]) @ T[:3, :3]
+    xl = np.column_stack([rig.left.rays_from_pixels(np.reshape(uv_left, (-1, 2))), np.ones(np.size(uv_left) // 2)])
+    xr = np.column_stack([rig.right.rays_from_pixels(np.reshape(uv_right, (-1, 2))), np.ones(np.size(uv_right) // 2)])
+    line = xl @ E.T
+    return np.abs((line * xr).sum(1)) / np.linalg.norm(line[:, :2], axis=1) * rig.right.K[0, 0]
+
+
+def _frame_with_x_along(d) -> np.ndarray:
+    """A rotation whose first column is the unit vector ``d`` (the other two: any completion)."""
+    d = d / np.linalg.norm(d)
+    a = np.array([0.0, 0.0, 1.0]) if abs(d[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    y = np.cross(a, d)
+    y /= np.linalg.norm(y)
+    return np.column_stack([d, y, np.cross(d, y)])
+
+
+class AutoInitialiser:
+    """The search of the module docstring; its parameters are its named constants, with
+    ``likelihood`` the tracker's own (:class:`HandLikelihood`) and ``skin_table`` the learned
+    skin histogram. ``init(rig cameras, images, rng)`` -> :class:`Initialisation`."""
+
+    def __init__(self, likelihood: HandLikelihood, skin_table, *, rolls: int = 12, tilts_deg=(-20.0, 0.0, 20.0),
+                 shifts_m=(-0.02, 0.0, 0.02), keep: int = 8, particles: int = 128, layers: int = 8,
+                 sigma_m: float = 0.01, sigma_rad: float = 0.12, sigma_joint_rad: float = 0.12, shrink: float = 0.75,
+                 distinct_m: float = 0.02, distinct_deg: float = 20.0, factor: int = 4, roi_margin_px: int = 24,
+                 pivot_m: float = 0.045, pairing_px: float = 10.0, pair_px: float = 30.0, blobs_per_view: int = 2,
+                 max_segment_m: float = 0.7, t_max: float = 0.6, t_min: float = 0.3, min_area: int = 150,
+                 polish_m: float = 0.004, polish_rad: float = 0.04, polish_halvings: int = 3, polish_rounds: int = 12,
+                 polish_top: int = 3, wide_tau_px2: float = 400.0, wide_sigma_px: float = 6.0,
+                 batch: int = 512):
+        self.likelihood, self.skin = likelihood, skin_table
+        self.model = likelihood.model
+        #: the wide likelihood of the coarse bank and the first half of the search (module docstring)
+        self.wide = HandLikelihood(self.model, tau_px2=wide_tau_px2, sigma_px=wide_sigma_px, w_edge=likelihood.w_edge,
+                                   w_silhouette=likelihood.w_sil, stride=likelihood.stride)
+        self.limits = self.model.spec.limits_rad
+        self.p = dict(rolls=int(rolls), tilts_deg=tuple(tilts_deg), shifts_m=tuple(shifts_m), keep=int(keep),
+                      particles=int(particles), layers=int(layers), sigma_m=sigma_m, sigma_rad=sigma_rad,
+                      sigma_joint_rad=sigma_joint_rad, shrink=shrink, distinct_m=distinct_m, distinct_deg=distinct_deg,
+                      factor=int(factor), roi_margin_px=int(roi_margin_px), pivot_m=pivot_m, pairing_px=pairing_px, pair_px=pair_px,
+                      blobs_per_view=int(blobs_per_view), max_segment_m=max_segment_m, t_max=t_max, t_min=t_min,
+                      min_area=int(min_area), polish_m=polish_m, polish_rad=polish_rad,
+                      polish_halvings=int(polish_halvings), polish_rounds=int(polish_rounds),
+                      polish_top=int(polish_top), batch=int(batch))
+        self.postures = {n: posture(n, self.limits) for n in POSTURES_DEG}
+        # the farthest point of each posture from the wrist along the hand's x axis (tips, joints; + a tip's radius)
+        self.reach = {n: float(forward_kinematics(self.model.spec, q)["points"][:, 0].max()) + 0.008
+                      for n, q in self.postures.items()}
+
+    # -- step 1-2 -------------------------------------------------------------------------------
+    def locate(self, rig, images):
+        """Per camera the mask of the blobs used, the 3D segments (2, 3) between paired ends of
+        every pair of blobs (the ``blobs_per_view`` largest in each view) that the epipolar
+        geometry admits, and the best pairing's epipolar distance (px)."""
+        p = self.p
+        per_view = []
+        for cam, img in zip(rig.cameras, images):
+            prob = self.skin.probability(img, np.zeros(np.asarray(img).shape[:2], bool))
+            found = largest_blobs(prob, p["blobs_per_view"], t_max=p["t_max"], t_min=p["t_min"], min_area=p["min_area"])
+            if not found:
+                raise InitialisationFailed(f"no skin blob of {p['min_area']} px or more in camera {cam.name}")
+            per_view.append(found)
+        segments, used, best = [], [np.zeros_like(per_view[0][0]), np.zeros_like(per_view[1][0])], np.inf
+        for ml in per_view[0]:
+            for mr in per_view[1]:
+                el, er = blob_ends(ml), blob_ends(mr)
+                errors = [float(epipolar_px(rig, el, er).sum()), float(epipolar_px(rig, el, er[::-1]).sum())]
+                if min(errors) > 2 * p["pair_px"]:
+                    continue  # not the same object
+                best = min(best, min(errors))
+                for pairing, err in zip((er, er[::-1]), errors):
+                    if err > min(errors) + p["pairing_px"]:
+                        continue  # clearly off the epipolar lines
+                    ends = rig.triangulate(el, pairing)
+                    length = float(np.linalg.norm(ends[1] - ends[0]))
+                    if all((cam.to_cam(ends)[:, 2] > 0.05).all() for cam in rig.cameras) and length <= p["max_segment_m"]:
+                        segments.append(ends)
+                        used[0] |= ml
+                        used[1] |= mr
+        if not segments:
+            raise InitialisationFailed("no skin blobs pair across the views into a segment in front of both cameras, "
+                                       f"at most {p['max_segment_m']} m long")
+        return used, segments, best
+
+    # -- step 3 ---------------------------------------------------------------------------------
+    def templates(self, segments) -> tuple[np.ndarray, np.ndarray, list]:
+        """The coarse bank (module docstring, step 3) along each 3D segment (2, 3):
+        world_from_hand (N, 4, 4), joints (N, 20), and the posture name of each."""
+        p = self.p
+        Ws, qs, names = [], [], []
+        rolls = np.arange(p["rolls"]) * 2 * np.pi / p["rolls"]
+        tilts = np.radians(p["tilts_deg"])
+        ends_pairs = [(e[1], e[0]) for e in segments] + [(e[0], e[1]) for e in segments]
+        for tip, base in ends_pairs:
+            R_axis = _frame_with_x_along(tip - base)
+            for name, q in self.postures.items():
+                for roll in rolls:
+                    for ty in tilts:
+                        for tz in tilts:
+                            R = R_axis @ Rotation.from_euler("XYZ", [roll, ty, tz]).as_matrix()
+                            for s in p["shifts_m"]:
+                                W = np.eye(4)
+                                W[:3, :3] = R
+                                W[:3, 3] = tip - R[:, 0] * (self.reach[name] + s)
+                                Ws.append(W)
+                                qs.append(q)
+                                names.append(name)
+        return np.array(Ws), np.array(qs), names
+
+    def _score(self, ev, W, q, part=None, wide: bool = False) -> np.ndarray:
+        b = self.p["batch"]
+        lik = self.wide if wide else self.likelihood
+        return np.concatenate([lik.loglik(ev, q[i:i + b], W[i:i + b], part=part) for i in range(0, len(q), b)])
+
+    def _distinct(self, W, order) -> list[int]:
+        p = self.p
+        kept = []
+        for i in order:
+            ok = True
+            for j in kept:
+                dp = np.linalg.norm(W[i, :3, 3] - W[j, :3, 3])
+                ang = np.degrees(np.linalg.norm(Rotation.from_matrix(W[i, :3, :3].T @ W[j, :3, :3]).as_rotvec()))
+                if dp < p["distinct_m"] and ang < p["distinct_deg"]:
+                    ok = False
+                    break
+            if ok:
+                kept.append(int(i))
+            if len(kept) == p["keep"]:
+                break
+        return kept
+
+    # -- step 4 ---------------------------------------------------------------------------------
+    def _refine(self, ev, W, q, rng):
+        """The annealed, partitioned search from seeds ``W`` (K, 4, 4), ``q`` (K, 20) (module
+        docstring, step 4): the final particles and their log-likelihoods."""
+        p = self.p
+        K = len(W)
+        n = max(2, p["particles"] // K)
+        N = n * K
+        group = np.arange(N) // n  # particle i refines seed group[i]; resampled within its group
+        W, q = W[group].copy(), q[group].copy()
+        c = np.array([p["pivot_m"], 0.0, 0.0])
+        parts = [(None, None)] + [(1 + k, 4 * k + np.arange(4)) for k in range(5)]
+        ll = None
+        for m in range(p["layers"]):
+            scale = p["shrink"] ** m
+            for part, dims in parts:
+                if part is None:  # the palm: a rotation about its middle, then a shift
+                    dR = Rotation.from_rotvec(rng.normal(size=(N, 3)) * p["sigma_rad"] * scale).as_matrix()
+                    R = W[:, :3, :3] @ dR
+                    W[:, :3, 3] += np.einsum("nij,j->ni", W[:, :3, :3] - R, c) + rng.normal(size=(N, 3)) * p["sigma_m"] * scale
+                    W[:, :3, :3] = R
+                else:
+                    q[:, dims] += rng.normal(size=(N, 4)) * p["sigma_joint_rad"] * scale
+                    q = np.clip(q, self.limits[:, 0], self.limits[:, 1])
+                ll = self._score(ev, W, q, part, wide=m < p["layers"] // 2)
+                keep = np.empty(N, int)
+                for g in range(K):
+                    sel = np.flatnonzero(group == g)
+                    logw = normalise_log_weights(annealing_exponent(ll[sel], 0.5) * ll[sel])
+                    keep[sel] = sel[RESAMPLERS["systematic"](np.exp(logw), rng)]
+                W, q, ll = W[keep], q[keep], ll[keep]
+        return W, q, self._score(ev, W, q)
+
+    def _polish(self, ev, W, q, joints: bool = True, wide: bool = False):
+        """A compass search from one pose (module docstring, step 5): per round, every
+        coordinate of the palm (the three axes of translation, the three of rotation about the
+        palm's middle) and every joint angle one step up and down, in one batch; the best move
+        is taken while it raises the likelihood, else the steps halve, from ``polish_m`` /
+        ``polish_rad`` for ``polish_halvings`` halvings."""
+        p = self.p
+        c = np.array([p["pivot_m"], 0.0, 0.0])
+        best = float(self._score(ev, W[None], q[None], wide=wide)[0])
+        s_m, s_rad = p["polish_m"], p["polish_rad"]
+        for _ in range(p["polish_halvings"] + 1):
+            for _ in range(p["polish_rounds"]):
+                Ws, qs = [], []
+                for axis in range(3):
+                    for sign in (-1.0, 1.0):
+                        Wt = W.copy()
+                        Wt[axis, 3] += sign * s_m
+                        Ws.append(Wt)
+                        qs.append(q)
+                        dR = Rotation.from_rotvec(np.eye(3)[axis] * sign * s_rad).as_matrix()
+                        Wr = W.copy()
+                        Wr[:3, :3] = W[:3, :3] @ dR
+                        Wr[:3, 3] += (W[:3, :3] - Wr[:3, :3]) @ c
+                        Ws.append(Wr)
+                        qs.append(q)
+                for j in range(20 if joints else 0):
+                    for sign in (-1.0, 1.0):
+                        qj = q.copy()
+                        qj[j] = np.clip(q[j] + sign * 2 * s_rad, self.limits[j, 0], self.limits[j, 1])
+                        Ws.append(W)
+                        qs.append(qj)
+                ll = self._score(ev, np.array(Ws), np.array(qs), wide=wide)
+                k = int(np.argmax(ll))
+                if ll[k] <= best:
+                    break
+                best, W, q = float(ll[k]), Ws[k], qs[k]
+            s_m, s_rad = s_m / 2, s_rad / 2
+        return W, q, best
+
+    def init(self, rig, images, rng) -> Initialisation:
+        t0 = time.perf_counter()
+        p = self.p
+        masks, segments, epi = self.locate(rig, images)
+        rois = []
+        for m in masks:
+            v, u = np.nonzero(m)
+            r = p["roi_margin_px"]
+            rois.append((u.min() - r, v.min() - r, u.max() + r, v.max() + r))
+        ev = frame_evidence(images, rig.cameras, skin=None, background=None, skin_table=self.skin, factor=p["factor"],
+                            rois=rois)
+        W, q, names = self.templates(segments)
+        ll = self._score(ev, W, q, wide=True)
+        seeds = self._distinct(W, np.argsort(-ll))
+        t_coarse = time.perf_counter() - t0
+        PW, Pq, pll = self._refine(ev, W[seeds], q[seeds], rng)
+        order = np.argsort(-pll)
+        best = self._distinct(PW, order)
+        for i in best:  # every hypothesis polished by the compass search on the wide likelihood, then its palm on
+            PW[i], Pq[i], _ = self._polish(ev, PW[i], Pq[i], wide=True)  # the tracker's, then the leaders' 26 DOF
+            PW[i], Pq[i], pll[i] = self._polish(ev, PW[i], Pq[i], joints=False)
+        best = sorted(best, key=lambda i: -pll[i])
+        for i in best[:p["polish_top"]]:
+            PW[i], Pq[i], pll[i] = self._polish(ev, PW[i], Pq[i])
+        best = sorted(best, key=lambda i: -pll[i])
+        info = {"blob_px": [int(m.sum()) for m in masks], "ends_epipolar_px": epi, "pairings": len(segments),
+                "templates": len(W),
+                "seed_postures": [names[i] for i in seeds], "coarse_best_loglik": float(ll[seeds[0]]),
+                "coarse_s": t_coarse, "init_s": time.perf_counter() - t0,
+                "evaluations": len(W) + p["particles"] * p["layers"] * 6 + p["particles"]}
+        return Initialisation(PW[best], Pq[best], pll[best], PW, Pq, info)
+
+
+def has_declared_pose(init) -> bool:
+    """Whether ``init`` declares the first frame's pose (``world_from_hand``, ``joints_rad``,
+    ``time_s``): a manual initialisation; without one a hand tracker initialises itself."""
+    return bool(init) and {"world_from_hand", "joints_rad", "time_s"} <= set(init)
+
+
+def skin_table_of(name: str, init) -> object:
+    """The learned skin histogram a tracker's ``--init none`` needs (``init["skin_model"]``), or
+    a ValueError that says how to give one."""
+    if not init or init.get("skin_model") is None:
+        raise ValueError(f"{name} --init none finds the hand by skin colour: give a training sequence of its "
+                         "skin-colour histogram (--train)")
+    return init["skin_model"]
+
+
+def try_initialise(auto: AutoInitialiser, cams, images, rng):
+    """The initialisation on one frame for a tracker: an :class:`Initialisation`, or
+    :class:`trackers.protocol.Lost` saying why the hand was not found (the tracker tries
+    again on the next frame)."""
+    from models.camera import StereoRig
+
+    from ..geometry.quadric import GeometryError
+    from ..protocol import Lost
+
+    try:
+        return auto.init(StereoRig(*cams), images, rng)
+    except (InitialisationFailed, GeometryError) as e:
+        return Lost(f"initialising: {e}")
+
+
+class SelfInitialising:
+    """What the UKF hand trackers add for ``--init none`` (they carry ``model``, ``name``,
+    ``reset`` and a Gaussian state ``g`` whose first 6 coordinates are the palm pose):
+    :meth:`_wait_for_hand` in ``reset`` when no pose is declared, :meth:`_auto_step` as the
+    step until the hand is found, which then resets the filter at the best hypothesis (its
+    declared initial covariance around it) and returns that pose as the frame's estimate."""
+
+    def _wait_for_hand(self, rig, init) -> bool:
+        """True when ``init`` declares a pose; else prepares the search and returns False."""
+        self.auto = None
+        if has_declared_pose(init):
+            return False
+        self.auto = AutoInitialiser(HandLikelihood(self.model), skin_table_of(self.name, init))
+        self.auto_rng = np.random.default_rng(0)
+        self.cams = list(rig.cameras)
+        return True
+
+    def _auto_step(self, frame):
+        from models.camera import StereoRig
+
+        from ..protocol import Estimate
+        from .rigid_ukf import pose_covariance
+
+        cams = frame.rig.cameras if frame.rig is not None else self.cams
+        res = try_initialise(self.auto, cams, list(frame.images.values()), self.auto_rng)
+        if not isinstance(res, Initialisation):
+            return res
+        self.reset(StereoRig(*cams), {"world_from_hand": res.world_from_hand[0], "joints_rad": res.joints_rad[0],
+                                      "time_s": float(frame.time_s)})
+        joints = getattr(self, "joints", None)
+        joints = res.joints_rad[0] if joints is None else joints
+        cov = pose_covariance(self.g.mean[3:6], self.g.cov[:6, :6])
+        info = {"initialisation": res.info | {"hypotheses": len(res.loglik), "best_loglik": float(res.loglik[0])}}
+        return Estimate(res.world_from_hand[0], np.asarray(joints, float).copy(), cov, None, None, info)
