@@ -152,7 +152,7 @@ def cmd_check_grasps(a):
 
     failed: list = []
     table = check_grasps(a.set_file, a.output, jobs=a.jobs, trials=a.trials, log=lambda s: print(s, file=sys.stderr),
-                         executor=a.executor, scheduler=a.scheduler, failed=failed)
+                         executor=a.executor, scheduler=a.scheduler, failed=failed, joints_dir=a.joints)
     total = sum(t["trials"] for t in table.values())
     ok = sum(t["succeeded"] for t in table.values())
     for case, t in table.items():
@@ -285,6 +285,33 @@ def cmd_probe(a):
     for f in doc["frames"]:
         print(f"frame {f['frame']}: {f['within_tolerance']} of 26 DOF peak within tolerance")
     print(Path(out) / "probe.json")
+
+
+def _participant_list(text: str) -> list[int]:
+    try:
+        out = sorted({int(v) for v in text.split(",") if v.strip()})
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected participant numbers like 2,3,4,5, got {text!r}") from None
+    if not out:
+        raise argparse.ArgumentTypeError("no participant given")
+    return out
+
+
+def cmd_synergies(a):
+    from .harness import synergies
+
+    if a.action == "learn":
+        print(synergies.learn(a.joints, a.output, participants=set(a.participants) if a.participants else None,
+                              kind=a.kind, clusters=a.clusters))
+        return 0
+    if not a.participants or not a.test:
+        raise _Fail("synergies evaluate: give --participants (training) and --test (held out)")
+    doc = synergies.evaluate(a.joints, a.output, train=a.participants, test=a.test, max_components=a.components,
+                             clusters=a.clusters)
+    for k, e, el in zip(doc["components"], doc["pca_error_deg"], doc["local_pca_error_deg"]):
+        print(f"{k:2d} components: PCA {e:5.2f} deg, local PCA {el:5.2f} deg")
+    print(Path(a.output) / "synergies.json")
+    return 0
 
 
 #: BLAS/OpenMP threads a tracker runs with (``GRASP_TESTBED_THREADS`` overrides). Measured on
@@ -440,6 +467,9 @@ def main(argv=None):
         gs.add_argument("-j", "--jobs", type=_count(1), default=1, help="worker processes (default 1; at most 64)")
         gs.add_argument("--trials", type=_count(1), help="replace the set's trial axis by range(TRIALS)")
         _executor_options(gs)
+        if name == "check-grasps":
+            gs.add_argument("--joints", metavar="DIR", help="keep every trial's joint angles there (NAME.npz), "
+                            "e.g. to learn finger synergies from (grasp-testbed synergies)")
         gs.set_defaults(fn=fn)
     st = sub.add_parser("study", help="a tracker over a failure family: generate a set, track and score every "
                         "sequence, aggregate each metric against each swept variable (study.csv, aggregate.csv, PNG)")
@@ -494,6 +524,19 @@ def main(argv=None):
     pr.add_argument("--steps", type=_count(3), default=41, help="samples across each DOF's span (default 41)")
     pr.add_argument("-o", "--output", help="folder for probe.json and the plots (default: SEQUENCE_probe)")
     pr.set_defaults(fn=cmd_probe)
+    sy = sub.add_parser("synergies", help="finger synergies from check-grasps --joints files: learn a model for "
+                        "pf-hand, or its reconstruction error against the number of components")
+    sy.add_argument("action", choices=("learn", "evaluate"))
+    sy.add_argument("joints", help="folder of NAME.npz joint-angle files (check-grasps --joints)")
+    sy.add_argument("-o", "--output", required=True, help="learn: the model .npz; evaluate: a folder for "
+                    "synergies.json and synergies.png")
+    sy.add_argument("--participants", type=_participant_list, help="the training participants (e.g. 2,3,4,5; "
+                    "learn: default all)")
+    sy.add_argument("--test", type=_participant_list, help="evaluate: the held-out participants (e.g. 1)")
+    sy.add_argument("--kind", choices=("pca", "local-pca"), default="pca", help="learn: the model (default pca)")
+    sy.add_argument("--clusters", type=_count(1), default=4, help="local PCA's clusters (default 4)")
+    sy.add_argument("--components", type=_count(1), default=10, help="evaluate: up to this many (default 10)")
+    sy.set_defaults(fn=cmd_synergies)
     tr = sub.add_parser("track", help="run a tracker over a sequence (it sees frames, calibration and the declared init)")
     tr.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, ukf-hand, pf-hand, skin-blobs), or a user's tracker "
                     "by import path, package.module:Class")

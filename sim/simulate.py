@@ -204,7 +204,9 @@ def grasp_trial(scn) -> dict:
     """The physics of a grasp scenario alone (no rendering, nothing written) and its verdict:
     the same one :func:`generate` stores, since rendering does not touch the physics. Adds
     ``penetration_m``, the deepest hand-object or digit-digit contact over the camera frames
-    (where :func:`generate` records contacts). The scene is built without images (no skin)."""
+    (where :func:`generate` records contacts), and the hand's 20 joint angles at every camera
+    frame (``joints_rad`` (frames, 20), :data:`models.hand.spec.JOINT_NAMES` order; ``time_s``),
+    the same as a sequence's ``hand_joints_rad``. The scene is built without images (no skin)."""
     scene = build_scene(scn, images=False)
     track = GraspTrack(scene)
     if not track.active:
@@ -213,13 +215,16 @@ def grasp_trial(scn) -> dict:
     m, h = scene.model, scene.hand
     hand_bodies = set().union(*h.digit_bodies.values())
     deepest = 0.0
+    joints = []
     for _ in sim.frames(scn.frame_count, scn.steps_per_frame):
         track.record(sim.data)
+        joints.append(sim.data.qpos[h.qpos_adr].copy())
         for c in sim.data.contact[:sim.data.ncon]:
             b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
             if (b1 in hand_bodies and b2 in hand_bodies) or h.grasp_object_body in (b1, b2) and (b1 in hand_bodies or b2 in hand_bodies):
                 deepest = max(deepest, -c.dist)
-    return track.verdict(sim.data) | {"penetration_m": deepest}
+    return track.verdict(sim.data) | {"penetration_m": deepest, "joints_rad": np.array(joints),
+                                      "time_s": np.arange(len(joints)) / scn["camera_fps"]}
 
 
 def generate(scn, out_dir, progress=None, *, log=print, stats: dict | None = None) -> Path:

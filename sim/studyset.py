@@ -348,7 +348,18 @@ CHECK_COLUMNS = ("name", "case", "participant", "trial", "success", "lift_m", "s
 def _check_one(job: dict) -> dict:
     from .simulate import grasp_trial
 
-    v = grasp_trial(scenario_mod.load(job["base"], overrides=job["overrides"]))
+    import numpy as np
+
+    scn = scenario_mod.load(job["base"], overrides=job["overrides"])
+    v = grasp_trial(scn)
+    if job.get("joints_dir"):  # the trial's joint angles, for learning synergies (FORMAT.md)
+        out = Path(job["joints_dir"]) / f"{job['name']}.npz"
+        tmp = out.with_name(out.name + ".tmp.npz")
+        np.savez_compressed(tmp, joints_rad=v["joints_rad"], time_s=v["time_s"],
+                            participant=int(scn["subject"]["participant"]), case=job["case"],
+                            grasp_type=str(scn["subject"]["grasp"]["type"]), trial=int(scn["subject"]["grasp"]["trial"]),
+                            success=bool(v["success"]))
+        tmp.replace(out)
     return {"name": job["name"], "case": job["case"], "participant": job["values"].get("subject.participant", ""),
             "trial": job["values"].get("subject.grasp.trial", ""), "success": v["success"], "lift_m": v["lift_m"],
             "slip_m": v["slip_m"], "penetration_m": v["penetration_m"],
@@ -356,11 +367,14 @@ def _check_one(job: dict) -> dict:
 
 
 def check_grasps(set_file, out_csv=None, jobs: int = 1, *, trials: int | None = None, log=print,
-                 executor: str = "local", scheduler: str | None = None, failed: list | None = None) -> dict:
+                 executor: str = "local", scheduler: str | None = None, failed: list | None = None,
+                 joints_dir=None) -> dict:
     """Grasp success of every trial of a set, by physics alone, as :func:`success_table`
     (plus the deepest penetration per case). ``out_csv`` receives one row per trial as it
     finishes; rerunning with the same file skips the trials already in it (resume). Trials
-    whose worker kept dying (:mod:`sim.executor`) are appended to ``failed`` and left out."""
+    whose worker kept dying (:mod:`sim.executor`) are appended to ``failed`` and left out.
+    With ``joints_dir`` every trial's joint angles are kept there as ``NAME.npz`` (FORMAT.md;
+    a trial already in the CSV but without its file is checked again)."""
     from .executor import TaskFailed, check_executor, run_tasks
 
     failed = [] if failed is None else failed
@@ -384,7 +398,11 @@ def check_grasps(set_file, out_csv=None, jobs: int = 1, *, trials: int | None = 
                     raise ScenarioError(str(out_csv), f"line {n}", "not a row of check-grasps (an interrupted or "
                                         "edited file?); delete the line or the file to check those trials again") from None
         log(f"resuming {out_csv}: {len(done)} of {len(todo)} trials already checked")
-    rest = [j for j in todo if j["name"] not in done]
+    if joints_dir is not None:
+        Path(joints_dir).mkdir(parents=True, exist_ok=True)
+        todo = [j | {"joints_dir": str(joints_dir)} for j in todo]
+    rest = [j for j in todo if j["name"] not in done
+            or (joints_dir is not None and not (Path(joints_dir) / f"{j['name']}.npz").is_file())]
     new_file = out_csv is not None and not Path(out_csv).is_file()
     t0 = time.perf_counter()
     with open(out_csv, "a", newline="") if out_csv is not None else contextlib.nullcontext() as f:
@@ -396,8 +414,9 @@ def check_grasps(set_file, out_csv=None, jobs: int = 1, *, trials: int | None = 
                 failed.append({"name": rest[i]["name"], "error": r.message})
                 log(f"[{n}/{len(rest)}] {rest[i]['name']} not checked: {r.message}")
                 continue
+            again = r["name"] in done  # checked before, run again for its joints file: one CSV row
             done[r["name"]] = r
-            if w is not None:
+            if w is not None and not again:
                 w.writerow(r)
                 f.flush()
             el = time.perf_counter() - t0

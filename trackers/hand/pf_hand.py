@@ -44,6 +44,15 @@ Per frame:
    searches a wider prior (the dynamics' noise times ``recover_scale``, one more layer) every
    frame until the evidence is back under the threshold, when it reports estimates again.
 
+**Synergies** (``synergies=PATH``, a PCA model of :mod:`trackers.hand.synergies` learned from
+other participants' grasps by ``grasp-testbed synergies learn``): the fingers are searched in
+the first ``components`` principal directions instead of joint by joint. The five digit
+partitions become one, the fingers, weighted by the whole hand's likelihood; its noise is
+``synergy_sigma`` times each component's training spread per frame (at 30 fps, scaled like
+the rest), plus a residual of ``residual_rad`` per joint so that a posture off the subspace
+can still be reached. The particles keep all 20 angles. With ``partitioned=False`` the palm
+and the synergies move together, in one partition.
+
 Colour models: the skin and background Gaussians are fitted at the first step from that
 frame's images and the declared initial pose (its silhouette eroded, the pixels well outside
 it: :func:`trackers.hand.likelihood.fit_colour_models`; the report segments the first frame
@@ -91,7 +100,8 @@ class HandPF:
                  shrink: float = 0.5, resample: str = "systematic", tau_px2: float = 100.0, sigma_px: float = 3.0,
                  w_edge: float = 40.0, w_silhouette: float = 0.02, stride: int = 3, factor: int = 4,
                  lost_chamfer_px2: float = 40.0, lost_frames: int = 3, recover_scale: float = 3.0, final_beta_one: bool = True, roi_margin_m: float = 0.06, pivot_m: float = 0.045,
-                 reanchor: bool = True,
+                 reanchor: bool = True, synergies: str | None = None, components: int = 4,
+                 synergy_sigma: float = 0.1, residual_rad: float = 0.01,
                  seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
@@ -103,7 +113,8 @@ class HandPF:
                            sigma_px=sigma_px, w_edge=w_edge, w_silhouette=w_silhouette, stride=int(stride),
                            factor=int(factor), lost_chamfer_px2=lost_chamfer_px2, lost_frames=int(lost_frames),
                            recover_scale=recover_scale, final_beta_one=bool(final_beta_one), roi_margin_m=roi_margin_m,
-                           pivot_m=pivot_m, reanchor=bool(reanchor), seed=int(seed))
+                           pivot_m=pivot_m, reanchor=bool(reanchor), synergies=synergies, components=int(components),
+                           synergy_sigma=synergy_sigma, residual_rad=residual_rad, seed=int(seed))
         self.model = QuadricHand()
         self.limits = self.model.spec.limits_rad
         self.likelihood = HandLikelihood(self.model, tau_px2=tau_px2, sigma_px=sigma_px, w_edge=w_edge,
@@ -112,6 +123,18 @@ class HandPF:
         palm = (None, np.arange(6))
         digits = [(1 + k, 6 + 4 * k + np.arange(4)) for k in range(5)]
         self.partitions = [palm] + digits if partitioned else [(None, np.arange(N_DOF))]
+        self.synergy = None
+        if synergies is not None:  # the fingers move in the synergies' subspace (module docstring)
+            from .synergies import PCASynergies, load_synergies
+
+            model = load_synergies(synergies)
+            if not isinstance(model, PCASynergies):
+                raise ValueError(f"pf-hand: synergies={synergies}: the reduced filter needs a PCA model (--kind pca)")
+            if not 1 <= int(components) <= 20:
+                raise ValueError(f"pf-hand: components must be 1..20, got {components}")
+            k = int(components)
+            self.synergy = (model.basis[:k], synergy_sigma * model.std[:k])
+            self.partitions = [palm, (None, "synergies")] if partitioned else [(None, "all-synergies")]
 
     def reset(self, rig, init):
         """``rig``: the calibrated stereo rig; ``init``: ``world_from_hand`` (4, 4),
@@ -240,9 +263,19 @@ class HandPF:
             for part, dims in self.partitions:
                 # a partition's noise just before its own weighting (partitioned sampling): the
                 # palm is chosen while the digits keep their previous angles, and so on
-                before = X[:, :6].copy() if part is None else None
-                noise = rng.normal(size=(N, len(dims))) * step_sigma[dims] * p["shrink"] ** m
-                X[:, dims] += noise
+                synergy = isinstance(dims, str)
+                moves_palm = part is None and (not synergy or dims == "all-synergies")
+                before = X[:, :6].copy() if moves_palm else None
+                scale = p["shrink"] ** m * (step_sigma[0] / self.sigma[0])  # the frame's time and recovery factor
+                if synergy:  # the fingers along the synergies, plus a small residual per joint
+                    B, sig = self.synergy
+                    X[:, 6:] += (rng.normal(size=(N, len(sig))) * sig * scale) @ B \
+                        + rng.normal(size=(N, 20)) * p["residual_rad"] * scale
+                    if dims == "all-synergies":
+                        X[:, :6] += rng.normal(size=(N, 6)) * step_sigma[:6] * p["shrink"] ** m
+                else:
+                    noise = rng.normal(size=(N, len(dims))) * step_sigma[dims] * p["shrink"] ** m
+                    X[:, dims] += noise
                 X[:, 6:] = self.clip(X[:, 6:])
                 if before is not None and p["pivot_m"]:
                     X[:, :3] += self._pivot_shift(before, X[:, :6])
@@ -250,7 +283,7 @@ class HandPF:
                 beta = 1.0 if m == layers - 1 and p["final_beta_one"] else annealing_exponent(ll, p["survival"])
                 logw = normalise_log_weights(beta * ll)
                 ess.append(float(effective_sample_size(logw)))
-                if m == layers - 1 and part is None:  # the palm's spread under the last layer's weights
+                if m == layers - 1 and moves_palm:  # the palm's spread under the last layer's weights
                     kernel = (step_sigma[:6] * p["shrink"] ** m) ** 2
                     cov = weighted_mean_cov(X[:, :6], logw)[1] + np.diag(kernel)
                 X = X[RESAMPLERS[p["resample"]](np.exp(logw), rng)]

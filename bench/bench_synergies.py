@@ -1,0 +1,136 @@
+"""Benchmark: finger synergies (issue: the hand tracker without help, report section 3.1.5,
+dimensionality reduction).
+
+1. The training grasps, by physics alone: ``check-grasps scenarios/studies/synergy_training.yaml
+   --joints`` (six cases x five participants x four trials; every camera frame a posture).
+2. The reconstruction error (RMS degrees over the 20 angles) against the number of components,
+   PCA and local PCA (4 clusters), trained on participants 2-5 and measured on participant 1
+   (``grasp-testbed synergies evaluate``); the plot goes to docs/studies/synergies.png.
+3. ``pf-hand`` in the reduced space (PCA of participants 2-5, ``--param synergies=...``) against
+   the full 26-D filter, through ``grasp-testbed study`` on participant 1's six grasps (the
+   model's own appearance, trial 0, grasp-lab rig 640x480): mean fingertip error, lost frames
+   and frames per second, one core per job (BLAS/OpenMP on one thread), ``-j`` jobs at once.
+
+Usage: python bench/bench_synergies.py [--append BENCHMARKS.md] [-j 2] [--sequences DIR]
+"""
+
+from __future__ import annotations
+
+import benchmd
+
+benchmd.environment(one_core=True)
+
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import json  # noqa: E402
+import os  # noqa: E402
+import platform  # noqa: E402
+import shutil  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+MARK = "<!-- bench_synergies -->"
+OUT = REPO / "output" / "synergy_bench"
+SETS = REPO / "scenarios" / "studies"
+TRAIN, TEST = [2, 3, 4, 5], [1]
+#: label -> pf-hand parameters (the synergies file is filled in)
+SETTINGS = {
+    "full 26-D": {},
+    "2 synergies": {"components": 2},
+    "4 synergies": {"components": 4},
+    "8 synergies": {"components": 8},
+    "4 synergies, one partition": {"components": 4, "partitioned": False},
+}
+
+
+def log(s):
+    print(s, file=sys.stderr, flush=True)
+
+
+def run(a) -> dict:
+    from sim.harness import synergies
+    from sim.harness.study import run_study
+    from sim.studyset import check_grasps
+
+    check_grasps(SETS / "synergy_training.yaml", OUT / "trials.csv", jobs=a.jobs, log=log, joints_dir=OUT / "joints")
+    curve = synergies.evaluate(OUT / "joints", OUT / "evaluate", train=TRAIN, test=TEST)
+    figs = REPO / "docs" / "studies"
+    figs.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(OUT / "evaluate" / "synergies.png", figs / "synergies.png")
+    model = synergies.learn(OUT / "joints", OUT / "pca_p2345.npz", participants=set(TRAIN))
+    seqs = Path(a.sequences) if a.sequences else OUT / "sequences"
+    only = ["subject.hand_appearance=model", "scene.background.type=texture", "subject.participant=1"]
+    rows = {}
+    for label, params in SETTINGS.items():
+        params = dict(params)
+        if "components" in params:
+            params["synergies"] = str(model)
+        log(f"bench_synergies: pf-hand, {label} ...")
+        out = run_study("pf-hand", SETS / "hand_grasps.yaml", OUT / "studies" / label.replace(" ", "_").replace(",", ""),
+                        only=only, trials=1, jobs=a.jobs, params=params or None, log=log, sequences=seqs)
+        r = list(csv.DictReader(open(out / "study.csv", newline="")))
+        num = lambda k: [float(x[k]) for x in r if x.get(k) not in ("", "nan", None)]  # noqa: E731
+        rows[label] = {"params": {k: v for k, v in params.items() if k != "synergies"}, "sequences": len(r),
+                       "fingertip_mean_mm": float(np.mean(num("fingertip_error_mean_mm"))),
+                       "lost_mean": float(np.mean(num("lost_frames"))),
+                       "step_s": float(np.mean(num("step_time_mean_s")))}
+    return {"curve": curve, "tracking": rows}
+
+
+def render(doc, a) -> list[str]:
+    c = doc["curve"]
+    lines = [MARK, "## Finger synergies (dimensionality reduction)", "",
+             f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}. "
+             f"Run `python bench/bench_synergies.py` ({doc['wall_s'] / 60:.0f} min with -j {a.jobs}).", "",
+             f"Postures: every camera frame of scenarios/studies/synergy_training.yaml's trials (check-grasps "
+             f"--joints): trained on participants {c['train_participants']} ({c['train_postures']} postures), "
+             f"measured on participant {c['test_participants']} ({c['test_postures']}). Note that the testbed's "
+             "grasps are driven by grasp programs, so their postures are lower-dimensional than a person's.", "",
+             "| components | 0 | 1 | 2 | 3 | 4 | 6 | 8 | 10 |", "|---|---|---|---|---|---|---|---|---|"]
+    pick = [0, 1, 2, 3, 4, 6, 8, 10]
+    for key, name in (("pca_error_deg", "PCA, test (deg)"), ("local_pca_error_deg", f"local PCA ({c['clusters']} clusters), test (deg)"),
+                      ("pca_train_error_deg", "PCA, training participants (deg)")):
+        lines.append(f"| {name} | " + " | ".join(f"{c[key][k]:.2f}" for k in pick) + " |")
+    lines.append(f"| PCA variance explained | " + " | ".join(f"{100 * c['pca_explained'][k]:.0f} %" for k in pick) + " |")
+    lines += ["", "![synergies](docs/studies/synergies.png)", "",
+              "`pf-hand` (64 particles, 3 layers) on participant 1's six grasps (model appearance, trial 0), the "
+              "reduced filters with the PCA of participants 2-5; one core per job, BLAS/OpenMP on one thread. "
+              "Goal: the reduced filter at least 2x faster than the 26-D one at no more than 20 % higher "
+              "fingertip error.", "",
+              "| setting | fingertip error, mean (mm) | vs full | lost frames (mean) | time per frame (s) | "
+              "frames/s | speed-up |", "|---|---|---|---|---|---|---|"]
+    t = doc["tracking"]
+    full = t["full 26-D"]
+    for label, r in t.items():
+        lines.append(f"| {label} | {r['fingertip_mean_mm']:.1f} | {r['fingertip_mean_mm'] / full['fingertip_mean_mm']:.2f}x | "
+                     f"{r['lost_mean']:.1f} | {r['step_s']:.3f} | {1 / r['step_s']:.2f} | {full['step_s'] / r['step_s']:.2f}x |")
+    lines.append("")
+    return lines
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
+    ap.add_argument("-j", "--jobs", type=int, default=2)
+    ap.add_argument("--sequences", help="the hand_grasps set's sequence folder to share (default: under output/)")
+    ap.add_argument("--render-only", action="store_true", help="rebuild the section from the saved figures")
+    a = ap.parse_args()
+    sys.path.insert(0, str(REPO))
+    OUT.mkdir(parents=True, exist_ok=True)
+    saved = OUT / "synergies.json"
+    if not a.render_only:
+        t0 = time.perf_counter()
+        doc = run(a)
+        doc["wall_s"] = time.perf_counter() - t0
+        saved.write_text(json.dumps(doc, indent=1))
+    doc = json.loads(saved.read_text())
+    path = benchmd.replace_section(a.append, MARK, render(doc, a))
+    print(f"appended to {path}")
+
+
+if __name__ == "__main__":
+    main()

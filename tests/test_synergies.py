@@ -1,0 +1,133 @@
+"""Finger synergies: PCA against NumPy's eigen-decomposition of the covariance, the local PCA on
+a curved set, the training postures of check-grasps --joints against the rendered sequence's
+truth, and pf-hand in the reduced space."""
+
+import json
+
+import numpy as np
+import pytest
+from conftest import REPO, write_scenario
+
+from sim import scenario
+from sim.cli import main as cli_main
+from sim.dataset import Sequence
+from sim.harness import synergies as harness_syn
+from sim.simulate import generate, grasp_trial
+from trackers.hand.synergies import LocalPCASynergies, PCASynergies, load_synergies, reconstruction_error_deg
+
+
+def _planar(n, rng, noise=1e-3):
+    """Postures on a 2-D plane through a mean, plus a little noise: (n, 20), and the plane."""
+    mean = rng.uniform(-0.5, 0.5, 20)
+    plane = np.linalg.qr(rng.normal(size=(20, 2)))[0].T  # (2, 20) orthonormal rows
+    z = rng.normal(size=(n, 2)) * [0.6, 0.3]
+    return mean + z @ plane + rng.normal(size=(n, 20)) * noise, plane
+
+
+def test_pca_is_the_covariance_eigenbasis():
+    """The components are the covariance's eigenvectors (NumPy ``eigh``, up to sign) in order of
+    eigenvalue, and the spread along each is its eigenvalue's square root (1e-9: round-off)."""
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(500, 20)) @ rng.normal(size=(20, 20))
+    m = PCASynergies.fit(X)
+    w, V = np.linalg.eigh(np.cov(X.T))
+    order = np.argsort(-w)
+    for k in range(5):
+        assert abs(abs(float(m.basis[k] @ V[:, order[k]])) - 1) < 1e-9
+        assert m.std[k] == pytest.approx(np.sqrt(w[order[k]]), rel=1e-9)
+
+
+def test_two_components_rebuild_postures_on_a_plane():
+    """Postures on a plane (noise 1e-3 rad): two components rebuild them to the noise; one leaves
+    the second direction's spread, 0.3 rad over 20 angles, an RMS of 0.3 / sqrt(20) (closed
+    form; 5 %: the sample's spread from 400 postures); 99.9 % of the variance is in the first two."""
+    rng = np.random.default_rng(1)
+    X, _ = _planar(400, rng)
+    m = PCASynergies.fit(X)
+    assert reconstruction_error_deg(m, X, 2) < np.degrees(2e-3)
+    assert reconstruction_error_deg(m, X, 1) == pytest.approx(np.degrees(0.3 / np.sqrt(20)), rel=0.05)
+    assert m.explained()[1] > 0.999
+
+
+def test_local_pca_follows_a_curved_set_better_than_one_plane():
+    """Two clusters, each on its own line (a set one line cannot hold): with one component the
+    local PCA (2 clusters) rebuilds them to the noise, the global PCA does not."""
+    rng = np.random.default_rng(2)
+    a, b = rng.normal(size=20), rng.normal(size=20)
+    da, db = np.linalg.qr(rng.normal(size=(20, 2)))[0].T
+    X = np.concatenate([a + rng.normal(size=(200, 1)) * 0.3 * da, b + rng.normal(size=(200, 1)) * 0.3 * db])
+    X += rng.normal(size=X.shape) * 1e-3
+    local = LocalPCASynergies.fit(X, 2, seed=0)
+    assert reconstruction_error_deg(local, X, 1) < np.degrees(2e-3)
+    assert reconstruction_error_deg(PCASynergies.fit(X), X, 1) > 20 * reconstruction_error_deg(local, X, 1)
+
+
+def test_saved_models_load_and_a_bad_file_is_named(tmp_path):
+    rng = np.random.default_rng(3)
+    X, _ = _planar(100, rng)
+    PCASynergies.fit(X).save(tmp_path / "p.npz")
+    LocalPCASynergies.fit(X, 3).save(tmp_path / "l.npz")
+    assert np.allclose(load_synergies(tmp_path / "p.npz").reconstruct(X, 3), PCASynergies.fit(X).reconstruct(X, 3))
+    assert isinstance(load_synergies(tmp_path / "l.npz"), LocalPCASynergies)
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="bad.npz: not a synergies file"):
+        load_synergies(tmp_path / "bad.npz")
+
+
+@pytest.fixture(scope="module")
+def short_grasp(tmp_path_factory):
+    base = tmp_path_factory.mktemp("syn")
+    scn = scenario.load(REPO / "scenarios/grasp/cylinder_cylindrical.yaml",
+                        overrides=["subject.hand_appearance=model", "duration_s=0.5"])
+    return generate(scn, base / "seq", log=lambda s: None), base
+
+
+def test_check_grasps_keeps_the_joint_angles_of_the_rendered_truth(short_grasp, tmp_path):
+    """The physics-only trial (check-grasps) and the rendered sequence run the same physics: the
+    kept joint angles equal the sequence's hand_joints_rad at every frame (1e-9 rad)."""
+    seq, _ = short_grasp
+    v = grasp_trial(scenario.load(seq / "scenario.yaml"))
+    gt = Sequence(seq).groundtruth
+    np.testing.assert_allclose(v["joints_rad"], gt["hand_joints_rad"], atol=1e-9)
+
+    set_file = write_scenario(tmp_path / "set.yaml", {
+        "schema_version": 1, "kind": "set", "name": "tiny", "base": str(REPO / "scenarios/grasp/cylinder_cylindrical.yaml"),
+        "cases": [{"name": "c", "set": {"duration_s": 0.5, "subject.hand_appearance": "model"}}],
+        "grid": {"subject.participant": [1, 2]}})
+    assert cli_main(["check-grasps", str(set_file), "-o", str(tmp_path / "t.csv"), "--joints", str(tmp_path / "j")]) == 0
+    files = sorted((tmp_path / "j").glob("*.npz"))
+    assert len(files) == 2
+    with np.load(files[0]) as z:
+        assert z["joints_rad"].shape == (15, 20) and int(z["participant"]) == 1
+        np.testing.assert_allclose(z["joints_rad"], gt["hand_joints_rad"], atol=1e-9)
+    q, count = harness_syn.load_joints(tmp_path / "j", {2})
+    assert count == {2: 1} and q.shape == (15, 20)
+    with pytest.raises(ValueError, match="overlap"):
+        harness_syn.evaluate(tmp_path / "j", tmp_path / "e", train=[1, 2], test=[2])
+
+
+def test_pf_hand_in_the_synergies_space(short_grasp, tmp_path):
+    """pf-hand with 4 synergies (a PCA of postures from other participants' grasp programs:
+    here the open hand and the grasp pre-shapes of this trial's frames, participant 2's)
+    tracks the half second within 25 mm at the fingertips (measured: under 10 mm), and refuses
+    a local-PCA model, which has no single subspace to search."""
+    from sim.harness.scoring import score
+    from sim.harness.tracking import track
+    from trackers.catalog import get_tracker
+
+    seq, base = short_grasp
+    scn = scenario.load(REPO / "scenarios/grasp/cylinder_cylindrical.yaml", overrides=["subject.participant=2"])
+    q = grasp_trial(scn)["joints_rad"]
+    PCASynergies.fit(q).save(tmp_path / "pca.npz")
+    res = track("pf-hand", seq, tmp_path / "r.json", params={"synergies": str(tmp_path / "pca.npz"), "components": 4})
+    assert json.loads(res.read_text())["params"]["components"] == 4
+    s = score(res, tmp_path / "s")
+    assert s["lost_frames"] == 0 and s["fingertip_error_mean_mm"] < 25, s["fingertip_error_mean_mm"]
+    LocalPCASynergies.fit(q, 2).save(tmp_path / "local.npz")
+    with pytest.raises(ValueError, match="needs a PCA model"):
+        get_tracker("pf-hand", synergies=str(tmp_path / "local.npz"))
+
+
+def test_synergies_cli_errors_name_what_is_wrong(tmp_path, capsys):
+    assert cli_main(["synergies", "learn", str(tmp_path / "none"), "-o", str(tmp_path / "m.npz")]) != 0
+    assert "no joint-angle files" in capsys.readouterr().err
