@@ -95,7 +95,7 @@ def render(doc, a) -> list[str]:
     for key, name in (("pca_error_deg", "PCA, test (deg)"), ("local_pca_error_deg", f"local PCA ({c['clusters']} clusters), test (deg)"),
                       ("pca_train_error_deg", "PCA, training participants (deg)")):
         lines.append(f"| {name} | " + " | ".join(f"{c[key][k]:.2f}" for k in pick) + " |")
-    lines.append(f"| PCA variance explained | " + " | ".join(f"{100 * c['pca_explained'][k]:.0f} %" for k in pick) + " |")
+    lines.append("| PCA variance explained | " + " | ".join(f"{100 * c['pca_explained'][k]:.0f} %" for k in pick) + " |")
     lines += ["", "![synergies](docs/studies/synergies.png)", "",
               "`pf-hand` (64 particles, 3 layers) on participant 1's six grasps (model appearance, trial 0), the "
               "reduced filters with the PCA of participants 2-5; one core per job, BLAS/OpenMP on one thread. "
