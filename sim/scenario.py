@@ -189,6 +189,10 @@ LIGHTING = {
     "ambient": F("float", 0.25, "ambient light, 0..1", 0, 1, random=True),
     "diffuse": F("float", 0.6, "diffuse intensity of each light, 0..1", 0, 1, random=True),
     "count": F("int", 2, "number of overhead lights", 1, 4),
+    "end_diffuse": F("float", None, "lighting that changes over time: the lights' diffuse intensity at the end "
+                     "of the sequence, reached linearly from `diffuse` at t = 0 (default: no change)", 0, 1, random=True),
+    "end_tint_rgb": vec(3, [1.0, 1.0, 1.0], "the lights' colour at the end of the sequence (white at t = 0, "
+                        "linearly between; e.g. [1, 0.8, 0.6] warms it), 0..1", lo=0, hi=1, random=True),
 }
 OBJECT = {
     "type": F("enum", REQUIRED, "cup, cylinder, box, matchbox, or mjcf (a user's file)", choices=OBJECT_TYPES),

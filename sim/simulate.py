@@ -37,6 +37,7 @@ from .hand import sensors
 from .render import View, gl_backend, make_renderer
 from .scenario import STREAMS
 from .scene import Scene, build_scene
+from .world import light_diffuse_at, lighting_changes
 
 _WARNINGS = [w for w in mujoco.mjtWarning.__members__.values() if w.name != "mjNWARNING"]
 _last_warning: list[str] = []
@@ -261,6 +262,9 @@ def generate(scn, out_dir, progress=None, *, log=print, stats: dict | None = Non
             mpos, mquat = sensors.measure(pos, quat, scn.rng("sensor_noise", k))
             sensor_buf.append((k, sim.data.time, pos, quat, mpos, mquat))
     frames = sim.frames(n, spf, scn.steps_per_sample, on_sample=on_sample)
+    lighting = scn["scene"]["lighting"]
+    light_ids = [mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_LIGHT, f"light{k}") for k in range(lighting["count"])] \
+        if lighting_changes(lighting) else []
     ahead = None  # the physics of the next frame, running while this frame is drawn
     physics = ThreadPoolExecutor(max_workers=1, thread_name_prefix="physics")
     try:
@@ -277,6 +281,8 @@ def generate(scn, out_dir, progress=None, *, log=print, stats: dict | None = Non
                 todo = not writer.frame_done(i)
                 cams = range(len(scene.cameras))
                 if todo:  # everything that reads the state of frame i, before the physics moves on
+                    for k in light_ids:  # a lighting that changes over time (scene.lighting.end_*)
+                        scene.model.light_diffuse[k] = light_diffuse_at(lighting, i / scn["camera_fps"], scn["duration_s"])
                     preps = [renderer.prepare(sim.data, c) for c in cams] if overlap else None
                     caps = None if overlap else [renderer.capture(sim.data, c) for c in cams]
                     t2 = time.perf_counter()

@@ -195,7 +195,7 @@ def add_static_world(a: Assembly, scn: Scenario):
         pos = np.array(rigcfg["look_at_m"][:2]) + np.array([-view[1], view[0]]) * off - view * 0.4
         lt.pos = [*pos, 3.0]
         lt.dir = list(np.array([rigcfg["look_at_m"][0], rigcfg["look_at_m"][1], 0.7]) - lt.pos)
-        lt.diffuse = [light_cfg["diffuse"]] * 3
+        lt.diffuse = [light_cfg["diffuse"]] * 3  # changing over time: sim.world.light_at
         lt.specular = [0.15] * 3
         lt.castshadow = True
         lt.type = mujoco.mjtLightType.mjLIGHT_SPOT
@@ -232,3 +232,19 @@ def add_objects(a: Assembly, scn: Scenario) -> list[str]:
         for s in site_names:
             a.keypoint(prefix + s, obj["name"])
     return object_names
+
+
+def light_diffuse_at(lighting: dict, t_s: float, duration_s: float) -> np.ndarray:
+    """(3,) the overhead lights' diffuse colour at time ``t_s`` of a sequence of ``duration_s``
+    (scenario ``scene.lighting``): white at ``diffuse`` at t = 0, changing linearly to
+    ``end_diffuse`` times ``end_tint_rgb`` at the end; constant when ``end_diffuse`` is not
+    given and the tint is white."""
+    start = np.full(3, lighting["diffuse"])
+    end_level = lighting["diffuse"] if lighting.get("end_diffuse") is None else lighting["end_diffuse"]
+    end = end_level * np.asarray(lighting.get("end_tint_rgb") or (1.0, 1.0, 1.0), float)
+    a = min(max(t_s / duration_s, 0.0), 1.0) if duration_s > 0 else 0.0
+    return (1 - a) * start + a * end
+
+
+def lighting_changes(lighting: dict) -> bool:
+    return lighting.get("end_diffuse") is not None or list(lighting.get("end_tint_rgb") or (1, 1, 1)) != [1, 1, 1]

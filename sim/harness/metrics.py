@@ -124,6 +124,23 @@ def hand_frame_errors(estimate: dict, truth: dict, cameras, *, spec) -> dict:
     return row
 
 
+def skin_iou(rgb, truth_mask, skin_rg, background_rg) -> float:
+    """The IoU of a tracker's skin segmentation with the true skin: the pixels whose colour is
+    likelier under the skin Gaussian than under the background one (``skin_rg``,
+    ``background_rg``: rg mean (2) then covariance (4), as ``pf-hand`` reports them) against
+    ``truth_mask`` (H, W) bool."""
+    from trackers.observation.skin import ColourGaussian, log_ratio_image
+
+    def gauss(v):
+        v = np.asarray(v, float)
+        return ColourGaussian(v[:2], v[2:].reshape(2, 2))
+
+    seg = log_ratio_image(rgb, gauss(skin_rg), gauss(background_rg)) > 0
+    truth = np.asarray(truth_mask, bool)
+    union = (seg | truth).sum()
+    return float((seg & truth).sum() / union) if union else 1.0
+
+
 def summarise(rows: list[dict]) -> dict:
     """The summary of per-frame rows (each with ``lost``, ``step_s`` and, when tracked, the
     errors of :func:`hand_frame_errors`); module docstring."""
@@ -145,7 +162,8 @@ def summarise(rows: list[dict]) -> dict:
             "nees_mean": mean("nees"), "nis_per_dof_mean": mean("nis_per_dof"),
             "nees_consistency": consistency([r.get("nees") for r in tracked], [6] * len(tracked))[1],
             "nis_consistency": consistency([r.get("nis") for r in tracked], [r.get("nis_dof") for r in tracked])[1],
-            "step_time_mean_s": float(np.mean([r["step_s"] for r in rows])) if rows else None}
+            "step_time_mean_s": float(np.mean([r["step_s"] for r in rows])) if rows else None} \
+        | ({"skin_iou_mean": mean("skin_iou")} if any("skin_iou" in r for r in tracked) else {})
 
 
 #: An automatic initialisation meets the goal when its first estimate is this close to the truth

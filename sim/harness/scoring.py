@@ -152,7 +152,7 @@ def _score_hand(res: dict, out: Path, results_path) -> dict:
         grasp = (seq.meta.get("scene_extras") or {}).get("grasp")
         if not (isinstance(grasp, dict) and {"close_start_s", "lift_start_s"} <= set(grasp)):
             grasp = None  # not a grasp trial: no phases
-        rows = []
+        rows, skin_ids = [], None
         for fr in res["frames"]:
             i = fr["frame"]
             row = {"frame": i, "time_s": float(gt["time_s"][i]), "step_s": fr["step_s"], "lost": "lost" in fr}
@@ -162,6 +162,14 @@ def _score_hand(res: dict, out: Path, results_path) -> dict:
                 truth = {"world_from_hand": palm_pose(gt, i), "joints_rad": gt["hand_joints_rad"][i],
                          "points_m": gt["keypoints_world_m"][i][kp_idx]}
                 row |= metrics.hand_frame_errors(fr, truth, seq.rig_at(i).cameras, spec=spec)
+                info = fr.get("info") or {}
+                if "skin_rg" in info and "background_rg" in info:  # the tracker's colour models: its skin segmentation
+                    cam = seq.camera_names[0]
+                    if skin_ids is None:
+                        skin_ids = [k for k, n in enumerate(gt["part_names"]) if str(n).startswith("hand/")
+                                    and str(n) != "hand/sleeve"]
+                    row["skin_iou"] = metrics.skin_iou(seq.image(cam, "rgb", i), np.isin(seq.image(cam, "parts", i), skin_ids),
+                                                       info["skin_rg"], info["background_rg"])
             rows.append(row)
     finally:
         seq.close()

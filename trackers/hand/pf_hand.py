@@ -56,7 +56,15 @@ and the synergies move together, in one partition.
 Colour models: the skin and background Gaussians are fitted at the first step from that
 frame's images and the declared initial pose (its silhouette eroded, the pixels well outside
 it: :func:`trackers.hand.likelihood.fit_colour_models`; the report segments the first frame
-by hand). Randomness: ``numpy.random.default_rng(seed)``, so a run is reproducible.
+by hand). The report's model stays fixed (``skin_forgetting = 1``). With ``skin_forgetting``
+``lam < 1`` it adapts (section 3.1.5: "the skin colour model should adapt"): after every
+tracked frame both Gaussians are sampled again at the estimate's silhouette and blended in
+with weight ``1 - lam`` (a memory of about ``1 / (1 - lam)`` frames; 0.9: a third of a second
+at 30 fps). A wrong estimate teaches the model the wrong pixels, which is the price of
+adapting; the studies show where it pays. Every estimate's ``info`` carries the models in use
+(``skin_rg``, ``background_rg``: mean and covariance), which the scorer turns into the skin
+segmentation's IoU against the true hand mask. With ``--init none`` the learned skin table is
+used instead, and not adapted. Randomness: ``numpy.random.default_rng(seed)``, so a run is reproducible.
 
 Covariance: the palm's weighted spread in the last layer (the full likelihood, before its
 resampling) plus that layer's diffusion kernel (the finest step the search takes), carried
@@ -101,7 +109,7 @@ class HandPF:
                  w_edge: float = 40.0, w_silhouette: float = 0.02, stride: int = 3, factor: int = 4,
                  lost_chamfer_px2: float = 40.0, lost_frames: int = 3, recover_scale: float = 3.0, final_beta_one: bool = True, roi_margin_m: float = 0.06, pivot_m: float = 0.045,
                  reanchor: bool = True, synergies: str | None = None, components: int = 4,
-                 synergy_sigma: float = 0.1, residual_rad: float = 0.01,
+                 synergy_sigma: float = 0.1, residual_rad: float = 0.01, skin_forgetting: float = 1.0,
                  seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
@@ -114,7 +122,10 @@ class HandPF:
                            factor=int(factor), lost_chamfer_px2=lost_chamfer_px2, lost_frames=int(lost_frames),
                            recover_scale=recover_scale, final_beta_one=bool(final_beta_one), roi_margin_m=roi_margin_m,
                            pivot_m=pivot_m, reanchor=bool(reanchor), synergies=synergies, components=int(components),
-                           synergy_sigma=synergy_sigma, residual_rad=residual_rad, seed=int(seed))
+                           synergy_sigma=synergy_sigma, residual_rad=residual_rad, skin_forgetting=skin_forgetting,
+                           seed=int(seed))
+        if not 0.0 <= skin_forgetting <= 1.0:
+            raise ValueError(f"pf-hand: skin_forgetting must be in [0, 1] (1: the fixed model), got {skin_forgetting}")
         self.model = QuadricHand()
         self.limits = self.model.spec.limits_rad
         self.likelihood = HandLikelihood(self.model, tau_px2=tau_px2, sigma_px=sigma_px, w_edge=w_edge,
@@ -189,10 +200,40 @@ class HandPF:
             skin, bg = self.colours if self.colours is not None else (None, None)
             ev = frame_evidence(images, cams, skin=skin, background=bg, skin_table=self.skin_table, factor=p["factor"],
                                 rois=self._rois(cams, dt, p))
-            return self._filter(ev, dt, p)
+            out = self._filter(ev, dt, p)
+            if self.colours is not None and isinstance(out, Estimate):
+                if p["skin_forgetting"] < 1.0:
+                    self._adapt_colours(cams, images, out, p["skin_forgetting"])
+                out.info.update(self._colour_info())
+            return out
         except GeometryError as e:  # a particle set that ran into the camera: a divergence, reported as lost
             self.lost = True
             return Lost(f"diverged: {e}")
+
+    def _adapt_colours(self, cams, images, est, lam):
+        """The adaptive skin model (module docstring): this frame's skin and background
+        Gaussians, sampled at the estimate's silhouette, blended into the running ones with
+        forgetting factor ``lam`` (moments: ``m = lam m + (1 - lam) m_obs``, the covariance
+        about the new mean likewise)."""
+        from ..observation.skin import ColourGaussian
+
+        try:
+            seen = fit_colour_models(self.model, cams, images, joints_rad=est.joints_rad, world_from_hand=est.world_from_hand)
+        except ValueError:  # too few pixels inside the silhouette: keep the model
+            return
+        blended = []
+        for old, obs in zip(self.colours, seen):
+            m = lam * old.mean + (1 - lam) * obs.mean
+            C = lam * (old.cov + np.outer(old.mean - m, old.mean - m)) + (1 - lam) * (obs.cov + np.outer(obs.mean - m, obs.mean - m))
+            blended.append(ColourGaussian(m, C))
+        self.colours = tuple(blended)
+
+    def _colour_info(self) -> dict:
+        """The colour models in use (rg mean and covariance of skin and background), so that a
+        scorer can measure the skin segmentation they give (``skin_iou`` in the scores)."""
+        skin, bg = self.colours
+        return {"skin_rg": [*map(float, skin.mean), *map(float, skin.cov.ravel())],
+                "background_rg": [*map(float, bg.mean), *map(float, bg.cov.ravel())]}
 
     def _initialise(self, frame, cams, images):
         """``--init none``: the automatic initialisation on this frame; its final particles
