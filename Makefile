@@ -57,6 +57,10 @@ bench: setup
 	$(BIN)/python bench/bench_studies.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_external_detector.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_faces.py --append BENCHMARKS.md
+	$(BIN)/python bench/bench_autoinit.py --append BENCHMARKS.md
+	$(BIN)/python bench/bench_synergies.py --append BENCHMARKS.md
+	$(BIN)/python bench/bench_shape.py --append BENCHMARKS.md
+	$(BIN)/python bench/bench_lighting.py --append BENCHMARKS.md
 
 clean:
 	rm -rf $(STAMP) output

@@ -145,3 +145,28 @@ def load_spec(path: str | Path = SPEC_PATH) -> HandSpec:
         palm, tuple(digits), _num(need(raw, "digit_mass_kg", ""), f"{src}: digit_mass_kg", 1e-4, 1.0),
         _vec(need(raw, "skin_rgb", ""), 3, f"{src}: skin_rgb", 0, 1), 0, src,
     )
+
+
+def scaled_spec(nominal: HandSpec, scale: float = 1.0, digit_length: dict | None = None, girth: float = 1.0,
+                **replace) -> HandSpec:
+    """A hand of another size: every length of ``nominal`` times ``scale``, each digit's
+    segment lengths also times ``digit_length[name]`` (default 1), radii and the palm's
+    thickness also times ``girth``, masses as the volume; ``replace``: other fields (name,
+    skin colour, participant). The synthetic participants are such hands
+    (:func:`sim.hand.spec.participant_spec`), and the trackers' shape calibration
+    (:mod:`trackers.hand.shape`) estimates ``scale`` and ``digit_length``."""
+    import dataclasses
+
+    import numpy as np
+
+    s, g, dl = float(scale), float(girth), digit_length or {}
+    palm = Palm(nominal.palm.length_m * s, nominal.palm.half_width_m * s, nominal.palm.half_thickness_m * s * g,
+                nominal.palm.cap_length_m * s, nominal.palm.mass_kg * s ** 3 * g ** 2)
+    digits = []
+    for d in nominal.digits:
+        f = s * dl.get(d.name, 1.0)
+        digits.append(dataclasses.replace(
+            d, base_m=tuple(np.multiply(d.base_m, s)), lengths_m=tuple(np.multiply(d.lengths_m, f)),
+            radii_m=tuple(np.multiply(d.radii_m, s * g))))
+    return dataclasses.replace(nominal, hand_length_m=nominal.hand_length_m * s, palm=palm, digits=tuple(digits),
+                               digit_mass_kg=nominal.digit_mass_kg * s ** 3 * g ** 2, **replace)

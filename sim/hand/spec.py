@@ -13,12 +13,10 @@ the sequence.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
-import numpy as np
 
-from models.hand.spec import HandSpec, HandSpecError, Palm, load_spec
+from models.hand.spec import HandSpec, HandSpecError, load_spec, scaled_spec
 
 
 @dataclass(frozen=True)
@@ -50,15 +48,5 @@ def participant_spec(number: int, nominal: HandSpec | None = None) -> HandSpec:
         raise HandSpecError(f"participant {number!r} does not exist (1..{len(PARTICIPANTS)})")
     nominal = nominal or load_spec()
     p = PARTICIPANTS[number]
-    s = p.scale
-    palm = Palm(nominal.palm.length_m * s, nominal.palm.half_width_m * s, nominal.palm.half_thickness_m * s * p.girth,
-                nominal.palm.cap_length_m * s, nominal.palm.mass_kg * s ** 3 * p.girth ** 2)
-    digits = []
-    for d in nominal.digits:
-        f = s * p.digit_length.get(d.name, 1.0)
-        digits.append(dataclasses.replace(
-            d, base_m=tuple(np.multiply(d.base_m, s)), lengths_m=tuple(np.multiply(d.lengths_m, f)),
-            radii_m=tuple(np.multiply(d.radii_m, s * p.girth))))
-    return dataclasses.replace(nominal, name=f"participant{number}", hand_length_m=nominal.hand_length_m * s,
-                               palm=palm, digits=tuple(digits), digit_mass_kg=nominal.digit_mass_kg * s ** 3 * p.girth ** 2,
-                               skin_rgb=p.skin_rgb, participant=number)
+    return scaled_spec(nominal, p.scale, p.digit_length, p.girth, name=f"participant{number}", skin_rgb=p.skin_rgb,
+                       participant=number)

@@ -224,8 +224,10 @@ def overlay(rgb: np.ndarray, score: ViewScore) -> np.ndarray:
     return img
 
 
-def check_sequence(path, out_dir=None, worst: int = 3, *, every: int = 1, progress=None, log=print) -> Path:
-    """Project the nominal quadric hand at the ground-truth pose of every ``every``-th frame
+def check_sequence(path, out_dir=None, worst: int = 3, *, every: int = 1, progress=None, log=print,
+                   spec=None, spec_note: str | None = None) -> Path:
+    """Project the nominal quadric hand (or the hand of ``spec``, e.g. a shape calibration's,
+    described by ``spec_note``) at the ground-truth pose of every ``every``-th frame
     of a hand sequence, in every camera; write ``report.json`` (pooled and per-frame
     figures) and overlays of the ``worst`` views (by mean contour distance) to ``out_dir``
     (default ``SEQUENCE_projection``). Returns the report's path."""
@@ -253,7 +255,7 @@ def check_sequence(path, out_dir=None, worst: int = 3, *, every: int = 1, progre
     out.mkdir(parents=True, exist_ok=True)
     parts = list(gt["part_names"])
     body_ids = [parts.index(f"hand/{b}") for b in BODY_NAMES]
-    model = QuadricHand()
+    model = QuadricHand(spec)
     frames = list(range(0, len(seq), max(1, every)))
     rows, scores, keep = [], [], []
     for n, i in enumerate(frames):
@@ -272,7 +274,7 @@ def check_sequence(path, out_dir=None, worst: int = 3, *, every: int = 1, progre
         if progress:
             progress(n + 1, len(frames))
     report = {"sequence": str(Path(path).resolve()), "hand_appearance": appearance,
-              "model": "nominal hand (models/hand/hand_spec.yaml)",
+              "model": spec_note or ("nominal hand (models/hand/hand_spec.yaml)" if spec is None else "a given spec"),
               "participant": int(gt["hand_participant"]), "frames_checked": len(frames),
               "summary": summarise(scores), "views": rows, "overlays": []}
     for _, i, name, k in sorted(keep, reverse=True)[:worst]:

@@ -138,21 +138,42 @@ def _score_keypoints(res: dict, out: Path, results_path) -> dict:
     return summary
 
 
+def shape_against_truth(shape: dict, participant: int) -> dict:
+    """A tracker's shape calibration (``scale``, ``digit_length``) beside the true participant's
+    factors (:data:`sim.hand.spec.PARTICIPANTS`): ``shape_scale``, ``shape_scale_true``,
+    ``shape_digit_length`` and ``shape_digit_length_true`` ({digit: factor}), and
+    ``shape_scale_error`` and ``shape_digit_length_error_max`` (absolute)."""
+    from models.hand.spec import DIGITS
+
+    from ..hand.spec import PARTICIPANTS
+
+    p = PARTICIPANTS[participant]
+    true_dl = {d: float(p.digit_length.get(d, 1.0)) for d in DIGITS}
+    est_dl = {d: float(shape["digit_length"].get(d, 1.0)) for d in DIGITS}
+    return {"shape_scale": float(shape["scale"]), "shape_scale_true": float(p.scale), "shape_digit_length": est_dl,
+            "shape_digit_length_true": true_dl, "shape_scale_error": abs(float(shape["scale"]) - float(p.scale)),
+            "shape_digit_length_error_max": max(abs(est_dl[d] - true_dl[d]) for d in DIGITS)}
+
+
 def _score_hand(res: dict, out: Path, results_path) -> dict:
     from models.hand.kinematics import POINT_NAMES
-    from models.hand.spec import load_spec
+    from models.hand.spec import load_spec, scaled_spec
 
     seq = Sequence(res["sequence"])
     try:
         gt = seq.groundtruth
         names = list(gt["keypoint_names"])
         kp_idx = [names.index(f"hand/{p}") for p in POINT_NAMES]
-        spec = load_spec()
+        # a tracker that calibrated its hand's shape reports keypoints of that hand: its angles go through it
+        shape = next(((fr.get("info") or {}).get("shape") for fr in res["frames"] if (fr.get("info") or {}).get("shape")),
+                     None)
+        spec = load_spec() if not shape else scaled_spec(load_spec(), shape["scale"], shape["digit_length"])
         _check_frame_range(res, len(seq), str(results_path))
         grasp = (seq.meta.get("scene_extras") or {}).get("grasp")
         if not (isinstance(grasp, dict) and {"close_start_s", "lift_start_s"} <= set(grasp)):
             grasp = None  # not a grasp trial: no phases
         rows, skin_ids = [], None
+        participant = int(gt["hand_participant"])
         for fr in res["frames"]:
             i = fr["frame"]
             row = {"frame": i, "time_s": float(gt["time_s"][i]), "step_s": fr["step_s"], "lost": "lost" in fr}
@@ -174,6 +195,8 @@ def _score_hand(res: dict, out: Path, results_path) -> dict:
     finally:
         seq.close()
     summary = _provenance(res, "hand") | {"init": res.get("init")} | metrics.summarise(rows)
+    if shape:  # a shape calibration: its factors beside the true participant's
+        summary |= shape_against_truth(shape, participant)
     if res.get("init") == "none":
         init = metrics.initialisation_summary(rows)  # flat keys, so that a study aggregates them
         summary |= {f"init_{k}": (float(v) if isinstance(v, bool) else v) for k, v in init.items()}

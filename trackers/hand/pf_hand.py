@@ -44,6 +44,11 @@ Per frame:
    searches a wider prior (the dynamics' noise times ``recover_scale``, one more layer) every
    frame until the evidence is back under the threshold, when it reports estimates again.
 
+**Shape** (``calibrate_shape=True``): on the first frame, at the declared (or found) initial
+pose, a global scale and the five digits' length factors of the quadric hand are fitted to the
+likelihood (:mod:`trackers.hand.shape`) and the model rebuilt with them; the first estimate's
+``info.shape`` records them (the scores set them beside the true participant's).
+
 **Synergies** (``synergies=PATH``, a PCA model of :mod:`trackers.hand.synergies` learned from
 other participants' grasps by ``grasp-testbed synergies learn``): the fingers are searched in
 the first ``components`` principal directions instead of joint by joint. The five digit
@@ -110,7 +115,7 @@ class HandPF:
                  lost_chamfer_px2: float = 40.0, lost_frames: int = 3, recover_scale: float = 3.0, final_beta_one: bool = True, roi_margin_m: float = 0.06, pivot_m: float = 0.045,
                  reanchor: bool = True, synergies: str | None = None, components: int = 4,
                  synergy_sigma: float = 0.1, residual_rad: float = 0.01, skin_forgetting: float = 1.0,
-                 seed: int = 0):
+                 calibrate_shape: bool = False, seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
         if int(particles) < 2 or int(layers) < 1:
@@ -123,7 +128,7 @@ class HandPF:
                            recover_scale=recover_scale, final_beta_one=bool(final_beta_one), roi_margin_m=roi_margin_m,
                            pivot_m=pivot_m, reanchor=bool(reanchor), synergies=synergies, components=int(components),
                            synergy_sigma=synergy_sigma, residual_rad=residual_rad, skin_forgetting=skin_forgetting,
-                           seed=int(seed))
+                           calibrate_shape=bool(calibrate_shape), seed=int(seed))
         if not 0.0 <= skin_forgetting <= 1.0:
             raise ValueError(f"pf-hand: skin_forgetting must be in [0, 1] (1: the fixed model), got {skin_forgetting}")
         self.model = QuadricHand()
@@ -160,6 +165,7 @@ class HandPF:
         self.colours = None
         self.bad, self.lost = 0, False
         self.auto = None
+        self.shape, self.shape_reported = None, False
         if has_declared_pose(init):
             self._start(np.asarray(init["world_from_hand"], float)[None], np.asarray(init["joints_rad"], float)[None],
                         float(init["time_s"]))
@@ -192,15 +198,21 @@ class HandPF:
         dt = float(frame.time_s) - self.t
         self.t = float(frame.time_s)
         try:
-            if self.colours is None and self.skin_table is None:
+            first = self.colours is None and self.skin_table is None
+            if first:
                 self.colours = fit_colour_models(self.model, cams, images, joints_rad=self.mean[6:],
                                                  world_from_hand=pose_matrix(self.mean[:6], self.R0))
+            if p["calibrate_shape"] and self.shape is None:
+                self._calibrate(cams, images, p)
             if p["reanchor"]:
                 self._reanchor()
             skin, bg = self.colours if self.colours is not None else (None, None)
             ev = frame_evidence(images, cams, skin=skin, background=bg, skin_table=self.skin_table, factor=p["factor"],
                                 rois=self._rois(cams, dt, p))
             out = self._filter(ev, dt, p)
+            if isinstance(out, Estimate) and self.shape is not None and not self.shape_reported:
+                out.info["shape"] = self.shape
+                self.shape_reported = True
             if self.colours is not None and isinstance(out, Estimate):
                 if p["skin_forgetting"] < 1.0:
                     self._adapt_colours(cams, images, out, p["skin_forgetting"])
@@ -209,6 +221,21 @@ class HandPF:
         except GeometryError as e:  # a particle set that ran into the camera: a divergence, reported as lost
             self.lost = True
             return Lost(f"diverged: {e}")
+
+    def _calibrate(self, cams, images, p):
+        """Shape calibration on this (the first) frame at the current estimate
+        (:func:`trackers.hand.shape.calibrate_shape`); the model and the likelihood are rebuilt
+        with the scaled hand."""
+        from .shape import calibrate_shape, shaped_model
+
+        skin, bg = self.colours if self.colours is not None else (None, None)
+        ev = frame_evidence(images, cams, skin=skin, background=bg, skin_table=self.skin_table, factor=p["factor"])
+        kw = dict(tau_px2=p["tau_px2"], sigma_px=p["sigma_px"], w_edge=p["w_edge"], w_silhouette=p["w_silhouette"],
+                  stride=p["stride"])
+        self.shape = calibrate_shape([ev], [(pose_matrix(self.mean[:6], self.R0), self.mean[6:])], self.model.spec,
+                                     likelihood_kw=kw)
+        self.model = shaped_model(self.model.spec, self.shape["scale"], self.shape["digit_length"])
+        self.likelihood = HandLikelihood(self.model, **kw)
 
     def _adapt_colours(self, cams, images, est, lam):
         """The adaptive skin model (module docstring): this frame's skin and background

@@ -1,0 +1,69 @@
+"""Shape calibration of the tracker's quadric hand (report section 3.1.5: "estimate the shape of
+the model from a set of images as an off-line preprocessing step").
+
+The shape is the nominal hand (models/hand/hand_spec.yaml) made larger or smaller by a global
+``scale`` and each digit made longer or shorter by its own length factor
+(:func:`models.hand.spec.scaled_spec`): six numbers, found by maximising the tracker's fused
+likelihood (:class:`trackers.hand.likelihood.HandLikelihood`) summed over the given frames at
+their poses (the declared initial pose: the hand does not move in the first frames of a
+trial), by a compass search: every factor one step up and down in one batch, the best move
+taken while it raises the likelihood, else the steps halve (from ``step`` for ``halvings``
+halvings). The scale keeps the wrist where the pose puts it: a larger hand reaches further.
+The girth (the radii) is not estimated: the silhouette's width at 640x480 and the grasp-lab's
+distance is a few pixels, below what the likelihood resolves.
+
+What it returns is applied by rebuilding the quadric hand from the scaled spec
+(``pf-hand --param calibrate_shape=true``) and recorded in the first estimate's ``info``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from models.hand.spec import DIGITS, scaled_spec
+
+from .likelihood import HandLikelihood
+from .model import QuadricHand
+
+
+def shaped_model(nominal, scale: float, digit_length: dict) -> QuadricHand:
+    """The quadric hand of the nominal spec scaled (module docstring)."""
+    return QuadricHand(scaled_spec(nominal, scale, digit_length))
+
+
+def calibrate_shape(evidence: list, poses: list, nominal, *, likelihood_kw: dict | None = None, step: float = 0.04,
+                    halvings: int = 3, rounds: int = 10, bounds=(0.8, 1.25)) -> dict:
+    """``evidence``: per frame the cameras' evidence (:func:`trackers.hand.likelihood.frame_evidence`);
+    ``poses``: per frame ``(world_from_hand (4, 4), joints_rad (20,))``; ``nominal``: the hand
+    spec to scale. Returns ``scale``, ``digit_length`` {digit: factor}, ``loglik_nominal`` and
+    ``loglik`` (summed over the frames), ``evaluations``."""
+    kw = likelihood_kw or {}
+    names = ["scale", *DIGITS]
+
+    def total(factors: np.ndarray) -> float:
+        model = shaped_model(nominal, factors[0], dict(zip(DIGITS, factors[1:])))
+        lik = HandLikelihood(model, **kw)
+        return float(sum(lik.loglik(ev, q[None], W[None])[0] for ev, (W, q) in zip(evidence, poses)))
+
+    x = np.ones(len(names))
+    best = total(x)
+    start, evals = best, 1
+    s = step
+    for _ in range(halvings + 1):
+        for _ in range(rounds):
+            trials = []
+            for k in range(len(names)):
+                for sign in (-1.0, 1.0):
+                    t = x.copy()
+                    t[k] = np.clip(t[k] + sign * s, *bounds)
+                    if t[k] != x[k]:
+                        trials.append(t)
+            scores = [total(t) for t in trials]
+            evals += len(trials)
+            k = int(np.argmax(scores))
+            if scores[k] <= best:
+                break
+            best, x = scores[k], trials[k]
+        s /= 2
+    return {"scale": float(x[0]), "digit_length": {d: float(v) for d, v in zip(DIGITS, x[1:])},
+            "loglik_nominal": start, "loglik": best, "evaluations": evals}
