@@ -2,18 +2,19 @@
 tracker "is initialised manually"; the detection scheme is Stenger et al.'s hierarchical
 search over model templates, scored by the tracking likelihood itself).
 
-What it is given: the calibrated rig, the first frame's images and a skin-colour histogram
-learned from *training* sequences (:class:`trackers.blobs.layer1.SkinModel`, the blob
-tracker's layer 1 with the colour-only row: a hand tracker has no background model on its
-first frame). Nothing of the tracked sequence's truth.
+What it is given: the calibrated rig, the first frame's images and a skin-colour table learned
+from *training* sequences (:meth:`trackers.blobs.layer1.SkinModel.fit_locus`: the blob
+tracker's layer 1 without the foreground, which a hand tracker does not have on its first
+frame). Nothing of the tracked sequence's truth.
 
 1. **Find the hand in each view** (the blob tracker's layers 1-2): the skin probability,
    hysteresis blobs (:func:`trackers.blobs.layer2.blobs`), the ``blobs_per_view`` largest (a
-   skin-coloured object may be larger than the hand; the likelihood tells them apart). Each
-   blob pair across the views whose ends lie within ``pair_px`` per end of each other's
-   epipolar lines is a candidate. A blob's principal axis gives two ends (the mean of the blob's pixels in the last ``end_share`` along the
-   axis at each end): with a forearm in view, one is the fingertips and the other the arm's
-   end or the image border; without, the fingertips and the wrist.
+   skin-coloured object may be larger than the hand; the likelihood tells them apart). A
+   blob's principal axis gives two ends (the mean of its pixels in the last ``end_share``
+   along the axis at each end): with a forearm in view, one is the fingertips and the other
+   the arm's end or the image border; without, the fingertips and the wrist. Each pair of
+   blobs across the views whose ends lie within ``pair_px`` per end of each other's epipolar
+   lines is a candidate.
 2. **Triangulate**: the ends are paired across the views and triangulated
    (:meth:`models.camera.StereoRig.triangulate`): a 3D segment along the hand. A hand that
    lies along the epipolar lines (a horizontal hand before a horizontal rig) leaves the
@@ -26,21 +27,24 @@ first frame). Nothing of the tracked sequence's truth.
    segment (``rolls``), each tilt of the hand's axis off the segment (``tilts_deg`` about the
    two other axes) and each shift along it (``shifts_m``), the wrist is placed so that the
    posture's farthest point from the wrist along the hand's axis lies at the end. Every
-   template is scored by the tracker's fused likelihood
-   (:class:`trackers.hand.likelihood.HandLikelihood`) in both views.
+   template is scored in both views by a *wide* version of the tracker's fused likelihood
+   (:class:`trackers.hand.likelihood.HandLikelihood` with the chamfer truncated at
+   ``wide_tau_px2`` and ``wide_sigma_px``): a template is tens of millimetres and degrees off,
+   and under the tracker's own truncation (10 px) every such template costs the same.
 4. **Fine**: the ``keep`` best distinct templates (``distinct_m`` / ``distinct_deg`` apart) seed an
    annealed, partitioned particle search (the palm by the whole hand's likelihood, then each
    digit by its own; the noise shrinks by ``shrink`` per layer; the exponent keeps half of the
-   particles' effective size, :func:`trackers.filters.particle.annealing_exponent`). Each seed
-   has its own ``particles / keep`` particles, resampled among themselves: one set for all
-   let the first layer's leader take every particle, and a hand turned palm-down for
-   palm-up (whose outline is nearly the same) won over the right seed before it was refined. Its
-   best particles, by likelihood, are the hypotheses handed to the tracker: ``pf-hand`` takes
-   the final particle set, the UKFs the best.
-5. **Polish**: every hypothesis climbs the likelihood by a compass search over the palm's 6
-   coordinates, then the ``polish_top`` leading ones over all 26 (:meth:`AutoInitialiser._polish`); the particles' search leaves the pose a
-   few steps of its noise from the peak, along the depth most (the stereo pair's weakest
-   direction), which a 1 mm step resolves.
+   particles' effective size, :func:`trackers.filters.particle.annealing_exponent`; the
+   first half of the layers on the wide likelihood, the rest on the tracker's). Each seed has
+   its own ``particles / keep`` particles, resampled among themselves: one set for all let the
+   first layer's leader take every particle, and a hand turned palm-down for palm-up (whose
+   outline is nearly the same) won over the right seed before it was refined. The final
+   particle set goes to ``pf-hand``; the best hypothesis is the UKFs' start.
+5. **Polish** (:meth:`AutoInitialiser._polish`): every hypothesis climbs the wide likelihood,
+   then its palm the tracker's, by a compass search; the ``polish_top`` leading ones then
+   climb over all 26 coordinates. The particles leave the pose a few steps of their noise
+   from the peak, along the depth most (the stereo pair's weakest direction), which a 1 mm
+   step resolves.
 
 What it cannot tell apart: a flat, open hand and the same hand turned palm-up about its long
 axis (the digits' angles adjusted) have nearly the same outline and silhouette in both views,
