@@ -27,11 +27,8 @@ import benchmd
 
 benchmd.environment(one_core=True)
 
-import argparse  # noqa: E402
 import csv  # noqa: E402
-import json  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -112,11 +109,8 @@ def _fmt(x, f="{:.0f}"):
 
 
 def render(doc, a) -> list[str]:
-    import os
-    import platform
-
     lines = [MARK, "## Automatic initialisation of the hand trackers (`--init none`)", "",
-             f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}.  ",
+             f"{benchmd.machine_line()}  ",
              f"Grasp study, six cases x {doc['trials']} trial(s), grasp-lab rig 640x480, textured wall; the skin "
              "histogram of participant k learned from the other participants' training sequences "
              "(scenarios/studies/hand_skin_training.yaml); one core per job, BLAS/OpenMP on one thread; "
@@ -144,25 +138,13 @@ def render(doc, a) -> list[str]:
     return lines
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
+def _arguments(ap):
     ap.add_argument("--trials", type=int, default=1)
-    ap.add_argument("-j", "--jobs", type=int, default=2)
     ap.add_argument("--sequences", help="the hand_grasps set's sequence folder to share (default: under output/)")
-    ap.add_argument("--render-only", action="store_true", help="rebuild the section from the saved figures")
-    a = ap.parse_args()
-    sys.path.insert(0, str(REPO))
-    OUT.mkdir(parents=True, exist_ok=True)
-    saved = OUT / "autoinit.json"
-    if not a.render_only:
-        t0 = time.perf_counter()
-        doc = {"slices": run(a), "trials": a.trials}
-        doc["wall_s"] = time.perf_counter() - t0
-        saved.write_text(json.dumps(doc, indent=1))
-    doc = json.loads(saved.read_text())
-    path = benchmd.replace_section(a.append, MARK, render(doc, a))
-    print(f"appended to {path}")
+
+
+def main():
+    benchmd.saved_main(MARK, OUT / "autoinit.json", run, render, _arguments)
 
 
 if __name__ == "__main__":

@@ -17,13 +17,8 @@ import benchmd
 
 benchmd.environment(one_core=True)
 
-import argparse  # noqa: E402
 import csv  # noqa: E402
-import json  # noqa: E402
-import os  # noqa: E402
-import platform  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
@@ -51,7 +46,7 @@ def run(a) -> dict:
 
 def render(doc, a) -> list[str]:
     lines = [MARK, "## Skin colour under changing light (pf-hand, fixed against adaptive)", "",
-             f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}. "
+             f"{benchmd.machine_line()} "
              f"Run `python bench/bench_lighting.py` ({doc['wall_s'] / 60:.0f} min with -j {a.jobs}).", "",
              "scenarios/studies/hand_lighting.yaml: the cylinder grasp, participant 1's realistic hand, grasp-lab rig "
              "640x480, the overhead lights' colour changing linearly from white to the end tint over the 4 s. "
@@ -68,21 +63,7 @@ def render(doc, a) -> list[str]:
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
-    ap.add_argument("-j", "--jobs", type=int, default=2)
-    ap.add_argument("--render-only", action="store_true")
-    a = ap.parse_args()
-    sys.path.insert(0, str(REPO))
-    OUT.mkdir(parents=True, exist_ok=True)
-    saved = OUT / "lighting.json"
-    if not a.render_only:
-        t0 = time.perf_counter()
-        doc = {"runs": run(a)}
-        doc["wall_s"] = time.perf_counter() - t0
-        saved.write_text(json.dumps(doc, indent=1))
-    doc = json.loads(saved.read_text())
-    print(f"appended to {benchmd.replace_section(a.append, MARK, render(doc, a))}")
+    benchmd.saved_main(MARK, OUT / "lighting.json", run, render)
 
 
 if __name__ == "__main__":

@@ -20,11 +20,8 @@ import benchmd
 
 benchmd.environment(one_core=True)
 
-import argparse  # noqa: E402
 import csv  # noqa: E402
 import json  # noqa: E402
-import os  # noqa: E402
-import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -93,7 +90,7 @@ def run(a) -> dict:
 
 def render(doc, a) -> list[str]:
     lines = [MARK, "## Shape calibration of the quadric hand", "",
-             f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}. "
+             f"{benchmd.machine_line()} "
              f"Run `python bench/bench_shape.py` ({doc['wall_s'] / 60:.0f} min with -j {a.jobs}).", "",
              "Frame 0 of the cylinder and the box grasps (model appearance, 640x480), at the true initial pose; "
              "the outline against the rendered hand over every 20th frame at the true poses (the model mismatch "
@@ -117,23 +114,12 @@ def render(doc, a) -> list[str]:
     return lines
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
-    ap.add_argument("-j", "--jobs", type=int, default=2)
+def _arguments(ap):
     ap.add_argument("--sequences", help="the hand_grasps set's sequence folder to share (default: under output/)")
-    ap.add_argument("--render-only", action="store_true")
-    a = ap.parse_args()
-    sys.path.insert(0, str(REPO))
-    OUT.mkdir(parents=True, exist_ok=True)
-    saved = OUT / "shape.json"
-    if not a.render_only:
-        t0 = time.perf_counter()
-        doc = run(a)
-        doc["wall_s"] = time.perf_counter() - t0
-        saved.write_text(json.dumps(doc, indent=1))
-    doc = json.loads(saved.read_text())
-    print(f"appended to {benchmd.replace_section(a.append, MARK, render(doc, a))}")
+
+
+def main():
+    benchmd.saved_main(MARK, OUT / "shape.json", run, render, _arguments)
 
 
 if __name__ == "__main__":

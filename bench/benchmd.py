@@ -56,3 +56,40 @@ def reusable(seq_dir) -> bool:
         return json.loads((seq_dir / "meta.json").read_text()).get("generator_version", 1) == GENERATOR_VERSION
     except (OSError, ValueError):
         return False
+
+
+def machine_line() -> str:
+    """The machine a section's figures come from (architecture, cores, Python)."""
+    import platform
+
+    return f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}."
+
+
+def saved_main(mark: str, saved, run, render, add_arguments=None):
+    """The main of a benchmark that saves its figures: ``--append`` (BENCHMARKS.md), ``-j``,
+    ``--render-only`` (rebuild the section from ``saved`` without running), and what
+    ``add_arguments(parser)`` adds; ``run(args) -> dict`` (timed into ``wall_s`` and saved as
+    JSON), ``render(doc, args) -> lines`` (the section, starting with ``mark``)."""
+    import argparse
+    import json
+    import sys
+    import time
+
+    repo = Path(__file__).resolve().parent.parent
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--append", default=str(repo / "BENCHMARKS.md"))
+    ap.add_argument("-j", "--jobs", type=int, default=2)
+    ap.add_argument("--render-only", action="store_true", help="rebuild the section from the saved figures")
+    if add_arguments:
+        add_arguments(ap)
+    a = ap.parse_args()
+    sys.path.insert(0, str(repo))
+    saved = Path(saved)
+    saved.parent.mkdir(parents=True, exist_ok=True)
+    if not a.render_only:
+        t0 = time.perf_counter()
+        doc = run(a)
+        doc["wall_s"] = time.perf_counter() - t0
+        saved.write_text(json.dumps(doc, indent=1))
+    doc = json.loads(saved.read_text())
+    print(f"appended to {replace_section(a.append, mark, render(doc, a))}")
