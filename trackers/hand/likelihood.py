@@ -141,11 +141,15 @@ def skin_log_odds(skin_table, rgb, floor: float = 0.01) -> np.ndarray:
 
 
 def fit_colour_models(model: QuadricHand, cameras, images, *, joints_rad, world_from_hand, erode_px: int = 3,
-                      margin_px: int = 12) -> tuple[ColourGaussian, ColourGaussian]:
+                      margin_px: int = 12, gate: tuple | None = None) -> tuple[ColourGaussian, ColourGaussian]:
     """Skin and background colour Gaussians from the first frame, given the declared initial
     pose: the model's silhouette there, eroded by ``erode_px``, is the skin sample (the report
     segments it by hand); the pixels farther than ``margin_px`` from it are the background
-    sample. Pools all cameras."""
+    sample. Pools all cameras. ``gate``: the (skin, background) Gaussians in use, to re-fit
+    them at an *estimated* pose: then the skin sample keeps only the pixels they call skin
+    (log-ratio above 0) and the background sample only those they call background, so that a
+    misplaced silhouette's table pixels, or the forearm outside the model's palm, do not teach
+    the wrong colour."""
     import cv2
 
     skin_px, bg_px = [], []
@@ -155,6 +159,9 @@ def fit_colour_models(model: QuadricHand, cameras, images, *, joints_rad, world_
         inner = cv2.erode(m, k) > 0
         outer = cv2.dilate(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * margin_px + 1,) * 2)) == 0
         img = np.asarray(img)
+        if gate is not None:
+            is_skin = log_ratio_image(img, *gate) > 0
+            inner, outer = inner & is_skin, outer & ~is_skin
         skin_px.append(img[inner])
         bg_px.append(img[outer][::7])  # a thinned sample of the background is enough for two moments
     s, b = np.concatenate(skin_px), np.concatenate(bg_px)

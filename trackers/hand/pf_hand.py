@@ -63,7 +63,9 @@ frame's images and the declared initial pose (its silhouette eroded, the pixels 
 it: :func:`trackers.hand.likelihood.fit_colour_models`; the report segments the first frame
 by hand). The report's model stays fixed (``skin_forgetting = 1``). With ``skin_forgetting``
 ``lam < 1`` it adapts (section 3.1.5: "the skin colour model should adapt"): after every
-tracked frame both Gaussians are sampled again at the estimate's silhouette and blended in
+tracked frame both Gaussians are sampled again at the estimate's silhouette (the skin sample
+only where the models in use call it skin, the background's only where they call it
+background) and blended in
 with weight ``1 - lam`` (a memory of about ``1 / (1 - lam)`` frames; 0.9: a third of a second
 at 30 fps). A wrong estimate teaches the model the wrong pixels, which is the price of
 adapting; the studies show where it pays. Every estimate's ``info`` carries the models in use
@@ -239,13 +241,15 @@ class HandPF:
 
     def _adapt_colours(self, cams, images, est, lam):
         """The adaptive skin model (module docstring): this frame's skin and background
-        Gaussians, sampled at the estimate's silhouette, blended into the running ones with
+        Gaussians, sampled at the estimate's silhouette (each sample gated by the models in
+        use: :func:`trackers.hand.likelihood.fit_colour_models`), blended into the running ones with
         forgetting factor ``lam`` (moments: ``m = lam m + (1 - lam) m_obs``, the covariance
         about the new mean likewise)."""
         from ..observation.skin import ColourGaussian
 
         try:
-            seen = fit_colour_models(self.model, cams, images, joints_rad=est.joints_rad, world_from_hand=est.world_from_hand)
+            seen = fit_colour_models(self.model, cams, images, joints_rad=est.joints_rad, world_from_hand=est.world_from_hand,
+                                     gate=self.colours)
         except ValueError:  # too few pixels inside the silhouette: keep the model
             return
         blended = []
