@@ -49,6 +49,10 @@ def _rig_doc(rig) -> dict:
 
 
 def _jsonable(x):
+    import dataclasses
+
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):  # e.g. a skin model: its fields
+        return {f.name: _jsonable(getattr(x, f.name)) for f in dataclasses.fields(x)}
     if isinstance(x, dict):
         return {k: _jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
