@@ -38,8 +38,10 @@ frame). Nothing of the tracked sequence's truth.
    first half of the layers on the wide likelihood, the rest on the tracker's). Each seed has
    its own ``particles / keep`` particles, resampled among themselves: one set for all let the
    first layer's leader take every particle, and a hand turned palm-down for palm-up (whose
-   outline is nearly the same) won over the right seed before it was refined. The final
-   particle set goes to ``pf-hand``; the best hypothesis is the UKFs' start.
+   outline is nearly the same) won over the right seed before it was refined. The best
+   hypothesis is the trackers' start (handing ``pf-hand`` the whole final particle set, every
+   seed's, made its first estimates a blend of modes: 46-117 mm at the fingertips over the
+   participant-1 grasps, against 18-99 mm from the true first pose).
 5. **Polish** (:meth:`AutoInitialiser._polish`): every hypothesis climbs the wide likelihood,
    then its palm the tracker's, by a compass search; the ``polish_top`` leading ones then
    climb over all 26 coordinates. The particles leave the pose a few steps of their noise
@@ -50,8 +52,7 @@ What it cannot tell apart: a flat, open hand and the same hand turned palm-up ab
 axis (the digits' angles adjusted) have nearly the same outline and silhouette in both views,
 and the likelihood often prefers the turned one by a few log-units (measured on the study's
 start pose with the model's own appearance: 178 degrees off, log-likelihood 0.5 against -3.5
-at the truth). ``pf-hand`` keeps every seed's particles, so both readings travel on until the
-closing fingers (which bend one way only) decide; the first estimate is the likelier one.
+at the truth). The trackers start from the likelier one.
 
 Failure is a result: no skin blob in one of the views, or ends that do not triangulate in
 front of both cameras, raise :class:`InitialisationFailed` (the tracker reports Lost and

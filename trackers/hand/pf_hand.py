@@ -267,17 +267,20 @@ class HandPF:
                 "background_rg": [*map(float, bg.mean), *map(float, bg.cov.ravel())]}
 
     def _initialise(self, frame, cams, images):
-        """``--init none``: the automatic initialisation on this frame; its final particles
-        become the filter's, its best hypothesis the estimate. Lost (and tried again on the
-        next frame) when the hand is not found."""
+        """``--init none``: the automatic initialisation on this frame; its best hypothesis is
+        the estimate and the filter starts there as from a declared pose (its covariance: the
+        spread of the search's particles within 2 cm of it, plus a kernel). Lost (and tried
+        again on the next frame) when the hand is not found."""
         res = try_initialise(self.auto, cams, images, self.rng)
         if isinstance(res, Lost):
             return res
         self.auto = None
+        # the best hypothesis alone, as a declared pose: the search's other seeds (a hand turned over,
+        # one a few centimetres off) kept as particles made the first frames' mean a blend of modes
         self._start(res.world_from_hand[:1], res.joints_rad[:1], float(frame.time_s))
-        X = np.column_stack([pose_vector(res.particles_W, self.R0), self.clip(res.particles_q)])
-        self.X = X[np.arange(self.params["particles"]) * len(X) // self.params["particles"]]  # equal weights: thinned
-        cov = np.cov(self.X[:, :6].T) + np.diag((self.sigma[:6] * 0.5) ** 2)
+        best = np.column_stack([pose_vector(res.particles_W, self.R0), self.clip(res.particles_q)])
+        near = best[np.linalg.norm(best[:, :3] - self.mean[:3], axis=1) < 0.02]  # its own mode's particles
+        cov = (np.cov(near[:, :6].T) if len(near) > 6 else 0.0) + np.diag((self.sigma[:6] * 0.5) ** 2)
         info = {"initialisation": res.info | {"hypotheses": len(res.loglik), "best_loglik": float(res.loglik[0])}}
         return Estimate(res.world_from_hand[0], self.mean[6:].copy(), pose_covariance(self.mean[3:6], cov), None, None,
                         info)
