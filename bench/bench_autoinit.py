@@ -101,7 +101,7 @@ def run(a) -> dict:
                                  "tip_truth_mm": _num(t, "fingertip_error_mean_mm"),
                                  "lost_none": _num(r, "lost_frames"), "lost_truth": _num(t, "lost_frames")})
         result[sl] = {"appearance": appearance, "background": background, "rows": rows}
-    return result
+    return {"slices": result, "trials": a.trials}
 
 
 def _fmt(x, f="{:.0f}"):
@@ -114,7 +114,7 @@ def render(doc, a) -> list[str]:
              f"Grasp study, six cases x {doc['trials']} trial(s), grasp-lab rig 640x480, textured wall; the skin "
              "histogram of participant k learned from the other participants' training sequences "
              "(scenarios/studies/hand_skin_training.yaml); one core per job, BLAS/OpenMP on one thread; "
-             f"run `python bench/bench_autoinit.py` ({doc['wall_s'] / 60:.0f} min with -j {a.jobs}). Goal: the first "
+             f"run `python bench/bench_autoinit.py` ({doc['wall_s'] / 60:.0f} min with -j {doc.get('jobs', a.jobs)}). Goal: the first "
              "estimate within 20 mm (palm) and 15 degrees on at least 90 % of sequences for every participant, "
              "and tracking from it within 20 % of tracking from the true first pose.", "",
              "| slice | tracker | participant | sequences | init within goal | palm error median (mm) | "

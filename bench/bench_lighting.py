@@ -47,14 +47,14 @@ def run(a) -> dict:
 def render(doc, a) -> list[str]:
     lines = [MARK, "## Skin colour under changing light (pf-hand, fixed against adaptive)", "",
              f"{benchmd.machine_line()} "
-             f"Run `python bench/bench_lighting.py` ({doc['wall_s'] / 60:.0f} min with -j {a.jobs}).", "",
+             f"Run `python bench/bench_lighting.py` ({doc['wall_s'] / 60:.0f} min with -j {doc.get('jobs', a.jobs)}).", "",
              "scenarios/studies/hand_lighting.yaml: the cylinder grasp, participant 1's realistic hand, grasp-lab rig "
              "640x480, the overhead lights' colour changing linearly from white to the end tint over the 4 s. "
              "Skin IoU: the first camera's pixels the tracker's two colour Gaussians call skin against the true hand "
              "and forearm, mean over the tracked frames. Goal: the adaptive model's IoU above the fixed one's.", "",
              "| lighting | skin IoU, fixed | skin IoU, adaptive | fingertip error fixed / adaptive (mm) | "
              "lost frames fixed / adaptive |", "|---|---|---|---|---|"]
-    fixed, adapt = (doc["runs"][k] for k in SETTINGS)
+    fixed, adapt = (doc[k] for k in SETTINGS)
     for f, r in zip(fixed, adapt):
         lines.append(f"| {LIGHT.get(f['light'], f['light'])} | {f['skin_iou']:.3f} | {r['skin_iou']:.3f} | "
                      f"{f['fingertip_mm']:.1f} / {r['fingertip_mm']:.1f} | {f['lost']} / {r['lost']} |")

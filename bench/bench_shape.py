@@ -91,7 +91,7 @@ def run(a) -> dict:
 def render(doc, a) -> list[str]:
     lines = [MARK, "## Shape calibration of the quadric hand", "",
              f"{benchmd.machine_line()} "
-             f"Run `python bench/bench_shape.py` ({doc['wall_s'] / 60:.0f} min with -j {a.jobs}).", "",
+             f"Run `python bench/bench_shape.py` ({doc['wall_s'] / 60:.0f} min with -j {doc.get('jobs', a.jobs)}).", "",
              "Frame 0 of the cylinder and the box grasps (model appearance, 640x480), at the true initial pose; "
              "the outline against the rendered hand over every 20th frame at the true poses (the model mismatch "
              "alone). The girth (radii) is not calibrated, which is what remains.", "",

@@ -80,7 +80,7 @@ def render(doc, a) -> list[str]:
     c = doc["curve"]
     lines = [MARK, "## Finger synergies (dimensionality reduction)", "",
              f"{benchmd.machine_line()} "
-             f"Run `python bench/bench_synergies.py` ({doc['wall_s'] / 60:.0f} min with -j {a.jobs}).", "",
+             f"Run `python bench/bench_synergies.py` ({doc['wall_s'] / 60:.0f} min with -j {doc.get('jobs', a.jobs)}).", "",
              f"Postures: every camera frame of scenarios/studies/synergy_training.yaml's trials (check-grasps "
              f"--joints): trained on participants {c['train_participants']} ({c['train_postures']} postures), "
              f"measured on participant {c['test_participants']} ({c['test_postures']}). Note that the testbed's "

@@ -89,7 +89,7 @@ def saved_main(mark: str, saved, run, render, add_arguments=None):
     if not a.render_only:
         t0 = time.perf_counter()
         doc = run(a)
-        doc["wall_s"] = time.perf_counter() - t0
+        doc["wall_s"], doc["jobs"] = time.perf_counter() - t0, a.jobs
         saved.write_text(json.dumps(doc, indent=1))
     doc = json.loads(saved.read_text())
     print(f"appended to {replace_section(a.append, mark, render(doc, a))}")
