@@ -39,6 +39,7 @@ SETTINGS = {
     "4 synergies": {"components": 4},
     "8 synergies": {"components": 8},
     "4 synergies, one partition": {"components": 4, "partitioned": False},
+    "4 synergies, 32 particles": {"components": 4, "particles": 32},
 }
 
 
@@ -68,11 +69,12 @@ def run(a) -> dict:
         out = run_study("pf-hand", SETS / "hand_grasps.yaml", OUT / "studies" / label.replace(" ", "_").replace(",", ""),
                         only=only, trials=1, jobs=a.jobs, params=params or None, log=log, sequences=seqs)
         r = list(csv.DictReader(open(out / "study.csv", newline="")))
-        num = lambda k: [float(x[k]) for x in r if x.get(k) not in ("", "nan", None)]  # noqa: E731
+        timing = list(csv.DictReader(open(out / "timing.csv", newline="")))  # the machine's figures
+        num = lambda rs, k: [float(x[k]) for x in rs if x.get(k) not in ("", "nan", None)]  # noqa: E731
         rows[label] = {"params": {k: v for k, v in params.items() if k != "synergies"}, "sequences": len(r),
-                       "fingertip_mean_mm": float(np.mean(num("fingertip_error_mean_mm"))),
-                       "lost_mean": float(np.mean(num("lost_frames"))),
-                       "step_s": float(np.mean(num("step_time_mean_s")))}
+                       "fingertip_mean_mm": float(np.mean(num(r, "fingertip_error_mean_mm"))),
+                       "lost_mean": float(np.mean(num(r, "lost_frames"))),
+                       "step_s": float(np.mean(num(timing, "step_time_mean_s")))}
     return {"curve": curve, "tracking": rows}
 
 
