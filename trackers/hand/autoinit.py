@@ -413,7 +413,9 @@ class SelfInitialising:
     ``reset`` and a Gaussian state ``g`` whose first 6 coordinates are the palm pose):
     :meth:`_wait_for_hand` in ``reset`` when no pose is declared, :meth:`_auto_step` as the
     step until the hand is found, which then resets the filter at the best hypothesis (its
-    declared initial covariance around it) and returns that pose as the frame's estimate."""
+    declared initial covariance around it) and returns that pose as the frame's estimate.
+    The tracker gives ``_pose_cov()``, its palm covariance in the protocol's coordinates (this
+    module cannot import :func:`trackers.hand.rigid_ukf.pose_covariance`: rigid_ukf imports it)."""
 
     def _wait_for_hand(self, rig, init) -> bool:
         """True when ``init`` declares a pose; else prepares the search and returns False."""
@@ -429,7 +431,6 @@ class SelfInitialising:
         from models.camera import StereoRig
 
         from ..protocol import Estimate
-        from .rigid_ukf import pose_covariance
 
         cams = frame.rig.cameras if frame.rig is not None else self.cams
         res = try_initialise(self.auto, cams, list(frame.images.values()), self.auto_rng)
@@ -439,6 +440,6 @@ class SelfInitialising:
                                       "time_s": float(frame.time_s)})
         joints = getattr(self, "joints", None)
         joints = res.joints_rad[0] if joints is None else joints
-        cov = pose_covariance(self.g.mean[3:6], self.g.cov[:6, :6])
+        cov = self._pose_cov()
         info = {"initialisation": res.info | {"hypotheses": len(res.loglik), "best_loglik": float(res.loglik[0])}}
         return Estimate(res.world_from_hand[0], np.asarray(joints, float).copy(), cov, None, None, info)

@@ -161,6 +161,8 @@ class HandPF:
         histogram with which the first step finds the hand itself
         (:class:`trackers.hand.autoinit.AutoInitialiser`) and the silhouette term is scored
         (instead of the Gaussians fitted at a declared pose)."""
+        declared = has_declared_pose(init)
+        table = None if declared else skin_table_of(self.name, init)  # neither: a ValueError, before anything
         self.cams = list(rig.cameras)
         self.rng = np.random.default_rng(self.params["seed"])
         self.skin_table = (init or {}).get("skin_model")
@@ -168,11 +170,11 @@ class HandPF:
         self.bad, self.lost = 0, False
         self.auto = None
         self.shape, self.shape_reported = None, False
-        if has_declared_pose(init):
+        if declared:
             self._start(np.asarray(init["world_from_hand"], float)[None], np.asarray(init["joints_rad"], float)[None],
                         float(init["time_s"]))
         else:
-            self.auto = AutoInitialiser(self.likelihood, skin_table_of(self.name, init), factor=self.params["factor"])
+            self.auto = AutoInitialiser(self.likelihood, table, factor=self.params["factor"])
             self.t = None
 
     def _start(self, W, q, time_s, best: int = 0):

@@ -127,6 +127,10 @@ class HandUKF(SelfInitialising):
         self.t = float(init["time_s"])
         self.bad = 0
 
+    def _pose_cov(self) -> np.ndarray:
+        """The palm's covariance in the protocol's coordinates (:func:`trackers.hand.rigid_ukf.pose_covariance`)."""
+        return pose_covariance(self.g.mean[3:6], self.g.cov[:6, :6])
+
     def clip(self, joints) -> np.ndarray:
         """Joint angles (..., 20) clipped to the participant's limits."""
         return np.clip(joints, self.limits[:, 0], self.limits[:, 1])
