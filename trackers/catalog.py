@@ -5,6 +5,7 @@ when its module is imported)."""
 from __future__ import annotations
 
 from .blobs import tracker as _skin_blobs  # noqa: F401  (registers skin-blobs)
+from .body import tracker as _body  # noqa: F401  (registers mass-spring-body)
 from .hand import rigid_ukf as _rigid_ukf  # noqa: F401  (registers ukf-rigid-hand)
 from .hand import pf_hand as _pf_hand  # noqa: F401  (registers pf-hand)
 from .hand import ukf_hand as _ukf_hand  # noqa: F401  (registers ukf-hand)

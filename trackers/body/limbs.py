@@ -1,0 +1,126 @@
+"""The particle filter of one extremity ([FHD09] Sec. III-A): three points (shoulder, elbow,
+wrist or hip, knee, ankle), 9-D, :data:`LIMB_PARTICLES` particles.
+
+Motion model, per point i of a particle:
+
+``p(p_i^{t+1}) = (1 - alpha) N(pbar_i, sigma_i I) + alpha N(pbar_i, Sigma_i)``, alpha = 0.25,
+
+- ``pbar_i``: constant velocity, the particle's point moved by the mass-spring model's velocity
+  of that point over the last frame;
+- ``sigma_i`` (a standard deviation here, m): a base level plus a part proportional to the
+  filter's own spread of that point (the same spread that sets the point's mass in the model)
+  plus a part proportional to the motion image at the particle's projection;
+- ``Sigma_i``: the paper's depth covariance, approximated as it says by Gaussian noise along
+  the viewing ray of the point, standard deviation ``DEPTH_SIGMA_M`` (1.0 / 0.5 / 0.15 m for
+  wrists / elbows / shoulders and the same for ankles / knees / hips, the paper's values).
+
+Then the model's constraints are enforced on every particle: its three points are put into
+the mass-spring system with every other point's mass infinite, and the constraints applied
+for :data:`trackers.body.model.ITERATIONS` iterations (:func:`trackers.body.model.solve`).
+
+Weights: ``kappa * (w_edge (edge - edge_default) + w_colour (colour - colour_default))`` from
+:func:`trackers.body.measurement.limb_scores`; systematic resampling every frame. The
+estimate is the weighted mean; each point's spread is the RMS distance of the particles from
+it over sqrt(3) (a per-axis standard deviation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from trackers.filters.particle import normalise_log_weights, resample_systematic
+
+from . import measurement as ms
+from . import model as mdl
+
+LIMB_PARTICLES = 200
+ALPHA = 0.25
+DEPTH_SIGMA_M = np.array([0.15, 0.5, 1.0])
+BASE_SIGMA_M = np.array([0.01, 0.02, 0.03])
+SPREAD_GAIN = 0.5
+MOTION_SIGMA_M = np.array([0.01, 0.03, 0.05])
+KAPPA = 60.0
+W_EDGE, W_COLOUR = 1.0, 1.0
+
+
+class LimbFilter:
+    def __init__(self, name: str, body: mdl.BodyModel, rng, particles: int = LIMB_PARTICLES, *,
+                 depth_sigma=DEPTH_SIGMA_M, kappa: float = KAPPA, use_occlusion: bool = True):
+        self.name, self.body, self.rng, self.n = name, body, rng, particles
+        self.idx = np.array(mdl.LIMBS[name])
+        self.cyl = mdl.LIMB_CYLINDERS[name]
+        self.radii = np.array([body.radii[c] for c in self.cyl])
+        self.depth_sigma = np.asarray(depth_sigma, float)
+        self.kappa = kappa
+        self.use_occlusion = use_occlusion
+        self.particles = None
+        self.spread = np.zeros(3)
+        self.mean = None
+        self.inv_mass = np.zeros(16)
+        self.inv_mass[self.idx] = body.inv_mass[self.idx]
+
+    def start(self, X):
+        pts = X[self.idx]
+        self.particles = pts[None] + self.rng.normal(0, 0.01, (self.n, 3, 3))
+        self.mean = pts.copy()
+        self.spread = np.full(3, 0.01)
+
+    def predict(self, X, X_prev, cam_centre, motion_at, timing=None):
+        """Move the particles by the motion model and project them onto the constraints, with
+        the other points of the model state ``X`` fixed. ``motion_at(points (N, 3, 3)) -> (N, 3)``
+        samples the motion image at their projections."""
+        vel = X[self.idx] - X_prev[self.idx]
+        pbar = self.particles + vel[None]
+        sig = BASE_SIGMA_M[None] + SPREAD_GAIN * self.spread[None] + MOTION_SIGMA_M[None] * motion_at(pbar)
+        self.sigma = sig[self.rng.permutation(self.n)]  # the noise of the layers after the first
+        p = pbar + self.rng.normal(0, 1, pbar.shape) * sig[..., None]
+        depth = self.rng.random(self.n) < ALPHA
+        if depth.any():
+            ray = pbar[depth] - cam_centre
+            ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+            p[depth] += ray * (self.rng.normal(0, 1, (int(depth.sum()), 3)) * self.depth_sigma)[..., None]
+        full = np.repeat(X[None], self.n, 0)
+        full[:, self.idx] = p
+        mdl.solve(self.body, full, self.inv_mass)
+        self.particles = full[:, self.idx]
+
+    def loglik(self, pair, rect_from_world, E, img, colours, Z, e_def, particles=None):
+        """(N,) log-likelihoods of the particles (module docstring), and their (N, 3) scores."""
+        ref = colours.table(self.cyl)
+        c_def = np.array([colours.background[c] for c in self.cyl])
+        if not self.use_occlusion:
+            Z = np.full_like(Z, np.inf)
+        pts = self.particles if particles is None else particles
+        sc = ms.limb_scores(pair, rect_from_world, pts, self.radii, E, img, ref, Z, e_def, c_def)
+        return self.kappa * (W_EDGE * sc[:, 0] + W_COLOUR * sc[:, 1]), sc
+
+    def weigh(self, X, lik, layers: int = 1):
+        """Weigh the predicted particles with ``lik(particles) -> (ll, scores)``; with ``layers`` > 1,
+        anneal (Deutscher et al.): resample at a tempered weight, diffuse by half the last
+        noise, project onto the constraints, weigh again, the exponent rising to 1 in the last
+        layer. Returns the estimate and the per-point spread."""
+        ll, sc = lik(self.particles)
+        sig = self.sigma
+        for layer in range(1, layers):
+            beta = layer / layers
+            w = np.exp(normalise_log_weights(beta * ll))
+            sig = 0.5 * sig
+            p = self.particles[resample_systematic(w, self.rng)]
+            p = p + self.rng.normal(0, 1, p.shape) * sig[..., None] if sig.ndim == 2 else p
+            full = np.repeat(X[None], self.n, 0)
+            full[:, self.idx] = p
+            mdl.solve(self.body, full, self.inv_mass)
+            self.particles = full[:, self.idx]
+            ll, sc = lik(self.particles)
+        w = np.exp(normalise_log_weights(ll))
+        self.mean = np.einsum("n,nij->ij", w, self.particles)
+        d2 = ((self.particles - self.mean[None]) ** 2).sum(-1)
+        self.spread = np.sqrt(w @ d2 / 3.0)
+        self.scores = sc[np.argmax(ll)]
+        self.particles = self.particles[resample_systematic(w, self.rng)]
+        return self.mean, self.spread
+
+    def shift(self, corrected):
+        """Feed the model's correction back: move the particle cloud with the point estimates."""
+        self.particles = self.particles + (corrected - self.mean)[None]
+        self.mean = corrected.copy()

@@ -1,0 +1,390 @@
+"""The measurement model of the body tracker ([FHD09] Sec. III-B): an edge cue and a region
+colour cue of the simplified cylinder projection, with an occlusion model.
+
+Images: both cameras are rectified once per frame (``cv2.stereoRectify``, alpha 0), so a
+limb's cylinder projects in closed form through a pinhole (the paper works on "the rectified
+image"); reported 2D points go back through the real lens (:meth:`RectifiedPair.camera`).
+
+- **Simplified cylinder projection**: a cylinder of radius r between axis points a and b
+  (camera frame, depth z) is the quadrilateral around the projected axis whose half width
+  runs linearly from f r / z_a to f r / z_b.
+- **Edge image** (:func:`edge_image`): a thresholded gradient image (0.5) plus a thresholded
+  difference image against the previous frame where it meets a gradient (another 0.5), so
+  that moving edges score 1 and still ones 0.5, blurred (Gaussian) and scaled to [0, 1].
+- **Edge score**: the mean edge image along the two long sides of every cylinder of the limb
+  (:data:`EDGE_SAMPLES` per side).
+- **Surface score**: a regular grid on the quadrilateral (:data:`RINGS` rings along the axis x
+  :data:`ACROSS` across), each sample's colour against the reference colour of its ring,
+  linearly interpolated from the part's ten reference colours; similarity
+  ``max(0, 1 - SAD / COLOUR_TAU)`` (SAD over RGB, 0-255), the SAD taken after scaling the
+  pixel to the reference's brightness, plus :data:`BRIGHTNESS_WEIGHT` times the brightness
+  difference (our change to the paper's plain SAD: a limb raised into the light keeps its
+  colour, not its brightness).
+- **Occlusion model** (:func:`zbuffer`): the other parts' quadrilaterals (from the current
+  state of the mass-spring model), rasterised with their front-surface depth into a grid
+  :data:`ZBUFFER_SCALE` times coarser than the image; a sample whose depth lies behind the
+  grid's by more than :data:`OCCLUSION_MARGIN_M` is occluded. The filtered limb's own two
+  cylinders are not tested against each other (a forearm hiding its own upper arm is not
+  modelled).
+- **Foreshortening**: each cylinder's samples are weighted by the share of its length the
+  image shows (projected length over ``f * length / depth``), so that the evidence is an
+  integral over the image rather than a mean over samples: a limb turned toward the camera,
+  whose few pixels all look right, no longer outscores the limb that explains the whole arm
+  (without it the filters fold forearms toward the camera; our addition to the paper, which
+  notes that bent limbs need "a certain amount of foreshortening" before the model follows).
+- **Defaults** for occluded and out-of-view samples: the score a sample gets on the
+  background, the mean of the edge image over the frame and, for colour, each part's mean
+  similarity to the pixels of the background frame (:meth:`ColourModel.background_level`).
+  A log-likelihood of ``kappa * sum(score - default) / samples`` is then neutral about
+  occlusion: a hidden sample counts as much as one on the background, less than one on the
+  limb.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from numba import njit
+
+EDGE_SAMPLES = 8
+RINGS = 10
+ACROSS = (-0.55, 0.0, 0.55)
+COLOUR_TAU = 150.0
+BRIGHTNESS_WEIGHT = 0.3  # shading changes brightness more than colour (a limb lit from above)
+ZBUFFER_SCALE = 4
+OCCLUSION_MARGIN_M = 0.03
+GRADIENT_THRESHOLD = 40.0  # Sobel magnitude (grey 0-255, 3x3 kernel / 8 scale: about 5 grey levels per px)
+DIFFERENCE_THRESHOLD = 12.0  # grey levels between frames
+EDGE_BLUR_SIGMA_PX = 2.0
+EDGE_GAIN = 2.0
+
+
+class RectifiedPair:
+    """Rectification of a stereo rig and the pinhole of each rectified camera."""
+
+    def __init__(self, rig):
+        self.rig = rig
+        rect = rig.rectification()
+        w, h = rig.left.size_px
+        self.size = (w, h)
+        self.maps = [cv2.initUndistortRectifyMap(cam.K, cam.dist, R, Pm[:, :3], (w, h), cv2.CV_16SC2)
+                     for cam, R, Pm in ((rig.left, rect.R1, rect.P1), (rig.right, rect.R2, rect.P2))]
+        self.K = rect.P1[:3, :3].copy()
+        self.R1, self.R2 = rect.R1, rect.R2
+        self.baseline_px = float(-rect.P2[0, 3])  # f * B
+        self.fx, self.fy, self.cx, self.cy = self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]
+
+    def rectify(self, images: dict, names) -> list:
+        return [cv2.remap(images[n], m[0], m[1], cv2.INTER_LINEAR) for n, m in zip(names, self.maps)]
+
+    def rect_from_world(self, rig) -> np.ndarray:
+        """(4, 4) the rectified left camera's frame from the world at this frame's rig pose."""
+        T = np.eye(4)
+        T[:3, :3] = self.R1
+        return T @ rig.left.cam_from_world
+
+    def project(self, rect_from_world, points):
+        """Pinhole pixels (..., 2) and depth (...,) in the rectified left image."""
+        pc = points @ rect_from_world[:3, :3].T + rect_from_world[:3, 3]
+        z = pc[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.stack([self.fx * pc[..., 0] / z + self.cx, self.fy * pc[..., 1] / z + self.cy], -1), z
+
+    def ray(self, rect_from_world, uv, depth):
+        """World point at rectified-left pixel ``uv`` and depth ``depth``."""
+        x = np.array([(uv[0] - self.cx) / self.fx * depth, (uv[1] - self.cy) / self.fy * depth, depth])
+        R, t = rect_from_world[:3, :3], rect_from_world[:3, 3]
+        return R.T @ (x - t)
+
+
+def grey(rgb) -> np.ndarray:
+    return cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+
+
+def edge_image(g, g_prev) -> np.ndarray:
+    """The blurred combination of thresholded gradient and difference images (module docstring),
+    float32 in [0, 1]."""
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)
+    grad = (gx * gx + gy * gy) > GRADIENT_THRESHOLD ** 2
+    e = 0.5 * grad.astype(np.float32)
+    if g_prev is not None:
+        diff = cv2.absdiff(g, g_prev) > DIFFERENCE_THRESHOLD
+        diff = cv2.dilate(diff.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+        e += 0.5 * (grad & diff)
+    e = cv2.GaussianBlur(e, (0, 0), EDGE_BLUR_SIGMA_PX)
+    # a one-pixel line under the blur peaks at 1 / (sqrt(2 pi) sigma) of its height; a Sobel
+    # edge is two to three pixels wide: scaled by EDGE_GAIN, a still edge peaks near 0.5 and the
+    # score falls off within about two blur widths of it
+    return np.minimum(e * EDGE_GAIN, 1.0).astype(np.float32)
+
+
+def motion_image(g, g_prev, scale: int = 8) -> np.ndarray:
+    """The paper's motion image: the thresholded difference image, down-sampled ``scale`` times
+    and heavily blurred, in [0, 1] (for the motion-dependent noise of the limbs' filters)."""
+    h, w = g.shape
+    if g_prev is None:
+        return np.zeros((h // scale, w // scale), np.float32)
+    d = (cv2.absdiff(g, g_prev) > DIFFERENCE_THRESHOLD).astype(np.float32)
+    small = cv2.resize(d, (w // scale, h // scale), interpolation=cv2.INTER_AREA)
+    small = cv2.GaussianBlur(small, (0, 0), 2.0)
+    m = small.max()
+    return small / m if m > 0 else small
+
+
+def parts_camera(X, rect_from_world, segments, radii) -> np.ndarray:
+    """(M, 7) cylinders ``[a (3), b (3), r]`` in the rectified camera frame from states X (16, 3):
+    ``segments`` (M, 2) point indices, ``radii`` (M,); a segment whose two points are equal is
+    a sphere (the head)."""
+    R, t = rect_from_world[:3, :3], rect_from_world[:3, 3]
+    a = X[segments[:, 0]] @ R.T + t
+    b = X[segments[:, 1]] @ R.T + t
+    return np.column_stack([a, b, radii])
+
+
+@njit(cache=True)
+def _zbuffer_kernel(parts, fx, fy, cx, cy, scale, Z):
+    Hz, Wz = Z.shape
+    for m in range(parts.shape[0]):
+        az, bz = parts[m, 2], parts[m, 5]
+        if az <= 0.05 or bz <= 0.05:
+            continue
+        r = parts[m, 6]
+        ua = fx * parts[m, 0] / az + cx
+        va = fy * parts[m, 1] / az + cy
+        ub = fx * parts[m, 3] / bz + cx
+        vb = fy * parts[m, 4] / bz + cy
+        ra, rb = fx * r / az, fx * r / bz
+        rmax = max(ra, rb)
+        j0 = max(0, int((min(ua, ub) - rmax) / scale))
+        j1 = min(Wz - 1, int((max(ua, ub) + rmax) / scale) + 1)
+        i0 = max(0, int((min(va, vb) - rmax) / scale))
+        i1 = min(Hz - 1, int((max(va, vb) + rmax) / scale) + 1)
+        dx, dy = ub - ua, vb - va
+        dd = dx * dx + dy * dy
+        for i in range(i0, i1 + 1):
+            v = (i + 0.5) * scale - 0.5
+            for j in range(j0, j1 + 1):
+                u = (j + 0.5) * scale - 0.5
+                if dd < 1e-9:
+                    t = 0.0
+                else:
+                    t = ((u - ua) * dx + (v - va) * dy) / dd
+                    if t < 0.0 or t > 1.0:
+                        continue
+                px, py = ua + t * dx - u, va + t * dy - v
+                rr = ra + t * (rb - ra)
+                if px * px + py * py <= rr * rr:
+                    z = az + t * (bz - az) - r
+                    if z < Z[i, j]:
+                        Z[i, j] = z
+
+
+def zbuffer(parts, pair: RectifiedPair, scale: int = ZBUFFER_SCALE) -> np.ndarray:
+    """The occlusion grid of ``parts`` (:func:`parts_camera`): per cell, the nearest front-surface
+    depth (m) of a part covering its centre, inf where none."""
+    w, h = pair.size
+    Z = np.full(((h + scale - 1) // scale, (w + scale - 1) // scale), np.inf, np.float32)
+    _zbuffer_kernel(np.ascontiguousarray(parts, np.float64), pair.fx, pair.fy, pair.cx, pair.cy, scale, Z)
+    return Z
+
+
+@njit(cache=True)
+def _sample(u, v, W, H):
+    iu = int(u + 0.5)
+    iv = int(v + 0.5)
+    if iu < 0 or iv < 0 or iu >= W or iv >= H:
+        return -1, -1
+    return iv, iu
+
+
+@njit(cache=True)
+def _similarity(a0, a1, a2, r0, r1, r2, tau):
+    """Shading-tolerant similarity of a pixel to a reference colour: the SAD of the pixel scaled
+    to the reference's brightness, plus BRIGHTNESS_WEIGHT times their brightness difference."""
+    sa = a0 + a1 + a2 + 1.0
+    sr = r0 + r1 + r2 + 1.0
+    k = sr / sa
+    sad = abs(a0 * k - r0) + abs(a1 * k - r1) + abs(a2 * k - r2) + BRIGHTNESS_WEIGHT * abs(sa - sr)
+    return max(0.0, 1.0 - sad / tau)
+
+
+@njit(cache=True)
+def _limb_kernel(pc, radii, fx, fy, cx, cy, E, img, ref, Z, scale, margin, e_def, c_def, across, n_edge, n_ring,
+                 tau, out):
+    """pc (N, 3, 3) particle points in the camera frame; out (N, 3): the edge and colour evidence
+    (module docstring) and the visible fraction of the samples."""
+    N = pc.shape[0]
+    H, W = E.shape
+    Hz, Wz = Z.shape
+    na = across.shape[0]
+    for n in range(N):
+        es, cs, vis, tot = 0.0, 0.0, 0, 0
+        for c in range(2):
+            a0, a1, a2 = pc[n, c, 0], pc[n, c, 1], pc[n, c, 2]
+            b0, b1, b2 = pc[n, c + 1, 0], pc[n, c + 1, 1], pc[n, c + 1, 2]
+            tot += 2 * n_edge + n_ring * na
+            if a2 <= 0.05 or b2 <= 0.05:
+                continue  # behind the camera: every sample at its default, no evidence
+            ua, va = fx * a0 / a2 + cx, fy * a1 / a2 + cy
+            ub, vb = fx * b0 / b2 + cx, fy * b1 / b2 + cy
+            ra, rb = fx * radii[c] / a2, fx * radii[c] / b2
+            dx, dy = ub - ua, vb - va
+            L = np.sqrt(dx * dx + dy * dy)
+            if L < 1e-6:
+                nx, ny = 1.0, 0.0
+            else:
+                nx, ny = -dy / L, dx / L
+            # the share of the limb's length that the image shows (1: parallel to the image plane)
+            bone = np.sqrt((b0 - a0) ** 2 + (b1 - a1) ** 2 + (b2 - a2) ** 2)
+            full = fx * bone / (0.5 * (a2 + b2))
+            fs = min(1.0, L / full) if full > 1e-9 else 0.0
+            for k in range(n_edge):
+                t = (k + 0.5) / n_edge
+                z = a2 + t * (b2 - a2)
+                rr = ra + t * (rb - ra)
+                for side in (-1.0, 1.0):
+                    u = ua + t * dx + side * rr * nx
+                    v = va + t * dy + side * rr * ny
+                    iv, iu = _sample(u, v, W, H)
+                    if iv < 0:
+                        continue
+                    zc = Z[min(iv // scale, Hz - 1), min(iu // scale, Wz - 1)]
+                    if zc < z - margin:
+                        continue
+                    vis += 1
+                    es += fs * (E[iv, iu] - e_def)
+            for k in range(n_ring):
+                t = (k + 0.5) / n_ring
+                z = a2 + t * (b2 - a2) - radii[c]
+                rr = ra + t * (rb - ra)
+                # reference colour at t (ten colours at the ring centres, linear between them)
+                x = t * ref.shape[1] - 0.5
+                i0 = int(np.floor(x))
+                f = x - i0
+                i0c = min(max(i0, 0), ref.shape[1] - 1)
+                i1c = min(max(i0 + 1, 0), ref.shape[1] - 1)
+                r0 = (1 - f) * ref[c, i0c, 0] + f * ref[c, i1c, 0]
+                r1 = (1 - f) * ref[c, i0c, 1] + f * ref[c, i1c, 1]
+                r2 = (1 - f) * ref[c, i0c, 2] + f * ref[c, i1c, 2]
+                for q in range(na):
+                    u = ua + t * dx + across[q] * rr * nx
+                    v = va + t * dy + across[q] * rr * ny
+                    iv, iu = _sample(u, v, W, H)
+                    if iv < 0:
+                        continue
+                    zc = Z[min(iv // scale, Hz - 1), min(iu // scale, Wz - 1)]
+                    if zc < z - margin:
+                        continue
+                    vis += 1
+                    cs += fs * (_similarity(img[iv, iu, 0], img[iv, iu, 1], img[iv, iu, 2], r0, r1, r2, tau) - c_def[c])
+        out[n, 0] = es / (4 * n_edge)
+        out[n, 1] = cs / (2 * n_ring * na)
+        out[n, 2] = vis / max(tot, 1)
+
+
+def limb_scores(pair: RectifiedPair, rect_from_world, pts, radii, E, img, ref, Z, e_def, c_def) -> np.ndarray:
+    """(N, 3) edge evidence, surface evidence and visible fraction of limb hypotheses ``pts``
+    (N, 3, 3) world (root, middle, end); ``radii`` (2,) of its two cylinders, ``ref`` (2, 10, 3)
+    their reference colours, ``Z`` the occlusion grid of the other parts, ``e_def`` and
+    ``c_def`` (2,) the defaults. Evidence: the mean over the samples of (score - default),
+    a sample occluded or outside the image counting 0, each cylinder's samples weighted by its
+    foreshortening (module docstring); with zero defaults, the weighted mean scores."""
+    pc = pts @ rect_from_world[:3, :3].T + rect_from_world[:3, 3]
+    out = np.empty((len(pts), 3))
+    _limb_kernel(np.ascontiguousarray(pc), np.asarray(radii, np.float64), pair.fx, pair.fy, pair.cx, pair.cy, E, img,
+                 np.asarray(ref, np.float32), Z, ZBUFFER_SCALE, OCCLUSION_MARGIN_M, float(e_def),
+                 np.asarray(c_def, np.float64), np.asarray(ACROSS, np.float64), EDGE_SAMPLES, RINGS, COLOUR_TAU, out)
+    return out
+
+
+@njit(cache=True)
+def _ring_colours_kernel(pc, radii, fx, fy, cx, cy, img, fg, across, n_ring, Z, scale, margin, sums, counts):
+    H, W = fg.shape
+    Hz, Wz = Z.shape
+    for c in range(pc.shape[0] - 1):
+        a0, a1, a2 = pc[c, 0], pc[c, 1], pc[c, 2]
+        b0, b1, b2 = pc[c + 1, 0], pc[c + 1, 1], pc[c + 1, 2]
+        if a2 <= 0.05 or b2 <= 0.05:
+            continue
+        ua, va = fx * a0 / a2 + cx, fy * a1 / a2 + cy
+        ub, vb = fx * b0 / b2 + cx, fy * b1 / b2 + cy
+        ra, rb = fx * radii[c] / a2, fx * radii[c] / b2
+        dx, dy = ub - ua, vb - va
+        L = np.sqrt(dx * dx + dy * dy)
+        nx, ny = (1.0, 0.0) if L < 1e-6 else (-dy / L, dx / L)
+        for k in range(n_ring):
+            t = (k + 0.5) / n_ring
+            z = a2 + t * (b2 - a2) - radii[c]
+            rr = ra + t * (rb - ra)
+            for q in range(across.shape[0]):
+                u = ua + t * dx + across[q] * rr * nx
+                v = va + t * dy + across[q] * rr * ny
+                iv, iu = _sample(u, v, W, H)
+                if iv < 0 or not fg[iv, iu]:
+                    continue
+                if Z[min(iv // scale, Hz - 1), min(iu // scale, Wz - 1)] < z - margin:
+                    continue
+                for ch in range(3):
+                    sums[c, k, ch] += img[iv, iu, ch]
+                counts[c, k] += 1
+
+
+class ColourModel:
+    """Ten reference colours along each limb cylinder ([FHD09]: constant on a ring around the
+    limb), learned as a running average over the first frames from the samples that the
+    background subtraction calls foreground, then fixed. ``rate`` is the running average's
+    weight of a new frame's ring colour, times the local confidence (the share of the ring's
+    samples that were foreground and unoccluded)."""
+
+    def __init__(self, cylinders, rings: int = RINGS):
+        self.cylinders = tuple(cylinders)
+        self.ref = {c: np.zeros((rings, 3), np.float32) for c in self.cylinders}
+        self.weight = {c: np.zeros(rings) for c in self.cylinders}
+        self.frames = 0
+        self.fixed = False
+        self.background = {c: 0.0 for c in self.cylinders}
+
+    def update(self, pair, rect_from_world, limb_pts: dict, limb_cyl: dict, radii: dict, img, fg, Z: dict,
+               rate: float = 0.3):
+        """Learn from one frame: ``limb_pts`` limb -> (3, 3) world points, ``limb_cyl`` limb -> its
+        two cylinder names, ``Z`` limb -> occlusion grid of the other parts."""
+        for limb, pts in limb_pts.items():
+            pc = pts @ rect_from_world[:3, :3].T + rect_from_world[:3, 3]
+            cyl = limb_cyl[limb]
+            sums = np.zeros((2, RINGS, 3))
+            counts = np.zeros((2, RINGS))
+            _ring_colours_kernel(np.ascontiguousarray(pc), np.array([radii[c] for c in cyl], np.float64), pair.fx,
+                                 pair.fy, pair.cx, pair.cy, img, fg, np.asarray(ACROSS, np.float64), RINGS, Z[limb],
+                                 ZBUFFER_SCALE, OCCLUSION_MARGIN_M, sums, counts)
+            for k, c in enumerate(cyl):
+                ok = counts[k] > 0
+                conf = counts[k] / len(ACROSS)
+                mean = np.where(ok[:, None], sums[k] / np.maximum(counts[k], 1)[:, None], 0)
+                first = ok & (self.weight[c] == 0)
+                a = np.where(first, 1.0, rate * conf)[:, None]
+                self.ref[c] = np.where(ok[:, None], (1 - a) * self.ref[c] + a * mean, self.ref[c]).astype(np.float32)
+                self.weight[c] += conf
+        self.frames += 1
+        # a ring never seen takes its nearest seen neighbour's colour
+        for c in self.cylinders:
+            seen = np.flatnonzero(self.weight[c] > 0)
+            if len(seen) and len(seen) < RINGS:
+                near = seen[np.abs(np.arange(RINGS)[:, None] - seen[None]).argmin(1)]
+                self.ref[c] = self.ref[c][near]
+
+    def background_level(self, background_img, rng, samples: int = 3000):
+        """Each cylinder's default colour score: its mean similarity to random pixels of the
+        background frame."""
+        h, w, _ = background_img.shape
+        px = background_img[rng.integers(0, h, samples), rng.integers(0, w, samples)].astype(np.float64)
+        for c in self.cylinders:
+            ref = self.ref[c].astype(np.float64)
+            sa = px.sum(-1)[:, None] + 1.0
+            sr = ref.sum(-1)[None] + 1.0
+            k = (sr / sa)[..., None]
+            sad = np.abs(px[:, None, :] * k - ref[None]).sum(-1) + BRIGHTNESS_WEIGHT * np.abs(sa - sr)
+            self.background[c] = float(np.maximum(0, 1 - sad / COLOUR_TAU).mean())
+
+    def table(self, cyl) -> np.ndarray:
+        return np.stack([self.ref[c] for c in cyl])

@@ -1,0 +1,258 @@
+"""``mass-spring-body``: the whole-body tracker of [FHD09] (GRASP D3 report section 2.1) on a
+robot head's stereo camera.
+
+Per frame (after the initialisation):
+
+1. both images are rectified; the left one gives the edge image and the motion image
+   (:mod:`.measurement`), both give the head's skin and stereo depth (:mod:`.head`);
+2. the head point of the mass-spring model (:mod:`.model`) is put where the head tracker
+   says, the rest of the model moved by 80 % of that translation;
+3. the four extremity filters (:mod:`.limbs`) predict with the current model state, score
+   against the images with the occlusion grid of the model's other parts, and estimate;
+4. their estimates are inserted into the model with masses from their spreads, and the model
+   is simulated under gravity (:data:`PHYSICS_STEPS` Verlet steps per frame, starting at rest);
+5. each filter's particles are moved by the model's correction of its estimate (the two-way
+   coupling of the paper's Fig. 3), and the model state is the frame's estimate.
+
+Initialisation ([FHD09] Sec. III-C), from the images alone (the harness's ``--init none``):
+the first frame is the background model; then the head tracker looks for a head-sized skin
+blob in the foreground; when it finds one the model, scaled to the body height that the
+head's height above the floor implies and facing the camera, is hung from the head and
+relaxed, and each frame its limbs are compared with the image (the share of their surface
+samples that the background subtraction calls foreground, and their edge score). When they
+match (:data:`MATCH_FOREGROUND`, :data:`MATCH_EDGE`), the colour model is captured and the
+filters start; the colour model keeps learning from the tracked state for ``learn_frames``
+frames, then it is fixed and the background subtraction is no longer used. Until then, and
+whenever the head is lost (the search starts again), the step returns Lost with the reason.
+
+Output: a :class:`trackers.protocol.KeypointEstimate` with the 16 points of the model in 3D
+(named ``prefix`` + the point, the testbed's ``person/head``, ...) and their projections
+through each real camera of the frame (lens included). ``timing`` holds the time split the
+paper reports: image processing, head tracking, the filters' motion model, their
+measurement, and the physics.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from trackers.protocol import KeypointEstimate, Lost
+from trackers.registry import register
+
+from . import head as hd
+from . import measurement as ms
+from . import model as mdl
+from .limbs import DEPTH_SIGMA_M, LIMB_PARTICLES, LimbFilter
+
+PHYSICS_STEPS = 3
+MATCH_FOREGROUND = (0.5, 0.7)  # every limb at least, their mean at least
+MATCH_EDGE = 0.12
+HEIGHT_RANGE_M = (1.3, 2.2)
+#: The model's cylinders for projection and occlusion: the head is a sphere on its point.
+SEGMENTS = {name: ((mdl.HEAD, mdl.HEAD) if name == "head" else ab) for name, ab in mdl.CYLINDERS.items()}
+
+
+@register("mass-spring-body")
+class MassSpringBodyTracker:
+    kind = "keypoints"
+    needs = "people"
+
+    def __init__(self, seed: int = 0, limb_particles: int = LIMB_PARTICLES, head_particles: int = hd.HEAD_PARTICLES,
+                 occlusion: bool = True, learn_frames: int = 10, depth_ratio: float = 1.0,
+                 kappa: float = 60.0, depth_noise: float = 1.0, layers: int = 3, prefix: str = "person/"):
+        for key, v, lo in (("limb_particles", limb_particles, 2), ("head_particles", head_particles, 2),
+                           ("learn_frames", learn_frames, 1), ("layers", layers, 1)):
+            if int(v) != v or v < lo:
+                raise ValueError(f"{key}: expected an integer >= {lo}, got {v!r}")
+        if not 0.3 <= float(depth_ratio) <= 2.0:
+            raise ValueError(f"depth_ratio: expected 0.3..2.0, got {depth_ratio!r}")
+        if not float(depth_noise) >= 0:
+            raise ValueError(f"depth_noise: expected >= 0, got {depth_noise!r}")
+        if not float(kappa) > 0:
+            raise ValueError(f"kappa: expected > 0, got {kappa!r}")
+        self.params = {"seed": int(seed), "limb_particles": int(limb_particles), "head_particles": int(head_particles),
+                       "occlusion": bool(occlusion), "learn_frames": int(learn_frames),
+                       "depth_ratio": float(depth_ratio), "kappa": float(kappa), "depth_noise": float(depth_noise), "layers": int(layers),
+                       "prefix": str(prefix)}
+
+    # -- protocol ---------------------------------------------------------------------------
+    def reset(self, rig, init):
+        if init is not None:
+            raise ValueError("mass-spring-body initialises itself from the images (--init none); it takes no "
+                             "declared pose")
+        self.rig = rig
+        self.pair = ms.RectifiedPair(rig)
+        self.rng = np.random.default_rng(self.params["seed"])
+        self.state = "background"
+        self.background = None
+        self.g_prev = None
+        self.t_prev = None
+        self.skin = hd.SkinChroma()
+        self.body = None
+        self.timing = {k: 0.0 for k in ("image_s", "head_s", "motion_s", "measurement_s", "physics_s")}
+        self.tracked_frames = 0
+
+    def step(self, frame):
+        t0 = time.perf_counter()
+        rig = frame.rig or self.rig
+        names = [c.name for c in rig.cameras]
+        left, right = self.pair.rectify(frame.images, names)
+        T = self.pair.rect_from_world(rig)
+        g = ms.grey(left)
+        E = ms.edge_image(g, self.g_prev)
+        motion = ms.motion_image(g, self.g_prev)
+        dt = 1 / 30 if self.t_prev is None else max(1e-3, frame.time_s - self.t_prev)
+        self.g_prev, self.t_prev = g, frame.time_s
+        t1 = time.perf_counter()
+        self.timing["image_s"] += t1 - t0
+        if self.state == "background":
+            self.background = (left, right)
+            self.state = "head"
+            return Lost("initialising: the first frame is the background model")
+        if self.state == "head":
+            fg = hd.foreground(left, self.background[0])
+            found = hd.detect_head(self.pair, T, left, right, fg, self.skin, self._head_radius())
+            if found is None:
+                self.timing["head_s"] += time.perf_counter() - t1
+                return Lost("initialising: no head-sized skin blob in the foreground")
+            self._hang_model(found, rig)
+        probs = [self.skin.prob(im[::2, ::2]) for im in (left, right)]
+        h = self.head.step(T, left, right, probs)
+        t2 = time.perf_counter()
+        self.timing["head_s"] += t2 - t1
+        if h is None:
+            self.state = "head"
+            self.skin = hd.SkinChroma()
+            return Lost("the head is lost: searching again")
+        self._follow_head(h)
+        if self.state == "match":
+            return self._match(T, left, E, dt, rig)
+        est = self._track(T, left, E, motion, dt, rig)
+        return est
+
+    # -- initialisation ---------------------------------------------------------------------
+    def _head_radius(self):
+        return (self.body.radii["head"] if self.body is not None
+                else float(mdl.load_spec().radii_h["head"]) * 1.75)
+
+    def _hang_model(self, found, rig):
+        pos, pix = found
+        H = float(np.clip(pos[2] / mdl.HEAD_HEIGHT_H, *HEIGHT_RANGE_M))
+        self.body = mdl.body_model(H, depth_ratio=self.params["depth_ratio"])
+        self.skin.fit(pix)
+        self.head = hd.HeadTracker(self.pair, self.body.radii["head"], self.skin, self.rng,
+                                   self.params["head_particles"])
+        self.head.start(pos)
+        facing = rig.left.center_m[:2] - pos[:2]
+        X = mdl.placed_stance(self.body, pos, facing)
+        self.X, self.X_prev = mdl.simulate(self.body, X, X, self.body.inv_mass, 1 / 30, steps=10)
+        self.segments = np.array(list(SEGMENTS.values()))
+        self.seg_radii = np.array([self.body.radii[n] * (1.15 if n == "head" else 1.0) for n in SEGMENTS])
+        self.state = "match"
+
+    def _follow_head(self, h):
+        d = h - self.X[mdl.HEAD]
+        move = np.full((16, 1), mdl.HEAD_FOLLOW)
+        move[mdl.HEAD] = 1.0
+        self.X = self.X + move * d
+        self.X_prev = self.X_prev + move * d
+
+    def _zbuffers(self, T) -> dict:
+        """Per limb, the occlusion grid of every other part of the model state."""
+        parts = ms.parts_camera(self.X, T, self.segments, self.seg_radii)
+        names = list(SEGMENTS)
+        return {limb: ms.zbuffer(parts[[k for k, n in enumerate(names) if n not in cyl]], self.pair)
+                for limb, cyl in mdl.LIMB_CYLINDERS.items()}
+
+    def _match(self, T, left, E, dt, rig):
+        t0 = time.perf_counter()
+        self.X, self.X_prev = mdl.simulate(self.body, self.X, self.X_prev, self.body.inv_mass, dt, steps=PHYSICS_STEPS)
+        fg = hd.foreground(left, self.background[0])
+        fgimg = np.repeat((fg * 255).astype(np.float32)[..., None], 3, -1)
+        Z = self._zbuffers(T)
+        full = np.full((2, ms.RINGS, 3), 255.0, np.float32)
+        fgs, edges = [], []
+        for limb, idx in mdl.LIMBS.items():
+            cyl = mdl.LIMB_CYLINDERS[limb]
+            sc = ms.limb_scores(self.pair, T, self.X[list(idx)][None], [self.body.radii[c] for c in cyl], E, fgimg,
+                                full, Z[limb], 0.0, np.zeros(2))
+            fgs.append(sc[0, 1])
+            edges.append(sc[0, 0])
+        self.timing["measurement_s"] += time.perf_counter() - t0
+        self.match_scores = {"foreground": float(np.mean(fgs)), "edge": float(np.mean(edges))}
+        if min(fgs) < MATCH_FOREGROUND[0] or np.mean(fgs) < MATCH_FOREGROUND[1] or np.mean(edges) < MATCH_EDGE:
+            return Lost(f"initialising: waiting for the relaxed pose (foreground {np.mean(fgs):.2f}, "
+                        f"edge {np.mean(edges):.2f})")
+        self.colours = ms.ColourModel([c for cyl in mdl.LIMB_CYLINDERS.values() for c in cyl])
+        self._learn(T, left, fg, Z)
+        self.filters = {limb: LimbFilter(limb, self.body, self.rng, self.params["limb_particles"],
+                                         depth_sigma=self.params["depth_noise"] * DEPTH_SIGMA_M,
+                                         kappa=self.params["kappa"], use_occlusion=self.params["occlusion"])
+                        for limb in mdl.LIMBS}
+        for f in self.filters.values():
+            f.start(self.X)
+        self.learned = 1
+        self.state = "track"
+        return self._estimate(rig)
+
+    def _learn(self, T, left, fg, Z):
+        pts = {limb: self.X[list(idx)] for limb, idx in mdl.LIMBS.items()}
+        self.colours.update(self.pair, T, pts, mdl.LIMB_CYLINDERS, self.body.radii, left, fg, Z)
+        self.colours.background_level(self.background[0], self.rng)
+
+    # -- tracking ---------------------------------------------------------------------------
+    def _track(self, T, left, E, motion, dt, rig):
+        t0 = time.perf_counter()
+        Z = self._zbuffers(T)
+        cam = np.linalg.inv(T)[:3, 3]
+        mh, mw = motion.shape
+        scale = left.shape[1] / mw
+
+        def motion_at(pts):
+            uv, _ = self.pair.project(T, pts)
+            iu = np.clip((uv[..., 0] / scale).astype(int), 0, mw - 1)
+            iv = np.clip((uv[..., 1] / scale).astype(int), 0, mh - 1)
+            return motion[iv, iu]
+
+        for f in self.filters.values():
+            f.predict(self.X, self.X_prev, cam, motion_at)
+        t1 = time.perf_counter()
+        e_def = float(E.mean())
+        img = left.astype(np.float32)
+        est = {}
+        for name, f in self.filters.items():
+            def lik(pts, f=f, z=Z[name]):
+                return f.loglik(self.pair, T, E, img, self.colours, z, e_def, pts)
+            est[name] = f.weigh(self.X, lik, self.params["layers"])
+        t2 = time.perf_counter()
+        X = self.X.copy()
+        inv = self.body.inv_mass.copy()
+        for name, (mean, spread) in est.items():
+            idx = list(mdl.LIMBS[name])
+            X[idx] = mean
+            inv[idx] = 1.0 / mdl.filter_mass(spread)
+        Xn, _ = mdl.simulate(self.body, X, X, inv, dt, steps=PHYSICS_STEPS)
+        for name, f in self.filters.items():
+            f.shift(Xn[list(mdl.LIMBS[name])])
+        self.X_prev, self.X = self.X, Xn
+        if self.learned < self.params["learn_frames"]:
+            fg = hd.foreground(left, self.background[0])
+            self._learn(T, left, fg, self._zbuffers(T))
+            self.learned += 1
+        t3 = time.perf_counter()
+        self.timing["motion_s"] += t1 - t0
+        self.timing["measurement_s"] += t2 - t1
+        self.timing["physics_s"] += t3 - t2
+        self.tracked_frames += 1
+        return self._estimate(rig)
+
+    def _estimate(self, rig) -> KeypointEstimate:
+        pre = self.params["prefix"]
+        pts3 = {pre + n: self.X[k].copy() for k, n in enumerate(mdl.POINTS)}
+        pts2 = {}
+        for cam in rig.cameras:
+            uv, _ = cam.project(self.X)
+            pts2[cam.name] = {pre + n: uv[k] for k, n in enumerate(mdl.POINTS) if np.all(np.isfinite(uv[k]))}
+        return KeypointEstimate(points_3d_m=pts3, points_2d_px=pts2)
