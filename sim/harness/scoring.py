@@ -123,6 +123,7 @@ def _score_keypoints(res: dict, out: Path, results_path) -> dict:
         truth = {"world": gt["keypoints_world_m"][idx], "uv": gt["keypoints_uv_px"][idx],
                  "in_image": gt["keypoints_in_image"][idx], "unoccluded": seen[idx]}
         names, cameras = [str(n) for n in gt["keypoint_names"]], seq.camera_names
+        body_truth = _body_truth(seq, gt, idx, names)
     finally:
         seq.close()
     estimates = [None if "lost" in fr else fr for fr in res["frames"]]
@@ -130,12 +131,36 @@ def _score_keypoints(res: dict, out: Path, results_path) -> dict:
         scores = keypoint_metrics.keypoint_scores(estimates, truth, names, cameras)
     except ValueError as e:
         raise DatasetError(f"{results_path}: {e}") from None
+    if body_truth is not None and any(set(body_truth["points"]) & set((e or {}).get("keypoints_3d_m") or {})
+                                      for e in estimates):
+        from .body_metrics import body_scores
+
+        scores |= body_scores(estimates, body_truth, body_truth["points"], cameras[0], body_truth["project"])
     summary = _provenance(res, "keypoints") | {"init": res.get("init"), "frames": len(res["frames"]),
                                                "lost_frames": sum(e is None for e in estimates)} | scores | {
         "step_time_mean_s": float(np.mean([f["step_s"] for f in res["frames"]])) if res["frames"] else None}
     out.mkdir(parents=True, exist_ok=True)
     _write_scores(out / "scores.json", {"summary": summary})
     return summary
+
+
+def _body_truth(seq, gt, idx, names):
+    """The truth :func:`.body_metrics.body_scores` needs (the first camera's view of the 16
+    mass-spring points at the results' frames), or None for a sequence without them."""
+    if "mass_spring_points" not in gt:
+        return None
+    points = [str(p) for p in gt["mass_spring_points"]]
+    k = [names.index(p) for p in points]
+    cam0 = seq.rig.left
+    poses = gt["camera_world_from_cam"][idx, 0]
+
+    def project(f, X):
+        uv, _ = cam0.with_pose(poses[f]).project(X)
+        return uv
+
+    return {"points": points, "world": gt["keypoints_world_m"][idx][:, k], "uv": gt["keypoints_uv_px"][idx][:, 0][:, k],
+            "in_image": gt["keypoints_in_image"][idx][:, 0][:, k],
+            "cam_from_world": np.linalg.inv(poses), "project": project}
 
 
 def shape_against_truth(shape: dict, participant: int) -> dict:

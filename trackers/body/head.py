@@ -169,21 +169,32 @@ class HeadTracker:
         self.velocity = np.zeros(3)
         self.weak = 0
 
-    def _scores(self, rect_from_world, probs, X):
-        """(N,) disc-minus-ring skin score of head centres X (N, 3) in both views."""
+    def _scores(self, rect_from_world, views, X):
+        """(N,) disc-minus-ring skin score of head centres X (N, 3) in both views, and the mean
+        disc score; ``views`` the two rectified images."""
         total = np.zeros(len(X))
         best_disc = np.zeros(len(X))
-        for view, prob in enumerate(probs):
+        for view, img in enumerate(views):
             T = rect_from_world if view == 0 else self._right_from_world(rect_from_world)
             uv, z = self.pair.project(T, X)
             rad = self.pair.fx * self.radius / np.maximum(z, 0.1)
-            h, w = prob.shape
+            h, w = img.shape[:2]
+            # the skin probability on the box that the particles' discs and rings can reach
+            reach = 1.8 * rad.max() + 2
+            x0 = int(max(0, np.floor(np.nanmin(uv[:, 0]) - reach)))
+            x1 = int(min(w, np.ceil(np.nanmax(uv[:, 0]) + reach) + 1))
+            y0 = int(max(0, np.floor(np.nanmin(uv[:, 1]) - reach)))
+            y1 = int(min(h, np.ceil(np.nanmax(uv[:, 1]) + reach) + 1))
+            if x1 <= x0 or y1 <= y0:
+                continue
+            prob = self.skin.prob(img[y0:y1, x0:x1])
+            ph, pw = prob.shape
 
             def look(pattern):
-                p = (uv[:, None, :] + rad[:, None, None] * pattern[None]) / 2.0  # half-resolution map
-                iu = np.clip(np.round(p[..., 0]).astype(int), 0, w - 1)
-                iv = np.clip(np.round(p[..., 1]).astype(int), 0, h - 1)
-                inside = (p[..., 0] >= 0) & (p[..., 0] < w) & (p[..., 1] >= 0) & (p[..., 1] < h)
+                p = uv[:, None, :] + rad[:, None, None] * pattern[None] - (x0, y0)
+                iu = np.clip(np.round(p[..., 0]).astype(int), 0, pw - 1)
+                iv = np.clip(np.round(p[..., 1]).astype(int), 0, ph - 1)
+                inside = (p[..., 0] >= 0) & (p[..., 0] < pw) & (p[..., 1] >= 0) & (p[..., 1] < ph)
                 return np.where(inside, prob[iv, iu], 0.0).mean(1)
 
             disc = look(_DISC)
@@ -197,10 +208,10 @@ class HeadTracker:
         T[0, 3] -= self.pair.baseline_px / self.pair.fx
         return T
 
-    def step(self, rect_from_world, left, right, small_probs):
+    def step(self, rect_from_world, left, right):
         """Track one frame; returns the head position (world) or None when the head is lost."""
         x = self.particles + self.velocity + self.rng.normal(0, HEAD_WALK_M, self.particles.shape)
-        s, disc = self._scores(rect_from_world, small_probs, x)
+        s, disc = self._scores(rect_from_world, (left, right), x)
         logw = normalise_log_weights(HEAD_KAPPA * s)
         w = np.exp(logw)
         mean = w @ x

@@ -53,7 +53,7 @@ COLOUR_TAU = 150.0
 BRIGHTNESS_WEIGHT = 0.3  # shading changes brightness more than colour (a limb lit from above)
 ZBUFFER_SCALE = 4
 OCCLUSION_MARGIN_M = 0.03
-GRADIENT_THRESHOLD = 40.0  # Sobel magnitude (grey 0-255, 3x3 kernel / 8 scale: about 5 grey levels per px)
+GRADIENT_THRESHOLD = 50  # |Sobel x| + |Sobel y| (3x3, grey 0-255): about 6 grey levels per px
 DIFFERENCE_THRESHOLD = 12.0  # grey levels between frames
 EDGE_BLUR_SIGMA_PX = 2.0
 EDGE_GAIN = 2.0
@@ -103,20 +103,21 @@ def grey(rgb) -> np.ndarray:
 
 def edge_image(g, g_prev) -> np.ndarray:
     """The blurred combination of thresholded gradient and difference images (module docstring),
-    float32 in [0, 1]."""
-    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3)
-    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)
-    grad = (gx * gx + gy * gy) > GRADIENT_THRESHOLD ** 2
-    e = 0.5 * grad.astype(np.float32)
+    float32 in [0, 1]. The gradient magnitude is the L1 norm of the 3x3 Sobel pair."""
+    gx = cv2.Sobel(g, cv2.CV_16S, 1, 0, ksize=3)
+    gy = cv2.Sobel(g, cv2.CV_16S, 0, 1, ksize=3)
+    mag = cv2.add(cv2.convertScaleAbs(gx), cv2.convertScaleAbs(gy))
+    grad = mag > GRADIENT_THRESHOLD
+    e = grad.astype(np.uint8) * 100
     if g_prev is not None:
-        diff = cv2.absdiff(g, g_prev) > DIFFERENCE_THRESHOLD
-        diff = cv2.dilate(diff.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-        e += 0.5 * (grad & diff)
+        diff = (cv2.absdiff(g, g_prev) > DIFFERENCE_THRESHOLD).astype(np.uint8)
+        diff = cv2.dilate(diff, np.ones((3, 3), np.uint8)) > 0
+        e[grad & diff] = 200
     e = cv2.GaussianBlur(e, (0, 0), EDGE_BLUR_SIGMA_PX)
     # a one-pixel line under the blur peaks at 1 / (sqrt(2 pi) sigma) of its height; a Sobel
     # edge is two to three pixels wide: scaled by EDGE_GAIN, a still edge peaks near 0.5 and the
     # score falls off within about two blur widths of it
-    return np.minimum(e * EDGE_GAIN, 1.0).astype(np.float32)
+    return np.minimum(e.astype(np.float32) * (EDGE_GAIN / 200.0), 1.0)
 
 
 def motion_image(g, g_prev, scale: int = 8) -> np.ndarray:

@@ -118,8 +118,7 @@ class MassSpringBodyTracker:
                 self.timing["head_s"] += time.perf_counter() - t1
                 return Lost("initialising: no head-sized skin blob in the foreground")
             self._hang_model(found, rig)
-        probs = [self.skin.prob(im[::2, ::2]) for im in (left, right)]
-        h = self.head.step(T, left, right, probs)
+        h = self.head.step(T, left, right)
         t2 = time.perf_counter()
         self.timing["head_s"] += t2 - t1
         if h is None:
