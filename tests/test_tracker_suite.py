@@ -75,6 +75,10 @@ def test_tracker_on_scene(name, scene, sequences, tmp_path):
     if cls.kind == "hand":
         tracked = [f for f in a["frames"] if "lost" not in f]
         assert tracked and all(np.shape(f["world_from_hand"]) == (4, 4) and len(f["joints_rad"]) == 20 for f in tracked)
+    elif cls.kind == "keypoints":
+        tracked = [f for f in a["frames"] if "lost" not in f]
+        assert all(isinstance(f.get("keypoints_3d_m", {}), dict) for f in tracked)
+        assert all(f["lost"].strip() for f in a["frames"] if "lost" in f)  # a reason for every lost frame
     else:
         with np.load(tmp_path / "a.labels.npz") as za, np.load(tmp_path / "b.labels.npz") as zb:
             assert za["labels"].shape[0] == len(a["frames"]) and np.array_equal(za["labels"], zb["labels"])

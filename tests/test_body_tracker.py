@@ -1,0 +1,227 @@
+"""The ICRA'09 body tracker (trackers/body/): the mass-spring model keeps its bones and its
+constraints, each filter recovers a limb on a synthetic image with a known answer, the head's
+stereo depth matches a known disparity, and the body scores split a known error into its
+lateral and depth parts."""
+
+import cv2
+import numpy as np
+import pytest
+
+from models.camera import look_at, make_stereo_rig
+from sim.harness.body_metrics import LIMB_LOST_FRAMES, body_scores
+from trackers.body import head as hd
+from trackers.body import measurement as ms
+from trackers.body import model as mdl
+from trackers.body.limbs import LimbFilter
+
+
+@pytest.fixture(scope="module")
+def body():
+    return mdl.body_model(1.75)
+
+
+def _stance(body):
+    return mdl.placed_stance(body, [0.0, 0.0, mdl.HEAD_HEIGHT_H * 1.75], [1.0, 0.0])
+
+
+def _bone_errors(body, X):
+    d = np.linalg.norm(X[..., body.springs[:, 1], :] - X[..., body.springs[:, 0], :], axis=-1)
+    return np.abs(d - body.rest) / body.rest
+
+
+def test_relaxed_stance_hangs_still(body):
+    # the stance is the model's rest state: hung from the head under gravity it sags by millimetres
+    X = _stance(body)
+    Y, Yp = X.copy(), X.copy()
+    for _ in range(60):
+        Y, Yp = mdl.simulate(body, Y, Yp, body.inv_mass, 1 / 30, steps=2)
+    assert np.abs(Y - X).max() < 0.01  # 1 cm: the springs' stretch under the body's own weight
+    assert np.allclose(Y[mdl.HEAD], X[mdl.HEAD])  # the head's mass is infinite
+
+
+def test_springs_and_constraints_after_random_kicks(body):
+    rng = np.random.default_rng(3)
+    X0 = _stance(body)
+    for trial in range(20):
+        X = X0 + rng.normal(0, 0.15, X0.shape)
+        X[mdl.HEAD] = X0[mdl.HEAD]
+        Xp = X.copy()
+        for _ in range(30):
+            X, Xp = mdl.simulate(body, X, Xp, body.inv_mass, 1 / 30, steps=3)
+        # bones within 3 % of their length: the springs are stiff but Gauss-Seidel with
+        # competing constraints does not meet every one exactly
+        assert _bone_errors(body, X).max() < 0.03, trial
+        s = mdl.P
+        for k, (a, b, c) in enumerate(mdl.LIMBS.values()):  # elbows <= 145, knees <= 140 degrees
+            assert np.linalg.norm(X[c] - X[a]) > body.min_bend[k] - 0.01
+        lat = X[s["hip_left"]] - X[s["hip_right"]]
+        lat /= np.linalg.norm(lat)
+        for side, sign in (("left", 1), ("right", -1)):  # leg separation (5 mm: iteration residue)
+            for q in ("knee", "ankle"):
+                assert sign * (X[s[f"{q}_{side}"]] - X[mdl.PELVIS]) @ lat > body.leg_margin - 0.005
+        assert (X[:, 2] >= -1e-9).all()  # the floor
+        # knees bend backwards: the ankle is not in front of the thigh's line
+        up = X[mdl.WAIST] - X[mdl.PELVIS]
+        fwd = np.cross(lat, up - (up @ lat) * lat)
+        fwd /= np.linalg.norm(fwd)
+        for side in ("left", "right"):
+            t = X[s[f"knee_{side}"]] - X[s[f"hip_{side}"]]
+            t /= np.linalg.norm(t)
+            n = np.cross(t, lat)
+            assert (X[s[f"ankle_{side}"]] - X[s[f"knee_{side}"]]) @ n / np.linalg.norm(n) < 0.01
+
+
+def test_self_collision_pushes_the_wrist_out_of_the_torso(body):
+    X = _stance(body)
+    w = mdl.P["wrist_left"]
+    X[w] = 0.5 * (X[mdl.NECK] + X[mdl.WAIST])  # inside the torso
+    inv = np.zeros(16)
+    inv[w] = 1.0
+    mdl.solve(body, X, inv, iterations=1)
+    axis = X[mdl.PELVIS] - X[mdl.NECK]
+    off = X[w] - X[mdl.NECK]
+    radial = np.linalg.norm(off - (off @ axis) / (axis @ axis) * axis)
+    assert radial >= body.torso_radius + body.limb_radius[0] - 1e-6
+
+
+def test_batched_solve_equals_one_by_one(body):
+    rng = np.random.default_rng(0)
+    X = _stance(body)[None] + rng.normal(0, 0.05, (5, 16, 3))
+    batch = mdl.solve(body, X.copy(), body.inv_mass)
+    for n in range(5):
+        assert np.allclose(batch[n], mdl.solve(body, X[n].copy(), body.inv_mass))
+
+
+def test_filter_mass_is_heavier_when_confident():
+    m = mdl.filter_mass([0.0, 0.02, 0.2])
+    assert m[0] == pytest.approx(mdl.M_BASE + mdl.M_VAR) and m[0] > m[1] > m[2] > mdl.M_BASE
+
+
+def _scene_rig():
+    # a pinhole stereo head 2.5 m in front of the person, looking at the body's middle
+    T = look_at([2.5, 0.0, 1.3], [0.0, 0.0, 1.1])
+    return make_stereo_rig(T, (320, 240), 270.0, baseline_m=0.09)
+
+
+def _draw(img, rig, a, b, r, colour):
+    """Paint a limb cylinder's quadrilateral with OpenCV's own projection (not the tracker's)."""
+    cam = rig.left
+    rvec, tvec = cam.rvec_tvec()
+    uv, _ = cv2.projectPoints(np.array([a, b], float), rvec, tvec, cam.K, cam.dist)
+    uv = uv.reshape(2, 2)
+    za, zb = cam.to_cam(np.array([a, b]))[:, 2]
+    d = uv[1] - uv[0]
+    n = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+    ra, rb = cam.K[0, 0] * r / za, cam.K[0, 0] * r / zb
+    quad = np.array([uv[0] + ra * n, uv[1] + rb * n, uv[1] - rb * n, uv[0] - ra * n])
+    cv2.fillConvexPoly(img, np.round(quad * 16).astype(np.int32), colour, shift=4, lineType=cv2.LINE_AA)
+
+
+N_FRAMES = 30  # from the hanging arm: the wrist travels 0.6 m, a few cm per frame
+
+
+def test_limb_filter_recovers_a_raised_arm(body):
+    rig = _scene_rig()
+    pair = ms.RectifiedPair(rig)
+    T = pair.rect_from_world(rig)
+    X = _stance(body)
+    truth = X.copy()
+    a, b, c = mdl.LIMBS["arm_left"]
+    L1, L2 = body.limb_lengths[0]
+    # the left arm raised sideways by 60 degrees, the elbow bent so the forearm points up
+    up_side = np.array([0.0, np.sin(np.radians(60)), -np.cos(np.radians(60))])
+    truth[b] = truth[a] + L1 * up_side
+    truth[c] = truth[b] + L2 * np.array([0.0, 0.3, 0.954])
+    blue = (60, 80, 200)
+    img = np.full((240, 320, 3), 200, np.uint8)
+    for cyl, (p, q) in (("upper_arm_left", (a, b)), ("forearm_left", (b, c))):
+        _draw(img, rig, truth[p], truth[q], body.radii[cyl], blue)
+    left, _ = pair.rectify({"left": img, "right": img}, ["left", "right"])
+    E = ms.edge_image(ms.grey(left), None)
+    colours = ms.ColourModel(["upper_arm_left", "forearm_left"])
+    for cyl in colours.cylinders:
+        colours.ref[cyl][:] = blue
+    colours.background_level(np.full((240, 320, 3), 200, np.uint8), np.random.default_rng(0))
+    Z = np.full((60, 80), np.inf, np.float32)  # nothing in front
+    f = LimbFilter("arm_left", body, np.random.default_rng(1))
+    f.start(X)  # from the hanging arm
+    state = X.copy()
+    for _ in range(N_FRAMES):
+        f.predict(state, state, rig.left.center_m, lambda p: np.ones(p.shape[:2]))
+        mean, _ = f.weigh(state, lambda p: f.loglik(pair, T, E, left.astype(np.float32), colours, Z, float(E.mean()), p),
+                          layers=3)
+    uv_est, _ = pair.project(T, mean)
+    uv_true, _ = pair.project(T, truth[[a, b, c]])
+    err = np.linalg.norm(uv_est - uv_true, axis=1)
+    # within 4 px (the arm is 9 px wide here; the 200 particles' spread is about 2 px)
+    assert err.max() < 4.0, err
+
+
+def test_occlusion_grid_hides_a_limb_behind_the_torso(body):
+    rig = _scene_rig()
+    pair = ms.RectifiedPair(rig)
+    T = pair.rect_from_world(rig)
+    X = _stance(body)
+    torso = ms.parts_camera(X, T, np.array([[mdl.NECK, mdl.WAIST]]), np.array([body.torso_radius]))
+    Z = ms.zbuffer(torso, pair)
+    # an arm straight behind the torso (0.3 m further from the camera) is hidden; in front it is seen
+    img = np.zeros((240, 320, 3), np.float32)
+    E = np.zeros((240, 320), np.float32)
+    ref = np.zeros((2, ms.RINGS, 3), np.float32)
+    for dx, hidden in ((-0.3, True), (0.3, False)):
+        pts = np.array([X[mdl.NECK] + [dx, 0, 0], X[mdl.NECK] + [dx, 0, -0.15], X[mdl.WAIST] + [dx, 0, 0.05]])
+        vis = ms.limb_scores(pair, T, pts[None], [0.03, 0.03], E, img, ref, Z, 0.0, np.zeros(2))[0, 2]
+        assert (vis < 0.1) if hidden else (vis > 0.9)
+
+
+def test_stereo_depth_of_a_known_disparity():
+    rig = _scene_rig()
+    pair = ms.RectifiedPair(rig)
+    rng = np.random.default_rng(0)
+    tex = cv2.GaussianBlur(rng.integers(0, 255, (240, 320, 3)).astype(np.uint8), (0, 0), 1.5)
+    d = 12.0
+    M = np.float32([[1, 0, -d], [0, 1, 0]])
+    right = cv2.warpAffine(tex, M, (320, 240), borderMode=cv2.BORDER_REFLECT)
+    z = hd.stereo_depth(pair, tex, right, (160.0, 120.0), 15.0)
+    assert z == pytest.approx(pair.baseline_px / d, rel=0.02)  # sub-pixel: 0.2 px of 12
+
+
+def _truth(F=40):
+    rng = np.random.default_rng(2)
+    world = _stance(mdl.body_model(1.75))[None] + rng.normal(0, 0.001, (F, 16, 3))
+    cam = _scene_rig().left
+    uv, _ = cam.project(world)
+    return cam, {"world": world, "uv": uv, "in_image": np.ones((F, 16), bool),
+                 "cam_from_world": np.repeat(cam.cam_from_world[None], F, 0)}
+
+
+def test_body_scores_split_a_depth_error():
+    cam, truth = _truth()
+    points = [f"person/{p}" for p in mdl.POINTS]
+    axis = cam.world_from_cam[:3, 2]  # the optical axis in the world
+    ests = [None] + [{"keypoints_3d_m": {p: truth["world"][f, k] + 0.1 * axis for k, p in enumerate(points)}}
+                     for f in range(1, 40)]
+    s = body_scores(ests, truth, points, "left", lambda f, X: cam.project(X)[0])
+    assert s["body_init_frame"] == 1 and s["body_frames_scored"] == 39
+    assert s["body_error3d_mean_mm"] == pytest.approx(100.0, abs=1e-6)
+    assert s["body_depth_mean_mm"] == pytest.approx(100.0, abs=1e-6) and s["body_lateral_mean_mm"] < 1e-6
+    assert s["body_depth_share"] == pytest.approx(1.0)
+    assert s["body_limbs_lost"] == 0  # 10 cm in depth moves a point by a few pixels only
+
+
+def test_body_scores_count_a_lost_limb():
+    cam, truth = _truth()
+    points = [f"person/{p}" for p in mdl.POINTS]
+    w = points.index("person/wrist_right")
+    ests = []
+    for f in range(40):
+        pts = {p: truth["world"][f, k].copy() for k, p in enumerate(points)}
+        if 10 <= f < 10 + LIMB_LOST_FRAMES:
+            pts[points[w]] = pts[points[w]] + [0, 0, 0.5]  # half a metre up: far off in the image
+        ests.append({"keypoints_3d_m": pts})
+    s = body_scores(ests, truth, points, "left", lambda f, X: cam.project(X)[0])
+    assert s["body_limbs_lost"] == 1 and s["body_limb_longest_off_arm_right"] == LIMB_LOST_FRAMES
+    assert s["body_limb_off_share_arm_left"] == 0.0
+    ests[12] = None  # one frame shorter run of the offset, but a lost frame keeps the run going
+    s2 = body_scores(ests, truth, points, "left", lambda f, X: cam.project(X)[0])
+    assert s2["body_limb_longest_off_arm_right"] == LIMB_LOST_FRAMES and s2["body_frames_lost"] == 1
