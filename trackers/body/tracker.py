@@ -18,10 +18,10 @@ Initialisation ([FHD09] Sec. III-C), from the images alone (the harness's ``--in
 the first frame is the background model; then the head tracker looks for a head-sized skin
 blob in the foreground; when it finds one the model, scaled to the body height that the
 head's height above the floor implies and facing the camera, is hung from the head and
-relaxed, and each frame its limbs are compared with the image (the share of their surface
-samples that the background subtraction calls foreground, and their edge score). When they
-match (:data:`MATCH_FOREGROUND`, :data:`MATCH_EDGE`), the colour model is captured and the
-filters start; the colour model keeps learning from the tracked state for ``learn_frames``
+relaxed (re-scaled while the head's height estimate changes), and each frame its limbs' edge
+score is compared with the image's edges there and beside them, the paper's test. When they
+match (:data:`MATCH_EDGE`, :data:`MATCH_PEAK`, :data:`MATCH_FOREGROUND`), the colour model is
+captured and the filters start; the colour model keeps learning from the tracked state for ``learn_frames``
 frames, then it is fixed and the background subtraction is no longer used. Until then, and
 whenever the head is lost (the search starts again), the step returns Lost with the reason.
 
@@ -47,8 +47,15 @@ from . import model as mdl
 from .limbs import DEPTH_SIGMA_M, LIMB_PARTICLES, LimbFilter
 
 PHYSICS_STEPS = 3
-MATCH_FOREGROUND = (0.5, 0.7)  # every limb at least, their mean at least
+#: The relaxed pose matches the image when every limb's edge score is at least MATCH_EDGE and
+#: MATCH_PEAK times its score moved sideways by MATCH_SHIFT of its radii (the edges are where
+#: the model hangs the limb, not merely somewhere), and the limbs' surface samples are on
+#: average at least MATCH_FOREGROUND foreground (a person stands there: a weak test, since
+#: clothes the colour of the wall leave holes in the background subtraction).
 MATCH_EDGE = 0.12
+MATCH_PEAK = 1.4
+MATCH_SHIFT = 3.0
+MATCH_FOREGROUND = 0.5
 HEIGHT_RANGE_M = (1.3, 2.2)
 #: The model's cylinders for projection and occlusion: the head is a sphere on its point.
 SEGMENTS = {name: ((mdl.HEAD, mdl.HEAD) if name == "head" else ab) for name, ab in mdl.CYLINDERS.items()}
@@ -125,9 +132,13 @@ class MassSpringBodyTracker:
             self.state = "head"
             self.skin = hd.SkinChroma()
             return Lost("the head is lost: searching again")
-        self._follow_head(h)
         if self.state == "match":
+            # until the match, the body height follows the head tracker's (stereo) head height
+            if abs(h[2] / mdl.HEAD_HEIGHT_H - self.body.height_m) > 0.005:
+                self._build_model(h, rig)
+            self._follow_head(h)
             return self._match(T, left, E, dt, rig)
+        self._follow_head(h)
         est = self._track(T, left, E, motion, dt, rig)
         return est
 
@@ -138,18 +149,23 @@ class MassSpringBodyTracker:
 
     def _hang_model(self, found, rig):
         pos, pix = found
-        H = float(np.clip(pos[2] / mdl.HEAD_HEIGHT_H, *HEIGHT_RANGE_M))
-        self.body = mdl.body_model(H, depth_ratio=self.params["depth_ratio"])
         self.skin.fit(pix)
+        self._build_model(pos, rig)
         self.head = hd.HeadTracker(self.pair, self.body.radii["head"], self.skin, self.rng,
                                    self.params["head_particles"])
         self.head.start(pos)
-        facing = rig.left.center_m[:2] - pos[:2]
-        X = mdl.placed_stance(self.body, pos, facing)
+        self.state = "match"
+
+    def _build_model(self, head_m, rig):
+        """The relaxed model for the body height that the head's height implies, hung from the
+        head and facing the camera."""
+        H = float(np.clip(head_m[2] / mdl.HEAD_HEIGHT_H, *HEIGHT_RANGE_M))
+        self.body = mdl.body_model(H, depth_ratio=self.params["depth_ratio"])
+        facing = rig.left.center_m[:2] - np.asarray(head_m)[:2]
+        X = mdl.placed_stance(self.body, head_m, facing)
         self.X, self.X_prev = mdl.simulate(self.body, X, X, self.body.inv_mass, 1 / 30, steps=10)
         self.segments = np.array(list(SEGMENTS.values()))
         self.seg_radii = np.array([self.body.radii[n] * (1.15 if n == "head" else 1.0) for n in SEGMENTS])
-        self.state = "match"
 
     def _follow_head(self, h):
         d = h - self.X[mdl.HEAD]
@@ -166,24 +182,34 @@ class MassSpringBodyTracker:
                 for limb, cyl in mdl.LIMB_CYLINDERS.items()}
 
     def _match(self, T, left, E, dt, rig):
+        """The paper's test for the start of tracking: the relaxed model's edge score against
+        the image (module docstring)."""
         t0 = time.perf_counter()
         self.X, self.X_prev = mdl.simulate(self.body, self.X, self.X_prev, self.body.inv_mass, dt, steps=PHYSICS_STEPS)
         fg = hd.foreground(left, self.background[0])
         fgimg = np.repeat((fg * 255).astype(np.float32)[..., None], 3, -1)
         Z = self._zbuffers(T)
         full = np.full((2, ms.RINGS, 3), 255.0, np.float32)
-        fgs, edges = [], []
+        lateral = self.X[mdl.P["shoulder_left"]] - self.X[mdl.P["shoulder_right"]]
+        lateral /= np.linalg.norm(lateral)
+        fgs, edges, aside = [], [], []
         for limb, idx in mdl.LIMBS.items():
             cyl = mdl.LIMB_CYLINDERS[limb]
-            sc = ms.limb_scores(self.pair, T, self.X[list(idx)][None], [self.body.radii[c] for c in cyl], E, fgimg,
-                                full, Z[limb], 0.0, np.zeros(2))
+            radii = [self.body.radii[c] for c in cyl]
+            pts = self.X[list(idx)]
+            # the limb where the model hangs it, and moved sideways by MATCH_SHIFT radii either way
+            cand = np.stack([pts, pts - MATCH_SHIFT * radii[0] * lateral, pts + MATCH_SHIFT * radii[0] * lateral])
+            sc = ms.limb_scores(self.pair, T, cand, radii, E, fgimg, full, Z[limb], 0.0, np.zeros(2))
             fgs.append(sc[0, 1])
             edges.append(sc[0, 0])
+            aside.append(sc[1:, 0].max())
         self.timing["measurement_s"] += time.perf_counter() - t0
-        self.match_scores = {"foreground": float(np.mean(fgs)), "edge": float(np.mean(edges))}
-        if min(fgs) < MATCH_FOREGROUND[0] or np.mean(fgs) < MATCH_FOREGROUND[1] or np.mean(edges) < MATCH_EDGE:
-            return Lost(f"initialising: waiting for the relaxed pose (foreground {np.mean(fgs):.2f}, "
-                        f"edge {np.mean(edges):.2f})")
+        self.match_scores = {"foreground": [float(x) for x in fgs], "edge": [float(x) for x in edges],
+                             "edge_aside": [float(x) for x in aside]}
+        peaked = all(e >= max(MATCH_EDGE, MATCH_PEAK * a) for e, a in zip(edges, aside))
+        if not peaked or np.mean(fgs) < MATCH_FOREGROUND:
+            return Lost(f"initialising: waiting for the relaxed pose (edge {min(edges):.2f} at the model, "
+                        f"{max(aside):.2f} beside it; foreground {np.mean(fgs):.2f})")
         self.colours = ms.ColourModel([c for cyl in mdl.LIMB_CYLINDERS.values() for c in cyl])
         self._learn(T, left, fg, Z)
         self.filters = {limb: LimbFilter(limb, self.body, self.rng, self.params["limb_particles"],
