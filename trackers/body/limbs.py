@@ -6,7 +6,7 @@ Motion model, per point i of a particle:
 ``p(p_i^{t+1}) = (1 - alpha) N(pbar_i, sigma_i I) + alpha N(pbar_i, Sigma_i)``, alpha = 0.25,
 
 - ``pbar_i``: constant velocity, the particle's point moved by the mass-spring model's velocity
-  of that point over the last frame;
+  of that point over the last frame (times ``velocity_gain``, 1 by default; 0 is a random walk);
 - ``sigma_i`` (a standard deviation here, m): a base level plus a part proportional to the
   filter's own spread of that point (the same spread that sets the point's mass in the model)
   plus a part proportional to the motion image at the particle's projection;
@@ -18,8 +18,12 @@ Then the model's constraints are enforced on every particle: its three points ar
 the mass-spring system with every other point's mass infinite, and the constraints applied
 for :data:`trackers.body.model.ITERATIONS` iterations (:func:`trackers.body.model.solve`).
 
-Weights: ``kappa * (w_edge (edge - edge_default) + w_colour (colour - colour_default))`` from
-:func:`trackers.body.measurement.limb_scores`; systematic resampling every frame. The
+Weights: ``kappa * (w_edge * edge evidence + w_colour * colour evidence)`` from
+:func:`trackers.body.measurement.limb_scores` (each the foreshortening-weighted mean of score
+less default over the samples); systematic resampling every frame. With ``layers`` > 1 the
+weighting is annealed (:meth:`LimbFilter.weigh`: Deutscher et al.'s annealed particle filter,
+our addition: the paper's single layer loses a wrist that moves 17 cm in a frame, the wave's
+raise at 30 fps; three layers keep it). The
 estimate is the weighted mean; each point's spread is the RMS distance of the particles from
 it over sqrt(3) (a per-axis standard deviation).
 """
@@ -45,7 +49,8 @@ W_EDGE, W_COLOUR = 1.0, 1.0
 
 class LimbFilter:
     def __init__(self, name: str, body: mdl.BodyModel, rng, particles: int = LIMB_PARTICLES, *,
-                 depth_sigma=DEPTH_SIGMA_M, kappa: float = KAPPA, use_occlusion: bool = True):
+                 depth_sigma=DEPTH_SIGMA_M, kappa: float = KAPPA, use_occlusion: bool = True,
+                 velocity_gain: float = 1.0):
         self.name, self.body, self.rng, self.n = name, body, rng, particles
         self.idx = np.array(mdl.LIMBS[name])
         self.cyl = mdl.LIMB_CYLINDERS[name]
@@ -53,6 +58,7 @@ class LimbFilter:
         self.depth_sigma = np.asarray(depth_sigma, float)
         self.kappa = kappa
         self.use_occlusion = use_occlusion
+        self.velocity_gain = float(velocity_gain)
         self.particles = None
         self.spread = np.zeros(3)
         self.mean = None
@@ -69,7 +75,7 @@ class LimbFilter:
         """Move the particles by the motion model and project them onto the constraints, with
         the other points of the model state ``X`` fixed. ``motion_at(points (N, 3, 3)) -> (N, 3)``
         samples the motion image at their projections."""
-        vel = X[self.idx] - X_prev[self.idx]
+        vel = self.velocity_gain * (X[self.idx] - X_prev[self.idx])
         pbar = self.particles + vel[None]
         sig = BASE_SIGMA_M[None] + SPREAD_GAIN * self.spread[None] + MOTION_SIGMA_M[None] * motion_at(pbar)
         self.sigma = sig[self.rng.permutation(self.n)]  # the noise of the layers after the first

@@ -37,8 +37,9 @@ points are heavier than the limbs'. A limb point estimated by a particle filter 
 so that a confident estimate moves little when the springs pull (:func:`filter_mass`).
 
 Dimensions: the nominal humanoid of ``models/humanoid/humanoid_spec.yaml`` scaled to a body
-height; the tracker estimates the height from its head's height above the floor (the paper:
-lengths "adapted for persons of different stature (depending on the body height)").
+height, and its radii by a build factor; the tracker estimates the height from its head's
+height above the floor and the build from the limbs' edges at the start (the paper: lengths
+and diameters "adapted for persons of different stature").
 """
 
 from __future__ import annotations
@@ -58,6 +59,8 @@ LIMBS = {"arm_left": (P["shoulder_left"], P["elbow_left"], P["wrist_left"]),
          "arm_right": (P["shoulder_right"], P["elbow_right"], P["wrist_right"]),
          "leg_left": (P["hip_left"], P["knee_left"], P["ankle_left"]),
          "leg_right": (P["hip_right"], P["knee_right"], P["ankle_right"])}
+#: The trunk's points (no filter estimates them: they follow the head and the springs).
+TRUNK = (P["neck"], P["waist"], P["pelvis"])
 #: The cylinders of the cylinder model: name -> (point a, point b); the head's is special
 #: (a sphere-capped cylinder along neck -> head, centred on the head point).
 CYLINDERS = {"head": (NECK, HEAD), "upper_torso": (NECK, WAIST), "lower_torso": (WAIST, PELVIS)} | {
@@ -97,6 +100,7 @@ class BodyModel:
     """The model's dimensions for one body height (module docstring)."""
 
     height_m: float
+    build: float
     stance: np.ndarray  # (16, 3) the relaxed stance in the person frame (x forward, y left, z up, floor z=0)
     rest: np.ndarray  # (24,) spring rest lengths
     stiffness: np.ndarray  # (24,)
@@ -118,16 +122,17 @@ class BodyModel:
         return np.array([[np.linalg.norm(s[b] - s[a]), np.linalg.norm(s[c] - s[b])] for a, b, c in LIMBS.values()])
 
 
-def body_model(height_m: float, *, depth_ratio: float = 1.0, spec=None) -> BodyModel:
-    """The model scaled to ``height_m`` from the nominal spec (build 1). ``depth_ratio``: the
-    torso's front-back half axis over its lateral one in the self-collision cylinder (1: the
-    testbed's round torso capsule)."""
+def body_model(height_m: float, *, build: float = 1.0, depth_ratio: float = 1.0, spec=None) -> BodyModel:
+    """The model scaled to ``height_m`` from the nominal spec, its radii also by ``build``
+    (the spec's factor on a person's girth). ``depth_ratio``: the torso's front-back half
+    axis over its lateral one in the self-collision cylinder (1: the testbed's round torso
+    capsule)."""
     spec = spec or load_spec()
     H = float(height_m)
     h = {k: v * H for k, v in spec.heights_h.items()}
     w = {k: v * H for k, v in spec.widths_h.items()}
     L = {k: v * H for k, v in spec.lengths_h.items()}
-    r = {k: v * H for k, v in spec.radii_h.items()}
+    r = {k: v * H * float(build) for k, v in spec.radii_h.items()}
     st = np.zeros((16, 3))
     st[HEAD] = (0, 0, h["head_top"] - L["head"] / 2)
     st[NECK] = (0, 0, h["neck"])
@@ -155,7 +160,7 @@ def body_model(height_m: float, *, depth_ratio: float = 1.0, spec=None) -> BodyM
 
     min_bend = np.array([min_dist(L["upper_arm"], L["forearm"], 145)] * 2
                         + [min_dist(h["pelvis"] - h["knee"], h["knee"] - h["ankle"], 140)] * 2)
-    return BodyModel(H, st, rest, np.array([k for _, _, k in SPRINGS]), springs, radii, inv_mass, min_bend,
+    return BodyModel(H, float(build), st, rest, np.array([k for _, _, k in SPRINGS]), springs, radii, inv_mass, min_bend,
                      np.array([r["forearm"]] * 2 + [r["shank"]] * 2), r["upper_torso"], float(depth_ratio),
                      0.8 * r["shank"], np.array([np.sin(np.radians(50))] * 2 + [np.sin(np.radians(20))] * 2))
 
@@ -194,7 +199,7 @@ def solve(model: BodyModel, X, inv_mass, iterations: int = ITERATIONS) -> np.nda
 
 
 def simulate(model: BodyModel, X, X_prev, inv_mass, dt: float, *, steps: int = 1, damping: float = 0.9,
-             iterations: int = ITERATIONS):
+             iterations: int = ITERATIONS, gravity_scale=None):
     """Verlet steps under gravity, ``x_{t+1} = x_t + damping (x_t - x_{t-1}) + a dt^2`` for the
     points with a finite mass, each followed by :func:`solve`. ``damping`` (1: the paper's
     undamped step) takes out the energy the constraint projections put in, so that the model
@@ -202,9 +207,10 @@ def simulate(model: BodyModel, X, X_prev, inv_mass, dt: float, *, steps: int = 1
     X, X_prev = np.array(X, float), np.array(X_prev, float)
     w = np.asarray(inv_mass, float)
     free = (w > 0)[..., None]
+    g = GRAVITY if gravity_scale is None else np.asarray(gravity_scale, float)[..., None] * GRAVITY
     h = dt / steps
     for _ in range(steps):
-        nxt = X + free * (damping * (X - X_prev) + GRAVITY * h * h)
+        nxt = X + free * (damping * (X - X_prev) + g * h * h)
         X_prev = X
         X = solve(model, nxt, w, iterations)
     return X, X_prev

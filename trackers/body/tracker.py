@@ -10,7 +10,13 @@ Per frame (after the initialisation):
 3. the four extremity filters (:mod:`.limbs`) predict with the current model state, score
    against the images with the occlusion grid of the model's other parts, and estimate;
 4. their estimates are inserted into the model with masses from their spreads, and the model
-   is simulated under gravity (:data:`PHYSICS_STEPS` Verlet steps per frame, starting at rest);
+   is simulated under gravity for the frame's interval (:data:`PHYSICS_STEPS` Verlet steps,
+   starting at rest). The trunk's points (neck, waist, pelvis) feel ``trunk_gravity`` times
+   gravity (default 30, our choice): at 30 frames/s one frame's gravity moves a point by 5 mm,
+   a ninth of what it does at the paper's 10 Hz, and the trunk, hung from the head point
+   alone, then pivots about it toward the camera where the image cannot see (measured on the
+   wave scene, the mean 3D error of persons 1-5 falls from 98 to 89 mm; gravity scaled on the
+   limb points as well pulls raised limbs down and doubles the 2D error);
 5. each filter's particles are moved by the model's correction of its estimate (the two-way
    coupling of the paper's Fig. 3), and the model state is the frame's estimate.
 
@@ -18,7 +24,8 @@ Initialisation ([FHD09] Sec. III-C), from the images alone (the harness's ``--in
 the first frame is the background model; then the head tracker looks for a head-sized skin
 blob in the foreground; when it finds one the model, scaled to the body height that the
 head's height above the floor implies and facing the camera, is hung from the head and
-relaxed (re-scaled while the head's height estimate changes), and each frame its limbs' edge
+relaxed (re-scaled while the head's height estimate changes; its build factor, all radii, is
+fitted to the limbs' edges at the match, :meth:`MassSpringBodyTracker._fit_build`), and each frame its limbs' edge
 score is compared with the image's edges there and beside them, the paper's test. When they
 match (:data:`MATCH_EDGE`, :data:`MATCH_PEAK`, :data:`MATCH_FOREGROUND`), the colour model is
 captured and the filters start; the colour model keeps learning from the tracked state for ``learn_frames``
@@ -56,6 +63,8 @@ MATCH_EDGE = 0.12
 MATCH_PEAK = 1.4
 MATCH_SHIFT = 3.0
 MATCH_FOREGROUND = 0.5
+#: The build factors tried at the match (the persons of the spec: 0.92-1.12).
+BUILDS = np.round(np.arange(0.8, 1.31, 0.05), 2)
 HEIGHT_RANGE_M = (1.3, 2.2)
 #: The model's cylinders for projection and occlusion: the head is a sphere on its point.
 SEGMENTS = {name: ((mdl.HEAD, mdl.HEAD) if name == "head" else ab) for name, ab in mdl.CYLINDERS.items()}
@@ -68,20 +77,25 @@ class MassSpringBodyTracker:
 
     def __init__(self, seed: int = 0, limb_particles: int = LIMB_PARTICLES, head_particles: int = hd.HEAD_PARTICLES,
                  occlusion: bool = True, learn_frames: int = 10, depth_ratio: float = 1.0,
-                 kappa: float = 60.0, depth_noise: float = 1.0, layers: int = 3, prefix: str = "person/"):
+                 kappa: float = 60.0, depth_noise: float = 1.0, layers: int = 3, trunk_gravity: float = 30.0,
+                 velocity_gain: float = 1.0, prefix: str = "person/"):
         for key, v, lo in (("limb_particles", limb_particles, 2), ("head_particles", head_particles, 2),
                            ("learn_frames", learn_frames, 1), ("layers", layers, 1)):
             if int(v) != v or v < lo:
                 raise ValueError(f"{key}: expected an integer >= {lo}, got {v!r}")
         if not 0.3 <= float(depth_ratio) <= 2.0:
             raise ValueError(f"depth_ratio: expected 0.3..2.0, got {depth_ratio!r}")
+        for key, v in (("trunk_gravity", trunk_gravity), ("velocity_gain", velocity_gain)):
+            if not float(v) >= 0:
+                raise ValueError(f"{key}: expected >= 0, got {v!r}")
         if not float(depth_noise) >= 0:
             raise ValueError(f"depth_noise: expected >= 0, got {depth_noise!r}")
         if not float(kappa) > 0:
             raise ValueError(f"kappa: expected > 0, got {kappa!r}")
         self.params = {"seed": int(seed), "limb_particles": int(limb_particles), "head_particles": int(head_particles),
                        "occlusion": bool(occlusion), "learn_frames": int(learn_frames),
-                       "depth_ratio": float(depth_ratio), "kappa": float(kappa), "depth_noise": float(depth_noise), "layers": int(layers),
+                       "depth_ratio": float(depth_ratio), "kappa": float(kappa), "depth_noise": float(depth_noise), "layers": int(layers), "trunk_gravity": float(trunk_gravity),
+                       "velocity_gain": float(velocity_gain),
                        "prefix": str(prefix)}
 
     # -- protocol ---------------------------------------------------------------------------
@@ -210,17 +224,35 @@ class MassSpringBodyTracker:
         if not peaked or np.mean(fgs) < MATCH_FOREGROUND:
             return Lost(f"initialising: waiting for the relaxed pose (edge {min(edges):.2f} at the model, "
                         f"{max(aside):.2f} beside it; foreground {np.mean(fgs):.2f})")
+        self._fit_build(T, E, Z, lateral)
         self.colours = ms.ColourModel([c for cyl in mdl.LIMB_CYLINDERS.values() for c in cyl])
         self._learn(T, left, fg, Z)
         self.filters = {limb: LimbFilter(limb, self.body, self.rng, self.params["limb_particles"],
                                          depth_sigma=self.params["depth_noise"] * DEPTH_SIGMA_M,
-                                         kappa=self.params["kappa"], use_occlusion=self.params["occlusion"])
+                                         kappa=self.params["kappa"], use_occlusion=self.params["occlusion"],
+                                         velocity_gain=self.params["velocity_gain"])
                         for limb in mdl.LIMBS}
         for f in self.filters.values():
             f.start(self.X)
         self.learned = 1
         self.state = "track"
         return self._estimate(rig)
+
+    def _fit_build(self, T, E, Z, lateral):
+        """The build factor (all radii) whose limb outlines best meet the edges at the relaxed pose:
+        the summed edge score of the four limbs over :data:`BUILDS`. A radius the model gets wrong
+        otherwise becomes a depth error (a thicker person's limbs look nearer)."""
+        img = np.zeros(E.shape + (3,), np.float32)  # the colour part is not used here
+        ref = np.zeros((2, ms.RINGS, 3), np.float32)
+        total = np.zeros(len(BUILDS))
+        for limb, idx in mdl.LIMBS.items():
+            radii = np.array([self.body.radii[c] for c in mdl.LIMB_CYLINDERS[limb]]) / self.body.build
+            for k, b in enumerate(BUILDS):
+                total[k] += ms.limb_scores(self.pair, T, self.X[list(idx)][None], radii * b, E, img, ref, Z[limb],
+                                           0.0, np.zeros(2))[0, 0]
+        b = float(BUILDS[int(np.argmax(total))])
+        self.body = mdl.body_model(self.body.height_m, build=b, depth_ratio=self.params["depth_ratio"])
+        self.seg_radii = np.array([self.body.radii[n] * (1.15 if n == "head" else 1.0) for n in SEGMENTS])
 
     def _learn(self, T, left, fg, Z):
         pts = {limb: self.X[list(idx)] for limb, idx in mdl.LIMBS.items()}
@@ -258,7 +290,9 @@ class MassSpringBodyTracker:
             idx = list(mdl.LIMBS[name])
             X[idx] = mean
             inv[idx] = 1.0 / mdl.filter_mass(spread)
-        Xn, _ = mdl.simulate(self.body, X, X, inv, dt, steps=PHYSICS_STEPS)
+        gs = np.ones(16)
+        gs[list(mdl.TRUNK)] = self.params["trunk_gravity"]
+        Xn, _ = mdl.simulate(self.body, X, X, inv, dt, steps=PHYSICS_STEPS, gravity_scale=gs)
         for name, f in self.filters.items():
             f.shift(Xn[list(mdl.LIMBS[name])])
         self.X_prev, self.X = self.X, Xn

@@ -1,0 +1,178 @@
+"""Benchmark: the ICRA'09 body tracker (``mass-spring-body``, report section 2.1) on the body
+scenes, every run started with ``--init none`` (the tracker initialises itself from the
+relaxed stance), through ``grasp-testbed study``.
+
+1. The wave scene for the five persons (``scenarios/studies/body_persons.yaml``): mean 2D error
+   of the 16 points (px, left camera), mean 3D error (mm) split into lateral and depth parts
+   in the camera frame, lost limbs.
+2. The occlusion model ablated (``--param occlusion=false``) on the same sequences and on the
+   arms crossing over (``body_motions.yaml``), side by side.
+3. Knee bends and a folded calf (``body_motions.yaml``): the knees' flexion against the truth.
+4. Turning away (``turn_sideways.yaml``, 0-135 degrees): the breakdown angle where the 2D error
+   first exceeds 10 px; legs crossing (``legs_crossing.yaml``): the legs' errors by yaw.
+5. Speed on one core (BLAS and OpenMP on one thread, numba's kernels are single-threaded): the
+   tracker stepped over person 1's wave sequence in this process, with the paper's particle
+   counts (200 per limb, 100 for the head), and the time split the paper reports.
+
+Usage: python bench/bench_body_tracker.py [--append BENCHMARKS.md] [-j 2] [--render-only]
+"""
+
+from __future__ import annotations
+
+import benchmd
+
+benchmd.environment(one_core=True)
+
+import csv  # noqa: E402
+import shutil  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+MARK = "<!-- bench_body_tracker -->"
+OUT = REPO / "output" / "body_bench"
+SETS = REPO / "scenarios" / "studies"
+#: study folder -> (set file, tracker parameters, folder whose sequences it shares)
+STUDIES = {
+    "persons": ("body_persons.yaml", {}, None),
+    "persons_noocc": ("body_persons.yaml", {"occlusion": False}, "persons"),
+    "motions": ("body_motions.yaml", {}, None),
+    "motions_noocc": ("body_motions.yaml", {"occlusion": False}, "motions"),
+    "turn": ("turn_sideways.yaml", {}, None),
+    "legs": ("legs_crossing.yaml", {}, None),
+}
+KEYS = ("body_error2d_mean_px", "body_error3d_mean_mm", "body_lateral_mean_mm", "body_depth_mean_mm",
+        "body_depth_share", "body_limbs_lost", "body_init_frame", "body_frames_lost")
+
+
+def log(s):
+    print(s, file=sys.stderr, flush=True)
+
+
+def _rows(folder: Path) -> list[dict]:
+    with open(folder / "study.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _num(v):
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return None
+    return x if np.isfinite(x) else None
+
+
+def speed(seq_dir: Path) -> dict:
+    from sim.dataset import Sequence
+    from trackers.catalog import get_tracker
+
+    seq = Sequence(seq_dir)
+    frames = [seq.frame(i, "rgb", odometry=True) for i in range(len(seq))]  # read first: not the tracker's time
+    seq.close()
+    tr = get_tracker("mass-spring-body")
+    tr.reset(seq.rig, None)
+    steps = []
+    for f in frames:
+        t0 = time.perf_counter()
+        tr.step(f)
+        steps.append(time.perf_counter() - t0)
+    n = tr.tracked_frames
+    tracked = np.array(steps[-n:])
+    return {"frames": len(frames), "tracked": n, "step_ms": 1000 * float(tracked.mean()),
+            "fps": float(1 / tracked.mean()), "split_ms": {k: 1000 * v / n for k, v in tr.timing.items()}}
+
+
+def run(a) -> dict:
+    from sim.harness.study import run_study
+
+    doc = {"studies": {}}
+    for name, (set_file, params, share) in STUDIES.items():
+        log(f"bench_body_tracker: {name} ...")
+        seqs = OUT / (share or name) / "sequences"
+        out = run_study("mass-spring-body", SETS / set_file, OUT / name, init="none", params=params or None,
+                        jobs=a.jobs, log=log, sequences=seqs,
+                        breakdown="body_error2d_mean_px>10" if name == "turn" else None)
+        doc["studies"][name] = _rows(out)
+        figs = REPO / "docs" / "studies"
+        figs.mkdir(parents=True, exist_ok=True)
+        for png in sorted(out.glob("*.png")):
+            shutil.copyfile(png, figs / f"body_{name}_{png.name}")
+    log("bench_body_tracker: speed on one core ...")
+    doc["speed"] = speed(OUT / "persons" / "sequences" / "wave__person1")
+    import json
+
+    doc["turn_breakdown"] = json.loads((OUT / "turn" / "study.json").read_text()).get("breakdown")
+    return doc
+
+
+def _f(v, fmt="{:.1f}"):
+    x = _num(v)
+    return "-" if x is None else fmt.format(x)
+
+
+def render(doc, a) -> list[str]:
+    st = doc["studies"]
+    sp = doc["speed"]
+    lines = [MARK, "", "## The ICRA'09 body tracker (bench/bench_body_tracker.py)", "",
+             f"`mass-spring-body` (report section 2.1, [FHD09]) with `--init none` on every sequence, through "
+             f"`grasp-testbed study` ({doc['jobs']} jobs); robot-head stereo, 640x480, the person 2.5 m away. "
+             "Errors of the 16 mass-spring points from the first tracked frame on; lateral and depth in the "
+             "left camera's frame; a limb is lost when its wrist or ankle is more than 30 px off for 15 frames "
+             f"in a row (sim/harness/body_metrics.py). {benchmd.machine_line()}", "",
+             "### The wave scene, five persons (goal: 2D < 10 px, 3D < 80 mm, no limb lost)", "",
+             "| sequence | init frame | 2D px | 3D mm | lateral mm | depth mm | depth share of squared error | "
+             "limbs lost | 3D without occlusion model mm | 2D without px |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    noocc = {r["name"]: r for r in st.get("persons_noocc", [])}
+    for r in st["persons"]:
+        o = noocc.get(r["name"], {})
+        lines.append(f"| {r['name']} | {_f(r.get('body_init_frame'), '{:.0f}')} | {_f(r.get('body_error2d_mean_px'))} | "
+                     f"{_f(r.get('body_error3d_mean_mm'), '{:.0f}')} | {_f(r.get('body_lateral_mean_mm'), '{:.0f}')} | "
+                     f"{_f(r.get('body_depth_mean_mm'), '{:.0f}')} | {_f(r.get('body_depth_share'), '{:.2f}')} | "
+                     f"{_f(r.get('body_limbs_lost'), '{:.0f}')} | {_f(o.get('body_error3d_mean_mm'), '{:.0f}')} | "
+                     f"{_f(o.get('body_error2d_mean_px'))} |")
+    lines += ["", "### The paper's claims", "",
+              "| motion | 2D px | 3D mm | depth share | limbs lost | without occlusion model: 2D px / 3D mm / limbs lost | "
+              "knee flexion true max (L/R) deg | estimated max deg | knee error deg | knee correlation (L/R) |",
+              "|---|---:|---:|---:|---:|---|---|---|---:|---|"]
+    noocc = {r["name"]: r for r in st.get("motions_noocc", [])}
+    for r in st["motions"]:
+        o = noocc.get(r["name"], {})
+        ke = np.mean([x for x in (_num(r.get("body_knee_flexion_error_left_deg")),
+                                  _num(r.get("body_knee_flexion_error_right_deg"))) if x is not None] or [np.nan])
+        lines.append(
+            f"| {r['name']} | {_f(r.get('body_error2d_mean_px'))} | {_f(r.get('body_error3d_mean_mm'), '{:.0f}')} | "
+            f"{_f(r.get('body_depth_share'), '{:.2f}')} | {_f(r.get('body_limbs_lost'), '{:.0f}')} | "
+            f"{_f(o.get('body_error2d_mean_px'))} / {_f(o.get('body_error3d_mean_mm'), '{:.0f}')} / "
+            f"{_f(o.get('body_limbs_lost'), '{:.0f}')} | "
+            f"{_f(r.get('body_knee_flexion_true_max_left_deg'), '{:.0f}')} / {_f(r.get('body_knee_flexion_true_max_right_deg'), '{:.0f}')} | "
+            f"{_f(r.get('body_knee_flexion_est_max_left_deg'), '{:.0f}')} / {_f(r.get('body_knee_flexion_est_max_right_deg'), '{:.0f}')} | "
+            f"{ke:.1f} | {_f(r.get('body_knee_flexion_corr_left'), '{:.2f}')} / {_f(r.get('body_knee_flexion_corr_right'), '{:.2f}')} |")
+    lines += ["", "### Turning away and legs crossing", "",
+              "| set | sequence | yaw deg | 2D px | 3D mm | depth share | limbs lost | legs: ankle 3D error L / R mm |",
+              "|---|---|---:|---:|---:|---:|---:|---|"]
+    for key, label, yaw in (("turn", "turn_sideways", "subject.motions.1.yaw_deg"), ("legs", "legs_crossing", "subject.yaw_deg")):
+        for r in st[key]:
+            lines.append(f"| {label} | {r['name']} | {_f(r.get(yaw), '{:.0f}')} | {_f(r.get('body_error2d_mean_px'))} | "
+                         f"{_f(r.get('body_error3d_mean_mm'), '{:.0f}')} | {_f(r.get('body_depth_share'), '{:.2f}')} | "
+                         f"{_f(r.get('body_limbs_lost'), '{:.0f}')} | {_f(r.get('body_error3d_ankle_left_mm'), '{:.0f}')} / "
+                         f"{_f(r.get('body_error3d_ankle_right_mm'), '{:.0f}')} |")
+    bd = doc.get("turn_breakdown") or {}
+    lines += ["", f"Breakdown of `turn_sideways` (the 2D error's mean first above 10 px): `{bd}`.", "",
+              "### Speed on one core", "",
+              f"Person 1's wave sequence ({sp['frames']} frames, {sp['tracked']} tracked), 200 particles per limb, "
+              f"100 for the head, 3 annealing layers per limb filter: **{sp['step_ms']:.1f} ms per frame "
+              f"({sp['fps']:.1f} fps)** (the paper: 10 Hz on a Pentium 4, 35 ms image processing + 50 ms filtering, "
+              "the motion model about half of the filtering).", "",
+              "| part | ms per tracked frame |", "|---|---:|"]
+    for k, v in sp["split_ms"].items():
+        lines.append(f"| {k.removesuffix('_s').replace('_', ' ')} | {v:.1f} |")
+    lines.append("")
+    return lines
+
+
+if __name__ == "__main__":
+    benchmd.saved_main(MARK, OUT / "bench.json", run, render)
