@@ -61,6 +61,7 @@ bench: setup
 	$(BIN)/python bench/bench_synergies.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_shape.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_lighting.py --append BENCHMARKS.md
+	$(BIN)/python bench/bench_body_tracker.py --append BENCHMARKS.md
 
 clean:
 	rm -rf $(STAMP) output

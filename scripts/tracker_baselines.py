@@ -30,6 +30,8 @@ CASES = {
     "ukf-hand": ("scenarios/grasp/cylinder_cylindrical.yaml", ["duration_s=2.4", "subject.hand_appearance=model"], None),
     # the reach alone (the particle filter takes 0.4 s a frame; its grasp is tests/test_hand_pf.py)
     "pf-hand": ("scenarios/grasp/cylinder_cylindrical.yaml", ["duration_s=1.5", "subject.hand_appearance=model"], None),
+    # the relaxed stance (the self-initialisation) and the wave's fast raise of the right arm
+    "mass-spring-body": ("scenarios/body/wave.yaml", ["duration_s=2.0"], None),
     "skin-blobs": ("scenarios/blobs/face_hands.yaml",
                    ["rig.size_px=[160,120]", "rig.focal_px=135", "rig.distortion=[0,0,0,0,0]", "duration_s=2.0"],
                    {"seed": 7}),
@@ -38,7 +40,7 @@ CASES = {
 DROP = ("sequence", "scenario_sha256", "step_time_mean_s")
 
 
-def current_scores(work: Path) -> dict:
+def current_scores(work: Path, only=None) -> dict:
     """{tracker: score summary} of every case, generated and run in ``work``."""
     sys.path.insert(0, str(REPO))
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -50,6 +52,8 @@ def current_scores(work: Path) -> dict:
 
     out = {}
     for name, (path, over, train) in CASES.items():
+        if only and name not in only:
+            continue
         seq = generate(scenario.load(REPO / path, overrides=over), work / f"{name}_seq", log=lambda s: None)
         tr = None
         if train is not None:
@@ -64,11 +68,12 @@ def current_scores(work: Path) -> dict:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--refresh", action="store_true", help="rewrite tests/baselines/*.json from the current trackers")
+    ap.add_argument("--only", action="append", help="this tracker's baseline only (repeatable)")
     a = ap.parse_args(argv)
     from threadpoolctl import threadpool_limits
 
     with tempfile.TemporaryDirectory() as tmp, threadpool_limits(limits=1):
-        scores = current_scores(Path(tmp))
+        scores = current_scores(Path(tmp), a.only)
     for name, s in scores.items():
         print(f"{name}: " + ", ".join(f"{k} {v:.4g}" for k, v in s.items() if isinstance(v, float)))
         if a.refresh:

@@ -41,7 +41,9 @@ BLOB_TOLERANCES = {"mota": (-1, 0.02), "idf1": (-1, 0.02), "hota": (-1, 0.02), "
 #: the same for keypoint trackers and detectors (keypoint_metrics)
 KEYPOINT_TOLERANCES = {"mpjpe_mm": (1, 2.0), "pck3d_20mm": (-1, 0.05), "pck3d_auc_20_50mm": (-1, 0.05),
                        "error2d_mean_px": (1, 1.0), "pck2d_10px": (-1, 0.05), "pck2d_auc_0_30px": (-1, 0.05),
-                       "lost_frames": (1, 0)}
+                       "lost_frames": (1, 0),
+                       # whole-body trackers (body_metrics): 1 px, 5 mm (a twentieth of the goal), no new lost limb
+                       "body_error2d_mean_px": (1, 1.0), "body_error3d_mean_mm": (1, 5.0), "body_limbs_lost": (1, 0)}
 #: the same for boxes of a MOTChallenge file (blob_metrics.box_scores)
 BOX_TOLERANCES = {"mota": (-1, 0.02), "idf1": (-1, 0.02), "id_switches": (1, 0), "recall": (-1, 0.02),
                   "precision": (-1, 0.02)}
