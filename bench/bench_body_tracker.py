@@ -5,8 +5,9 @@ relaxed stance), through ``grasp-testbed study``.
 1. The wave scene for the five persons (``scenarios/studies/body_persons.yaml``): mean 2D error
    of the 16 points (px, left camera), mean 3D error (mm) split into lateral and depth parts
    in the camera frame, lost limbs.
-2. The occlusion model ablated (``--param occlusion=false``) on the same sequences and on the
-   arms crossing over (``body_motions.yaml``), side by side.
+2. The occlusion model ablated (``--param occlusion=false``) on the same sequences, on the
+   motions of ``body_motions.yaml`` and on the forearms crossing over with five seeds
+   (``body_crossing.yaml``), side by side.
 3. Knee bends and a folded calf (``body_motions.yaml``): the knees' flexion against the truth.
 4. Turning away (``turn_sideways.yaml``, 0-135 degrees): the breakdown angle where the 2D error
    first exceeds 10 px; legs crossing (``legs_crossing.yaml``): the legs' errors by yaw.
@@ -41,6 +42,8 @@ STUDIES = {
     "persons_noocc": ("body_persons.yaml", {"occlusion": False}, "persons"),
     "motions": ("body_motions.yaml", {}, None),
     "motions_noocc": ("body_motions.yaml", {"occlusion": False}, "motions"),
+    "crossing": ("body_crossing.yaml", {}, None),
+    "crossing_noocc": ("body_crossing.yaml", {"occlusion": False}, "crossing"),
     "turn": ("turn_sideways.yaml", {}, None),
     "legs": ("legs_crossing.yaml", {}, None),
 }
@@ -151,6 +154,20 @@ def render(doc, a) -> list[str]:
             f"{_f(r.get('body_knee_flexion_true_max_left_deg'), '{:.0f}')} / {_f(r.get('body_knee_flexion_true_max_right_deg'), '{:.0f}')} | "
             f"{_f(r.get('body_knee_flexion_est_max_left_deg'), '{:.0f}')} / {_f(r.get('body_knee_flexion_est_max_right_deg'), '{:.0f}')} | "
             f"{ke:.1f} | {_f(r.get('body_knee_flexion_corr_left'), '{:.2f}')} / {_f(r.get('body_knee_flexion_corr_right'), '{:.2f}')} |")
+    cr, crn = st.get("crossing", []), {r["name"]: r for r in st.get("crossing_noocc", [])}
+    if cr:
+        lines += ["", "### The occlusion model on the forearms crossing over (five seeds)", "",
+                  "| sequence | 2D px | 3D mm | limbs lost | without occlusion model: 2D px | 3D mm | limbs lost |",
+                  "|---|---:|---:|---:|---:|---:|---:|"]
+        for r in cr:
+            o = crn.get(r["name"], {})
+            lines.append(f"| {r['name']} | {_f(r.get('body_error2d_mean_px'))} | {_f(r.get('body_error3d_mean_mm'), '{:.0f}')} | "
+                         f"{_f(r.get('body_limbs_lost'), '{:.0f}')} | {_f(o.get('body_error2d_mean_px'))} | "
+                         f"{_f(o.get('body_error3d_mean_mm'), '{:.0f}')} | {_f(o.get('body_limbs_lost'), '{:.0f}')} |")
+        mean = lambda rows, k: np.mean([_num(r.get(k)) for r in rows if _num(r.get(k)) is not None] or [np.nan])  # noqa: E731
+        lines.append(f"| mean | {mean(cr, 'body_error2d_mean_px'):.1f} | {mean(cr, 'body_error3d_mean_mm'):.0f} | "
+                     f"{mean(cr, 'body_limbs_lost'):.1f} | {mean(list(crn.values()), 'body_error2d_mean_px'):.1f} | "
+                     f"{mean(list(crn.values()), 'body_error3d_mean_mm'):.0f} | {mean(list(crn.values()), 'body_limbs_lost'):.1f} |")
     lines += ["", "### Turning away and legs crossing", "",
               "| set | sequence | yaw deg | 2D px | 3D mm | depth share | limbs lost | legs: ankle 3D error L / R mm |",
               "|---|---|---:|---:|---:|---:|---:|---|"]

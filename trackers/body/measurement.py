@@ -21,7 +21,8 @@ image"); reported 2D points go back through the real lens (:meth:`RectifiedPair.
   difference (our change to the paper's plain SAD: a limb raised into the light keeps its
   colour, not its brightness).
 - **Occlusion model** (:func:`zbuffer`): the other parts' quadrilaterals (from the current
-  state of the mass-spring model), rasterised with their front-surface depth into a grid
+  state of the mass-spring model), rasterised with their front-surface depth (the cylinder's:
+  one radius before the axis on it, the axis depth at the outline) into a grid
   :data:`ZBUFFER_SCALE` times coarser than the image; a sample whose depth lies behind the
   grid's by more than :data:`OCCLUSION_MARGIN_M` is occluded. The filtered limb's own two
   cylinders are not tested against each other (a forearm hiding its own upper arm is not
@@ -175,8 +176,10 @@ def _zbuffer_kernel(parts, fx, fy, cx, cy, scale, Z):
                         continue
                 px, py = ua + t * dx - u, va + t * dy - v
                 rr = ra + t * (rb - ra)
-                if px * px + py * py <= rr * rr:
-                    z = az + t * (bz - az) - r
+                d2 = px * px + py * py
+                if d2 <= rr * rr:
+                    # the cylinder's front surface: nearest on the axis, receding to the axis depth at the outline
+                    z = az + t * (bz - az) - r * np.sqrt(max(0.0, 1.0 - d2 / max(rr * rr, 1e-12)))
                     if z < Z[i, j]:
                         Z[i, j] = z
 

@@ -63,6 +63,9 @@ MATCH_EDGE = 0.12
 MATCH_PEAK = 1.4
 MATCH_SHIFT = 3.0
 MATCH_FOREGROUND = 0.5
+#: The turns of the relaxed model tried at the match (0: facing the camera; the paper assumes
+#: the person faces it, a person standing sideways never matches a frontal model).
+MATCH_YAWS_DEG = (0.0, -30.0, 30.0, -60.0, 60.0, -90.0, 90.0)
 #: The build factors tried at the match (the persons of the spec: 0.92-1.12).
 BUILDS = np.round(np.arange(0.8, 1.31, 0.05), 2)
 HEIGHT_RANGE_M = (1.3, 2.2)
@@ -146,10 +149,7 @@ class MassSpringBodyTracker:
             self.state = "head"
             self.skin = hd.SkinChroma()
             return Lost("the head is lost: searching again")
-        if self.state == "match":
-            # until the match, the body height follows the head tracker's (stereo) head height
-            if abs(h[2] / mdl.HEAD_HEIGHT_H - self.body.height_m) > 0.005:
-                self._build_model(h, rig)
+        if self.state == "match":  # (the match rebuilds the model: its height follows the head's)
             self._follow_head(h)
             return self._match(T, left, E, dt, rig)
         self._follow_head(h)
@@ -170,12 +170,15 @@ class MassSpringBodyTracker:
         self.head.start(pos)
         self.state = "match"
 
-    def _build_model(self, head_m, rig):
+    def _build_model(self, head_m, rig, yaw_deg: float = 0.0):
         """The relaxed model for the body height that the head's height implies, hung from the
-        head and facing the camera."""
+        head and facing the camera turned by ``yaw_deg``."""
         H = float(np.clip(head_m[2] / mdl.HEAD_HEIGHT_H, *HEIGHT_RANGE_M))
         self.body = mdl.body_model(H, depth_ratio=self.params["depth_ratio"])
-        facing = rig.left.center_m[:2] - np.asarray(head_m)[:2]
+        to_cam = rig.left.center_m[:2] - np.asarray(head_m)[:2]
+        a = np.radians(yaw_deg)
+        facing = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]) @ to_cam
+        self.yaw_deg = float(yaw_deg)
         X = mdl.placed_stance(self.body, head_m, facing)
         self.X, self.X_prev = mdl.simulate(self.body, X, X, self.body.inv_mass, 1 / 30, steps=10)
         self.segments = np.array(list(SEGMENTS.values()))
@@ -197,34 +200,47 @@ class MassSpringBodyTracker:
 
     def _match(self, T, left, E, dt, rig):
         """The paper's test for the start of tracking: the relaxed model's edge score against
-        the image (module docstring)."""
+        the image (module docstring), for the model facing the camera and turned by each of
+        :data:`MATCH_YAWS_DEG`; the best turn that passes wins."""
         t0 = time.perf_counter()
-        self.X, self.X_prev = mdl.simulate(self.body, self.X, self.X_prev, self.body.inv_mass, dt, steps=PHYSICS_STEPS)
         fg = hd.foreground(left, self.background[0])
         fgimg = np.repeat((fg * 255).astype(np.float32)[..., None], 3, -1)
-        Z = self._zbuffers(T)
         full = np.full((2, ms.RINGS, 3), 255.0, np.float32)
-        lateral = self.X[mdl.P["shoulder_left"]] - self.X[mdl.P["shoulder_right"]]
-        lateral /= np.linalg.norm(lateral)
-        fgs, edges, aside = [], [], []
-        for limb, idx in mdl.LIMBS.items():
-            cyl = mdl.LIMB_CYLINDERS[limb]
-            radii = [self.body.radii[c] for c in cyl]
-            pts = self.X[list(idx)]
-            # the limb where the model hangs it, and moved sideways by MATCH_SHIFT radii either way
-            cand = np.stack([pts, pts - MATCH_SHIFT * radii[0] * lateral, pts + MATCH_SHIFT * radii[0] * lateral])
-            sc = ms.limb_scores(self.pair, T, cand, radii, E, fgimg, full, Z[limb], 0.0, np.zeros(2))
-            fgs.append(sc[0, 1])
-            edges.append(sc[0, 0])
-            aside.append(sc[1:, 0].max())
+        # sideways in the image: the rectified camera's x axis in the world
+        aside_dir = np.linalg.inv(T)[:3, 0]
+        head = self.X[mdl.HEAD].copy()
+        best = None
+        for yaw in MATCH_YAWS_DEG:
+            self._build_model(head, rig, yaw)
+            X, Xp = mdl.simulate(self.body, self.X, self.X_prev, self.body.inv_mass, dt, steps=PHYSICS_STEPS)
+            self.X, self.X_prev = X, Xp
+            Z = self._zbuffers(T)
+            fgs, edges, aside = [], [], []
+            for limb, idx in mdl.LIMBS.items():
+                radii = [self.body.radii[c] for c in mdl.LIMB_CYLINDERS[limb]]
+                pts = X[list(idx)]
+                # the limb where the model hangs it, and moved sideways by MATCH_SHIFT radii either way
+                cand = np.stack([pts, pts - MATCH_SHIFT * radii[0] * aside_dir, pts + MATCH_SHIFT * radii[0] * aside_dir])
+                sc = ms.limb_scores(self.pair, T, cand, radii, E, fgimg, full, Z[limb], 0.0, np.zeros(2))
+                fgs.append(sc[0, 1])
+                edges.append(sc[0, 0])
+                aside.append(sc[1:, 0].max())
+            passed = all(e >= max(MATCH_EDGE, MATCH_PEAK * a) for e, a in zip(edges, aside)) and \
+                np.mean(fgs) >= MATCH_FOREGROUND
+            scores = {"yaw_deg": yaw, "foreground": [float(x) for x in fgs], "edge": [float(x) for x in edges],
+                      "edge_aside": [float(x) for x in aside], "passed": bool(passed)}
+            if best is None or (passed, np.mean(edges)) > (best[0]["passed"], np.mean(best[0]["edge"])):
+                best = (scores, X, Xp, Z)
+        scores, X, Xp, Z = best
+        self._build_model(head, rig, scores["yaw_deg"])
+        self.X, self.X_prev = X, Xp
         self.timing["measurement_s"] += time.perf_counter() - t0
-        self.match_scores = {"foreground": [float(x) for x in fgs], "edge": [float(x) for x in edges],
-                             "edge_aside": [float(x) for x in aside]}
-        peaked = all(e >= max(MATCH_EDGE, MATCH_PEAK * a) for e, a in zip(edges, aside))
-        if not peaked or np.mean(fgs) < MATCH_FOREGROUND:
-            return Lost(f"initialising: waiting for the relaxed pose (edge {min(edges):.2f} at the model, "
-                        f"{max(aside):.2f} beside it; foreground {np.mean(fgs):.2f})")
-        self._fit_build(T, E, Z, lateral)
+        self.match_scores = scores
+        if not scores["passed"]:
+            return Lost(f"initialising: waiting for the relaxed pose (best turn {scores['yaw_deg']:g} deg: edge "
+                        f"{min(scores['edge']):.2f} at the model, {max(scores['edge_aside']):.2f} beside it; "
+                        f"foreground {np.mean(scores['foreground']):.2f})")
+        self._fit_build(T, E, Z)
         self.colours = ms.ColourModel([c for cyl in mdl.LIMB_CYLINDERS.values() for c in cyl])
         self._learn(T, left, fg, Z)
         self.filters = {limb: LimbFilter(limb, self.body, self.rng, self.params["limb_particles"],
@@ -238,7 +254,7 @@ class MassSpringBodyTracker:
         self.state = "track"
         return self._estimate(rig)
 
-    def _fit_build(self, T, E, Z, lateral):
+    def _fit_build(self, T, E, Z):
         """The build factor (all radii) whose limb outlines best meet the edges at the relaxed pose:
         the summed edge score of the four limbs over :data:`BUILDS`. A radius the model gets wrong
         otherwise becomes a depth error (a thicker person's limbs look nearer)."""
