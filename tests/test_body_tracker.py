@@ -134,8 +134,10 @@ def test_limb_filter_recovers_a_raised_arm(body):
     truth[c] = truth[b] + L2 * np.array([0.0, 0.3, 0.954])
     blue = (60, 80, 200)
     img = np.full((240, 320, 3), 200, np.uint8)
-    for cyl, (p, q) in (("upper_arm_left", (a, b)), ("forearm_left", (b, c))):
-        _draw(img, rig, truth[p], truth[q], body.radii[cyl], blue)
+    # the arm as the cylinder model has it: the forearm's cylinder runs on past the wrist over the hand
+    far = mdl.extended(body, "arm_left", truth[[a, b, c]])[2]
+    _draw(img, rig, truth[a], truth[b], body.radii["upper_arm_left"], blue)
+    _draw(img, rig, truth[b], far, body.radii["forearm_left"], blue)
     left, _ = pair.rectify({"left": img, "right": img}, ["left", "right"])
     E = ms.edge_image(ms.grey(left), None)
     colours = ms.ColourModel(["upper_arm_left", "forearm_left"])

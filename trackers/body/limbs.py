@@ -96,7 +96,7 @@ class LimbFilter:
         c_def = np.array([colours.background[c] for c in self.cyl])
         if not self.use_occlusion:
             Z = np.full_like(Z, np.inf)
-        pts = self.particles if particles is None else particles
+        pts = mdl.extended(self.body, self.name, self.particles if particles is None else particles)
         sc = ms.limb_scores(pair, rect_from_world, pts, self.radii, E, img, ref, Z, e_def, c_def)
         return self.kappa * (W_EDGE * sc[:, 0] + W_COLOUR * sc[:, 1]), sc
 

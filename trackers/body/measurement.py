@@ -7,7 +7,12 @@ image"); reported 2D points go back through the real lens (:meth:`RectifiedPair.
 
 - **Simplified cylinder projection**: a cylinder of radius r between axis points a and b
   (camera frame, depth z) is the quadrilateral around the projected axis whose half width
-  runs linearly from f r / z_a to f r / z_b.
+  runs linearly from f r / z_a to f r / z_b. A limb's distal cylinder reaches past the wrist
+  by the hand's length and past the ankle by the foot's height
+  (:func:`trackers.body.model.extended`): a shank that stopped at the ankle left the shoe's
+  pixels to be explained by tilting the leg toward the camera (the camera looks down, so a
+  nearer ankle projects lower), which put the ankles 23 cm too near on the standing person
+  of the wave scene (with the extension: 4-9 cm).
 - **Edge image** (:func:`edge_image`): a thresholded gradient image (0.5) plus a thresholded
   difference image against the previous frame where it meets a gradient (another 0.5), so
   that moving edges score 1 and still ones 0.5, blurred (Gaussian) and scaled to [0, 1].

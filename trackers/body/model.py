@@ -114,6 +114,9 @@ class BodyModel:
     leg_margin: float
     #: sin of the backward swing limits (upper arm 50, thigh 20 degrees)
     back_limit: np.ndarray  # (4,)
+    #: how far each limb's distal cylinder reaches beyond its end point (LIMBS order): the hand
+    #: beyond the wrist, the foot's height below the ankle
+    end_extension: np.ndarray  # (4,)
 
     @property
     def limb_lengths(self) -> np.ndarray:
@@ -162,7 +165,8 @@ def body_model(height_m: float, *, build: float = 1.0, depth_ratio: float = 1.0,
                         + [min_dist(h["pelvis"] - h["knee"], h["knee"] - h["ankle"], 140)] * 2)
     return BodyModel(H, float(build), st, rest, np.array([k for _, _, k in SPRINGS]), springs, radii, inv_mass, min_bend,
                      np.array([r["forearm"]] * 2 + [r["shank"]] * 2), r["upper_torso"], float(depth_ratio),
-                     0.8 * r["shank"], np.array([np.sin(np.radians(50))] * 2 + [np.sin(np.radians(20))] * 2))
+                     0.8 * r["shank"], np.array([np.sin(np.radians(50))] * 2 + [np.sin(np.radians(20))] * 2),
+                     np.array([L["hand"]] * 2 + [h["ankle"]] * 2))
 
 
 #: Height of the head point above the floor, as a fraction of body height (nominal spec: the
@@ -178,6 +182,27 @@ def placed_stance(model: BodyModel, head_m, facing_xy) -> np.ndarray:
     R = np.array([[f[0], -f[1], 0], [f[1], f[0], 0], [0, 0, 1.0]])  # person x -> f, y -> left of f
     pts = model.stance @ R.T
     return pts + (np.asarray(head_m, float) - pts[HEAD])
+
+
+def extended(model: BodyModel, limb: str, pts) -> np.ndarray:
+    """Limb points (..., 3, 3) with the end point moved along the distal bone by the limb's
+    :attr:`BodyModel.end_extension`: the far end of its cylinder model (the projection and
+    the colour model cover the hand and the foot's height; the mass point stays the wrist or
+    ankle)."""
+    pts = np.array(pts, float)
+    ext = model.end_extension[list(LIMBS).index(limb)]
+    d = pts[..., 2, :] - pts[..., 1, :]
+    pts[..., 2, :] += ext * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
+    return pts
+
+
+def extended_state(model: BodyModel, X) -> np.ndarray:
+    """A state (16, 3) with every limb's end point extended (:func:`extended`), for the
+    cylinder model of the whole body (the occlusion grid)."""
+    Y = np.array(X, float)
+    for limb, idx in LIMBS.items():
+        Y[idx[2]] = extended(model, limb, Y[list(idx)])[2]
+    return Y
 
 
 def filter_mass(sigma_m) -> np.ndarray:

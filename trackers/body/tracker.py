@@ -193,7 +193,7 @@ class MassSpringBodyTracker:
 
     def _zbuffers(self, T) -> dict:
         """Per limb, the occlusion grid of every other part of the model state."""
-        parts = ms.parts_camera(self.X, T, self.segments, self.seg_radii)
+        parts = ms.parts_camera(mdl.extended_state(self.body, self.X), T, self.segments, self.seg_radii)
         names = list(SEGMENTS)
         return {limb: ms.zbuffer(parts[[k for k, n in enumerate(names) if n not in cyl]], self.pair)
                 for limb, cyl in mdl.LIMB_CYLINDERS.items()}
@@ -218,7 +218,7 @@ class MassSpringBodyTracker:
             fgs, edges, aside = [], [], []
             for limb, idx in mdl.LIMBS.items():
                 radii = [self.body.radii[c] for c in mdl.LIMB_CYLINDERS[limb]]
-                pts = X[list(idx)]
+                pts = mdl.extended(self.body, limb, X[list(idx)])
                 # the limb where the model hangs it, and moved sideways by MATCH_SHIFT radii either way
                 cand = np.stack([pts, pts - MATCH_SHIFT * radii[0] * aside_dir, pts + MATCH_SHIFT * radii[0] * aside_dir])
                 sc = ms.limb_scores(self.pair, T, cand, radii, E, fgimg, full, Z[limb], 0.0, np.zeros(2))
@@ -264,14 +264,15 @@ class MassSpringBodyTracker:
         for limb, idx in mdl.LIMBS.items():
             radii = np.array([self.body.radii[c] for c in mdl.LIMB_CYLINDERS[limb]]) / self.body.build
             for k, b in enumerate(BUILDS):
-                total[k] += ms.limb_scores(self.pair, T, self.X[list(idx)][None], radii * b, E, img, ref, Z[limb],
+                total[k] += ms.limb_scores(self.pair, T, mdl.extended(self.body, limb, self.X[list(idx)])[None], radii * b,
+                                           E, img, ref, Z[limb],
                                            0.0, np.zeros(2))[0, 0]
         b = float(BUILDS[int(np.argmax(total))])
         self.body = mdl.body_model(self.body.height_m, build=b, depth_ratio=self.params["depth_ratio"])
         self.seg_radii = np.array([self.body.radii[n] * (1.15 if n == "head" else 1.0) for n in SEGMENTS])
 
     def _learn(self, T, left, fg, Z):
-        pts = {limb: self.X[list(idx)] for limb, idx in mdl.LIMBS.items()}
+        pts = {limb: mdl.extended(self.body, limb, self.X[list(idx)]) for limb, idx in mdl.LIMBS.items()}
         self.colours.update(self.pair, T, pts, mdl.LIMB_CYLINDERS, self.body.radii, left, fg, Z)
         self.colours.background_level(self.background[0], self.rng)
 
