@@ -473,7 +473,7 @@ def main(argv=None):
         gs.set_defaults(fn=fn)
     st = sub.add_parser("study", help="a tracker over a failure family: generate a set, track and score every "
                         "sequence, aggregate each metric against each swept variable (study.csv, aggregate.csv, PNG)")
-    st.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, ukf-hand, pf-hand, skin-blobs) or package.module:Class")
+    st.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, ukf-hand, pf-hand, skin-blobs, mass-spring-body) or package.module:Class")
     st.add_argument("set_file", help="set file (YAML with kind: set)")
     st.add_argument("-o", "--output", required=True, help="study folder (sequences/, results/, scores/, CSV, PNG)")
     st.add_argument("-j", "--jobs", type=_count(1), default=1, help="worker processes for generation and tracking "
@@ -538,7 +538,7 @@ def main(argv=None):
     sy.add_argument("--components", type=_count(1), default=10, help="evaluate: up to this many (default 10)")
     sy.set_defaults(fn=cmd_synergies)
     tr = sub.add_parser("track", help="run a tracker over a sequence (it sees frames, calibration and the declared init)")
-    tr.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, ukf-hand, pf-hand, skin-blobs), or a user's tracker "
+    tr.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, ukf-hand, pf-hand, skin-blobs, mass-spring-body), or a user's tracker "
                     "by import path, package.module:Class")
     tr.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                     help="a tracker parameter (the value as YAML: --param q_rotation=20)")

@@ -34,7 +34,9 @@ from .report import write_study_report
 
 #: Metrics plotted per results kind (all are in study.csv and aggregate.csv).
 PLOTTED = {"hand": ("keypoint_error_mean_mm", "share_under_20mm", "lost_frames"),
-           "blobs": ("mota", "idf1", "id_switches"), "keypoints": ("mpjpe_mm", "pck3d_20mm", "pck2d_10px")}
+           "blobs": ("mota", "idf1", "id_switches"), "keypoints": ("mpjpe_mm", "pck3d_20mm", "pck2d_10px"),
+           # keypoint results of the 16 mass-spring points (sim/harness/body_metrics.py)
+           "body": ("body_error2d_mean_px", "body_lateral_mean_mm", "body_depth_mean_mm", "body_limbs_lost")}
 #: Metrics that measure the machine rather than the tracker's output: kept out of study.csv and
 #: aggregate.csv (which are then the same bytes on any executor and any machine) and written to
 #: ``timing.csv`` instead, one row per sequence.
@@ -186,6 +188,8 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
                      - set(TIMING))
     _write_csv(out / "timing.csv", rows, ["name", *[t for t in TIMING if any(t in r for r in rows)]])
     _write_csv(out / "study.csv", rows, ["name", "case", *[k for k in (all_jobs[0]["values"] if all_jobs else {})], *metrics])
+    if kind == "keypoints" and any("body_error3d_mean_mm" in r for r in rows):
+        kind = "body"
     agg, breakdowns = [], {}
     for axis in axes:
         order = []
