@@ -137,6 +137,19 @@ def render(doc, a) -> list[str]:
                      f"{_f(r.get('body_depth_mean_mm'), '{:.0f}')} | {_f(r.get('body_depth_share'), '{:.2f}')} | "
                      f"{_f(r.get('body_limbs_lost'), '{:.0f}')} | {_f(o.get('body_error3d_mean_mm'), '{:.0f}')} | "
                      f"{_f(o.get('body_error2d_mean_px'))} |")
+    def avg(rows, k):
+        v = [_num(r.get(k)) for r in rows if _num(r.get(k)) is not None]
+        return float(np.mean(v)) if v else float("nan")
+
+    P, PN = st["persons"], list(noocc.values())
+    lines.append(f"| mean | | {avg(P, 'body_error2d_mean_px'):.1f} | {avg(P, 'body_error3d_mean_mm'):.0f} | "
+                 f"{avg(P, 'body_lateral_mean_mm'):.0f} | {avg(P, 'body_depth_mean_mm'):.0f} | "
+                 f"{avg(P, 'body_depth_share'):.2f} | {avg(P, 'body_limbs_lost'):.1f} | "
+                 f"{avg(PN, 'body_error3d_mean_mm'):.0f} | {avg(PN, 'body_error2d_mean_px'):.1f} |")
+    lines += ["", f"Depth against lateral error (the paper: \"most of the error is in the depth direction\"): "
+              f"{avg(P, 'body_depth_mean_mm') / avg(P, 'body_lateral_mean_mm'):.1f} times the lateral error on "
+              f"average over the five persons; {100 * avg(P, 'body_depth_share'):.0f} % of the squared error is in "
+              "depth."]
     lines += ["", "### The paper's claims", "",
               "| motion | 2D px | 3D mm | depth share | limbs lost | without occlusion model: 2D px / 3D mm / limbs lost | "
               "knee flexion true max (L/R) deg | estimated max deg | knee error deg | knee correlation (L/R) |",
@@ -177,6 +190,12 @@ def render(doc, a) -> list[str]:
                          f"{_f(r.get('body_error3d_mean_mm'), '{:.0f}')} | {_f(r.get('body_depth_share'), '{:.2f}')} | "
                          f"{_f(r.get('body_limbs_lost'), '{:.0f}')} | {_f(r.get('body_error3d_ankle_left_mm'), '{:.0f}')} / "
                          f"{_f(r.get('body_error3d_ankle_right_mm'), '{:.0f}')} |")
+    never = [r["name"] for key in ("turn", "legs") for r in st[key] if _num(r.get("body_init_frame")) is None]
+    if never:
+        lines += ["", f"`-`: the tracker never initialised on {', '.join(never)}: the person stands turned from the "
+                  "first frame, and the relaxed model, tried at turns of up to 90 degrees, never meets the edges "
+                  "(seen from the side the near arm lies over the torso, where there are no edges); the paper "
+                  "assumes a person who starts facing the camera."]
     bd = doc.get("turn_breakdown") or {}
     lines += ["", f"Breakdown of `turn_sideways` (the 2D error's mean first above 10 px): `{bd}`.", "",
               "### Speed on one core", "",
