@@ -97,7 +97,8 @@ class LimbFilter:
         if not self.use_occlusion:
             Z = np.full_like(Z, np.inf)
         pts = mdl.extended(self.body, self.name, self.particles if particles is None else particles)
-        sc = ms.limb_scores(pair, rect_from_world, pts, self.radii, E, img, ref, Z, e_def, c_def)
+        sc = ms.limb_scores(pair, rect_from_world, pts, self.radii, E, img, ref, Z, e_def, c_def,
+                            ms.FORESHORTENING_FULL[self.name])
         return self.kappa * (W_EDGE * sc[:, 0] + W_COLOUR * sc[:, 1]), sc
 
     def weigh(self, X, lik, layers: int = 1):

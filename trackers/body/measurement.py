@@ -38,6 +38,12 @@ image"); reported 2D points go back through the real lens (:meth:`RectifiedPair.
   whose few pixels all look right, no longer outscores the limb that explains the whole arm
   (without it the filters fold forearms toward the camera; our addition to the paper, which
   notes that bent limbs need "a certain amount of foreshortening" before the model follows).
+  The weight is full from ``fs_full`` of the length on (:data:`FORESHORTENING_FULL`): 1 for
+  the arms, 0.8 for the legs. The robot head looks down on a standing person's legs, which
+  the image shows at about 0.92 of their length; weighted by that, a leg tilted toward the
+  camera (square to the view) scored higher than the true one, and the filters put the ankles
+  15-20 cm too near (measured on the wave scene: mean 3D error of persons 1-5 92 mm with 1 for
+  the legs, see BENCHMARKS.md for 0.8).
 - **Defaults** for occluded and out-of-view samples: the score a sample gets on the
   background, the mean of the edge image over the frame and, for colour, each part's mean
   similarity to the pixels of the background frame (:meth:`ColourModel.background_level`).
@@ -63,6 +69,8 @@ GRADIENT_THRESHOLD = 50  # |Sobel x| + |Sobel y| (3x3, grey 0-255): about 6 grey
 DIFFERENCE_THRESHOLD = 12.0  # grey levels between frames
 EDGE_BLUR_SIGMA_PX = 2.0
 EDGE_GAIN = 2.0
+#: The share of a limb's length from which its evidence counts in full, per limb (docstring).
+FORESHORTENING_FULL = {"arm_left": 1.0, "arm_right": 1.0, "leg_left": 0.8, "leg_right": 0.8}
 
 
 class RectifiedPair:
@@ -220,7 +228,7 @@ def _similarity(a0, a1, a2, r0, r1, r2, tau):
 
 @njit(cache=True)
 def _limb_kernel(pc, radii, fx, fy, cx, cy, E, img, ref, Z, scale, margin, e_def, c_def, across, n_edge, n_ring,
-                 tau, out):
+                 tau, fs_full, out):
     """pc (N, 3, 3) particle points in the camera frame; out (N, 3): the edge and colour evidence
     (module docstring) and the visible fraction of the samples."""
     N = pc.shape[0]
@@ -247,7 +255,7 @@ def _limb_kernel(pc, radii, fx, fy, cx, cy, E, img, ref, Z, scale, margin, e_def
             # the share of the limb's length that the image shows (1: parallel to the image plane)
             bone = np.sqrt((b0 - a0) ** 2 + (b1 - a1) ** 2 + (b2 - a2) ** 2)
             full = fx * bone / (0.5 * (a2 + b2))
-            fs = min(1.0, L / full) if full > 1e-9 else 0.0
+            fs = min(1.0, L / (fs_full * full)) if full > 1e-9 else 0.0
             for k in range(n_edge):
                 t = (k + 0.5) / n_edge
                 z = a2 + t * (b2 - a2)
@@ -292,18 +300,21 @@ def _limb_kernel(pc, radii, fx, fy, cx, cy, E, img, ref, Z, scale, margin, e_def
         out[n, 2] = vis / max(tot, 1)
 
 
-def limb_scores(pair: RectifiedPair, rect_from_world, pts, radii, E, img, ref, Z, e_def, c_def) -> np.ndarray:
+def limb_scores(pair: RectifiedPair, rect_from_world, pts, radii, E, img, ref, Z, e_def, c_def,
+                fs_full: float = 1.0) -> np.ndarray:
     """(N, 3) edge evidence, surface evidence and visible fraction of limb hypotheses ``pts``
     (N, 3, 3) world (root, middle, end); ``radii`` (2,) of its two cylinders, ``ref`` (2, 10, 3)
     their reference colours, ``Z`` the occlusion grid of the other parts, ``e_def`` and
     ``c_def`` (2,) the defaults. Evidence: the mean over the samples of (score - default),
     a sample occluded or outside the image counting 0, each cylinder's samples weighted by its
-    foreshortening (module docstring); with zero defaults, the weighted mean scores."""
+    foreshortening (module docstring), full from ``fs_full`` of the length on; with zero
+    defaults, the weighted mean scores."""
     pc = pts @ rect_from_world[:3, :3].T + rect_from_world[:3, 3]
     out = np.empty((len(pts), 3))
     _limb_kernel(np.ascontiguousarray(pc), np.asarray(radii, np.float64), pair.fx, pair.fy, pair.cx, pair.cy, E, img,
                  np.asarray(ref, np.float32), Z, ZBUFFER_SCALE, OCCLUSION_MARGIN_M, float(e_def),
-                 np.asarray(c_def, np.float64), np.asarray(ACROSS, np.float64), EDGE_SAMPLES, RINGS, COLOUR_TAU, out)
+                 np.asarray(c_def, np.float64), np.asarray(ACROSS, np.float64), EDGE_SAMPLES, RINGS, COLOUR_TAU,
+                 float(fs_full), out)
     return out
 
 
