@@ -42,8 +42,8 @@ image"); reported 2D points go back through the real lens (:meth:`RectifiedPair.
   the arms, 0.8 for the legs. The robot head looks down on a standing person's legs, which
   the image shows at about 0.92 of their length; weighted by that, a leg tilted toward the
   camera (square to the view) scored higher than the true one, and the filters put the ankles
-  15-20 cm too near (measured on the wave scene: mean 3D error of persons 1-5 92 mm with 1 for
-  the legs, see BENCHMARKS.md for 0.8).
+  15-20 cm too near (measured on the wave scene, the mean 3D error of persons 1-5: 92 mm with
+  1 for the legs, 79 mm with 0.8).
 - **Defaults** for occluded and out-of-view samples: the score a sample gets on the
   background, the mean of the edge image over the frame and, for colour, each part's mean
   similarity to the pixels of the background frame (:meth:`ColourModel.background_level`).
