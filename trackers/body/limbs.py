@@ -44,6 +44,12 @@ BASE_SIGMA_M = np.array([0.01, 0.02, 0.03])
 SPREAD_GAIN = 0.5
 MOTION_SIGMA_M = np.array([0.01, 0.03, 0.05])
 KAPPA = 60.0
+#: The evidence of a hidden or out-of-view sample, as a share of the evidence per visible sample
+#: of the last frame's best particle (trackers.body.measurement: the paper's defaults "chosen
+#: carefully to prevent a preference for occluded or unoccluded states"). At 0 (the background's
+#: level) a hand raised out of the image top lost to a forearm folded inside it: the waving arm
+#: of person 3 was off (wrist more than 30 px away) in 92 % of the frames; at 0.5 in 17 %.
+HIDDEN_SHARE = 0.5
 W_EDGE, W_COLOUR = 1.0, 1.0
 
 
@@ -59,6 +65,7 @@ class LimbFilter:
         self.kappa = kappa
         self.use_occlusion = use_occlusion
         self.velocity_gain = float(velocity_gain)
+        self.hidden = (0.0, 0.0)
         self.particles = None
         self.spread = np.zeros(3)
         self.mean = None
@@ -98,7 +105,7 @@ class LimbFilter:
             Z = np.full_like(Z, np.inf)
         pts = mdl.extended(self.body, self.name, self.particles if particles is None else particles)
         sc = ms.limb_scores(pair, rect_from_world, pts, self.radii, E, img, ref, Z, e_def, c_def,
-                            ms.FORESHORTENING_FULL[self.name])
+                            ms.FORESHORTENING_FULL[self.name], self.hidden)
         return self.kappa * (W_EDGE * sc[:, 0] + W_COLOUR * sc[:, 1]), sc
 
     def weigh(self, X, lik, layers: int = 1):
@@ -124,6 +131,9 @@ class LimbFilter:
         d2 = ((self.particles - self.mean[None]) ** 2).sum(-1)
         self.spread = np.sqrt(w @ d2 / 3.0)
         self.scores = sc[np.argmax(ll)]
+        vis = max(self.scores[2], 0.2)
+        per_vis = (self.scores[:2] - (1 - self.scores[2]) * np.asarray(self.hidden)) / vis
+        self.hidden = tuple(HIDDEN_SHARE * np.maximum(per_vis, 0.0))
         self.particles = self.particles[resample_systematic(w, self.rng)]
         return self.mean, self.spread
 

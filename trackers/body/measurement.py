@@ -44,12 +44,13 @@ image"); reported 2D points go back through the real lens (:meth:`RectifiedPair.
   camera (square to the view) scored higher than the true one, and the filters put the ankles
   15-20 cm too near (measured on the wave scene, the mean 3D error of persons 1-5: 92 mm with
   1 for the legs, 79 mm with 0.8).
-- **Defaults** for occluded and out-of-view samples: the score a sample gets on the
-  background, the mean of the edge image over the frame and, for colour, each part's mean
-  similarity to the pixels of the background frame (:meth:`ColourModel.background_level`).
-  A log-likelihood of ``kappa * sum(score - default) / samples`` is then neutral about
-  occlusion: a hidden sample counts as much as one on the background, less than one on the
-  limb.
+- **Defaults**: a visible sample's evidence is its score less the score a sample gets on the
+  background (the mean of the edge image over the frame and, for colour, each part's mean
+  similarity to the pixels of the background frame, :meth:`ColourModel.background_level`).
+  An occluded or out-of-view sample gets the evidence ``hidden`` the caller gives: the limb
+  filters give half the evidence per visible sample of their last estimate
+  (:data:`trackers.body.limbs.HIDDEN_SHARE`), between a sample on the background (0) and one
+  on the limb, so that neither hidden nor visible states are preferred for being so.
 """
 
 from __future__ import annotations
@@ -228,7 +229,7 @@ def _similarity(a0, a1, a2, r0, r1, r2, tau):
 
 @njit(cache=True)
 def _limb_kernel(pc, radii, fx, fy, cx, cy, E, img, ref, Z, scale, margin, e_def, c_def, across, n_edge, n_ring,
-                 tau, fs_full, out):
+                 tau, fs_full, hid_e, hid_c, out):
     """pc (N, 3, 3) particle points in the camera frame; out (N, 3): the edge and colour evidence
     (module docstring) and the visible fraction of the samples."""
     N = pc.shape[0]
@@ -265,9 +266,11 @@ def _limb_kernel(pc, radii, fx, fy, cx, cy, E, img, ref, Z, scale, margin, e_def
                     v = va + t * dy + side * rr * ny
                     iv, iu = _sample(u, v, W, H)
                     if iv < 0:
+                        es += fs * hid_e
                         continue
                     zc = Z[min(iv // scale, Hz - 1), min(iu // scale, Wz - 1)]
                     if zc < z - margin:
+                        es += fs * hid_e
                         continue
                     vis += 1
                     es += fs * (E[iv, iu] - e_def)
@@ -289,9 +292,11 @@ def _limb_kernel(pc, radii, fx, fy, cx, cy, E, img, ref, Z, scale, margin, e_def
                     v = va + t * dy + across[q] * rr * ny
                     iv, iu = _sample(u, v, W, H)
                     if iv < 0:
+                        cs += fs * hid_c
                         continue
                     zc = Z[min(iv // scale, Hz - 1), min(iu // scale, Wz - 1)]
                     if zc < z - margin:
+                        cs += fs * hid_c
                         continue
                     vis += 1
                     cs += fs * (_similarity(img[iv, iu, 0], img[iv, iu, 1], img[iv, iu, 2], r0, r1, r2, tau) - c_def[c])
@@ -301,7 +306,7 @@ def _limb_kernel(pc, radii, fx, fy, cx, cy, E, img, ref, Z, scale, margin, e_def
 
 
 def limb_scores(pair: RectifiedPair, rect_from_world, pts, radii, E, img, ref, Z, e_def, c_def,
-                fs_full: float = 1.0) -> np.ndarray:
+                fs_full: float = 1.0, hidden=(0.0, 0.0)) -> np.ndarray:
     """(N, 3) edge evidence, surface evidence and visible fraction of limb hypotheses ``pts``
     (N, 3, 3) world (root, middle, end); ``radii`` (2,) of its two cylinders, ``ref`` (2, 10, 3)
     their reference colours, ``Z`` the occlusion grid of the other parts, ``e_def`` and
@@ -314,7 +319,7 @@ def limb_scores(pair: RectifiedPair, rect_from_world, pts, radii, E, img, ref, Z
     _limb_kernel(np.ascontiguousarray(pc), np.asarray(radii, np.float64), pair.fx, pair.fy, pair.cx, pair.cy, E, img,
                  np.asarray(ref, np.float32), Z, ZBUFFER_SCALE, OCCLUSION_MARGIN_M, float(e_def),
                  np.asarray(c_def, np.float64), np.asarray(ACROSS, np.float64), EDGE_SAMPLES, RINGS, COLOUR_TAU,
-                 float(fs_full), out)
+                 float(fs_full), float(hidden[0]), float(hidden[1]), out)
     return out
 
 
