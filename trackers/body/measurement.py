@@ -217,6 +217,19 @@ def _sample(u, v, W, H):
 
 
 @njit(cache=True)
+def _visible(u, v, z, W, H, Z, scale, margin):
+    """The pixel (row, column) of a sample at (u, v) and depth z, or (-1, -1) when it is outside
+    the image or behind the occlusion grid's surface by more than ``margin``."""
+    iv, iu = _sample(u, v, W, H)
+    if iv < 0:
+        return -1, -1
+    Hz, Wz = Z.shape
+    if Z[min(iv // scale, Hz - 1), min(iu // scale, Wz - 1)] < z - margin:
+        return -1, -1
+    return iv, iu
+
+
+@njit(cache=True)
 def _similarity(a0, a1, a2, r0, r1, r2, tau):
     """Shading-tolerant similarity of a pixel to a reference colour: the SAD of the pixel scaled
     to the reference's brightness, plus BRIGHTNESS_WEIGHT times their brightness difference."""
@@ -234,7 +247,6 @@ def _limb_kernel(pc, radii, fx, fy, cx, cy, E, img, ref, Z, scale, margin, e_def
     (module docstring) and the visible fraction of the samples."""
     N = pc.shape[0]
     H, W = E.shape
-    Hz, Wz = Z.shape
     na = across.shape[0]
     for n in range(N):
         es, cs, vis, tot = 0.0, 0.0, 0, 0
@@ -264,12 +276,8 @@ def _limb_kernel(pc, radii, fx, fy, cx, cy, E, img, ref, Z, scale, margin, e_def
                 for side in (-1.0, 1.0):
                     u = ua + t * dx + side * rr * nx
                     v = va + t * dy + side * rr * ny
-                    iv, iu = _sample(u, v, W, H)
+                    iv, iu = _visible(u, v, z, W, H, Z, scale, margin)
                     if iv < 0:
-                        es += fs * hid_e
-                        continue
-                    zc = Z[min(iv // scale, Hz - 1), min(iu // scale, Wz - 1)]
-                    if zc < z - margin:
                         es += fs * hid_e
                         continue
                     vis += 1
@@ -290,12 +298,8 @@ def _limb_kernel(pc, radii, fx, fy, cx, cy, E, img, ref, Z, scale, margin, e_def
                 for q in range(na):
                     u = ua + t * dx + across[q] * rr * nx
                     v = va + t * dy + across[q] * rr * ny
-                    iv, iu = _sample(u, v, W, H)
+                    iv, iu = _visible(u, v, z, W, H, Z, scale, margin)
                     if iv < 0:
-                        cs += fs * hid_c
-                        continue
-                    zc = Z[min(iv // scale, Hz - 1), min(iu // scale, Wz - 1)]
-                    if zc < z - margin:
                         cs += fs * hid_c
                         continue
                     vis += 1
