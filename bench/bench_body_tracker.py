@@ -10,7 +10,9 @@ relaxed stance), through ``grasp-testbed study``.
    (``body_crossing.yaml``), side by side.
 3. Knee bends and a folded calf (``body_motions.yaml``): the knees' flexion against the truth.
 4. Turning away (``turn_sideways.yaml``, 0-135 degrees): the breakdown angle where the 2D error
-   first exceeds 10 px; legs crossing (``legs_crossing.yaml``): the legs' errors by yaw.
+   first exceeds 10 px; legs crossing (``legs_crossing.yaml``): the legs' errors by yaw; the
+   other body families (arm speed, folding and opening the arms, clutter, a panning head,
+   clothing the wall's colour) with their breakdown points.
 5. Speed on one core (BLAS and OpenMP on one thread, numba's kernels are single-threaded): the
    tracker stepped over person 1's wave sequence in this process, with the paper's particle
    counts (200 per limb, 100 for the head), and the time split the paper reports.
@@ -46,6 +48,14 @@ STUDIES = {
     "crossing_noocc": ("body_crossing.yaml", {"occlusion": False}, "crossing"),
     "turn": ("turn_sideways.yaml", {}, None),
     "legs": ("legs_crossing.yaml", {}, None),
+}
+#: the other body failure families of scenarios/studies/: study folder -> (set file, swept variable)
+FAMILIES = {
+    "arm_speed": ("arm_speed.yaml", "subject.motions.1.speed"),
+    "fold_open": ("fold_open.yaml", "subject.motions.1.speed"),
+    "clutter": ("clutter_level.yaml", "scene.background.clutter_count"),
+    "camera_motion": ("camera_motion.yaml", "rig.pan_rate_deg_s"),
+    "clothing": ("clothing_colour.yaml", "case"),
 }
 KEYS = ("body_error2d_mean_px", "body_error3d_mean_mm", "body_lateral_mean_mm", "body_depth_mean_mm",
         "body_depth_share", "body_limbs_lost", "body_init_frame", "body_frames_lost")
@@ -103,10 +113,19 @@ def run(a) -> dict:
         figs.mkdir(parents=True, exist_ok=True)
         for png in sorted(out.glob("*.png")):
             shutil.copyfile(png, figs / f"body_{name}_{png.name}")
-    log("bench_body_tracker: speed on one core ...")
-    doc["speed"] = speed(OUT / "persons" / "sequences" / "wave__person1")
     import json
 
+    doc["families"], doc["family_breakdowns"] = {}, {}
+    for name, (set_file, _) in FAMILIES.items():
+        log(f"bench_body_tracker: {name} ...")
+        out = run_study("mass-spring-body", SETS / set_file, OUT / name, init="none", jobs=a.jobs, log=log,
+                        breakdown="body_error2d_mean_px>10")
+        doc["families"][name] = _rows(out)
+        doc["family_breakdowns"][name] = json.loads((out / "study.json").read_text()).get("breakdown")
+        for png in sorted(out.glob("*.png")):
+            shutil.copyfile(png, REPO / "docs" / "studies" / f"body_{name}_{png.name}")
+    log("bench_body_tracker: speed on one core ...")
+    doc["speed"] = speed(OUT / "persons" / "sequences" / "wave__person1")
     doc["turn_breakdown"] = json.loads((OUT / "turn" / "study.json").read_text()).get("breakdown")
     return doc
 
@@ -197,7 +216,25 @@ def render(doc, a) -> list[str]:
                   "(seen from the side the near arm lies over the torso, where there are no edges); the paper "
                   "assumes a person who starts facing the camera."]
     bd = doc.get("turn_breakdown") or {}
-    lines += ["", f"Breakdown of `turn_sideways` (the 2D error's mean first above 10 px): `{bd}`.", "",
+    lines += ["", f"Breakdown of `turn_sideways` (the 2D error's mean first above 10 px): `{bd}`."]
+    if doc.get("families"):
+        lines += ["", "### The other failure families of the body scenes", "",
+                  "Each through `grasp-testbed study ... --breakdown 'body_error2d_mean_px>10'`; the breakdown is the "
+                  "first value of the swept variable where the mean 2D error exceeds 10 px.", "",
+                  "| family | variable | value | 2D px | 3D mm | lateral mm | depth mm | limbs lost |",
+                  "|---|---|---|---:|---:|---:|---:|---:|"]
+        for name, (set_file, var) in FAMILIES.items():
+            for r in doc["families"].get(name, []):
+                lines.append(f"| `{set_file}` | {var} | {r.get(var, r.get('case'))} | {_f(r.get('body_error2d_mean_px'))} | "
+                             f"{_f(r.get('body_error3d_mean_mm'), '{:.0f}')} | {_f(r.get('body_lateral_mean_mm'), '{:.0f}')} | "
+                             f"{_f(r.get('body_depth_mean_mm'), '{:.0f}')} | {_f(r.get('body_limbs_lost'), '{:.0f}')} |")
+        lines.append("")
+        for n, b in doc["family_breakdowns"].items():
+            set_file, var = FAMILIES[n]
+            at = ((b or {}).get(var) or {}).get("value")
+            lines.append(f"- `{set_file}`: " + (f"breaks down at {var} = {at}" if at is not None else
+                                                 "no breakdown in the range swept (the 2D error stays under 10 px)"))
+    lines += ["",
               "### Speed on one core", "",
               f"Person 1's wave sequence ({sp['frames']} frames, {sp['tracked']} tracked), 200 particles per limb, "
               f"100 for the head, 3 annealing layers per limb filter: **{sp['step_ms']:.1f} ms per frame "
