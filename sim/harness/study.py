@@ -263,7 +263,8 @@ def _plot(path: Path, axis: str, order: list, rows: list[dict], metrics, tracker
         axs[-1, 0].set_xticks(x, [str(v) for v in order])
     title = f"{tracker} against {axis}"
     if breakdown:
-        title += f": {breakdown['metric']} {breakdown['op']} {breakdown['threshold']:g} from {breakdown['value']}"
+        crossed = "not in the range swept" if breakdown["value"] is None else f"from {breakdown['value']}"
+        title += f": {breakdown['metric']} {breakdown['op']} {breakdown['threshold']:g} {crossed}"
     axs[0, 0].set_title(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
