@@ -152,7 +152,8 @@ def cmd_check_grasps(a):
 
     failed: list = []
     table = check_grasps(a.set_file, a.output, jobs=a.jobs, trials=a.trials, log=lambda s: print(s, file=sys.stderr),
-                         executor=a.executor, scheduler=a.scheduler, failed=failed, joints_dir=a.joints)
+                         executor=a.executor, scheduler=a.scheduler, failed=failed, joints_dir=a.joints,
+                         sensors_dir=a.sensors)
     total = sum(t["trials"] for t in table.values())
     ok = sum(t["succeeded"] for t in table.values())
     for case, t in table.items():
@@ -470,6 +471,8 @@ def main(argv=None):
         if name == "check-grasps":
             gs.add_argument("--joints", metavar="DIR", help="keep every trial's joint angles there (NAME.npz), "
                             "e.g. to learn finger synergies from (grasp-testbed synergies)")
+            gs.add_argument("--sensors", metavar="DIR", help="keep every trial's tracker-sensor stream there "
+                            "(NAME.npz, 240 Hz), e.g. to learn a motion model from")
         gs.set_defaults(fn=fn)
     st = sub.add_parser("study", help="a tracker over a failure family: generate a set, track and score every "
                         "sequence, aggregate each metric against each swept variable (study.csv, aggregate.csv, PNG)")

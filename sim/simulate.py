@@ -207,7 +207,10 @@ def grasp_trial(scn) -> dict:
     ``penetration_m``, the deepest hand-object or digit-digit contact over the camera frames
     (where :func:`generate` records contacts), and the hand's 20 joint angles at every camera
     frame (``joints_rad`` (frames, 20), :data:`models.hand.spec.JOINT_NAMES` order; ``time_s``),
-    the same as a sequence's ``hand_joints_rad``. The scene is built without images (no skin)."""
+    the same as a sequence's ``hand_joints_rad``; and the tracker sensors' stream at
+    ``sensor_hz`` (``sensor_time_s`` (S,), ``sensor_pos_m`` / ``sensor_quat_wxyz`` (S, 8, 3 / 4)
+    true, ``sensor_measured_*`` through the noise model with the same draws as :func:`generate`,
+    so the same bytes as a sequence's). The scene is built without images (no skin)."""
     scene = build_scene(scn, images=False)
     track = GraspTrack(scene)
     if not track.active:
@@ -217,15 +220,25 @@ def grasp_trial(scn) -> dict:
     hand_bodies = set().union(*h.digit_bodies.values())
     deepest = 0.0
     joints = []
-    for _ in sim.frames(scn.frame_count, scn.steps_per_frame):
+    samples: list = []
+
+    def on_sample(k):
+        pos, quat = sensors.read_sensors(sim.data, h.sensor_site_ids)
+        mpos, mquat = sensors.measure(pos, quat, scn.rng("sensor_noise", k))
+        samples.append((k, sim.data.time, pos, quat, mpos, mquat))
+
+    for _ in sim.frames(scn.frame_count, scn.steps_per_frame, scn.steps_per_sample, on_sample=on_sample):
         track.record(sim.data)
         joints.append(sim.data.qpos[h.qpos_adr].copy())
         for c in sim.data.contact[:sim.data.ncon]:
             b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
             if (b1 in hand_bodies and b2 in hand_bodies) or h.grasp_object_body in (b1, b2) and (b1 in hand_bodies or b2 in hand_bodies):
                 deepest = max(deepest, -c.dist)
+    stream = groundtruth.sensor_truth(samples, scn.frame_count - 1)
     return track.verdict(sim.data) | {"penetration_m": deepest, "joints_rad": np.array(joints),
-                                      "time_s": np.arange(len(joints)) / scn["camera_fps"]}
+                                      "time_s": np.arange(len(joints)) / scn["camera_fps"]} | {
+        k: stream[k] for k in ("sensor_time_s", "sensor_pos_m", "sensor_quat_wxyz", "sensor_measured_pos_m",
+                               "sensor_measured_quat_wxyz")}
 
 
 def generate(scn, out_dir, progress=None, *, log=print, stats: dict | None = None) -> Path:

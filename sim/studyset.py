@@ -360,6 +360,19 @@ def _check_one(job: dict) -> dict:
                             grasp_type=str(scn["subject"]["grasp"]["type"]), trial=int(scn["subject"]["grasp"]["trial"]),
                             success=bool(v["success"]))
         tmp.replace(out)
+    if job.get("sensors_dir"):  # the trial's tracker-sensor stream, for motion models (FORMAT.md)
+        from .hand.sensors import SENSOR_NAMES
+
+        out = Path(job["sensors_dir"]) / f"{job['name']}.npz"
+        tmp = out.with_name(out.name + ".tmp.npz")
+        g = scn["subject"]["grasp"]
+        objs = scn["objects"] or [{}]
+        target = next((o for o in objs if o.get("name") == g.get("object")), objs[0])
+        np.savez_compressed(tmp, sensor_names=np.array(SENSOR_NAMES), **{k: v[k] for k in (
+            "sensor_time_s", "sensor_pos_m", "sensor_quat_wxyz", "sensor_measured_pos_m", "sensor_measured_quat_wxyz")},
+            participant=int(scn["subject"]["participant"]), case=job["case"], grasp_type=str(g["type"]),
+            object=str(target.get("type", "")), trial=int(g["trial"]), success=bool(v["success"]))
+        tmp.replace(out)
     return {"name": job["name"], "case": job["case"], "participant": job["values"].get("subject.participant", ""),
             "trial": job["values"].get("subject.grasp.trial", ""), "success": v["success"], "lift_m": v["lift_m"],
             "slip_m": v["slip_m"], "penetration_m": v["penetration_m"],
@@ -368,13 +381,14 @@ def _check_one(job: dict) -> dict:
 
 def check_grasps(set_file, out_csv=None, jobs: int = 1, *, trials: int | None = None, log=print,
                  executor: str = "local", scheduler: str | None = None, failed: list | None = None,
-                 joints_dir=None) -> dict:
+                 joints_dir=None, sensors_dir=None) -> dict:
     """Grasp success of every trial of a set, by physics alone, as :func:`success_table`
     (plus the deepest penetration per case). ``out_csv`` receives one row per trial as it
     finishes; rerunning with the same file skips the trials already in it (resume). Trials
     whose worker kept dying (:mod:`sim.executor`) are appended to ``failed`` and left out.
-    With ``joints_dir`` every trial's joint angles are kept there as ``NAME.npz`` (FORMAT.md;
-    a trial already in the CSV but without its file is checked again)."""
+    With ``joints_dir`` every trial's joint angles are kept there as ``NAME.npz``, with
+    ``sensors_dir`` its tracker-sensor stream (FORMAT.md; a trial already in the CSV but without
+    its file is checked again)."""
     from .executor import TaskFailed, check_executor, run_tasks
 
     failed = [] if failed is None else failed
@@ -401,8 +415,12 @@ def check_grasps(set_file, out_csv=None, jobs: int = 1, *, trials: int | None = 
     if joints_dir is not None:
         Path(joints_dir).mkdir(parents=True, exist_ok=True)
         todo = [j | {"joints_dir": str(joints_dir)} for j in todo]
+    if sensors_dir is not None:
+        Path(sensors_dir).mkdir(parents=True, exist_ok=True)
+        todo = [j | {"sensors_dir": str(sensors_dir)} for j in todo]
     rest = [j for j in todo if j["name"] not in done
-            or (joints_dir is not None and not (Path(joints_dir) / f"{j['name']}.npz").is_file())]
+            or (joints_dir is not None and not (Path(joints_dir) / f"{j['name']}.npz").is_file())
+            or (sensors_dir is not None and not (Path(sensors_dir) / f"{j['name']}.npz").is_file())]
     new_file = out_csv is not None and not Path(out_csv).is_file()
     t0 = time.perf_counter()
     with open(out_csv, "a", newline="") if out_csv is not None else contextlib.nullcontext() as f:

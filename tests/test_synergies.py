@@ -106,6 +106,23 @@ def test_check_grasps_keeps_the_joint_angles_of_the_rendered_truth(short_grasp, 
         harness_syn.evaluate(tmp_path / "j", tmp_path / "e", train=[1, 2], test=[2])
 
 
+def test_check_grasps_keeps_the_sensor_stream_of_the_rendered_truth(short_grasp, tmp_path):
+    """check-grasps --sensors keeps the trial's 240 Hz tracker-sensor stream: the same samples,
+    true and measured (the same noise draws), as the rendered sequence's groundtruth."""
+    seq, _ = short_grasp
+    gt = Sequence(seq).groundtruth
+    set_file = write_scenario(tmp_path / "set.yaml", {
+        "schema_version": 1, "kind": "set", "name": "tiny", "base": str(REPO / "scenarios/grasp/cylinder_cylindrical.yaml"),
+        "cases": [{"name": "c", "set": {"duration_s": 0.5, "subject.hand_appearance": "model"}}]})
+    assert cli_main(["check-grasps", str(set_file), "-o", str(tmp_path / "t.csv"), "--sensors", str(tmp_path / "s")]) == 0
+    (f,) = sorted((tmp_path / "s").glob("*.npz"))
+    with np.load(f) as z:
+        for k in ("sensor_time_s", "sensor_pos_m", "sensor_measured_pos_m", "sensor_measured_quat_wxyz"):
+            np.testing.assert_allclose(z[k], gt[k], atol=1e-12, err_msg=k)
+        assert z["sensor_pos_m"].shape[1:] == (8, 3) and str(z["object"]) == "cylinder"
+        assert list(z["sensor_names"]) == list(gt["sensor_names"]) and str(z["grasp_type"]) == "cylindrical"
+
+
 def test_pf_hand_in_the_synergies_space(short_grasp, tmp_path):
     """pf-hand with 4 synergies (a PCA of postures from other participants' grasp programs:
     here the open hand and the grasp pre-shapes of this trial's frames, participant 2's)
