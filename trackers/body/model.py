@@ -171,7 +171,8 @@ def body_model(height_m: float, *, build: float = 1.0, depth_ratio: float = 1.0,
 
 #: Height of the head point above the floor, as a fraction of body height (nominal spec: the
 #: head's top less half the head's length).
-HEAD_HEIGHT_H = float(load_spec().heights_h["head_top"] - load_spec().lengths_h["head"] / 2)
+_NOMINAL = load_spec()
+HEAD_HEIGHT_H = float(_NOMINAL.heights_h["head_top"] - _NOMINAL.lengths_h["head"] / 2)
 
 
 def placed_stance(model: BodyModel, head_m, facing_xy) -> np.ndarray:
