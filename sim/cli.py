@@ -315,6 +315,42 @@ def cmd_synergies(a):
     return 0
 
 
+def _offsets(text: str) -> list[int]:
+    try:
+        out = sorted({int(v) for v in text.split(",") if v.strip()})
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected frame offsets like 0,10,20, got {text!r}") from None
+    if not out or out[0] < 0:
+        raise argparse.ArgumentTypeError(f"expected frame offsets >= 0 like 0,10,20, got {text!r}")
+    return out
+
+
+def cmd_crbm(a):
+    from .harness import crbm
+
+    log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
+    want = 1 if a.action == "train" else 2
+    if len(a.paths) != want:
+        raise _Fail("crbm train: give one folder, SET (crbm train SET -o MODEL)" if want == 1 else
+                    f"crbm {a.action}: give MODEL and SET (crbm {a.action} MODEL SET -o DIR)")
+    if a.action == "train":
+        doc = crbm.train(a.paths[0], a.output, participants=set(a.participants) if a.participants else None,
+                         hidden=a.hidden, order=a.order, epochs=a.epochs, rate=a.rate, k=a.cd, batch=a.batch,
+                         momentum=a.momentum, weight_decay=a.weight_decay, seed=a.seed, log=log)
+        print(f"{doc['model']}: {doc['actions']} actions of participants {doc['participants']}, "
+              f"{doc['epochs']} epochs, {doc['epoch_s']:.3f} s per epoch")
+        return 0
+    model, data = a.paths
+    if a.action == "generate":
+        doc = crbm.generate(model, data, a.output, participants=set(a.participants) if a.participants else None,
+                            offsets=a.offsets, gibbs=a.gibbs, seed=a.seed, log=log)
+        print(f"{doc['frames_per_s']:.0f} frames/s generated")
+    else:
+        doc = crbm.classify(model, data, a.output, test=a.test, targets=a.target or crbm.TARGETS, seed=a.seed, log=log)
+    print(Path(a.output) / f"{a.action}.json")
+    return 0
+
+
 #: BLAS/OpenMP threads a tracker runs with (``GRASP_TESTBED_THREADS`` overrides). Measured on
 #: the 2-core machines: the trackers' small matrix products run 2-3x slower when BLAS spreads
 #: them over threads, and the benchmarks are taken on one.
@@ -540,6 +576,32 @@ def main(argv=None):
     sy.add_argument("--clusters", type=_count(1), default=4, help="local PCA's clusters (default 4)")
     sy.add_argument("--components", type=_count(1), default=10, help="evaluate: up to this many (default 10)")
     sy.set_defaults(fn=cmd_synergies)
+    cr = sub.add_parser("crbm", help="conditional RBMs on grasp trajectories (report 3.2): train on some participants' "
+                        "sensor streams, generate actions from real starts, classify grasp type and object")
+    cr.add_argument("action", choices=("train", "generate", "classify"))
+    cr.add_argument("paths", nargs="+", metavar="MODEL SET", help="train: SET; generate, classify: MODEL SET. "
+                    "SET: a folder of check-grasps --sensors files, or a grasp set folder")
+    cr.add_argument("-o", "--output", required=True, help="train: the model .npz; generate, classify: a folder for "
+                    "the JSON and the plots")
+    cr.add_argument("--participants", type=_participant_list, help="train: the training participants (default all); "
+                    "generate: the actions to start from (default all)")
+    cr.add_argument("--test", type=_participant_list, help="classify: the held-out participants (default: all that "
+                    "did not train the model)")
+    cr.add_argument("--target", choices=("grasp_type", "object"), action="append",
+                    help="classify: what to classify (repeatable; default both)")
+    cr.add_argument("--hidden", type=_count(1), default=150, help="train: hidden units (default 150)")
+    cr.add_argument("--order", type=_count(1), default=3, help="train: past frames (default 3)")
+    cr.add_argument("--epochs", type=_count(1), default=200, help="train: epochs (default 200)")
+    cr.add_argument("--rate", type=float, default=1e-3, help="train: learning rate (default 1e-3)")
+    cr.add_argument("--cd", type=_count(1), default=1, help="train: CD-k steps (default 1)")
+    cr.add_argument("--batch", type=_count(1), default=100, help="train: frames per mini-batch (default 100)")
+    cr.add_argument("--momentum", type=float, default=0.9, help="train: momentum (default 0.9)")
+    cr.add_argument("--weight-decay", type=float, default=2e-4, help="train: weight decay (default 2e-4)")
+    cr.add_argument("--offsets", type=_offsets, default=[0, 10, 20, 30, 40, 50, 60],
+                    help="generate: start frames (default 0,10,...,60)")
+    cr.add_argument("--gibbs", type=_count(1), default=30, help="generate: Gibbs iterations per frame (default 30)")
+    cr.add_argument("--seed", type=_count(0), default=0, help="random seed (default 0)")
+    cr.set_defaults(fn=cmd_crbm)
     tr = sub.add_parser("track", help="run a tracker over a sequence (it sees frames, calibration and the declared init)")
     tr.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, ukf-hand, pf-hand, skin-blobs, mass-spring-body), or a user's tracker "
                     "by import path, package.module:Class")
@@ -582,7 +644,7 @@ def main(argv=None):
     except BrokenPipeError:  # the reader went away (`grasp-testbed scenarios | head`): not an error
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (so that the exit's flush does not fail again)
         return EXIT_OK
-    except (ScenarioError, SimulationError, DatasetError, _Fail, OSError, KeyError, ValueError,
+    except (ScenarioError, SimulationError, DatasetError, _Fail, OSError, KeyError, ValueError, ArithmeticError,
             zipfile.BadZipFile) as e:
         text = str(e.args[0]) if isinstance(e, KeyError) and e.args else str(e)
         msg = text.splitlines()[0] if text.strip() else e.__class__.__name__

@@ -12,6 +12,7 @@ from sim import scenario
 from sim.cli import main as cli_main
 from sim.dataset import Sequence
 from sim.harness import synergies as harness_syn
+from sim.harness.crbm import load_actions
 from sim.simulate import generate, grasp_trial
 from trackers.hand.synergies import LocalPCASynergies, PCASynergies, load_synergies, reconstruction_error_deg
 
@@ -121,6 +122,12 @@ def test_check_grasps_keeps_the_sensor_stream_of_the_rendered_truth(short_grasp,
             np.testing.assert_allclose(z[k], gt[k], atol=1e-12, err_msg=k)
         assert z["sensor_pos_m"].shape[1:] == (8, 3) and str(z["object"]) == "cylinder"
         assert list(z["sensor_names"]) == list(gt["sensor_names"]) and str(z["grasp_type"]) == "cylindrical"
+    # the cRBM's data reader gets the same action from the sensor file and from the rendered set
+    (a,) = load_actions(tmp_path / "s")
+    (b,) = load_actions(short_grasp[1])
+    np.testing.assert_allclose(a["frames"], b["frames"], atol=1e-12)
+    assert a["frames"].shape == (100, 12) and a["window_s"] == b["window_s"]
+    assert all(a[k] == b[k] for k in ("participant", "grasp_type", "object", "trial", "success"))
 
 
 def test_pf_hand_in_the_synergies_space(short_grasp, tmp_path):

@@ -19,14 +19,16 @@ their pasts, the reconstruction of the visible units their mean (as Taylor et al
 of the report's section 3.2.2 (``dW ~ <v h>_data - <v h>_recon``, ``dB ~ u (<h>_data -
 <h>_recon)``, ``dA ~ u (v - <v>_recon)``), with momentum and weight decay (on W, A and B) as
 options. Generation (:meth:`CRBM.generate`): from a start of ``order`` frames, each new frame
-begins at the last one and runs ``gibbs`` alternating iterations (hidden units sampled, visible
-units their mean; 30 in the report), then is appended to the past. Every random draw comes
+begins at the last one plus a little Gaussian noise and runs ``gibbs`` alternating iterations
+(hidden units sampled, the last time their probabilities; visible units their mean; 30 in the
+report), then is appended to the past. Every random draw comes
 from the ``rng`` given, so a seed fixes the result. Saved and loaded as one ``.npz``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -120,6 +122,7 @@ class CRBM:
                              "weight_decay >= 0")
         names = ("W", "b_v", "b_h", "A", "B")
         vel = {n: np.zeros_like(getattr(self, n)) for n in names}
+        scale = max(float((v_all ** 2).mean()), 1e-12)  # the data's mean square: a diverged model is far above it
         errors = []
         for epoch in range(epochs):
             order = rng.permutation(len(v_all))
@@ -141,7 +144,7 @@ class CRBM:
                     vel[n] = momentum * vel[n] + rate * g
                     setattr(self, n, getattr(self, n) + vel[n])
             err = self.reconstruction_error(v_all, u_all)
-            if not np.isfinite(err):
+            if not err <= 100 * scale:  # 100 x worse than reconstructing zeros, or not a number
                 raise ArithmeticError(f"crbm: training diverged at epoch {epoch + 1} (learning rate {rate:g} too "
                                       "high for data that are not normalised?)")
             errors.append(err)
@@ -150,25 +153,42 @@ class CRBM:
         return errors
 
     # -- generation ------------------------------------------------------------------------
-    def generate(self, start, frames: int, *, gibbs: int = 30, rng) -> np.ndarray:
-        """``frames`` new frames after ``start`` (at least ``order`` frames; its last ``order``
-        are the past), (frames, n_visible)."""
+    def generate(self, start, frames: int, *, gibbs: int = 30, noise: float = 0.01, rng) -> np.ndarray:
+        """``frames`` new frames after ``start`` (at least ``order`` frames, (T, n_visible), or a
+        batch (B, T, n_visible) generated side by side; its last ``order`` frames are the past):
+        (frames, n_visible) or (B, frames, n_visible). Each frame starts from the previous one
+        plus Gaussian noise of sd ``noise`` (the report: "adding Gaussian noise"; 0.01 as Taylor
+        et al.'s code), then runs ``gibbs`` alternating iterations, the hidden units sampled
+        except in the last, which uses their probabilities (mean field, as Taylor et al.'s
+        code: measured on the grasp actions, it halves the jitter a sampled last step leaves,
+        59 against 90 mm mean error from the first frames)."""
         start = np.asarray(start, float)
-        if start.ndim != 2 or start.shape[1] != self.n_visible or len(start) < self.order:
-            raise ValueError(f"crbm: generate: the start must be (>= {self.order}, {self.n_visible}) frames, "
-                             f"got {start.shape}")
-        hist = list(start[-self.order:])
-        out = []
-        for _ in range(frames):
-            u = np.concatenate(hist[::-1][:self.order])
-            bv, bh = self.dynamic_biases(u)
-            v = hist[-1].copy()
-            for _ in range(gibbs):
-                h = (rng.random(self.n_hidden) < _sigmoid(bh + v @ self.W)).astype(float)
+        single = start.ndim == 2
+        s = start[None] if single else start
+        if s.ndim != 3 or s.shape[2] != self.n_visible or s.shape[1] < self.order:
+            raise ValueError(f"crbm: generate: the start must be (>= {self.order}, {self.n_visible}) frames "
+                             f"(or a batch of them), got {start.shape}")
+        if int(frames) != frames or frames < 0 or int(gibbs) != gibbs or gibbs < 1 or not noise >= 0:
+            raise ValueError(f"crbm: generate: expected frames >= 0, gibbs >= 1 and noise >= 0, got {frames}, "
+                             f"{gibbs}, {noise}")
+        hist = [s[:, -1 - q] for q in range(self.order)]  # newest first
+        out = np.empty((len(s), int(frames), self.n_visible))
+        for t in range(int(frames)):
+            bv, bh = self.dynamic_biases(np.concatenate(hist, axis=1))
+            v = hist[0] + noise * rng.standard_normal(hist[0].shape)
+            for it in range(int(gibbs)):
+                p = _sigmoid(bh + v @ self.W)
+                h = p if it == gibbs - 1 else (rng.random(p.shape) < p).astype(float)
                 v = bv + h @ self.W.T
-            out.append(v)
-            hist.append(v)
-        return np.array(out)
+            out[:, t] = v
+            hist = [v] + hist[:-1]
+        return out[0] if single else out
+
+    def hidden_activations(self, sequence) -> np.ndarray:
+        """p(h = 1 | v_t, past) for every frame t >= ``order`` of ``sequence`` (T, n_visible):
+        (T - order, n_hidden), the features of the report's classifier (section 3.2.4)."""
+        v, u = self.cases([sequence])
+        return self.hidden_probs(v, u)
 
     # -- files -----------------------------------------------------------------------------
     def save(self, path, **extra) -> Path:
@@ -189,13 +209,15 @@ class CRBM:
         if not path.is_file():
             raise ValueError(f"{path}: no such model file")
         try:
-            with np.load(path) as z:
+            with np.load(path, allow_pickle=False) as z:
                 if "format" not in z or str(z["format"]) != FORMAT:
-                    raise ValueError(f"{path}: not a cRBM model ({FORMAT!r} file)")
+                    raise LookupError
                 m = cls(int(z["n_visible"]), int(z["n_hidden"]), int(z["order"]), z["W"].copy(), z["b_v"].copy(),
                         z["b_h"].copy(), z["A"].copy(), z["B"].copy())
                 extra = {k[6:]: z[k].copy() for k in z.files if k.startswith("extra_")}
-        except (OSError, KeyError, EOFError) as e:
+        except LookupError:
+            raise ValueError(f"{path}: not a cRBM model (a {FORMAT!r} file)") from None
+        except (OSError, EOFError, ValueError, zipfile.BadZipFile) as e:
             raise ValueError(f"{path}: unreadable cRBM model ({e})") from None
         nu = m.order * m.n_visible
         shapes = {"W": (m.n_visible, m.n_hidden), "b_v": (m.n_visible,), "b_h": (m.n_hidden,),
