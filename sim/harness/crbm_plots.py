@@ -128,14 +128,16 @@ def plot_classification(doc, te, hid_te, out_dir) -> None:
     out = np.concatenate([res["frame_output"][j] for j in picks]) if "frame_output" in res else None
     want = np.concatenate([[classes.index(truth[j]) + 1] * len(hid_te[j]) for j in picks])
     fig, axs = plt.subplots(2, 1, figsize=(10, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
-    axs[0].imshow(act.T, aspect="auto", cmap="gray", vmin=0, vmax=1, interpolation="nearest")
+    lo, hi = np.percentile(act, [1, 99])  # stretched: how far the units stray from 0.5 is the model's
+    axs[0].imshow(act.T, aspect="auto", cmap="gray", vmin=lo, vmax=max(hi, lo + 1e-6), interpolation="nearest")
     axs[0].set_ylabel("hidden unit")
     edges = np.cumsum([len(hid_te[j]) for j in picks])[:-1]
     for e in edges:
         axs[0].axvline(e - 0.5, color="red", lw=1)
         axs[1].axvline(e - 0.5, color="red", lw=1)
     axs[0].set_title("Hidden-unit activation probabilities over one held-out action of each class: "
-                     + ", ".join(te[j]["name"] for j in picks), fontsize=8)
+                     + ", ".join(te[j]["name"] for j in picks) + f"\n(grey scale from {lo:.3f} black to {hi:.3f} "
+                     "white: the 1st and 99th percentiles)", fontsize=8)
     if out is not None:
         axs[1].plot(out, label="network output")
     axs[1].plot(want, "k--", lw=1, label="true class")
