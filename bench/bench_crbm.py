@@ -121,6 +121,7 @@ def run(a) -> dict:
             "grasps": sum(v["trials"] for v in cases), "train": tr, "generate": {k: gen[k] for k in (
                 "offsets", "error_mm", "end_error_mm", "baselines", "frames_per_s", "gibbs")},
             "classify": {"test_participants": cls["test_participants"], "test_actions": cls["test_actions"],
+                         "activation_percentiles": cls["activation_percentiles"],
                          "early_fractions": cls["early_fractions"],
                          "targets": {tg: {"classes": d["classes"], "results": {
                              k: {"accuracy": r["accuracy"], "confusion": r["confusion"],
@@ -162,6 +163,18 @@ def render(doc, a) -> list[str]:
     if g["baselines"]["mean_action_mm"]:
         lines.append("| baseline: the training mean action | "
                      + " | ".join(f"{v:.1f}" for v in g["baselines"]["mean_action_mm"]) + " |")
+    held, mean_a, still = g["error_mm"]["held_out"], g["baselines"]["mean_action_mm"], g["baselines"]["still_mm"]
+    beats_mean = [k for k, e, b in zip(g["offsets"], held, mean_a or []) if e < b]
+    beats_still = [k for k, e, b in zip(g["offsets"], held, still) if b < e]
+    lines += ["", f"Against the report (\"robust when initialized with frames no further than 30 frames from the "
+              f"beginning\"): here the error falls as the start moves later, {held[0]:.1f} mm from frame "
+              f"{g['offsets'][0]} to {held[-1]:.1f} mm from frame {g['offsets'][-1]}. Every action of the set starts "
+              "from the same resting hand, so its first frames cannot tell which of the six actions follows: from "
+              "there the model generates one average-like reach. "
+              + (f"From frame {beats_mean[0]} on it beats the training mean action. " if beats_mean else
+                 "It never beats the training mean action. ")
+              + (f"From frame {beats_still[0]} on, holding the start frame still is better (the hand is near its "
+                 "hold)." if beats_still else "")]
     s = doc["single"]
     lines += ["", f"One action per model (the report's first experiment; participant 1, trial 0, started from its "
               f"first 3 frames): mean error {np.mean([r['error_mm'] for r in s]):.1f} mm (" +
@@ -172,6 +185,11 @@ def render(doc, a) -> list[str]:
               "probabilities per frame into 3 tanh units and one linear output trained to the class number; an "
               "action's class is its mean output rounded. Beside it: the same network with a softmax output, the "
               "same network on the raw 12-D frames, and a logistic regression on the raw trajectory (100 x 12).", ""]
+    def pooled(tg, m):
+        rs = [f["targets"][tg]["results"][m] for f in doc["lopo"].values()]
+        n = [int(np.array(r["confusion"]).sum()) for r in rs]
+        return sum(r["accuracy"] * k for r, k in zip(rs, n)) / sum(n)
+
     for tg in c["targets"]:
         lines += [f"{tg.replace('_', ' ').capitalize()} ({', '.join(c['targets'][tg]['classes'])}):", "",
                   "| classifier | participants 4, 5 | " + " | ".join(f"p{k} left out" for k in doc["lopo"])
@@ -179,16 +197,31 @@ def render(doc, a) -> list[str]:
                   "|---|---|" + "---|" * len(doc["lopo"]) + "---|---|"]
         for m in METHODS:
             accs = [f["targets"][tg]["results"][m]["accuracy"] for f in doc["lopo"].values()]
-            n_f = [int(np.array(f["targets"][tg]["results"][m]["confusion"]).sum()) for f in doc["lopo"].values()]
-            pooled = sum(a_ * n for a_, n in zip(accs, n_f)) / sum(n_f)
             r = c["targets"][tg]["results"][m]
             lines.append(f"| {m} | {_pct(r['accuracy'])} | " + " | ".join(_pct(x) for x in accs)
-                         + f" | {_pct(pooled)} | {_pct(r['early_accuracy'][1])} |")
+                         + f" | {_pct(pooled(tg, m))} | {_pct(r['early_accuracy'][1])} |")
         conf = sum(np.array(f["targets"][tg]["results"]["crbm"]["confusion"]) for f in doc["lopo"].values())
         cls_ = c["targets"][tg]["classes"]
         lines += ["", f"Confusion of the report's network over all folds (rows true, columns predicted: "
                   f"{', '.join(cls_)}): " + "; ".join(f"{cls_[i]} " + " ".join(str(v) for v in row)
                                                        for i, row in enumerate(conf)) + ".", ""]
+    if "grasp_type" in c["targets"]:
+        got = pooled("grasp_type", "crbm")
+        raw = pooled("grasp_type", "raw_trajectory")
+        lines += [f"Goal (at least 90 % for the grasp type on held-out participants): the report's network "
+                  f"{_pct(got)} over the five folds, {'met' if got >= 0.9 else 'not met'}. The raw-trajectory "
+                  f"baseline reaches {_pct(raw)}: the testbed's grasp programs approach each grasp type its own "
+                  "way (cylindrical grasps from the side, thumb up; spherical grasps and the pinch from above, "
+                  "palm down, the pinch onto the small matchbox), so the "
+                  "grasp type is separable without the cRBM, and the report's \"sometimes confused among "
+                  "different classes\" shows only for the objects that share a grasp type.", ""]
+    pc = c.get("activation_percentiles")
+    if pc:
+        lines += [f"With the report's training settings the hidden units stay close to 0.5 (1st, 50th and 99th "
+                  f"percentiles over the held-out frames: {pc[0]:.3f}, {pc[1]:.3f}, {pc[2]:.3f}): the smooth "
+                  "trajectories are predicted by the autoregressive links from the past frames, which leaves the "
+                  "undirected weights little to learn; the features are nearly a linear function of the current "
+                  "and past frames.", ""]
     lines += ["![hidden activations and class output](docs/studies/crbm_activations.png)", "",
               "![classes](docs/studies/crbm_classes.png)", "",
               "![early recognition](docs/studies/crbm_early.png)", ""]

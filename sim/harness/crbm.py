@@ -277,7 +277,8 @@ def classify(model_path, folder, out_dir, *, test=None, targets=TARGETS, hidden:
     n, q = raw_tr[0].shape[0], model.order
     doc = {"model": str(model_path), "data": str(folder), "train_participants": sorted(train_parts),
            "test_participants": sorted(test_parts), "train_actions": len(tr), "test_actions": len(te),
-           "hidden_units": hidden, "early_fractions": list(EARLY), "targets": {}}
+           "hidden_units": hidden, "early_fractions": list(EARLY), "targets": {},
+           "activation_percentiles": [float(v) for v in np.percentile(np.concatenate(hid_te), [1, 50, 99])]}
     for target in targets:
         classes = sorted({a[target] for a in acts})
         y_tr = np.array([classes.index(a[target]) for a in tr])
