@@ -22,6 +22,12 @@ $(STAMP)/venv: pyproject.toml $(STAMP)/system
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[dev]'
+	# OpenCV 5 keeps its shape module (ShapeContextDistanceExtractor, a baseline of trackers/shapes)
+	# in the contrib build. Three wheels install the same cv2 package (trackeval pulls in
+	# opencv-python), so the contrib wheel of the same version goes in last: its files win.
+	$(BIN)/python -m pip install -q --force-reinstall --no-deps \
+	  "opencv-contrib-python-headless==$$($(BIN)/python -c 'import importlib.metadata as m; print(m.version("opencv-python-headless"))')"
+	$(BIN)/python -c "import cv2; cv2.createShapeContextDistanceExtractor()"
 	$(BIN)/python -m pip check
 	@touch $@
 
