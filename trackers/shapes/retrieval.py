@@ -1,0 +1,152 @@
+"""Shape retrieval with the report's matcher and its baselines (GRASP D3 report section 2.2),
+the bull's-eye score, and open-contour matching with joint transfer.
+
+Methods (:data:`METHODS`), each ``prepare(contour) -> features`` and ``distance(a, b)``:
+
+- ``elastic``: the report's method here: non-uniform samples with the turning-angle
+  descriptor (:mod:`.descriptor`), cyclic elastic DP (:mod:`.matching`);
+- ``idsc``: inner-distance shape context on 100 even points, the same DP over chi-squared
+  costs (:mod:`.idsc`);
+- ``hu``: OpenCV's ``matchShapes`` on the contour (Hu moments, ``CONTOURS_MATCH_I1``);
+- ``shape_context``: OpenCV's ``ShapeContextDistanceExtractor`` on 60 even points, with its
+  rotation invariance switched on (off by default; the sets hold rotated views), its other
+  settings the defaults (it costs about 8 ms a pair at 60 points, 23 ms at 100).
+
+Distance matrices are symmetrised: entry (a, b) is computed once, for a < b, and mirrored
+(the DP's cyclic search runs over the second contour's starts only, so the two orders can
+differ slightly; one order halves the work).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from . import idsc
+from .contour import nearest_index, resample
+from .descriptor import cut, descriptor_distance, sample
+from .matching import match_closed, match_open
+
+
+class Elastic:
+    name = "elastic"
+
+    def prepare(self, contour):
+        return sample(contour)
+
+    def distance(self, a, b) -> float:
+        return match_closed(descriptor_distance(a.descriptors, b.descriptors), pairs=False).distance
+
+
+class InnerDistance:
+    name = "idsc"
+
+    def prepare(self, contour):
+        return idsc.descriptors(resample(contour, 100))
+
+    def distance(self, a, b) -> float:
+        return match_closed(idsc.chi2_costs(a, b), pairs=False).distance
+
+
+class HuMoments:
+    name = "hu"
+
+    def prepare(self, contour):
+        return np.round(np.asarray(contour)).astype(np.int32).reshape(-1, 1, 2)
+
+    def distance(self, a, b) -> float:
+        return float(cv2.matchShapes(a, b, cv2.CONTOURS_MATCH_I1, 0.0))
+
+
+class ShapeContext:
+    name = "shape_context"
+
+    def __init__(self):
+        self._sc = None
+
+    def prepare(self, contour):
+        return resample(contour, 60).astype(np.float32).reshape(-1, 1, 2)
+
+    def distance(self, a, b) -> float:
+        if self._sc is None:
+            self._sc = cv2.createShapeContextDistanceExtractor()
+            self._sc.setRotationInvariant(True)
+        return float(self._sc.computeDistance(a, b))
+
+
+METHODS = {m.name: m for m in (Elastic, InnerDistance, HuMoments, ShapeContext)}
+
+
+def distance_rows(method, feats, rows, columns=None) -> np.ndarray:
+    """Distances of ``rows`` (indices into ``feats``) to every feature (or ``columns``, a
+    second list of features); with one list, only the columns after each row (the rest nan)."""
+    cols = feats if columns is None else columns
+    out = np.full((len(rows), len(cols)), np.nan)
+    for r, i in enumerate(rows):
+        for j in range(len(cols)):
+            if columns is None and j <= i:
+                continue
+            out[r, j] = method.distance(feats[i], cols[j])
+    return out
+
+
+def symmetric(upper: np.ndarray) -> np.ndarray:
+    """The full matrix from :func:`distance_rows`' upper triangles (diagonal 0)."""
+    d = np.where(np.isnan(upper), 0.0, upper)
+    d = np.triu(d, 1)
+    return d + d.T
+
+
+def bullseye(D, labels) -> tuple[float, np.ndarray]:
+    """The bull's-eye score of distance matrix ``D`` (queries x gallery, the gallery's labels
+    ``labels``; for a square matrix the query is in the gallery, as in the MPEG-7 protocol):
+    per query, the share of its class among its 2 x class-size nearest, over the class size.
+    Returns the mean and the per-query scores. Ties are broken by gallery order."""
+    D = np.asarray(D, float)
+    if D.shape != (len(labels), len(labels)):
+        raise ValueError(f"bullseye: expected a square matrix of {len(labels)} shapes, got {D.shape}")
+    return bullseye_queries(D, labels, labels)
+
+
+def bullseye_queries(D, query_labels, gallery_labels) -> tuple[float, np.ndarray]:
+    """:func:`bullseye` with separate query and gallery labels (queries not in the gallery:
+    the class size is the gallery's)."""
+    gl = np.asarray(gallery_labels)
+    scores = np.empty(len(D))
+    for q, (row, lab) in enumerate(zip(np.asarray(D, float), query_labels)):
+        size = int((gl == lab).sum())
+        top = np.argsort(row, kind="stable")[:2 * size]
+        scores[q] = (gl[top] == lab).sum() / size
+    return float(scores.mean()), scores
+
+
+def prototype(contour, start_point, end_point, joints=None):
+    """An open prototype: the counter-clockwise part of ``contour`` from the contour point
+    nearest ``start_point`` to the one nearest ``end_point``, sampled as its parent, with the
+    ``joints`` (name -> (x, y)) that lie on it as (name, sample index) pairs."""
+    parent = sample(contour)
+    s = np.asarray(parent.positions)
+    i0, i1 = nearest_index(parent.points, [start_point, end_point])
+    part = cut(parent, s[i0], s[i1])
+    marks = []
+    for name, xy in (joints or {}).items():
+        k = int(nearest_index(part.points, [xy])[0])
+        marks.append((name, k))
+    return part, marks
+
+
+def match_prototype(part, target_sampled):
+    """Open-closed match of a prototype against a sampled closed contour."""
+    return match_open(descriptor_distance(part.descriptors, target_sampled.descriptors))
+
+
+def transfer(match, marks, target_sampled) -> dict:
+    """The prototype's marked samples carried onto the target's samples through the match's
+    correspondences: name -> (x, y)."""
+    pairs = match.pairs
+    out = {}
+    for name, i in marks:
+        js = pairs[pairs[:, 0] == i, 1]
+        if len(js):
+            out[name] = target_sampled.points[int(js[len(js) // 2])].tolist()
+    return out
