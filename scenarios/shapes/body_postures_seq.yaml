@@ -12,8 +12,8 @@ camera_fps: 10
 physics_dt_s: 1/240
 rig:
   preset: robot-head
-  position_m: [2.3, 0.0, 1.25]
-  look_at_m: [0.0, 0.0, 0.88]
+  position_m: [3.0, 0.0, 1.2]
+  look_at_m: [0.0, 0.0, 0.98]
 scene:
   table: {enabled: false}
   background: {type: texture, distance_m: 1.5}

@@ -18,6 +18,7 @@ report's shape matcher is compared with on the MPEG-7 bull's-eye test (section 2
 from __future__ import annotations
 
 import cv2
+import numba
 import numpy as np
 from scipy.sparse.csgraph import shortest_path
 
@@ -80,9 +81,21 @@ def descriptors(points) -> np.ndarray:
     return h / h.sum(1, keepdims=True)
 
 
+@numba.njit(cache=True)
+def _chi2(a, b):
+    out = np.zeros((a.shape[0], b.shape[0]))
+    for i in range(a.shape[0]):
+        for j in range(b.shape[0]):
+            acc = 0.0
+            for k in range(a.shape[1]):
+                s = a[i, k] + b[j, k]
+                if s > 0:
+                    d = a[i, k] - b[j, k]
+                    acc += d * d / s
+            out[i, j] = 0.5 * acc
+    return out
+
+
 def chi2_costs(a, b) -> np.ndarray:
     """(len(a), len(b)) chi-squared statistics between histograms, 0..1."""
-    a = np.asarray(a, float)[:, None, :]
-    b = np.asarray(b, float)[None, :, :]
-    s = a + b
-    return 0.5 * np.where(s > 0, (a - b) ** 2 / np.where(s > 0, s, 1), 0).sum(-1)
+    return _chi2(np.ascontiguousarray(a, float), np.ascontiguousarray(b, float))

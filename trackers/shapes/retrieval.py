@@ -121,12 +121,14 @@ def bullseye_queries(D, query_labels, gallery_labels) -> tuple[float, np.ndarray
 
 
 def prototype(contour, start_point, end_point, joints=None):
-    """An open prototype: the counter-clockwise part of ``contour`` from the contour point
-    nearest ``start_point`` to the one nearest ``end_point``, sampled as its parent, with the
+    """An open prototype: the shorter part of ``contour`` between the contour points nearest
+    ``start_point`` and ``end_point`` (run counter-clockwise), sampled as its parent, with the
     ``joints`` (name -> (x, y)) that lie on it as (name, sample index) pairs."""
     parent = sample(contour)
     s = np.asarray(parent.positions)
     i0, i1 = nearest_index(parent.points, [start_point, end_point])
+    if (s[i1] - s[i0]) % parent.perimeter > parent.perimeter / 2:
+        i0, i1 = i1, i0
     part = cut(parent, s[i0], s[i1])
     marks = []
     for name, xy in (joints or {}).items():
