@@ -351,6 +351,26 @@ def cmd_crbm(a):
     return 0
 
 
+def cmd_shapes(a):
+    from .harness import shapes
+
+    log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
+    if a.action == "build-set":
+        if a.set is not None:
+            raise _Fail("shapes build-set: takes no SET (shapes build-set -o DIR)")
+        print(shapes.build_set(a.output, kinds=a.kind or ("hand", "body"), jobs=a.jobs, log=log))
+        return 0
+    if a.set is None:
+        raise _Fail("shapes evaluate: give the set folder (shapes evaluate DIR -o OUT)")
+    doc = shapes.evaluate(a.set, a.output, jobs=a.jobs, methods=a.method, sweeps=not a.no_sweeps, log=log)
+    for kind, k in doc["kinds"].items():
+        print(f"{kind}: " + ", ".join(f"{m} {100 * r['bullseye']:.1f} %" for m, r in k["retrieval"].items())
+              + f"; open prototypes {100 * k['open']['accuracy_all_prototypes']:.1f} %, joints "
+              f"{k['open']['joint_error_px']['median']:.1f} px (median)")
+    print(Path(a.output) / "shapes_eval.json")
+    return 0
+
+
 #: BLAS/OpenMP threads a tracker runs with (``GRASP_TESTBED_THREADS`` overrides). Measured on
 #: the 2-core machines: the trackers' small matrix products run 2-3x slower when BLAS spreads
 #: them over threads, and the benchmarks are taken on one.
@@ -602,6 +622,17 @@ def main(argv=None):
     cr.add_argument("--gibbs", type=_count(1), default=30, help="generate: Gibbs iterations per frame (default 30)")
     cr.add_argument("--seed", type=_count(0), default=0, help="random seed (default 0)")
     cr.set_defaults(fn=cmd_crbm)
+    sh = sub.add_parser("shapes", help="contour matching (report 2.2): render hand and body posture silhouettes, "
+                        "then score retrieval (bull's-eye), open-contour matching and joint transfer against baselines")
+    sh.add_argument("action", choices=("build-set", "evaluate"))
+    sh.add_argument("set", nargs="?", metavar="DIR", help="evaluate: the folder build-set wrote")
+    sh.add_argument("-o", "--output", required=True, help="build-set: the set folder; evaluate: the results folder")
+    sh.add_argument("--kind", choices=("hand", "body"), action="append", help="build-set: which sets (default both)")
+    sh.add_argument("--method", choices=("elastic", "idsc", "hu", "shape_context"), action="append",
+                    help="evaluate: the methods (default all)")
+    sh.add_argument("--no-sweeps", action="store_true", help="evaluate: skip the noise, occlusion and scale sweeps")
+    sh.add_argument("-j", "--jobs", type=_count(1), default=2, help="processes (default 2)")
+    sh.set_defaults(fn=cmd_shapes)
     tr = sub.add_parser("track", help="run a tracker over a sequence (it sees frames, calibration and the declared init)")
     tr.add_argument("tracker", help="registered tracker name (ukf-rigid-hand, ukf-hand, pf-hand, skin-blobs, mass-spring-body), or a user's tracker "
                     "by import path, package.module:Class")

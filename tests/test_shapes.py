@@ -162,3 +162,86 @@ def test_methods_rank_a_copy_before_another_shape():
         m = cls()
         fa, fb, fc = (m.prepare(x) for x in (base, copy, other))
         assert m.distance(fa, fb) < m.distance(fa, fc), name
+
+
+def _synthetic_set(path):
+    """A shapes.npz in build-set's format: three classes of blobs (different harmonics), four
+    instances each (rotated, scaled), with two 'joints' on each outline."""
+    rng = np.random.default_rng(0)
+    coefs = {"a": COEF, "b": ((3, 12, 0.3), (4, 10, 1.1), (2, 6, 2.0)), "c": ((2, 20, 0.0), (6, 6, 0.5))}
+    pts, off, cls, subj, view, joints = [], [0], [], [], [], []
+    for c, coef in coefs.items():
+        for k in range(4):
+            cont, _ = _blob(coef=coef, rot=rng.uniform(-3, 3), scale=rng.uniform(0.7, 1.5), roll=int(rng.integers(600)))
+            pts.append(cont)
+            off.append(off[-1] + len(cont))
+            cls.append(c)
+            subj.append(k + 1)
+            view.append("0")
+            joints.append(cont[[0, 150, 300, 450]])
+    np.savez(path, hand_contour_points=np.concatenate(pts).astype(np.float32), hand_contour_offsets=np.array(off),
+             hand_class=np.array(cls), hand_subject=np.array(subj), hand_view=np.array(view),
+             hand_sequence=np.array(cls), hand_frame=np.zeros(len(cls), int), hand_area_px=np.ones(len(cls), int),
+             hand_touches_border=np.zeros(len(cls), bool), hand_outside_share=np.zeros(len(cls)),
+             hand_joints_px=np.stack(joints).astype(np.float32),
+             hand_joint_names=np.array(["thumb_tip_end", "index_tip_end", "little_tip_end", "wrist"]))
+
+
+def test_shapes_evaluate_end_to_end(tmp_path):
+    """shapes evaluate on a set of three well-separated classes: every method retrieves them
+    (bull's-eye 1 for the elastic matcher), the open prototypes find their class, the joints
+    come over within a few pixels, the sweeps and figures are written."""
+    import json
+
+    from sim.cli import main as cli_main
+
+    _synthetic_set(tmp_path / "shapes.npz")
+    assert cli_main(["shapes", "evaluate", str(tmp_path), "-o", str(tmp_path / "e"), "-j", "1",
+                     "--method", "elastic", "--method", "hu", "--method", "idsc"]) == 0
+    doc = json.loads((tmp_path / "e" / "shapes_eval.json").read_text())
+    k = doc["kinds"]["hand"]
+    assert k["retrieval"]["elastic"]["bullseye"] == 1.0
+    assert k["retrieval"]["elastic"]["pairs"] == 12 * 11 // 2
+    assert k["open"]["accuracy_all_prototypes"] >= 0.75 and k["open"]["queries"] == 9
+    assert set(k["sweeps"]) == {"noise_px", "occlusion", "scale"}
+    assert len(k["sweeps"]["scale"]["bullseye"]["elastic"]) == 4
+    for png in ("hand_retrieval.png", "hand_open.png", "hand_sweeps.png"):
+        assert (tmp_path / "e" / png).stat().st_size > 5000
+
+
+def test_shapes_commands_refuse_bad_input(tmp_path, capsys):
+    from sim.cli import main as cli_main
+
+    assert cli_main(["shapes", "evaluate", str(tmp_path), "-o", str(tmp_path / "e")]) == 2
+    assert "no shapes.npz" in capsys.readouterr().err
+    assert cli_main(["shapes", "evaluate", "-o", str(tmp_path / "e")]) == 2
+    assert "give the set folder" in capsys.readouterr().err
+    (tmp_path / "shapes.npz").write_bytes(b"junk")
+    assert cli_main(["shapes", "evaluate", str(tmp_path), "-o", str(tmp_path / "e")]) == 2
+    assert "unreadable shapes file" in capsys.readouterr().err
+
+
+def test_silhouette_of_a_rendered_hand_posture(tmp_path):
+    """build-set's silhouette of a rendered posture is the renderer's own hand pixels: the
+    outline encloses the part mask (its polygon area is the mask's area less about half a
+    pixel per boundary pixel, as pixel centres are traced), and the open hand's fingertips lie
+    on it (within 10 px, the tips' ends being surface points)."""
+    from sim import scenario
+    from sim.dataset import Sequence
+    from sim.harness.shapes import JOINTS, REPO, _silhouettes
+    from sim.simulate import generate
+
+    scn = scenario.load(REPO / "scenarios/shapes/hand_posture.yaml", overrides=["subject.posture=open"])
+    seq = generate(scn, tmp_path / "open__p1__v0", log=lambda s: None)
+    (row,) = _silhouettes(seq, "hand")
+    s = Sequence(seq)
+    parts = [str(p) for p in s.groundtruth["part_names"]]
+    ids = [i for i, p in enumerate(parts) if p.startswith("hand/") and p not in ("hand/forearm", "hand/sleeve")]
+    mask = np.isin(s.image("left", "parts", 0), ids)
+    area = abs(signed_area(row["contour"]))
+    assert mask.sum() - 0.75 * len(row["contour"]) - 5 <= area <= mask.sum()
+    assert row["class"] == "open" and row["subject"] == 1 and not row["touches_border"]
+    names = JOINTS["hand"]
+    for tip in ("index_tip_end", "middle_tip_end", "ring_tip_end"):
+        xy = row["joints"][names.index(tip)]
+        assert np.linalg.norm(row["contour"] - xy, axis=1).min() < 10.0, tip

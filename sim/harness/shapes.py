@@ -395,13 +395,15 @@ def evaluate(set_path, out_dir, *, jobs: int = 1, methods=None, sweeps: bool = T
             if sweeps:
                 kd["sweeps"] = {}
                 qs = list(range(0, len(labels), sweep_every))
+                galleries = {}
                 for var, levels in SWEEPS.items():
                     kd["sweeps"][var] = {"levels": list(levels), "bullseye": {m: [] for m in SWEEP_METHODS if m in methods}}
                     for level in levels:
                         pert = [perturb(d["contours"][q], var, level, rng) for q in qs]
                         for name in kd["sweeps"][var]["bullseye"]:
-                            gal = _prepare(name, d["contours"])
-                            D, _, _ = _distances(pool, name, _prepare(name, pert), columns=gal)
+                            if name not in galleries:
+                                galleries[name] = _prepare(name, d["contours"])
+                            D, _, _ = _distances(pool, name, _prepare(name, pert), columns=galleries[name])
                             for r, q in enumerate(qs):
                                 D[r, q] = np.inf  # its own clean copy is not in the gallery
                             gl = np.array(labels)
