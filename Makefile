@@ -69,6 +69,7 @@ bench: setup
 	$(BIN)/python bench/bench_lighting.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_body_tracker.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_crbm.py --append BENCHMARKS.md
+	$(BIN)/python bench/bench_shapes.py --append BENCHMARKS.md
 
 clean:
 	rm -rf $(STAMP) output

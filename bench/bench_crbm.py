@@ -27,7 +27,6 @@ import benchmd
 
 benchmd.environment(one_core=True)
 
-import json  # noqa: E402
 import shutil  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402

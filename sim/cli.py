@@ -628,7 +628,7 @@ def main(argv=None):
     sh.add_argument("set", nargs="?", metavar="DIR", help="evaluate: the folder build-set wrote")
     sh.add_argument("-o", "--output", required=True, help="build-set: the set folder; evaluate: the results folder")
     sh.add_argument("--kind", choices=("hand", "body"), action="append", help="build-set: which sets (default both)")
-    sh.add_argument("--method", choices=("elastic", "idsc", "hu", "shape_context"), action="append",
+    sh.add_argument("--method", choices=("elastic", "elastic_uniform", "idsc", "hu", "shape_context"), action="append",
                     help="evaluate: the methods (default all)")
     sh.add_argument("--no-sweeps", action="store_true", help="evaluate: skip the noise, occlusion and scale sweeps")
     sh.add_argument("-j", "--jobs", type=_count(1), default=2, help="processes (default 2)")

@@ -219,7 +219,7 @@ def load_set(path) -> dict:
 
 # -- evaluation -------------------------------------------------------------------------------------
 SWEEPS = {"noise_px": (0.0, 1.0, 2.0, 4.0), "occlusion": (0.0, 0.1, 0.2, 0.3), "scale": (0.25, 0.5, 1.0, 2.0)}
-SWEEP_METHODS = ("elastic", "idsc", "hu")
+SWEEP_METHODS = ("elastic", "elastic_uniform", "idsc", "hu")
 
 
 def _rows_task(args):
@@ -304,8 +304,7 @@ def _on_outline(contour, joints, names):
 
 
 def _open_matching(kind, d, log) -> dict:
-    from trackers.shapes.descriptor import sample
-    from trackers.shapes.retrieval import match_prototype, prototype, transfer
+    from trackers.shapes.retrieval import match_prototype, open_sampling, prototype, transfer
 
     classes = sorted(set(d["class"]))
     names = list(d["joint_names"])
@@ -324,7 +323,7 @@ def _open_matching(kind, d, log) -> dict:
     errors, t_match, n_match = [], 0.0, 0
     examples = []
     for q in queries:
-        tgt = sample(d["contours"][q])
+        tgt = open_sampling(d["contours"][q])
         truth = _on_outline(d["contours"][q], d["joints_px"][q], names)
         dist = {}
         for key, (part, marks, _) in protos.items():

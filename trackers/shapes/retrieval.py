@@ -5,6 +5,7 @@ Methods (:data:`METHODS`), each ``prepare(contour) -> features`` and ``distance(
 
 - ``elastic``: the report's method here: non-uniform samples with the turning-angle
   descriptor (:mod:`.descriptor`), cyclic elastic DP (:mod:`.matching`);
+- ``elastic_uniform``: the same with evenly spaced samples (the ablation of the sampling);
 - ``idsc``: inner-distance shape context on 100 even points, the same DP over chi-squared
   costs (:mod:`.idsc`);
 - ``hu``: OpenCV's ``matchShapes`` on the contour (Hu moments, ``CONTOURS_MATCH_I1``);
@@ -36,6 +37,16 @@ class Elastic:
 
     def distance(self, a, b) -> float:
         return match_closed(descriptor_distance(a.descriptors, b.descriptors), pairs=False).distance
+
+
+class ElasticUniform(Elastic):
+    """The ablation of the report's non-uniform sampling: the same number of samples, evenly
+    spaced."""
+
+    name = "elastic_uniform"
+
+    def prepare(self, contour):
+        return sample(contour, uniform=True)
 
 
 class InnerDistance:
@@ -74,7 +85,7 @@ class ShapeContext:
         return float(self._sc.computeDistance(a, b))
 
 
-METHODS = {m.name: m for m in (Elastic, InnerDistance, HuMoments, ShapeContext)}
+METHODS = {m.name: m for m in (Elastic, ElasticUniform, InnerDistance, HuMoments, ShapeContext)}
 
 
 def distance_rows(method, feats, rows, columns=None) -> np.ndarray:
@@ -120,11 +131,24 @@ def bullseye_queries(D, query_labels, gallery_labels) -> tuple[float, np.ndarray
     return float(scores.mean()), scores
 
 
+#: samples per contour for open-contour matching: denser than retrieval's (32-160, set by the
+#: shape's complexity), as the correspondences place joints along the outline (measured on the
+#: hand set: the matched ends fall 12-25 px off with the retrieval sampling, about one sample
+#: spacing)
+OPEN_SAMPLES = 200
+
+
+def open_sampling(contour):
+    """A closed contour sampled for open-contour matching (:data:`OPEN_SAMPLES`)."""
+    return sample(contour, count=OPEN_SAMPLES)
+
+
 def prototype(contour, start_point, end_point, joints=None):
     """An open prototype: the shorter part of ``contour`` between the contour points nearest
-    ``start_point`` and ``end_point`` (run counter-clockwise), sampled as its parent, with the
+    ``start_point`` and ``end_point`` (run counter-clockwise), sampled as its parent
+    (:func:`open_sampling`), with the
     ``joints`` (name -> (x, y)) that lie on it as (name, sample index) pairs."""
-    parent = sample(contour)
+    parent = open_sampling(contour)
     s = np.asarray(parent.positions)
     i0, i1 = nearest_index(parent.points, [start_point, end_point])
     if (s[i1] - s[i0]) % parent.perimeter > parent.perimeter / 2:
@@ -138,7 +162,8 @@ def prototype(contour, start_point, end_point, joints=None):
 
 
 def match_prototype(part, target_sampled):
-    """Open-closed match of a prototype against a sampled closed contour."""
+    """Open-closed match of a prototype against a closed contour sampled by
+    :func:`open_sampling`."""
     return match_open(descriptor_distance(part.descriptors, target_sampled.descriptors))
 
 
