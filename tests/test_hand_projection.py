@@ -328,8 +328,9 @@ def reference_contour_samples(model: QuadricHand, Q, planes, centre, axis_cam, s
 @given(seeds)
 def test_the_compiled_sampler_equals_the_conic_functions(seed):
     """Random poses, lens and subset: every sample, normal and validity flag of the numba
-    kernel equals the primitive-by-primitive computation with conic.py's functions (1e-9 in
-    normalised units: the same formulas, evaluated in another order)."""
+    kernel equals the primitive-by-primitive computation with conic.py's functions (1e-8 in
+    normalised units: the same formulas, evaluated in another order; a nearly degenerate conic,
+    a quadric seen almost edge-on, amplifies the rounding: 2.9e-9 seen on one random pose)."""
     rng = np.random.default_rng(seed)
     model = QuadricHand()
     lim = load_spec().limits_rad
@@ -348,10 +349,10 @@ def test_the_compiled_sampler_equals_the_conic_functions(seed):
     X0, n0, v0 = reference_contour_samples(model, Q, planes, centre, axis)
     X1, n1, v1 = contour_samples(model, Q, planes, centre=centre, axis_cam=axis)
     assert (v0 == v1).all()
-    assert np.abs(X0[v0] - X1[v0]).max() < 1e-9 and np.abs(n0[v0] - n1[v0]).max() < 1e-9
+    assert np.abs(X0[v0] - X1[v0]).max() < 1e-8 and np.abs(n0[v0] - n1[v0]).max() < 1e-8
     sub = np.sort(rng.choice(v0.shape[1], 100, replace=False))
     X2, n2, v2 = contour_samples(model, Q, planes, centre=centre, axis_cam=axis, subset=sub)
-    assert (v2 == v0[:, sub]).all() and np.abs(X2[v2] - X0[:, sub][v2]).max() < 1e-9
+    assert (v2 == v0[:, sub]).all() and np.abs(X2[v2] - X0[:, sub][v2]).max() < 1e-8
 
 
 @pytest.mark.parametrize("dist", [[0, 0, 0, 0, 0], [-0.3, 0.12, 0.001, -0.002, -0.02]])

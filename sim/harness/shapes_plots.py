@@ -50,7 +50,7 @@ def plot_retrieval(kind, d, D, path, queries: int = 5, shown: int = 8) -> None:
 def plot_open(kind, d, res, path) -> None:
     """Open prototypes (red) drawn on the query contours they were matched to, with the
     transferred joints (blue) and the true ones (white rings)."""
-    from trackers.shapes.descriptor import sample
+    from trackers.shapes.retrieval import open_sampling
 
     plt = _plt()
     ex = res["examples"][:6]
@@ -60,7 +60,7 @@ def plot_open(kind, d, res, path) -> None:
     names = list(d["joint_names"])
     for ax, e in zip(axs[0], ex):
         q = e["query"]
-        tgt = sample(d["contours"][q])
+        tgt = open_sampling(d["contours"][q])
         _draw(ax, d["contours"][q])
         pairs = np.asarray(e["pairs"], int)
         seg = tgt.points[pairs[:, 1]]
