@@ -228,17 +228,11 @@ def render(doc, a) -> list[str]:
 
 
 def _arguments(ap):
-    ap.add_argument("--output", default=str(DEFAULT_OUT), help="the experiment's folder (default output/crbm_bench)")
     ap.add_argument("--trials", type=int, default=8, help="trials per participant and case (default 8)")
 
 
 def main():
-    import argparse
-
-    pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("--output", default=str(DEFAULT_OUT))
-    known, _ = pre.parse_known_args()
-    benchmd.saved_main(MARK, Path(known.output) / "crbm.json", run, render, _arguments)
+    benchmd.saved_main_in(MARK, DEFAULT_OUT, "crbm.json", run, render, _arguments)
 
 
 if __name__ == "__main__":

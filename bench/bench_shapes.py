@@ -99,24 +99,15 @@ def render(doc, a) -> list[str]:
                 for i, lev in enumerate(s["levels"]):
                     lines.append(f"| {var} | {lev:g} | " + " | ".join(f"{100 * v[i]:.1f} %" for v in s["bullseye"].values())
                                  + " |")
-            lines += ["", f"(every third silhouette degraded, as the query, against the clean set without its own "
+            lines += ["", "(every third silhouette degraded, as the query, against the clean set without its own "
                       "clean copy)", "", f"![{kind} retrievals](docs/studies/shapes_{kind}_retrieval.png)", "",
                       f"![{kind} open prototypes](docs/studies/shapes_{kind}_open.png)", "",
                       f"![{kind} sweeps](docs/studies/shapes_{kind}_sweeps.png)", ""]
     return lines
 
 
-def _arguments(ap):
-    ap.add_argument("--output", default=str(DEFAULT_OUT), help="the benchmark's folder (default output/shapes_bench)")
-
-
 def main():
-    import argparse
-
-    pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("--output", default=str(DEFAULT_OUT))
-    known, _ = pre.parse_known_args()
-    benchmd.saved_main(MARK, Path(known.output) / "shapes.json", run, render, _arguments)
+    benchmd.saved_main_in(MARK, DEFAULT_OUT, "shapes.json", run, render)
 
 
 if __name__ == "__main__":

@@ -93,3 +93,20 @@ def saved_main(mark: str, saved, run, render, add_arguments=None):
         saved.write_text(json.dumps(doc, indent=1))
     doc = json.loads(saved.read_text())
     print(f"appended to {replace_section(a.append, mark, render(doc, a))}")
+
+
+def saved_main_in(mark: str, default_out, saved_name: str, run, render, add_arguments=None):
+    """:func:`saved_main` for a benchmark with an ``--output`` folder (default ``default_out``)
+    that holds its work and its saved figures (``saved_name`` in it)."""
+    import argparse
+
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--output", default=str(default_out))
+    known, _ = pre.parse_known_args()
+
+    def arguments(ap):
+        ap.add_argument("--output", default=str(default_out), help=f"the benchmark's folder (default {default_out})")
+        if add_arguments:
+            add_arguments(ap)
+
+    saved_main(mark, Path(known.output) / saved_name, run, render, arguments)
