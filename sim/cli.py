@@ -288,14 +288,21 @@ def cmd_probe(a):
     print(Path(out) / "probe.json")
 
 
-def _participant_list(text: str) -> list[int]:
+def _int_list(text: str, what: str, example: str, lo: int) -> list[int]:
+    """Comma-separated whole numbers >= ``lo``, sorted, duplicates dropped."""
     try:
         out = sorted({int(v) for v in text.split(",") if v.strip()})
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected participant numbers like 2,3,4,5, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected {what} like {example}, got {text!r}") from None
     if not out:
-        raise argparse.ArgumentTypeError("no participant given")
+        raise argparse.ArgumentTypeError(f"no {what} given")
+    if out[0] < lo:
+        raise argparse.ArgumentTypeError(f"expected {what} >= {lo} like {example}, got {text!r}")
     return out
+
+
+def _participant_list(text: str) -> list[int]:
+    return _int_list(text, "participant numbers", "2,3,4,5", 1)
 
 
 def cmd_synergies(a):
@@ -316,13 +323,7 @@ def cmd_synergies(a):
 
 
 def _offsets(text: str) -> list[int]:
-    try:
-        out = sorted({int(v) for v in text.split(",") if v.strip()})
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected frame offsets like 0,10,20, got {text!r}") from None
-    if not out or out[0] < 0:
-        raise argparse.ArgumentTypeError(f"expected frame offsets >= 0 like 0,10,20, got {text!r}")
-    return out
+    return _int_list(text, "frame offsets", "0,10,20", 0)
 
 
 def cmd_crbm(a):

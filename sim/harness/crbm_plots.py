@@ -7,17 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .plotting import pyplot
+
 SENSOR_COLOURS = ("tab:red", "tab:blue", "tab:green", "black")
 AXES = ("x", "y", "z")
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _pick_per_case(acts, prefer):
@@ -33,7 +26,7 @@ def plot_generation(doc, real, gen, acts, out_dir) -> None:
     """trajectories.png, offsets.png and offset_error.png (module docstring of sim.harness.crbm)."""
     from trackers.motion_models.trajectories import ACTION_SENSORS
 
-    plt = _plt()
+    plt = pyplot()
     out_dir = Path(out_dir)
     held = np.array([a["held_out"] for a in doc["actions"]])
     offsets = doc["offsets"]
@@ -113,7 +106,7 @@ def plot_generation(doc, real, gen, acts, out_dir) -> None:
 
 def plot_classification(doc, te, hid_te, out_dir) -> None:
     """activations.png and classes.png (module docstring of sim.harness.crbm)."""
-    plt = _plt()
+    plt = pyplot()
     out_dir = Path(out_dir)
     target = "grasp_type" if "grasp_type" in doc["targets"] else next(iter(doc["targets"]))
     d = doc["targets"][target]
@@ -194,7 +187,7 @@ SETUP_LABELS = {"crbm": "cRBM features, 3 units, linear output (the report's)",
 
 def plot_early(doc, out_dir) -> None:
     """early.png: held-out accuracy against the share of the action seen."""
-    plt = _plt()
+    plt = pyplot()
     fr = [100 * f for f in doc["early_fractions"]]
     fig, axs = plt.subplots(1, len(doc["targets"]), figsize=(5.5 * len(doc["targets"]), 4), squeeze=False)
     for ax, (tg, d) in zip(axs[0], doc["targets"].items()):

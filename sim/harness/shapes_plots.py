@@ -5,14 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from .plotting import pyplot
 
 
 def _draw(ax, contour, colour="black", fill="0.85"):
@@ -27,7 +20,7 @@ def _draw(ax, contour, colour="black", fill="0.85"):
 def plot_retrieval(kind, d, D, path, queries: int = 5, shown: int = 8) -> None:
     """One row per query (one class each): the query, then its nearest shapes in order, green
     when of the query's class, red otherwise."""
-    plt = _plt()
+    plt = pyplot()
     labels = list(d["class"])
     classes = sorted(set(labels))
     pick = [labels.index(c) for c in classes[:: max(1, len(classes) // queries)]][:queries]
@@ -52,7 +45,7 @@ def plot_open(kind, d, res, path) -> None:
     transferred joints (blue) and the true ones (white rings)."""
     from trackers.shapes.retrieval import open_sampling
 
-    plt = _plt()
+    plt = pyplot()
     ex = res["examples"][:6]
     if not ex:
         return
@@ -78,7 +71,7 @@ def plot_open(kind, d, res, path) -> None:
 
 
 def plot_sweeps(kind, sweeps, path) -> None:
-    plt = _plt()
+    plt = pyplot()
     fig, axs = plt.subplots(1, len(sweeps), figsize=(4.2 * len(sweeps), 3.4), squeeze=False)
     for ax, (var, s) in zip(axs[0], sweeps.items()):
         for m, ys in s["bullseye"].items():
