@@ -30,7 +30,8 @@ MARK = "<!-- bench_shapes -->"
 DEFAULT_OUT = REPO / "output" / "shapes_bench"
 BASELINES = ("idsc", "hu", "shape_context")
 LABELS = {"elastic": "elastic DP (the report's method, here)",
-          "elastic_uniform": "elastic DP, evenly spaced samples (ablation)", "idsc": "inner-distance shape context",
+          "elastic_uniform": "elastic DP, evenly spaced samples (ablation)",
+          "elastic_local": "elastic DP without the geometry term (ablation)", "idsc": "inner-distance shape context",
           "hu": "Hu moments (OpenCV matchShapes)", "shape_context": "shape context (OpenCV)"}
 
 

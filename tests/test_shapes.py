@@ -11,7 +11,7 @@ import pytest
 from trackers.shapes import idsc
 from trackers.shapes.contour import arc_length, mask_contour, orient, resample, signed_area
 from trackers.shapes.descriptor import cut, descriptor_distance, sample, turning_angles
-from trackers.shapes.matching import match_closed, match_open
+from trackers.shapes.matching import match_closed, match_open, similarity_residual
 from trackers.shapes.retrieval import METHODS, bullseye, bullseye_queries
 
 COEF = ((3, 12, 0.3), (5, 8, 1.1), (2, 6, 2.0))
@@ -162,6 +162,46 @@ def test_methods_rank_a_copy_before_another_shape():
         m = cls()
         fa, fb, fc = (m.prepare(x) for x in (base, copy, other))
         assert m.distance(fa, fb) < m.distance(fa, fc), name
+
+
+def test_similarity_residual_against_scipy_procrustes():
+    """The residual is 0 for a rotated, scaled, shifted copy and equals the square root of
+    SciPy's Procrustes disparity (which standardises both sets and fits an orthogonal map) where
+    the best map is a rotation; 1e-9 is rounding."""
+    from scipy.spatial import procrustes
+
+    rng = np.random.default_rng(1)
+    p = rng.normal(size=(40, 2))
+    rot = np.array([[0.6, -0.8], [0.8, 0.6]])
+    assert similarity_residual(p, p @ rot.T * 2.5 + 7.0) < 1e-12
+    q = p @ np.array([[1.3, 0.4], [-0.2, 0.9]]) + 0.1 * rng.normal(size=(40, 2))
+    r = similarity_residual(p, q)
+    assert 0.05 < r < 1
+    assert r == pytest.approx(math.sqrt(procrustes(p, q)[2]), abs=1e-9)
+    assert similarity_residual(q, p) == pytest.approx(r, abs=1e-12)
+    with pytest.raises(ValueError, match="same shape"):
+        similarity_residual(p, q[:-1])
+
+
+def _figure(arm_at):
+    """A 100 x 300 px rectangle with a 60 x 16 px arm out of its right side at height ``arm_at``."""
+    y = float(arm_at)
+    pts = [(0, 0), (100, 0), (100, y), (160, y), (160, y + 16), (100, y + 16), (100, 300), (0, 300)]
+    return orient(resample(np.array(pts, float), 400))
+
+
+def test_geometry_term_separates_the_same_pieces_in_another_layout():
+    """The arm moved along the side leaves the local descriptors nearly alike (the DP alone
+    gives a small distance) but moves the matched samples off a similar copy: the geometry term
+    adds at least 0.3 (the residual is 0.47 here); a rotated, scaled copy gets nothing added."""
+    a, b = _figure(60), _figure(200)
+    rot = np.array([[0.6, -0.8], [0.8, 0.6]])
+    copy = orient(a @ rot.T * 1.7 + 30.0)
+    full, local = METHODS["elastic"](), METHODS["elastic_local"]()
+    fa, fb, fc = (full.prepare(x) for x in (a, b, copy))
+    assert local.distance(fa, fb) < 0.1
+    assert full.distance(fa, fb) > local.distance(fa, fb) + 0.3
+    assert full.distance(fa, fc) == pytest.approx(local.distance(fa, fc), abs=1e-9)
 
 
 def _synthetic_set(path):

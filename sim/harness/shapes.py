@@ -227,8 +227,10 @@ def _rows_task(args):
     from trackers.shapes.retrieval import METHODS, distance_rows
 
     name, feats, rows, columns = args
+    method = METHODS[name]()
+    method.distance(feats[rows[0]], feats[rows[0]])  # outside the clock: the compiled code's first call
     t0 = time.process_time()
-    d = distance_rows(METHODS[name](), feats, rows, columns)
+    d = distance_rows(method, feats, rows, columns)
     return rows, d, time.process_time() - t0
 
 

@@ -22,6 +22,12 @@ A variant of the cyclic elastic matching of Schmidt, Farin and Cremers (2007; th
   contour is doubled to allow wrapping); the distance is normalised by ``m + span``, the span
   being the closed contour's samples covered. This is the partial matching of the report
   (Fig. 2.2): it returns where on the closed contour the open one lies.
+- **Geometry of the correspondences** (:func:`similarity_residual`): the DP's costs are local
+  (each sample's descriptor against one other), so two outlines made of the same pieces in
+  different places, an arm along the torso or across it, can match cheaply. The residual of
+  the least-squares similarity transform (rotation, scale, translation) that takes the matched
+  samples of one contour onto their partners measures that layout; it is invariant to the same
+  transforms as the descriptor. :mod:`.retrieval` adds it to the DP distance.
 """
 
 from __future__ import annotations
@@ -136,6 +142,28 @@ def _backtrack(B, i, j, stop_open: bool):
         if i < 0 or j < 0:
             break
     return np.array(out[::-1], int)
+
+
+def similarity_residual(p, q) -> float:
+    """How far corresponding points ``p`` (P, 2) are from a similar copy of ``q`` (P, 2): the RMS
+    residual of the least-squares similarity transform (rotation, uniform scale, translation;
+    no reflection) from ``p`` onto ``q``, over the RMS distance of ``q`` from its centroid. In
+    [0, 1]: 0 when ``q`` is a rotated, scaled, shifted ``p``; 1 when no transform does better
+    than shrinking ``p`` to ``q``'s centroid. Symmetric in ``p`` and ``q`` (it is sqrt(1 -
+    rho^2), rho the points' complex correlation)."""
+    a = np.asarray(p, float)
+    b = np.asarray(q, float)
+    if a.shape != b.shape or a.ndim != 2 or a.shape[1] != 2:
+        raise ValueError(f"similarity_residual: expected two (P, 2) arrays of the same shape, got {a.shape} and {b.shape}")
+    za = (a[:, 0] - a[:, 0].mean()) + 1j * (a[:, 1] - a[:, 1].mean())
+    zb = (b[:, 0] - b[:, 0].mean()) + 1j * (b[:, 1] - b[:, 1].mean())
+    na, nb = float(np.vdot(za, za).real), float(np.vdot(zb, zb).real)
+    if na <= 0 or nb <= 0:
+        return 1.0
+    # the fit zb ~ c za (c complex: rotation and scale), its residual taken directly rather than
+    # as sqrt(1 - rho^2), which loses half the digits near a perfect fit
+    res = zb - (np.vdot(za, zb) / na) * za
+    return float(min(1.0, np.sqrt(float(np.vdot(res, res).real) / nb)))
 
 
 def match_closed(C, *, gap: float = GAP, stride: int = STRIDE, refine: int = REFINE, pairs: bool = True) -> Match:

@@ -4,8 +4,11 @@ the bull's-eye score, and open-contour matching with joint transfer.
 Methods (:data:`METHODS`), each ``prepare(contour) -> features`` and ``distance(a, b)``:
 
 - ``elastic``: the report's method here: non-uniform samples with the turning-angle
-  descriptor (:mod:`.descriptor`), cyclic elastic DP (:mod:`.matching`);
+  descriptor (:mod:`.descriptor`), cyclic elastic DP (:mod:`.matching`), and the distance
+  ``DP + GEOMETRY_WEIGHT x similarity residual`` of the matched samples
+  (:func:`.matching.similarity_residual`);
 - ``elastic_uniform``: the same with evenly spaced samples (the ablation of the sampling);
+- ``elastic_local``: the DP distance alone (the ablation of the geometry term);
 - ``idsc``: inner-distance shape context on 100 even points, the same DP over chi-squared
   costs (:mod:`.idsc`);
 - ``hu``: OpenCV's ``matchShapes`` on the contour (Hu moments, ``CONTOURS_MATCH_I1``);
@@ -26,17 +29,38 @@ import numpy as np
 from . import idsc
 from .contour import nearest_index, resample
 from .descriptor import cut, descriptor_distance, sample
-from .matching import match_closed, match_open
+from .matching import Match, match_closed, match_open, similarity_residual
+
+#: weight of the matched samples' similarity residual (0..1) against the DP distance (0..1, a
+#: good match 0.02-0.05). Chosen on the testbed's sets (bull's-eye, hand / body, non-uniform
+#: samples): 0 gives 72.3 / 66.8 %, 0.4 gives 76.2 / 79.0 %, 0.8-3.2 all 77.7-78.2 / 81.7-82.3 %,
+#: 1.0 gives 77.8 / 82.3 %; a plateau, not a tuned peak.
+GEOMETRY_WEIGHT = 1.0
+
+
+def with_geometry(match: Match, a_points, b_points, weight: float = GEOMETRY_WEIGHT) -> Match:
+    """``match`` with its distance raised by ``weight`` x the similarity residual of the matched
+    points (``a_points``, ``b_points``: the two contours' sample positions, indexed by the
+    match's pairs)."""
+    if weight == 0 or len(match.pairs) < 2:
+        return match
+    pr = match.pairs
+    r = similarity_residual(np.asarray(a_points)[pr[:, 0]], np.asarray(b_points)[pr[:, 1]])
+    return Match(match.distance + weight * r, pr, match.start, match.end)
 
 
 class Elastic:
     name = "elastic"
+    weight = GEOMETRY_WEIGHT
 
     def prepare(self, contour):
         return sample(contour)
 
     def distance(self, a, b) -> float:
-        return match_closed(descriptor_distance(a.descriptors, b.descriptors), pairs=False).distance
+        C = descriptor_distance(a.descriptors, b.descriptors)
+        if self.weight == 0:
+            return match_closed(C, pairs=False).distance
+        return with_geometry(match_closed(C), a.points, b.points, self.weight).distance
 
 
 class ElasticUniform(Elastic):
@@ -47,6 +71,13 @@ class ElasticUniform(Elastic):
 
     def prepare(self, contour):
         return sample(contour, uniform=True)
+
+
+class ElasticLocal(Elastic):
+    """The ablation of the geometry term: the DP distance of the local descriptors alone."""
+
+    name = "elastic_local"
+    weight = 0.0
 
 
 class InnerDistance:
@@ -85,7 +116,7 @@ class ShapeContext:
         return float(self._sc.computeDistance(a, b))
 
 
-METHODS = {m.name: m for m in (Elastic, ElasticUniform, InnerDistance, HuMoments, ShapeContext)}
+METHODS = {m.name: m for m in (Elastic, ElasticUniform, ElasticLocal, InnerDistance, HuMoments, ShapeContext)}
 
 
 def distance_rows(method, feats, rows, columns=None) -> np.ndarray:
@@ -138,6 +169,13 @@ def bullseye_queries(D, query_labels, gallery_labels) -> tuple[float, np.ndarray
 OPEN_SAMPLES = 200
 
 
+#: the geometry term's weight in open-closed matching: off. Measured on the testbed's sets (the
+#: posture whose prototypes fit best, hand / body): weight 0 gives 55.4 / 74.6 %, 0.5 gives
+#: 61.6 / 67.5 %, 1 gives 61.6 / 65.9 %, 2 gives 60.7 / 62.7 %: what it gains on the hands it
+#: loses, and more, on the bodies' arm and leg prototypes.
+OPEN_GEOMETRY_WEIGHT = 0.0
+
+
 def open_sampling(contour):
     """A closed contour sampled for open-contour matching (:data:`OPEN_SAMPLES`)."""
     return sample(contour, count=OPEN_SAMPLES)
@@ -161,10 +199,12 @@ def prototype(contour, start_point, end_point, joints=None):
     return part, marks
 
 
-def match_prototype(part, target_sampled):
+def match_prototype(part, target_sampled, weight: float | None = None):
     """Open-closed match of a prototype against a closed contour sampled by
-    :func:`open_sampling`."""
-    return match_open(descriptor_distance(part.descriptors, target_sampled.descriptors))
+    :func:`open_sampling`; ``weight`` of the geometry term (:func:`with_geometry`) of the
+    matched part, by default :data:`OPEN_GEOMETRY_WEIGHT`."""
+    m = match_open(descriptor_distance(part.descriptors, target_sampled.descriptors))
+    return with_geometry(m, part.points, target_sampled.points, OPEN_GEOMETRY_WEIGHT if weight is None else weight)
 
 
 def transfer(match, marks, target_sampled) -> dict:
