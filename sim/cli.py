@@ -459,6 +459,49 @@ class _Fail(Exception):
     pass
 
 
+def _serve(a, **app_kw):
+    """inspect and view: bind first (a taken port is a one-line error), then serve until Ctrl-C."""
+    from .inspector.app import App, Server, bind
+
+    if a.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"grasp-testbed: warning: listening on {a.host}: anyone who can reach this machine can use the app",
+              file=sys.stderr)
+    sock = bind(a.host, a.port)
+    try:
+        app = App(out_dir=a.output, quality=a.quality, **app_kw)
+    except BaseException:
+        sock.close()
+        raise
+    server = Server(app, sock)
+    page = "view" if app.sequence is not None else ""
+    print(f"grasp-testbed: serving {server.url}{page} (Ctrl-C stops; saved postures and views go to {app.out_dir})",
+          flush=True)
+    server.serve()
+
+
+def cmd_inspect(a):
+    from .inspector.live import StateError, default_state
+
+    if a.scenario is not None:
+        try:
+            default_state(a.scenario)  # a scenario the page cannot start from fails here, not in the browser
+        except StateError as e:
+            raise _Fail(str(e)) from None
+    _serve(a, scenario=a.scenario)
+
+
+def cmd_view(a):
+    _serve(a, sequence=a.sequence, results=a.results)
+
+
+def cmd_export_rerun(a):
+    from .inspector.rerun_export import export
+
+    path = export(a.sequence, a.output, results=a.results, every=a.every,
+                  progress=None if a.quiet else Progress("export-rerun"))
+    print(path)
+
+
 #: Exit statuses (documented in the README): 0 done; 1 a regression found by ``score
 #: --baseline`` (the inputs were fine, the tracker got worse); 2 bad input or a failure
 #: (one line on stderr); 130 interrupted.
@@ -629,7 +672,7 @@ def main(argv=None):
     sh.add_argument("set", nargs="?", metavar="DIR", help="evaluate: the folder build-set wrote")
     sh.add_argument("-o", "--output", required=True, help="build-set: the set folder; evaluate: the results folder")
     sh.add_argument("--kind", choices=("hand", "body"), action="append", help="build-set: which sets (default both)")
-    sh.add_argument("--method", choices=("elastic", "elastic_uniform", "idsc", "hu", "shape_context"), action="append",
+    sh.add_argument("--method", choices=("elastic", "elastic_uniform", "elastic_local", "idsc", "hu", "shape_context"), action="append",
                     help="evaluate: the methods (default all)")
     sh.add_argument("--no-sweeps", action="store_true", help="evaluate: skip the noise, occlusion and scale sweeps")
     sh.add_argument("-j", "--jobs", type=_count(1), default=2, help="processes (default 2)")
@@ -653,6 +696,31 @@ def main(argv=None):
     tr.add_argument("--viz", help="blob trackers: draw every 10th frame's state (input, foreground, probabilities, "
                     "hypotheses) into this folder")
     tr.set_defaults(fn=cmd_track)
+    for name, help_ in (("inspect", "the hand model's slider page (report 3.1.1.6): all 26 DOF, the camera and the "
+                          "quadrics, the model's outline over the MuJoCo render with the contour distance and IoU live"),
+                        ("view", "browse a sequence in the browser: both cameras, the truth, a tracker's estimate and "
+                         "its error per frame")):
+        w = sub.add_parser(name, help=help_)
+        if name == "inspect":
+            w.add_argument("--scenario", help="a hand scenario to start from (default scenarios/inspect/hand.yaml)")
+        else:
+            w.add_argument("sequence", help="sequence folder")
+            w.add_argument("--results", help="a tracker's results JSON of this sequence (grasp-testbed track)")
+        w.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
+        w.add_argument("--port", type=_count(0), default=8765, help="port (default 8765; 0 picks a free one)")
+        w.add_argument("-o", "--output", default="inspect_output", help="folder for saved postures and PNG views "
+                       "(default ./inspect_output)")
+        w.add_argument("--quality", choices=("draft", "fast", "high"), default="draft",
+                       help="render quality of the inspector (default draft: no supersampling, the fastest redraw)")
+        w.set_defaults(fn=cmd_inspect if name == "inspect" else cmd_view)
+    er = sub.add_parser("export-rerun", help="a sequence (images, depth, cameras, keypoints, an estimate) as a Rerun "
+                        "recording (.rrd) for the Rerun viewer")
+    er.add_argument("sequence", help="sequence folder")
+    er.add_argument("-o", "--output", required=True, help=".rrd file to write")
+    er.add_argument("--results", help="a tracker's results JSON of this sequence: its estimate goes in too")
+    er.add_argument("--every", type=_count(1), default=1, help="every K-th frame (default 1)")
+    er.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    er.set_defaults(fn=cmd_export_rerun)
     sc = sub.add_parser("score", help="score a tracker's results against the ground truth (and a baseline)")
     sc.add_argument("results", help="results JSON written by track (or by any program, FORMAT.md), or a "
                     "MOTChallenge text file of boxes and ids (.txt, with --sequence)")

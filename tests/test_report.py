@@ -4,16 +4,12 @@ sets GRASP_TESTBED_REQUIRE_BROWSER=1, so that a missing browser fails there inst
 skipping)."""
 
 import json
-import os
-import shutil
 
 import numpy as np
 import pytest
 from conftest import REPO, small_hand_set
 
 from sim import cli
-
-CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 
 #: A tracker that reports the true first pose, and from frame 6 on a palm 60 mm off: the
 #: failure the report must show from frame 6 (above the 40 mm rule of sim/harness/report.py).
@@ -36,26 +32,6 @@ class Offset:
             W[:3, 3] += [0.06, 0.0, 0.0]
         return Estimate(W, self.init["joints_rad"])
 '''
-
-
-@pytest.fixture(scope="module")
-def browser():
-    if not (CHROMIUM and DRIVER):
-        if os.environ.get("GRASP_TESTBED_REQUIRE_BROWSER") == "1":
-            pytest.fail("chromium and chromedriver are required (apt-get install chromium chromium-driver)")
-        pytest.skip("no chromium/chromedriver on this machine (make test installs them)")
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1280,1800",
-                "--disable-dev-shm-usage"):
-        opts.add_argument(arg)
-    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
-    yield driver
-    driver.quit()
 
 
 def load(driver, page):

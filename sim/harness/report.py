@@ -157,7 +157,7 @@ def _draw_boxes(img, boxes, colour, s, label):
     return out
 
 
-_PALETTE = np.array([[230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48], [145, 30, 180],
+PALETTE = np.array([[230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48], [145, 30, 180],
                      [70, 240, 240], [240, 50, 230], [210, 245, 60], [250, 190, 212]], np.uint8)
 
 
@@ -168,13 +168,14 @@ def _draw_labels(img, labels, s, label):
     lab = cv2.resize(labels.astype(np.int32), (img.shape[1], img.shape[0]), interpolation=cv2.INTER_NEAREST)
     out = img.copy()
     m = lab > 0
-    out[m] = (0.45 * out[m] + 0.55 * _PALETTE[(lab[m] - 1) % len(_PALETTE)]).astype(np.uint8)
+    out[m] = (0.45 * out[m] + 0.55 * PALETTE[(lab[m] - 1) % len(PALETTE)]).astype(np.uint8)
     cv2.putText(out, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
     return out
 
 
-class _Drawer:
-    """Draws the estimate and the truth of one results file over its sequence's frames."""
+class ResultsDrawer:
+    """Draws the estimate and the truth of one results file over its sequence's frames (this
+    page's pictures, and the estimate of ``grasp-testbed view``)."""
 
     def __init__(self, res: dict, res_path: Path, seq):
         self.res, self.seq = res, seq
@@ -209,11 +210,30 @@ class _Drawer:
             self.spec = load_spec()
             self.hand_idx = [self.names.index(f"hand/{p}") for p in POINT_NAMES]
 
-    def _estimate_uv(self, i):
+    def estimate_points_m(self, i):
+        """(n, 3) world points of frame ``i``'s estimate (a hand's 21 keypoints, or the
+        keypoints a results file gives in 3D), or None (lost, or 2D only)."""
         fr = self.frames.get(i)
         if fr is None or "lost" in fr:
             return None
-        cam = self.seq.rig_at(i).cameras[self.cam_index]
+        if self.kind == "hand":
+            from models.hand.kinematics import forward_kinematics
+
+            return forward_kinematics(self.spec, np.asarray(fr["joints_rad"], float),
+                                      np.asarray(fr["world_from_hand"], float))["points"].reshape(-1, 3)
+        if self.kind == "keypoints":
+            k3 = fr.get("keypoints_3d_m") or {}
+            return np.array(list(k3.values()), float).reshape(-1, 3) if k3 else None
+        return None
+
+    def estimate_uv(self, i, cam_index: int | None = None):
+        """(n, 2) pixels of frame ``i``'s estimate in camera ``cam_index`` (default: the
+        results' camera), or None where the frame is lost or has nothing in that camera."""
+        fr = self.frames.get(i)
+        if fr is None or "lost" in fr:
+            return None
+        ci = self.cam_index if cam_index is None else int(cam_index)
+        cam = self.seq.rig_at(i).cameras[ci]
         if self.kind == "hand":
             from models.hand.kinematics import forward_kinematics
 
@@ -221,7 +241,7 @@ class _Drawer:
                                      np.asarray(fr["world_from_hand"], float))["points"]
             return cam.project(pts)[0]
         if self.kind == "keypoints":
-            k2 = (fr.get("keypoints_2d_px") or {}).get(self.cam)
+            k2 = (fr.get("keypoints_2d_px") or {}).get(self.seq.camera_names[ci])
             if k2:
                 return np.array([k2[n] for n in k2], float)
             k3 = fr.get("keypoints_3d_m") or {}
@@ -245,7 +265,7 @@ class _Drawer:
             return _draw_boxes(img, self.boxes.get(i + 1, []), (255, 40, 40), s, tag)
         if self.kind == "blobs":
             return _draw_labels(img, self.labels[i], s, tag)
-        uv = self._estimate_uv(i)
+        uv = self.estimate_uv(i)
         if uv is None:
             fr = self.frames.get(i)
             why = "lost" if fr is None or "lost" in fr else f"nothing in {self.cam}"
@@ -420,7 +440,7 @@ def _frame_sections(res: dict, doc: dict, results_path: Path, plot) -> list[str]
             uri = _plot_badness(bad, failed, res.get("kind", "hand"))
             if uri:
                 sections.append(f"<h2>Over time</h2><img alt='per-frame error' src='{uri}'>")
-        drawer = _Drawer(res, results_path, seq)
+        drawer = ResultsDrawer(res, results_path, seq)
         worst = worst_frames(bad)
         figs = []
         for i in worst:

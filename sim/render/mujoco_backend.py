@@ -129,6 +129,12 @@ class MujocoRenderer:
         f[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         f[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
 
+    def pose_changed(self):
+        """Pose the realistic hand's skin again at the next render even if ``data.time`` has
+        not changed (the skin follows the simulated time otherwise; the inspector moves the
+        joints without stepping)."""
+        self._skin_time = None
+
     def render(self, data, index: int) -> View:
         """Render camera ``index`` (0 left, 1 right) for the current ``data`` state."""
         return self.develop(self.capture(data, index))
