@@ -33,7 +33,7 @@ $(STAMP)/venv: pyproject.toml $(STAMP)/system
 
 setup: $(STAMP)/venv
 
-# the tests also drive a real headless browser over the HTML reports
+# the tests (and bench_inspect) drive a real headless browser over the HTML reports and the inspector
 $(STAMP)/test-system: scripts/install-system-packages.sh
 	@mkdir -p $(STAMP)
 	scripts/install-system-packages.sh chromium chromium-driver
@@ -52,7 +52,7 @@ demo: setup
 test: setup $(STAMP)/test-system
 	GRASP_TESTBED_REQUIRE_BROWSER=1 $(BIN)/python -m pytest -q -n 2 --dist loadscope
 
-bench: setup
+bench: setup $(STAMP)/test-system
 	$(BIN)/python bench/bench_generate.py --output BENCHMARKS.md
 	$(BIN)/python bench/bench_study.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_body.py --append BENCHMARKS.md
@@ -70,6 +70,7 @@ bench: setup
 	$(BIN)/python bench/bench_body_tracker.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_crbm.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_shapes.py --append BENCHMARKS.md
+	$(BIN)/python bench/bench_inspect.py --append BENCHMARKS.md
 
 clean:
 	rm -rf $(STAMP) output

@@ -461,7 +461,7 @@ class _Fail(Exception):
 
 def _serve(a, **app_kw):
     """inspect and view: bind first (a taken port is a one-line error), then serve until Ctrl-C."""
-    from .inspector.app import App, Server, bind
+    from .harness.inspector.app import App, Server, bind
 
     if a.host not in ("127.0.0.1", "localhost", "::1"):
         print(f"grasp-testbed: warning: listening on {a.host}: anyone who can reach this machine can use the app",
@@ -480,7 +480,7 @@ def _serve(a, **app_kw):
 
 
 def cmd_inspect(a):
-    from .inspector.live import StateError, default_state
+    from .harness.inspector.live import StateError, default_state
 
     if a.scenario is not None:
         try:
@@ -495,7 +495,7 @@ def cmd_view(a):
 
 
 def cmd_export_rerun(a):
-    from .inspector.rerun_export import export
+    from .harness.inspector.rerun_export import export
 
     path = export(a.sequence, a.output, results=a.results, every=a.every,
                   progress=None if a.quiet else Progress("export-rerun"))

@@ -1,4 +1,4 @@
-"""grasp-testbed inspect / view (sim/inspector): the engine against validate-projection's
+"""grasp-testbed inspect / view (sim/harness/inspector): the engine against validate-projection's
 figures, saved postures that a scenario reads back, the port check, the pages in headless
 chromium, and the Rerun export read back with rerun-sdk's own reader."""
 
@@ -13,8 +13,8 @@ import pytest
 from conftest import REPO
 
 from sim import cli
-from sim.inspector.app import App, PortTaken, Server, bind
-from sim.inspector.live import Inspector, StateError, default_state, limits, posture_yaml
+from sim.harness.inspector.app import App, PortTaken, Server, bind
+from sim.harness.inspector.live import Inspector, StateError, default_state, limits, posture_yaml
 
 
 @pytest.fixture(scope="module")
@@ -239,7 +239,7 @@ def test_rerun_export_holds_every_frame(seq, results, tmp_path):
     keypoints and the estimate, the 3D keypoints; the image bytes and keypoint positions
     are the sequence's own."""
     from sim.dataset import Sequence
-    from sim.inspector.rerun_export import component_values, read_back
+    from sim.harness.inspector.rerun_export import component_values, read_back
 
     out = tmp_path / "seq.rrd"
     assert cli.main(["export-rerun", str(seq), "-o", str(out), "--results", str(results), "-q"]) == 0

@@ -9,5 +9,7 @@
   regression check against a baseline;
 - :mod:`.projection`: ``validate-projection``, the tracker's quadric hand against the renderer;
 - :mod:`.analysis`: ``analyze-grasps``, trajectories and variability of a grasp set;
-- :mod:`.study`: ``study``, a set file through a tracker: failure curves and breakdown points.
+- :mod:`.study`: ``study``, a set file through a tracker: failure curves and breakdown points;
+- :mod:`.inspector`: ``inspect`` and ``view``, the slider page of the tracker's hand model over the
+  MuJoCo render and the sequence viewer (a local web app), and ``export-rerun``.
 """

@@ -27,7 +27,7 @@ from .live import encode_jpeg
 
 class SequenceView:
     def __init__(self, path, results=None):
-        from ..dataset import Sequence
+        from ...dataset import Sequence
 
         self.seq = Sequence(path)
         self.path = Path(path)
@@ -44,9 +44,9 @@ class SequenceView:
         return self.seq.camera_names
 
     def _load_results(self):
-        from ..dataset import DatasetError
-        from ..harness.report import ResultsDrawer, frame_badness
-        from ..harness.scoring import _read_results, score
+        from ...dataset import DatasetError
+        from ..report import ResultsDrawer, frame_badness
+        from ..scoring import _read_results, score
 
         p = self.results_path
         self.res = _read_results(p)
@@ -81,7 +81,7 @@ class SequenceView:
                 "errors": errors, "error_unit": unit, "failed": sorted(int(i) for i in self.failed)}
 
     def frame(self, i: int, camera: str, parts: bool = False) -> dict:
-        from ..harness.report import PALETTE
+        from ..report import PALETTE
 
         n = len(self.seq)
         if not 0 <= i < n:

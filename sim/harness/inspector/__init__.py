@@ -5,6 +5,9 @@ model (GRASP D3 report section 3.1.1.6) and a sequence viewer, as one local web 
   outline over it and the validate-projection figures;
 - :mod:`.sequence`: a dataset folder (and a tracker's results) -> frames with the truth and the
   estimate drawn, and the per-frame error;
-- :mod:`.app`: the Starlette app serving both pages (:mod:`.static`) and the port check;
+- :mod:`.app`: the Starlette app serving both pages (``static/``) and the port check;
 - :mod:`.rerun_export`: a sequence as a Rerun recording (``.rrd``).
+
+It lives in the harness because it holds both sides: the tracker's quadric model and the
+renderer's (and a sequence's) ground truth.
 """

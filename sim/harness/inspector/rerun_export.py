@@ -36,7 +36,7 @@ def export(sequence, out_path, *, results=None, every: int = 1, progress=None) -
     moved into place at the end, so an interrupted export leaves no half file under the name."""
     import rerun as rr
 
-    from ..dataset import DatasetError, Sequence
+    from ...dataset import DatasetError, Sequence
 
     out = Path(out_path)
     if out.suffix != ".rrd":
@@ -46,8 +46,8 @@ def export(sequence, out_path, *, results=None, every: int = 1, progress=None) -
     seq = Sequence(sequence)
     drawer = None
     if results is not None:
-        from ..harness.report import ResultsDrawer
-        from ..harness.scoring import _read_results
+        from ..report import ResultsDrawer
+        from ..scoring import _read_results
 
         res = _read_results(results)
         if Path(str(res["sequence"])).resolve() != Path(sequence).resolve():

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 BASE_SCENARIO = REPO / "scenarios" / "inspect" / "hand.yaml"
 KEEP_SCENES = 3
 #: the rig fields that need a new scene (the renderer's image size and lens)
@@ -118,9 +118,9 @@ def default_state(scenario_path=BASE_SCENARIO) -> dict:
     and rig)."""
     from models.hand.spec import JOINT_NAMES
 
-    from ..hand.postures import posture_rad
-    from ..hand.spec import participant_spec
-    from ..scenario import load
+    from ...hand.postures import posture_rad
+    from ...hand.spec import participant_spec
+    from ...scenario import load
 
     scn = load(scenario_path)
     subj = scn["subject"]
@@ -139,7 +139,7 @@ def limits(participant: int) -> dict:
     """Joint name -> [lo, hi] degrees of a participant's hand (the sliders' ranges)."""
     from models.hand.spec import JOINT_NAMES
 
-    from ..hand.spec import participant_spec
+    from ...hand.spec import participant_spec
 
     lim = np.degrees(participant_spec(participant).limits_rad)
     return {n: [float(a), float(b)] for n, (a, b) in zip(JOINT_NAMES, lim)}
@@ -202,8 +202,8 @@ class _LiveScene:
 
         from models.hand.kinematics import BODY_NAMES
 
-        from ..render.mujoco_backend import MujocoRenderer
-        from ..scene import build_scene
+        from ...render.mujoco_backend import MujocoRenderer
+        from ...scene import build_scene
 
         self.scenario = scn
         self.scene = build_scene(scn)
@@ -223,7 +223,7 @@ class Inspector:
     """Renders states (module docstring). Not thread-safe: call from one thread."""
 
     def __init__(self, scenario_path=BASE_SCENARIO, *, quality: str = "draft"):
-        from ..schema import read_yaml
+        from ...schema import read_yaml
 
         self.scenario_path = Path(scenario_path)
         self.raw = read_yaml(self.scenario_path)
@@ -240,7 +240,7 @@ class Inspector:
 
     # -- scenes ---------------------------------------------------------------------------
     def _scenario(self, state):
-        from ..scenario import ScenarioError, resolve
+        from ...scenario import ScenarioError, resolve
 
         raw = copy.deepcopy(self.raw)
         rig = state.get("rig") or {}
@@ -307,7 +307,7 @@ class Inspector:
 
         from models.transforms import quat_from_euler_xyz
 
-        from ..rig import camera_to_mujoco, render_camera_for
+        from ...rig import camera_to_mujoco, render_camera_for
 
         live = self._live(state)
         rig = self._rig(live, state)
@@ -377,7 +377,7 @@ class Inspector:
     def figures(self, state) -> dict:
         """validate-projection's figures for ``state`` (module docstring): the last
         :meth:`frame`'s render when it was of the same state, else a new one."""
-        from ..harness.projection import score_view, summarise
+        from ..projection import score_view, summarise
 
         t0 = time.perf_counter()
         if getattr(self, "_last", None) is not None and self._last[0] == repr(state):
@@ -425,7 +425,7 @@ def posture_yaml(state, name: str) -> str:
     them."""
     from models.specfile import dump_yaml
 
-    from ..hand.spec import participant_spec
+    from ...hand.spec import participant_spec
 
     spec = participant_spec(int(state.get("participant", 1)))
     q = joint_angles_rad(state, spec)

@@ -141,7 +141,7 @@ def create_app(app: App):
         from models.hand.spec import DIGITS, JOINT_NAMES
         from models.camera import RIG_PRESETS
 
-        from ..hand.spec import PARTICIPANTS
+        from ...hand.spec import PARTICIPANTS
 
         spec = nominal_spec()
         return JSONResponse({"state": st, "joint_names": list(JOINT_NAMES), "limits": limits(st["participant"]),
