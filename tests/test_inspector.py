@@ -2,7 +2,6 @@
 figures, saved postures that a scenario reads back, the port check, the pages in headless
 chromium, and the Rerun export read back with rerun-sdk's own reader."""
 
-import base64
 import json
 import socket
 import time
@@ -142,8 +141,9 @@ def _wait(driver, script, timeout=60.0):
 
 
 def _canvas(driver, cid):
-    uri = driver.execute_script(f"return document.getElementById('{cid}').toDataURL('image/png')")
-    raw = base64.b64decode(uri.split(",", 1)[1])
+    """A screenshot of the element as the page shows it (RGB)."""
+    driver.execute_script(f"document.getElementById('{cid}').scrollIntoView()")
+    raw = driver.find_element("id", cid).screenshot_as_png
     return cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_COLOR)[:, :, ::-1]
 
 
@@ -174,7 +174,7 @@ def test_inspector_page_moves_the_outline_and_shows_the_figures_live(server, bro
     severe = [m["message"] for m in d.get_log("browser") if m["level"] == "SEVERE"]
     assert severe == []
     before = _canvas(d, "projection")
-    assert before.shape == (480, 640, 3)
+    assert before.shape[:2] in ((480, 640), (482, 642))  # the canvas, with or without its 1 px border
     # a finger slider: the outline (and the render under it) move where the index finger is
     _set_slider(d, "j-index_flexion0", 70)
     n = _settled(d, n)
