@@ -120,7 +120,7 @@ def cmd_study(a):
         out = run_study(a.tracker, a.set_file, a.output, trials=a.trials, only=a.only, jobs=a.jobs,
                         params=_params(a.param), init=a.init, train=a.train, breakdown=a.breakdown,
                         log=lambda s: print(s, file=sys.stderr), executor=a.executor, scheduler=a.scheduler,
-                        threads=track_threads(), sequences=a.sequences)
+                        threads=track_threads(), sequences=a.sequences, odometry=not a.no_odometry)
     print(out)
     return _report_failed(json.loads((out / "study.json").read_text()).get("failed", []), "sequences of the study")
 
@@ -589,6 +589,8 @@ def main(argv=None):
     st.add_argument("--init", default="first-frame-truth", choices=("first-frame-truth", "none"))
     st.add_argument("--train", help="the training sequence (or folder of sequences) of a skin-colour model: blob "
                     "trackers always, hand trackers with --init none")
+    st.add_argument("--no-odometry", action="store_true", help="do not give the tracker the rig's pose per frame "
+                    "(as track --no-odometry)")
     st.add_argument("--breakdown", metavar="METRIC>T", help="report where METRIC's mean first crosses T "
                     "(e.g. 'keypoint_error_mean_mm>20' or 'mota<0.8')")
     _executor_options(st)

@@ -66,9 +66,12 @@ def interval95(values) -> tuple[float, float | None]:
     return float(v.mean()), float(t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v)))
 
 
-def _settings_key(tracker, params, init, train) -> str:
-    doc = json.dumps({"tracker": tracker, "params": params or {}, "init": init,
-                      "train": str(Path(train).resolve()) if train else None}, sort_keys=True)
+def _settings_key(tracker, params, init, train, odometry: bool = True) -> str:
+    settings = {"tracker": tracker, "params": params or {}, "init": init,
+                "train": str(Path(train).resolve()) if train else None}
+    if not odometry:  # only when off, so that the keys of studies run before the option stay valid
+        settings["odometry"] = False
+    doc = json.dumps(settings, sort_keys=True)
     return hashlib.sha256(doc.encode()).hexdigest()[:16]
 
 
@@ -86,7 +89,7 @@ def _track_and_score(task: dict) -> dict:
     with threadpool_limits(limits=task["threads"]):
         try:
             track(task["tracker"], task["sequence"], task["results"], init=task["init"], params=task["params"],
-                  train=task["train"])
+                  train=task["train"], odometry=task.get("odometry", True))
         except Exception as e:  # noqa: BLE001 - any error of the tracker's code is that sequence's failure
             return TaskFailed(f"the tracker raised {_one_line(e)}")
         try:
@@ -110,7 +113,7 @@ def _one_line(e: Exception) -> str:
 def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, only=None, jobs: int = 1,
               params: dict | None = None, init: str = "first-frame-truth", train=None, breakdown: str | None = None,
               log=print, executor: str = "local", scheduler: str | None = None, threads: int = 1,
-              sequences=None) -> Path:
+              sequences=None, odometry: bool = True) -> Path:
     """Generate, track, score and aggregate (module docstring); returns ``out_dir``.
     ``sequences``: the set's sequence folder (default ``out_dir/sequences``), so that the
     studies of several trackers over one set generate it once and share it.
@@ -135,7 +138,7 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
     seq_dir = Path(sequences) if sequences is not None else out / "sequences"
     generate_set(set_file, seq_dir, jobs, trials=trials, only=only, log=log, executor=executor, scheduler=scheduler)
     failed = {f["name"]: f["error"] for f in failed_tasks(seq_dir)}
-    key = _settings_key(tracker, params, init, train)
+    key = _settings_key(tracker, params, init, train, odometry)
     summaries, tasks = {}, []
     for job in chosen:
         name = job["name"]
@@ -151,7 +154,8 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
                 continue
         tasks.append({"tracker": tracker, "sequence": str(seq_dir / name), "results": str(res_path),
                       "scores": str(score_dir), "init": init, "params": params or {},
-                      "train": str(train) if train else None, "key": key, "threads": threads, "name": name})
+                      "train": str(train) if train else None, "key": key, "threads": threads, "name": name,
+                      "odometry": odometry})
     if executor == "local" and jobs == 1:
         outcomes = ((i, _track_and_score(t)) for i, t in enumerate(tasks))
     else:
@@ -219,7 +223,7 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
     _write_csv(out / "aggregate.csv", agg, ["variable", "value", "metric", "n", "mean", "ci95"])
     (out / "study.json").write_text(json.dumps({
         "tracker": tracker, "params": params or {}, "init": init, "train": str(train) if train else None,
-        "set": header, "only": list(only or []), "sequences": [r["name"] for r in rows], "variables": axes,
+        "odometry": odometry, "set": header, "only": list(only or []), "sequences": [r["name"] for r in rows], "variables": axes,
         "breakdown": breakdowns, "failed": [{"name": k, "error": v} for k, v in sorted(failed.items())]}, indent=1))
     write_study_report(out, headline=PLOTTED.get(kind, ()))
     return out

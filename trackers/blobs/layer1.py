@@ -31,41 +31,99 @@ def chroma_bins(rgb, bins: int) -> np.ndarray:
 
 
 class BackgroundModel:
-    """Per-pixel running Gaussian of the grey level (module docstring)."""
+    """Per-pixel running Gaussian of the grey level (module docstring).
+
+    Each pixel counts the frames it has been learned over (``age``): a pixel is *settled*
+    once it has ``learn_frames`` of them; until then it learns at the averaging rate
+    ``1 / (age + 1)`` and is never foreground. A still camera starts every pixel at 0 on the
+    first frame, which is the report's learning phase. A moving camera (:mod:`.motion`) moves
+    the model with the image (:meth:`warp`: pixels that come into view start at 0) or, where
+    the motion is only detected, forgets it (:meth:`forget`)."""
 
     def __init__(self, alpha: float = 0.02, k: float = 3.0, min_sigma: float = 6.0, *, learn_frames: int = 5):
         self.alpha, self.k, self.min_sigma, self.learn_frames = alpha, k, min_sigma, learn_frames
         self.mean = self.var = None
+        self.age = None
+        self._settled_all = False
+        self._relearning = False
         self.seen = 0
+
+    def settled(self) -> np.ndarray:
+        """(H, W) bool: pixels learned over ``learn_frames`` frames."""
+        return self.age >= self.learn_frames
+
+    def known(self):
+        """Where the model knows the background after a camera motion: None while no pixel is
+        relearning after :meth:`warp` or :meth:`forget` (the first frames' learning phase is the
+        report's: the model is taken as known there), else :meth:`settled`."""
+        if not self._relearning or self._settled_all:
+            self._relearning = False
+            return None
+        return self.settled()
+
+    def warp(self, map_x, map_y):
+        """Resample the model into the current view: pixel (u, v) takes the model at
+        (``map_x``, ``map_y``) of the previous view (bilinear); pixels mapped from outside it
+        start learning again."""
+        if self.mean is None:
+            return
+        h, w = self.mean.shape
+        inside = (map_x >= 0) & (map_x <= w - 1) & (map_y >= 0) & (map_y <= h - 1)
+        self.mean = cv2.remap(self.mean, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        self.var = cv2.remap(self.var, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        age = cv2.remap(self.age, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+        self.age = np.where(inside, age, 0).astype(np.float32)
+        self.var[~inside] = self.min_sigma ** 2
+        self._settled_all = bool(self.age.min() >= self.learn_frames)
+        self._relearning = self._relearning or not self._settled_all
+
+    def forget(self):
+        """Every pixel starts learning again (the view changed in an unknown way)."""
+        if self.age is not None:
+            self.age[:] = 0
+            self.var[:] = self.min_sigma ** 2
+            self._settled_all = False
+            self._relearning = True
 
     def apply(self, rgb) -> np.ndarray:
         """Foreground mask (H, W) bool of this frame, then adapt the model."""
         g = cv2.cvtColor(np.ascontiguousarray(rgb, np.uint8), cv2.COLOR_RGB2GRAY).astype(np.float32)
         if self.mean is None:
             self.mean, self.var = g.copy(), np.full(g.shape, self.min_sigma ** 2, np.float32)
+            self.age = np.zeros(g.shape, np.float32)
         sigma = np.maximum(np.sqrt(self.var), self.min_sigma)
         fg = np.abs(g - self.mean) > self.k * sigma
-        if self.seen < self.learn_frames:  # learning: every pixel updates, at a rate that averages the frames
-            a = 1.0 / (self.seen + 1)
-            upd = np.ones_like(fg)
-            fg[:] = False
-        else:
-            a = self.alpha
-            upd = ~fg
         d = g - self.mean
-        w = a * upd.astype(np.float32)  # the adaptation rate where the model learns, 0 elsewhere
+        if self._settled_all:
+            w = self.alpha * (~fg).astype(np.float32)  # the adaptation rate where the model learns, 0 elsewhere
+        else:
+            learning = self.age < self.learn_frames  # these average the frames they have seen and are never foreground
+            fg &= ~learning
+            w = np.where(learning, 1.0 / (self.age + 1), self.alpha * (~fg)).astype(np.float32)
         self.mean += w * d
         self.var += w * (d * d - self.var)
+        if not self._settled_all:
+            self.age = np.minimum(self.age + 1, self.learn_frames)
+            self._settled_all = bool(self.age.min() >= self.learn_frames)
         self.seen += 1
         return fg
 
 
 @dataclass
 class SkinModel:
-    """``P(H | c, f)`` table (2, bins * bins): row 0 background, row 1 foreground."""
+    """``P(H | c, f)`` table (2, bins * bins): row 0 background, row 1 foreground; and
+    ``colour`` (bins * bins,), ``P(H | c)`` with the foreground unknown (where the background
+    model is still learning after the camera moved: the tracker falls back to colour alone).
+    :meth:`fit` learns it from the same counts with the foreground flag left out; a model
+    saved without it takes the mean of the two rows."""
 
     table: np.ndarray
     bins: int
+    colour: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.colour is None:
+            self.colour = np.asarray(self.table, float).mean(0)
 
     @classmethod
     def fit(cls, frames, skin_masks, foreground_masks, *, bins: int = 32, a: float = 1.0) -> SkinModel:
@@ -81,7 +139,7 @@ class SkinModel:
                              minlength=2 * bins * bins).reshape(2, -1)
         if n.sum() == 0:
             raise ValueError("a skin model needs at least one training frame")
-        return cls((s + a) / (n + 2 * a), bins)
+        return cls((s + a) / (n + 2 * a), bins, (s.sum(0) + a) / (n.sum(0) + 2 * a))
 
     @classmethod
     def fit_locus(cls, frames, skin_masks, *, bins: int = 64, a: float = 1.0, inflate: float = 1.5) -> SkinModel:
@@ -113,24 +171,35 @@ class SkinModel:
         p_bg = (bg + a) / (bg.sum() + a * bins * bins)
         prior = len(x) / (len(x) + bg.sum())
         table = p_skin * prior / (p_skin * prior + p_bg * (1 - prior))
-        return cls(np.stack([table, table]), bins)
+        return cls(np.stack([table, table]), bins, table.copy())
 
-    def probability(self, rgb, foreground) -> np.ndarray:
-        """``P(H | C, F)`` (H, W) float32 of a frame."""
+    def probability(self, rgb, foreground, known=None) -> np.ndarray:
+        """``P(H | C, F)`` (H, W) float32 of a frame; where ``known`` (H, W bool) is False,
+        ``P(H | C)`` (the background model does not know the pixel yet)."""
         idx = chroma_bins(rgb, self.bins)
-        idx[np.asarray(foreground, bool)] += self.bins * self.bins  # row 1 of the table: foreground
+        cells = self.bins * self.bins
+        if known is not None:
+            row = np.where(np.asarray(known, bool), np.asarray(foreground, bool), 2)  # 2: the colour-alone row
+            idx += row * cells
+        else:
+            idx[np.asarray(foreground, bool)] += cells  # row 1 of the table: foreground
         return self._flat32()[idx]
+
+    def colour_probability(self, rgb) -> np.ndarray:
+        """``P(H | C)`` (H, W) float32 of a frame (colour alone)."""
+        return self._flat32()[2 * self.bins * self.bins + chroma_bins(rgb, self.bins)]
 
     def _flat32(self) -> np.ndarray:
         cached = getattr(self, "_flat", None)
-        if cached is None:
-            cached = self._flat = self.table.astype(np.float32).ravel()
+        if cached is None:  # rows: background, foreground, colour alone
+            cached = self._flat = np.concatenate([self.table.astype(np.float32).ravel(),
+                                                  np.asarray(self.colour, np.float32).ravel()])
         return cached
 
     def save(self, path):
-        np.savez(path, table=self.table, bins=self.bins)
+        np.savez(path, table=self.table, bins=self.bins, colour=self.colour)
 
     @classmethod
     def load(cls, path) -> SkinModel:
         with np.load(path) as z:
-            return cls(z["table"].copy(), int(z["bins"]))
+            return cls(z["table"].copy(), int(z["bins"]), z["colour"].copy() if "colour" in z else None)

@@ -21,6 +21,16 @@ given last. Per frame:
 4. each hypothesis that got pixels is updated with their centroid; one that got none stays
    predicted, keeps its propagated pixels and is removed after ``max_missed`` frames.
 
+**Depth scaling** (``blob_scale`` of :meth:`HypothesisTracker.step`, from the tracker's stereo
+depths): a part at depth Z looks ``s = Z_ref / Z`` times the size it has at the reference
+depth, and its motion in pixels shrinks alike; a hypothesis keeps the ``s`` of the blobs it
+was given, and its process noise (``accel_px_s2``), its density's minimum spread
+(``min_spread_px``) and a new hypothesis' speed uncertainty (``init_speed_px_s``) are scaled
+by it. Without depths every ``s`` is 1: the report's fixed pixel values.
+
+**Camera motion**: :meth:`HypothesisTracker.move` carries every hypothesis' centre and pixels
+through the image motion between two frames (:mod:`.motion`), before the prediction.
+
 95 % uncertainty ellipses (chi-square, 2 dof: 5.991) of location and speed come from the
 filter's covariance blocks.
 """
@@ -45,6 +55,7 @@ class Hypothesis:
     missed: int = 0
     age: int = 0
     centre_at_pixels: np.ndarray = field(default=None)  # the centre the pixels belong to
+    scale: float = 1.0  # image size of the hypothesis' part against the reference depth's (depth scaling)
 
     def ellipse(self, which: str = "position") -> tuple[np.ndarray, np.ndarray, float]:
         """95 % ellipse: centre (2,), semi-axes (2,), angle of the first axis (rad)."""
@@ -81,13 +92,32 @@ class HypothesisTracker:
             pix = pix[self.rng.choice(len(pix), m, replace=False)]
         return pix.astype(float)
 
+    def move(self, mapping):
+        """Carry every hypothesis into the current view: ``mapping`` takes (n, 2) pixels of
+        the previous image to the current one (NaN: behind the camera). The centre is mapped;
+        the pixels move with the centre their density is drawn around (over a hand's extent
+        the image motion of a head's turn is close to a shift). The velocity is kept."""
+        if not self.hyps:
+            return
+        pts = mapping(np.vstack([np.vstack([h.g.mean[:2], h.centre_at_pixels]) for h in self.hyps]))
+        keep = []
+        for k, h in enumerate(self.hyps):
+            mean, at = pts[2 * k], pts[2 * k + 1]
+            if not (np.isfinite(mean).all() and np.isfinite(at).all()):  # turned behind the camera: dropped
+                continue
+            keep.append(h)
+            h.g = Gaussian(np.r_[mean, h.g.mean[2:]], h.g.cov)
+            h.pixels = h.pixels + (at - h.centre_at_pixels)
+            h.centre_at_pixels = at
+        self.hyps = keep
+
     def density(self, h: Hypothesis, shape):
         """The propagated pixels' density (step 1), unit mass: the window ``(u0, v0)`` and
         the (h, w) float32 array of it (the density is zero outside: 4 sd beyond the pixels)."""
         H, W = shape
         shift = h.g.mean[:2] - h.centre_at_pixels
         p = np.rint(h.pixels + shift).astype(int)
-        sd = max(self.params["min_spread_px"], float(np.sqrt(np.linalg.eigvalsh(h.g.cov[:2, :2]).mean())))
+        sd = max(self.params["min_spread_px"] * h.scale, float(np.sqrt(np.linalg.eigvalsh(h.g.cov[:2, :2]).mean())))
         pad = int(np.ceil(4 * sd)) + 1
         u0, v0 = max(int(p[:, 0].min()) - pad, 0), max(int(p[:, 1].min()) - pad, 0)
         u1, v1 = min(int(p[:, 0].max()) + pad, W - 1), min(int(p[:, 1].max()) + pad, H - 1)
@@ -109,16 +139,18 @@ class HypothesisTracker:
         out[ok] = img[v[ok], u[ok]]
         return out
 
-    def step(self, labels: np.ndarray, n_blobs: int, time_s: float) -> np.ndarray:
+    def step(self, labels: np.ndarray, n_blobs: int, time_s: float, blob_scale=None) -> np.ndarray:
         """Assign the blobs of ``labels`` (H, W; 0 none, 1..n) to hypotheses; returns the
-        hypothesis-id image (H, W) int32 (0: no hypothesis)."""
+        hypothesis-id image (H, W) int32 (0: no hypothesis). ``blob_scale`` (n,): each blob's
+        size against the reference depth's (module docstring; default 1)."""
         p = self.params
         dt = 0.0 if self.t is None else float(time_s) - self.t
         self.t = float(time_s)
+        scales = np.ones(n_blobs) if blob_scale is None else np.asarray(blob_scale, float)
         if dt > 0:
             A, Q = self._models(dt)
             for h in self.hyps:
-                h.g = kf_predict(h.g, A, Q)
+                h.g = kf_predict(h.g, A, Q if h.scale == 1.0 else Q * h.scale ** 2)
         shape = labels.shape
         dens = [self.density(h, shape) for h in self.hyps]
         out = np.zeros(shape, np.int32)
@@ -143,15 +175,18 @@ class HypothesisTracker:
         for b, pix in enumerate(blob_pix):
             ks = takes[b]
             if not ks:
+                sc = float(scales[b])
                 h = Hypothesis(self.next_id, Gaussian(np.array([*pix.mean(0), 0.0, 0.0]),
-                                                      np.diag([p["centroid_sigma_px"] ** 2] * 2 + [p["init_speed_px_s"] ** 2] * 2)),
-                               self._keep(pix), centre_at_pixels=pix.mean(0))
+                                                      np.diag([p["centroid_sigma_px"] ** 2] * 2
+                                                              + [(p["init_speed_px_s"] * sc) ** 2] * 2)),
+                               self._keep(pix), centre_at_pixels=pix.mean(0), scale=sc)
                 self.next_id += 1
                 self.hyps.append(h)
                 out[pix[:, 1], pix[:, 0]] = h.id
                 continue
             if len(ks) == 1:
                 assigned[ks[0]].append(pix)
+                self.hyps[ks[0]].scale = float(scales[b])
                 continue
             D = np.stack([self._at(dens[k], pix) for k in ks])  # (len(ks), n)
             best = D.argmax(0)
@@ -161,6 +196,7 @@ class HypothesisTracker:
                 best[none] = np.linalg.norm(pix[none][:, None] - centres[None], axis=2).argmin(1)
             for j, k in enumerate(ks):
                 assigned[k].append(pix[best == j])
+                self.hyps[k].scale = float(scales[b])
         R = np.eye(2) * p["centroid_sigma_px"] ** 2
         H = np.hstack([np.eye(2), np.zeros((2, 2))])
         keep = []

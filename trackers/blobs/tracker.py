@@ -13,6 +13,20 @@ training sequence of another seed (BENCHMARKS.md lists what they give there and 
 frames with their masks, which the harness makes from a training sequence; the report
 learns it from hand-segmented frames). :func:`render_state` draws the report's Figure 2.9
 (input, foreground, probabilities, hypotheses with their 95 % ellipses).
+
+**Camera motion** (``camera_motion``; :mod:`.motion`): ``none`` assumes a still camera (the
+report's tracker); ``odometry`` moves the background model and the hypotheses with the
+rotation between the frames' rigs (the harness's declared odometry; without a rig in the
+frame nothing moves); ``detect`` finds global image motion itself and then forgets the
+background, falling back to colour alone (``P(H | C)``) until the model has learned the new
+view; ``auto`` (default) uses the odometry where the frame has a rig and detects otherwise.
+A still camera gives the same result under every choice.
+
+**Scale** (``scale``; :mod:`.depth`): ``fixed`` keeps ``min_area`` in pixels (the report's
+filter); ``depth`` measures each blob's depth by stereo (the second camera) and keeps it when
+its area reaches what ``min_area`` is at the reference depth, scaled by the inverse square of
+the depth, and scales the hypotheses' pixel spreads and noises by the inverse depth
+(:mod:`.layer3`). A blob without a stereo match keeps the fixed filter.
 """
 
 from __future__ import annotations
@@ -22,7 +36,10 @@ import numpy as np
 
 from ..protocol import BlobEstimate
 from ..registry import register
-from . import layer1, layer2, layer3
+from . import depth, layer1, layer2, layer3, motion
+
+CAMERA_MOTION = ("none", "odometry", "detect", "auto")
+SCALES = ("fixed", "depth")
 
 
 @register("skin-blobs")
@@ -33,28 +50,68 @@ class SkinBlobTracker:
     needs = "people"
 
     def __init__(self, t_max: float = 0.6, t_min: float = 0.3, min_area: int = 600, *, smooth_px: float = 4.0,
+                 camera_motion: str = "auto", scale: str = "fixed", motion_min_px: float = 1.0,
                  **hypothesis_params):
-        self.params = dict(t_max=t_max, t_min=t_min, min_area=min_area, smooth_px=smooth_px, **hypothesis_params)
+        if camera_motion not in CAMERA_MOTION:
+            raise ValueError(f"camera_motion: {camera_motion!r} is not one of {', '.join(CAMERA_MOTION)}")
+        if scale not in SCALES:
+            raise ValueError(f"scale: {scale!r} is not one of {', '.join(SCALES)}")
+        self.params = dict(t_max=t_max, t_min=t_min, min_area=min_area, smooth_px=smooth_px, camera_motion=camera_motion,
+                           scale=scale, motion_min_px=motion_min_px, **hypothesis_params)
         self._hyp_params = hypothesis_params
 
     def reset(self, rig, init):
         if not init or "skin_model" not in init:
             raise ValueError("skin-blobs needs a skin model as its declared init (learned from training frames)")
         self.skin = init["skin_model"]
+        self.rig = rig
         self.bg = layer1.BackgroundModel()
         self.hyp = layer3.HypothesisTracker(**self._hyp_params)
+        self.global_motion = motion.GlobalMotion(self.params["motion_min_px"])
+        self.prev_cam = None
+        self.camera_moved = False
         self.last = None
+        if self.params["scale"] == "depth" and (rig is None or len(rig.cameras) < 2):
+            raise ValueError("scale=depth needs a stereo rig (two cameras)")
+
+    def _follow_camera(self, frame, img):
+        """Camera motion (module docstring): move or forget the background and the hypotheses."""
+        mode = self.params["camera_motion"]
+        self.camera_moved = False
+        if mode == "none":
+            return
+        if frame.rig is not None and mode in ("odometry", "auto"):
+            cam = frame.rig.cameras[0]
+            prev, self.prev_cam = self.prev_cam, cam
+            if prev is not None and motion.rotation_angle_deg(motion.rotation_between(prev, cam)) > 1e-3:
+                self.bg.warp(*motion.source_maps(prev, cam))
+                self.hyp.move(lambda uv: motion.moved_points(prev, cam, uv))
+                self.camera_moved = True
+        elif mode in ("detect", "auto"):
+            if self.global_motion.moving(img):
+                self.bg.forget()
+                self.camera_moved = True
 
     def step(self, frame):
-        img = next(iter(frame.images.values()))
+        names = list(frame.images)
+        img = frame.images[names[0]]
+        self._follow_camera(frame, img)
         fg = self.bg.apply(img)
-        prob = self.skin.probability(img, fg)
+        prob = self.skin.probability(img, fg, self.bg.known())
         p = self.params
         k = img.shape[1] / 640.0
         if p["smooth_px"] > 0:
             prob = cv2.GaussianBlur(prob, (0, 0), p["smooth_px"] * k)
-        lab, n = layer2.blobs(prob, p["t_max"], p["t_min"], min_area=max(1, int(round(p["min_area"] * k * k))))
-        ids = self.hyp.step(lab, n, frame.time_s)
+        fixed_area = max(1, int(round(p["min_area"] * k * k)))
+        scales = None
+        if p["scale"] == "depth":
+            rig = frame.rig if frame.rig is not None else self.rig
+            lab, n = layer2.blobs(prob, p["t_max"], p["t_min"], min_area=depth.floor_area(p["min_area"], rig.cameras[0]))
+            lab, n, scales = depth.filter_by_depth(lab, n, frame.images[names[1]], self.skin, rig, p["min_area"],
+                                                   fixed_area, smooth_px=p["smooth_px"] * k)
+        else:
+            lab, n = layer2.blobs(prob, p["t_max"], p["t_min"], min_area=fixed_area)
+        ids = self.hyp.step(lab, n, frame.time_s, scales)
         hyps = []
         for h in self.hyp.supported():
             hyps.append({"id": h.id, "centre_px": h.g.mean[:2].tolist(),
