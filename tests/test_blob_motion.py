@@ -93,3 +93,31 @@ def test_global_motion_detects_a_shifted_image_and_not_a_still_one():
     f1 = np.dstack([base[:, 8:648]] * 3)  # the scene moved 8 px to the left
     assert gm.moving(f1)
     assert gm.last_shift[0] == pytest.approx(-8, abs=1.0)
+
+
+def test_the_tracker_follows_a_panning_head_with_and_without_odometry(tmp_path):
+    """The skin-blob scene at 160x120 while the head pans 20 degrees at 20 deg/s: the
+    still-camera tracker (camera_motion=none) sees the moving background as skin-coloured
+    foreground, the default tracker does not, with the declared odometry and without it
+    (measured: MOTA 1.0 both ways against 0.8 or less still; 0.9 leaves a few frames of
+    rendering differences)."""
+    from conftest import REPO
+
+    from sim import scenario
+    from sim.harness.scoring import score
+    from sim.harness.tracking import track
+    from sim.simulate import generate
+
+    small = ["rig.size_px=[160,120]", "rig.focal_px=135", "duration_s=2.5"]
+    pan = ["rig.pan_start_s=1.0", "rig.pan_rate_deg_s=20", "rig.pan_max_deg=20"]
+    seq = generate(scenario.load(REPO / "scenarios/blobs/face_hands.yaml", overrides=small + pan), tmp_path / "s",
+                   log=lambda s: None)
+    train = generate(scenario.load(REPO / "scenarios/blobs/face_hands.yaml", overrides=small, seed=7), tmp_path / "t",
+                     log=lambda s: None)
+    got = {}
+    for name, params, odo in (("still", {"camera_motion": "none"}, True), ("odometry", {}, True), ("detected", {}, False)):
+        res = track("skin-blobs", seq, tmp_path / f"{name}.json", train=train, params=params, odometry=odo)
+        got[name] = score(res, tmp_path / name)
+    assert got["odometry"]["mota"] >= 0.9 and got["odometry"]["idf1"] >= 0.9
+    assert got["detected"]["mota"] >= 0.9
+    assert got["still"]["false_positives"] > got["odometry"]["false_positives"] + 10

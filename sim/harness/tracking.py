@@ -217,7 +217,8 @@ def track(tracker_name: str | None, sequence, out_path, *, init: str = "first-fr
             if train is None:
                 raise ValueError(f"tracker {tracker_name} learns skin colour: give a training sequence (--train)")
             _check_training(train, sequence)
-            tracker.reset(seq.rig, {"skin_model": train_skin_model(train)})
+            # the tracker says how finely it wants the colour space cut (SkinBlobTracker.skin_bins)
+            tracker.reset(seq.rig, {"skin_model": train_skin_model(train, bins=int(getattr(tracker, "skin_bins", 32)))})
             steps = loop.run(tracker, seq, range(len(seq)), odometry=odometry, progress=progress,
                              after_step=_viz(viz_dir, viz_every))
             shape = tuple(seq.rig.left.size_px[::-1])

@@ -61,10 +61,17 @@ class BackgroundModel:
             return None
         return self.settled()
 
+    #: how far (pixels) a warped model may sit from the image: the rotation-only mapping, the
+    #: interpolation, and the blur that repeated bilinear resampling adds to the mean
+    MISREGISTRATION_PX = 0.5
+
     def warp(self, map_x, map_y):
         """Resample the model into the current view: pixel (u, v) takes the model at
         (``map_x``, ``map_y``) of the previous view (bilinear); pixels mapped from outside it
-        start learning again."""
+        start learning again. A misplacement of :data:`MISREGISTRATION_PX` changes the grey
+        level by about that times the gradient, so the variance grows by its square: edges of
+        the background do not turn into foreground while the camera turns (the added variance
+        decays again at the adaptation rate once it stops)."""
         if self.mean is None:
             return
         h, w = self.mean.shape
@@ -73,6 +80,9 @@ class BackgroundModel:
         self.var = cv2.remap(self.var, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         age = cv2.remap(self.age, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
         self.age = np.where(inside, age, 0).astype(np.float32)
+        gx = cv2.Sobel(self.mean, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
+        gy = cv2.Sobel(self.mean, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
+        self.var += np.float32(self.MISREGISTRATION_PX ** 2) * (gx * gx + gy * gy)
         self.var[~inside] = self.min_sigma ** 2
         self._settled_all = bool(self.age.min() >= self.learn_frames)
         self._relearning = self._relearning or not self._settled_all

@@ -17,8 +17,9 @@ the old image into the new one (the hypotheses' pixels and centres).
 **Without odometry**, :class:`GlobalMotion` detects that the image as a whole moves: phase
 correlation (OpenCV) of consecutive grey frames reduced to :data:`DETECT_WIDTH` pixels wide,
 whose peak is the dominant shift (the background's, when the people cover less of the image
-than the background). A shift of at least ``min_shift_px`` (full-resolution pixels per frame)
-with a peak response of at least ``min_response`` counts as camera motion; the tracker then
+than the background). A shift of at least ``min_shift_px`` per frame (pixels of a 640 px wide
+image, scaled with the width) with a peak response of at least ``min_response`` counts as
+camera motion; the tracker then
 treats its background model as unknown and falls back to colour alone until the background
 has been learned again (:class:`trackers.blobs.layer1.BackgroundModel`).
 """
@@ -120,4 +121,4 @@ class GlobalMotion:
             self.window = cv2.createHanningWindow(g.shape[::-1], cv2.CV_32F)
         (dx, dy), resp = cv2.phaseCorrelate(prev, g, self.window)
         self.last_shift, self.last_response = (dx / k, dy / k), float(resp)
-        return bool(np.hypot(dx, dy) / k >= self.min_shift_px and resp >= self.min_response)
+        return bool(np.hypot(dx, dy) / k >= self.min_shift_px * w / 640.0 and resp >= self.min_response)

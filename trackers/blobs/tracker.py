@@ -50,14 +50,19 @@ class SkinBlobTracker:
     needs = "people"
 
     def __init__(self, t_max: float = 0.6, t_min: float = 0.3, min_area: int = 600, *, smooth_px: float = 4.0,
-                 camera_motion: str = "auto", scale: str = "fixed", motion_min_px: float = 1.0,
+                 camera_motion: str = "auto", scale: str = "fixed", motion_min_px: float = 1.0, skin_bins: int = 32,
                  **hypothesis_params):
         if camera_motion not in CAMERA_MOTION:
             raise ValueError(f"camera_motion: {camera_motion!r} is not one of {', '.join(CAMERA_MOTION)}")
         if scale not in SCALES:
             raise ValueError(f"scale: {scale!r} is not one of {', '.join(SCALES)}")
+        if not (isinstance(skin_bins, int) and 8 <= skin_bins <= 256):
+            raise ValueError(f"skin_bins: expected a whole number of chroma cells per axis in 8..256, got {skin_bins!r}")
         self.params = dict(t_max=t_max, t_min=t_min, min_area=min_area, smooth_px=smooth_px, camera_motion=camera_motion,
-                           scale=scale, motion_min_px=motion_min_px, **hypothesis_params)
+                           scale=scale, motion_min_px=motion_min_px, skin_bins=skin_bins, **hypothesis_params)
+        #: the chroma cells per axis of the skin model this tracker wants as its declared init (the
+        #: harness learns it so from the training sequence)
+        self.skin_bins = skin_bins
         self._hyp_params = hypothesis_params
 
     def reset(self, rig, init):
