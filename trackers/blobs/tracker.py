@@ -17,9 +17,9 @@ learns it from hand-segmented frames). :func:`render_state` draws the report's F
 **Camera motion** (``camera_motion``; :mod:`.motion`): ``none`` assumes a still camera (the
 report's tracker); ``odometry`` moves the background model and the hypotheses with the
 rotation between the frames' rigs (the harness's declared odometry; without a rig in the
-frame nothing moves); ``detect`` finds global image motion itself and then forgets the
-background, falling back to colour alone (``P(H | C)``) until the model has learned the new
-view; ``auto`` (default) uses the odometry where the frame has a rig and detects otherwise.
+frame nothing moves); ``detect`` finds global image motion itself, then shifts the
+hypotheses by the image's dominant shift and forgets the background, falling back to colour
+alone (``P(H | C)``) until the model has learned the new view; ``auto`` (default) uses the odometry where the frame has a rig and detects otherwise.
 A still camera gives the same result under every choice.
 
 **Scale** (``scale``; :mod:`.depth`): ``fixed`` keeps ``min_area`` in pixels (the report's
@@ -95,6 +95,8 @@ class SkinBlobTracker:
         elif mode in ("detect", "auto"):
             if self.global_motion.moving(img):
                 self.bg.forget()
+                shift = np.asarray(self.global_motion.last_shift, float)
+                self.hyp.move(lambda uv: uv + shift)  # the image's dominant shift carries the hypotheses
                 self.camera_moved = True
 
     def step(self, frame):
