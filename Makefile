@@ -59,6 +59,7 @@ bench: setup $(STAMP)/test-system
 	$(BIN)/python bench/bench_projection.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_tracking.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_blobs.py --append BENCHMARKS.md
+	$(BIN)/python bench/bench_blob_camera.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_executor.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_studies.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_external_detector.py --append BENCHMARKS.md

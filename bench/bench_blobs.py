@@ -2,7 +2,8 @@
 
 The skin-blob scenes (``scenarios/blobs/face_hands.yaml``: hands across the face, over each
 other, out of view and back; ``two_people.yaml``: a second person) and two failure cases
-(face_hands with the camera panning from 2 s),
+(face_hands with the camera panning from 2 s, tracked with the declared odometry and by the
+report's still-camera tracker),
 each generated once into ``output/experiments/`` (reused while it verifies and the generator
 version is the same) with a training sequence of another seed
 (seed 7, 3 s), tracked by ``skin-blobs`` on the first camera and scored
@@ -26,11 +27,15 @@ from pathlib import Path  # noqa: E402
 REPO = Path(__file__).resolve().parent.parent
 
 MARK = "<!-- bench_blobs -->"
+PAN = ["rig.pan_start_s=2.0", "rig.pan_rate_deg_s=10", "rig.pan_max_deg=20"]
+#: label -> (scenario, overrides, tracker parameters); the sequences of the same scenario and
+#: overrides are shared (the slug is the label's head)
 CASES = {
-    "face and hands (default scene)": ("scenarios/blobs/face_hands.yaml", []),
-    "two people": ("scenarios/blobs/two_people.yaml", []),
-    "failure case: camera panning from 2 s": ("scenarios/blobs/face_hands.yaml", [
-        "rig.pan_start_s=2.0", "rig.pan_rate_deg_s=10", "rig.pan_max_deg=20"]),
+    "face and hands (default scene)": ("scenarios/blobs/face_hands.yaml", [], {}),
+    "two people": ("scenarios/blobs/two_people.yaml", [], {}),
+    "camera panning from 2 s: the tracker with odometry (default)": ("scenarios/blobs/face_hands.yaml", PAN, {}),
+    "camera panning from 2 s: the report's still-camera tracker (camera_motion=none)": (
+        "scenarios/blobs/face_hands.yaml", PAN, {"camera_motion": "none"}),
 }
 
 
@@ -55,13 +60,14 @@ def main():
     from sim.harness.tracking import track
 
     rows = []
-    for label, (path, over) in CASES.items():
-        slug = "blobs_" + label.split(" (")[0].split(":")[-1].strip().replace(" ", "_")
+    for label, (path, over, params) in CASES.items():
+        slug = "blobs_" + label.split(" (")[0].split(":")[0].strip().replace(" ", "_")
         seq = _generate(slug, path, over)
         train = _generate(Path(path).stem + "_train", path, [], seed=7, extra=["duration_s=3.0"])
-        res = REPO / "output" / "experiments" / f"{slug}_skin.json"
-        print(f"bench_blobs: tracking {slug} ...", file=sys.stderr, flush=True)
-        track("skin-blobs", seq, res, train=train)
+        tag = "_".join(f"{k}_{v}" for k, v in params.items())
+        res = REPO / "output" / "experiments" / f"{slug}{'_' + tag if tag else ''}_skin.json"
+        print(f"bench_blobs: tracking {slug} {params or ''} ...", file=sys.stderr, flush=True)
+        track("skin-blobs", seq, res, train=train, params=params)
         rows.append((label, path, over, score(res)))
     lines = [MARK, "", "## The skin-colour blob tracker (bench/bench_blobs.py)", "",
              "`skin-blobs` on the first camera at 640x480, its skin model learned from a training sequence of the same "
