@@ -140,3 +140,13 @@ def visibility_flags(in_image, z, rendered_depth, seen_part, allowed, radius, to
     own = allowed[idx, seen_part[idx]] & (d >= zz - radius[idx] - SELF_DEPTH_TOL_M - tol)
     flags[idx[clear | own]] = VISIBLE
     return flags
+
+
+def stored_flags(gt, frame: int, camera: int) -> np.ndarray:
+    """(K,) COCO flags of one frame and camera as a sequence's ``groundtruth.npz`` holds them
+    (``gt``); a sequence older than ``keypoints_visibility`` gets 2 where a keypoint in the
+    image is ``keypoints_unoccluded``, 1 where it is not, 0 outside the image."""
+    if "keypoints_visibility" in gt:
+        return np.asarray(gt["keypoints_visibility"][frame, camera])
+    inside = np.asarray(gt["keypoints_in_image"][frame, camera], bool)
+    return np.where(inside, np.where(gt["keypoints_unoccluded"][frame, camera], 2, 1), 0).astype(np.uint8)

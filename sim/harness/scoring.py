@@ -18,7 +18,9 @@ from ..groundtruth import palm_pose
 from . import blob_metrics, metrics
 
 
-def _read_results(results_path) -> dict:
+def read_results(results_path, sequence=None) -> dict:
+    """A results file, checked (one-line DatasetError naming the file and field); with
+    ``sequence``, also that the results are of that sequence folder."""
     p = Path(results_path)
     try:
         res = json.loads(p.read_text())
@@ -56,6 +58,8 @@ def _read_results(results_path) -> dict:
                     ok = False
                 if not ok:
                     raise DatasetError(f"{where}.{key}: expected {'x'.join(map(str, shape))} numbers (or 'lost')")
+    if sequence is not None and Path(str(res["sequence"])).resolve() != Path(sequence).resolve():
+        raise DatasetError(f"{p}: sequence: the results are of {res['sequence']}, not of {Path(sequence).resolve()}")
     return res
 
 
@@ -96,7 +100,7 @@ def score(results_path, out_dir=None, *, iou_match: float | None = None) -> dict
     ``blobs.png`` for blob trackers) and ``report.html`` (:mod:`.report`) into ``out_dir`` (default: the results path without ``.json``). Returns the summary."""
     from .report import write_score_report
 
-    res = _read_results(results_path)
+    res = read_results(results_path)
     out = Path(out_dir) if out_dir else Path(results_path).with_suffix("")
     if res.get("kind") == "blobs":
         summary = _score_blobs(results_path, res, out, iou_match)

@@ -36,7 +36,8 @@ def export(sequence, out_path, *, results=None, every: int = 1, progress=None) -
     moved into place at the end, so an interrupted export leaves no half file under the name."""
     import rerun as rr
 
-    from ...dataset import DatasetError, Sequence
+    from ...dataset import Sequence
+    from ...visibility import stored_flags
 
     out = Path(out_path)
     if out.suffix != ".rrd":
@@ -47,11 +48,9 @@ def export(sequence, out_path, *, results=None, every: int = 1, progress=None) -
     drawer = None
     if results is not None:
         from ..report import ResultsDrawer
-        from ..scoring import _read_results
+        from ..scoring import read_results
 
-        res = _read_results(results)
-        if Path(str(res["sequence"])).resolve() != Path(sequence).resolve():
-            raise DatasetError(f"{results}: sequence: the results are of {res['sequence']}, not of {Path(sequence).resolve()}")
+        res = read_results(results, sequence)
         drawer = ResultsDrawer(res, Path(results), seq)
     gt = seq.groundtruth
     names = [str(n) for n in gt["keypoint_names"]]
@@ -77,8 +76,7 @@ def export(sequence, out_path, *, results=None, every: int = 1, progress=None) -
                 rec.log(f"{base}/image/rgb", rr.Image(seq.image(cam_name, "rgb", i)))
                 if has_depth:
                     rec.log(f"{base}/image/depth", rr.DepthImage(seq.image(cam_name, "depth", i), meter=1.0))
-                flag = (gt["keypoints_visibility"][i, c] if "keypoints_visibility" in gt
-                        else np.where(gt["keypoints_in_image"][i, c], np.where(gt["keypoints_unoccluded"][i, c], 2, 1), 0))
+                flag = stored_flags(gt, i, c)
                 keep = np.flatnonzero(flag > 0)
                 rec.log(f"{base}/image/keypoints", rr.Points2D(gt["keypoints_uv_px"][i, c, keep], radii=2.0,
                                                                colors=[VIS_COLOURS[int(flag[k])] for k in keep],

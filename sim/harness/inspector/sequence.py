@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ...visibility import stored_flags
 from .live import encode_jpeg
 
 
@@ -44,15 +45,11 @@ class SequenceView:
         return self.seq.camera_names
 
     def _load_results(self):
-        from ...dataset import DatasetError
         from ..report import ResultsDrawer, frame_badness
-        from ..scoring import _read_results, score
+        from ..scoring import read_results, score
 
         p = self.results_path
-        self.res = _read_results(p)
-        named = Path(str(self.res["sequence"])).resolve()
-        if named != self.path.resolve():
-            raise DatasetError(f"{p}: sequence: the results are of {named}, not of {self.path.resolve()}")
+        self.res = read_results(p, self.path)
         self.drawer = ResultsDrawer(self.res, p, self.seq)
         beside = p.with_suffix("") / "scores.json"
         if beside.is_file():
@@ -98,10 +95,7 @@ class SequenceView:
             m = lab > 0
             img = img.copy()
             img[m] = (0.45 * img[m] + 0.55 * PALETTE[(lab[m].astype(int) - 1) % len(PALETTE)]).astype(np.uint8)
-        if "keypoints_visibility" in gt:
-            flag = gt["keypoints_visibility"][i, c]
-        else:
-            flag = np.where(gt["keypoints_in_image"][i, c], np.where(gt["keypoints_unoccluded"][i, c], 2, 1), 0)
+        flag = stored_flags(gt, i, c)
         uv = gt["keypoints_uv_px"][i, c]
         kps = [{"name": names[k], "uv": [round(float(uv[k, 0]), 2), round(float(uv[k, 1]), 2)], "visibility": int(flag[k])}
                for k in range(len(names)) if flag[k] > 0]
