@@ -80,6 +80,62 @@ def test_three_hypotheses_keep_their_identities_through_a_merge_and_split():
         assert (d ** 2 / axes ** 2).sum() <= 1.0
 
 
+def _bar(t, split: bool):
+    """A 20 x 60 px bar moving right at 60 px/s; ``split``: a 3 px gap across its middle."""
+    img = np.zeros((120, 240))
+    x0 = int(round(40 + 60 * t))
+    img[30:90, x0:x0 + 20] = 1
+    if split:
+        img[58:61, x0:x0 + 20] = 0
+    return img
+
+
+def _run(trk, frames):
+    counts = []
+    for i, img in enumerate(frames):
+        lab, n = layer2.blobs(img, 0.6, 0.3, min_area=10)
+        out = trk.step(lab, n, i / 30)
+        counts.append(len([h for h in np.unique(out) if h]))
+    return counts
+
+
+def test_a_duplicate_born_in_a_one_frame_split_is_merged_after_merge_after_s():
+    """One object whose blob splits for a single frame (frame 10) gets a second hypothesis;
+    the two then share the one blob. The younger, which never had a blob to itself for
+    ``solo_min_s``, is dropped once they have shared it for ``merge_after_s`` (1 s = 30
+    frames, so by frame 41), and the older keeps its id. With the rule off the duplicate
+    stays to the end."""
+    frames = [_bar(i / 30, split=(i == 10)) for i in range(60)]
+    trk = layer3.HypothesisTracker()
+    counts = _run(trk, frames)
+    assert counts[5] == 1 and max(counts[11:38]) == 2 and set(counts[42:]) == {1}
+    assert [h.id for h in trk.supported()] == [1]
+    off = layer3.HypothesisTracker(merge_after_s=0)
+    assert set(_run(off, frames)[11:]) == {2}
+    with pytest.raises(ValueError, match="merge_after_s"):
+        layer3.HypothesisTracker(merge_after_s=-1)
+
+
+def test_two_objects_that_were_apart_are_never_merged_however_long_they_share_a_blob():
+    """Two bars apart for 1 s (each its own blob: ``solo_min_s`` passed; the second closing in
+    at 30 px/s), then side by side in one blob for 2 s, twice ``merge_after_s``: both
+    hypotheses live on (a hand resting on the face), each on its own bar."""
+    def frame(i):
+        img = np.zeros((120, 240))
+        gap = max(0, 30 - i)
+        img[30:90, 80:100] = 1
+        img[30:90, 100 + gap:120 + gap] = 1
+        return img
+    trk = layer3.HypothesisTracker()
+    frames = [frame(i) for i in range(90)]
+    counts = _run(trk, frames)
+    assert set(counts) == {2}
+    assert sorted(h.id for h in trk.supported()) == [1, 2]
+    lab, n = layer2.blobs(frames[-1], 0.6, 0.3, min_area=10)
+    out = trk.step(lab, n, 90 / 30)
+    assert n == 1 and np.unique(out[30:90, 80:100]).tolist() == [1] and np.unique(out[30:90, 100:120]).tolist() == [2]
+
+
 def test_skin_model_learns_p_h_given_colour_and_foreground():
     """Skin-coloured pixels in the foreground get a high probability, the same colour in the
     background a lower one when the training frames say so, other colours a low one."""

@@ -19,7 +19,18 @@ given last. Per frame:
 3. a blob no hypothesis takes part in starts a new hypothesis (at rest, with a velocity
    uncertainty of ``init_speed_px_s``);
 4. each hypothesis that got pixels is updated with their centroid; one that got none stays
-   predicted, keeps its propagated pixels and is removed after ``max_missed`` frames.
+   predicted, keeps its propagated pixels and is removed after ``max_missed`` frames;
+5. **duplicates** (our rule; the report has none): a blob that splits for a frame or two (a
+   far person's forearm against a sleeve's skin-like shading) starts a second hypothesis,
+   which then shares the blob with the first for as long as the object lives: one false
+   positive per frame (measured on ``two_people_distance.yaml``: 125 of the 180 frames at
+   2 m). So when two hypotheses have taken part in the same blob in every frame for
+   ``merge_after_s`` seconds and the younger has had a blob to itself for less than
+   ``solo_min_s`` seconds of its life, the younger is removed (the older keeps its id and
+   gets the whole blob). The second condition keeps two real objects that meet in one blob
+   apart however long they stay together (a hand over the face: on ``face_hands.yaml`` the
+   hand shares the face's blob for 1.1 s after 29 frames on its own; the duplicates measured
+   had 1 to 10 frames on their own, 0.03-0.33 s). ``merge_after_s = 0`` turns the rule off.
 
 **Depth scaling** (``blob_scale`` of :meth:`HypothesisTracker.step`, from the tracker's stereo
 depths): a part at depth Z looks ``s = Z_ref / Z`` times the size it has at the reference
@@ -56,6 +67,7 @@ class Hypothesis:
     age: int = 0
     centre_at_pixels: np.ndarray = field(default=None)  # the centre the pixels belong to
     scale: float = 1.0  # image size of the hypothesis' part against the reference depth's (depth scaling)
+    solo_s: float = 0.0  # seconds of its life in which it was the only hypothesis of its blob
 
     def ellipse(self, which: str = "position") -> tuple[np.ndarray, np.ndarray, float]:
         """95 % ellipse: centre (2,), semi-axes (2,), angle of the first axis (rad)."""
@@ -67,11 +79,18 @@ class Hypothesis:
 
 class HypothesisTracker:
     def __init__(self, accel_px_s2: float = 2000.0, centroid_sigma_px: float = 3.0, init_speed_px_s: float = 300.0,
-                 *, max_missed: int = 15, min_spread_px: float = 1.5, min_share: float = 0.05, max_pixels: int = 3000):
+                 *, max_missed: int = 15, min_spread_px: float = 1.5, min_share: float = 0.05, max_pixels: int = 3000,
+                 merge_after_s: float = 1.0, solo_min_s: float = 0.5):
+        if not merge_after_s >= 0:
+            raise ValueError(f"merge_after_s: expected seconds >= 0 (0: never merge), got {merge_after_s!r}")
+        if not solo_min_s >= 0:
+            raise ValueError(f"solo_min_s: expected seconds >= 0, got {solo_min_s!r}")
         self.params = dict(accel_px_s2=accel_px_s2, centroid_sigma_px=centroid_sigma_px,
                            init_speed_px_s=init_speed_px_s, max_missed=max_missed, min_spread_px=min_spread_px,
-                           min_share=min_share, max_pixels=max_pixels)
+                           min_share=min_share, max_pixels=max_pixels, merge_after_s=merge_after_s,
+                           solo_min_s=solo_min_s)
         self.hyps: list[Hypothesis] = []
+        self.together_s: dict[tuple[int, int], float] = {}  # (id, id) -> seconds in one blob without a break
         self.next_id = 1
         self.t = None
         self.rng = np.random.default_rng(0)  # only for subsampling a hypothesis' pixels (fixed seed)
@@ -171,6 +190,10 @@ class HypothesisTracker:
         for k in range(len(self.hyps)):
             if n_blobs and share[k].max() >= p["min_share"]:
                 takes[int(share[k].argmax())].append(k)
+        removed = self._merge_duplicates(takes, dt)
+        for ks in takes.values():
+            if len(ks) == 1:
+                self.hyps[ks[0]].solo_s += dt
         assigned = {k: [] for k in range(len(self.hyps))}
         for b, pix in enumerate(blob_pix):
             ks = takes[b]
@@ -210,10 +233,38 @@ class HypothesisTracker:
             else:
                 h.missed += 1
             h.age += 1
-            if h.missed <= p["max_missed"]:
+            if h.missed <= p["max_missed"] and k not in removed:
                 keep.append(h)
         self.hyps = keep + self.hyps[len(dens):]
         return out
+
+    def _merge_duplicates(self, takes: dict, dt: float) -> set:
+        """Step 5 of the module docstring: count the time each pair of hypotheses has shared a
+        blob, drop the younger of a pair past ``merge_after_s`` that has been alone for less
+        than ``solo_min_s`` from its blob's takers (in place) and return the indices to remove."""
+        limit, solo_min = self.params["merge_after_s"], self.params["solo_min_s"]
+        if limit <= 0:
+            return set()
+        together = {}
+        for ks in takes.values():
+            for i, a in enumerate(ks):
+                for b in ks[i + 1:]:
+                    pair = tuple(sorted((self.hyps[a].id, self.hyps[b].id)))
+                    together[pair] = self.together_s.get(pair, 0.0) + dt
+        self.together_s = together  # a pair apart in this frame starts again from 0
+        removed = set()
+        for ks in takes.values():
+            for a in list(ks):
+                for b in list(ks):
+                    if a == b or a in removed or b in removed:
+                        continue
+                    ha, hb = self.hyps[a], self.hyps[b]
+                    if together.get(tuple(sorted((ha.id, hb.id))), 0.0) >= limit:
+                        young = a if (ha.age, -ha.id) < (hb.age, -hb.id) else b
+                        if self.hyps[young].solo_s < solo_min:
+                            removed.add(young)
+            ks[:] = [k for k in ks if k not in removed]
+        return removed
 
     def supported(self) -> list[Hypothesis]:
         """Hypotheses that got pixels this frame."""
