@@ -136,6 +136,49 @@ def test_two_objects_that_were_apart_are_never_merged_however_long_they_share_a_
     assert n == 1 and np.unique(out[30:90, 80:100]).tolist() == [1] and np.unique(out[30:90, 100:120]).tolist() == [2]
 
 
+def test_the_depth_gate_keeps_a_far_hypothesis_out_of_a_near_blob_it_passes_behind():
+    """A far bar (its blobs at scale 0.4, 3.25 m) moves at 60 px/s behind a still near bar
+    (scale 1.0, 1.3 m) and disappears there. Without the gate the far hypothesis, predicted
+    onto the near bar, takes part in its blob and gets a share of its pixels; with it the
+    near hypothesis keeps them all. A lone hypothesis whose blob's depth jumps by a factor 2
+    (a bad stereo match) keeps its blob either way."""
+    def frame(i):
+        img = np.zeros((120, 240))
+        x0 = 30 + 2 * i
+        img[40:80, x0:x0 + 10] = 1  # far
+        img[30:90, 100:130] = 1  # near: drawn last, in front
+        lab, n = layer2.blobs(img, 0.6, 0.3, min_area=10)
+        far_alone = x0 + 10 <= 100
+        scales = [0.4, 1.0] if n == 2 else [1.0]
+        if n == 2 and lab[60, 115] == 1:  # blob order follows the scan: the far one is left
+            scales = scales[::-1]
+        return lab, n, scales, far_alone
+
+    def near_owner_share(gate):
+        trk = layer3.HypothesisTracker(depth_gate=gate)
+        shares = []
+        for i in range(50):
+            lab, n, scales, far_alone = frame(i)
+            out = trk.step(lab, n, i / 30, blob_scale=scales)
+            if i == 0:
+                near = int(out[60, 115])
+            if not far_alone and i > 40:
+                shares.append(float((out[30:90, 100:130] == near).mean()))
+        return min(shares)
+
+    assert near_owner_share(1.5) == 1.0
+    assert near_owner_share(0) < 0.9
+    trk = layer3.HypothesisTracker(depth_gate=1.5)
+    img = np.zeros((120, 240))
+    img[30:90, 100:130] = 1
+    lab, n = layer2.blobs(img, 0.6, 0.3, min_area=10)
+    for i in range(10):
+        out = trk.step(lab, n, i / 30, blob_scale=[1.0 if i % 2 else 0.5])
+        assert np.unique(out[30:90, 100:130]).tolist() == [1]
+    with pytest.raises(ValueError, match="depth_gate"):
+        layer3.HypothesisTracker(depth_gate=0.5)
+
+
 def test_skin_model_learns_p_h_given_colour_and_foreground():
     """Skin-coloured pixels in the foreground get a high probability, the same colour in the
     background a lower one when the training frames say so, other colours a low one."""

@@ -148,7 +148,7 @@ def blob_depths(lab, n: int, right_rgb, skin, rig, *, smooth_px: float = 0.0, ta
 
 def filter_by_depth(lab, n: int, right_rgb, skin, rig, min_area: float, fixed_area: int, *, smooth_px: float = 0.0):
     """Drop the blobs smaller than the area their depth allows (module docstring): the new
-    label image, its blob count and each kept blob's scale ``Z_ref / Z`` (1 without a depth)."""
+    label image, its blob count and each kept blob's scale ``Z_ref / Z`` (NaN without a depth)."""
     z = blob_depths(lab, n, right_rgb, skin, rig, smooth_px=smooth_px)
     areas = np.bincount(lab.ravel(), minlength=n + 1)[1:]
     cam = rig.cameras[0]
@@ -158,7 +158,7 @@ def filter_by_depth(lab, n: int, right_rgb, skin, rig, min_area: float, fixed_ar
         thr = fixed_area if not np.isfinite(z[b]) else area_at(min_area, cam, z[b])
         if areas[b] >= thr:
             keep[b + 1] = True
-            scales.append(1.0 if not np.isfinite(z[b]) else Z_REF_M / z[b])
+            scales.append(np.nan if not np.isfinite(z[b]) else Z_REF_M / z[b])
     if keep[1:].all():
         return lab, n, np.asarray(scales)
     new = np.zeros(n + 1, np.int32)

@@ -34,10 +34,21 @@ given last. Per frame:
 
 **Depth scaling** (``blob_scale`` of :meth:`HypothesisTracker.step`, from the tracker's stereo
 depths): a part at depth Z looks ``s = Z_ref / Z`` times the size it has at the reference
-depth, and its motion in pixels shrinks alike; a hypothesis keeps the ``s`` of the blobs it
-was given, and its process noise (``accel_px_s2``), its density's minimum spread
-(``min_spread_px``) and a new hypothesis' speed uncertainty (``init_speed_px_s``) are scaled
-by it. Without depths every ``s`` is 1: the report's fixed pixel values.
+depth; a hypothesis keeps the ``s`` of the last blob it had to itself with a measured depth
+(a merged blob's depth is a mixture), and its density's minimum spread (``min_spread_px``) and
+a new hypothesis' speed uncertainty (``init_speed_px_s``) are scaled by it. The process noise
+(``accel_px_s2``) is not: a far person's waving hand still moves 30 px a frame at 2.5 m, and
+with the noise scaled by its ``s`` of 0.5 its hypothesis lost the hand in every frame and a
+new one was started (measured on ``two_people_distance.yaml``: MOTA 0.89 against 0.94 at
+2.5 m). **Depth gate**: where several hypotheses take part in one blob of measured depth,
+those whose own depth differs from the blob's by more than the ratio ``depth_gate`` (1.5)
+are left out of it as long as another one's agrees. This is what keeps a far person's hand
+that passes behind a near face from taking the face's pixels (at 4 m: 11 frames of a
+mislocated hypothesis without it, none with it). A blob's depth alone is not enough to
+refuse a hypothesis: the stereo depth of one hand jumps by a factor 1.6 between two frames
+at the image border (``face_hands.yaml``), so a hypothesis alone in its blob keeps it
+whatever the depths say. Without depths every ``s`` is 1 and there is no gate: the report's
+fixed pixel values.
 
 **Camera motion**: :meth:`HypothesisTracker.move` carries every hypothesis' centre and pixels
 through the image motion between two frames (:mod:`.motion`), before the prediction.
@@ -68,6 +79,7 @@ class Hypothesis:
     centre_at_pixels: np.ndarray = field(default=None)  # the centre the pixels belong to
     scale: float = 1.0  # image size of the hypothesis' part against the reference depth's (depth scaling)
     solo_s: float = 0.0  # seconds of its life in which it was the only hypothesis of its blob
+    scale_known: bool = False  # whether ``scale`` was measured (a blob with a stereo depth)
 
     def ellipse(self, which: str = "position") -> tuple[np.ndarray, np.ndarray, float]:
         """95 % ellipse: centre (2,), semi-axes (2,), angle of the first axis (rad)."""
@@ -80,15 +92,17 @@ class Hypothesis:
 class HypothesisTracker:
     def __init__(self, accel_px_s2: float = 2000.0, centroid_sigma_px: float = 3.0, init_speed_px_s: float = 300.0,
                  *, max_missed: int = 15, min_spread_px: float = 1.5, min_share: float = 0.05, max_pixels: int = 3000,
-                 merge_after_s: float = 1.0, solo_min_s: float = 0.5):
+                 merge_after_s: float = 1.0, solo_min_s: float = 0.5, depth_gate: float = 1.5):
         if not merge_after_s >= 0:
             raise ValueError(f"merge_after_s: expected seconds >= 0 (0: never merge), got {merge_after_s!r}")
         if not solo_min_s >= 0:
             raise ValueError(f"solo_min_s: expected seconds >= 0, got {solo_min_s!r}")
+        if not (depth_gate == 0 or depth_gate >= 1):
+            raise ValueError(f"depth_gate: expected a depth ratio >= 1 (0: no gate), got {depth_gate!r}")
         self.params = dict(accel_px_s2=accel_px_s2, centroid_sigma_px=centroid_sigma_px,
                            init_speed_px_s=init_speed_px_s, max_missed=max_missed, min_spread_px=min_spread_px,
                            min_share=min_share, max_pixels=max_pixels, merge_after_s=merge_after_s,
-                           solo_min_s=solo_min_s)
+                           solo_min_s=solo_min_s, depth_gate=depth_gate)
         self.hyps: list[Hypothesis] = []
         self.together_s: dict[tuple[int, int], float] = {}  # (id, id) -> seconds in one blob without a break
         self.next_id = 1
@@ -166,10 +180,12 @@ class HypothesisTracker:
         dt = 0.0 if self.t is None else float(time_s) - self.t
         self.t = float(time_s)
         scales = np.ones(n_blobs) if blob_scale is None else np.asarray(blob_scale, float)
+        known = np.isfinite(scales)
+        scales = np.where(known, scales, 1.0)
         if dt > 0:
             A, Q = self._models(dt)
             for h in self.hyps:
-                h.g = kf_predict(h.g, A, Q if h.scale == 1.0 else Q * h.scale ** 2)
+                h.g = kf_predict(h.g, A, Q)
         shape = labels.shape
         dens = [self.density(h, shape) for h in self.hyps]
         out = np.zeros(shape, np.int32)
@@ -190,6 +206,8 @@ class HypothesisTracker:
         for k in range(len(self.hyps)):
             if n_blobs and share[k].max() >= p["min_share"]:
                 takes[int(share[k].argmax())].append(k)
+        if blob_scale is not None and p["depth_gate"] > 0:
+            self._gate_by_depth(takes, scales, known)
         removed = self._merge_duplicates(takes, dt)
         for ks in takes.values():
             if len(ks) == 1:
@@ -202,14 +220,15 @@ class HypothesisTracker:
                 h = Hypothesis(self.next_id, Gaussian(np.array([*pix.mean(0), 0.0, 0.0]),
                                                       np.diag([p["centroid_sigma_px"] ** 2] * 2
                                                               + [(p["init_speed_px_s"] * sc) ** 2] * 2)),
-                               self._keep(pix), centre_at_pixels=pix.mean(0), scale=sc)
+                               self._keep(pix), centre_at_pixels=pix.mean(0), scale=sc, scale_known=bool(known[b]))
                 self.next_id += 1
                 self.hyps.append(h)
                 out[pix[:, 1], pix[:, 0]] = h.id
                 continue
             if len(ks) == 1:
                 assigned[ks[0]].append(pix)
-                self.hyps[ks[0]].scale = float(scales[b])
+                if known[b]:
+                    self.hyps[ks[0]].scale, self.hyps[ks[0]].scale_known = float(scales[b]), True
                 continue
             D = np.stack([self._at(dens[k], pix) for k in ks])  # (len(ks), n)
             best = D.argmax(0)
@@ -219,7 +238,6 @@ class HypothesisTracker:
                 best[none] = np.linalg.norm(pix[none][:, None] - centres[None], axis=2).argmin(1)
             for j, k in enumerate(ks):
                 assigned[k].append(pix[best == j])
-                self.hyps[k].scale = float(scales[b])
         R = np.eye(2) * p["centroid_sigma_px"] ** 2
         H = np.hstack([np.eye(2), np.zeros((2, 2))])
         keep = []
@@ -237,6 +255,19 @@ class HypothesisTracker:
                 keep.append(h)
         self.hyps = keep + self.hyps[len(dens):]
         return out
+
+    def _gate_by_depth(self, takes: dict, scales, known):
+        """Where several hypotheses take part in one blob of measured depth, drop those whose
+        own depth differs from the blob's by more than ``depth_gate`` (as a ratio) while
+        another one's agrees (module docstring; in place)."""
+        gate = self.params["depth_gate"]
+        for b, ks in takes.items():
+            if len(ks) < 2 or not known[b]:
+                continue
+            fits = {k: not self.hyps[k].scale_known
+                    or max(scales[b], self.hyps[k].scale) / min(scales[b], self.hyps[k].scale) <= gate for k in ks}
+            if any(fits.values()):
+                ks[:] = [k for k in ks if fits[k]]
 
     def _merge_duplicates(self, takes: dict, dt: float) -> set:
         """Step 5 of the module docstring: count the time each pair of hypotheses has shared a

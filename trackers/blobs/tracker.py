@@ -25,8 +25,16 @@ A still camera gives the same result under every choice.
 **Scale** (``scale``; :mod:`.depth`): ``fixed`` keeps ``min_area`` in pixels (the report's
 filter); ``depth`` measures each blob's depth by stereo (the second camera) and keeps it when
 its area reaches what ``min_area`` is at the reference depth, scaled by the inverse square of
-the depth, and scales the hypotheses' pixel spreads and noises by the inverse depth
-(:mod:`.layer3`). A blob without a stereo match keeps the fixed filter.
+the depth, scales the hypotheses' pixel spreads by the inverse depth and keeps a far
+hypothesis out of a near blob that a near one takes (the depth gate, :mod:`.layer3`). A blob
+without a stereo match keeps the fixed filter.
+
+**Colour cells** (``skin_bins``, per chroma axis): 32 by default. With 32 the dark skin of a
+person under the room's lights shares its cell with the grey wall, and so do the wall's
+texture colours that a panning head uncovers; 64 separates both (measured on
+``two_people.yaml``: MOTA 0.64 with 32, 0.84 with 64; on the panning set even the
+still-camera tracker scores 1.0 with 64). 32 stays the default so that the studies keep
+showing what the background model and the camera motion do to the report's tracker.
 """
 
 from __future__ import annotations
