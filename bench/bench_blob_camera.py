@@ -4,9 +4,11 @@ study`` command).
 
 - ``scenarios/studies/blobs_camera_motion.yaml`` (the default skin-blob scene, the head panning
   20 degrees from 2 s at 0 to 160 deg/s), tracked three ways over the same sequences:
-  the report's still-camera tracker (``--param camera_motion=none``), the default with the
-  declared odometry, and the default without it (``--no-odometry``: global motion detected,
-  colour alone until the background is learned again);
+  the report's still-camera tracker (``--param camera_motion=none``), the same with the finer
+  colour cells (``--param skin_bins=64``, which alone keeps the uncovered wall out of the skin
+  cells), the default with the declared odometry, and the default without it
+  (``--no-odometry``: global motion detected, colour alone until the background is learned
+  again);
 - ``scenarios/studies/two_people_distance.yaml`` (a second person 1.5 to 4 m away), with the
   fixed area filter (``--param scale=fixed``) and the depth-scaled one (``--param scale=depth``),
   each with the default skin model (32 chroma cells a side) and a finer one
@@ -38,6 +40,9 @@ MARK = "<!-- bench_blob_camera -->"
 RUNS = {
     "pan: still-camera tracker (camera_motion=none)": ("blobs_camera_motion.yaml", "scenarios/blobs/face_hands.yaml",
                                                         {"camera_motion": "none"}, True, "blobs_camera_motion"),
+    "pan: still-camera tracker, finer colour cells (camera_motion=none, skin_bins=64)": (
+        "blobs_camera_motion.yaml", "scenarios/blobs/face_hands.yaml", {"camera_motion": "none", "skin_bins": 64}, True,
+        "blobs_camera_motion"),
     "pan: odometry (default)": ("blobs_camera_motion.yaml", "scenarios/blobs/face_hands.yaml", {}, True,
                                 "blobs_camera_motion"),
     "pan: no odometry (motion detected)": ("blobs_camera_motion.yaml", "scenarios/blobs/face_hands.yaml", {}, False,
@@ -61,7 +66,8 @@ def _slug(label: str) -> str:
 
 SPEED_MODES = {"still-camera tracker (camera_motion=none)": ({"camera_motion": "none"}, True),
                "default, odometry": ({}, True), "default, no odometry": ({}, False),
-               "default, odometry, scale=depth": ({"scale": "depth"}, True)}
+               "default, odometry, scale=depth": ({"scale": "depth"}, True),
+               "default, odometry, skin_bins=64, scale=depth": ({"skin_bins": 64, "scale": "depth"}, True)}
 
 
 def speed(seq_dirs: dict, train) -> dict:
@@ -73,7 +79,7 @@ def speed(seq_dirs: dict, train) -> dict:
     from sim.harness.tracking import train_skin_model
     from trackers.blobs.tracker import SkinBlobTracker
 
-    skin = train_skin_model(train)
+    skins = {}  # chroma cells -> the skin model learned with them
     out = {}
     for label, path in seq_dirs.items():
         seq = Sequence(path)
@@ -83,7 +89,9 @@ def speed(seq_dirs: dict, train) -> dict:
             times = []
             for _ in range(2):  # the second pass is timed (the first warms the caches)
                 t = SkinBlobTracker(**params)
-                t.reset(seq.rig, {"skin_model": skin})
+                if t.skin_bins not in skins:
+                    skins[t.skin_bins] = train_skin_model(train, bins=t.skin_bins)
+                t.reset(seq.rig, {"skin_model": skins[t.skin_bins]})
                 times = []
                 for f in frames[odo]:
                     t0 = time.perf_counter()
