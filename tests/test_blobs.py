@@ -208,6 +208,24 @@ def test_skin_model_learns_p_h_given_colour_and_foreground():
     assert fg[50, 10] and not fg[30, 70]
 
 
+@pytest.mark.parametrize("bins", [32, 64, 20])
+def test_the_per_pixel_lookup_is_the_table_at_each_pixels_chroma_cell(bins):
+    """The tracker's fast lookup (one gather on the 16-bit chroma) gives exactly the learned
+    table's entry at the pixel's cell (``chroma_bins``) in each of the three rows: background,
+    foreground, colour alone (unknown background), for every colour."""
+    rng = np.random.default_rng(3)
+    table = rng.random((2, bins * bins))
+    m = layer1.SkinModel(table, bins, rng.random(bins * bins))
+    img = rng.integers(0, 256, (50, 70, 3), np.uint8)
+    fg = rng.random((50, 70)) < 0.5
+    known = rng.random((50, 70)) < 0.7
+    cells = layer1.chroma_bins(img, bins)
+    rows = np.vstack([table, m.colour[None]]).astype(np.float32)
+    assert np.array_equal(m.probability(img, fg), rows[fg.astype(int), cells])
+    assert np.array_equal(m.probability(img, fg, known), rows[np.where(known, fg.astype(int), 2), cells])
+    assert np.array_equal(m.colour_probability(img), rows[2, cells])
+
+
 def test_the_harness_tracks_and_scores_a_skin_blob_scene(tmp_path):
     """The skin-blob scene at 160x120 for 2 s: the harness learns the skin model from a
     training sequence (another seed), runs the tracker on the first camera, and the scores

@@ -30,6 +30,14 @@ def chroma_bins(rgb, bins: int) -> np.ndarray:
     return q[..., 0] * bins + q[..., 1]
 
 
+def _crcb_key(rgb) -> np.ndarray:
+    """(H, W) int32: ``cr << 8 | cb`` of every pixel (the unquantised chroma, a table index)."""
+    ycc = cv2.cvtColor(np.ascontiguousarray(rgb, np.uint8), cv2.COLOR_RGB2YCrCb)
+    key = ycc[..., 1].astype(np.int32) << 8
+    key |= ycc[..., 2]
+    return key
+
+
 class BackgroundModel:
     """Per-pixel running Gaussian of the grey level (module docstring).
 
@@ -186,24 +194,36 @@ class SkinModel:
     def probability(self, rgb, foreground, known=None) -> np.ndarray:
         """``P(H | C, F)`` (H, W) float32 of a frame; where ``known`` (H, W bool) is False,
         ``P(H | C)`` (the background model does not know the pixel yet)."""
-        idx = chroma_bins(rgb, self.bins)
-        cells = self.bins * self.bins
+        key = _crcb_key(rgb)
         if known is not None:
             row = np.where(np.asarray(known, bool), np.asarray(foreground, bool), 2)  # 2: the colour-alone row
-            idx += row * cells
+            key += row.astype(np.int32) << 16
         else:
-            idx[np.asarray(foreground, bool)] += cells  # row 1 of the table: foreground
-        return self._flat32()[idx]
+            key += np.asarray(foreground, bool) * np.int32(1 << 16)  # row 1 of the table: foreground
+        return self._lut()[key]
 
     def colour_probability(self, rgb) -> np.ndarray:
         """``P(H | C)`` (H, W) float32 of a frame (colour alone)."""
-        return self._flat32()[2 * self.bins * self.bins + chroma_bins(rgb, self.bins)]
+        key = _crcb_key(rgb)
+        key += np.int32(2 << 16)
+        return self._lut()[key]
 
     def _flat32(self) -> np.ndarray:
         cached = getattr(self, "_flat", None)
         if cached is None:  # rows: background, foreground, colour alone
             cached = self._flat = np.concatenate([self.table.astype(np.float32).ravel(),
                                                   np.asarray(self.colour, np.float32).ravel()])
+        return cached
+
+    def _lut(self) -> np.ndarray:
+        """The three rows of :meth:`_flat32` indexed by the full 16-bit (Cr, Cb) pair of a pixel
+        (``row << 16 | cr << 8 | cb``): one gather per pixel instead of quantising each frame
+        (4x faster at 640x480; the same values, as the table is learned once)."""
+        cached = getattr(self, "_lut16", None)
+        if cached is None:
+            q = (np.arange(256) * self.bins) >> 8
+            cell = (q[:, None] * self.bins + q[None, :]).ravel()  # (cr << 8 | cb) -> its cell
+            cached = self._lut16 = np.ascontiguousarray(self._flat32().reshape(3, -1)[:, cell]).ravel()
         return cached
 
     def save(self, path):
