@@ -32,8 +32,8 @@ without a stereo match keeps the fixed filter.
 **Colour cells** (``skin_bins``, per chroma axis): 32 by default. With 32 the dark skin of a
 person under the room's lights shares its cell with the grey wall, and so do the wall's
 texture colours that a panning head uncovers; 64 separates both (measured on
-``two_people.yaml``: MOTA 0.64 with 32, 0.84 with 64; on the panning set even the
-still-camera tracker scores 1.0 with 64). 32 stays the default so that the studies keep
+``two_people.yaml``: MOTA 0.64 with 32, 0.84 with 64; on the panning set the
+still-camera tracker scores 1.0 up to 40 deg/s with 64, 0.42-0.55 with 32). 32 stays the default so that the studies keep
 showing what the background model and the camera motion do to the report's tracker.
 """
 
