@@ -176,6 +176,48 @@ def test_occlusion_grid_hides_a_limb_behind_the_torso(body):
         assert (vis < 0.1) if hidden else (vis > 0.9)
 
 
+def test_arm_edge_samples_end_at_the_wrist_without_hand_edges(body):
+    """With ``hand_edges`` off an arm's edge samples stop at the wrist: on an edge image that is
+    1 above the wrist's image row and 0 below it (a hanging arm), the arm's edge evidence is
+    what it is on an image of edges everywhere; with them on, the samples past the wrist (over
+    the hand) count 0 and the evidence drops by their share. Legs keep theirs."""
+    from trackers.body.limbs import edge_end_at_wrist
+
+    rig = _scene_rig()
+    pair = ms.RectifiedPair(rig)
+    T = pair.rect_from_world(rig)
+    X = _stance(body)
+    idx = list(mdl.LIMBS["arm_left"])
+    pts = mdl.extended(body, "arm_left", X[idx])[None]
+    (_, v_wrist), = pair.project(T, X[idx][2:])[0]
+    v_elbow = pair.project(T, X[idx][1:2])[0][0, 1]
+    E = np.zeros((240, 320), np.float32)
+    E[: int(np.floor(v_wrist)) - 1] = 1.0  # edges down to just above the wrist
+    ones = np.ones_like(E)
+    img = np.zeros((240, 320, 3), np.float32)
+    ref = np.zeros((2, ms.RINGS, 3), np.float32)
+    Z = np.full((60, 80), np.inf, np.float32)
+    f_off = LimbFilter("arm_left", body, np.random.default_rng(0), hand_edges=False)
+    f_on = LimbFilter("arm_left", body, np.random.default_rng(0))
+    w = edge_end_at_wrist(body, "arm_left")
+    assert f_on.edge_end == 1.0 and f_off.edge_end == w
+    L2, ext = body.limb_lengths[0, 1], body.end_extension[0]
+    assert w == pytest.approx(L2 / (L2 + ext)) and 0.4 < w < 0.8
+    assert LimbFilter("leg_left", body, np.random.default_rng(0), hand_edges=False).edge_end == 1.0
+
+    def edge(E_img, end):
+        return ms.limb_scores(pair, T, pts, f_on.radii, E_img, img, ref, Z, 0.0, np.zeros(2), 1.0, (0.0, 0.0), end)[0, 0]
+
+    assert v_elbow < v_wrist
+    assert edge(E, w) == pytest.approx(edge(ones, w), rel=1e-6)
+    # with the hand's samples: those of the distal cylinder at t >= w are off the edges
+    t = (np.arange(ms.EDGE_SAMPLES) + 0.5) / ms.EDGE_SAMPLES
+    past = np.mean(t > w + 0.05)  # (the row test above leaves a pixel's margin at the wrist)
+    assert edge(E, 1.0) < edge(ones, 1.0) * (1 - 0.5 * past + 0.01)
+    with pytest.raises(ValueError, match="edge_end"):
+        edge(E, 0.0)
+
+
 def test_stereo_depth_of_a_known_disparity():
     rig = _scene_rig()
     pair = ms.RectifiedPair(rig)

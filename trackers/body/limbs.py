@@ -18,6 +18,16 @@ Then the model's constraints are enforced on every particle: its three points ar
 the mass-spring system with every other point's mass infinite, and the constraints applied
 for :data:`trackers.body.model.ITERATIONS` iterations (:func:`trackers.body.model.solve`).
 
+Hand edges (``hand_edges``, default on): the forearm's cylinder reaches over the hand
+(:func:`trackers.body.model.extended`: 43 % of its length), but the hand is narrower than the
+cylinder seen edge-on (an arm hanging with the palm to the thigh), so edge samples there lie
+beside the hand's outline. With ``hand_edges`` off the arms' distal edge samples end at the
+wrist (the surface samples still cover the hand). Measured on the wave scene over seeds 0-2:
+person 5 (striped grey top; its resting arms were swung back 20 cm so that the edge samples
+lay over the sleeve) 108 -> 83 mm, limbs lost 1.7 -> 0 a run; persons 1 and 3 unchanged within
+the seeds' spread (77 -> 78 and 96 -> 97 mm). Off by default until the whole body benchmark is
+rerun with it.
+
 Weights: ``kappa * (w_edge * edge evidence + w_colour * colour evidence)`` from
 :func:`trackers.body.measurement.limb_scores` (each the foreshortening-weighted mean of score
 less default over the samples); systematic resampling every frame. With ``layers`` > 1 the
@@ -53,10 +63,21 @@ HIDDEN_SHARE = 0.5
 W_EDGE, W_COLOUR = 1.0, 1.0
 
 
+def edge_end_at_wrist(body: mdl.BodyModel, limb: str) -> float:
+    """For an arm, the share of its distal cylinder (extended over the hand) up to the wrist,
+    where its edge samples end with ``hand_edges`` off; 1 for a leg (the shoe is about as
+    wide as the shank, so its edges stay)."""
+    if not limb.startswith("arm_"):
+        return 1.0
+    k = list(mdl.LIMBS).index(limb)
+    bone = body.limb_lengths[k, 1]
+    return float(bone / (bone + body.end_extension[k]))
+
+
 class LimbFilter:
     def __init__(self, name: str, body: mdl.BodyModel, rng, particles: int = LIMB_PARTICLES, *,
                  depth_sigma=DEPTH_SIGMA_M, kappa: float = KAPPA, use_occlusion: bool = True,
-                 velocity_gain: float = 1.0):
+                 velocity_gain: float = 1.0, hand_edges: bool = True):
         self.name, self.body, self.rng, self.n = name, body, rng, particles
         self.idx = np.array(mdl.LIMBS[name])
         self.cyl = mdl.LIMB_CYLINDERS[name]
@@ -66,6 +87,7 @@ class LimbFilter:
         self.use_occlusion = use_occlusion
         self.velocity_gain = float(velocity_gain)
         self.hidden = (0.0, 0.0)
+        self.edge_end = 1.0 if hand_edges else edge_end_at_wrist(body, name)
         self.particles = None
         self.spread = np.zeros(3)
         self.mean = None
@@ -105,7 +127,7 @@ class LimbFilter:
             Z = np.full_like(Z, np.inf)
         pts = mdl.extended(self.body, self.name, self.particles if particles is None else particles)
         sc = ms.limb_scores(pair, rect_from_world, pts, self.radii, E, img, ref, Z, e_def, c_def,
-                            ms.FORESHORTENING_FULL[self.name], self.hidden)
+                            ms.FORESHORTENING_FULL[self.name], self.hidden, self.edge_end)
         return self.kappa * (W_EDGE * sc[:, 0] + W_COLOUR * sc[:, 1]), sc
 
     def weigh(self, X, lik, layers: int = 1):

@@ -242,7 +242,7 @@ def _similarity(a0, a1, a2, r0, r1, r2, tau):
 
 @njit(cache=True)
 def _limb_kernel(pc, radii, fx, fy, cx, cy, E, img, ref, Z, scale, margin, e_def, c_def, across, n_edge, n_ring,
-                 tau, fs_full, hid_e, hid_c, out):
+                 tau, fs_full, hid_e, hid_c, edge_end, out):
     """pc (N, 3, 3) particle points in the camera frame; out (N, 3): the edge and colour evidence
     (module docstring) and the visible fraction of the samples."""
     N = pc.shape[0]
@@ -269,8 +269,9 @@ def _limb_kernel(pc, radii, fx, fy, cx, cy, E, img, ref, Z, scale, margin, e_def
             bone = np.sqrt((b0 - a0) ** 2 + (b1 - a1) ** 2 + (b2 - a2) ** 2)
             full = fx * bone / (0.5 * (a2 + b2))
             fs = min(1.0, L / (fs_full * full)) if full > 1e-9 else 0.0
+            span = edge_end if c == 1 else 1.0  # the distal cylinder's edge samples end there
             for k in range(n_edge):
-                t = (k + 0.5) / n_edge
+                t = span * (k + 0.5) / n_edge
                 z = a2 + t * (b2 - a2)
                 rr = ra + t * (rb - ra)
                 for side in (-1.0, 1.0):
@@ -310,20 +311,23 @@ def _limb_kernel(pc, radii, fx, fy, cx, cy, E, img, ref, Z, scale, margin, e_def
 
 
 def limb_scores(pair: RectifiedPair, rect_from_world, pts, radii, E, img, ref, Z, e_def, c_def,
-                fs_full: float = 1.0, hidden=(0.0, 0.0)) -> np.ndarray:
+                fs_full: float = 1.0, hidden=(0.0, 0.0), edge_end: float = 1.0) -> np.ndarray:
     """(N, 3) edge evidence, surface evidence and visible fraction of limb hypotheses ``pts``
     (N, 3, 3) world (root, middle, end); ``radii`` (2,) of its two cylinders, ``ref`` (2, 10, 3)
     their reference colours, ``Z`` the occlusion grid of the other parts, ``e_def`` and
     ``c_def`` (2,) the defaults. Evidence: the mean over the samples of (score - default),
     a sample occluded or outside the image counting 0, each cylinder's samples weighted by its
     foreshortening (module docstring), full from ``fs_full`` of the length on; with zero
-    defaults, the weighted mean scores."""
+    defaults, the weighted mean scores. The distal cylinder's edge samples cover the first
+    ``edge_end`` of its length (its surface samples all of it)."""
+    if not 0.0 < edge_end <= 1.0:
+        raise ValueError(f"edge_end: expected a share of the length in (0, 1], got {edge_end!r}")
     pc = pts @ rect_from_world[:3, :3].T + rect_from_world[:3, 3]
     out = np.empty((len(pts), 3))
     _limb_kernel(np.ascontiguousarray(pc), np.asarray(radii, np.float64), pair.fx, pair.fy, pair.cx, pair.cy, E, img,
                  np.asarray(ref, np.float32), Z, ZBUFFER_SCALE, OCCLUSION_MARGIN_M, float(e_def),
                  np.asarray(c_def, np.float64), np.asarray(ACROSS, np.float64), EDGE_SAMPLES, RINGS, COLOUR_TAU,
-                 float(fs_full), float(hidden[0]), float(hidden[1]), out)
+                 float(fs_full), float(hidden[0]), float(hidden[1]), float(edge_end), out)
     return out
 
 

@@ -81,7 +81,7 @@ class MassSpringBodyTracker:
     def __init__(self, seed: int = 0, limb_particles: int = LIMB_PARTICLES, head_particles: int = hd.HEAD_PARTICLES,
                  occlusion: bool = True, learn_frames: int = 10, depth_ratio: float = 1.0,
                  kappa: float = 60.0, depth_noise: float = 1.0, layers: int = 3, trunk_gravity: float = 30.0,
-                 velocity_gain: float = 1.0, prefix: str = "person/"):
+                 velocity_gain: float = 1.0, hand_edges: bool = True, prefix: str = "person/"):
         for key, v, lo in (("limb_particles", limb_particles, 2), ("head_particles", head_particles, 2),
                            ("learn_frames", learn_frames, 1), ("layers", layers, 1)):
             if int(v) != v or v < lo:
@@ -98,7 +98,7 @@ class MassSpringBodyTracker:
         self.params = {"seed": int(seed), "limb_particles": int(limb_particles), "head_particles": int(head_particles),
                        "occlusion": bool(occlusion), "learn_frames": int(learn_frames),
                        "depth_ratio": float(depth_ratio), "kappa": float(kappa), "depth_noise": float(depth_noise), "layers": int(layers), "trunk_gravity": float(trunk_gravity),
-                       "velocity_gain": float(velocity_gain),
+                       "velocity_gain": float(velocity_gain), "hand_edges": bool(hand_edges),
                        "prefix": str(prefix)}
 
     # -- protocol ---------------------------------------------------------------------------
@@ -246,7 +246,8 @@ class MassSpringBodyTracker:
         self.filters = {limb: LimbFilter(limb, self.body, self.rng, self.params["limb_particles"],
                                          depth_sigma=self.params["depth_noise"] * DEPTH_SIGMA_M,
                                          kappa=self.params["kappa"], use_occlusion=self.params["occlusion"],
-                                         velocity_gain=self.params["velocity_gain"])
+                                         velocity_gain=self.params["velocity_gain"],
+                                         hand_edges=self.params["hand_edges"])
                         for limb in mdl.LIMBS}
         for f in self.filters.values():
             f.start(self.X)
