@@ -25,8 +25,8 @@ beside the hand's outline. With ``hand_edges`` off the arms' distal edge samples
 wrist (the surface samples still cover the hand). Measured on the wave scene over seeds 0-2:
 person 5 (striped grey top; its resting arms were swung back 20 cm so that the edge samples
 lay over the sleeve) 108 -> 83 mm, limbs lost 1.7 -> 0 a run; persons 1 and 3 unchanged within
-the seeds' spread (77 -> 78 and 96 -> 97 mm). Off by default until the whole body benchmark is
-rerun with it.
+the seeds' spread (77 -> 78 and 96 -> 97 mm). The default keeps the hand's edge samples until the
+whole body benchmark is rerun without them.
 
 Weights: ``kappa * (w_edge * edge evidence + w_colour * colour evidence)`` from
 :func:`trackers.body.measurement.limb_scores` (each the foreshortening-weighted mean of score
