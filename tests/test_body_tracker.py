@@ -177,7 +177,7 @@ def test_occlusion_grid_hides_a_limb_behind_the_torso(body):
 
 
 def test_arm_edge_samples_end_at_the_wrist_without_hand_edges(body):
-    """With ``hand_edges`` off (the default) an arm's edge samples stop at the wrist: on an edge image that is
+    """With ``hand_edges`` off an arm's edge samples stop at the wrist: on an edge image that is
     1 above the wrist's image row and 0 below it (a hanging arm), the arm's edge evidence is
     what it is on an image of edges everywhere; with them on, the samples past the wrist (over
     the hand) count 0 and the evidence drops by their share. Legs keep theirs."""
@@ -198,13 +198,12 @@ def test_arm_edge_samples_end_at_the_wrist_without_hand_edges(body):
     ref = np.zeros((2, ms.RINGS, 3), np.float32)
     Z = np.full((60, 80), np.inf, np.float32)
     f_off = LimbFilter("arm_left", body, np.random.default_rng(0), hand_edges=False)
-    f_on = LimbFilter("arm_left", body, np.random.default_rng(0), hand_edges=True)
+    f_on = LimbFilter("arm_left", body, np.random.default_rng(0))
     w = edge_end_at_wrist(body, "arm_left")
     assert f_on.edge_end == 1.0 and f_off.edge_end == w
     L2, ext = body.limb_lengths[0, 1], body.end_extension[0]
     assert w == pytest.approx(L2 / (L2 + ext)) and 0.4 < w < 0.8
     assert LimbFilter("leg_left", body, np.random.default_rng(0), hand_edges=False).edge_end == 1.0
-    assert LimbFilter("arm_left", body, np.random.default_rng(0)).edge_end == w  # the default
 
     def edge(E_img, end):
         return ms.limb_scores(pair, T, pts, f_on.radii, E_img, img, ref, Z, 0.0, np.zeros(2), 1.0, (0.0, 0.0), end)[0, 0]

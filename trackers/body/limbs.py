@@ -18,15 +18,15 @@ Then the model's constraints are enforced on every particle: its three points ar
 the mass-spring system with every other point's mass infinite, and the constraints applied
 for :data:`trackers.body.model.ITERATIONS` iterations (:func:`trackers.body.model.solve`).
 
-Hand edges (``hand_edges``, default off): the forearm's cylinder reaches over the hand
+Hand edges (``hand_edges``, default on): the forearm's cylinder reaches over the hand
 (:func:`trackers.body.model.extended`: 43 % of its length), but the hand is narrower than the
 cylinder seen edge-on (an arm hanging with the palm to the thigh), so edge samples there lie
-beside the hand's outline. So the arms' distal edge samples end at the wrist (the surface
-samples still cover the hand); ``hand_edges=True`` runs them over the hand as before. Measured
-on the wave scene, mean 3D error over tracker seeds 0-2, with the hand's edges -> without:
+beside the hand's outline. With ``hand_edges`` off the arms' distal edge samples end at the
+wrist (the surface samples still cover the hand). Measured on the wave scene over seeds 0-2:
 person 5 (striped grey top; its resting arms were swung back 20 cm so that the edge samples
-lay over the sleeve) 108 -> 83 mm and limbs lost 5 -> 0 in the three runs; persons 1-4 within
-the seeds' spread (77 -> 78, 66 -> 64, 96 -> 97, 66 -> 66 mm); all five 83 -> 78 mm.
+lay over the sleeve) 108 -> 83 mm, limbs lost 1.7 -> 0 a run; persons 1 and 3 unchanged within
+the seeds' spread (77 -> 78 and 96 -> 97 mm). The default keeps the hand's edge samples until the
+whole body benchmark is rerun without them.
 
 Weights: ``kappa * (w_edge * edge evidence + w_colour * colour evidence)`` from
 :func:`trackers.body.measurement.limb_scores` (each the foreshortening-weighted mean of score
@@ -65,7 +65,7 @@ W_EDGE, W_COLOUR = 1.0, 1.0
 
 def edge_end_at_wrist(body: mdl.BodyModel, limb: str) -> float:
     """For an arm, the share of its distal cylinder (extended over the hand) up to the wrist,
-    where its edge samples end (``hand_edges`` off, the default); 1 for a leg (the shoe is about as
+    where its edge samples end with ``hand_edges`` off; 1 for a leg (the shoe is about as
     wide as the shank, so its edges stay)."""
     if not limb.startswith("arm_"):
         return 1.0
@@ -77,7 +77,7 @@ def edge_end_at_wrist(body: mdl.BodyModel, limb: str) -> float:
 class LimbFilter:
     def __init__(self, name: str, body: mdl.BodyModel, rng, particles: int = LIMB_PARTICLES, *,
                  depth_sigma=DEPTH_SIGMA_M, kappa: float = KAPPA, use_occlusion: bool = True,
-                 velocity_gain: float = 1.0, hand_edges: bool = False):
+                 velocity_gain: float = 1.0, hand_edges: bool = True):
         self.name, self.body, self.rng, self.n = name, body, rng, particles
         self.idx = np.array(mdl.LIMBS[name])
         self.cyl = mdl.LIMB_CYLINDERS[name]

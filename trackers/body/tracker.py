@@ -81,7 +81,7 @@ class MassSpringBodyTracker:
     def __init__(self, seed: int = 0, limb_particles: int = LIMB_PARTICLES, head_particles: int = hd.HEAD_PARTICLES,
                  occlusion: bool = True, learn_frames: int = 10, depth_ratio: float = 1.0,
                  kappa: float = 60.0, depth_noise: float = 1.0, layers: int = 3, trunk_gravity: float = 30.0,
-                 velocity_gain: float = 1.0, hand_edges: bool = False, prefix: str = "person/"):
+                 velocity_gain: float = 1.0, hand_edges: bool = True, prefix: str = "person/"):
         for key, v, lo in (("limb_particles", limb_particles, 2), ("head_particles", head_particles, 2),
                            ("learn_frames", learn_frames, 1), ("layers", layers, 1)):
             if int(v) != v or v < lo:
