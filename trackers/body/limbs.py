@@ -25,8 +25,11 @@ beside the hand's outline. With ``hand_edges`` off the arms' distal edge samples
 wrist (the surface samples still cover the hand). Measured on the wave scene over seeds 0-2:
 person 5 (striped grey top; its resting arms were swung back 20 cm so that the edge samples
 lay over the sleeve) 108 -> 83 mm, limbs lost 1.7 -> 0 a run; persons 1 and 3 unchanged within
-the seeds' spread (77 -> 78 and 96 -> 97 mm). The default keeps the hand's edge samples until the
-whole body benchmark is rerun without them.
+the seeds' spread (77 -> 78 and 96 -> 97 mm). Tried as the default over the whole of
+``bench/bench_body_tracker.py`` (seed 0): the wave scene's mean 76 -> 72 mm, but more limbs were
+lost elsewhere (the clothing family 2 -> 6 in four runs, the arms crossing over 1 -> 2 in five)
+and the occlusion ablation no longer did worse in 2D (7.3 px with the model, 5.8 without); so
+the default keeps the hand's edge samples.
 
 Weights: ``kappa * (w_edge * edge evidence + w_colour * colour evidence)`` from
 :func:`trackers.body.measurement.limb_scores` (each the foreshortening-weighted mean of score
