@@ -57,6 +57,24 @@ def test_every_joint_centre_lies_inside_the_skinned_hand(hand, posture):
     assert np.allclose(hand.deform(forward_kinematics(spec, mesh_pose_angles(spec))["bodies"]), hand.vertices, atol=1e-12)
 
 
+@pytest.mark.parametrize("posture", ["open", "relaxed"])
+def test_the_first_web_space_joins_the_thumb_at_its_mcp(hand, posture):
+    """The thumb leaves the hand's mass at its metacarpophalangeal joint: with the thumb
+    beside the palm (open, relaxed) the straight line from that joint to the index's knuckle
+    runs inside the skinned surface all along (without the first web it leaves the surface
+    between 20 and 60 % of the way, the metacarpal standing free of the palm). The thumb's
+    poses over the palm (point, fist) put that line across the palm's back, so they are not
+    checked."""
+    spec = load_spec()
+    q = posture_rad(posture, spec.limits_rad)
+    fk = forward_kinematics(spec, q)
+    names = [f"{d.name}" for d in spec.digits]
+    thumb_mcp, index_base = fk["points"][4 * names.index("thumb") + 1], fk["points"][4 * names.index("index")]
+    pts = thumb_mcp + np.outer(np.linspace(0.1, 0.9, 9), index_base - thumb_mcp)
+    w = winding_number(hand.deform(fk["bodies"]), hand.faces, pts)
+    assert np.all(w > 0.9), np.round(w, 2)
+
+
 def _grasp(tmp_path, appearance, extra=()):
     scn = scenario.load(REPO / "scenarios/grasp/cylinder_cylindrical.yaml",
                         overrides=["duration_s=2.5", "camera_fps=10", "rig.position_m=[0.45, -0.25, 1.05]",

@@ -11,15 +11,24 @@ Technique: an implicit surface meshed once per participant, then linear blend sk
    own segments, radii times :data:`DIGIT_RADIUS_SCALE`). The palm is a tapered rounded box
    inside the spec's palm, with a thenar eminence over the thumb's metacarpal, a hypothenar
    eminence, and a forearm of elliptic section. The palm pieces are merged with a smooth
-   minimum (blend radius :data:`PALM_BLEND_M`). Each digit is merged with the palm the same
-   way (:data:`WEB_BLEND_M`), which makes the knuckles' webbing and the thumb's first web
-   space. Digits are merged with each other by a plain minimum, so fingers stay separate.
+   minimum (blend radius :data:`PALM_BLEND_M`), and so is the first web space
+   (:func:`first_web`): a thin round cone from the thumb's metacarpophalangeal joint to the
+   index's knuckle, so that the thumb leaves the hand's mass at that joint, as a real thumb
+   does, and not half-way along its metacarpal (without it a pretrained landmark detector put
+   the thumb's joints 8-12 px palmward of the truth on the open hand, BENCHMARKS.md). Each
+   digit is merged with the palm the same way (:data:`WEB_BLEND_M`), which makes the
+   knuckles' webbing. Digits are merged with each other by a plain minimum, so fingers stay
+   separate.
 2. **Mesh**: marching cubes (scikit-image) at :data:`VOXEL_M`.
 3. **Skinning weights**: each vertex belongs to its nearest digit when it lies within that
    digit's flesh (:data:`DIGIT_REACH`), otherwise to the palm. Along its digit the weights
    blend linearly between neighbouring bones over half a joint radius either side of each
    joint (palm to segment 0 at the base, segment 0 to 1 at joint 1, 1 to 2 at joint 2); at
-   the thumb's base, inside the thenar, over :data:`THUMB_BASE_BLEND` radii.
+   the thumb's base, inside the thenar, over :data:`THUMB_BASE_BLEND` radii. Palm vertices
+   around the first web's cone (within :data:`WEB_SKIN_REACH_M` of it) follow the thumb's
+   metacarpal with weight ``(1 - u)`` times their nearness, ``u`` their position along the cone
+   from the thumb (0) to the index (1), so the web stretches between the two as the thumb
+   abducts.
 4. **Per frame** (:meth:`RealisticHand.deform`): every vertex is moved by its bones' motion
    since the meshing pose, ``v = sum_b w_b T_b(q) T_b(q_mesh)^-1 v_mesh``, with the bones'
    poses relative to the palm read from the simulator. Normals are recomputed from the faces.
@@ -53,6 +62,12 @@ DIGIT_RADIUS_SCALE = 0.95
 DIGIT_REACH = 1.45  # a vertex within this many radii of a digit's axis belongs to the digit
 FOREARM_LENGTH_M = 0.15
 THUMB_BASE_BLEND = 2.5  # half-width of the thumb's base blend, in base radii (step 3)
+#: The first web space (between the thumb and the index): a round cone from the thumb's
+#: metacarpophalangeal joint to the index's knuckle, radii these fractions of the digits' radii
+#: there, merged with the palm by PALM_BLEND_M; skinned from the thumb's metacarpal (at the
+#: thumb) to the palm (at the index) over WEB_SKIN_REACH_M around the cone (step 3).
+WEB_RADII = (0.6, 0.55)
+WEB_SKIN_REACH_M = 0.012
 SLEEVE_START_M = 0.05  # behind the wrist end of the palm
 #: The meshing pose: abduction spreads the fingers (index radial, little ulnar), 5 degrees of
 #: flexion at every joint, the thumb half-way to the open posture's abduction (so that skinning
@@ -148,13 +163,21 @@ def palm_sdf(spec: HandSpec, p: np.ndarray, forearm: bool = True) -> np.ndarray:
     return d
 
 
+def first_web(chains: list[dict]) -> tuple:
+    """The first web space's round cone: (thumb end, index end, radius there, radius there)."""
+    th = next(c for c in chains if c["name"] == "thumb")
+    ix = next(c for c in chains if c["name"] == "index")
+    return th["points"][1], ix["points"][0], WEB_RADII[0] * th["radii"][1], WEB_RADII[1] * ix["radii"][0]
+
+
 def hand_sdf(spec: HandSpec, p: np.ndarray, angles=None) -> np.ndarray:
     """Signed distance (m) of points ``p`` (N, 3), hand frame, to the realistic hand at
     ``angles`` (default :data:`MESH_POSE`)."""
     angles = mesh_pose_angles(spec) if angles is None else angles
-    palm = palm_sdf(spec, p)
+    chains = digit_chains(spec, angles)
+    palm = _smin(palm_sdf(spec, p), _round_cone(p, *first_web(chains)), PALM_BLEND_M)
     total = np.full(len(p), np.inf)
-    for ch in digit_chains(spec, angles):
+    for ch in chains:
         P, R = ch["points"], ch["radii"]
         dig = np.minimum.reduce([_round_cone(p, P[s], P[s + 1], R[s], R[s + 1]) for s in range(3)])
         total = np.minimum(total, _smin(palm, dig, WEB_BLEND_M))
@@ -258,6 +281,15 @@ def _skin_weights(spec: HandSpec, q, verts):
         params = np.where(mine, t_best, params)
         chains[k]["start"] = start
     weights[owner < 0, 0] = 1.0
+    # the first web space: palm vertices around its cone follow the thumb's metacarpal in
+    # proportion to how near the thumb they lie along the cone
+    a, b, ra, rb = first_web(chains)
+    ab = b - a
+    u = np.clip((verts - a) @ ab / (ab @ ab), 0, 1)
+    near = np.clip(1 - (np.linalg.norm(verts - (a + np.outer(u, ab)), axis=1) - (ra + u * (rb - ra))) / WEB_SKIN_REACH_M, 0, 1)
+    w_thumb = np.where(owner < 0, (1 - u) * near, 0.0)
+    weights[:, 0] -= w_thumb
+    weights[:, next(c for c in chains if c["name"] == "thumb")["bones"][0]] += w_thumb
     for k, ch in enumerate(chains):
         sel = owner == k
         if not sel.any():
@@ -353,7 +385,7 @@ _CACHE: dict = {}
 
 
 #: Part of the disk cache's key: raise it whenever the shape, the meshing or the skinning changes.
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 def cache_dir() -> Path:
@@ -363,7 +395,7 @@ def cache_dir() -> Path:
 
 def _cache_key(spec: HandSpec, sleeve: bool) -> str:
     consts = (CACHE_VERSION, VOXEL_M, PALM_BLEND_M, WEB_BLEND_M, DIGIT_RADIUS_SCALE, DIGIT_REACH, FOREARM_LENGTH_M,
-              SLEEVE_START_M, THUMB_BASE_BLEND, sorted((k, tuple(v)) for k, v in MESH_POSE.items()), sleeve)
+              SLEEVE_START_M, THUMB_BASE_BLEND, WEB_RADII, WEB_SKIN_REACH_M, sorted((k, tuple(v)) for k, v in MESH_POSE.items()), sleeve)
     spec = dataclasses.replace(spec, source="")  # where the spec file lies does not shape the hand
     return hashlib.sha256(repr((dataclasses.astuple(spec), consts)).encode()).hexdigest()[:24]
 
