@@ -199,6 +199,17 @@ def main():
         others = [means[d] for d in ("index", "middle", "ring", "little") if means[d] is not None]
         ratio = f"{means['thumb'] / (sum(others) / len(others)):.2f}" if means["thumb"] and others else "n/a"
         lines.append(f"| {r['label']} | {r['found_big']} | " + " | ".join(cells) + f" | {ratio} |")
+    ratios = []
+    for r in rows:
+        m = r["digits_big"]
+        others = [m[d] for d in ("index", "middle", "ring", "little") if m[d] is not None]
+        if r["label"].endswith("realistic") and m["thumb"] is not None and others:
+            ratios.append((m["thumb"] / (sum(others) / len(others)), r["label"]))
+    if ratios:
+        worst, above = max(ratios), sum(x > 2 for x, _ in ratios)
+        verdict = "reached in every realistic row" if not above else f"NOT reached in {above} of {len(ratios)} realistic rows"
+        lines += ["", f"Goal (issue 15): on the realistic hand, the thumb's error no worse than twice the other fingers' "
+                  f"(the last column): {verdict}; the largest ratio {worst[0]:.2f} ({worst[1]})."]
     big = [r for r in rows if r["label"].endswith("realistic")]
     n_big, n_found = sum(r["big"] for r in big), sum(r["found_big"] for r in big)
     if n_big:
