@@ -230,6 +230,48 @@ def test_stereo_depth_of_a_known_disparity():
     assert z == pytest.approx(pair.baseline_px / d, rel=0.02)  # sub-pixel: 0.2 px of 12
 
 
+def test_hand_depth_finds_the_skin_patch_at_its_disparity_not_the_predicted_depth():
+    """``hand_stereo``'s measurement: a textured skin disc at 2.0 m before a textured wall at
+    4.0 m (each shifted by its own disparity in the right image); the hand predicted at the
+    disc's pixel but 0.6 m too far. The depth must be the disc's (plus the stated half
+    thickness), within the stated standard deviation; the deviation is z^2 0.5 px / (f B); and
+    a prediction over bare wall gives no measurement."""
+    rig = _scene_rig()
+    pair = ms.RectifiedPair(rig)
+    T = pair.rect_from_world(rig)
+    rng = np.random.default_rng(1)
+    w, h = pair.size
+    wall = cv2.GaussianBlur(rng.integers(60, 200, (h, w, 3)).astype(np.uint8), (0, 0), 1.5)
+    skin = np.array([224, 172, 140], np.float32) * (0.85 + 0.3 * cv2.GaussianBlur(rng.random((h, w)), (0, 0), 1.2))[..., None]
+    skin = np.clip(skin, 0, 255).astype(np.uint8)
+    uv, z_true, r_px = (170.0, 130.0), 2.0, 14
+    mask = np.zeros((h, w), np.uint8)
+    cv2.circle(mask, (int(uv[0]), int(uv[1])), r_px, 1, -1)
+    d_wall, d_hand = pair.baseline_px / 4.0, pair.baseline_px / z_true
+
+    def view(shift_wall, shift_hand):
+        Mw = np.float32([[1, 0, -shift_wall], [0, 1, 0]])
+        Mh = np.float32([[1, 0, -shift_hand], [0, 1, 0]])
+        bg = cv2.warpAffine(wall, Mw, (w, h), borderMode=cv2.BORDER_REFLECT)
+        fg = cv2.warpAffine(skin, Mh, (w, h), borderMode=cv2.BORDER_REFLECT)
+        m = cv2.warpAffine(mask, Mh, (w, h), flags=cv2.INTER_NEAREST) > 0
+        out = bg.copy()
+        out[m] = fg[m]
+        return out
+
+    left, right = view(0, 0), view(d_wall, d_hand)
+    sk = hd.SkinChroma()
+    sk.fit(skin[mask > 0])
+    radius_m = r_px * z_true / pair.fx
+    far = pair.ray(T, uv, z_true + 0.6)
+    got = hd.hand_depth(pair, T, left, right, sk, far, radius_m)
+    assert got is not None
+    z, sigma = got
+    assert sigma == pytest.approx(max(hd.HAND_MIN_SIGMA_M, z * z * hd.HAND_DISPARITY_SIGMA_PX / pair.baseline_px))
+    assert abs(z - (z_true + hd.HAND_HALF_THICKNESS_M)) < sigma
+    assert hd.hand_depth(pair, T, left, right, sk, pair.ray(T, (60.0, 60.0), z_true), radius_m) is None
+
+
 def _truth(F=40):
     rng = np.random.default_rng(2)
     world = _stance(mdl.body_model(1.75))[None] + rng.normal(0, 0.001, (F, 16, 3))

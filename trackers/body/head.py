@@ -112,6 +112,53 @@ def stereo_depth(pair, left, right, uv, radius_px, d_guess=None, search_px: int 
     return pair.baseline_px / d
 
 
+#: Hand depth by stereo (``hand_stereo``, our addition): the skin pixels within
+#: HAND_WINDOW hand radii of the predicted hand must cover HAND_MIN_SKIN of a hand's disc; the
+#: disparity's error is taken as HAND_DISPARITY_SIGMA_PX (the correlation's sub-pixel peak on a
+#: small, weakly textured patch), the depth's standard deviation then z^2 sigma_d / (f B), at
+#: least HAND_MIN_SIGMA_M; the hand's centre lies HAND_HALF_THICKNESS_M behind the surface
+#: that the correlation finds.
+HAND_WINDOW = 2.0
+HAND_MIN_SKIN = 0.3
+HAND_DISPARITY_SIGMA_PX = 0.5
+HAND_MIN_SIGMA_M = 0.05
+HAND_HALF_THICKNESS_M = 0.015
+HEAD_MARGIN = 1.3
+
+
+def hand_depth(pair, rect_from_world, left, right, skin: SkinChroma, hand_m, hand_radius_m: float,
+               head=None):
+    """Depth (m, rectified left camera) of the hand predicted at ``hand_m`` (world) and its
+    standard deviation, from the stereo correspondence of the skin pixels around its
+    projection (constants above); None where there is not enough skin or no correspondence.
+    ``head``: (world centre, radius m) of the head, whose skin (within HEAD_MARGIN of its
+    radius) is left out, so that a hand raised beside the face does not take the face's depth."""
+    uv, z_pred = pair.project(rect_from_world, np.asarray(hand_m, float))
+    if not (np.all(np.isfinite(uv)) and z_pred > 0.3):
+        return None
+    r_px = pair.fx * hand_radius_m / z_pred
+    half = int(np.ceil(HAND_WINDOW * r_px))
+    h, w = left.shape[:2]
+    u0, v0 = int(uv[0]) - half, int(uv[1]) - half
+    if u0 < 0 or v0 < 0 or u0 + 2 * half >= w or v0 + 2 * half >= h:
+        return None
+    win = left[v0:v0 + 2 * half + 1, u0:u0 + 2 * half + 1]
+    p = skin.prob(win)
+    if head is not None:
+        huv, hz = pair.project(rect_from_world, np.asarray(head[0], float))
+        if np.all(np.isfinite(huv)) and hz > 0.3:
+            yy, xx = np.mgrid[v0:v0 + 2 * half + 1, u0:u0 + 2 * half + 1]
+            p[(xx - huv[0]) ** 2 + (yy - huv[1]) ** 2 < (HEAD_MARGIN * pair.fx * head[1] / hz) ** 2] = 0
+    ys, xs = np.nonzero(p > 0.3)
+    if len(xs) < HAND_MIN_SKIN * np.pi * r_px ** 2:
+        return None
+    z = stereo_depth(pair, left, right, (u0 + xs.mean(), v0 + ys.mean()), r_px)
+    if z is None:
+        return None
+    z += HAND_HALF_THICKNESS_M
+    return z, max(HAND_MIN_SIGMA_M, z * z * HAND_DISPARITY_SIGMA_PX / pair.baseline_px)
+
+
 def detect_head(pair, rect_from_world, left, right, fg, skin: SkinChroma, head_radius_m: float):
     """The head as the topmost head-sized skin component of the foreground (module docstring):
     (world position, its skin pixels) or None."""

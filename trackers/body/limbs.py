@@ -31,9 +31,21 @@ lost elsewhere (the clothing family 2 -> 6 in four runs, the arms crossing over 
 and the occlusion ablation no longer did worse in 2D (7.3 px with the model, 5.8 without); so
 the default keeps the hand's edge samples.
 
+Hand stereo (``hand_stereo``, default off; our addition, the paper's stereo serves the head
+alone): each arm's filter also weighs its hand's depth (:func:`hand_centre`, in the rectified
+left camera) against the stereo depth of the skin around the hand's predicted projection
+(:func:`trackers.body.head.hand_depth`), with a Huber loss (:data:`DEPTH_HUBER`). Measured on
+the wave scene over seeds 0-2 (mean 3D error; limbs lost in the three runs), default against
+``hand_stereo``: person 1 77 -> 59 mm (0 -> 2), person 2 67 -> 51 mm (0 -> 2), person 3 96 ->
+78 mm (3 -> 5), person 4 66 -> 54 mm (0 -> 3), person 5 108 -> 87 mm (5 -> 4); all five 83 ->
+66 mm, but twice the limbs lost (8 -> 16 in 15 runs): a hand's depth taken from the wrong skin
+(the other hand, the forearm of a short sleeve) pulls the arm off its edges. Gating the
+measurement (the skin's centroid within a hand radius of the prediction) lost as many limbs
+and more accuracy (persons 3 and 5, seed 0: 78 -> 86 and 84 -> 99 mm). So it stays an option.
+
 Weights: ``kappa * (w_edge * edge evidence + w_colour * colour evidence)`` from
 :func:`trackers.body.measurement.limb_scores` (each the foreshortening-weighted mean of score
-less default over the samples); systematic resampling every frame. With ``layers`` > 1 the
+less default over the samples), less the hand-depth loss with ``hand_stereo``; systematic resampling every frame. With ``layers`` > 1 the
 weighting is annealed (:meth:`LimbFilter.weigh`: Deutscher et al.'s annealed particle filter,
 our addition: the paper's single layer loses a wrist that moves 17 cm in a frame, the wave's
 raise at 30 fps; three layers keep it). The
@@ -64,6 +76,17 @@ KAPPA = 60.0
 #: of person 3 was off (wrist more than 30 px away) in 92 % of the frames; at 0.5 in 17 %.
 HIDDEN_SHARE = 0.5
 W_EDGE, W_COLOUR = 1.0, 1.0
+#: The hand's stereo depth term (``hand_stereo``): a Gaussian in the depth residual over its
+#: standard deviation up to this many standard deviations and linear beyond (Huber), so that a
+#: wrong correspondence does not dominate and a hand estimated far off in depth, where the edges
+#: cannot tell, is still pulled back (a Gaussian truncated at 3 sigma left it there).
+DEPTH_HUBER = 3.0
+
+
+def hand_centre(points, extended_points):
+    """(..., 3) the hand's centre: half-way from the wrist (``points[..., 2]``) to the far end
+    of the extended forearm cylinder (``extended_points[..., 2]``)."""
+    return 0.5 * (np.asarray(points)[..., 2, :] + np.asarray(extended_points)[..., 2, :])
 
 
 def edge_end_at_wrist(body: mdl.BodyModel, limb: str) -> float:
@@ -92,6 +115,7 @@ class LimbFilter:
         self.hidden = (0.0, 0.0)
         self.edge_end = 1.0 if hand_edges else edge_end_at_wrist(body, name)
         self.particles = None
+        self.depth_obs = None  # (rect_from_world, depth m, sigma m) of the hand this frame, or None
         self.spread = np.zeros(3)
         self.mean = None
         self.inv_mass = np.zeros(16)
@@ -131,7 +155,14 @@ class LimbFilter:
         pts = mdl.extended(self.body, self.name, self.particles if particles is None else particles)
         sc = ms.limb_scores(pair, rect_from_world, pts, self.radii, E, img, ref, Z, e_def, c_def,
                             ms.FORESHORTENING_FULL[self.name], self.hidden, self.edge_end)
-        return self.kappa * (W_EDGE * sc[:, 0] + W_COLOUR * sc[:, 1]), sc
+        ll = self.kappa * (W_EDGE * sc[:, 0] + W_COLOUR * sc[:, 1])
+        if self.depth_obs is not None:
+            T, z, sigma = self.depth_obs
+            _, zp = pair.project(T, hand_centre(self.particles if particles is None else particles, pts))
+            r = np.abs(zp - z) / sigma
+            c = DEPTH_HUBER
+            ll = ll - np.where(r < c, 0.5 * r * r, c * r - 0.5 * c * c)
+        return ll, sc
 
     def weigh(self, X, lik, layers: int = 1):
         """Weigh the predicted particles with ``lik(particles) -> (ll, scores)``; with ``layers`` > 1,

@@ -51,9 +51,15 @@ from trackers.registry import register
 from . import head as hd
 from . import measurement as ms
 from . import model as mdl
-from .limbs import DEPTH_SIGMA_M, LIMB_PARTICLES, LimbFilter
+from .limbs import DEPTH_SIGMA_M, LIMB_PARTICLES, LimbFilter, hand_centre
 
 PHYSICS_STEPS = 3
+#: ``hand_stereo`` (our addition; off by default, the paper's tracker has stereo for the head
+#: alone): the arms' filters also weigh their hand's depth against the stereo depth of the
+#: skin around its predicted projection (:func:`trackers.body.head.hand_depth`,
+#: :data:`trackers.body.limbs.DEPTH_TRUNCATION`), the hand's radius taken as HAND_RADIUS times
+#: the forearm's.
+HAND_RADIUS = 1.2
 #: The relaxed pose matches the image when every limb's edge score is at least MATCH_EDGE and
 #: MATCH_PEAK times its score moved sideways by MATCH_SHIFT of its radii (the edges are where
 #: the model hangs the limb, not merely somewhere), and the limbs' surface samples are on
@@ -81,7 +87,8 @@ class MassSpringBodyTracker:
     def __init__(self, seed: int = 0, limb_particles: int = LIMB_PARTICLES, head_particles: int = hd.HEAD_PARTICLES,
                  occlusion: bool = True, learn_frames: int = 10, depth_ratio: float = 1.0,
                  kappa: float = 60.0, depth_noise: float = 1.0, layers: int = 3, trunk_gravity: float = 30.0,
-                 velocity_gain: float = 1.0, hand_edges: bool = True, prefix: str = "person/"):
+                 velocity_gain: float = 1.0, hand_edges: bool = True, hand_stereo: bool = False,
+                 prefix: str = "person/"):
         for key, v, lo in (("limb_particles", limb_particles, 2), ("head_particles", head_particles, 2),
                            ("learn_frames", learn_frames, 1), ("layers", layers, 1)):
             if int(v) != v or v < lo:
@@ -99,6 +106,7 @@ class MassSpringBodyTracker:
                        "occlusion": bool(occlusion), "learn_frames": int(learn_frames),
                        "depth_ratio": float(depth_ratio), "kappa": float(kappa), "depth_noise": float(depth_noise), "layers": int(layers), "trunk_gravity": float(trunk_gravity),
                        "velocity_gain": float(velocity_gain), "hand_edges": bool(hand_edges),
+                       "hand_stereo": bool(hand_stereo),
                        "prefix": str(prefix)}
 
     # -- protocol ---------------------------------------------------------------------------
@@ -153,7 +161,7 @@ class MassSpringBodyTracker:
             self._follow_head(h)
             return self._match(T, left, E, dt, rig)
         self._follow_head(h)
-        est = self._track(T, left, E, motion, dt, rig)
+        est = self._track(T, left, right, E, motion, dt, rig)
         return est
 
     # -- initialisation ---------------------------------------------------------------------
@@ -278,7 +286,7 @@ class MassSpringBodyTracker:
         self.colours.background_level(self.background[0], self.rng)
 
     # -- tracking ---------------------------------------------------------------------------
-    def _track(self, T, left, E, motion, dt, rig):
+    def _track(self, T, left, right, E, motion, dt, rig):
         t0 = time.perf_counter()
         Z = self._zbuffers(T)
         cam = np.linalg.inv(T)[:3, 3]
@@ -293,6 +301,15 @@ class MassSpringBodyTracker:
 
         for f in self.filters.values():
             f.predict(self.X, self.X_prev, cam, motion_at)
+        if self.params["hand_stereo"]:
+            for name in ("arm_left", "arm_right"):
+                f = self.filters[name]
+                pm = f.particles.mean(0)
+                hc = hand_centre(pm, mdl.extended(self.body, name, pm))
+                obs = hd.hand_depth(self.pair, T, left, right, self.skin, hc,
+                                    HAND_RADIUS * self.body.radii[mdl.LIMB_CYLINDERS[name][1]],
+                                    head=(self.X[mdl.HEAD], self.body.radii["head"]))
+                f.depth_obs = None if obs is None else (T, *obs)
         t1 = time.perf_counter()
         e_def = float(E.mean())
         img = left.astype(np.float32)
