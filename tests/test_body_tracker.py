@@ -159,6 +159,41 @@ def test_limb_filter_recovers_a_raised_arm(body):
     assert err.max() < 4.0, err
 
 
+def test_hand_depth_term_is_a_huber_loss_on_the_hands_depth(body):
+    """With a hand-depth observation an arm's log-likelihood is the image evidence less a Huber
+    loss of (hand depth - observed) / sigma (quadratic to DEPTH_HUBER, linear beyond), the hand
+    half-way from the wrist to the end of the extended forearm, its depth in the rectified
+    camera computed here by hand."""
+    from trackers.body.limbs import DEPTH_HUBER
+
+    rig = _scene_rig()
+    pair = ms.RectifiedPair(rig)
+    T = pair.rect_from_world(rig)
+    X = _stance(body)
+    f = LimbFilter("arm_left", body, np.random.default_rng(0), particles=3)
+    f.start(X)
+    E = np.zeros((240, 320), np.float32)
+    img = np.zeros((240, 320, 3), np.float32)
+    colours = ms.ColourModel(["upper_arm_left", "forearm_left"])
+    colours.background_level(np.full((240, 320, 3), 200, np.uint8), np.random.default_rng(0))
+    Z = np.full((60, 80), np.inf, np.float32)
+    parts = f.particles.copy()
+    ll0, _ = f.loglik(pair, T, E, img, colours, Z, 0.0, parts)
+    a, b, c = mdl.LIMBS["arm_left"]
+    hand = 0.5 * (X[c] + mdl.extended(body, "arm_left", X[[a, b, c]])[2])
+    z_hand = (T[:3, :3] @ hand + T[:3, 3])[2]
+    sigma = 0.1
+    for offset in (0.0, 0.2, 0.9):  # residuals 0, 2 and 9 sigma from the stance's own hand
+        f.depth_obs = (T, z_hand + offset, sigma)
+        ll, _ = f.loglik(pair, T, E, img, colours, Z, 0.0, parts)
+        ext = mdl.extended(body, "arm_left", parts)
+        zp = (0.5 * (parts[:, 2] + ext[:, 2])) @ T[2, :3] + T[2, 3]
+        r = np.abs(zp - (z_hand + offset)) / sigma
+        huber = np.where(r < DEPTH_HUBER, 0.5 * r * r, DEPTH_HUBER * r - 0.5 * DEPTH_HUBER ** 2)
+        assert np.allclose(ll0 - ll, huber, atol=1e-9)
+    assert r.min() > DEPTH_HUBER  # the last offset is in the linear part
+
+
 def test_occlusion_grid_hides_a_limb_behind_the_torso(body):
     rig = _scene_rig()
     pair = ms.RectifiedPair(rig)
@@ -234,7 +269,8 @@ def test_hand_depth_finds_the_skin_patch_at_its_disparity_not_the_predicted_dept
     """``hand_stereo``'s measurement: a textured skin disc at 2.0 m before a textured wall at
     4.0 m (each shifted by its own disparity in the right image); the hand predicted at the
     disc's pixel but 0.6 m too far. The depth must be the disc's (plus the stated half
-    thickness), within the stated standard deviation; the deviation is z^2 0.5 px / (f B); and
+    thickness), within what half a pixel of disparity makes; the deviation is z^2 0.5 px / (f B)
+    or its floor; and
     a prediction over bare wall gives no measurement."""
     rig = _scene_rig()
     pair = ms.RectifiedPair(rig)
@@ -268,7 +304,8 @@ def test_hand_depth_finds_the_skin_patch_at_its_disparity_not_the_predicted_dept
     assert got is not None
     z, sigma = got
     assert sigma == pytest.approx(max(hd.HAND_MIN_SIGMA_M, z * z * hd.HAND_DISPARITY_SIGMA_PX / pair.baseline_px))
-    assert abs(z - (z_true + hd.HAND_HALF_THICKNESS_M)) < sigma
+    # within the disparity's stated half pixel (the floor of the deviation is wider)
+    assert abs(z - (z_true + hd.HAND_HALF_THICKNESS_M)) < z * z * hd.HAND_DISPARITY_SIGMA_PX / pair.baseline_px
     assert hd.hand_depth(pair, T, left, right, sk, pair.ray(T, (60.0, 60.0), z_true), radius_m) is None
 
 

@@ -121,7 +121,7 @@ def stereo_depth(pair, left, right, uv, radius_px, d_guess=None, search_px: int 
 HAND_WINDOW = 2.0
 HAND_MIN_SKIN = 0.3
 HAND_DISPARITY_SIGMA_PX = 0.5
-HAND_MIN_SIGMA_M = 0.05
+HAND_MIN_SIGMA_M = 0.10
 HAND_HALF_THICKNESS_M = 0.015
 HEAD_MARGIN = 1.3
 

@@ -36,12 +36,15 @@ alone): each arm's filter also weighs its hand's depth (:func:`hand_centre`, in 
 left camera) against the stereo depth of the skin around the hand's predicted projection
 (:func:`trackers.body.head.hand_depth`), with a Huber loss (:data:`DEPTH_HUBER`). Measured on
 the wave scene over seeds 0-2 (mean 3D error; limbs lost in the three runs), default against
-``hand_stereo``: person 1 77 -> 59 mm (0 -> 2), person 2 67 -> 51 mm (0 -> 2), person 3 96 ->
-78 mm (3 -> 5), person 4 66 -> 54 mm (0 -> 3), person 5 108 -> 87 mm (5 -> 4); all five 83 ->
-66 mm, but twice the limbs lost (8 -> 16 in 15 runs): a hand's depth taken from the wrong skin
-(the other hand, the forearm of a short sleeve) pulls the arm off its edges. Gating the
-measurement (the skin's centroid within a hand radius of the prediction) lost as many limbs
-and more accuracy (persons 3 and 5, seed 0: 78 -> 86 and 84 -> 99 mm). So it stays an option.
+``hand_stereo``: person 1 77 -> 62 mm (0 -> 0), person 2 67 -> 56 mm (0 -> 2), person 3 96 ->
+77 mm (3 -> 4), person 4 66 -> 51 mm (0 -> 1), person 5 108 -> 86 mm (5 -> 2); all five 83 ->
+66 mm, limbs lost 8 -> 9 in 15 runs. The depth's deviation has a floor of 0.1 m
+(:data:`trackers.body.head.HAND_MIN_SIGMA_M`): at 0.05 m the error was the same but the limbs
+lost doubled (16), a hand moving fast towards the camera being held back where its forearm's
+skin (short sleeves) gave the depth. Gating the measurement (the skin's centroid within a
+hand radius of the prediction) lost accuracy (persons 3 and 5, seed 0: 78 -> 86 and 84 -> 99
+mm). The default stays the paper's tracker: it is what the paper's claims are measured on
+(most of the error in depth), and person 5 stays above 80 mm with the option too.
 
 Weights: ``kappa * (w_edge * edge evidence + w_colour * colour evidence)`` from
 :func:`trackers.body.measurement.limb_scores` (each the foreshortening-weighted mean of score
