@@ -7,7 +7,8 @@ relaxed stance), through ``grasp-testbed study``.
    in the camera frame, lost limbs.
 2. The occlusion model ablated (``--param occlusion=false``) on the same sequences, on the
    motions of ``body_motions.yaml`` and on the forearms crossing over with five seeds
-   (``body_crossing.yaml``), side by side.
+   (``body_crossing.yaml``), side by side; the wave scene again with the tracker's seeds 1 and 2,
+   and all three seeds with ``--param hand_stereo=true``.
 3. Knee bends and a folded calf (``body_motions.yaml``): the knees' flexion against the truth.
 4. Turning away (``turn_sideways.yaml``, 0-135 degrees): the breakdown angle where the 2D error
    first exceeds 10 px; legs crossing (``legs_crossing.yaml``): the legs' errors by yaw; the
@@ -42,6 +43,12 @@ SETS = REPO / "scenarios" / "studies"
 STUDIES = {
     "persons": ("body_persons.yaml", {}, None),
     "persons_noocc": ("body_persons.yaml", {"occlusion": False}, "persons"),
+    # the tracker's seeds 1 and 2, and the hand_stereo option, on the same sequences
+    "persons_seed1": ("body_persons.yaml", {"seed": 1}, "persons"),
+    "persons_seed2": ("body_persons.yaml", {"seed": 2}, "persons"),
+    "persons_stereo": ("body_persons.yaml", {"hand_stereo": True}, "persons"),
+    "persons_stereo_seed1": ("body_persons.yaml", {"hand_stereo": True, "seed": 1}, "persons"),
+    "persons_stereo_seed2": ("body_persons.yaml", {"hand_stereo": True, "seed": 2}, "persons"),
     "motions": ("body_motions.yaml", {}, None),
     "motions_noocc": ("body_motions.yaml", {"occlusion": False}, "motions"),
     "crossing": ("body_crossing.yaml", {}, None),
@@ -169,6 +176,38 @@ def render(doc, a) -> list[str]:
               f"{avg(P, 'body_depth_mean_mm') / avg(P, 'body_lateral_mean_mm'):.1f} times the lateral error on "
               f"average over the five persons; {100 * avg(P, 'body_depth_share'):.0f} % of the squared error is in "
               "depth."]
+    if all(k in st for k in ("persons_seed1", "persons_seed2", "persons_stereo", "persons_stereo_seed1",
+                             "persons_stereo_seed2")):
+        lines += ["", "### The wave scene over the tracker's seeds 0-2, with and without `hand_stereo`", "",
+                  "The same five sequences tracked with the tracker's seeds 0, 1 and 2 (seed 0 is the table above), "
+                  "by the default tracker and with `--param hand_stereo=true` (each hand's depth against the stereo "
+                  "depth of the skin around it; our addition, `trackers/body/limbs.py`). Means over the three runs; "
+                  "limbs lost summed over them.", "",
+                  "| person | 2D px | 3D mm (seeds 0 / 1 / 2) | depth mm | limbs lost in 3 runs | hand_stereo: 2D px | "
+                  "3D mm (seeds 0 / 1 / 2) | depth mm | limbs lost in 3 runs |",
+                  "|---|---:|---|---:|---:|---:|---|---:|---:|"]
+        by = lambda k: {r["name"]: r for r in st[k]}  # noqa: E731
+        groups = [[by("persons"), by("persons_seed1"), by("persons_seed2")],
+                  [by("persons_stereo"), by("persons_stereo_seed1"), by("persons_stereo_seed2")]]
+        totals = [[], []]
+        for r in st["persons"]:
+            cells = []
+            for g, runs in enumerate(groups):
+                rs = [x.get(r["name"], {}) for x in runs]
+                vals = {k: [_num(x.get(k)) for x in rs] for k in ("body_error2d_mean_px", "body_error3d_mean_mm",
+                                                                   "body_depth_mean_mm", "body_limbs_lost")}
+                ok = {k: [v for v in vs if v is not None] for k, vs in vals.items()}
+                m = {k: (float(np.mean(v)) if v else float("nan")) for k, v in ok.items()}
+                lost = float(np.sum(ok["body_limbs_lost"])) if ok["body_limbs_lost"] else float("nan")
+                totals[g].append((m["body_error2d_mean_px"], m["body_error3d_mean_mm"], m["body_depth_mean_mm"], lost))
+                cells += [f"{m['body_error2d_mean_px']:.1f}",
+                          f"{m['body_error3d_mean_mm']:.0f} (" + " / ".join(_f(v, '{:.0f}') for v in vals['body_error3d_mean_mm']) + ")",
+                          f"{m['body_depth_mean_mm']:.0f}", f"{lost:.0f}"]
+            lines.append(f"| {r['name']} | " + " | ".join(cells) + " |")
+        t = [np.array(x, float) for x in totals]
+        lines.append("| mean (lost: sum) | " + " | ".join(
+            f"{np.nanmean(a[:, 0]):.1f} | {np.nanmean(a[:, 1]):.0f} | {np.nanmean(a[:, 2]):.0f} | {np.nansum(a[:, 3]):.0f}"
+            for a in t) + " |")
     lines += ["", "### The paper's claims", "",
               "| motion | 2D px | 3D mm | depth share | limbs lost | without occlusion model: 2D px / 3D mm / limbs lost | "
               "knee flexion true max (L/R) deg | estimated max deg | knee error deg | knee correlation (L/R) |",
