@@ -57,7 +57,7 @@ PHYSICS_STEPS = 3
 #: ``hand_stereo`` (our addition; off by default, the paper's tracker has stereo for the head
 #: alone): the arms' filters also weigh their hand's depth against the stereo depth of the
 #: skin around its predicted projection (:func:`trackers.body.head.hand_depth`,
-#: :data:`trackers.body.limbs.DEPTH_TRUNCATION`), the hand's radius taken as HAND_RADIUS times
+#: :data:`trackers.body.limbs.DEPTH_HUBER`), the hand's radius taken as HAND_RADIUS times
 #: the forearm's.
 HAND_RADIUS = 1.2
 #: The relaxed pose matches the image when every limb's edge score is at least MATCH_EDGE and
