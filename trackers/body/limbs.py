@@ -43,8 +43,7 @@ the wave scene over seeds 0-2 (mean 3D error; limbs lost in the three runs), def
 lost doubled (16), a hand moving fast towards the camera being held back where its forearm's
 skin (short sleeves) gave the depth. Gating the measurement (the skin's centroid within a
 hand radius of the prediction, tried with the 0.05 m floor) lost accuracy (persons 3 and 5,
-seed 0: 78 -> 86 and 84 -> 99
-mm). The default stays the paper's tracker: it is what the paper's claims are measured on
+seed 0: 78 -> 86 and 84 -> 99 mm). The default stays the paper's tracker: it is what the paper's claims are measured on
 (most of the error in depth), and person 5 stays above 80 mm with the option too.
 
 Weights: ``kappa * (w_edge * edge evidence + w_colour * colour evidence)`` from
