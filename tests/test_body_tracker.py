@@ -184,7 +184,7 @@ def test_hand_depth_term_is_a_huber_loss_on_the_hands_depth(body):
     z_hand = (T[:3, :3] @ hand + T[:3, 3])[2]
     sigma = 0.1
     for offset in (0.0, 0.2, 0.9):  # residuals 0, 2 and 9 sigma from the stance's own hand
-        f.depth_obs = (T, z_hand + offset, sigma)
+        f.depth_obs = (z_hand + offset, sigma)
         ll, _ = f.loglik(pair, T, E, img, colours, Z, 0.0, parts)
         ext = mdl.extended(body, "arm_left", parts)
         zp = (0.5 * (parts[:, 2] + ext[:, 2])) @ T[2, :3] + T[2, 3]

@@ -118,7 +118,7 @@ class LimbFilter:
         self.hidden = (0.0, 0.0)
         self.edge_end = 1.0 if hand_edges else edge_end_at_wrist(body, name)
         self.particles = None
-        self.depth_obs = None  # (rect_from_world, depth m, sigma m) of the hand this frame, or None
+        self.depth_obs = None  # (depth m in the rectified left camera, sigma m) of the hand this frame, or None
         self.spread = np.zeros(3)
         self.mean = None
         self.inv_mass = np.zeros(16)
@@ -155,13 +155,14 @@ class LimbFilter:
         c_def = np.array([colours.background[c] for c in self.cyl])
         if not self.use_occlusion:
             Z = np.full_like(Z, np.inf)
-        pts = mdl.extended(self.body, self.name, self.particles if particles is None else particles)
+        parts = self.particles if particles is None else particles
+        pts = mdl.extended(self.body, self.name, parts)
         sc = ms.limb_scores(pair, rect_from_world, pts, self.radii, E, img, ref, Z, e_def, c_def,
                             ms.FORESHORTENING_FULL[self.name], self.hidden, self.edge_end)
         ll = self.kappa * (W_EDGE * sc[:, 0] + W_COLOUR * sc[:, 1])
         if self.depth_obs is not None:
-            T, z, sigma = self.depth_obs
-            _, zp = pair.project(T, hand_centre(self.particles if particles is None else particles, pts))
+            z, sigma = self.depth_obs
+            _, zp = pair.project(rect_from_world, hand_centre(parts, pts))
             r = np.abs(zp - z) / sigma
             c = DEPTH_HUBER
             ll = ll - np.where(r < c, 0.5 * r * r, c * r - 0.5 * c * c)

@@ -309,7 +309,7 @@ class MassSpringBodyTracker:
                 obs = hd.hand_depth(self.pair, T, left, right, self.skin, hc,
                                     HAND_RADIUS * self.body.radii[mdl.LIMB_CYLINDERS[name][1]],
                                     head=(self.X[mdl.HEAD], self.body.radii["head"]))
-                f.depth_obs = None if obs is None else (T, *obs)
+                f.depth_obs = obs
         t1 = time.perf_counter()
         e_def = float(E.mean())
         img = left.astype(np.float32)
