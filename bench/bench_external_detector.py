@@ -5,8 +5,8 @@ keypoints (MPJPE, PCK and AUC in 3D and 2D, per keypoint).
 The detector is examples/mediapipe_hands/detect.py (MediaPipe Hands 0.10.14, which needs NumPy
 < 2: its own environment, ``examples/mediapipe_hands/.venv``, made here from its
 requirements.txt when it is missing). The sequences: the report's rigid-motion scene before a
-white background and a cylinder grasp, both 640x480 stereo; each is generated fresh into a
-temporary folder. Each score's report.html is kept under ``output/bench_external_detector/``.
+white background in three postures and the grasp study's six grasps from two cameras, all
+640x480 stereo (``scenes``); each is generated fresh into a temporary folder. Each score's report.html is kept under ``output/bench_external_detector/``.
 
 Usage: python bench/bench_external_detector.py [--append BENCHMARKS.md]
 """
@@ -31,20 +31,40 @@ benchmd.environment(one_core=True)
 REPO = Path(__file__).resolve().parent.parent
 MARK = "<!-- bench_external_detector -->"
 EXAMPLE = REPO / "examples" / "mediapipe_hands"
-#: label -> (scenario, overrides): the rigid scene scaled from 1024x768 to 640x480 with its field of
-#: view kept, 2 s, in three postures; the grasp as shipped (the grasp-lab rig, 640x480, 4 s) and with
-#: the camera 0.5 m from the hand
+#: label -> (scenario, overrides, hand appearances, counted in the detection goal): the rigid scene
+#: scaled from 1024x768 to 640x480 with its field of view kept, 2 s, in three postures; then every
+#: grasp of the study (scenarios/grasp/study.yaml, trial 0, participant 1, 4 s) seen by a camera
+#: 0.5 m from the hand and by the grasp lab's camera as shipped. The model's quadric hand (before
+#: issue 15) is rendered beside the realistic one on the rigid scenes and the cylinder grasp.
+#: The detection goal counts the rigid and the 0.5 m rows, the issue's "closer camera where
+#: needed": from the grasp lab's camera, about 1.1 m away, the hand spans about a quarter of
+#: the image's width, and the detector's palm stage (run on the whole image scaled to 192 px) is at
+#: the edge of its reach there (the table's last lines give both cameras' rates side by side).
 RIGID = ["rig.size_px=[640,480]", "rig.focal_px=687.5", "duration_s=2.0"]
-SCENES = {"relaxed hand, rigid motion, white background": ("scenarios/tracking/white_rigid.yaml", RIGID),
-          "open hand, rigid motion, white background": ("scenarios/tracking/white_rigid.yaml",
-                                                        RIGID + ["subject.posture=open"]),
-          "pointing hand, rigid motion, white background": ("scenarios/tracking/white_rigid.yaml",
-                                                            RIGID + ["subject.posture=point"]),
-          "cylinder grasp, camera 0.5 m away": ("scenarios/grasp/cylinder_cylindrical.yaml",
-                                                ["rig.position_m=[0.45, -0.25, 1.05]"]),
-          "cylinder grasp, grasp-lab camera": ("scenarios/grasp/cylinder_cylindrical.yaml", [])}
-#: the rendered hand before (the model's quadrics) and after (the realistic hand) issue 15
+NEAR = ["rig.position_m=[0.45, -0.25, 1.05]"]
+GRASP_STUDY = "scenarios/grasp/study.yaml"
 APPEARANCES = ("model", "realistic")
+
+
+def scenes() -> dict:
+    """The benchmark's sequences (see above), the grasps read from the study's cases."""
+    import yaml
+
+    out = {"relaxed hand, rigid motion, white background": ("scenarios/tracking/white_rigid.yaml", RIGID, APPEARANCES, True),
+           "open hand, rigid motion, white background": ("scenarios/tracking/white_rigid.yaml",
+                                                         RIGID + ["subject.posture=open"], APPEARANCES, True),
+           "pointing hand, rigid motion, white background": ("scenarios/tracking/white_rigid.yaml",
+                                                             RIGID + ["subject.posture=point"], APPEARANCES, True)}
+    study = yaml.safe_load((REPO / GRASP_STUDY).read_text())
+    base = str(Path(GRASP_STUDY).parent / study["base"])
+    for camera, cam_over, goal in (("camera 0.5 m away", NEAR, True), ("grasp-lab camera", [], False)):
+        for case in study["cases"]:
+            over = [f"{k}={v}" for k, v in case["set"].items()] + cam_over
+            looks = APPEARANCES if case["name"] == "cylinder_cylindrical" else ("realistic",)
+            out[f"{case['name'].replace('_', ' ')} grasp, {camera}"] = (base, over, looks, goal)
+    return out
+
+
 #: the detector's 21 landmarks (its tips are the fingertips' ends)
 LANDMARKS = ["hand/wrist"] + [f"hand/{d}_{p}" for d in ("thumb", "index", "middle", "ring", "little")
                               for p in ("base", "joint1", "joint2", "tip_end")]
@@ -86,6 +106,20 @@ def unoccluded_frames(seq_dir, camera: int = 0) -> set:
     return out
 
 
+def hand_box_px(seq_dir, frames: set, camera: int = 0) -> float | None:
+    """Median over ``frames`` of the landmarks' box size in a camera (px, its larger side)."""
+    from sim.dataset import Sequence
+
+    s = Sequence(seq_dir)
+    gt = s.groundtruth
+    names = [str(n) for n in gt["keypoint_names"]]
+    sel = [names.index(n) for n in LANDMARKS]
+    sizes = [float((gt["keypoints_uv_px"][i, camera, sel].max(0) - gt["keypoints_uv_px"][i, camera, sel].min(0)).max())
+             for i in sorted(frames)]
+    s.close()
+    return float(np.median(sizes)) if sizes else None
+
+
 def digit_errors(results_path, seq_dir, frames: set, camera: int = 0) -> dict:
     """Mean 2D error (px) per digit in one camera over ``frames`` where the detector found the
     hand there (the wrist on its own; a digit's four landmarks averaged)."""
@@ -122,7 +156,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--append", default=str(REPO / "BENCHMARKS.md"))
     ap.add_argument("--only", default="", help="run only the sequences whose label contains this (a trial run)")
-    ap.add_argument("--looks", default=",".join(APPEARANCES), help="comma-separated hand appearances to render")
+    ap.add_argument("--looks", default=",".join(APPEARANCES), help="comma-separated hand appearances to render "
+                    "(each sequence in those of its own it names)")
     a = ap.parse_args()
     sys.path.insert(0, str(REPO))
     from sim import scenario
@@ -140,10 +175,10 @@ def main():
     tmp = Path(tempfile.mkdtemp(prefix="bench_extdet_"))
     rows = []
     try:
-        for label, (path, extra) in SCENES.items():
+        for label, (path, extra, looks, goal) in scenes().items():
             if a.only not in label:
                 continue
-            for look in a.looks.split(","):
+            for look in [x for x in looks if x in a.looks.split(",")]:
                 print(f"bench_external_detector: {label}, {look} hand ...", file=sys.stderr, flush=True)
                 scn = scenario.load(REPO / path, overrides=[*extra, f"subject.hand_appearance={look}"])
                 name = f"{Path(path).stem}_{len(rows)}_{look}"
@@ -160,17 +195,19 @@ def main():
                 big = unoccluded_frames(seq)
                 left = Sequence(seq).camera_names[0]
                 found_big = sum(1 for f in doc["frames"] if f["frame"] in big and left in (f.get("keypoints_2d_px") or {}))
-                rows.append({"label": f"{label}, {look}", "frames": n, "found": n - s["lost_frames"], "both": both,
+                rows.append({"label": f"{label}, {look}", "goal": goal, "frames": n, "found": n - s["lost_frames"], "both": both,
                              "big": len(big), "found_big": found_big, "wall_s": wall, "summary": s,
-                             "digits_big": digit_errors(res, seq, big), "report": out / "report.html"})
+                             "digits_big": digit_errors(res, seq, big),
+                             "box_px": hand_box_px(seq, big), "report": out / "report.html"})
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     lines = [MARK, "", "## An external keypoint detector through the frame protocol (bench/bench_external_detector.py)", "",
              f"MediaPipe Hands {version[0]} (pretrained on photographs; NumPy {version[1]} in its own virtual "
              "environment, `examples/mediapipe_hands/`), run by `grasp-testbed track --tracker-cmd` over 640x480 "
-             "stereo hand sequences (2 s of rigid motion of a relaxed, an open and a pointing hand; a whole 4 s grasp with the camera 0.5 m from the hand and "
-             "with the grasp lab's camera at 1.1 m), each rendered twice, with the model's quadric hand "
-             "(`subject.hand_appearance: model`, before issue 15) and the realistic hand (after), and scored as keypoints "
+             "stereo hand sequences (2 s of rigid motion of a relaxed, an open and a pointing hand; each of the grasp study's six "
+             "grasps, trial 0, participant 1, 4 s, with a camera 0.5 m from the hand and with the grasp lab's camera at 1.1 m), "
+             "rendered with the realistic hand and, on the rigid scenes and the cylinder grasp, also with the model's quadric "
+             "hand (`subject.hand_appearance: model`, before issue 15), and scored as keypoints "
              "against the testbed's 21 hand keypoints (its tips against the fingertips' ends). 3D points are its 2D landmarks triangulated from the two views (frames where both "
              "cameras found the hand). PCK2D and the 2D error are over the first camera and the second together.", "",
              "| sequence, rendered hand | frames with a hand (either camera) | of the frames where the hand is unoccluded "
@@ -210,15 +247,27 @@ def main():
         verdict = "reached in every realistic row" if not above else f"NOT reached in {above} of {len(ratios)} realistic rows"
         lines += ["", f"Goal (issue 15): on the realistic hand, the thumb's error no worse than twice the other fingers' "
                   f"(the last column): {verdict}; the largest ratio {worst[0]:.2f} ({worst[1]})."]
-    big = [r for r in rows if r["label"].endswith("realistic")]
-    n_big, n_found = sum(r["big"] for r in big), sum(r["found_big"] for r in big)
-    if n_big:
-        rates = [(r["found_big"] / r["big"], r["label"]) for r in big if r["big"]]
+    realistic = [r for r in rows if r["label"].endswith("realistic")]
+    for goal in (True, False):
+        sel = [r for r in realistic if r["goal"] == goal and r["big"]]
+        n_big, n_found = sum(r["big"] for r in sel), sum(r["found_big"] for r in sel)
+        if not n_big:
+            continue
+        rates = [(r["found_big"] / r["big"], r["label"]) for r in sel]
         lo, hi = min(rates), max(rates)
-        lines += ["", f"Goal (issue 15): the realistic hand detected in at least 90 % of the frames where it is unoccluded "
-                  f"and at least {MIN_BOX_PX} px across: {n_found}/{n_big} = {100 * n_found / n_big:.0f} % over the "
-                  f"realistic rows together ({'reached' if n_found >= 0.9 * n_big else 'NOT reached'}); per sequence from "
-                  f"{100 * lo[0]:.0f} % ({lo[1]}) to {100 * hi[0]:.0f} %."]
+        box = np.median([r["box_px"] for r in sel])
+        rate = f"{n_found}/{n_big} = {100 * n_found / n_big:.0f} %"
+        spread = f"per sequence from {100 * lo[0]:.0f} % ({lo[1]}) to {100 * hi[0]:.0f} %; the hand's box {box:.0f} px (median over the sequences' medians)"
+        if goal:
+            lines += ["", f"Goal (issue 15): the realistic hand detected in at least 90 % of the frames where it is unoccluded "
+                      f"and at least {MIN_BOX_PX} px across, on the rigid scenes and with the camera 0.5 m from the grasping hand: "
+                      f"{rate} ({'reached' if n_found >= 0.9 * n_big else 'NOT reached'}); {spread}."]
+        else:
+            lines += ["", f"Not in the goal, the same grasps from the grasp lab's camera, 1.1 m from the hand: {rate}; {spread}. "
+                      "There the hand spans about a quarter of the image's width, and the detector's palm stage, which "
+                      "scales the whole image to 192 px, is at the edge of its reach; in video mode the detector tracks a "
+                      "hand once it has found one, so whether a reaching hand is found there depends on the frames before. "
+                      "The goal counts the issue's closer camera instead."]
     lines += ["", "n/a: not measured (3D only where both cameras found the hand in some frame). "
               "Misses count as failures at every threshold (FORMAT.md). Unoccluded: every landmark inside the left "
               "image and none hidden by anything but the hand itself (self-occlusion is the posture's, which a "
