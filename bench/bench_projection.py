@@ -102,8 +102,10 @@ def main():
               "| part | poses per call | poses per second |", "|---|---:|---:|"]
     lines += [f"| {label} | {n} | {r:.0f} |" for label, n, r in lrows]
     lbest = max(r for label, n, r in lrows if label == "whole hand")
+    small = [r for label, n, r in lrows if label == "whole hand" and n == 100][0]
     lines += ["", f"Whole hand: {lbest:.0f} poses/s, {100 * lbest / GOAL:.0f} % of the goal"
-              + (" (reached)." if lbest >= GOAL else " (not reached)."), ""]
+              + (" (reached)" if lbest >= GOAL else " (not reached)")
+              + f"; {small:.0f} poses/s ({100 * small / GOAL:.0f} %) in calls of 100 poses (pf-hand's default calls it with 64).", ""]
     path = benchmd.replace_section(a.append, MARK, lines)
     print(f"appended to {path}")
 

@@ -151,3 +151,33 @@ def test_pf_hand_refuses_bad_settings():
         get_tracker("pf-hand", particles=1)
     with pytest.raises(ValueError, match="init"):
         get_tracker("pf-hand").reset(None, None)
+
+
+def test_the_silhouettes_row_intervals_test_the_same_blocks_as_a_full_scan(monkeypatch):
+    """Without lens distortion the silhouette kernel tests only the blocks of a row inside
+    the interval where the ray can meet the quadric; told the grid is irregular it scans
+    every block of every primitive's box. Both give the same sums and counts, at the
+    likelihood's block size and at full resolution, and the fast path is taken."""
+    import trackers.hand.likelihood as L
+    from trackers.hand.likelihood import ray_grid
+
+    model = QuadricHand()
+    cam = _camera()
+    rng = np.random.default_rng(4)
+    q, W = _poses(20, rng, model)
+    lik = HandLikelihood(model)
+    bodies = model.body_poses(q, W)
+    placed = model.placed(cam.cam_from_world @ bodies)
+    o = hand_outline(model, cam, q, world_from_hand=W, subset=lik.samples(), bodies=bodies, placed=placed)
+    for factor in (1, 4):
+        rays = block_rays(cam, factor)
+        assert ray_grid(rays)[4] == 1.0
+        ev = CameraEvidence(cam, np.zeros((1, 240, 320), np.float32), pooled(rng.normal(size=(240, 320)), factor), rays, factor)
+        fast = lik.silhouette(ev, placed, o, np.ones(len(model.primitives), bool))
+        with monkeypatch.context() as m:
+            m.setattr(L, "_grid_of", lambda r: np.zeros(5))  # irregular: scan every block
+            full = lik.silhouette(ev, placed, o, np.ones(len(model.primitives), bool))
+        assert np.array_equal(fast[1], full[1]) and fast[1].min() > 0
+        assert np.allclose(fast[0], full[0], rtol=0, atol=1e-9)
+    distorted = block_rays(_camera(dist=(-0.2, 0.05, 0.001, -0.001, 0.0)), 4)
+    assert ray_grid(distorted)[4] == 0.0

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from .spec import DIGITS, HandSpec
 
@@ -67,29 +68,63 @@ def forward_kinematics(spec: HandSpec, angles_rad, world_from_hand=None) -> dict
     ``angles_rad``: (20,) or (N, 20). ``world_from_hand``: (4, 4) or (N, 4, 4), identity by
     default. Returns ``{"bodies": (N, 16, 4, 4) world_from_body in BODY_NAMES order,
     "points": (N, 20, 3) in POINT_NAMES order}`` (without the N axis for a single pose).
+    The chains are multiplied out by a compiled kernel (:func:`_chains`), the trackers'
+    particles calling this for hundreds of poses at a time.
     """
     q = np.asarray(angles_rad, float)
     single = q.ndim == 1
-    q = q.reshape(-1, 20)
+    q = np.ascontiguousarray(q.reshape(-1, 20))
     n = len(q)
-    W = np.broadcast_to(np.eye(4) if world_from_hand is None else np.asarray(world_from_hand, float), (n, 4, 4))
-    bodies = np.zeros((n, len(BODY_NAMES), 4, 4))
-    points = np.zeros((n, len(POINT_NAMES), 3))
-    bodies[:, 0] = W
-    for k, d in enumerate(spec.digits):
-        abd, f0, f1, f2 = (q[:, 4 * k + j] for j in range(4))
-        L = d.lengths_m
-        T = W @ digit_rest(d) @ homogeneous(rot_z(abd) @ rot_y(f0), np.zeros((n, 3)))
-        bodies[:, 1 + 3 * k] = T
-        points[:, 4 * k] = T[:, :3, 3]
-        for s, (flex, length) in enumerate(((f1, L[0]), (f2, L[1])), start=1):
-            T = T @ homogeneous(rot_y(flex), np.tile([length, 0, 0], (n, 1)))
-            bodies[:, 1 + 3 * k + s] = T
-            points[:, 4 * k + s] = T[:, :3, 3]
-        points[:, 4 * k + 3] = T[:, :3, 3] + T[:, :3, 0] * L[2]
+    W = np.ascontiguousarray(np.broadcast_to(np.eye(4) if world_from_hand is None else np.asarray(world_from_hand, float),
+                                             (n, 4, 4)))
+    rest = np.stack([digit_rest(d) for d in spec.digits])
+    lengths = np.array([d.lengths_m for d in spec.digits], float)
+    bodies, points = _chains(q, W, rest, lengths)
     if single:
         return {"bodies": bodies[0], "points": points[0]}
     return {"bodies": bodies, "points": points}
+
+
+@njit(cache=True)
+def _chains(q, W, rest, lengths):
+    """(N, 16, 4, 4) bodies and (N, 20, 3) points of the module docstring's chains: per digit
+    ``W rest Rz(abduction) Ry(flexion0)``, then ``Trans(L x) Ry(flexion)`` twice, the tip
+    ``L2`` along the last segment's x axis."""
+    n = q.shape[0]
+    bodies = np.zeros((n, 16, 4, 4))
+    points = np.zeros((n, 20, 3))
+    T = np.empty((4, 4))
+    for i in range(n):
+        bodies[i, 0] = W[i]
+        for k in range(5):
+            WR = W[i] @ rest[k]
+            a, f = q[i, 4 * k], q[i, 4 * k + 1]
+            ca, sa, cf, sf = np.cos(a), np.sin(a), np.cos(f), np.sin(f)
+            # Rz(a) Ry(f)
+            R = np.array([[ca * cf, -sa, ca * sf], [sa * cf, ca, sa * sf], [-sf, 0.0, cf]])
+            for r in range(4):
+                for c in range(3):
+                    T[r, c] = WR[r, 0] * R[0, c] + WR[r, 1] * R[1, c] + WR[r, 2] * R[2, c]
+                T[r, 3] = WR[r, 3]
+            bodies[i, 1 + 3 * k] = T
+            points[i, 4 * k] = T[:3, 3]
+            for s in range(1, 3):
+                L = lengths[k, s - 1]
+                g = q[i, 4 * k + 1 + s]
+                cg, sg = np.cos(g), np.sin(g)
+                for r in range(4):
+                    t0, t1, t2, t3 = T[r, 0], T[r, 1], T[r, 2], T[r, 3]
+                    # T @ [[cg, 0, sg, L], [0, 1, 0, 0], [-sg, 0, cg, 0], [0, 0, 0, 1]]
+                    T[r, 0] = t0 * cg - t2 * sg
+                    T[r, 2] = t0 * sg + t2 * cg
+                    T[r, 3] = t0 * L + t3
+                    T[r, 1] = t1
+                bodies[i, 1 + 3 * k + s] = T
+                points[i, 4 * k + s] = T[:3, 3]
+            L2 = lengths[k, 2]
+            for c in range(3):
+                points[i, 4 * k + 3, c] = T[c, 3] + T[c, 0] * L2
+    return bodies, points
 
 
 def cone_between(r_a: float, r_b: float, length: float) -> tuple[float, float, float, float]:

@@ -107,6 +107,8 @@ def _visibility_kernel(Q, planes, box, near, ell, X, valid, owner, limit, gbox, 
                         if disc >= 0 and B < 0 and C / (-B + np.sqrt(disc)) < limit:
                             vis = False
                             break
+                    elif C > 0 and B * B < A * C:
+                        continue  # the line misses the quadric (entry_scalar's answer, without its divisions)
                     else:
                         pl = planes[n, m]
                         so0, so1 = pl[0, 3], pl[1, 3]

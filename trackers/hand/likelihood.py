@@ -83,6 +83,19 @@ def block_rays(camera: Camera, factor: int) -> np.ndarray:
 
 
 _RAYS_CACHE: dict = {}
+_GRID_CACHE: dict = {}
+
+
+def _grid_of(rays) -> np.ndarray:
+    """:func:`ray_grid` of ``rays``, remembered for the arrays :func:`_cached_rays` holds."""
+    key = id(rays)
+    hit = _GRID_CACHE.get(key)
+    if hit is not None and hit[0] is rays:
+        return hit[1]
+    grid = ray_grid(rays)
+    if any(r is rays for r in _RAYS_CACHE.values()):
+        _GRID_CACHE[key] = (rays, grid)
+    return grid
 
 
 def _cached_rays(camera: Camera, factor: int) -> np.ndarray:
@@ -204,16 +217,26 @@ def _chamfer_kernel(dts, uv, nrm, visible, tau):
 
 
 @njit(cache=True)
-def _silhouette_kernel(Q, planes, use, block_sum, rays, bounds, pbounds):
+def _silhouette_kernel(Q, planes, use, block_sum, rays, bounds, pbounds, grid):
     """Per pose: the summed block values whose centre ray hits any used primitive's
     truncated solid, and how many blocks hit. ``bounds`` (N, 4): the block index box
     ``[i0, j0, i1, j1]`` (inclusive) of the pose; ``pbounds`` (N, M, 4) each primitive's (a
-    primitive is ray-tested only inside its own box, and a block only until a primitive hits)."""
+    primitive is ray-tested only inside its own box, and a block only until a primitive hits).
+
+    ``grid`` ``(x0, dx, y0, dy, regular)``: with ``regular`` (a lens without distortion,
+    the rays an affine grid ``x = x0 + i dx``, ``y = y0 + j dy``) and the camera outside the
+    primitive's quadric (``C > 0``), a ray that meets the quadric has ``B^2 >= A C``, which
+    along a block row is a quadratic inequality in ``x``; where its solutions form an interval,
+    only the row's blocks within it (and one more on each side, for rounding) are tested. The
+    test of each block is the same either way, so the result is the same as testing them all
+    (the full-resolution test against :func:`trackers.hand.outline.silhouette_mask` holds with
+    and without distortion)."""
     N, M = Q.shape[0], Q.shape[1]
     total = np.zeros(N)
     hits = np.zeros(N, np.int64)
     Hb, Wb = block_sum.shape
     hit = np.zeros((Hb, Wb), np.bool_)
+    gx0, gdx, gy0, gdy, regular = grid[0], grid[1], grid[2], grid[3], grid[4] > 0
     for n in range(N):
         i0, j0, i1, j1 = bounds[n, 0], bounds[n, 1], bounds[n, 2], bounds[n, 3]
         if i1 < i0 or j1 < j0:
@@ -228,8 +251,33 @@ def _silhouette_kernel(Q, planes, use, block_sum, rays, bounds, pbounds):
             a1, b1 = min(i1, pbounds[n, m, 2]), min(j1, pbounds[n, m, 3])
             Qm = Q[n, m]
             pl = planes[n, m]
+            C = Qm[3, 3]
             for j in range(b0, b1 + 1):
-                for i in range(a0, a1 + 1):
+                lo, hi = a0, a1
+                if regular and C > 0:
+                    # B^2 - A C along the row: d2 x^2 + d1 x + d0
+                    y = gy0 + j * gdy
+                    qa1 = (Qm[0, 1] + Qm[1, 0]) * y + Qm[0, 2] + Qm[2, 0]
+                    qa0 = Qm[1, 1] * y * y + (Qm[1, 2] + Qm[2, 1]) * y + Qm[2, 2]
+                    qb1, qb0 = Qm[3, 0], Qm[3, 1] * y + Qm[3, 2]
+                    d2 = qb1 * qb1 - C * Qm[0, 0]
+                    d1 = 2 * qb1 * qb0 - C * qa1
+                    d0 = qb0 * qb0 - C * qa0
+                    if d2 < 0:
+                        D = d1 * d1 - 4 * d2 * d0
+                        if D < -1e-9 * (d1 * d1 + 4 * abs(d2 * d0)):
+                            continue  # no ray of this row meets the quadric
+                        sq = np.sqrt(max(D, 0.0))
+                        xa, xb = (-d1 + sq) / (2 * d2), (-d1 - sq) / (2 * d2)
+                        ka = (min(xa, xb) - gx0) / gdx
+                        kb = (max(xa, xb) - gx0) / gdx
+                        if gdx < 0:
+                            ka, kb = kb, ka
+                        if kb < lo - 1 or ka > hi + 1:
+                            continue
+                        lo = max(lo, int(np.floor(ka)) - 1)
+                        hi = min(hi, int(np.ceil(kb)) + 1)
+                for i in range(lo, hi + 1):
                     if hit[j, i]:
                         continue
                     x, y = rays[j, i, 0], rays[j, i, 1]
@@ -237,13 +285,31 @@ def _silhouette_kernel(Q, planes, use, block_sum, rays, bounds, pbounds):
                     A = (x * (Qm[0, 0] * x + Qm[0, 1] * y + Qm[0, 2]) + y * (Qm[1, 0] * x + Qm[1, 1] * y + Qm[1, 2])
                          + (Qm[2, 0] * x + Qm[2, 1] * y + Qm[2, 2]))
                     B = Qm[3, 0] * x + Qm[3, 1] * y + Qm[3, 2]
-                    t = qd.entry_scalar(A, B, Qm[3, 3], pl[0, 3], pl[0, 0] * x + pl[0, 1] * y + pl[0, 2],
+                    if C > 0 and B * B < A * C:
+                        continue  # the line misses the quadric (entry_scalar's answer, without its divisions)
+                    t = qd.entry_scalar(A, B, C, pl[0, 3], pl[0, 0] * x + pl[0, 1] * y + pl[0, 2],
                                         pl[1, 3], pl[1, 0] * x + pl[1, 1] * y + pl[1, 2])
                     if t < np.inf:
                         hit[j, i] = True
                         total[n] += block_sum[j, i]
                         hits[n] += 1
     return total, hits
+
+
+def ray_grid(rays) -> np.ndarray:
+    """``(x0, dx, y0, dy, regular)`` of block rays (Hb, Wb, 2): ``regular`` 1.0 when they are
+    the affine grid ``x = x0 + i dx``, ``y = y0 + j dy`` to 1e-12 (a camera without lens
+    distortion or skew), else 0 (see :func:`_silhouette_kernel`)."""
+    rays = np.asarray(rays, float)
+    hb, wb = rays.shape[:2]
+    if hb < 2 or wb < 2:
+        return np.zeros(5)
+    x0, y0 = rays[0, 0]
+    dx, dy = (rays[0, -1, 0] - x0) / (wb - 1), (rays[-1, 0, 1] - y0) / (hb - 1)
+    ok = (dx != 0 and dy != 0
+          and np.abs(rays[..., 0] - (x0 + dx * np.arange(wb))[None, :]).max() <= 1e-12
+          and np.abs(rays[..., 1] - (y0 + dy * np.arange(hb))[:, None]).max() <= 1e-12)
+    return np.array([x0, dx, y0, dy, 1.0 if ok else 0.0])
 
 
 @njit(cache=True)
@@ -259,6 +325,57 @@ def _valid_box(uv, valid):
                     lo[n, k] = min(lo[n, k], uv[n, p, k])
                     hi[n, k] = max(hi[n, k], uv[n, p, k])
     return lo, hi
+
+
+@njit(cache=True)
+def _primitive_blocks(box, K, dist, max_radius, distorted, factor, hb, wb):
+    """(N, M, 4) each primitive's block index box ``[i0, j0, i1, j1]`` (as :func:`_block_range`)
+    of its conservative normalised box (N, M, 4): the box's corners and edge midpoints through
+    the lens (:meth:`models.camera.Camera.lens_to_pixels`); where the box is unbounded or a
+    point lies beyond the lens's ``max_radius``, the whole grid (the pose's box bounds it)."""
+    N, M = box.shape[0], box.shape[1]
+    out = np.empty((N, M, 4), np.int64)
+    k1, k2, p1, p2, k3 = dist[0], dist[1], dist[2], dist[3], dist[4]
+    fx, s, cx, fy, cy = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]
+    xs = np.empty(3)
+    ys = np.empty(3)
+    for n in range(N):
+        for m in range(M):
+            x0, y0, x1, y1 = box[n, m, 0], box[n, m, 1], box[n, m, 2], box[n, m, 3]
+            whole = not (np.isfinite(x0) and np.isfinite(y0) and np.isfinite(x1) and np.isfinite(y1))
+            ulo, vlo, uhi, vhi = np.inf, np.inf, -np.inf, -np.inf
+            if not whole:
+                xs[0], xs[1], xs[2] = x0, (x0 + x1) / 2, x1
+                ys[0], ys[1], ys[2] = y0, (y0 + y1) / 2, y1
+                for a in range(3):
+                    for b in range(3):
+                        if a == 1 and b == 1:
+                            continue  # the box's centre is not one of its eight points
+                        x, y = xs[a], ys[b]
+                        if distorted:
+                            if np.hypot(x, y) > max_radius:
+                                whole = True
+                                break
+                            r2 = x * x + y * y
+                            rad = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+                            x, y = (x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x),
+                                    y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y)
+                        u, v = fx * x + s * y + cx, fy * y + cy
+                        ulo, uhi, vlo, vhi = min(ulo, u), max(uhi, u), min(vlo, v), max(vhi, v)
+                    if whole:
+                        break
+            if whole or not (np.isfinite(ulo) and np.isfinite(uhi) and np.isfinite(vlo) and np.isfinite(vhi)):
+                out[n, m, 0], out[n, m, 1], out[n, m, 2], out[n, m, 3] = 0, 0, wb - 1, hb - 1
+                continue
+            i0 = np.ceil((ulo + 0.5) / factor - 0.5) - 1
+            j0 = np.ceil((vlo + 0.5) / factor - 0.5) - 1
+            i1 = np.floor((uhi + 0.5) / factor - 0.5) + 1
+            j1 = np.floor((vhi + 0.5) / factor - 0.5) + 1
+            out[n, m, 0] = int(min(max(i0, 0.0), wb - 1.0))
+            out[n, m, 1] = int(min(max(j0, 0.0), hb - 1.0))
+            out[n, m, 2] = int(min(max(i1, -1.0), wb - 1.0))
+            out[n, m, 3] = int(min(max(j1, -1.0), hb - 1.0))
+    return out
 
 
 def _block_range(lo_px, hi_px, factor, shape):
@@ -337,20 +454,11 @@ class HandLikelihood:
         lo, hi = lo - margin, hi + margin
         bounds, ok = _block_range(lo, hi, ev.factor, shape)
         bounds[~ok] = [1, 1, 0, 0]  # nothing to scan
-        # each primitive's box: the conservative normalised box's corners and edge midpoints through the lens
-        x0, y0, x1, y1 = np.moveaxis(box, -1, 0)
-        xm, ym = (x0 + x1) / 2, (y0 + y1) / 2
-        pts = np.stack([np.stack(p, -1) for p in ((x0, y0), (x1, y0), (x0, y1), (x1, y1), (xm, y0), (xm, y1),
-                                                   (x0, ym), (x1, ym))], -2)  # (N, M, 8, 2)
-        finite = np.isfinite(pts).all((-1, -2))
-        with np.errstate(invalid="ignore", over="ignore"):
-            px = cam.lens_to_pixels(np.where(finite[..., None, None], pts, 0.0))
-            plo, phi = px.min(-2), px.max(-2)
-        pb, pok = _block_range(plo, phi, ev.factor, shape)
-        whole = np.array([0, 0, shape[1] - 1, shape[0] - 1])
-        pb[~(pok & finite)] = whole  # unbounded or beyond the lens: the pose's box bounds it
+        pb = _primitive_blocks(np.ascontiguousarray(box, float), np.ascontiguousarray(cam.K, float),
+                               np.asarray(cam.dist, float), float(cam.max_radius) if cam.has_distortion else np.inf,
+                               bool(cam.has_distortion), int(ev.factor), shape[0], shape[1])
         return _silhouette_kernel(np.ascontiguousarray(Q), np.ascontiguousarray(planes), use, ev.block_sum,
-                                  ev.block_rays, bounds, np.ascontiguousarray(pb))
+                                  ev.block_rays, bounds, pb, _grid_of(ev.block_rays))
 
     def cues(self, t: dict, factor: int) -> tuple[np.ndarray, np.ndarray]:
         """The edge and the silhouette log-likelihood (N,) each, summed over the cameras, from

@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..geometry import quadric as qd
 from models.hand.kinematics import BODY_NAMES, cone_between, forward_kinematics
@@ -147,15 +148,41 @@ class QuadricHand:
         the frame that ``frame_from_body`` (N, 16, 4, 4, rigid) maps the bodies into
         (:func:`trackers.geometry.quadric.transform` and ``transform_planes`` with the rigid
         inverse written out)."""
-        F = np.asarray(frame_from_body, float)
-        # the bodies' poses are rigid: their inverses in closed form, once per body (3.13 needs H^-1)
-        Fi = np.zeros_like(F)
-        Rt = np.swapaxes(F[..., :3, :3], -1, -2)
-        Fi[..., :3, :3] = Rt
-        Fi[..., :3, 3] = -np.einsum("...ij,...j->...i", Rt, F[..., :3, 3])
-        Fi[..., 3, 3] = 1.0
-        Hi = Fi[:, self.body_of]  # (N, M, 4, 4)
-        Q = np.swapaxes(Hi, -1, -2) @ self._Q @ Hi
-        planes = np.einsum("...ji,...kj->...ki", Hi, self._planes)
-        centre = np.einsum("nmij,mj->nmi", F[:, self.body_of], self._centre)[..., :3]
-        return Q, planes, centre
+        F = np.ascontiguousarray(frame_from_body, float)
+        return _place(F, self.body_of.astype(np.int64), self._Q, self._planes, self._centre)
+
+
+@njit(cache=True)
+def _place(F, body_of, Q0, planes0, centre0):
+    """:meth:`QuadricHand.placed` compiled: per pose and primitive, with ``Hi`` the inverse of
+    its body's rigid ``F`` (written out, ``[R^T, -R^T t]``), ``Q = Hi^T Q0 Hi`` (3.13), the
+    slab's planes ``pi Hi`` and the bounding sphere's centre ``F c``."""
+    N, M = F.shape[0], body_of.shape[0]
+    Q = np.empty((N, M, 4, 4))
+    planes = np.empty((N, M, 2, 4))
+    centre = np.empty((N, M, 3))
+    Hi = np.zeros((4, 4))
+    Hi[3, 3] = 1.0
+    tmp = np.empty((4, 4))
+    for n in range(N):
+        for m in range(M):
+            b = body_of[m]
+            for r in range(3):
+                for c in range(3):
+                    Hi[r, c] = F[n, b, c, r]
+                Hi[r, 3] = -(F[n, b, 0, r] * F[n, b, 0, 3] + F[n, b, 1, r] * F[n, b, 1, 3] + F[n, b, 2, r] * F[n, b, 2, 3])
+            q0 = Q0[m]
+            for r in range(4):  # tmp = Q0 Hi
+                for c in range(4):
+                    tmp[r, c] = q0[r, 0] * Hi[0, c] + q0[r, 1] * Hi[1, c] + q0[r, 2] * Hi[2, c] + q0[r, 3] * Hi[3, c]
+            for r in range(4):  # Q = Hi^T tmp
+                for c in range(4):
+                    Q[n, m, r, c] = Hi[0, r] * tmp[0, c] + Hi[1, r] * tmp[1, c] + Hi[2, r] * tmp[2, c] + Hi[3, r] * tmp[3, c]
+            for k in range(2):
+                for c in range(4):
+                    planes[n, m, k, c] = (planes0[m, k, 0] * Hi[0, c] + planes0[m, k, 1] * Hi[1, c]
+                                          + planes0[m, k, 2] * Hi[2, c] + planes0[m, k, 3] * Hi[3, c])
+            for r in range(3):
+                centre[n, m, r] = (F[n, b, r, 0] * centre0[m, 0] + F[n, b, r, 1] * centre0[m, 1]
+                                   + F[n, b, r, 2] * centre0[m, 2] + F[n, b, r, 3] * centre0[m, 3])
+    return Q, planes, centre

@@ -190,11 +190,14 @@ def _contour_kernel(Q, planes, centre, axis_cam, kinds, counts, starts, want, P)
                     u1, v1 = ax1 - s_b * L0, ay1 - s_b * L1
                     la = -q44 / (q0 * u0 + q1 * v0 + q2)
                     lb = -q44 / (q0 * u1 + q1 * v1 + q2)
-                    A1 = np.array([la * u0, la * v0, la, 1.0])
-                    A2 = np.array([lb * u1, lb * v1, lb, 1.0])
+                    # the two points A1 = (la u0, la v0, la, 1), A2 = (lb u1, lb v1, lb, 1)
+                    a10, a11, a12 = la * u0, la * v0, la
+                    a20, a21, a22 = lb * u1, lb * v1, lb
                     # (3.60) with Pi = (p1 p2^T + p2 p1^T) / 2
-                    d11, d12 = p1 @ A1, p2 @ A1
-                    d21, d22 = p1 @ A2, p2 @ A2
+                    d11 = p1[0] * a10 + p1[1] * a11 + p1[2] * a12 + p1[3]
+                    d12 = p2[0] * a10 + p2[1] * a11 + p2[2] * a12 + p2[3]
+                    d21 = p1[0] * a20 + p1[1] * a21 + p1[2] * a22 + p1[3]
+                    d22 = p2[0] * a20 + p2[1] * a21 + p2[2] * a22 + p2[3]
                     qa = d21 * d22
                     qb = 0.5 * (d11 * d22 + d12 * d21)
                     qc = d11 * d12
@@ -203,21 +206,22 @@ def _contour_kernel(Q, planes, centre, axis_cam, kinds, counts, starts, want, P)
                         continue
                     sq = np.sqrt(disc)
                     mu_a, mu_b = (-qb - sq) / qa, (-qb + sq) / qa
-                    Ea = A1 + mu_a * A2
-                    Eb = A1 + mu_b * A2
-                    Ea, Eb = Ea[:3] / Ea[3], Eb[:3] / Eb[3]
+                    # the clipped ends Ea, Eb = A1 + mu A2, dehomogenised
+                    wa, wb = 1.0 + mu_a, 1.0 + mu_b
+                    ea0, ea1, ea2 = (a10 + mu_a * a20) / wa, (a11 + mu_a * a21) / wa, (a12 + mu_a * a22) / wa
+                    eb0, eb1, eb2 = (a10 + mu_b * a20) / wb, (a11 + mu_b * a21) / wb, (a12 + mu_b * a22) / wb
                     nx, ny = L0 / np.sqrt(nn), L1 / np.sqrt(nn)
                     for k in range(ns):
                         out = want[s0 + j * ns + k]
                         if out < 0:
                             continue
                         s = k / (ns - 1) if ns > 1 else 0.0
-                        Xk = Ea + s * (Eb - Ea)
-                        if not (Xk[2] > 0 and np.isfinite(Xk).all()):
+                        x0k, x1k, x2k = ea0 + s * (eb0 - ea0), ea1 + s * (eb1 - ea1), ea2 + s * (eb2 - ea2)
+                        if not (x2k > 0 and np.isfinite(x0k) and np.isfinite(x1k) and np.isfinite(x2k)):
                             continue
-                        X[n, out, 0], X[n, out, 1], X[n, out, 2] = Xk[0], Xk[1], Xk[2]
+                        X[n, out, 0], X[n, out, 1], X[n, out, 2] = x0k, x1k, x2k
                         mx, my = nx, ny
-                        if mx * (Xk[0] / Xk[2] - cx) + my * (Xk[1] / Xk[2] - cy) < 0:
+                        if mx * (x0k / x2k - cx) + my * (x1k / x2k - cy) < 0:
                             mx, my = -mx, -my
                         nrm[n, out, 0], nrm[n, out, 1] = mx, my
                         ok[n, out] = True
