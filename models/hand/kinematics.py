@@ -77,12 +77,26 @@ def forward_kinematics(spec: HandSpec, angles_rad, world_from_hand=None) -> dict
     n = len(q)
     W = np.ascontiguousarray(np.broadcast_to(np.eye(4) if world_from_hand is None else np.asarray(world_from_hand, float),
                                              (n, 4, 4)))
-    rest = np.stack([digit_rest(d) for d in spec.digits])
-    lengths = np.array([d.lengths_m for d in spec.digits], float)
+    rest, lengths = _chain_constants(spec)
     bodies, points = _chains(q, W, rest, lengths)
     if single:
         return {"bodies": bodies[0], "points": points[0]}
     return {"bodies": bodies, "points": points}
+
+
+_CHAIN_CACHE: dict = {}
+
+
+def _chain_constants(spec: HandSpec) -> tuple[np.ndarray, np.ndarray]:
+    """(5, 4, 4) the digits' rest frames and (5, 3) their segment lengths, remembered per
+    spec object (a spec is not changed once built)."""
+    hit = _CHAIN_CACHE.get(id(spec))
+    if hit is None or hit[0] is not spec:
+        hit = (spec, np.stack([digit_rest(d) for d in spec.digits]), np.array([d.lengths_m for d in spec.digits], float))
+        if len(_CHAIN_CACHE) > 64:
+            _CHAIN_CACHE.clear()
+        _CHAIN_CACHE[id(spec)] = hit
+    return hit[1], hit[2]
 
 
 @njit(cache=True)

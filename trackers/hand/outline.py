@@ -57,8 +57,8 @@ class Outline:
 
 
 def _check_camera_outside(model: QuadricHand, Q, planes):
-    origin = np.zeros(3)
-    inside = (qd.quadric_value(Q, origin) < 0) & qd.in_slab(planes, origin)
+    # at the camera centre, the frame's origin (0, 0, 0, 1): X^T Q X = Q[3, 3] and each plane's value is its offset
+    inside = (Q[..., 3, 3] < 0) & (planes[..., 0, 3] >= 0) & (planes[..., 1, 3] >= 0)
     if inside.any():
         n, m = np.argwhere(inside)[0]
         raise qd.GeometryError(f"the camera is inside the hand's {model.names[m]} (pose {n}): no outline exists")
@@ -228,6 +228,34 @@ def _contour_kernel(Q, planes, centre, axis_cam, kinds, counts, starts, want, P)
     return X, nrm, ok
 
 
+def _axis_ends(model: QuadricHand) -> np.ndarray:
+    """(M, 2, 4) the primitives' homogeneous axis ends in their bodies (zeros, which map to
+    zeros, where a primitive has no axis); cached on the model."""
+    cached = getattr(model, "_axis_ends_cache", None)
+    if cached is None:
+        ends = np.zeros((len(model.primitives), 2, 4))
+        for m, pr in enumerate(model.primitives):
+            if pr.axis_m is not None:
+                ends[m, :, :3], ends[m, :, 3] = pr.axis_m, 1.0
+        cached = model._axis_ends_cache = ends
+    return cached
+
+
+@njit(cache=True)
+def _axis_in_camera(cam_from_body, body_of, ends):
+    """(N, M, 2, 3) the axis ends (M, 2, 4) carried by their bodies' (N, B, 4, 4) poses."""
+    N, M = cam_from_body.shape[0], ends.shape[0]
+    out = np.empty((N, M, 2, 3))
+    for n in range(N):
+        for m in range(M):
+            T = cam_from_body[n, body_of[m]]
+            for k in range(2):
+                e = ends[m, k]
+                for i in range(3):
+                    out[n, m, k, i] = T[i, 0] * e[0] + T[i, 1] * e[1] + T[i, 2] * e[2] + T[i, 3] * e[3]
+    return out
+
+
 def sample_owner(model: QuadricHand) -> np.ndarray:
     """(P,) the primitive of every sample, in :func:`contour_samples` order."""
     per = [pr.samples if pr.kind in ("sphere", "ellipsoid") else 2 * pr.samples for pr in model.primitives]
@@ -249,9 +277,8 @@ def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_h
     cam_from_body = camera.cam_from_world @ bodies
     Q, planes, centre = placed if placed is not None else model.placed(cam_from_body)
     _check_camera_outside(model, Q, planes)
-    axis_cam = np.stack([  # axis ends of cones and cylinders, camera frame
-        (cam_from_body[:, pr.body] @ np.concatenate([pr.axis_m, np.ones((2, 1))], 1).T).transpose(0, 2, 1)[..., :3]
-        if pr.axis_m is not None else np.zeros((len(Q), 2, 3)) for pr in model.primitives], 1)
+    ends = _axis_ends(model)  # axis ends of cones and cylinders, camera frame (zeros for the others)
+    axis_cam = _axis_in_camera(np.ascontiguousarray(cam_from_body), model.body_of.astype(np.int64), ends)
     if subset is not None:
         subset = np.asarray(subset, int)
         if np.any(np.diff(subset) <= 0):
