@@ -24,16 +24,29 @@ def conservative_boxes(centre, bound):
     """2D boxes (N, M, 4) ``[x0, y0, x1, y1]`` in normalised coordinates that contain the
     image of each bounding sphere (centre (N, M, 3) in the camera frame, radius (M,)):
     for ``|P - c| <= r`` and ``c_z > r``, ``|P_x/P_z - c_x/c_z| <= r (c_z + |c_x|) / ((c_z - r) c_z)``.
-    Spheres reaching behind the camera get an unbounded box."""
-    cz = centre[..., 2]
-    r = bound[None, :]
-    front = cz > r
-    with np.errstate(divide="ignore", invalid="ignore"):
-        hx = np.where(front, r * (cz + np.abs(centre[..., 0])) / ((cz - r) * cz), np.inf)
-        hy = np.where(front, r * (cz + np.abs(centre[..., 1])) / ((cz - r) * cz), np.inf)
-        cx, cy = centre[..., 0] / cz, centre[..., 1] / cz
-    cx, cy = np.where(front, cx, 0.0), np.where(front, cy, 0.0)
-    return np.stack([cx - hx, cy - hy, cx + hx, cy + hy], -1)
+    Spheres reaching behind the camera get an unbounded box. Compiled (numba), element by
+    element."""
+    centre = np.asarray(centre, float)
+    lead = centre.shape[:-1]
+    c = np.ascontiguousarray(centre.reshape(-1, centre.shape[-2], 3))
+    return _boxes_kernel(c, np.ascontiguousarray(bound, float)).reshape(lead + (4,))
+
+
+@njit(cache=True)
+def _boxes_kernel(centre, bound):
+    N, M = centre.shape[0], centre.shape[1]
+    out = np.empty((N, M, 4))
+    for n in range(N):
+        for m in range(M):
+            cx, cy, cz, r = centre[n, m, 0], centre[n, m, 1], centre[n, m, 2], bound[m]
+            if cz > r:
+                hx = r * (cz + abs(cx)) / ((cz - r) * cz)
+                hy = r * (cz + abs(cy)) / ((cz - r) * cz)
+                x, y = cx / cz, cy / cz
+            else:
+                hx, hy, x, y = np.inf, np.inf, 0.0, 0.0
+            out[n, m, 0], out[n, m, 1], out[n, m, 2], out[n, m, 3] = x - hx, y - hy, x + hx, y + hy
+    return out
 
 
 def visibility(Q, planes, centre, *, bound, X, valid, owner, ellipsoidal=None, groups=None) -> np.ndarray:

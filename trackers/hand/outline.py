@@ -257,9 +257,14 @@ def _axis_in_camera(cam_from_body, body_of, ends):
 
 
 def sample_owner(model: QuadricHand) -> np.ndarray:
-    """(P,) the primitive of every sample, in :func:`contour_samples` order."""
-    per = [pr.samples if pr.kind in ("sphere", "ellipsoid") else 2 * pr.samples for pr in model.primitives]
-    return np.repeat(np.arange(len(per)), per)
+    """(P,) the primitive of every sample, in :func:`contour_samples` order (cached on the
+    model; read-only)."""
+    cached = getattr(model, "_sample_owner_cache", None)
+    if cached is None:
+        per = [pr.samples if pr.kind in ("sphere", "ellipsoid") else 2 * pr.samples for pr in model.primitives]
+        cached = model._sample_owner_cache = np.repeat(np.arange(len(per)), per)
+        cached.flags.writeable = False
+    return cached
 
 
 def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_hand,
