@@ -28,6 +28,7 @@ its first local maximum.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .covariance import FilterError
 
@@ -130,20 +131,39 @@ def annealed_step(particles, propagate, loglik, *, rng, betas, noise_scales, res
 def annealing_exponent(loglik, survival: float, *, upper: float = 1.0, iterations: int = 40) -> float:
     """Deutscher et al.'s adaptive annealing rate: the exponent ``beta`` in ``(0, upper]`` at
     which the weights ``exp(beta * loglik)`` keep an effective sample size of ``survival * N``
-    (the ESS falls monotonically as ``beta`` grows; bisection on ``log beta``). ``upper``
-    when even that keeps more than ``survival * N``."""
+    (the ESS falls monotonically as ``beta`` grows; bisection on ``log beta``, compiled: a
+    particle filter asks for it in every partition of every layer). ``upper`` when even that
+    keeps more than ``survival * N``."""
     ll = np.asarray(loglik, float)
     N = len(ll)
     if not 0 < survival < 1:
         raise ValueError(f"annealing survival rate must lie in (0, 1), got {survival}")
-    target = survival * N
-    if effective_sample_size(upper * ll) >= target:
-        return float(upper)
+    normalise_log_weights(ll)  # NaN or no possible particle: the errors of the weights
+    return float(_annealing_bisection(np.ascontiguousarray(ll), float(survival * N), float(upper), int(iterations)))
+
+
+@njit(cache=True)
+def _ess_at(ll, beta, top):
+    """The effective sample size ``(sum w)^2 / sum w^2`` of ``w = exp(beta (ll - max))``."""
+    s = 0.0
+    s2 = 0.0
+    for x in ll:
+        w = np.exp(beta * (x - top))
+        s += w
+        s2 += w * w
+    return s * s / s2
+
+
+@njit(cache=True)
+def _annealing_bisection(ll, target, upper, iterations):
+    top = ll.max()
+    if _ess_at(ll, upper, top) >= target:
+        return upper
     lo, hi = np.log(upper) - 40.0, np.log(upper)
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
-        if effective_sample_size(np.exp(mid) * ll) >= target:
+        if _ess_at(ll, np.exp(mid), top) >= target:
             lo = mid
         else:
             hi = mid
-    return float(np.exp(lo))
+    return np.exp(lo)

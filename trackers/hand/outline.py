@@ -295,8 +295,9 @@ def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_h
     uv, npx = _lens_kernel(X, n2, np.ascontiguousarray(camera.K, float), np.asarray(camera.dist, float),
                            float(camera.max_radius) if camera.has_distortion else np.inf, bool(camera.has_distortion))
     w, h = camera.size_px
+    # inside the image (NaN and infinite pixels fail these comparisons, so they are left out too)
     inside = (uv[..., 0] >= -0.5) & (uv[..., 0] < w - 0.5) & (uv[..., 1] >= -0.5) & (uv[..., 1] < h - 0.5)
-    valid = valid & np.isfinite(uv).all(-1) & inside
+    valid = valid & inside
     return Outline(uv, npx, X, X[..., 2], valid, vis & valid, owner, model.body_of[owner])
 
 
