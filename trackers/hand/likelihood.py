@@ -38,6 +38,7 @@ primitives' silhouette.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numba import njit
@@ -49,7 +50,7 @@ from ..geometry.occlusion import conservative_boxes
 from ..observation.chamfer import edge_map, oriented_transforms
 from ..observation.skin import ColourGaussian, log_ratio_image
 from .model import QuadricHand
-from .outline import hand_outline, sample_owner, silhouette_mask
+from .outline import distort_point, hand_outline, sample_owner, silhouette_mask
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,11 @@ class CameraEvidence:
     block_rays: np.ndarray
     factor: int
     offset: tuple = (0, 0)  # the transforms' pixel (0, 0) in the image
+
+    @cached_property
+    def grid(self) -> np.ndarray:
+        """:func:`ray_grid` of ``block_rays``, worked out once per evidence."""
+        return ray_grid(self.block_rays)
 
 
 def pooled(img, factor: int) -> np.ndarray:
@@ -83,19 +89,11 @@ def block_rays(camera: Camera, factor: int) -> np.ndarray:
 
 
 _RAYS_CACHE: dict = {}
-_GRID_CACHE: dict = {}
 
 
-def _grid_of(rays) -> np.ndarray:
-    """:func:`ray_grid` of ``rays``, remembered for the arrays :func:`_cached_rays` holds."""
-    key = id(rays)
-    hit = _GRID_CACHE.get(key)
-    if hit is not None and hit[0] is rays:
-        return hit[1]
-    grid = ray_grid(rays)
-    if any(r is rays for r in _RAYS_CACHE.values()):
-        _GRID_CACHE[key] = (rays, grid)
-    return grid
+def _grid_of(ev: "CameraEvidence") -> np.ndarray:
+    """The silhouette kernel's ray grid of one camera's evidence (:attr:`CameraEvidence.grid`)."""
+    return ev.grid
 
 
 def _cached_rays(camera: Camera, factor: int) -> np.ndarray:
@@ -328,14 +326,39 @@ def _valid_box(uv, valid):
 
 
 @njit(cache=True)
+def _block_box(ulo, vlo, uhi, vhi, factor, hb, wb):
+    """Inclusive block indices ``(i0, j0, i1, j1)`` whose centres can lie in the finite pixel
+    box ``[ulo, uhi] x [vlo, vhi]``, plus one block on each side for the lens's bowing of box
+    edges, clipped to the ``hb x wb`` grid (an empty range where the box lies outside it)."""
+    i0 = np.ceil((ulo + 0.5) / factor - 0.5) - 1
+    j0 = np.ceil((vlo + 0.5) / factor - 0.5) - 1
+    i1 = np.floor((uhi + 0.5) / factor - 0.5) + 1
+    j1 = np.floor((vhi + 0.5) / factor - 0.5) + 1
+    return (int(min(max(i0, 0.0), wb - 1.0)), int(min(max(j0, 0.0), hb - 1.0)),
+            int(min(max(i1, -1.0), wb - 1.0)), int(min(max(j1, -1.0), hb - 1.0)))
+
+
+@njit(cache=True)
+def _pose_blocks(lo, hi, factor, hb, wb):
+    """(N, 4) each pose's block index box (:func:`_block_box`) of its pixel box ``lo``, ``hi``
+    (N, 2) each; a pose whose box is not finite (no valid sample) gets an empty one."""
+    out = np.empty((lo.shape[0], 4), np.int64)
+    for n in range(lo.shape[0]):
+        if np.isfinite(lo[n, 0]) and np.isfinite(lo[n, 1]) and np.isfinite(hi[n, 0]) and np.isfinite(hi[n, 1]):
+            out[n, 0], out[n, 1], out[n, 2], out[n, 3] = _block_box(lo[n, 0], lo[n, 1], hi[n, 0], hi[n, 1], factor, hb, wb)
+        else:
+            out[n, 0], out[n, 1], out[n, 2], out[n, 3] = 1, 1, 0, 0  # nothing to scan
+    return out
+
+
+@njit(cache=True)
 def _primitive_blocks(box, K, dist, max_radius, distorted, factor, hb, wb):
-    """(N, M, 4) each primitive's block index box ``[i0, j0, i1, j1]`` (as :func:`_block_range`)
-    of its conservative normalised box (N, M, 4): the box's corners and edge midpoints through
-    the lens (:meth:`models.camera.Camera.lens_to_pixels`); where the box is unbounded or a
-    point lies beyond the lens's ``max_radius``, the whole grid (the pose's box bounds it)."""
+    """(N, M, 4) each primitive's block index box (:func:`_block_box`) of its conservative
+    normalised box (N, M, 4): the box's corners and edge midpoints through the lens
+    (:meth:`models.camera.Camera.lens_to_pixels`); where the box is unbounded or a point lies
+    beyond the lens's ``max_radius``, the whole grid (the pose's box bounds it)."""
     N, M = box.shape[0], box.shape[1]
     out = np.empty((N, M, 4), np.int64)
-    k1, k2, p1, p2, k3 = dist[0], dist[1], dist[2], dist[3], dist[4]
     fx, s, cx, fy, cy = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]
     xs = np.empty(3)
     ys = np.empty(3)
@@ -356,40 +379,16 @@ def _primitive_blocks(box, K, dist, max_radius, distorted, factor, hb, wb):
                             if np.hypot(x, y) > max_radius:
                                 whole = True
                                 break
-                            r2 = x * x + y * y
-                            rad = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
-                            x, y = (x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x),
-                                    y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y)
+                            x, y = distort_point(x, y, dist)
                         u, v = fx * x + s * y + cx, fy * y + cy
                         ulo, uhi, vlo, vhi = min(ulo, u), max(uhi, u), min(vlo, v), max(vhi, v)
                     if whole:
                         break
             if whole or not (np.isfinite(ulo) and np.isfinite(uhi) and np.isfinite(vlo) and np.isfinite(vhi)):
                 out[n, m, 0], out[n, m, 1], out[n, m, 2], out[n, m, 3] = 0, 0, wb - 1, hb - 1
-                continue
-            i0 = np.ceil((ulo + 0.5) / factor - 0.5) - 1
-            j0 = np.ceil((vlo + 0.5) / factor - 0.5) - 1
-            i1 = np.floor((uhi + 0.5) / factor - 0.5) + 1
-            j1 = np.floor((vhi + 0.5) / factor - 0.5) + 1
-            out[n, m, 0] = int(min(max(i0, 0.0), wb - 1.0))
-            out[n, m, 1] = int(min(max(j0, 0.0), hb - 1.0))
-            out[n, m, 2] = int(min(max(i1, -1.0), wb - 1.0))
-            out[n, m, 3] = int(min(max(j1, -1.0), hb - 1.0))
+            else:
+                out[n, m, 0], out[n, m, 1], out[n, m, 2], out[n, m, 3] = _block_box(ulo, vlo, uhi, vhi, factor, hb, wb)
     return out
-
-
-def _block_range(lo_px, hi_px, factor, shape):
-    """Inclusive block indices (..., 4) ``[i0, j0, i1, j1]`` whose centres can lie in the
-    pixel box ``[lo_px, hi_px]`` (..., 2), plus one block for the lens's bowing of box edges."""
-    hb, wb = shape
-    i0 = np.ceil((lo_px + 0.5) / factor - 0.5) - 1
-    i1 = np.floor((hi_px + 0.5) / factor - 0.5) + 1
-    top = np.array([wb - 1, hb - 1])
-    ok = np.isfinite(i0).all(-1) & np.isfinite(i1).all(-1)
-    i0 = np.clip(np.nan_to_num(i0), 0, top)
-    i1 = np.clip(np.nan_to_num(i1), -1, top)
-    out = np.concatenate([i0, i1], -1).astype(np.int64)
-    return out, ok
 
 
 class HandLikelihood:
@@ -452,13 +451,12 @@ class HandLikelihood:
         margin = 3.0 + self.stride * 2.0  # the coarse samples' gaps (2 mm at the hand's depth is a few px)
         lo, hi = _valid_box(outline.uv_px, outline.valid)  # no valid sample: +-inf, not scanned
         lo, hi = lo - margin, hi + margin
-        bounds, ok = _block_range(lo, hi, ev.factor, shape)
-        bounds[~ok] = [1, 1, 0, 0]  # nothing to scan
+        bounds = _pose_blocks(lo, hi, int(ev.factor), shape[0], shape[1])
         pb = _primitive_blocks(np.ascontiguousarray(box, float), np.ascontiguousarray(cam.K, float),
                                np.asarray(cam.dist, float), float(cam.max_radius) if cam.has_distortion else np.inf,
                                bool(cam.has_distortion), int(ev.factor), shape[0], shape[1])
         return _silhouette_kernel(np.ascontiguousarray(Q), np.ascontiguousarray(planes), use, ev.block_sum,
-                                  ev.block_rays, bounds, pb, _grid_of(ev.block_rays))
+                                  ev.block_rays, bounds, pb, _grid_of(ev))
 
     def cues(self, t: dict, factor: int) -> tuple[np.ndarray, np.ndarray]:
         """The edge and the silhouette log-likelihood (N,) each, summed over the cameras, from

@@ -302,6 +302,16 @@ def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_h
 
 
 @njit(cache=True)
+def distort_point(x, y, dist):
+    """The lens model of :meth:`models.camera.Camera.distort_normalized` (``dist`` ``k1 k2
+    p1 p2 k3``) on one ideal normalised point, compiled: ``(x_d, y_d)``."""
+    k1, k2, p1, p2, k3 = dist[0], dist[1], dist[2], dist[3], dist[4]
+    r2 = x * x + y * y
+    rad = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    return x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x), y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+
+
+@njit(cache=True)
 def _lens_kernel(X, n2, K, dist, max_radius, distorted):
     """Pixels (N, P, 2) and unit pixel normals (N, P, 2) of camera-frame samples ``X`` with
     normalised-image normals ``n2``: :meth:`models.camera.Camera.lens_to_pixels` per sample,
@@ -326,8 +336,7 @@ def _lens_kernel(X, n2, K, dist, max_radius, distorted):
                 r2 = x * x + y * y
                 rad = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
                 drad = k1 + r2 * (2 * k2 + 3 * k3 * r2)
-                xd = x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-                yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+                xd, yd = distort_point(x, y, dist)
                 a = rad + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x  # d xd / dx
                 b = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y  # d xd / dy = d yd / dx
                 d = rad + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x  # d yd / dy
