@@ -33,13 +33,6 @@ def rot_x(a):
     return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
 
 
-def rot_y(a):
-    a = np.asarray(a, float)
-    c, s = np.cos(a), np.sin(a)
-    o, z = np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
-
-
 def rot_z(a):
     a = np.asarray(a, float)
     c, s = np.cos(a), np.sin(a)
