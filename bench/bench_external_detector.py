@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -181,7 +182,7 @@ def main():
             for look in [x for x in looks if x in a.looks.split(",")]:
                 print(f"bench_external_detector: {label}, {look} hand ...", file=sys.stderr, flush=True)
                 scn = scenario.load(REPO / path, overrides=[*extra, f"subject.hand_appearance={look}"])
-                name = f"{Path(path).stem}_{len(rows)}_{look}"
+                name = re.sub(r"[^a-z0-9]+", "_", label.lower()).strip("_") + f"_{look}"  # e.g. cup_spherical_grasp_camera_0_5_m_away_realistic
                 seq = generate(scn, tmp / name, log=lambda s: None)
                 res = tmp / f"{name}.json"
                 t0 = time.perf_counter()
