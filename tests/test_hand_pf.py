@@ -79,6 +79,11 @@ def test_the_compiled_chamfer_is_the_oriented_chamfer_cost():
     for n in range(3):
         ref = oriented_chamfer_cost(dts.astype(float), uv[n][vis[n]], nrm[n][vis[n]], tau=49.0)
         assert count[n] == vis[n].sum() and cost[n] == pytest.approx(ref, rel=1e-5)
+    # a crop's offset: the same samples read in distance images cut out at (7, 4) of the image
+    shifted, _ = _chamfer_kernel(dts[:, 4:, 7:].copy(), uv + [7.0, 4.0], nrm, vis, 49.0, (7.0, 4.0))
+    for n in range(3):
+        ref = oriented_chamfer_cost(dts[:, 4:, 7:].astype(float), uv[n][vis[n]], nrm[n][vis[n]], tau=49.0)
+        assert shifted[n] == pytest.approx(ref, rel=1e-5)
 
 
 def test_the_annealing_exponent_keeps_the_stated_survival():

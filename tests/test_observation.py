@@ -59,6 +59,25 @@ def test_oriented_chamfer_counts_an_edge_only_for_model_points_of_its_orientatio
     assert along < 1.0 and across == 100.0
 
 
+def test_the_compiled_log_ratio_is_the_two_densities_difference_bit_for_bit():
+    # The compiled one-pass kernel claims NumPy's operations in NumPy's order: equal, not close
+    # (the hand trackers' estimates must not move when it replaces the two log_pdf calls), on
+    # uint8 frames with black pixels (the (1/3, 1/3) branch) and on float images; and close to
+    # SciPy's density, the independent reference, to 1e-9 (its own formula rounds differently).
+    rng = np.random.default_rng(7)
+    img = rng.integers(0, 256, (37, 53, 3), dtype=np.uint8)
+    img[:5, :5] = 0
+    mask = np.zeros((37, 53), bool)
+    mask[5:20, 10:30] = True
+    g, bg = skin.ColourGaussian.fit(img, mask), skin.ColourGaussian.fit(img, ~mask)
+    for rgb in (img, img.astype(float) * 0.7):
+        lr = skin.log_ratio_image(rgb, g, bg)
+        assert lr.shape == rgb.shape[:2] and np.array_equal(lr, g.log_pdf(rgb) - bg.log_pdf(rgb))
+        rg = skin.rg_chromaticity(rgb)
+        ref = multivariate_normal(g.mean, g.cov).logpdf(rg) - multivariate_normal(bg.mean, bg.cov).logpdf(rg)
+        assert lr == pytest.approx(ref, abs=1e-9)
+
+
 def test_skin_gaussian_and_silhouette_loglik_match_the_closed_forms():
     rng = np.random.default_rng(1)
     rgb = rng.uniform(20, 235, (40, 50, 3))

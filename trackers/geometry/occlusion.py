@@ -70,21 +70,49 @@ def visibility(Q, planes, centre, *, bound, X, valid, owner, ellipsoidal=None, g
     ell = np.zeros(M, bool) if ellipsoidal is None else np.asarray(ellipsoidal, bool)
     box = conservative_boxes(centre, bound)  # (N, M, 4)
     near = centre[..., 2] - np.asarray(bound, float)[None, :]  # (N, M)
-    g = np.zeros(M, np.int64) if groups is None else np.asarray(groups, np.int64)
-    members = np.argsort(g, kind="stable")
-    start = np.searchsorted(g[members], np.arange(g.max() + 2))  # (G + 1,) offsets into members
-    G = len(start) - 1
-    gbox = np.stack([np.minimum.reduceat(box[..., members, 0], start[:-1], axis=1),
-                     np.minimum.reduceat(box[..., members, 1], start[:-1], axis=1),
-                     np.maximum.reduceat(box[..., members, 2], start[:-1], axis=1),
-                     np.maximum.reduceat(box[..., members, 3], start[:-1], axis=1)], -1) if G else np.zeros((N, 0, 4))
-    gnear = np.minimum.reduceat(near[:, members], start[:-1], axis=1)
+    members, start = _group_table(np.zeros(M, np.int64) if groups is None else np.asarray(groups, np.int64))
+    gbox, gnear = _group_boxes(box, near, members, start)
     P = np.full((N, M, 2, 4), np.nan) if planes is None else np.ascontiguousarray(planes, float)
-    return _visibility_kernel(np.ascontiguousarray(Q, float), P, np.ascontiguousarray(box), np.ascontiguousarray(near),
+    return _visibility_kernel(np.ascontiguousarray(Q, float), P, box, near,
                               ell, np.ascontiguousarray(X, float), np.ascontiguousarray(valid, bool),
                               np.ascontiguousarray(owner, np.int64), 1.0 - OCCLUSION_REL_TOL,
-                              np.ascontiguousarray(gbox), np.ascontiguousarray(gnear), members.astype(np.int64),
-                              start.astype(np.int64))
+                              gbox, gnear, members, start)
+
+
+_GROUP_TABLES: dict = {}
+
+
+def _group_table(g) -> tuple[np.ndarray, np.ndarray]:
+    """The solids sorted by group (stable) and each group's first position in that order,
+    (G + 1,) offsets; kept per distinct ``groups`` array (a model has one)."""
+    key = g.tobytes()
+    table = _GROUP_TABLES.get(key)
+    if table is None:
+        members = np.argsort(g, kind="stable").astype(np.int64)
+        start = np.searchsorted(g[members], np.arange(g.max() + 2)).astype(np.int64)
+        members.flags.writeable = start.flags.writeable = False
+        table = _GROUP_TABLES[key] = (members, start)
+    return table
+
+
+@njit(cache=True)
+def _group_boxes(box, near, members, start):
+    """Per pose and group, the union of its solids' boxes and their nearest bounding-sphere
+    depth."""
+    N, G = box.shape[0], len(start) - 1
+    gbox = np.empty((N, G, 4))
+    gnear = np.empty((N, G))
+    for n in range(N):
+        for gi in range(G):
+            x0, y0, x1, y1, z = np.inf, np.inf, -np.inf, -np.inf, np.inf
+            for j in range(start[gi], start[gi + 1]):
+                m = members[j]
+                x0, y0 = min(x0, box[n, m, 0]), min(y0, box[n, m, 1])
+                x1, y1 = max(x1, box[n, m, 2]), max(y1, box[n, m, 3])
+                z = min(z, near[n, m])
+            gbox[n, gi, 0], gbox[n, gi, 1], gbox[n, gi, 2], gbox[n, gi, 3] = x0, y0, x1, y1
+            gnear[n, gi] = z
+    return gbox, gnear
 
 
 @njit(cache=True)

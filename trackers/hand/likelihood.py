@@ -127,7 +127,8 @@ def frame_evidence(images, cameras, *, skin: ColourGaussian | None, background: 
             if u1 - u0 < 2 * factor or v1 - v0 < 2 * factor:
                 u0, v0, u1, v1 = 0, 0, w, h
         crop = np.asarray(img)[v0:v1, u0:u1]
-        gray = crop.astype(np.float32).mean(axis=2)
+        # the channels' float32 mean, summed in NumPy's order, without converting the whole crop
+        gray = (crop[..., 0].astype(np.float32) + crop[..., 1].astype(np.float32) + crop[..., 2].astype(np.float32)) / np.float32(3)
         dts = oriented_transforms(gray, edge_map(gray, *canny), channels).astype(np.float32)
         bs = np.zeros((h // factor, w // factor))
         lr = None
@@ -181,10 +182,11 @@ def fit_colour_models(model: QuadricHand, cameras, images, *, joints_rad, world_
 
 
 @njit(cache=True)
-def _chamfer_kernel(dts, uv, nrm, visible, tau):
+def _chamfer_kernel(dts, uv, nrm, visible, tau, offset=(0.0, 0.0)):
     """Per pose: the mean of ``min(DT^2, tau)`` over its visible samples (each read in the
     channel of its normal's orientation, bilinearly; outside the image: ``tau``) and how
-    many there were."""
+    many there were. ``offset``: the distance images' top-left pixel in the image (their
+    crop), subtracted from ``uv``."""
     C, H, W = dts.shape
     N, P = visible.shape
     cost = np.empty(N)
@@ -196,7 +198,7 @@ def _chamfer_kernel(dts, uv, nrm, visible, tau):
             if not visible[n, p]:
                 continue
             c += 1
-            u, v = uv[n, p, 0], uv[n, p, 1]
+            u, v = uv[n, p, 0] - offset[0], uv[n, p, 1] - offset[1]
             if not (u >= 0 and u <= W - 1 and v >= 0 and v <= H - 1):
                 s += tau
                 continue
@@ -429,11 +431,12 @@ class HandLikelihood:
         bodies = self.model.body_poses(q, W)
         for c, ev in enumerate(evidence):
             cam = ev.camera
-            placed = self.model.placed(cam.cam_from_world @ bodies)
-            o = hand_outline(self.model, cam, q, world_from_hand=W, subset=subset, bodies=bodies, placed=placed)
-            uv = o.uv_px - np.asarray(ev.offset, float) if ev.offset != (0, 0) else o.uv_px
-            cost, count = _chamfer_kernel(ev.dts, np.ascontiguousarray(uv), np.ascontiguousarray(o.normal_px),
-                                          np.ascontiguousarray(o.visible), float(self.tau))
+            cam_from_body = cam.cam_from_world @ bodies
+            placed = self.model.placed(cam_from_body)
+            o = hand_outline(self.model, cam, q, world_from_hand=W, subset=subset, placed=placed, cam_from_body=cam_from_body)
+            cost, count = _chamfer_kernel(ev.dts, np.ascontiguousarray(o.uv_px), np.ascontiguousarray(o.normal_px),
+                                          np.ascontiguousarray(o.visible), float(self.tau),
+                                          (float(ev.offset[0]), float(ev.offset[1])))
             out["chamfer"][:, c], out["visible"][:, c] = cost, count
             if self.w_sil:
                 tot, hits = self.silhouette(ev, placed, o, use)

@@ -268,7 +268,7 @@ def sample_owner(model: QuadricHand) -> np.ndarray:
 
 
 def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_hand,
-                 occlusion: bool = True, subset=None, bodies=None, placed=None) -> Outline:
+                 occlusion: bool = True, subset=None, bodies=None, placed=None, cam_from_body=None) -> Outline:
     """Contour samples with normals, depths and visibility for N poses (module docstring).
     ``angles_rad`` (N, 20) or (20,), ``world_from_hand`` (N, 4, 4) or (4, 4).
     ``occlusion=False`` skips the occlusion test (``visible`` is then ``valid``): for
@@ -276,10 +276,12 @@ def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_h
     (sorted sample indices) computes those samples alone, in that order (then
     ``primitive``/``body`` are the subset's); ``bodies``: the poses' world_from_body
     (N, 16, 4, 4) where the caller has them (several cameras, one kinematics), ``placed``
-    :meth:`QuadricHand.placed` of them in this camera likewise."""
-    if bodies is None:
-        bodies = model.body_poses(angles_rad, world_from_hand)  # (N, 16, 4, 4)
-    cam_from_body = camera.cam_from_world @ bodies
+    :meth:`QuadricHand.placed` of them in this camera likewise, and ``cam_from_body``
+    (``camera.cam_from_world @ bodies``) too."""
+    if cam_from_body is None:
+        if bodies is None:
+            bodies = model.body_poses(angles_rad, world_from_hand)  # (N, 16, 4, 4)
+        cam_from_body = camera.cam_from_world @ bodies
     Q, planes, centre = placed if placed is not None else model.placed(cam_from_body)
     _check_camera_outside(model, Q, planes)
     ends = _axis_ends(model)  # axis ends of cones and cylinders, camera frame (zeros for the others)

@@ -51,10 +51,11 @@ def oriented_transforms(gray, edges, channels: int = 6) -> np.ndarray:
     gradient direction modulo pi (Sobel)."""
     g = np.asarray(gray, float)
     gx, gy = cv2.Sobel(g, cv2.CV_64F, 1, 0, ksize=3), cv2.Sobel(g, cv2.CV_64F, 0, 1, ksize=3)
-    ang = np.mod(np.arctan2(gy, gx), np.pi)
-    b = np.minimum((ang / np.pi * channels).astype(int), channels - 1)
     e = np.asarray(edges, bool)
-    return np.stack([distance_transform(e & (b == c)) for c in range(channels)])
+    b = np.full(e.shape, -1, np.int64)  # the direction is needed at the edge pixels alone
+    ang = np.mod(np.arctan2(gy[e], gx[e]), np.pi)
+    b[e] = np.minimum((ang / np.pi * channels).astype(int), channels - 1)
+    return np.stack([distance_transform(b == c) for c in range(channels)])
 
 
 def oriented_chamfer_cost(dts, points, normals, *, tau: float = np.inf) -> float:

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
 def rg_chromaticity(rgb) -> np.ndarray:
@@ -49,8 +50,43 @@ class ColourGaussian:
 
 
 def log_ratio_image(rgb, skin: ColourGaussian, background: ColourGaussian) -> np.ndarray:
-    """``log p_skin(I(k)) - log p_bg(I(k))`` per pixel (H, W): computed once per frame."""
-    return skin.log_pdf(rgb) - background.log_pdf(rgb)
+    """``log p_skin(I(k)) - log p_bg(I(k))`` per pixel (H, W): computed once per frame.
+
+    Compiled (numba), one pass over the pixels: the chromaticity is computed once for both
+    models, and every operation is the one :meth:`ColourGaussian.log_pdf` performs, in its
+    order (the quadratic form summed as ``d0 C00 d0 + d0 C01 d1 + d1 C10 d0 + d1 C11 d1``,
+    NumPy's einsum order), so the result equals ``skin.log_pdf(rgb) - background.log_pdf(rgb)``
+    bit for bit (tested)."""
+    rgb = np.asarray(rgb)
+    if rgb.dtype.kind not in "uif":
+        rgb = rgb.astype(float)
+    flat = np.ascontiguousarray(rgb.reshape(-1, 3))
+
+    def consts(g):
+        return (np.asarray(g.mean, float), np.ascontiguousarray(np.linalg.inv(g.cov), float),
+                float(np.log(2 * np.pi)), float(0.5 * np.log(np.linalg.det(g.cov))))
+
+    return _log_ratio_kernel(flat, *consts(skin), *consts(background)).reshape(rgb.shape[:-1])
+
+
+@njit(cache=True)
+def _log_ratio_kernel(c, m_s, ci_s, l2pi_s, hld_s, m_b, ci_b, l2pi_b, hld_b):
+    out = np.empty(c.shape[0])
+    third = 1 / 3
+    for k in range(c.shape[0]):
+        r, g, b = float(c[k, 0]), float(c[k, 1]), float(c[k, 2])
+        s = r + g + b
+        if s > 0:
+            x0, x1 = r / s, g / s
+        else:
+            x0, x1 = third, third
+        d0, d1 = x0 - m_s[0], x1 - m_s[1]
+        q = d0 * ci_s[0, 0] * d0 + d0 * ci_s[0, 1] * d1 + d1 * ci_s[1, 0] * d0 + d1 * ci_s[1, 1] * d1
+        ls = -0.5 * q - l2pi_s - hld_s
+        d0, d1 = x0 - m_b[0], x1 - m_b[1]
+        q = d0 * ci_b[0, 0] * d0 + d0 * ci_b[0, 1] * d1 + d1 * ci_b[1, 0] * d0 + d1 * ci_b[1, 1] * d1
+        out[k] = ls - (-0.5 * q - l2pi_b - hld_b)
+    return out
 
 
 def silhouette_loglik(log_ratio, mask) -> float:
