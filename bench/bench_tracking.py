@@ -5,7 +5,8 @@
    same): the hand moving rigidly in 6 DOF before a white background
    (``scenarios/tracking/white_rigid.yaml``, 200 frames), the same motion before
    clutter, and a grasp trial of the study (``scenarios/demo/cup_grasp.yaml`` at 1024x768:
-   the fingers move while the tracker holds them fixed). ``ukf-rigid-hand`` tracks each
+   the fingers move while the tracker holds them fixed); and the white-background sequence with the
+   tracker's own quadric hand rendered (``subject.hand_appearance=model``). ``ukf-rigid-hand`` tracks each
    from the true first pose; the scores go into the table.
 2. Step times on one core (BLAS threads = 1): the tracker's step (the 18-D UKF with the
    stereo edge observation, everything included but reading the images) and its frame
@@ -40,6 +41,10 @@ EXPERIMENTS = {
         "scene.background.type=clutter", "scene.background.clutter_count=20", "scene.background.distance_m=0.8",
         "scene.floor_color_rgb=[0.5,0.5,0.5]", "scene.lighting.ambient=0.4"]),
     "grasp trial (fingers move)": ("scenarios/demo/cup_grasp.yaml", ["rig.size_px=[1024,768]", "rig.focal_px=1280"]),
+    # the white-background sequence with the tracker's own quadric hand rendered: no model mismatch,
+    # so what is left of the overconfidence is the filter's (issue 16's NEES goal)
+    "model-appearance hand, white background, rigid 6 DOF": ("scenarios/tracking/white_rigid.yaml",
+                                                             ["subject.hand_appearance=model"]),
 }
 
 
@@ -152,7 +157,10 @@ def main():
              "`ukf-rigid-hand` (18-D state of (3.136), edge observations along the model's contour normals in both "
              "cameras, the digits held at their first-frame angles), initialised with the true first pose, on stereo "
              "sequences at 1024x768; one core (BLAS threads = 1). Keypoint error: the 20 joint centres and tips, mean. "
-             "Goal on the white background: mean error under 10 mm and no lost track.", "",
+             "Goal on the white background: mean error under 10 mm and no lost track. The first three rows render the "
+             "default (realistic) hand, the last the tracker's own quadric hand. NEES: consistent when its mean over the "
+             "frames lies inside the two-sided 95 % interval of a mean of chi-square variables with the frames' degrees "
+             "of freedom (sim/harness/metrics.py), overconfident above it.", "",
              "| sequence | frames | palm error mean | keypoint error mean | frames under 10 / 20 / 40 mm | lost | "
              "missed lost | NEES mean (6 dof) | NIS / dof | step | tracker fps |",
              "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|"]
@@ -162,7 +170,7 @@ def main():
                      f"{f(s['palm_error_mean_mm'])} mm | {f(s['keypoint_error_mean_mm'])} mm | "
                      f"{100 * s['share_under_10mm']:.0f} / {100 * s['share_under_20mm']:.0f} / "
                      f"{100 * s['share_under_40mm']:.0f} % | {s['lost_frames']} | {s['missed_lost_frames']} | "
-                     f"{f(s['nees_mean'])} | {f(s['nis_per_dof_mean'], 2)} | {1e3 * s['step_time_mean_s']:.0f} ms | "
+                     f"{f(s['nees_mean'])}{' (' + s['nees_consistency'] + ')' if s.get('nees_consistency') else ''} | {f(s['nis_per_dof_mean'], 2)} | {1e3 * s['step_time_mean_s']:.0f} ms | "
                      f"{1 / s['step_time_mean_s']:.1f} |")
     lines += ["", "Filter steps alone (18-D state, 240-D observation stand-in, scaled sigma points alpha 0.5):", "",
               "| filter | step | |", "|---|---:|---|",
