@@ -156,6 +156,9 @@ def test_pf_hand_refuses_bad_settings():
         get_tracker("pf-hand", particles=1)
     with pytest.raises(ValueError, match="init"):
         get_tracker("pf-hand").reset(None, None)
+    # a misspelt parameter is named with the ones the tracker takes
+    with pytest.raises(ValueError, match=r"unknown parameter 'particle' \(it takes: particles, layers"):
+        get_tracker("pf-hand", particle=64)
 
 
 def test_the_silhouettes_row_intervals_test_the_same_blocks_as_a_full_scan(monkeypatch):

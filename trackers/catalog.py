@@ -44,7 +44,19 @@ def tracker_class(name: str):
 def get_tracker(name: str, **params):
     """A new tracker (:func:`tracker_class`) made with ``params``; a parameter the tracker does
     not take is a ValueError naming it."""
+    import inspect
+
     cls = tracker_class(name)
+    try:
+        sig = inspect.signature(cls)
+    except (TypeError, ValueError):  # no introspectable signature: the constructor's own error below
+        sig = None
+    if sig is not None and not any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
+        known = [k for k, p in sig.parameters.items() if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+        unknown = [k for k in params if k not in known]
+        if unknown:
+            raise ValueError(f"tracker {name}: unknown parameter{'s' if len(unknown) > 1 else ''} "
+                             f"{', '.join(map(repr, unknown))} (it takes: {', '.join(known) or 'none'})")
     try:
         return cls(**params)
     except TypeError as e:
