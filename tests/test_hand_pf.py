@@ -159,6 +159,12 @@ def test_pf_hand_refuses_bad_settings():
     # a misspelt parameter is named with the ones the tracker takes
     with pytest.raises(ValueError, match=r"unknown parameter 'particle' \(it takes: particles, layers"):
         get_tracker("pf-hand", particle=64)
+    # a value of the wrong kind is named before the constructor converts it (bool("false") is True)
+    with pytest.raises(ValueError, match="parameter particles: expected a whole number, got 'abc'"):
+        get_tracker("pf-hand", particles="abc")
+    with pytest.raises(ValueError, match="parameter calibrate_shape: expected true or false, got 'false'"):
+        get_tracker("pf-hand", calibrate_shape="false")
+    assert get_tracker("pf-hand", particles=32.0, shrink=1).params["particles"] == 32  # whole floats, ints for floats
 
 
 def test_the_silhouettes_row_intervals_test_the_same_blocks_as_a_full_scan(monkeypatch):

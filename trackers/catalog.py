@@ -4,6 +4,8 @@ when its module is imported)."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from .blobs import tracker as _skin_blobs  # noqa: F401  (registers skin-blobs)
 from .body import tracker as _body  # noqa: F401  (registers mass-spring-body)
 from .hand import rigid_ukf as _rigid_ukf  # noqa: F401  (registers ukf-rigid-hand)
@@ -57,7 +59,28 @@ def get_tracker(name: str, **params):
         if unknown:
             raise ValueError(f"tracker {name}: unknown parameter{'s' if len(unknown) > 1 else ''} "
                              f"{', '.join(map(repr, unknown))} (it takes: {', '.join(known) or 'none'})")
+        for k, v in params.items():
+            _check_type(name, k, v, sig.parameters[k].default)
     try:
         return cls(**params)
     except TypeError as e:
         raise ValueError(f"tracker {name}: {e}") from None
+
+
+def _check_type(tracker: str, key: str, value, default) -> None:
+    """A value given for a parameter whose default is a number or a flag must be one too (an
+    integer default takes a whole number): otherwise a ValueError naming the parameter, before
+    the constructor's own conversion says something vaguer or, for a flag, turns any string
+    true."""
+    if isinstance(default, bool):
+        ok, what = isinstance(value, (bool, np.bool_)), "true or false"
+    elif isinstance(default, int):
+        ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool) or (
+            isinstance(value, (float, np.floating)) and float(value).is_integer())
+        what = "a whole number"
+    elif isinstance(default, float):
+        ok, what = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool), "a number"
+    else:
+        return
+    if not ok:
+        raise ValueError(f"tracker {tracker}: parameter {key}: expected {what}, got {value!r}")
