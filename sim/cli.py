@@ -749,6 +749,9 @@ def main(argv=None):
     except (ScenarioError, SimulationError, DatasetError, _Fail, OSError, KeyError, ValueError, ArithmeticError,
             zipfile.BadZipFile) as e:
         text = str(e.args[0]) if isinstance(e, KeyError) and e.args else str(e)
+        if isinstance(e, OSError) and e.filename is not None and e.strerror:  # the path first, as the others
+            text = f"{e.filename}: {e.strerror.lower()}" + (
+                " (a file is expected there, not a folder)" if isinstance(e, IsADirectoryError) else "")
         msg = text.splitlines()[0] if text.strip() else e.__class__.__name__
         print(f"grasp-testbed: error: {msg}", file=sys.stderr)
         return EXIT_ERROR

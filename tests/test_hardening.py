@@ -203,6 +203,10 @@ def test_track_without_init_and_bad_tolerances(hand_seq, tmp_path):
     one_error(*cli_run("score", res, "-o", tmp_path / "s4", "--baseline", base, "--tolerances", '{"lost_frames": "x"}'),
               "lost_frames")
     one_error(*cli_run("score", res, "-o", tmp_path / "s5", "--baseline", base, "--tolerances", "{nope"), "--tolerances")
+    # an -o that cannot be the results file is refused before the run, not after it
+    one_error(*cli_run("track", "ukf-rigid-hand", hand_seq, "-o", tmp_path), "is a directory")
+    (tmp_path / "plain").write_text("")
+    one_error(*cli_run("track", "ukf-rigid-hand", hand_seq, "-o", tmp_path / "plain" / "r.json"), "is a file, not a folder")
 
 
 def test_a_run_killed_before_its_scenario_file_resumes(tmp_path):
@@ -295,3 +299,5 @@ def test_a_damaged_check_grasps_csv(tmp_path):
     csv = tmp_path / "c.csv"
     csv.write_text("name,case,success,penetration_m\ng,g,True\n")
     one_error(*cli_run("check-grasps", p, "-o", csv), "c.csv", "line 2")
+    # a folder where the CSV should be: the path first and what is wrong, not Python's errno text
+    one_error(*cli_run("check-grasps", p, "-o", tmp_path), f"{tmp_path}: is a directory (a file is expected there")

@@ -194,6 +194,16 @@ def track(tracker_name: str | None, sequence, out_path, *, init: str = "first-fr
 
     if (tracker_name is None) == (tracker_cmd is None):
         raise ValueError("track: give a tracker name or --tracker-cmd, not both or neither")
+    out = Path(out_path)
+    if out.is_dir():  # found before the run, not after it
+        raise ValueError(f"{out}: is a directory; -o is the results file to write (e.g. {out / 'results.json'})")
+    blocking = next((a for a in out.parents if a.exists() and not a.is_dir()), None)
+    if blocking is not None:
+        raise ValueError(f"{out}: cannot write the results there: {blocking} is a file, not a folder")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"{out}: cannot write the results there ({e.strerror or e})") from None
     seq = Sequence(sequence)
     tracker = None
     try:
@@ -256,8 +266,6 @@ def track(tracker_name: str | None, sequence, out_path, *, init: str = "first-fr
         seq.close()
         if tracker is not None and hasattr(tracker, "close"):
             tracker.close()
-    out = Path(out_path)
-    out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
     tmp.write_text(json.dumps(doc, indent=1))
     tmp.replace(out)
