@@ -86,21 +86,43 @@ def part_curve(a) -> dict:
     if not (seq.is_dir() and not verify(seq)):
         generate(scenario.load(REPO / "scenarios/grasp/cylinder_cylindrical.yaml",
                                overrides=["subject.hand_appearance=model"]), seq, log=lambda s: None)
-    runs = [("ukf-rigid-hand", {}), ("ukf-hand", {})] + [("pf-hand", {"particles": n, "layers": m}) for n, m in PF_SETTINGS]
+    seeds = [int(x) for x in str(a.seeds).split(",")]
+    runs = [("ukf-rigid-hand", {}, [None]), ("ukf-hand", {}, [None])] + [
+        ("pf-hand", {"particles": n, "layers": m}, seeds) for n, m in PF_SETTINGS]
     rows = []
-    for tracker, params in runs:
-        tag = tracker + "".join(f"_{k}{v}" for k, v in params.items())
-        print(f"bench_hand_trackers: curve {tag} ...", file=sys.stderr, flush=True)
-        t0 = time.perf_counter()
-        res = track(tracker, seq, OUT / "curve" / f"{tag}.json", params=params)
-        wall = time.perf_counter() - t0
-        s = score(res, OUT / "curve" / tag)
-        rows.append({"tracker": tracker, "params": params, "step_s": s["step_time_mean_s"], "wall_s": wall,
-                     "fingertip_mm": s["fingertip_error_mean_mm"], "palm_mm": s["palm_error_mean_mm"],
-                     "keypoint_mm": s["keypoint_error_mean_mm"], "lost": s["lost_frames"], "frames": s["frames"],
-                     "nees": s["nees_mean"], "phases": {k: v["fingertip_error_mean_mm"] for k, v in s["phases"].items()}})
+    for tracker, params, run_seeds in runs:
+        per = []
+        for seed in run_seeds:  # the UKFs are deterministic; pf-hand once per seed
+            ps = params if seed is None else params | {"seed": seed}
+            tag = tracker + "".join(f"_{k}{v}" for k, v in ps.items())
+            print(f"bench_hand_trackers: curve {tag} ...", file=sys.stderr, flush=True)
+            t0 = time.perf_counter()
+            res = track(tracker, seq, OUT / "curve" / f"{tag}.json", params=ps)
+            wall = time.perf_counter() - t0
+            s = score(res, OUT / "curve" / tag)
+            per.append({"step_s": s["step_time_mean_s"], "wall_s": wall, "fingertip_mm": s["fingertip_error_mean_mm"],
+                        "palm_mm": s["palm_error_mean_mm"], "keypoint_mm": s["keypoint_error_mean_mm"],
+                        "lost": s["lost_frames"], "frames": s["frames"], "nees": s["nees_mean"],
+                        "phases": {k: v["fingertip_error_mean_mm"] for k, v in s["phases"].items()}})
+        rows.append(_over_seeds(tracker, params, run_seeds, per))
     _plot_curve(rows, REPO / "docs" / "studies" / "hand_trackers_curve.png")
     return {"rows": rows, "sequence": "scenarios/grasp/cylinder_cylindrical.yaml with subject.hand_appearance=model"}
+
+
+def _over_seeds(tracker, params, seeds, per) -> dict:
+    """One row of the curve from a setting's runs (one per seed): means, the fingertip error's
+    range, the lost frames summed."""
+    def mean(key, src=per):
+        v = [r[key] for r in src if r[key] is not None]
+        return float(np.mean(v)) if v else None
+
+    tips = [r["fingertip_mm"] for r in per if r["fingertip_mm"] is not None]
+    phases = {k: mean(k, [r["phases"] for r in per if k in r["phases"]]) for k in per[0]["phases"]}
+    return {"tracker": tracker, "params": params, "seeds": [x for x in seeds if x is not None],
+            "step_s": mean("step_s"), "wall_s": sum(r["wall_s"] for r in per), "fingertip_mm": mean("fingertip_mm"),
+            "fingertip_range_mm": (min(tips), max(tips)) if tips else None, "palm_mm": mean("palm_mm"),
+            "keypoint_mm": mean("keypoint_mm"), "lost": sum(r["lost"] for r in per), "frames": per[0]["frames"],
+            "nees": mean("nees"), "phases": phases, "runs": per}
 
 
 def _plot_curve(rows, path):
@@ -112,9 +134,13 @@ def _plot_curve(rows, path):
     fig, ax = plt.subplots(figsize=(7, 4.5))
     pf = [r for r in rows if r["tracker"] == "pf-hand"]
     for layers in sorted({r["params"]["layers"] for r in pf}):
-        pts = sorted((r["step_s"], r["fingertip_mm"], r["params"]["particles"]) for r in pf if r["params"]["layers"] == layers)
-        ax.plot([1000 * p[0] for p in pts], [p[1] for p in pts], "o-", label=f"pf-hand, {layers} layer(s)")
-        for t, e, n in pts:
+        pts = sorted((r["step_s"], r["fingertip_mm"], r["params"]["particles"], r.get("fingertip_range_mm"))
+                     for r in pf if r["params"]["layers"] == layers)
+        line, = ax.plot([1000 * p[0] for p in pts], [p[1] for p in pts], "o-", label=f"pf-hand, {layers} layer(s)")
+        for t, e, _, rng in pts:  # the range over the seeds
+            if rng is not None:
+                ax.plot([1000 * t] * 2, list(rng), "-", color=line.get_color(), lw=1, alpha=0.6)
+        for t, e, n, _ in pts:
             ax.annotate(f"{n}", (1000 * t, e), fontsize=7, xytext=(3, 3), textcoords="offset points")
     for r in rows:
         if r["tracker"] != "pf-hand":
@@ -253,14 +279,20 @@ def render(a) -> list[str]:
         c = parts["curve"]
         lines += ["### Error against time per frame", "",
                   f"One sequence ({c['sequence']}, 119 tracked stereo frames), one tracker at a time on one core. "
-                  "pf-hand's cost is particles x layers x (the whole hand + five digits) likelihood evaluations per frame.", "",
-                  "| tracker | particles | layers | time per frame (ms) | frames/s | fingertip (mm) | palm (mm) | reach / close / hold fingertip (mm) | lost | NEES |",
-                  "|---|---:|---:|---:|---:|---:|---:|---|---:|---:|"]
+                  "pf-hand's cost is particles x layers x (the whole hand + five digits) likelihood evaluations per frame. "
+                  f"pf-hand runs once per seed ({', '.join(map(str, c['rows'][-1].get('seeds') or [0]))}): its figures are "
+                  "the means over the seeds, the fingertip error's range beside it and the lost frames summed (one "
+                  "seed's error can be far from another's: read differences between settings against that range; the "
+                  "plot draws it as a bar).", "",
+                  "| tracker | particles | layers | time per frame (ms) | frames/s | fingertip (mm) | range over the seeds (mm) | palm (mm) | reach / close / hold fingertip (mm) | lost | NEES |",
+                  "|---|---:|---:|---:|---:|---:|---|---:|---|---:|---:|"]
         for r in c["rows"]:
             ph = r["phases"]
             f = lambda v: "n/a" if v is None else f"{v:.1f}"  # noqa: E731
+            rng = r.get("fingertip_range_mm")
+            spread = f"{rng[0]:.1f}-{rng[1]:.1f}" if rng and len(r.get("seeds") or []) > 1 else ""
             lines.append(f"| {r['tracker']} | {r['params'].get('particles', '')} | {r['params'].get('layers', '')} | "
-                         f"{1000 * r['step_s']:.0f} | {1 / r['step_s']:.1f} | {f(r['fingertip_mm'])} | {f(r['palm_mm'])} | "
+                         f"{1000 * r['step_s']:.0f} | {1 / r['step_s']:.1f} | {f(r['fingertip_mm'])} | {spread} | {f(r['palm_mm'])} | "
                          f"{f(ph.get('reach'))} / {f(ph.get('close'))} / {f(ph.get('hold'))} | {r['lost']} | "
                          f"{f(r['nees'])} |")
         lines += ["", "![error against time](docs/studies/hand_trackers_curve.png)", ""]
@@ -327,6 +359,7 @@ def main():
                     help="parts to run now (none: rebuild the section from the saved parts)")
     ap.add_argument("--trials", type=int, default=2, help="trials per case of the participant-1 grasp slices")
     ap.add_argument("-j", "--jobs", type=int, default=2)
+    ap.add_argument("--seeds", default="0,1,2", help="pf-hand's seeds in the error-against-time curve (comma-separated)")
     a = ap.parse_args()
     sys.path.insert(0, str(REPO))
     OUT.mkdir(parents=True, exist_ok=True)

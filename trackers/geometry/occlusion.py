@@ -49,7 +49,7 @@ def _boxes_kernel(centre, bound):
     return out
 
 
-def visibility(Q, planes, centre, *, bound, X, valid, owner, ellipsoidal=None, groups=None) -> np.ndarray:
+def visibility(Q, planes, centre, *, bound, X, valid, owner, ellipsoidal=None, groups=None, boxes=None) -> np.ndarray:
     """(N, P) whether each valid sample is unoccluded by every other solid (step 4).
 
     ``Q`` (N, M, 4, 4) and ``planes`` (N, M, 2, 4) or None: the truncated solids in the camera
@@ -65,10 +65,11 @@ def visibility(Q, planes, centre, *, bound, X, valid, owner, ellipsoidal=None, g
     pre-tests are made first for a group's union box and nearest point, then for its
     solids, so a sample far from a digit skips the digit's solids at once (the result is the
     same as without groups: a solid is tested exactly when it passes its own pre-tests).
-    Compiled with numba; the loops are over poses, samples, groups and solids."""
+    Compiled with numba; the loops are over poses, samples, groups and solids. ``boxes``:
+    :func:`conservative_boxes` of ``centre`` and ``bound`` where the caller has them."""
     N, M = Q.shape[:2]
     ell = np.zeros(M, bool) if ellipsoidal is None else np.asarray(ellipsoidal, bool)
-    box = conservative_boxes(centre, bound)  # (N, M, 4)
+    box = conservative_boxes(centre, bound) if boxes is None else np.ascontiguousarray(boxes, float)  # (N, M, 4)
     near = centre[..., 2] - np.asarray(bound, float)[None, :]  # (N, M)
     members, start = _group_table(np.zeros(M, np.int64) if groups is None else np.asarray(groups, np.int64))
     gbox, gnear = _group_boxes(box, near, members, start)

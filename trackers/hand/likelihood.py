@@ -433,23 +433,26 @@ class HandLikelihood:
             cam = ev.camera
             cam_from_body = cam.cam_from_world @ bodies
             placed = self.model.placed(cam_from_body)
-            o = hand_outline(self.model, cam, q, world_from_hand=W, subset=subset, placed=placed, cam_from_body=cam_from_body)
+            box = conservative_boxes(placed[2], self.model.bound_m)  # (N, M, 4) normalised: occlusion and silhouette
+            o = hand_outline(self.model, cam, q, world_from_hand=W, subset=subset, placed=placed, cam_from_body=cam_from_body,
+                             boxes=box)
             cost, count = _chamfer_kernel(ev.dts, np.ascontiguousarray(o.uv_px), np.ascontiguousarray(o.normal_px),
                                           np.ascontiguousarray(o.visible), float(self.tau),
                                           (float(ev.offset[0]), float(ev.offset[1])))
             out["chamfer"][:, c], out["visible"][:, c] = cost, count
             if self.w_sil:
-                tot, hits = self.silhouette(ev, placed, o, use)
+                tot, hits = self.silhouette(ev, placed, o, use, box=box)
                 out["silhouette"][:, c], out["blocks"][:, c] = tot, hits
         return out
 
-    def silhouette(self, ev: CameraEvidence, placed, outline, use):
+    def silhouette(self, ev: CameraEvidence, placed, outline, use, box=None):
         """(summed log-ratio, blocks) per pose of the primitives ``use`` (M,) bool, for the
         poses' primitives ``placed`` in the camera (:meth:`QuadricHand.placed`) and their
         ``outline``."""
         cam = ev.camera
         Q, planes, centre = placed
-        box = conservative_boxes(centre, self.model.bound_m)  # (N, M, 4) normalised
+        if box is None:
+            box = conservative_boxes(centre, self.model.bound_m)  # (N, M, 4) normalised
         shape = ev.block_sum.shape
         margin = 3.0 + self.stride * 2.0  # the coarse samples' gaps (2 mm at the hand's depth is a few px)
         lo, hi = _valid_box(outline.uv_px, outline.valid)  # no valid sample: +-inf, not scanned

@@ -58,10 +58,28 @@ class Outline:
 
 def _check_camera_outside(model: QuadricHand, Q, planes):
     # at the camera centre, the frame's origin (0, 0, 0, 1): X^T Q X = Q[3, 3] and each plane's value is its offset
-    inside = (Q[..., 3, 3] < 0) & (planes[..., 0, 3] >= 0) & (planes[..., 1, 3] >= 0)
-    if inside.any():
-        n, m = np.argwhere(inside)[0]
+    n, m = _first_inside(np.ascontiguousarray(Q, float), np.ascontiguousarray(planes, float))
+    if n >= 0:
         raise qd.GeometryError(f"the camera is inside the hand's {model.names[m]} (pose {n}): no outline exists")
+
+
+@njit(cache=True)
+def _first_inside(Q, planes):
+    """(pose, primitive) of the first solid that holds the camera centre (inside its quadric and
+    on the inner side of both its planes), (-1, -1) without one."""
+    for n in range(Q.shape[0]):
+        for m in range(Q.shape[1]):
+            if Q[n, m, 3, 3] < 0 and planes[n, m, 0, 3] >= 0 and planes[n, m, 1, 3] >= 0:
+                return n, m
+    return -1, -1
+
+
+@njit(cache=True)
+def _strictly_increasing(a):
+    for k in range(1, len(a)):
+        if a[k] <= a[k - 1]:
+            return False
+    return True
 
 
 def contour_samples(model: QuadricHand, Q, planes, *, centre, axis_cam, subset=None):
@@ -268,7 +286,8 @@ def sample_owner(model: QuadricHand) -> np.ndarray:
 
 
 def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_hand,
-                 occlusion: bool = True, subset=None, bodies=None, placed=None, cam_from_body=None) -> Outline:
+                 occlusion: bool = True, subset=None, bodies=None, placed=None, cam_from_body=None,
+                 boxes=None) -> Outline:
     """Contour samples with normals, depths and visibility for N poses (module docstring).
     ``angles_rad`` (N, 20) or (20,), ``world_from_hand`` (N, 4, 4) or (4, 4).
     ``occlusion=False`` skips the occlusion test (``visible`` is then ``valid``): for
@@ -277,7 +296,8 @@ def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_h
     ``primitive``/``body`` are the subset's); ``bodies``: the poses' world_from_body
     (N, 16, 4, 4) where the caller has them (several cameras, one kinematics), ``placed``
     :meth:`QuadricHand.placed` of them in this camera likewise, and ``cam_from_body``
-    (``camera.cam_from_world @ bodies``) too."""
+    (``camera.cam_from_world @ bodies``) too, and ``boxes`` the placed primitives'
+    :func:`trackers.geometry.occlusion.conservative_boxes`."""
     if cam_from_body is None:
         if bodies is None:
             bodies = model.body_poses(angles_rad, world_from_hand)  # (N, 16, 4, 4)
@@ -287,13 +307,13 @@ def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_h
     ends = _axis_ends(model)  # axis ends of cones and cylinders, camera frame (zeros for the others)
     axis_cam = _axis_in_camera(np.ascontiguousarray(cam_from_body), model.body_of.astype(np.int64), ends)
     if subset is not None:
-        subset = np.asarray(subset, int)
-        if np.any(np.diff(subset) <= 0):
+        subset = np.asarray(subset, np.int64)
+        if not _strictly_increasing(subset):
             raise ValueError("subset: sample indices must be strictly increasing")
     X, n2, valid = contour_samples(model, Q, planes, centre=centre, axis_cam=axis_cam, subset=subset)
     owner = sample_owner(model) if subset is None else sample_owner(model)[subset]
     vis = (visibility(Q, planes, centre, bound=model.bound_m, X=X, valid=valid, owner=owner, ellipsoidal=model.ellipsoidal,
-                      groups=model.groups) if occlusion else valid)
+                      groups=model.groups, boxes=boxes) if occlusion else valid)
     uv, npx = _lens_kernel(X, n2, np.ascontiguousarray(camera.K, float), np.asarray(camera.dist, float),
                            float(camera.max_radius) if camera.has_distortion else np.inf, bool(camera.has_distortion))
     w, h = camera.size_px
