@@ -249,18 +249,21 @@ def _silhouette_kernel(Q, planes, use, block_sum, rays, bounds, pbounds, grid):
                 continue
             a0, b0 = max(i0, pbounds[n, m, 0]), max(j0, pbounds[n, m, 1])
             a1, b1 = min(i1, pbounds[n, m, 2]), min(j1, pbounds[n, m, 3])
-            Qm = Q[n, m]
-            pl = planes[n, m]
-            C = Qm[3, 3]
+            # the primitive's coefficients as scalars (kept in registers over its blocks)
+            q00, q01, q02, q10, q11, q12 = Q[n, m, 0, 0], Q[n, m, 0, 1], Q[n, m, 0, 2], Q[n, m, 1, 0], Q[n, m, 1, 1], Q[n, m, 1, 2]
+            q20, q21, q22, q30, q31, q32 = Q[n, m, 2, 0], Q[n, m, 2, 1], Q[n, m, 2, 2], Q[n, m, 3, 0], Q[n, m, 3, 1], Q[n, m, 3, 2]
+            p00, p01, p02, p03 = planes[n, m, 0, 0], planes[n, m, 0, 1], planes[n, m, 0, 2], planes[n, m, 0, 3]
+            p10, p11, p12, p13 = planes[n, m, 1, 0], planes[n, m, 1, 1], planes[n, m, 1, 2], planes[n, m, 1, 3]
+            C = Q[n, m, 3, 3]
             for j in range(b0, b1 + 1):
                 lo, hi = a0, a1
                 if regular and C > 0:
                     # B^2 - A C along the row: d2 x^2 + d1 x + d0
                     y = gy0 + j * gdy
-                    qa1 = (Qm[0, 1] + Qm[1, 0]) * y + Qm[0, 2] + Qm[2, 0]
-                    qa0 = Qm[1, 1] * y * y + (Qm[1, 2] + Qm[2, 1]) * y + Qm[2, 2]
-                    qb1, qb0 = Qm[3, 0], Qm[3, 1] * y + Qm[3, 2]
-                    d2 = qb1 * qb1 - C * Qm[0, 0]
+                    qa1 = (q01 + q10) * y + q02 + q20
+                    qa0 = q11 * y * y + (q12 + q21) * y + q22
+                    qb1, qb0 = q30, q31 * y + q32
+                    d2 = qb1 * qb1 - C * q00
                     d1 = 2 * qb1 * qb0 - C * qa1
                     d0 = qb0 * qb0 - C * qa0
                     if d2 < 0:
@@ -282,13 +285,13 @@ def _silhouette_kernel(Q, planes, use, block_sum, rays, bounds, pbounds, grid):
                         continue
                     x, y = rays[j, i, 0], rays[j, i, 1]
                     # the ray t (x, y, 1) from the camera centre: A t^2 + 2 B t + C
-                    A = (x * (Qm[0, 0] * x + Qm[0, 1] * y + Qm[0, 2]) + y * (Qm[1, 0] * x + Qm[1, 1] * y + Qm[1, 2])
-                         + (Qm[2, 0] * x + Qm[2, 1] * y + Qm[2, 2]))
-                    B = Qm[3, 0] * x + Qm[3, 1] * y + Qm[3, 2]
+                    A = (x * (q00 * x + q01 * y + q02) + y * (q10 * x + q11 * y + q12)
+                         + (q20 * x + q21 * y + q22))
+                    B = q30 * x + q31 * y + q32
                     if C > 0 and B * B < A * C:
                         continue  # the line misses the quadric (entry_scalar's answer, without its divisions)
-                    t = qd.entry_scalar(A, B, C, pl[0, 3], pl[0, 0] * x + pl[0, 1] * y + pl[0, 2],
-                                        pl[1, 3], pl[1, 0] * x + pl[1, 1] * y + pl[1, 2])
+                    t = qd.entry_scalar(A, B, C, p03, p00 * x + p01 * y + p02,
+                                        p13, p10 * x + p11 * y + p12)
                     if t < np.inf:
                         hit[j, i] = True
                         total[n] += block_sum[j, i]
