@@ -4,6 +4,8 @@ when its module is imported)."""
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 
 from .blobs import tracker as _skin_blobs  # noqa: F401  (registers skin-blobs)
@@ -46,8 +48,6 @@ def tracker_class(name: str):
 def get_tracker(name: str, **params):
     """A new tracker (:func:`tracker_class`) made with ``params``; a parameter the tracker does
     not take is a ValueError naming it."""
-    import inspect
-
     cls = tracker_class(name)
     try:
         sig = inspect.signature(cls)
