@@ -13,7 +13,12 @@ realistic hand) and participant 1-5:
   of sequences whose first estimate is within 20 mm (palm) and 15 degrees of the truth, the
   median palm and rotation errors of that estimate, the initialisation's time, and the
   fingertip error of the whole trial from either start (the goal: within 20 % of each other);
-- ``pf-hand`` the same, participant 1 (its tracking costs half a second a frame).
+- ``pf-hand`` the same, participant 1 (its tracking costs half a second a frame);
+- the initialiser alone on the trials' start pose (every case of a trial starts from the same
+  pose, so the study's six sequences of a participant pose one initialisation problem six
+  times): per appearance and participant over the search's seeds ``--seeds`` (0-3), with the
+  default ranking (the symmetric chamfer) and with the forward likelihood alone
+  (``symmetric=False``, the ablation).
 
 Each study is resumable (its folder under ``output/autoinit_bench``); one core per job
 (BLAS/OpenMP on one thread), ``-j`` jobs.
@@ -101,7 +106,53 @@ def run(a) -> dict:
                                  "tip_truth_mm": _num(t, "fingertip_error_mean_mm"),
                                  "lost_none": _num(r, "lost_frames"), "lost_truth": _num(t, "lost_frames")})
         result[sl] = {"appearance": appearance, "background": background, "rows": rows}
-    return {"slices": result, "trials": a.trials}
+    return {"slices": result, "trials": a.trials, "start_pose": start_pose(a, seqs)}
+
+
+def _start_job(job) -> dict:
+    """One initialisation of the start pose (module docstring): errors of its best hypothesis."""
+    import time
+
+    from sim.dataset import Sequence
+    from sim.groundtruth import palm_pose
+    from sim.harness.metrics import INIT_GOAL_DEG, INIT_GOAL_MM, rotation_error
+    from sim.harness.tracking import train_hand_skin_model
+    from trackers.hand.autoinit import AutoInitialiser
+    from trackers.hand.likelihood import HandLikelihood
+    from trackers.hand.model import QuadricHand
+
+    seq_dir, train, appearance, k, seed, symmetric = job
+    skin = train_hand_skin_model(train)
+    s = Sequence(seq_dir)
+    images = [s.image(c, "rgb", 0) for c in s.camera_names]
+    auto = AutoInitialiser(HandLikelihood(QuadricHand()), skin, symmetric=symmetric)
+    t0 = time.perf_counter()
+    res = auto.init(s.rig, images, np.random.default_rng(seed))
+    spent = time.perf_counter() - t0
+    Wt, W = palm_pose(s.groundtruth, 0), res.world_from_hand[0]
+    s.close()
+    palm = 1000 * float(np.linalg.norm(W[:3, 3] - Wt[:3, 3]))
+    rot = float(np.degrees(np.linalg.norm(rotation_error(W, Wt))))
+    return {"appearance": appearance, "participant": k, "seed": seed, "symmetric": symmetric, "palm_mm": palm,
+            "rot_deg": rot, "within": palm <= INIT_GOAL_MM and rot <= INIT_GOAL_DEG, "init_s": spent}
+
+
+def start_pose(a, seqs: Path) -> list[dict]:
+    """The initialiser alone on the start pose (module docstring), ``a.jobs`` processes."""
+    from multiprocessing import get_context
+
+    jobs = []
+    for appearance in ("model", "realistic"):
+        for k in PARTICIPANTS:
+            seq = seqs / f"cylinder_cylindrical__hand_appearance{appearance}__typetexture__p{k}__t0"
+            if not (seq / "meta.json").exists():
+                raise FileNotFoundError(f"{seq}: the study's sequence is missing (run the studies first)")
+            for seed in range(a.seeds):
+                for symmetric in (True, False):
+                    jobs.append((seq, training_folder(appearance, "texture", k), appearance, k, seed, symmetric))
+    log(f"bench_autoinit: the start pose, {len(jobs)} initialisations ...")
+    with get_context("spawn").Pool(a.jobs) as pool:
+        return list(pool.imap(_start_job, jobs))
 
 
 def _fmt(x, f="{:.0f}"):
@@ -137,11 +188,32 @@ def render(doc, a) -> list[str]:
                     f"{_fmt(np.nanmean(col('tip_truth_mm')))} | {_fmt(np.nanmean(col('lost_none')))} / "
                     f"{_fmt(np.nanmean(col('lost_truth')))} |")
     lines.append("")
+    rows = doc.get("start_pose") or []
+    if rows:
+        seeds = sorted({r["seed"] for r in rows})
+        lines += [f"The initialiser alone on the trials' start pose (the six cases of a trial start from the same pose: the table "
+                  f"above counts one initialisation six times), over the search's seeds {seeds[0]}-{seeds[-1]}; the default "
+                  "ranks the hypotheses by the symmetric chamfer (trackers/hand/autoinit.py, step 6), the ablation by the "
+                  "forward likelihood alone (`symmetric=False`). Turned over: more than 150 degrees off.", "",
+                  "| appearance | participant | within goal | turned over | palm error median (mm) | "
+                  "within goal, forward ranking | turned over | palm error median (mm) | init time mean (s) |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        groups = sorted({(r["appearance"], r["participant"]) for r in rows})
+        for look, k in groups + [("all", None)]:
+            cells = []
+            for sym in (True, False):
+                rs = [r for r in rows if r["symmetric"] == sym and (look == "all" or (r["appearance"], r["participant"]) == (look, k))]
+                cells += [f"{sum(r['within'] for r in rs)}/{len(rs)}", f"{sum(r['rot_deg'] > 150 for r in rs)}",
+                          _fmt(np.median([r["palm_mm"] for r in rs]))]
+            t = np.mean([r["init_s"] for r in rows if r["symmetric"] and (look == "all" or (r["appearance"], r["participant"]) == (look, k))])
+            lines.append(f"| {look} | {'' if k is None else k} | " + " | ".join(cells) + f" | {t:.1f} |")
+        lines.append("")
     return lines
 
 
 def _arguments(ap):
     ap.add_argument("--trials", type=int, default=1)
+    ap.add_argument("--seeds", type=int, default=4, help="the search's seeds of the start-pose table")
     ap.add_argument("--sequences", help="the hand_grasps set's sequence folder to share (default: under output/)")
 
 

@@ -77,21 +77,106 @@ def two_grasps(tmp_path_factory):
 
 def test_init_none_finds_the_hand_within_the_goal(two_grasps, tmp_path):
     """``ukf-hand --init none`` with a skin table of other participants: its first estimate
-    (frame 0) has the palm within the issue's 20 mm (measured: 9 mm), the results record the
-    initialisation and its time, and tracking goes on from it. The orientation is within 15
-    degrees or turned over (within 15 degrees of a half turn): the flat open hand's outline
-    and silhouette are nearly those of the hand palm-up (trackers/hand/autoinit.py), and on
-    this frame the likelihood prefers the turned hand (measured: 178 degrees, log-likelihood
-    0.5 against -3.5 at the true pose). Any other orientation fails."""
+    (frame 0) is within the issue's goal, 20 mm (palm) and 15 degrees (measured: 5 mm and 8
+    degrees; before the symmetric ranking and the compass search along the cameras' rays the
+    hand came out turned over, 178 degrees off, and then 26 mm off in depth), the results
+    record the initialisation and its time, and tracking goes on from it."""
     res = track("ukf-hand", two_grasps[1], tmp_path / "r.json", init="none", train=two_grasps["train"])
     doc = json.loads(res.read_text())
     assert doc["frames"][0]["frame"] == 0 and "initialisation" in doc["frames"][0]["info"]
+    assert doc["frames"][0]["info"]["initialisation"]["best_reverse_chamfer_px2"] > 0
     assert doc["train_sequence"] == str(two_grasps["train"].resolve())
     s = score(res, tmp_path / "s")
     assert s["init_frame"] == 0
-    assert s["init_palm_error_mm"] < 20 and min(s["init_rotation_error_deg"], 180 - s["init_rotation_error_deg"]) < 15, s
-    assert s["init_within_goal"] == float(s["init_rotation_error_deg"] < 15)
+    assert s["init_palm_error_mm"] < 20 and s["init_rotation_error_deg"] < 15, s
+    assert s["init_within_goal"] == 1.0
     assert s["init_time_s"] > 0 and s["frames"] == 15
+
+
+def _start_frame(seq_dir):
+    from sim.dataset import Sequence
+    from sim.groundtruth import palm_pose
+    from trackers.hand.likelihood import grey_image
+    from trackers.observation.chamfer import edge_map
+
+    seq = Sequence(seq_dir)
+    gt = seq.groundtruth
+    cams = list(seq.rig.cameras)
+    edges = [edge_map(grey_image(seq.image(c, "rgb", 0))) for c in seq.camera_names]
+    W, q = palm_pose(gt, 0), gt["hand_joints_rad"][0].copy()
+    seq.close()
+    return cams, edges, W, q
+
+
+def _turned_over(W):
+    """The hand turned half a turn about its long axis (x), through the palm's middle."""
+    R = np.diag([1.0, -1.0, -1.0])
+    T = W.copy()
+    T[:3, :3] = W[:3, :3] @ R
+    c = np.array([0.045, 0.0, 0.0])
+    T[:3, 3] += (W[:3, :3] - T[:3, :3]) @ c
+    return T
+
+
+def test_the_reverse_chamfer_is_the_brute_force_mean_distance(two_grasps):
+    """:func:`reverse_chamfer` against a direct computation: every edge pixel inside the
+    dilated union of the poses' silhouettes (:func:`silhouette_mask`), its distance to the
+    nearest rounded visible outline sample by a k-d tree, squared and truncated, averaged. The
+    distance transform is exact (OpenCV's precise mask) up to float32: 1e-4 px^2."""
+    import cv2
+    from scipy.spatial import cKDTree
+
+    from trackers.hand.autoinit import reverse_chamfer
+    from trackers.hand.outline import hand_outline, silhouette_mask
+
+    cams, edges, W, q = _start_frame(two_grasps[1])
+    model = QuadricHand()
+    Ws, qs = np.stack([W, _turned_over(W)]), np.stack([q, q])
+    got = reverse_chamfer(model, cams, edges, Ws, qs, tau_px2=100.0, dilate_px=2)
+    for c, (cam, E) in enumerate(zip(cams, edges)):
+        region = np.zeros(E.shape, np.uint8)
+        for k in range(2):
+            region |= silhouette_mask(model, cam, qs[k], world_from_hand=Ws[k]).astype(np.uint8)
+        region = cv2.dilate(region, np.ones((5, 5), np.uint8)) > 0
+        pix = np.argwhere(E & region)[:, ::-1].astype(float)  # (u, v)
+        assert len(pix) > 100
+        for k in range(2):
+            o = hand_outline(model, cam, qs[k], world_from_hand=Ws[k])
+            samples = np.unique(np.rint(o.uv_px[0][o.visible[0]]), axis=0)
+            d, _ = cKDTree(samples).query(pix)
+            np.testing.assert_allclose(got[k, c], np.minimum(d ** 2, 100.0).mean(), atol=1e-4)
+
+
+def test_the_true_hand_explains_the_image_edges_better_than_the_hand_turned_over(two_grasps):
+    """On the study's start pose the palm faces the cameras with the thumb in front of it: the
+    hand turned over hides the thumb behind the palm and leaves the thumb's edges in the image
+    unexplained, so its reverse chamfer is higher in both cameras (measured: 5.0 against 17.3 and
+    14.9 px^2;
+    the forward likelihood alone preferred the turned hand here, trackers/hand/autoinit.py)."""
+    from trackers.hand.autoinit import reverse_chamfer
+
+    cams, edges, W, q = _start_frame(two_grasps[1])
+    got = reverse_chamfer(QuadricHand(), cams, edges, np.stack([W, _turned_over(W)]), np.stack([q, q]),
+                          tau_px2=100.0, dilate_px=2)
+    assert (got[0] + 5.0 < got[1]).all(), got  # a margin of half the measured difference
+
+
+def test_polish_directions_follow_the_cameras_rays():
+    """Moving a point along the first direction keeps its pixel in the left camera and moves
+    it in the right one (and the second the other way round); the last two are the left
+    camera's image axes, orthogonal to its optical axis. All unit vectors."""
+    from trackers.hand.autoinit import polish_directions
+
+    rig = make_stereo_rig(look_at((-0.95, 0, 1.3), (0, 0.05, 0.82)), (640, 480), 800.0, baseline_m=0.2, toe_in_deg=6.0)
+    X = np.array([0.05, 0.02, 0.86])
+    D = polish_directions(list(rig.cameras), X)
+    np.testing.assert_allclose(np.linalg.norm(D, axis=1), 1.0, atol=1e-12)
+    px = lambda cam, x: cam.project(x[None])[0][0]  # noqa: E731
+    for k, (same, other) in enumerate(((rig.left, rig.right), (rig.right, rig.left))):
+        a, b = X + 0.03 * D[k], X - 0.03 * D[k]
+        np.testing.assert_allclose(px(same, a), px(same, b), atol=1e-9)
+        assert np.linalg.norm(px(other, a) - px(other, b)) > 5.0  # 6 cm in depth: px of disparity
+    np.testing.assert_allclose(D[2:] @ rig.left.cam_from_world[2, :3], 0.0, atol=1e-12)
 
 
 def test_init_none_refuses_its_own_sequence_as_training(two_grasps, tmp_path):

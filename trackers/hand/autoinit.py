@@ -43,16 +43,32 @@ frame). Nothing of the tracked sequence's truth.
    seed's, made its first estimates a blend of modes: 46-117 mm at the fingertips over the
    participant-1 grasps, against 18-99 mm from the true first pose).
 5. **Polish** (:meth:`AutoInitialiser._polish`): every hypothesis climbs the wide likelihood,
-   then its palm the tracker's, by a compass search; the ``polish_top`` leading ones then
-   climb over all 26 coordinates. The particles leave the pose a few steps of their noise
-   from the peak, along the depth most (the stereo pair's weakest direction), which a 1 mm
-   step resolves.
+   then its palm the tracker's, by a compass search; the ``polish_top`` leading ones (in the
+   order of step 6) then climb over all 26 coordinates. The particles leave the pose a few
+   steps of their noise from the peak, along the depth most (the stereo pair's weakest
+   direction), which a 1 mm step resolves.
+6. **Rank by the symmetric chamfer** (:func:`reverse_chamfer`): the hypotheses are ordered by
+   the tracker's log-likelihood minus the reverse chamfer term, ``w_edge * sum_c R_c / (2
+   sigma^2)`` with the likelihood's own ``w_edge``, ``sigma`` and truncation, where ``R_c`` is
+   the mean truncated squared distance from every image edge pixel inside the hypotheses'
+   region (the union of their silhouettes, dilated by ``reverse_dilate_px``: the same pixels for
+   all of them) to the nearest visible outline sample of the hypothesis. The forward chamfer
+   alone asks only that the model's outline lie on image edges, never that the image's edges
+   be explained, so a hypothesis that hides a part wins: the study's start pose shows the
+   palm with the thumb in front of it, and the hand turned over, its thumb behind the palm,
+   fits the outer outline as well with fewer predicted edges to misplace (measured on the
+   realistic hands of participants 2, 4 and 5: the turned hand 168-179 degrees off led by
+   6-19 log-units, and the truth scored below it too; the reverse term, 3-6 px^2 per camera
+   lower for the right hand, the thumb's edges, puts it first). It is worked out for the
+   final hypotheses alone (a few outlines at full density), not per particle.
+7. **Focus** (:meth:`AutoInitialiser._focus`, ``focus``): the search of step 4 is run once
+   more with all its particles on the leading hypothesis (step 4 gives each of the ``keep``
+   seeds an eighth of them, too few to settle the palm's depth), and its best particle
+   polished as in step 5; it replaces the leader when it is likelier.
 
-What it cannot tell apart: a flat, open hand and the same hand turned palm-up about its long
-axis (the digits' angles adjusted) have nearly the same outline and silhouette in both views,
-and the likelihood often prefers the turned one by a few log-units (measured on the study's
-start pose with the model's own appearance: 178 degrees off, log-likelihood 0.5 against -3.5
-at the truth). The trackers start from the likelier one.
+What remains hard to tell apart: a flat, open hand seen face-on and the same hand turned
+palm-up about its long axis (the digits' angles adjusted) have nearly the same outline,
+silhouette and interior edges in both views; there the ranking can still pick the turned one.
 
 Failure is a result: no skin blob in one of the views, or ends that do not triangulate in
 front of both cameras, raise :class:`InitialisationFailed` (the tracker reports Lost and
@@ -71,8 +87,9 @@ from models.hand.kinematics import forward_kinematics
 from models.hand.spec import DIGITS, JOINT_NAMES
 
 from ..blobs.layer2 import blobs
+from ..observation.chamfer import edge_map
 from ..filters.particle import RESAMPLERS, annealing_exponent, normalise_log_weights
-from .likelihood import HandLikelihood, frame_evidence
+from .likelihood import HandLikelihood, frame_evidence, grey_image
 
 #: The template bank's postures (degrees: abduction, flexion0..2 per digit; thumb first). Generic
 #: hand shapes of reaching and grasping, the tracker's prior knowledge: a flat hand, a relaxed
@@ -149,6 +166,56 @@ def epipolar_px(rig, uv_left, uv_right) -> np.ndarray:
     return np.abs((line * xr).sum(1)) / np.linalg.norm(line[:, :2], axis=1) * rig.right.K[0, 0]
 
 
+def reverse_chamfer(model, cameras, edges, world_from_hand, joints_rad, *, tau_px2: float, dilate_px: int) -> np.ndarray:
+    """(K, cams) the reverse chamfer of K poses (module docstring, step 6): per camera, the mean
+    of ``min(d^2, tau_px2)`` over the edge pixels of ``edges`` (per camera (H, W) bool) inside
+    the union of the K poses' silhouettes dilated by ``dilate_px``, ``d`` the distance (px) to
+    the nearest visible sample of the pose's outline (at full sample density, rounded to its
+    pixel: the samples lie about a pixel apart, a bias the same for every pose). ``tau_px2``
+    where the region holds no edge pixel."""
+    import cv2
+
+    from ..observation.chamfer import distance_transform
+    from .outline import hand_outline, silhouette_mask
+
+    W = np.asarray(world_from_hand, float).reshape(-1, 4, 4)
+    q = np.asarray(joints_rad, float).reshape(-1, 20)
+    out = np.full((len(q), len(cameras)), float(tau_px2))
+    kernel = np.ones((2 * dilate_px + 1, 2 * dilate_px + 1), np.uint8)
+    for c, (cam, E) in enumerate(zip(cameras, edges)):
+        region = np.zeros(E.shape, np.uint8)
+        for k in range(len(q)):
+            region |= silhouette_mask(model, cam, q[k], world_from_hand=W[k]).astype(np.uint8)
+        pix = np.argwhere(E & (cv2.dilate(region, kernel) > 0))
+        if not len(pix):
+            continue
+        o = hand_outline(model, cam, q, world_from_hand=W)
+        h, w = E.shape
+        for k in range(len(q)):
+            uv = np.rint(o.uv_px[k][o.visible[k]]).astype(int)
+            canvas = np.zeros((h, w), bool)
+            canvas[uv[:, 1], uv[:, 0]] = True  # visible samples lie inside the image (hand_outline)
+            d = distance_transform(canvas)[pix[:, 0], pix[:, 1]]
+            out[k, c] = float(np.minimum(d.astype(float) ** 2, tau_px2).mean())
+    return out
+
+
+def polish_directions(cameras, point) -> np.ndarray:
+    """(4, 3) the compass search's translation directions at ``point`` (world): along each of
+    the first two cameras' rays through it, and the first camera's image axes. Along a ray
+    the hand stays put in that camera's image and moves by the disparity in the other's: the
+    ridge of the stereo likelihood, which steps along the world's axes (each of which moves
+    the hand in both images at once) climb only in zigzags, stopping tens of millimetres short
+    in depth (measured on the study's start pose: 26 mm with the world's axes)."""
+    out = []
+    for cam in cameras[:2]:
+        R, t = cam.cam_from_world[:3, :3], cam.cam_from_world[:3, 3]
+        d = np.asarray(point, float) + R.T @ t  # point minus the camera's centre
+        out.append(d / np.linalg.norm(d))
+    R0 = cameras[0].cam_from_world[:3, :3]
+    return np.array(out + [R0[0], R0[1]])
+
+
 def _frame_with_x_along(d) -> np.ndarray:
     """A rotation whose first column is the unit vector ``d`` (the other two: any completion)."""
     d = d / np.linalg.norm(d)
@@ -171,7 +238,7 @@ class AutoInitialiser:
                  max_segment_m: float = 0.7, t_max: float = 0.6, t_min: float = 0.3, min_area: int = 150,
                  polish_m: float = 0.004, polish_rad: float = 0.04, polish_halvings: int = 3, polish_rounds: int = 12,
                  polish_top: int = 3, wide_tau_px2: float = 400.0, wide_sigma_px: float = 6.0,
-                 batch: int = 512):
+                 reverse_dilate_px: int = 2, symmetric: bool = True, focus: bool = True, batch: int = 512):
         self.likelihood, self.skin = likelihood, skin_table
         self.model = likelihood.model
         #: the wide likelihood of the coarse bank and the first half of the search (module docstring)
@@ -185,8 +252,10 @@ class AutoInitialiser:
                       blobs_per_view=int(blobs_per_view), max_segment_m=max_segment_m, t_max=t_max, t_min=t_min,
                       min_area=int(min_area), polish_m=polish_m, polish_rad=polish_rad,
                       polish_halvings=int(polish_halvings), polish_rounds=int(polish_rounds),
-                      polish_top=int(polish_top), batch=int(batch))
+                      polish_top=int(polish_top), reverse_dilate_px=int(reverse_dilate_px), symmetric=bool(symmetric),
+                      focus=bool(focus), batch=int(batch))
         self.postures = {n: posture(n, self.limits) for n in POSTURES_DEG}
+        self._last_reverse: dict = {}
         # the farthest point of each posture from the wrist along the hand's x axis (tips, joints; + a tip's radius)
         self.reach = {n: float(forward_kinematics(self.model.spec, q)["points"][:, 0].max()) + 0.008
                       for n, q in self.postures.items()}
@@ -308,8 +377,9 @@ class AutoInitialiser:
 
     def _polish(self, ev, W, q, joints: bool = True, wide: bool = False):
         """A compass search from one pose (module docstring, step 5): per round, every
-        coordinate of the palm (the three axes of translation, the three of rotation about the
-        palm's middle) and every joint angle one step up and down, in one batch; the best move
+        coordinate of the palm (translation along :func:`polish_directions`, rotation about the
+        palm's three axes through its middle) and every joint angle one step up and down, in one
+        batch; the best move
         is taken while it raises the likelihood, else the steps halve, from ``polish_m`` /
         ``polish_rad`` for ``polish_halvings`` halvings."""
         p = self.p
@@ -319,12 +389,14 @@ class AutoInitialiser:
         for _ in range(p["polish_halvings"] + 1):
             for _ in range(p["polish_rounds"]):
                 Ws, qs = [], []
-                for axis in range(3):
+                for axis in polish_directions([e.camera for e in ev], W[:3, 3]):
                     for sign in (-1.0, 1.0):
                         Wt = W.copy()
-                        Wt[axis, 3] += sign * s_m
+                        Wt[:3, 3] += sign * s_m * axis
                         Ws.append(Wt)
                         qs.append(q)
+                for axis in range(3):
+                    for sign in (-1.0, 1.0):
                         dR = Rotation.from_rotvec(np.eye(3)[axis] * sign * s_rad).as_matrix()
                         Wr = W.copy()
                         Wr[:3, :3] = W[:3, :3] @ dR
@@ -344,6 +416,29 @@ class AutoInitialiser:
                 best, W, q = float(ll[k]), Ws[k], qs[k]
             s_m, s_rad = s_m / 2, s_rad / 2
         return W, q, best
+
+    def _focus(self, ev, W, q, ll, rng):
+        """Step 7 (module docstring): the search of step 4 again with every particle on the
+        leading hypothesis alone, its best particle polished; the leader is replaced when that
+        is likelier and within ``distinct_deg`` of it (the same orientation's mode)."""
+        FW, Fq, fll = self._refine(ev, W[None], q[None], rng)
+        k = int(np.argmax(fll))
+        FWk, Fqk, _ = self._polish(ev, FW[k], Fq[k], wide=True)
+        FWk, Fqk, fk = self._polish(ev, FWk, Fqk)
+        turn = np.degrees(np.linalg.norm(Rotation.from_matrix(W[:3, :3].T @ FWk[:3, :3]).as_rotvec()))
+        return (FWk, Fqk, fk) if fk > ll and turn < self.p["distinct_deg"] else (W, q, ll)
+
+    def _ranking(self, rig, edges, W, q, ll, which) -> dict:
+        """Per hypothesis index in ``which``: its log-likelihood minus the reverse chamfer
+        term (module docstring, step 6; the log-likelihood alone with ``symmetric=False``, the
+        ablation); the reverse costs kept for the result's info."""
+        lik = self.likelihood
+        if not self.p["symmetric"]:
+            return {i: float(ll[i]) for i in which}
+        rc = reverse_chamfer(self.model, list(rig.cameras), edges, W[which], q[which], tau_px2=lik.tau,
+                             dilate_px=self.p["reverse_dilate_px"])
+        self._last_reverse = {i: float(r.mean()) for i, r in zip(which, rc)}
+        return {i: float(ll[i]) - lik.w_edge * float(r.sum()) / (2 * lik.sigma ** 2) for i, r in zip(which, rc)}
 
     def init(self, rig, images, rng) -> Initialisation:
         t0 = time.perf_counter()
@@ -366,15 +461,21 @@ class AutoInitialiser:
         for i in best:  # every hypothesis polished by the compass search on the wide likelihood, then its palm on
             PW[i], Pq[i], _ = self._polish(ev, PW[i], Pq[i], wide=True)  # the tracker's, then the leaders' 26 DOF
             PW[i], Pq[i], pll[i] = self._polish(ev, PW[i], Pq[i], joints=False)
-        best = sorted(best, key=lambda i: -pll[i])
+        edges = [edge_map(grey_image(img)) for img in images]
+        rank = self._ranking(rig, edges, PW, Pq, pll, best)
+        best = sorted(best, key=lambda i: -rank[i])
         for i in best[:p["polish_top"]]:
             PW[i], Pq[i], pll[i] = self._polish(ev, PW[i], Pq[i])
-        best = sorted(best, key=lambda i: -pll[i])
+        rank = self._ranking(rig, edges, PW, Pq, pll, best)
+        best = sorted(best, key=lambda i: -rank[i])
+        if p["focus"]:
+            PW[best[0]], Pq[best[0]], pll[best[0]] = self._focus(ev, PW[best[0]], Pq[best[0]], pll[best[0]], rng)
         info = {"blob_px": [int(m.sum()) for m in masks], "ends_epipolar_px": epi, "pairings": len(segments),
                 "templates": len(W),
                 "seed_postures": [names[i] for i in seeds], "coarse_best_loglik": float(ll[seeds[0]]),
                 "coarse_s": t_coarse, "init_s": time.perf_counter() - t0,
-                "evaluations": len(W) + p["particles"] * p["layers"] * 6 + p["particles"]}
+                "best_reverse_chamfer_px2": self._last_reverse.get(best[0]),
+                "evaluations": len(W) + (1 + p["focus"]) * (p["particles"] * p["layers"] * 6 + p["particles"])}
         return Initialisation(PW[best], Pq[best], pll[best], PW, Pq, info)
 
 

@@ -103,6 +103,13 @@ def _cached_rays(camera: Camera, factor: int) -> np.ndarray:
     return _RAYS_CACHE[key]
 
 
+def grey_image(rgb) -> np.ndarray:
+    """(H, W) float32 grey level of an RGB image: the channels' float32 mean, summed in NumPy's
+    order, without converting the whole image (the edges of the chamfer term)."""
+    rgb = np.asarray(rgb)
+    return (rgb[..., 0].astype(np.float32) + rgb[..., 1].astype(np.float32) + rgb[..., 2].astype(np.float32)) / np.float32(3)
+
+
 def frame_evidence(images, cameras, *, skin: ColourGaussian | None, background: ColourGaussian | None,
                    channels: int = 6, canny=(40, 100), factor: int = 4, ratio_clip: float = 5.0,
                    rois=None, skin_table=None) -> list[CameraEvidence]:
@@ -127,8 +134,7 @@ def frame_evidence(images, cameras, *, skin: ColourGaussian | None, background: 
             if u1 - u0 < 2 * factor or v1 - v0 < 2 * factor:
                 u0, v0, u1, v1 = 0, 0, w, h
         crop = np.asarray(img)[v0:v1, u0:u1]
-        # the channels' float32 mean, summed in NumPy's order, without converting the whole crop
-        gray = (crop[..., 0].astype(np.float32) + crop[..., 1].astype(np.float32) + crop[..., 2].astype(np.float32)) / np.float32(3)
+        gray = grey_image(crop)
         dts = oriented_transforms(gray, edge_map(gray, *canny), channels).astype(np.float32)
         bs = np.zeros((h // factor, w // factor))
         lr = None
