@@ -168,8 +168,7 @@ def render(doc, a) -> list[str]:
              f"run `python bench/bench_autoinit.py` ({doc['wall_s'] / 60:.0f} min with -j {doc.get('jobs', a.jobs)}). Goal: the first "
              "estimate within 20 mm (palm) and 15 degrees on at least 90 % of sequences for every participant, "
              "and tracking from it within 20 % of tracking from the true first pose. The init times include numba's first "
-             "compilation in each worker and were taken while other benchmarks ran beside (load 3-5 on 2 cores): "
-             "upper bounds.", "",
+             "compilation in each worker, and other work shared the machine part of the time: upper bounds.", "",
              "| slice | tracker | participant | sequences | init within goal | palm error median (mm) | "
              "rotation error median (deg) | init time mean (s) | fingertip, from init none (mm) | "
              "fingertip, from truth (mm) | lost frames none / truth |",
