@@ -39,6 +39,7 @@ SETTINGS = {
     "4 synergies": {"components": 4},
     "8 synergies": {"components": 8},
     "4 synergies, one partition": {"components": 4, "partitioned": False},
+    "4 synergies, 48 particles": {"components": 4, "particles": 48},
     "4 synergies, 32 particles": {"components": 4, "particles": 32},
 }
 
@@ -105,6 +106,17 @@ def render(doc, a) -> list[str]:
     for label, r in t.items():
         lines.append(f"| {label} | {r['fingertip_mean_mm']:.1f} | {r['fingertip_mean_mm'] / full['fingertip_mean_mm']:.2f}x | "
                      f"{r['lost_mean']:.1f} | {r['step_s']:.3f} | {1 / r['step_s']:.2f} | {full['step_s'] / r['step_s']:.2f}x |")
+    lines.append("")
+    ok = [label for label, r in t.items() if label != "full 26-D" and full["step_s"] / r["step_s"] >= 2.0
+          and r["fingertip_mean_mm"] <= 1.2 * full["fingertip_mean_mm"]]
+    if ok:
+        lines.append(f"Goal (issue 17): reached by {', '.join(ok)}.")
+    else:
+        within = [(full["step_s"] / r["step_s"], label) for label, r in t.items()
+                  if label != "full 26-D" and r["fingertip_mean_mm"] <= 1.2 * full["fingertip_mean_mm"]]
+        best = max(within) if within else None
+        lines.append("Goal (issue 17): NOT reached: no setting is both 2x faster and within 20 % of the full filter's "
+                     "error" + (f"; the fastest within the error bound: {best[1]}, {best[0]:.2f}x." if best else "."))
     lines.append("")
     return lines
 
