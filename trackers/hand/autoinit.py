@@ -57,9 +57,9 @@ frame). Nothing of the tracked sequence's truth.
    be explained, so a hypothesis that hides a part wins: the study's start pose shows the
    palm with the thumb in front of it, and the hand turned over, its thumb behind the palm,
    fits the outer outline as well with fewer predicted edges to misplace (measured on the
-   realistic hands of participants 2, 4 and 5: the turned hand 168-179 degrees off led by
-   6-19 log-units, and the truth scored below it too; the reverse term, 3-6 px^2 per camera
-   lower for the right hand, the thumb's edges, puts it first). It is worked out for the
+   realistic hands of participants 2, 4 and 5: the turned hand 168-179 degrees off led the
+   right one by 1-19 log-units, and the truth scored below it too; the reverse term, 1.4-6
+   px^2 lower for the right hand (the cameras' mean), the thumb's edges, puts it first). It is worked out for the
    final hypotheses alone (a few outlines at full density), not per particle.
 7. **Focus** (:meth:`AutoInitialiser._focus`, ``focus``): the search of step 4 is run once
    more with all its particles on the leading hypothesis (step 4 gives each of the ``keep``
@@ -87,8 +87,8 @@ from models.hand.kinematics import forward_kinematics
 from models.hand.spec import DIGITS, JOINT_NAMES
 
 from ..blobs.layer2 import blobs
-from ..observation.chamfer import edge_map
 from ..filters.particle import RESAMPLERS, annealing_exponent, normalise_log_weights
+from ..observation.chamfer import edge_map
 from .likelihood import HandLikelihood, frame_evidence, grey_image
 
 #: The template bank's postures (degrees: abduction, flexion0..2 per digit; thumb first). Generic
