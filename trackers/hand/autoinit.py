@@ -216,6 +216,11 @@ def polish_directions(cameras, point) -> np.ndarray:
     return np.array(out + [R0[0], R0[1]])
 
 
+def _turn_deg(Wa, Wb) -> float:
+    """The angle (degrees) between two poses' orientations ((4, 4) each)."""
+    return float(np.degrees(np.linalg.norm(Rotation.from_matrix(Wa[:3, :3].T @ Wb[:3, :3]).as_rotvec())))
+
+
 def _frame_with_x_along(d) -> np.ndarray:
     """A rotation whose first column is the unit vector ``d`` (the other two: any completion)."""
     d = d / np.linalg.norm(d)
@@ -332,7 +337,7 @@ class AutoInitialiser:
             ok = True
             for j in kept:
                 dp = np.linalg.norm(W[i, :3, 3] - W[j, :3, 3])
-                ang = np.degrees(np.linalg.norm(Rotation.from_matrix(W[i, :3, :3].T @ W[j, :3, :3]).as_rotvec()))
+                ang = _turn_deg(W[i], W[j])
                 if dp < p["distinct_m"] and ang < p["distinct_deg"]:
                     ok = False
                     break
@@ -425,8 +430,7 @@ class AutoInitialiser:
         k = int(np.argmax(fll))
         FWk, Fqk, _ = self._polish(ev, FW[k], Fq[k], wide=True)
         FWk, Fqk, fk = self._polish(ev, FWk, Fqk)
-        turn = np.degrees(np.linalg.norm(Rotation.from_matrix(W[:3, :3].T @ FWk[:3, :3]).as_rotvec()))
-        return (FWk, Fqk, fk) if fk > ll and turn < self.p["distinct_deg"] else (W, q, ll)
+        return (FWk, Fqk, fk) if fk > ll and _turn_deg(W, FWk) < self.p["distinct_deg"] else (W, q, ll)
 
     def _ranking(self, rig, edges, W, q, ll, which) -> dict:
         """Per hypothesis index in ``which``: its log-likelihood minus the reverse chamfer
