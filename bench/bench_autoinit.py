@@ -16,9 +16,9 @@ realistic hand) and participant 1-5:
 - ``pf-hand`` the same, participant 1 (its tracking costs half a second a frame);
 - the initialiser alone on the trials' start pose (every case of a trial starts from the same
   pose, so the study's six sequences of a participant pose one initialisation problem six
-  times): per appearance and participant over the search's seeds ``--seeds`` (0-3), with the
-  default ranking (the symmetric chamfer) and with the forward likelihood alone
-  (``symmetric=False``, the ablation).
+  times): per appearance and participant over the search's seeds ``--seeds`` (0-3), the
+  default against two ablations (:data:`VARIANTS`): the nominal hand's size alone (no size
+  step, ``sizes=(1.0,)``) and the forward likelihood alone (``symmetric=False``).
 
 Each study is resumable (its folder under ``output/autoinit_bench``); one core per job
 (BLAS/OpenMP on one thread), ``-j`` jobs.
@@ -109,6 +109,10 @@ def run(a) -> dict:
     return {"slices": result, "trials": a.trials, "start_pose": start_pose(a, seqs)}
 
 
+#: the start-pose table's initialiser settings: name -> AutoInitialiser keywords
+VARIANTS = {"default": {}, "nominal size": {"sizes": (1.0,)}, "forward ranking": {"symmetric": False}}
+
+
 def _start_job(job) -> dict:
     """One initialisation of the start pose (module docstring): errors of its best hypothesis."""
     import time
@@ -121,11 +125,11 @@ def _start_job(job) -> dict:
     from trackers.hand.likelihood import HandLikelihood
     from trackers.hand.model import QuadricHand
 
-    seq_dir, train, appearance, k, seed, symmetric = job
+    seq_dir, train, appearance, k, seed, variant = job
     skin = train_hand_skin_model(train)
     s = Sequence(seq_dir)
     images = [s.image(c, "rgb", 0) for c in s.camera_names]
-    auto = AutoInitialiser(HandLikelihood(QuadricHand()), skin, symmetric=symmetric)
+    auto = AutoInitialiser(HandLikelihood(QuadricHand()), skin, **VARIANTS[variant])
     t0 = time.perf_counter()
     res = auto.init(s.rig, images, np.random.default_rng(seed))
     spent = time.perf_counter() - t0
@@ -133,8 +137,8 @@ def _start_job(job) -> dict:
     s.close()
     palm = 1000 * float(np.linalg.norm(W[:3, 3] - Wt[:3, 3]))
     rot = float(np.degrees(np.linalg.norm(rotation_error(W, Wt))))
-    return {"appearance": appearance, "participant": k, "seed": seed, "symmetric": symmetric, "palm_mm": palm,
-            "rot_deg": rot, "within": palm <= INIT_GOAL_MM and rot <= INIT_GOAL_DEG, "init_s": spent}
+    return {"appearance": appearance, "participant": k, "seed": seed, "variant": variant, "palm_mm": palm,
+            "rot_deg": rot, "within": palm <= INIT_GOAL_MM and rot <= INIT_GOAL_DEG, "init_s": spent, "scale": res.scale}
 
 
 def start_pose(a, seqs: Path) -> list[dict]:
@@ -148,8 +152,8 @@ def start_pose(a, seqs: Path) -> list[dict]:
             if not (seq / "meta.json").exists():
                 raise FileNotFoundError(f"{seq}: the study's sequence is missing (run the studies first)")
             for seed in range(a.seeds):
-                for symmetric in (True, False):
-                    jobs.append((seq, training_folder(appearance, "texture", k), appearance, k, seed, symmetric))
+                for variant in VARIANTS:
+                    jobs.append((seq, training_folder(appearance, "texture", k), appearance, k, seed, variant))
     log(f"bench_autoinit: the start pose, {len(jobs)} initialisations ...")
     with get_context("spawn").Pool(a.jobs) as pool:
         return list(pool.imap(_start_job, jobs))
@@ -191,21 +195,26 @@ def render(doc, a) -> list[str]:
     if rows:
         seeds = sorted({r["seed"] for r in rows})
         lines += [f"The initialiser alone on the trials' start pose (the six cases of a trial start from the same pose: the table "
-                  f"above counts one initialisation six times), over the search's seeds {seeds[0]}-{seeds[-1]}; the default "
-                  "ranks the hypotheses by the symmetric chamfer (trackers/hand/autoinit.py, step 6), the ablation by the "
-                  "forward likelihood alone (`symmetric=False`). Turned over: more than 150 degrees off.", "",
-                  "| appearance | participant | within goal | turned over | palm error median (mm) | "
-                  "within goal, forward ranking | turned over | palm error median (mm) | init time mean (s) |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  f"above counts one initialisation six times), over the search's seeds {seeds[0]}-{seeds[-1]}: the default "
+                  "against the nominal hand's size alone (no size step, `sizes=(1.0,)`, trackers/hand/autoinit.py step 8) and "
+                  "the forward likelihood alone (`symmetric=False`, steps 6 and 8). Turned over: more than 150 degrees off; "
+                  "size: the found scale's median (the participants': 1.0, 0.92, 1.085, 0.965, 1.04).", "",
+                  "| appearance | participant | within goal | turned over | palm error median (mm) | size found | "
+                  "within goal, nominal size | turned over | palm error median (mm) | "
+                  "within goal, forward ranking | turned over | palm error median (mm) | init time mean (s), default / nominal size |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         groups = sorted({(r["appearance"], r["participant"]) for r in rows})
         for look, k in groups + [("all", None)]:
             cells = []
-            for sym in (True, False):
-                rs = [r for r in rows if r["symmetric"] == sym and (look == "all" or (r["appearance"], r["participant"]) == (look, k))]
+            mine = [r for r in rows if look == "all" or (r["appearance"], r["participant"]) == (look, k)]
+            for variant in VARIANTS:
+                rs = [r for r in mine if r["variant"] == variant]
                 cells += [f"{sum(r['within'] for r in rs)}/{len(rs)}", f"{sum(r['rot_deg'] > 150 for r in rs)}",
                           _fmt(np.median([r["palm_mm"] for r in rs]))]
-            t = np.mean([r["init_s"] for r in rows if r["symmetric"] and (look == "all" or (r["appearance"], r["participant"]) == (look, k))])
-            lines.append(f"| {look} | {'' if k is None else k} | " + " | ".join(cells) + f" | {t:.1f} |")
+                if variant == "default":
+                    cells.append("" if look == "all" else _fmt(np.median([r["scale"] for r in rs]), "{:.2f}"))
+            t = [np.mean([r["init_s"] for r in mine if r["variant"] == v]) for v in ("default", "nominal size")]
+            lines.append(f"| {look} | {'' if k is None else k} | " + " | ".join(cells) + f" | {t[0]:.1f} / {t[1]:.1f} |")
         lines.append("")
     return lines
 

@@ -210,3 +210,38 @@ def test_no_skin_in_view_is_a_failed_initialisation(two_grasps):
     r = pf.step(F())
     assert isinstance(r, Lost) and r.reason.startswith("initialising")
     seq.close()
+
+
+def test_the_size_step_finds_a_smaller_hand_and_its_depth(two_grasps):
+    """Step 8 on participant 2's start frame (a hand 0.92 times the tracker's): the nominal hand
+    polished from the true pose settles off in depth (measured: 37 mm); refitted over the sizes
+    it comes out smaller (measured: 0.88) and nearer the true wrist (measured: 11 mm). Asserted:
+    a size below 1 (the grid's step is 0.04) and at most half the nominal fit's error. The
+    reverse chamfer of a list of one model repeated is the single model's (the sizes' common
+    region is the same computation)."""
+    from sim.dataset import Sequence
+    from trackers.hand.autoinit import reverse_chamfer
+    from trackers.hand.likelihood import frame_evidence
+
+    seq_dir = next(two_grasps["train"].glob("p2"))
+    cams, edges, W, q = _start_frame(seq_dir)
+    seq = Sequence(seq_dir)
+    images = [seq.image(c, "rgb", 0) for c in seq.camera_names]
+    auto = AutoInitialiser(HandLikelihood(QuadricHand()), train_hand_skin_model(two_grasps["train"]))
+    masks, _, _ = auto.locate(seq.rig, images)
+    rois = []
+    for m in masks:
+        v, u = np.nonzero(m)
+        rois.append((u.min() - 24, v.min() - 24, u.max() + 24, v.max() + 24))
+    ev = frame_evidence(images, cams, skin=None, background=None, skin_table=auto.skin, factor=4, rois=rois)
+    Wn, qn, lln = auto._polish(ev, W, q)
+    scale, Ws, qs, lls = auto._size(seq.rig, edges, ev, Wn, qn, lln)
+    nominal_mm = 1000 * np.linalg.norm(Wn[:3, 3] - W[:3, 3])
+    sized_mm = 1000 * np.linalg.norm(Ws[:3, 3] - W[:3, 3])
+    print(f"nominal {nominal_mm:.1f} mm, size {scale} {sized_mm:.1f} mm")
+    assert scale < 1.0 and sized_mm <= 0.5 * nominal_mm, (scale, nominal_mm, sized_mm)
+    model = QuadricHand()
+    Ws2, qs2 = np.stack([Wn, Ws]), np.stack([qn, qs])
+    np.testing.assert_array_equal(reverse_chamfer([model, model], cams, edges, Ws2, qs2, tau_px2=100.0, dilate_px=2),
+                                  reverse_chamfer(model, cams, edges, Ws2, qs2, tau_px2=100.0, dilate_px=2))
+    seq.close()

@@ -65,6 +65,22 @@ frame). Nothing of the tracked sequence's truth.
    more with all its particles on the leading hypothesis (step 4 gives each of the ``keep``
    seeds an eighth of them, too few to settle the palm's depth), and its best particle
    polished as in step 5; it replaces the leader when it is likelier.
+8. **Size** (:meth:`AutoInitialiser._size`, ``sizes``): the leader is refitted with the quadric
+   hand scaled to each of ``sizes`` (:func:`trackers.hand.shape.shaped_model`, all lengths and
+   radii: a similarity of the nominal hand about its wrist), first moved so that the hand's
+   middle stays put, then polished as in step 5, and the fits are ranked as in step 6 with the
+   reverse chamfer taken over the union of all their silhouettes (the same pixels for each
+   size: a hand too small leaves the image's edges unexplained, one too large puts its own
+   outline off them; by the forward likelihood alone the smaller sizes won, 0.96 for a hand
+   of 1.04). The participants differ from the tracker's hand by up to 8.5 % in size, and the
+   nominal hand, fitted to a larger or smaller hand's image, sits 25-50 mm off in depth, the
+   stereo pair's weakest direction (measured on the study's start pose: participant 2, 0.92,
+   50 mm; participant 3, 1.085, 31 mm; at the true size 12-15 and 6 mm). The grid (default
+   0.88-1.12 in steps of 0.04, the participants' 0.92-1.085 and a step beyond) is coarse: the
+   likelihood's peak over size is flat within a step (the girth and the digits' lengths are
+   not searched; the shape calibration, :mod:`trackers.hand.shape`, starts from this size).
+   The result's ``scale`` and ``info["scale"]`` record it; the trackers keep their nominal
+   hand unless asked to calibrate it, so the found pose is the scaled hand's wrist.
 
 What remains hard to tell apart: a flat, open hand seen face-on and the same hand turned
 palm-up about its long axis (the digits' angles adjusted) have nearly the same outline,
@@ -131,6 +147,7 @@ class Initialisation:
     particles_W: np.ndarray
     particles_q: np.ndarray
     info: dict = field(default_factory=dict)
+    scale: float = 1.0
 
 
 def largest_blobs(prob, n: int, *, t_max: float = 0.6, t_min: float = 0.3, min_area: int = 150) -> list[np.ndarray]:
@@ -167,7 +184,8 @@ def epipolar_px(rig, uv_left, uv_right) -> np.ndarray:
 
 
 def reverse_chamfer(model, cameras, edges, world_from_hand, joints_rad, *, tau_px2: float, dilate_px: int) -> np.ndarray:
-    """(K, cams) the reverse chamfer of K poses (module docstring, step 6): per camera, the mean
+    """(K, cams) the reverse chamfer of K poses (module docstring, step 6) of ``model`` (one
+    quadric hand, or a sequence of K: each pose its own hand, as the sizes of step 8): per camera, the mean
     of ``min(d^2, tau_px2)`` over the edge pixels of ``edges`` (per camera (H, W) bool) inside
     the union of the K poses' silhouettes dilated by ``dilate_px``, ``d`` the distance (px) to
     the nearest visible sample of the pose's outline (at full sample density, rounded to its
@@ -180,19 +198,20 @@ def reverse_chamfer(model, cameras, edges, world_from_hand, joints_rad, *, tau_p
 
     W = np.asarray(world_from_hand, float).reshape(-1, 4, 4)
     q = np.asarray(joints_rad, float).reshape(-1, 20)
+    models = list(model) if isinstance(model, (list, tuple)) else [model] * len(q)
     out = np.full((len(q), len(cameras)), float(tau_px2))
     kernel = np.ones((2 * dilate_px + 1, 2 * dilate_px + 1), np.uint8)
     for c, (cam, E) in enumerate(zip(cameras, edges)):
         region = np.zeros(E.shape, np.uint8)
         for k in range(len(q)):
-            region |= silhouette_mask(model, cam, q[k], world_from_hand=W[k]).astype(np.uint8)
+            region |= silhouette_mask(models[k], cam, q[k], world_from_hand=W[k]).astype(np.uint8)
         pix = np.argwhere(E & (cv2.dilate(region, kernel) > 0))
         if not len(pix):
             continue
-        o = hand_outline(model, cam, q, world_from_hand=W)
         h, w = E.shape
         for k in range(len(q)):
-            uv = np.rint(o.uv_px[k][o.visible[k]]).astype(int)
+            o = hand_outline(models[k], cam, q[k:k + 1], world_from_hand=W[k:k + 1])
+            uv = np.rint(o.uv_px[0][o.visible[0]]).astype(int)
             canvas = np.zeros((h, w), bool)
             canvas[uv[:, 1], uv[:, 0]] = True  # visible samples lie inside the image (hand_outline)
             d = distance_transform(canvas)[pix[:, 0], pix[:, 1]]
@@ -214,6 +233,13 @@ def polish_directions(cameras, point) -> np.ndarray:
         out.append(d / np.linalg.norm(d))
     R0 = cameras[0].cam_from_world[:3, :3]
     return np.array(out + [R0[0], R0[1]])
+
+
+def _likelihood_like(lik: HandLikelihood, model, **override) -> HandLikelihood:
+    """A likelihood of ``model`` with the weights, truncation and stride of ``lik`` (``override``
+    replaces some: ``tau_px2``, ``sigma_px``)."""
+    kw = dict(tau_px2=lik.tau, sigma_px=lik.sigma, w_edge=lik.w_edge, w_silhouette=lik.w_sil, stride=lik.stride)
+    return HandLikelihood(model, **(kw | override))
 
 
 def _turn_deg(Wa, Wb) -> float:
@@ -243,12 +269,13 @@ class AutoInitialiser:
                  max_segment_m: float = 0.7, t_max: float = 0.6, t_min: float = 0.3, min_area: int = 150,
                  polish_m: float = 0.004, polish_rad: float = 0.04, polish_halvings: int = 3, polish_rounds: int = 12,
                  polish_top: int = 3, wide_tau_px2: float = 400.0, wide_sigma_px: float = 6.0,
-                 reverse_dilate_px: int = 2, symmetric: bool = True, focus: bool = True, batch: int = 512):
+                 reverse_dilate_px: int = 2, symmetric: bool = True, focus: bool = True,
+                 sizes=(0.88, 0.92, 0.96, 1.0, 1.04, 1.08, 1.12), batch: int = 512):
         self.likelihood, self.skin = likelihood, skin_table
         self.model = likelihood.model
         #: the wide likelihood of the coarse bank and the first half of the search (module docstring)
-        self.wide = HandLikelihood(self.model, tau_px2=wide_tau_px2, sigma_px=wide_sigma_px, w_edge=likelihood.w_edge,
-                                   w_silhouette=likelihood.w_sil, stride=likelihood.stride)
+        self.wide = _likelihood_like(likelihood, self.model, tau_px2=wide_tau_px2, sigma_px=wide_sigma_px)
+        self._sized: dict = {}
         self.limits = self.model.spec.limits_rad
         self.p = dict(rolls=int(rolls), tilts_deg=tuple(tilts_deg), shifts_m=tuple(shifts_m), keep=int(keep),
                       particles=int(particles), layers=int(layers), sigma_m=sigma_m, sigma_rad=sigma_rad,
@@ -258,9 +285,12 @@ class AutoInitialiser:
                       min_area=int(min_area), polish_m=polish_m, polish_rad=polish_rad,
                       polish_halvings=int(polish_halvings), polish_rounds=int(polish_rounds),
                       polish_top=int(polish_top), reverse_dilate_px=int(reverse_dilate_px), symmetric=bool(symmetric),
-                      focus=bool(focus), batch=int(batch))
+                      focus=bool(focus), sizes=tuple(float(x) for x in sizes), batch=int(batch))
+        if not self.p["sizes"] or min(self.p["sizes"]) <= 0:
+            raise ValueError(f"AutoInitialiser: sizes must be positive scale factors, got {sizes!r}")
         self.postures = {n: posture(n, self.limits) for n in POSTURES_DEG}
         self._last_reverse: dict = {}
+        self._last_sizes: dict = {}
         # the farthest point of each posture from the wrist along the hand's x axis (tips, joints; + a tip's radius)
         self.reach = {n: float(forward_kinematics(self.model.spec, q)["points"][:, 0].max()) + 0.008
                       for n, q in self.postures.items()}
@@ -325,9 +355,13 @@ class AutoInitialiser:
                                 names.append(name)
         return np.array(Ws), np.array(qs), names
 
-    def _score(self, ev, W, q, part=None, wide: bool = False) -> np.ndarray:
+    def _score(self, ev, W, q, part=None, wide: bool = False, liks=None) -> np.ndarray:
+        """Log-likelihoods of the poses ``W`` (N, 4, 4), ``q`` (N, 20), in batches; ``liks``: the
+        (tracker's, wide) likelihood pair of another hand size (:meth:`_likelihoods`), default
+        the nominal hand's."""
         b = self.p["batch"]
-        lik = self.wide if wide else self.likelihood
+        tracker_lik, wide_lik = liks or (self.likelihood, self.wide)
+        lik = wide_lik if wide else tracker_lik
         return np.concatenate([lik.loglik(ev, q[i:i + b], W[i:i + b], part=part) for i in range(0, len(q), b)])
 
     def _distinct(self, W, order) -> list[int]:
@@ -380,7 +414,7 @@ class AutoInitialiser:
                 W, q, ll = W[keep], q[keep], ll[keep]
         return W, q, self._score(ev, W, q)
 
-    def _polish(self, ev, W, q, joints: bool = True, wide: bool = False):
+    def _polish(self, ev, W, q, joints: bool = True, wide: bool = False, liks=None):
         """A compass search from one pose (module docstring, step 5): per round, every
         coordinate of the palm (translation along :func:`polish_directions`, rotation about the
         palm's three axes through its middle) and every joint angle one step up and down, in one
@@ -389,7 +423,7 @@ class AutoInitialiser:
         ``polish_rad`` for ``polish_halvings`` halvings."""
         p = self.p
         c = np.array([p["pivot_m"], 0.0, 0.0])
-        best = float(self._score(ev, W[None], q[None], wide=wide)[0])
+        best = float(self._score(ev, W[None], q[None], wide=wide, liks=liks)[0])
         s_m, s_rad = p["polish_m"], p["polish_rad"]
         for _ in range(p["polish_halvings"] + 1):
             for _ in range(p["polish_rounds"]):
@@ -414,7 +448,7 @@ class AutoInitialiser:
                         qj[j] = np.clip(q[j] + sign * 2 * s_rad, self.limits[j, 0], self.limits[j, 1])
                         Ws.append(W)
                         qs.append(qj)
-                ll = self._score(ev, np.array(Ws), np.array(qs), wide=wide)
+                ll = self._score(ev, np.array(Ws), np.array(qs), wide=wide, liks=liks)
                 k = int(np.argmax(ll))
                 if ll[k] <= best:
                     break
@@ -431,6 +465,42 @@ class AutoInitialiser:
         FWk, Fqk, _ = self._polish(ev, FW[k], Fq[k], wide=True)
         FWk, Fqk, fk = self._polish(ev, FWk, Fqk)
         return (FWk, Fqk, fk) if fk > ll and _turn_deg(W, FWk) < self.p["distinct_deg"] else (W, q, ll)
+
+    def _likelihoods(self, scale: float):
+        """The (tracker's, wide) likelihood pair of the hand ``scale`` times the nominal size
+        (:func:`trackers.hand.shape.shaped_model`; the same weights and truncations), cached."""
+        if scale not in self._sized:
+            from .shape import shaped_model
+
+            model = shaped_model(self.model.spec, scale, {})
+            self._sized[scale] = (_likelihood_like(self.likelihood, model), _likelihood_like(self.wide, model))
+        return self._sized[scale]
+
+    def _size(self, rig, edges, ev, W, q, ll):
+        """Step 8 (module docstring): the leader refitted at each size of ``sizes``, scaled
+        about the hand's middle and polished (palm, then all 26 coordinates), the fits ranked
+        as in step 6 (the reverse chamfer over the union of all the fits' silhouettes: a hand
+        too small leaves image edges unexplained, one too large misplaces its own). Returns
+        the winner's scale, pose and log-likelihood (the nominal hand's fit as given)."""
+        mid = np.array([0.5 * self.model.spec.hand_length_m, 0.0, 0.0])
+        fits = [(1.0, W, q, ll)]
+        for s in self.p["sizes"]:
+            if s == 1.0:
+                continue
+            liks = self._likelihoods(s)
+            Ws = W.copy()
+            Ws[:3, 3] += (1.0 - s) * (W[:3, :3] @ mid)
+            Ws, qs, _ = self._polish(ev, Ws, q, joints=False, liks=liks)
+            fits.append((s, *self._polish(ev, Ws, qs, liks=liks)))
+        score = np.array([f[3] for f in fits])
+        if self.p["symmetric"]:
+            lik = self.likelihood
+            models = [self.model if f[0] == 1.0 else self._likelihoods(f[0])[0].model for f in fits]
+            rc = reverse_chamfer(models, list(rig.cameras), edges, np.array([f[1] for f in fits]),
+                                 np.array([f[2] for f in fits]), tau_px2=lik.tau, dilate_px=self.p["reverse_dilate_px"])
+            score = score - lik.w_edge * rc.sum(1) / (2 * lik.sigma ** 2)
+        self._last_sizes = {f[0]: float(v) for f, v in zip(fits, score)}
+        return fits[int(np.argmax(score))]
 
     def _ranking(self, rig, edges, W, q, ll, which) -> dict:
         """Per hypothesis index in ``which``: its log-likelihood minus the reverse chamfer
@@ -474,13 +544,17 @@ class AutoInitialiser:
         best = sorted(best, key=lambda i: -rank[i])
         if p["focus"]:
             PW[best[0]], Pq[best[0]], pll[best[0]] = self._focus(ev, PW[best[0]], Pq[best[0]], pll[best[0]], rng)
+        scale = 1.0
+        if p["sizes"] != (1.0,):
+            scale, PW[best[0]], Pq[best[0]], pll[best[0]] = self._size(rig, edges, ev, PW[best[0]], Pq[best[0]],
+                                                                       pll[best[0]])
         info = {"blob_px": [int(m.sum()) for m in masks], "ends_epipolar_px": epi, "pairings": len(segments),
                 "templates": len(W),
                 "seed_postures": [names[i] for i in seeds], "coarse_best_loglik": float(ll[seeds[0]]),
                 "coarse_s": t_coarse, "init_s": time.perf_counter() - t0,
-                "best_reverse_chamfer_px2": self._last_reverse.get(best[0]),
+                "best_reverse_chamfer_px2": self._last_reverse.get(best[0]), "scale": scale,
                 "evaluations": len(W) + (1 + p["focus"]) * (p["particles"] * p["layers"] * 6 + p["particles"])}
-        return Initialisation(PW[best], Pq[best], pll[best], PW, Pq, info)
+        return Initialisation(PW[best], Pq[best], pll[best], PW, Pq, info, scale)
 
 
 def has_declared_pose(init) -> bool:

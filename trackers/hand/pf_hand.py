@@ -45,7 +45,8 @@ Per frame:
    frame until the evidence is back under the threshold, when it reports estimates again.
 
 **Shape** (``calibrate_shape=True``): on the first frame, at the declared (or found) initial
-pose, a global scale and the five digits' length factors of the quadric hand are fitted to the
+pose, a global scale (from the found hand's size with ``--init none``: the initialisation's step
+8, else from 1) and the five digits' length factors of the quadric hand are fitted to the
 likelihood (:mod:`trackers.hand.shape`) and the model rebuilt with them; the first estimate's
 ``info.shape`` records them (the scores set them beside the true participant's).
 
@@ -170,6 +171,7 @@ class HandPF:
         self.bad, self.lost = 0, False
         self.auto = None
         self.shape, self.shape_reported = None, False
+        self.init_scale = 1.0  # the automatic initialisation's size, where the shape calibration starts
         if declared:
             self._start(np.asarray(init["world_from_hand"], float)[None], np.asarray(init["joints_rad"], float)[None],
                         float(init["time_s"]))
@@ -237,7 +239,7 @@ class HandPF:
         kw = dict(tau_px2=p["tau_px2"], sigma_px=p["sigma_px"], w_edge=p["w_edge"], w_silhouette=p["w_silhouette"],
                   stride=p["stride"])
         self.shape = calibrate_shape([ev], [(pose_matrix(self.mean[:6], self.R0), self.mean[6:])], self.model.spec,
-                                     likelihood_kw=kw)
+                                     likelihood_kw=kw, start_scale=self.init_scale)
         self.model = shaped_model(self.model.spec, self.shape["scale"], self.shape["digit_length"])
         self.likelihood = HandLikelihood(self.model, **kw)
 
@@ -280,6 +282,7 @@ class HandPF:
         # the best hypothesis alone, as a declared pose: the search's other seeds (a hand turned over,
         # one a few centimetres off) kept as particles made the first frames' mean a blend of modes
         self._start(res.world_from_hand[:1], res.joints_rad[:1], float(frame.time_s))
+        self.init_scale = res.scale
         best = np.column_stack([pose_vector(res.particles_W, self.R0), self.clip(res.particles_q)])
         near = best[np.linalg.norm(best[:, :3] - self.mean[:3], axis=1) < 0.02]  # its own mode's particles
         cov = (np.cov(near[:, :6].T) if len(near) > 6 else 0.0) + np.diag((self.sigma[:6] * 0.5) ** 2)

@@ -32,10 +32,11 @@ def shaped_model(nominal, scale: float, digit_length: dict) -> QuadricHand:
 
 
 def calibrate_shape(evidence: list, poses: list, nominal, *, likelihood_kw: dict | None = None, step: float = 0.04,
-                    halvings: int = 3, rounds: int = 10, bounds=(0.8, 1.25)) -> dict:
+                    halvings: int = 3, rounds: int = 10, bounds=(0.8, 1.25), start_scale: float = 1.0) -> dict:
     """``evidence``: per frame the cameras' evidence (:func:`trackers.hand.likelihood.frame_evidence`);
     ``poses``: per frame ``(world_from_hand (4, 4), joints_rad (20,))``; ``nominal``: the hand
-    spec to scale. Returns ``scale``, ``digit_length`` {digit: factor}, ``loglik_nominal`` and
+    spec to scale; ``start_scale``: the global scale the search starts from (the automatic
+    initialisation's size, :class:`trackers.hand.autoinit.Initialisation`). Returns ``scale``, ``digit_length`` {digit: factor}, ``loglik_nominal`` and
     ``loglik`` (summed over the frames), ``evaluations``."""
     kw = likelihood_kw or {}
     names = ["scale", *DIGITS]
@@ -46,6 +47,7 @@ def calibrate_shape(evidence: list, poses: list, nominal, *, likelihood_kw: dict
         return float(sum(lik.loglik(ev, q[None], W[None])[0] for ev, (W, q) in zip(evidence, poses)))
 
     x = np.ones(len(names))
+    x[0] = np.clip(start_scale, *bounds)
     best = total(x)
     start, evals = best, 1
     s = step
