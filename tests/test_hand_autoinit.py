@@ -245,3 +245,19 @@ def test_the_size_step_finds_a_smaller_hand_and_its_depth(two_grasps):
     np.testing.assert_array_equal(reverse_chamfer([model, model], cams, edges, Ws2, qs2, tau_px2=100.0, dilate_px=2),
                                   reverse_chamfer(model, cams, edges, Ws2, qs2, tau_px2=100.0, dilate_px=2))
     seq.close()
+
+
+def test_init_none_goes_on_with_the_size_found(two_grasps, tmp_path):
+    """``ukf-hand --init none`` on participant 2 (0.92 times the tracker's hand; skin learned
+    from participant 1): the first estimate reports the size found as its ``info.shape``
+    (below 1), the scores set it beside the true 0.92 and take the keypoints through it; with
+    ``init_size=false`` the tracker keeps its nominal hand and reports no shape."""
+    seq = next(two_grasps["train"].glob("p2"))
+    res = track("ukf-hand", seq, tmp_path / "r.json", init="none", train=two_grasps[1])
+    first = json.loads(res.read_text())["frames"][0]["info"]
+    assert first["shape"]["scale"] == first["initialisation"]["scale"] < 1.0, first["shape"]
+    s = score(res, tmp_path / "s")
+    assert s["shape_scale"] == first["shape"]["scale"] and s["shape_scale_true"] == 0.92
+    res = track("ukf-hand", seq, tmp_path / "r2.json", init="none", train=two_grasps[1], params={"init_size": False})
+    assert "shape" not in json.loads(res.read_text())["frames"][0]["info"]
+    assert "shape_scale" not in score(res, tmp_path / "s2")

@@ -593,12 +593,17 @@ class SelfInitialising:
     :meth:`_wait_for_hand` in ``reset`` when no pose is declared, :meth:`_auto_step` as the
     step until the hand is found, which then resets the filter at the best hypothesis (its
     declared initial covariance around it) and returns that pose as the frame's estimate.
+    With the tracker's ``init_size`` parameter (default on) the filter goes on with the hand
+    of the size found (step 8), reported as the estimate's ``info.shape`` (scale, digit
+    factors 1), through which the scores take the keypoints; the nominal hand is back on
+    the next ``reset``.
     The tracker gives ``_pose_cov()``, its palm covariance in the protocol's coordinates (this
     module cannot import :func:`trackers.hand.rigid_ukf.pose_covariance`: rigid_ukf imports it)."""
 
     def _wait_for_hand(self, rig, init) -> bool:
         """True when ``init`` declares a pose; else prepares the search and returns False."""
         self.auto = None
+        self.model = self.__dict__.setdefault("nominal_model", self.model)  # a size found is the sequence's
         if has_declared_pose(init):
             return False
         self.auto = AutoInitialiser(HandLikelihood(self.model), skin_table_of(self.name, init))
@@ -617,8 +622,16 @@ class SelfInitialising:
             return res
         self.reset(StereoRig(*cams), {"world_from_hand": res.world_from_hand[0], "joints_rad": res.joints_rad[0],
                                       "time_s": float(frame.time_s)})
+        shape = None
+        if self.params["init_size"] and res.scale != 1.0:  # the filter goes on with the hand of the size found
+            from .shape import shaped_model
+
+            self.model = shaped_model(self.nominal_model.spec, res.scale, {})
+            shape = {"scale": float(res.scale), "digit_length": {d: 1.0 for d in DIGITS}}
         joints = getattr(self, "joints", None)
         joints = res.joints_rad[0] if joints is None else joints
         cov = self._pose_cov()
         info = {"initialisation": res.info | {"hypotheses": len(res.loglik), "best_loglik": float(res.loglik[0])}}
+        if shape:
+            info["shape"] = shape
         return Estimate(res.world_from_hand[0], np.asarray(joints, float).copy(), cov, None, None, info)

@@ -92,6 +92,8 @@ from ..filters.particle import (RESAMPLERS, annealing_exponent, effective_sample
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
+from models.hand.spec import DIGITS
+
 from .likelihood import HandLikelihood, fit_colour_models, frame_evidence
 from .model import QuadricHand
 from .outline import hand_outline
@@ -118,7 +120,7 @@ class HandPF:
                  lost_chamfer_px2: float = 40.0, lost_frames: int = 3, recover_scale: float = 3.0, final_beta_one: bool = True, roi_margin_m: float = 0.06, pivot_m: float = 0.045,
                  reanchor: bool = True, synergies: str | None = None, components: int = 4,
                  synergy_sigma: float = 0.1, residual_rad: float = 0.01, skin_forgetting: float = 1.0,
-                 calibrate_shape: bool = False, seed: int = 0):
+                 calibrate_shape: bool = False, init_size: bool = True, seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
         if int(particles) < 2 or int(layers) < 1:
@@ -131,13 +133,14 @@ class HandPF:
                            recover_scale=recover_scale, final_beta_one=bool(final_beta_one), roi_margin_m=roi_margin_m,
                            pivot_m=pivot_m, reanchor=bool(reanchor), synergies=synergies, components=int(components),
                            synergy_sigma=synergy_sigma, residual_rad=residual_rad, skin_forgetting=skin_forgetting,
-                           calibrate_shape=bool(calibrate_shape), seed=int(seed))
+                           calibrate_shape=bool(calibrate_shape), init_size=bool(init_size), seed=int(seed))
         if not 0.0 <= skin_forgetting <= 1.0:
             raise ValueError(f"pf-hand: skin_forgetting must be in [0, 1] (1: the fixed model), got {skin_forgetting}")
         self.model = QuadricHand()
         self.limits = self.model.spec.limits_rad
         self.likelihood = HandLikelihood(self.model, tau_px2=tau_px2, sigma_px=sigma_px, w_edge=w_edge,
                                          w_silhouette=w_silhouette, stride=int(stride))
+        self.nominal = (self.model, self.likelihood)  # restored by reset: a shape found is the sequence's
         self.sigma = np.r_[[sigma_m] * 3, [sigma_rad] * 3, [sigma_joint_rad] * 20]
         palm = (None, np.arange(6))
         digits = [(1 + k, 6 + 4 * k + np.arange(4)) for k in range(5)]
@@ -171,6 +174,7 @@ class HandPF:
         self.bad, self.lost = 0, False
         self.auto = None
         self.shape, self.shape_reported = None, False
+        self.model, self.likelihood = self.nominal
         self.init_scale = 1.0  # the automatic initialisation's size, where the shape calibration starts
         if declared:
             self._start(np.asarray(init["world_from_hand"], float)[None], np.asarray(init["joints_rad"], float)[None],
@@ -232,7 +236,7 @@ class HandPF:
         """Shape calibration on this (the first) frame at the current estimate
         (:func:`trackers.hand.shape.calibrate_shape`); the model and the likelihood are rebuilt
         with the scaled hand."""
-        from .shape import calibrate_shape, shaped_model
+        from .shape import calibrate_shape
 
         skin, bg = self.colours if self.colours is not None else (None, None)
         ev = frame_evidence(images, cams, skin=skin, background=bg, skin_table=self.skin_table, factor=p["factor"])
@@ -240,8 +244,16 @@ class HandPF:
                   stride=p["stride"])
         self.shape = calibrate_shape([ev], [(pose_matrix(self.mean[:6], self.R0), self.mean[6:])], self.model.spec,
                                      likelihood_kw=kw, start_scale=self.init_scale)
-        self.model = shaped_model(self.model.spec, self.shape["scale"], self.shape["digit_length"])
-        self.likelihood = HandLikelihood(self.model, **kw)
+        self._resize(self.shape["scale"], self.shape["digit_length"])
+
+    def _resize(self, scale: float, digit_length: dict):
+        """The model and the likelihood rebuilt with the nominal hand scaled (:func:`trackers.hand.shape.shaped_model`)."""
+        from .shape import shaped_model
+
+        p = self.params
+        self.model = shaped_model(self.nominal[0].spec, scale, digit_length)
+        self.likelihood = HandLikelihood(self.model, tau_px2=p["tau_px2"], sigma_px=p["sigma_px"], w_edge=p["w_edge"],
+                                         w_silhouette=p["w_silhouette"], stride=p["stride"])
 
     def _adapt_colours(self, cams, images, est, lam):
         """The adaptive skin model (module docstring): this frame's skin and background
@@ -279,6 +291,9 @@ class HandPF:
         if isinstance(res, Lost):
             return res
         self.auto = None
+        if self.params["init_size"] and res.scale != 1.0 and not self.params["calibrate_shape"]:
+            self._resize(res.scale, {})
+            self.shape = {"scale": float(res.scale), "digit_length": {d: 1.0 for d in DIGITS}}
         # the best hypothesis alone, as a declared pose: the search's other seeds (a hand turned over,
         # one a few centimetres off) kept as particles made the first frames' mean a blend of modes
         self._start(res.world_from_hand[:1], res.joints_rad[:1], float(frame.time_s))

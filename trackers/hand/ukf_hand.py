@@ -95,13 +95,15 @@ class HandUKF(SelfInitialising):
                  min_response: float = 6.0, max_points: int = 160, q_translation: float = 2.0, q_rotation: float = 40.0,
                  q_joint: float = 20.0, init_sigma_m: float = 0.002, init_sigma_rad: float = 0.02,
                  init_sigma_joint_rad: float = 0.03, gate: float = 3.0, lost_fraction: float = 0.2, lost_nis: float = 25.0,
-                 lost_frames: int = 3, inflate: bool = False, lost_residual_px: float = 4.0, max_lag: int = 25):
+                 lost_frames: int = 3, inflate: bool = False, lost_residual_px: float = 4.0, max_lag: int = 25,
+                 init_size: bool = True):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, q_joint=q_joint, init_sigma_m=init_sigma_m,
                            init_sigma_rad=init_sigma_rad, init_sigma_joint_rad=init_sigma_joint_rad, gate=gate,
                            lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames,
-                           inflate=bool(inflate), lost_residual_px=lost_residual_px, max_lag=int(max_lag))
+                           inflate=bool(inflate), lost_residual_px=lost_residual_px, max_lag=int(max_lag),
+                           init_size=bool(init_size))
         self.weights = julier_weights(2 * N_DOF, kappa)
         self.model = QuadricHand()
         self.limits = self.model.spec.limits_rad
