@@ -217,8 +217,8 @@ def test_the_size_step_finds_a_smaller_hand_and_its_depth(two_grasps):
     polished from the true pose settles off in depth (measured: 37 mm); refitted over the sizes
     it comes out smaller (measured: 0.88) and nearer the true wrist (measured: 11 mm). Asserted:
     a size below 1 (the grid's step is 0.04) and at most half the nominal fit's error. The
-    reverse chamfer of a list of one model repeated is the single model's (the sizes' common
-    region is the same computation)."""
+    reverse chamfer of a list of hands, each pose's outline computed alone (step 8's path), is
+    the single hand's with its outlines in one batch (step 6's), exactly."""
     from sim.dataset import Sequence
     from trackers.hand.autoinit import reverse_chamfer
     from trackers.hand.likelihood import frame_evidence
@@ -251,7 +251,8 @@ def test_init_none_goes_on_with_the_size_found(two_grasps, tmp_path):
     """``ukf-hand --init none`` on participant 2 (0.92 times the tracker's hand; skin learned
     from participant 1): the first estimate reports the size found as its ``info.shape``
     (below 1), the scores set it beside the true 0.92 and take the keypoints through it; with
-    ``init_size=false`` the tracker keeps its nominal hand and reports no shape."""
+    ``init_size=false`` the tracker keeps its nominal hand and reports no shape; ``pf-hand``
+    reports it once, on the estimate that found the hand."""
     seq = next(two_grasps["train"].glob("p2"))
     res = track("ukf-hand", seq, tmp_path / "r.json", init="none", train=two_grasps[1])
     first = json.loads(res.read_text())["frames"][0]["info"]
@@ -261,3 +262,7 @@ def test_init_none_goes_on_with_the_size_found(two_grasps, tmp_path):
     res = track("ukf-hand", seq, tmp_path / "r2.json", init="none", train=two_grasps[1], params={"init_size": False})
     assert "shape" not in json.loads(res.read_text())["frames"][0]["info"]
     assert "shape_scale" not in score(res, tmp_path / "s2")
+    res = track("pf-hand", seq, tmp_path / "r3.json", init="none", train=two_grasps[1])  # the same in pf-hand,
+    frames = json.loads(res.read_text())["frames"]  # on the very estimate that found the hand
+    assert frames[0]["info"]["shape"]["scale"] == frames[0]["info"]["initialisation"]["scale"] < 1.0
+    assert sum("shape" in (f.get("info") or {}) for f in frames) == 1

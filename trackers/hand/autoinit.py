@@ -79,8 +79,10 @@ frame). Nothing of the tracked sequence's truth.
    0.88-1.12 in steps of 0.04, the participants' 0.92-1.085 and a step beyond) is coarse: the
    likelihood's peak over size is flat within a step (the girth and the digits' lengths are
    not searched; the shape calibration, :mod:`trackers.hand.shape`, starts from this size).
-   The result's ``scale`` and ``info["scale"]`` record it; the trackers keep their nominal
-   hand unless asked to calibrate it, so the found pose is the scaled hand's wrist.
+   The result's ``scale`` and ``info["scale"]`` record it (for the best hypothesis alone: the
+   others, their log-likelihoods and the particle set are the nominal hand's), with each
+   size's rank in ``info["size_scores"]``; the pose is the scaled hand's wrist, and the hand
+   trackers go on with the hand of that size (:class:`SelfInitialising`, ``init_size``).
 
 What remains hard to tell apart: a flat, open hand seen face-on and the same hand turned
 palm-up about its long axis (the digits' angles adjusted) have nearly the same outline,
@@ -139,7 +141,8 @@ def posture(name: str, limits_rad) -> np.ndarray:
 class Initialisation:
     """The initialisation's answer: ``world_from_hand`` (K, 4, 4) and ``joints_rad`` (K, 20) of
     the hypotheses, best first, their ``loglik`` (K,); the final particle set (``particles_W``,
-    ``particles_q``); ``info`` (blob areas, templates scored, time)."""
+    ``particles_q``); ``info`` (blob areas, templates scored, time); ``scale``: the size of the
+    best hypothesis's hand (step 8; the rest are of the nominal hand)."""
 
     world_from_hand: np.ndarray
     joints_rad: np.ndarray
@@ -209,9 +212,11 @@ def reverse_chamfer(model, cameras, edges, world_from_hand, joints_rad, *, tau_p
         if not len(pix):
             continue
         h, w = E.shape
+        one = all(m is models[0] for m in models)  # one hand: its outlines in one batch
+        batch = hand_outline(models[0], cam, q, world_from_hand=W) if one else None
         for k in range(len(q)):
-            o = hand_outline(models[k], cam, q[k:k + 1], world_from_hand=W[k:k + 1])
-            uv = np.rint(o.uv_px[0][o.visible[0]]).astype(int)
+            o, j = (batch, k) if one else (hand_outline(models[k], cam, q[k:k + 1], world_from_hand=W[k:k + 1]), 0)
+            uv = np.rint(o.uv_px[j][o.visible[j]]).astype(int)
             canvas = np.zeros((h, w), bool)
             canvas[uv[:, 1], uv[:, 0]] = True  # visible samples lie inside the image (hand_outline)
             d = distance_transform(canvas)[pix[:, 0], pix[:, 1]]
@@ -291,6 +296,7 @@ class AutoInitialiser:
         self.postures = {n: posture(n, self.limits) for n in POSTURES_DEG}
         self._last_reverse: dict = {}
         self._last_sizes: dict = {}
+        self._size_evaluations = 0
         # the farthest point of each posture from the wrist along the hand's x axis (tips, joints; + a tip's radius)
         self.reach = {n: float(forward_kinematics(self.model.spec, q)["points"][:, 0].max()) + 0.008
                       for n, q in self.postures.items()}
@@ -361,6 +367,8 @@ class AutoInitialiser:
         the nominal hand's."""
         b = self.p["batch"]
         tracker_lik, wide_lik = liks or (self.likelihood, self.wide)
+        if liks is not None:  # step 8's
+            self._size_evaluations += len(q)
         lik = wide_lik if wide else tracker_lik
         return np.concatenate([lik.loglik(ev, q[i:i + b], W[i:i + b], part=part) for i in range(0, len(q), b)])
 
@@ -484,6 +492,7 @@ class AutoInitialiser:
         the winner's scale, pose and log-likelihood (the nominal hand's fit as given)."""
         mid = np.array([0.5 * self.model.spec.hand_length_m, 0.0, 0.0])
         fits = [(1.0, W, q, ll)]
+        self._size_evaluations = 0
         for s in self.p["sizes"]:
             if s == 1.0:
                 continue
@@ -500,7 +509,9 @@ class AutoInitialiser:
                                  np.array([f[2] for f in fits]), tau_px2=lik.tau, dilate_px=self.p["reverse_dilate_px"])
             score = score - lik.w_edge * rc.sum(1) / (2 * lik.sigma ** 2)
         self._last_sizes = {f[0]: float(v) for f, v in zip(fits, score)}
-        return fits[int(np.argmax(score))]
+        k = int(np.argmax(score))
+        self._size_reverse = float(rc[k].mean()) if self.p["symmetric"] else None
+        return fits[k]
 
     def _ranking(self, rig, edges, W, q, ll, which) -> dict:
         """Per hypothesis index in ``which``: its log-likelihood minus the reverse chamfer
@@ -548,12 +559,16 @@ class AutoInitialiser:
         if p["sizes"] != (1.0,):
             scale, PW[best[0]], Pq[best[0]], pll[best[0]] = self._size(rig, edges, ev, PW[best[0]], Pq[best[0]],
                                                                        pll[best[0]])
+            if self._size_reverse is not None:
+                self._last_reverse[best[0]] = self._size_reverse
         info = {"blob_px": [int(m.sum()) for m in masks], "ends_epipolar_px": epi, "pairings": len(segments),
                 "templates": len(W),
                 "seed_postures": [names[i] for i in seeds], "coarse_best_loglik": float(ll[seeds[0]]),
                 "coarse_s": t_coarse, "init_s": time.perf_counter() - t0,
                 "best_reverse_chamfer_px2": self._last_reverse.get(best[0]), "scale": scale,
-                "evaluations": len(W) + (1 + p["focus"]) * (p["particles"] * p["layers"] * 6 + p["particles"])}
+                "size_scores": {f"{k:.2f}": v for k, v in self._last_sizes.items()},
+                "evaluations": len(W) + (1 + p["focus"]) * (p["particles"] * p["layers"] * 6 + p["particles"])
+                + self._size_evaluations}
         return Initialisation(PW[best], Pq[best], pll[best], PW, Pq, info, scale)
 
 

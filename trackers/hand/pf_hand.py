@@ -48,7 +48,10 @@ Per frame:
 pose, a global scale (from the found hand's size with ``--init none``: the initialisation's step
 8, else from 1) and the five digits' length factors of the quadric hand are fitted to the
 likelihood (:mod:`trackers.hand.shape`) and the model rebuilt with them; the first estimate's
-``info.shape`` records them (the scores set them beside the true participant's).
+``info.shape`` records them (the scores set them beside the true participant's). Without it,
+``--init none`` goes on with the hand of the size the initialisation found (``init_size``,
+default on; its scale in ``info.shape``, the digits' factors 1; ``init_size=false``: the
+nominal hand).
 
 **Synergies** (``synergies=PATH``, a PCA model of :mod:`trackers.hand.synergies` learned from
 other participants' grasps by ``grasp-testbed synergies learn``): the fingers are searched in
@@ -297,11 +300,16 @@ class HandPF:
         # the best hypothesis alone, as a declared pose: the search's other seeds (a hand turned over,
         # one a few centimetres off) kept as particles made the first frames' mean a blend of modes
         self._start(res.world_from_hand[:1], res.joints_rad[:1], float(frame.time_s))
-        self.init_scale = res.scale
+        self.init_scale = res.scale if self.params["init_size"] else 1.0
         best = np.column_stack([pose_vector(res.particles_W, self.R0), self.clip(res.particles_q)])
-        near = best[np.linalg.norm(best[:, :3] - self.mean[:3], axis=1) < 0.02]  # its own mode's particles
+        # its own mode's particles (of the nominal hand: after a change of size, step 8, the leader may
+        # lie more than 2 cm from all of them, and the covariance is the kernel's alone)
+        near = best[np.linalg.norm(best[:, :3] - self.mean[:3], axis=1) < 0.02]
         cov = (np.cov(near[:, :6].T) if len(near) > 6 else 0.0) + np.diag((self.sigma[:6] * 0.5) ** 2)
         info = {"initialisation": res.info | {"hypotheses": len(res.loglik), "best_loglik": float(res.loglik[0])}}
+        if self.shape is not None:  # the size found: the keypoints of this estimate already go through it
+            info["shape"] = self.shape
+            self.shape_reported = True
         return Estimate(res.world_from_hand[0], self.mean[6:].copy(), pose_covariance(self.mean[3:6], cov), None, None,
                         info)
 

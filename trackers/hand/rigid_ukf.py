@@ -12,7 +12,7 @@ discretised block ``q [[dt^5/20, dt^4/8, dt^3/6], [dt^4/8, dt^3/3, dt^2/2], [dt^
 dt]]`` with spectral densities ``q_translation`` (m^2/s^5) and ``q_rotation`` (rad^2/s^5).
 
 Observation, per camera and frame: :mod:`trackers.hand.edge_measurement` with the hand model
-(nominal spec, the init's digit angles) at the predicted mean: at most ``max_points`` visible
+(nominal spec, or with ``--init none`` the size found, ``init_size``; the init's digit angles) at the predicted mean: at most ``max_points`` visible
 outline samples per camera, the strongest edge within ``search_m`` along each normal (6 mm at
 the hand's depth, in pixels: 12 px at 1024x768 and 0.55 m; a fixed pixel range reaches the
 neighbouring finger's edges in smaller images), the edge's offset along the normal as the
