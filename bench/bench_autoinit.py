@@ -82,6 +82,8 @@ def run(a) -> dict:
     generate_set(SETS / "hand_skin_training.yaml", OUT / "training", jobs=a.jobs, log=log)
     seqs = Path(a.sequences) if a.sequences else OUT / "sequences"
     result = {}
+    # what an earlier run left (the study is resumable): the run's time is then not a fresh run's
+    reused = sorted(str(f.parent.relative_to(OUT)) for f in (OUT / "studies").glob("*/*/study.csv"))
     for sl, (appearance, background, trackers, people) in SLICES.items():
         rows = []
         for tracker in trackers:
@@ -106,7 +108,7 @@ def run(a) -> dict:
                                  "tip_truth_mm": _num(t, "fingertip_error_mean_mm"),
                                  "lost_none": _num(r, "lost_frames"), "lost_truth": _num(t, "lost_frames")})
         result[sl] = {"appearance": appearance, "background": background, "rows": rows}
-    return {"slices": result, "trials": a.trials, "start_pose": start_pose(a, seqs)}
+    return {"slices": result, "trials": a.trials, "start_pose": start_pose(a, seqs), "reused_studies": reused}
 
 
 #: the start-pose table's initialiser settings: name -> AutoInitialiser keywords
@@ -159,6 +161,27 @@ def start_pose(a, seqs: Path) -> list[dict]:
         return list(pool.imap(_start_job, jobs))
 
 
+def _verdict(doc) -> str:
+    """The goal's line: the rows (slice, participant) with the first estimate within the goal on
+    at least 90 % of the sequences, and those whose fingertip error from it is within 20 % of
+    the error from the true first pose (or below it)."""
+    init_ok, track_ok, n = [], [], 0
+    for sl, part in doc["slices"].items():
+        for k in sorted({r["participant"] for r in part["rows"]}):
+            rs = [r for r in part["rows"] if r["participant"] == k]
+            n += 1
+            name = f"{sl} p{k}"
+            if np.mean(np.nan_to_num([r["within"] for r in rs])) >= 0.9:
+                init_ok.append(name)
+            none, truth = np.nanmean([r["tip_none_mm"] for r in rs]), np.nanmean([r["tip_truth_mm"] for r in rs])
+            if none <= 1.2 * truth:
+                track_ok.append(name)
+    reached = len(init_ok) == n and len(track_ok) == n
+    return (f"Goal (issue 17): {'reached' if reached else 'NOT reached'}: the first estimate within the goal on at "
+            f"least 90 % of the sequences in {len(init_ok)} of the {n} rows; tracking from it within 20 % of tracking "
+            f"from the true first pose (or better) in {len(track_ok)} of {n} ({', '.join(track_ok) or 'none'}).")
+
+
 def _fmt(x, f="{:.0f}"):
     return "-" if x is None or not np.isfinite(x) else f.format(x)
 
@@ -169,7 +192,11 @@ def render(doc, a) -> list[str]:
              f"Grasp study, six cases x {doc['trials']} trial(s), grasp-lab rig 640x480, textured wall; the skin "
              "histogram of participant k learned from the other participants' training sequences "
              "(scenarios/studies/hand_skin_training.yaml); one core per job, BLAS/OpenMP on one thread; "
-             f"run `python bench/bench_autoinit.py` ({doc['wall_s'] / 60:.0f} min with -j {doc.get('jobs', a.jobs)}). Goal: the first "
+             f"run `python bench/bench_autoinit.py` ({doc['wall_s'] / 60:.0f} min with -j {doc.get('jobs', a.jobs)}"
+             + (f", reusing {len(doc['reused_studies'])} of the {2 * sum(len(v[2]) * len(v[3]) for v in SLICES.values())} "
+                f"studies from an earlier run, {sum(r.endswith('_truth') for r in doc['reused_studies'])} of them from the "
+                "true first pose" if doc.get("reused_studies") else "")
+             + "). Goal: the first "
              "estimate within 20 mm (palm) and 15 degrees on at least 90 % of sequences for every participant, "
              "and tracking from it within 20 % of tracking from the true first pose. The init times include numba's first "
              "compilation in each worker, and other work shared the machine part of the time: upper bounds.", "",
@@ -190,7 +217,7 @@ def render(doc, a) -> list[str]:
                     f"{_fmt(np.nanmean(col('init_s')), '{:.1f}')} | {_fmt(np.nanmean(col('tip_none_mm')))} | "
                     f"{_fmt(np.nanmean(col('tip_truth_mm')))} | {_fmt(np.nanmean(col('lost_none')))} / "
                     f"{_fmt(np.nanmean(col('lost_truth')))} |")
-    lines.append("")
+    lines += ["", _verdict(doc), ""]
     rows = doc.get("start_pose") or []
     if rows:
         seeds = sorted({r["seed"] for r in rows})
