@@ -221,19 +221,13 @@ def test_the_size_step_finds_a_smaller_hand_and_its_depth(two_grasps):
     the single hand's with its outlines in one batch (step 6's), exactly."""
     from sim.dataset import Sequence
     from trackers.hand.autoinit import reverse_chamfer
-    from trackers.hand.likelihood import frame_evidence
 
     seq_dir = next(two_grasps["train"].glob("p2"))
     cams, edges, W, q = _start_frame(seq_dir)
     seq = Sequence(seq_dir)
     images = [seq.image(c, "rgb", 0) for c in seq.camera_names]
     auto = AutoInitialiser(HandLikelihood(QuadricHand()), train_hand_skin_model(two_grasps["train"]))
-    masks, _, _ = auto.locate(seq.rig, images)
-    rois = []
-    for m in masks:
-        v, u = np.nonzero(m)
-        rois.append((u.min() - 24, v.min() - 24, u.max() + 24, v.max() + 24))
-    ev = frame_evidence(images, cams, skin=None, background=None, skin_table=auto.skin, factor=4, rois=rois)
+    ev = auto.evidence(seq.rig, images, auto.locate(seq.rig, images)[0])
     Wn, qn, lln = auto._polish(ev, W, q)
     scale, Ws, qs, lls = auto._size(seq.rig, edges, ev, Wn, qn, lln)
     nominal_mm = 1000 * np.linalg.norm(Wn[:3, 3] - W[:3, 3])

@@ -336,6 +336,18 @@ class AutoInitialiser:
                                        f"at most {p['max_segment_m']} m long")
         return used, segments, best
 
+    def evidence(self, rig, images, masks):
+        """The cameras' evidence for the search (:func:`trackers.hand.likelihood.frame_evidence`
+        with the skin table), each view cut to its blobs' box (``masks``, from :meth:`locate`)
+        widened by ``roi_margin_px``."""
+        r = self.p["roi_margin_px"]
+        rois = []
+        for m in masks:
+            v, u = np.nonzero(m)
+            rois.append((u.min() - r, v.min() - r, u.max() + r, v.max() + r))
+        return frame_evidence(images, rig.cameras, skin=None, background=None, skin_table=self.skin,
+                              factor=self.p["factor"], rois=rois)
+
     # -- step 3 ---------------------------------------------------------------------------------
     def templates(self, segments) -> tuple[np.ndarray, np.ndarray, list]:
         """The coarse bank (module docstring, step 3) along each 3D segment (2, 3):
@@ -529,13 +541,7 @@ class AutoInitialiser:
         t0 = time.perf_counter()
         p = self.p
         masks, segments, epi = self.locate(rig, images)
-        rois = []
-        for m in masks:
-            v, u = np.nonzero(m)
-            r = p["roi_margin_px"]
-            rois.append((u.min() - r, v.min() - r, u.max() + r, v.max() + r))
-        ev = frame_evidence(images, rig.cameras, skin=None, background=None, skin_table=self.skin, factor=p["factor"],
-                            rois=rois)
+        ev = self.evidence(rig, images, masks)
         W, q, names = self.templates(segments)
         ll = self._score(ev, W, q, wide=True)
         seeds = self._distinct(W, np.argsort(-ll))

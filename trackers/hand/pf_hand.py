@@ -141,8 +141,7 @@ class HandPF:
             raise ValueError(f"pf-hand: skin_forgetting must be in [0, 1] (1: the fixed model), got {skin_forgetting}")
         self.model = QuadricHand()
         self.limits = self.model.spec.limits_rad
-        self.likelihood = HandLikelihood(self.model, tau_px2=tau_px2, sigma_px=sigma_px, w_edge=w_edge,
-                                         w_silhouette=w_silhouette, stride=int(stride))
+        self.likelihood = HandLikelihood(self.model, **self._likelihood_kw())
         self.nominal = (self.model, self.likelihood)  # restored by reset: a shape found is the sequence's
         self.sigma = np.r_[[sigma_m] * 3, [sigma_rad] * 3, [sigma_joint_rad] * 20]
         palm = (None, np.arange(6))
@@ -243,20 +242,22 @@ class HandPF:
 
         skin, bg = self.colours if self.colours is not None else (None, None)
         ev = frame_evidence(images, cams, skin=skin, background=bg, skin_table=self.skin_table, factor=p["factor"])
-        kw = dict(tau_px2=p["tau_px2"], sigma_px=p["sigma_px"], w_edge=p["w_edge"], w_silhouette=p["w_silhouette"],
-                  stride=p["stride"])
         self.shape = calibrate_shape([ev], [(pose_matrix(self.mean[:6], self.R0), self.mean[6:])], self.model.spec,
-                                     likelihood_kw=kw, start_scale=self.init_scale)
+                                     likelihood_kw=self._likelihood_kw(), start_scale=self.init_scale)
         self._resize(self.shape["scale"], self.shape["digit_length"])
 
     def _resize(self, scale: float, digit_length: dict):
         """The model and the likelihood rebuilt with the nominal hand scaled (:func:`trackers.hand.shape.shaped_model`)."""
         from .shape import shaped_model
 
-        p = self.params
         self.model = shaped_model(self.nominal[0].spec, scale, digit_length)
-        self.likelihood = HandLikelihood(self.model, tau_px2=p["tau_px2"], sigma_px=p["sigma_px"], w_edge=p["w_edge"],
-                                         w_silhouette=p["w_silhouette"], stride=p["stride"])
+        self.likelihood = HandLikelihood(self.model, **self._likelihood_kw())
+
+    def _likelihood_kw(self) -> dict:
+        """The likelihood's parameters (:class:`trackers.hand.likelihood.HandLikelihood`) of this tracker."""
+        p = self.params
+        return dict(tau_px2=p["tau_px2"], sigma_px=p["sigma_px"], w_edge=p["w_edge"], w_silhouette=p["w_silhouette"],
+                    stride=p["stride"])
 
     def _adapt_colours(self, cams, images, est, lam):
         """The adaptive skin model (module docstring): this frame's skin and background
