@@ -66,6 +66,7 @@ def scenes() -> dict:
     return out
 
 
+DIGITS = ("thumb", "index", "middle", "ring", "little")
 #: the detector's 21 landmarks (its tips are the fingertips' ends)
 LANDMARKS = ["hand/wrist"] + [f"hand/{d}_{p}" for d in ("thumb", "index", "middle", "ring", "little")
                               for p in ("base", "joint1", "joint2", "tip_end")]
@@ -144,6 +145,37 @@ def digit_errors(results_path, seq_dir, frames: set, camera: int = 0) -> dict:
     return {d: (float(np.mean(v)) if v else None) for d, v in err.items()}
 
 
+def seen_lengths(results_path, seq_dir, frames: set, camera: int = 0) -> dict:
+    """How long the detector draws each digit in one camera, against the truth: per digit the
+    median over ``frames`` (where it found the hand there) of the ratio of its landmarks'
+    chain length (base, two joints, tip end; px) to the true landmarks' chain length. 1 is a
+    digit drawn as long as it is; a ratio well below the fingers' says the detector sees the
+    digit shorter than the others, not only displaced (the thumb's error on the grasps)."""
+    from sim.dataset import Sequence
+
+    doc = json.loads(Path(results_path).read_text())
+    s = Sequence(seq_dir)
+    gt = s.groundtruth
+    names = [str(n) for n in gt["keypoint_names"]]
+    cam = s.camera_names[camera]
+    ratios = {d: [] for d in DIGITS}
+    for fr in doc["frames"]:
+        est = (fr.get("keypoints_2d_px") or {}).get(cam)
+        if fr["frame"] not in frames or not est:
+            continue
+        for d in DIGITS:
+            chain = [f"hand/{d}_{p}" for p in ("base", "joint1", "joint2", "tip_end")]
+            if not all(n in est for n in chain):
+                continue
+            true = gt["keypoints_uv_px"][fr["frame"], camera, [names.index(n) for n in chain]]
+            seen = np.array([est[n] for n in chain], dtype=float)
+            length = float(np.linalg.norm(np.diff(true, axis=0), axis=1).sum())
+            if length > 0:
+                ratios[d].append(float(np.linalg.norm(np.diff(seen, axis=0), axis=1).sum()) / length)
+    s.close()
+    return {d: (float(np.median(v)) if v else None) for d, v in ratios.items()}
+
+
 def ensure_venv() -> Path:
     py = EXAMPLE / ".venv" / "bin" / "python"
     if not py.exists():
@@ -198,7 +230,7 @@ def main():
                 found_big = sum(1 for f in doc["frames"] if f["frame"] in big and left in (f.get("keypoints_2d_px") or {}))
                 rows.append({"label": f"{label}, {look}", "goal": goal, "frames": n, "found": n - s["lost_frames"], "both": both,
                              "big": len(big), "found_big": found_big, "wall_s": wall, "summary": s,
-                             "digits_big": digit_errors(res, seq, big),
+                             "digits_big": digit_errors(res, seq, big), "seen": seen_lengths(res, seq, big),
                              "box_px": hand_box_px(seq, big), "report": out / "report.html"})
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -228,15 +260,19 @@ def main():
                      f"{1000 * r['wall_s'] / r['frames']:.0f} ms |")
     lines += ["", f"Mean 2D error per digit (px, left camera) over the frames where the hand is unoccluded and at least "
               f"{MIN_BOX_PX} px across and the detector found it there (a digit's four landmarks averaged):", "",
-              "| sequence, rendered hand | frames | wrist | thumb | index | middle | ring | little | thumb / other fingers |",
-              "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+              "| sequence, rendered hand | frames | wrist | thumb | index | middle | ring | little | thumb / other fingers "
+              "| thumb drawn / true length (fingers') |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         means = r["digits_big"]
         cells = [f"{means[d]:.1f}" if means[d] is not None else "n/a"
                  for d in ("wrist", "thumb", "index", "middle", "ring", "little")]
         others = [means[d] for d in ("index", "middle", "ring", "little") if means[d] is not None]
         ratio = f"{means['thumb'] / (sum(others) / len(others)):.2f}" if means["thumb"] and others else "n/a"
-        lines.append(f"| {r['label']} | {r['found_big']} | " + " | ".join(cells) + f" | {ratio} |")
+        seen = r["seen"]
+        fingers = [seen[d] for d in DIGITS[1:] if seen[d] is not None]
+        drawn = f"{seen['thumb']:.2f} ({np.median(fingers):.2f})" if seen["thumb"] is not None and fingers else "n/a"
+        lines.append(f"| {r['label']} | {r['found_big']} | " + " | ".join(cells) + f" | {ratio} | {drawn} |")
     ratios = []
     for r in rows:
         m = r["digits_big"]
@@ -247,7 +283,7 @@ def main():
         worst, above = max(ratios), sum(x > 2 for x, _ in ratios)
         verdict = "reached in every realistic row" if not above else f"NOT reached in {above} of {len(ratios)} realistic rows"
         lines += ["", f"Goal (issue 15): on the realistic hand, the thumb's error no worse than twice the other fingers' "
-                  f"(the last column): {verdict}; the largest ratio {worst[0]:.2f} ({worst[1]})."]
+                  f"(the thumb / other fingers column): {verdict}; the largest ratio {worst[0]:.2f} ({worst[1]})."]
     realistic = [r for r in rows if r["label"].endswith("realistic")]
     for goal in (True, False):
         sel = [r for r in realistic if r["goal"] == goal and r["big"]]
@@ -269,6 +305,10 @@ def main():
                       "scales the whole image to 192 px, is at the edge of its reach; in video mode the detector tracks a "
                       "hand once it has found one, so whether a reaching hand is found there depends on the frames before. "
                       "The goal counts the issue's closer camera instead."]
+    lines += ["", "Drawn / true length: the median over those frames of the detector's landmark chain per digit "
+              "(base, two joints, tip end; px) over the true chain's, the fingers' in brackets (their median). A thumb "
+              "drawn much shorter than the fingers is a thumb the detector compresses towards its base, not one it "
+              "misplaces."]
     lines += ["", "n/a: not measured (3D only where both cameras found the hand in some frame). "
               "Misses count as failures at every threshold (FORMAT.md). Unoccluded: every landmark inside the left "
               "image and none hidden by anything but the hand itself (self-occlusion is the posture's, which a "
