@@ -4,7 +4,8 @@ The tracker's quadric hand (trackers/hand/outline.py: 38 truncated quadrics, eve
 sample with its normal, depth and visible/occluded flag) for one camera (640x480, f = 600
 px, the hand 0.4 m away), vectorised over stacks of 100 and 1000 random poses (joint angles
 uniform within the limits, uniformly random palm orientations). BLAS and OpenMP are held
-to one thread. Best of several repetitions per stack size. A UKF over the 26 DOF needs 53
+to one thread. Best (and median) of 20 calls of 100 poses and 5 of 1000: the first calls of a
+process are slower (caches and the allocator warming up). A UKF over the 26 DOF needs 53
 sigma points per camera per frame: real-time stereo tracking at 30 fps needs ~3,200
 projections per second.
 
@@ -48,7 +49,7 @@ def main():
     rng = np.random.default_rng(0)
     lim = model.spec.limits_rad
     rows = []
-    for n, reps in ((100, 5), (1000, 2)):
+    for n, reps in ((100, 20), (1000, 5)):
         q = rng.uniform(lim[:, 0], lim[:, 1], (n, 20))
         W = np.tile(np.eye(4), (n, 1, 1))
         W[:, :3, :3] = Rotation.random(n, random_state=1).as_matrix()
@@ -72,7 +73,7 @@ def main():
     ev[0] = ev[0].__class__(ev[0].camera, ev[0].dts, rng.normal(size=ev[0].block_sum.shape), ev[0].block_rays, 4)
     lrows = []
     for part, label in ((None, "whole hand"), (1, "one digit (the thumb)")):
-        for n, reps in ((100, 5), (1000, 2)):
+        for n, reps in ((100, 20), (1000, 5)):
             q = rng.uniform(lim[:, 0], lim[:, 1], (n, 20))
             W = np.tile(np.eye(4), (n, 1, 1))
             W[:, :3, :3] = Rotation.random(n, random_state=2).as_matrix()
@@ -88,14 +89,19 @@ def main():
     lines = [MARK, "", "## Quadric hand projection (bench/bench_projection.py)", "",
              "Full-hand outlines with visibility (38 truncated quadrics; every outline sample's pixel, normal, depth and "
              "visible flag) for one 640x480 camera, the hand 0.4 m away, random poses; one core (BLAS/OpenMP threads = 1), "
-             f"best of the repetitions. Goal: {GOAL} poses/s (53 UKF sigma points x 2 cameras x 30 fps).", "",
-             "| poses per call | samples per pose | poses per second | all runs | visible share |",
-             "|---:|---:|---:|---|---:|"]
+             f"best of the repetitions. Goal: {GOAL} poses/s (53 UKF sigma points x 2 cameras x 30 fps). "
+             "The first calls of a process run slower (caches and the allocator warming up: the first five runs "
+             "below), which is why a run of 20 calls is timed; a tracker makes thousands.", "",
+             "| poses per call | samples per pose | poses per second (best) | median of the runs | runs (poses per second, in order) | visible share |",
+             "|---:|---:|---:|---:|---|---:|"]
     for n, p, best, allr, vis in rows:
-        lines.append(f"| {n} | {p} | {best:.0f} | {', '.join(f'{x:.0f}' for x in allr)} | {100 * vis:.0f} % |")
+        lines.append(f"| {n} | {p} | {best:.0f} | {np.median(allr):.0f} | {', '.join(f'{x:.0f}' for x in allr)} | {100 * vis:.0f} % |")
     best = max(r[2] for r in rows)
+    med = max(float(np.median(r[3])) for r in rows)
     lines += ["", f"Best: {best:.0f} poses/s, {100 * best / GOAL:.0f} % of the goal"
-              + (" (reached)." if best >= GOAL else " (not reached)."), ""]
+              + (" (reached)" if best >= GOAL else " (not reached)")
+              + f"; the runs' median {med:.0f} poses/s ({100 * med / GOAL:.0f} %: this machine's speed varies from call to call"
+              ").", ""]
     lines += ["What pf-hand's likelihood evaluates per camera and pose (trackers/hand/likelihood.py): every 3rd "
               "outline sample with the occlusion test, the oriented chamfer read at each visible one, and the "
               "silhouette by a ray per 4x4 block (the same camera and random poses):", "",

@@ -102,7 +102,24 @@ def contour_samples(model: QuadricHand, Q, planes, *, centre, axis_cam, subset=N
         P = len(subset)
     return _contour_kernel(np.ascontiguousarray(Q, float), np.ascontiguousarray(planes, float),
                            np.ascontiguousarray(centre, float), np.ascontiguousarray(axis_cam, float),
-                           kinds, counts, starts, want, P)
+                           kinds, counts, starts, want, P, _ellipse_angles(model))
+
+
+def _ellipse_angles(model: QuadricHand) -> np.ndarray:
+    """(S, 2) cos and sin of every ellipse sample's parameter ``2 pi k / n`` in sample order
+    (zeros at line samples), computed once per model: the kernel reads them instead of
+    evaluating two trigonometric functions per pose and sample (the same values)."""
+    cached = getattr(model, "_ellipse_angle_cache", None)
+    if cached is None:
+        kinds, counts, starts, total = _sample_table(model)
+        cached = np.zeros((total, 2))
+        for m in range(len(kinds)):
+            if kinds[m] == 0:
+                t = 2 * np.pi * np.arange(counts[m]) / counts[m]
+                cached[starts[m]:starts[m] + counts[m]] = np.column_stack([np.cos(t), np.sin(t)])
+        cached.flags.writeable = False
+        model._ellipse_angle_cache = cached
+    return cached
 
 
 def _sample_table(model: QuadricHand):
@@ -118,7 +135,7 @@ def _sample_table(model: QuadricHand):
 
 
 @njit(cache=True)
-def _contour_kernel(Q, planes, centre, axis_cam, kinds, counts, starts, want, P):
+def _contour_kernel(Q, planes, centre, axis_cam, kinds, counts, starts, want, P, trig):
     N, M = Q.shape[0], Q.shape[1]
     X = np.full((N, P, 3), np.nan)
     nrm = np.zeros((N, P, 2))
@@ -158,13 +175,13 @@ def _contour_kernel(Q, planes, centre, axis_cam, kinds, counts, starts, want, P)
                 if not (a1 * c1 > 0 and g2 * a1 < 0):
                     continue
                 ra, rb = np.sqrt(-g2 / a1), np.sqrt(-g2 / c1)
+                ox, oy = d1 / a1, f1 / c1
                 for k in range(ns):
                     out = want[s0 + k]
                     if out < 0:
                         continue
-                    t = 2 * np.pi * k / ns
-                    px = ra * np.cos(t) - d1 / a1
-                    py = rb * np.sin(t) - f1 / c1
+                    px = ra * trig[s0 + k, 0] - ox
+                    py = rb * trig[s0 + k, 1] - oy
                     x0 = ct * px - st * py
                     x1 = st * px + ct * py
                     lam = -q44 / (q0 * x0 + q1 * x1 + q2)  # (3.29)
@@ -173,8 +190,8 @@ def _contour_kernel(Q, planes, centre, axis_cam, kinds, counts, starts, want, P)
                     X[n, out, 0], X[n, out, 1], X[n, out, 2] = lam * x0, lam * x1, lam
                     l0 = C[0, 0] * x0 + C[0, 1] * x1 + C[0, 2]  # (3.30)
                     l1 = C[1, 0] * x0 + C[1, 1] * x1 + C[1, 2]
-                    ln = np.hypot(l0, l1)
-                    l0, l1 = l0 / ln, l1 / ln
+                    ln = 1.0 / np.sqrt(l0 * l0 + l1 * l1)
+                    l0, l1 = l0 * ln, l1 * ln
                     if l0 * (x0 - cx) + l1 * (x1 - cy) < 0:
                         l0, l1 = -l0, -l1
                     nrm[n, out, 0], nrm[n, out, 1] = l0, l1
@@ -353,7 +370,7 @@ def _lens_kernel(X, n2, K, dist, max_radius, distorted):
                 continue
             x, y = X[n, p, 0] / z, X[n, p, 1] / z
             if distorted:
-                if np.hypot(x, y) > max_radius:
+                if x * x + y * y > max_radius * max_radius:
                     continue
                 r2 = x * x + y * y
                 rad = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
@@ -376,9 +393,10 @@ def _lens_kernel(X, n2, K, dist, max_radius, distorted):
             mx, my = dtv, -dtu
             if mx * onu + my * onv < 0:
                 mx, my = -mx, -my
-            L = np.hypot(mx, my)
+            L = mx * mx + my * my
             if L > 0:
-                npx[n, p, 0], npx[n, p, 1] = mx / L, my / L
+                L = 1.0 / np.sqrt(L)
+                npx[n, p, 0], npx[n, p, 1] = mx * L, my * L
     return uv, npx
 
 
