@@ -72,7 +72,14 @@ def test_the_26_dof_ukf_follows_the_closing_fingers_where_the_rigid_tracker_fail
     """Stated bounds (measured 26 mm, and 90 of 119 frames lost by the rigid tracker; deterministic): ukf-hand tracks
     all frames with a mean fingertip error under 45 mm, while ukf-rigid-hand loses more than
     half of them; in the hold its fingertips are within 0.7 of the error of fixed fingers on
-    the true palm (measured 0.47), which a tracker whose angles stay frozen cannot reach."""
+    the true palm (measured 0.47), which a tracker whose angles stay frozen cannot reach.
+
+    Deterministic, but not robust: with ``max_points`` 140, 150, 155, 165, 170 or 180 instead
+    of the default 160 the same sequence gave fingertip errors of 75, 64, 47, 139, 91 and 20
+    mm with 57, 61, 72, 32, 15 and 80 frames lost (measured 2026-12-23), and splitting the
+    cones' line pairs in another order (the same outline, other sample indices) moved it to
+    99 mm. Which edge samples the UKF keeps decides whether it follows the closing fingers
+    (BENCHMARKS.md: it loses most of the study's grasp trials); this test pins the default."""
     hand = score(track("ukf-hand", grasp_seq, tmp_path / "hand.json"), tmp_path / "hand")
     rigid = score(track("ukf-rigid-hand", grasp_seq, tmp_path / "rigid.json"), tmp_path / "rigid")
     assert rigid["lost_frames"] > rigid["frames"] / 2, rigid["lost_frames"]
