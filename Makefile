@@ -64,6 +64,8 @@ bench: setup $(STAMP)/test-system
 	$(BIN)/python bench/bench_studies.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_external_detector.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_faces.py --append BENCHMARKS.md
+	$(BIN)/python bench/bench_hand_trackers.py --append BENCHMARKS.md
+	$(BIN)/python bench/bench_ukf_sensitivity.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_autoinit.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_synergies.py --append BENCHMARKS.md
 	$(BIN)/python bench/bench_shape.py --append BENCHMARKS.md
