@@ -82,9 +82,10 @@ def main():
     hand = [rows["ukf-hand", default["ukf-hand"] + o] for o in OFFSETS]
     ok = sum(1 for r in hand if r["lost"] == 0 and r["fingertip"] is not None and r["fingertip"] < BOUND_MM)
     tips = [r["fingertip"] for r in hand if r["fingertip"] is not None]
+    spread = (f"its fingertip error from {min(tips):.0f} to {max(tips):.0f} mm, median {np.median(tips):.0f}"
+              if tips else "no tracked frame at any setting")
     lines += ["", f"ukf-hand within the closing-fingers test's bound (under {BOUND_MM:.0f} mm, no lost frame) at {ok} of "
-              f"{len(OFFSETS)} settings; its fingertip error from {min(tips):.0f} to {max(tips):.0f} mm, median "
-              f"{np.median(tips):.0f}."
+              f"{len(OFFSETS)} settings; {spread}."
               + (" The curve's single point for the UKF is one draw from this spread, not a property of the tracker."
                  if ok < len(OFFSETS) else " The result holds over the range."), ""]
     path = benchmd.replace_section(a.append, MARK, lines)
