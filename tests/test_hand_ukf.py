@@ -75,11 +75,12 @@ def test_the_26_dof_ukf_follows_the_closing_fingers_where_the_rigid_tracker_fail
     the true palm (measured 0.47), which a tracker whose angles stay frozen cannot reach.
 
     Deterministic, but not robust: with ``max_points`` 140, 150, 155, 165, 170 or 180 instead
-    of the default 160 the same sequence gave fingertip errors of 75, 64, 47, 139, 91 and 20
-    mm with 57, 61, 72, 32, 15 and 80 frames lost (measured 2026-12-23), and splitting the
-    cones' line pairs in another order (the same outline, other sample indices) moved it to
-    99 mm. Which edge samples the UKF keeps decides whether it follows the closing fingers
-    (BENCHMARKS.md: it loses most of the study's grasp trials); this test pins the default."""
+    of the default 160 the same sequence gives fingertip errors of 75, 64, 46, 137, 94 and 20
+    mm with 57, 61, 72, 33, 6 and 80 frames lost (bench/bench_ukf_sensitivity.py), and
+    splitting the cones' line pairs in another order (the same outline, other sample indices)
+    moved it to 99 mm. Which edge samples the UKF keeps decides whether it follows the closing
+    fingers (BENCHMARKS.md: it loses most of the study's grasp trials); this test pins the
+    default."""
     hand = score(track("ukf-hand", grasp_seq, tmp_path / "hand.json"), tmp_path / "hand")
     rigid = score(track("ukf-rigid-hand", grasp_seq, tmp_path / "rigid.json"), tmp_path / "rigid")
     assert rigid["lost_frames"] > rigid["frames"] / 2, rigid["lost_frames"]
