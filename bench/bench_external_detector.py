@@ -67,9 +67,9 @@ def scenes() -> dict:
 
 
 DIGITS = ("thumb", "index", "middle", "ring", "little")
+CHAIN = ("base", "joint1", "joint2", "tip_end")  # a digit's landmarks, from the hand outwards
 #: the detector's 21 landmarks (its tips are the fingertips' ends)
-LANDMARKS = ["hand/wrist"] + [f"hand/{d}_{p}" for d in ("thumb", "index", "middle", "ring", "little")
-                              for p in ("base", "joint1", "joint2", "tip_end")]
+LANDMARKS = ["hand/wrist"] + [f"hand/{d}_{p}" for d in DIGITS for p in CHAIN]
 MIN_BOX_PX = 120
 
 
@@ -164,7 +164,7 @@ def seen_lengths(results_path, seq_dir, frames: set, camera: int = 0) -> dict:
         if fr["frame"] not in frames or not est:
             continue
         for d in DIGITS:
-            chain = [f"hand/{d}_{p}" for p in ("base", "joint1", "joint2", "tip_end")]
+            chain = [f"hand/{d}_{p}" for p in CHAIN]
             if not all(n in est for n in chain):
                 continue
             true = gt["keypoints_uv_px"][fr["frame"], camera, [names.index(n) for n in chain]]
