@@ -136,9 +136,10 @@ def _rounded_gaussian_table(sigma: float) -> np.ndarray:
 #: Raised whenever the same scenario would render or record differently (2: anti-aliased RGB by
 #: default, the realistic hand, faces, COCO visibility; 3: supersampled instead of multisampled
 #: RGB, the skin texture, the floor drawn in 0.5 m cells, colour PNGs written by fpng: the same
-#: pixels, other bytes; 4: the realistic hand's first web space). generate-set reuses a finished sequence only if it was made by this
+#: pixels, other bytes; 4: the realistic hand's first web space; 5: the spherical grasps' pre-shape opened as a
+#: person's, sim/motion/grasp.py). generate-set reuses a finished sequence only if it was made by this
 #: version (sim/studyset.py).
-GENERATOR_VERSION = 4
+GENERATOR_VERSION = 5
 
 
 def apply_noise(rgb: np.ndarray, noise: dict, *, rng: np.random.Generator) -> np.ndarray:

@@ -81,11 +81,27 @@ def _shape(thumb, fingers, splay=(8, 0, -6, -14)) -> dict:
     return out
 
 
+_SPHERICAL_SPLAY, _SPHERICAL_CLOSED = (14, 2, -10, -22), _shape((40, 45, 50, 60), (60, 80, 60), (12, 2, -8, -18))
+
 #: Joint targets in degrees: pre-shape (open for the grasp) and closed (beyond contact), per
 #: grasp type; an ``(grasp, object)`` entry overrides its grasp type's for that object.
+#:
+#: The spherical pre-shape opens the hand the way a person does, a few centimetres beyond the
+#: object (the maximum grip aperture of natural prehension exceeds the object's size by a
+#: margin, Jeannerod 1984, "The timing of natural prehension movements"), not as wide as the
+#: hand goes: thumb abducted and flexed at all three joints, fingers curved. With the object's
+#: axis under the finger MCPs (:data:`PLACEMENTS`), the tips end 60-69 mm from it for the
+#: 40 mm cup (the thumb's 63 mm: 23 mm outside the rim, which the tip sphere's 9 mm and the
+#: trial's jitter need to clear it on the way down; 10 degrees more thumb flexion knocked the
+#: cup in 11 of 100 trials), the thumb 47 mm for the 30 mm cylinder. The first version held
+#: the thumb straight (abduction 55, nothing flexed) and the fingers nearly so: tips 83-108 mm
+#: from the axis, thumb and index tips 148 mm apart over the 80 mm cup, a pose no one makes;
+#: a pretrained hand-landmark detector drew that thumb at 0.62 of its length
+#: (bench/bench_external_detector.py).
 SHAPES = {
     "cylindrical": (_shape((55, -12, 0, 0), (0, 5, 5)), _shape((35, 40, 60, 60), (75, 95, 70), (4, 0, -3, -6))),
-    "spherical": (_shape((55, 0, 0, 0), (10, 10, 5), (14, 2, -10, -22)), _shape((40, 45, 50, 60), (60, 80, 60), (12, 2, -8, -18))),
+    "spherical": (_shape((60, 5, 20, 25), (30, 30, 15), _SPHERICAL_SPLAY), _SPHERICAL_CLOSED),
+    ("spherical", "cylinder"): (_shape((60, 10, 25, 30), (30, 30, 15), _SPHERICAL_SPLAY), _SPHERICAL_CLOSED),
 }
 
 
