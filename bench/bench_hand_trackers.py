@@ -2,7 +2,8 @@
 26 DOF, report section 3.1.5).
 
 Three parts, each saving its figures to ``output/hand_bench/PART.json`` (so the section can be
-rebuilt from parts run at different times; ``--parts`` chooses what runs now):
+rebuilt from parts run at different times; ``--parts`` chooses what runs now; a part with no
+saved figures keeps its text from the file, as it was last measured):
 
 - ``curve``: error against time per frame on the study's cylinder grasp (participant 1, the
   model's own appearance, grasp-lab rig 640x480, 4 s): ``ukf-rigid-hand``, ``ukf-hand`` and
@@ -270,12 +271,16 @@ def render(a) -> list[str]:
 
     parts = {p: json.loads((OUT / f"{p}.json").read_text()) for p in ("curve", "families", "grasps")
              if (OUT / f"{p}.json").is_file()}
+    # a part with no saved figures here keeps its text from the file, as it was measured
+    previous = benchmd.section_blocks(a.append, MARK)
     lines = [MARK, "", "## The hand trackers side by side (bench/bench_hand_trackers.py)", "",
              "`ukf-rigid-hand` (the report's 6-DOF tracker), `ukf-hand` (its UKF with the 20 joint angles) and `pf-hand` "
              "(annealed, partitioned particle filter over 26 DOF, fused oriented chamfer and skin silhouette), all "
              "started from the true first pose. BLAS/OpenMP on one thread per tracking task. "
              f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}.", ""]
-    if "curve" in parts:
+    if "curve" not in parts:
+        lines += previous.get("### Error against time per frame", [])
+    else:
         c = parts["curve"]
         lines += ["### Error against time per frame", "",
                   f"One sequence ({c['sequence']}, 119 tracked stereo frames), one tracker at a time on one core. "
@@ -296,7 +301,9 @@ def render(a) -> list[str]:
                          f"{f(ph.get('reach'))} / {f(ph.get('close'))} / {f(ph.get('hold'))} | {r['lost']} | "
                          f"{f(r['nees'])} |")
         lines += ["", "![error against time](docs/studies/hand_trackers_curve.png)", ""]
-    if "families" in parts:
+    if "families" not in parts:
+        lines += previous.get("### Failure families (grasp-testbed study)", [])
+    else:
         lines += ["### Failure families (grasp-testbed study)", "",
                   f"Per family and value: share of frames within 20 mm (lost frames count as failures) / mean fingertip "
                   f"error (mm) / lost frames, per tracker. Breakdown: the first value where `{RULE}`. The rigid "
@@ -326,7 +333,9 @@ def render(a) -> list[str]:
             if pngs:
                 lines += ["", "Curves: " + ", ".join(pngs) + "."]
             lines.append("")
-    if "grasps" in parts:
+    if "grasps" not in parts:
+        lines += previous.get("### The grasp study's trials (scenarios/studies/hand_grasps.yaml)", [])
+    else:
         lines += ["### The grasp study's trials (scenarios/studies/hand_grasps.yaml)", "",
                   "Goal per sequence: mean fingertip error under the bound and no lost frame. Six cases (cylinder "
                   "cylindrical and spherical, cup cylindrical and spherical, box spherical, matchbox pinch) x trials. "

@@ -39,6 +39,28 @@ def replace_section(path, mark: str, lines: list[str]) -> Path:
     return path
 
 
+def section_blocks(path, mark: str) -> dict[str, list[str]]:
+    """The file's section ``mark`` split at its ``### `` headings: heading line -> the block's
+    lines (heading included, up to the next heading or the section's end); empty when the
+    file or the section is missing. For a script that reruns only some parts of its section
+    and keeps the others' text as measured."""
+    path = Path(path)
+    text = path.read_text() if path.exists() else ""
+    if mark not in text:
+        return {}
+    start = text.index(mark)
+    end = text.find("<!-- bench_", start + len(mark))
+    blocks: dict[str, list[str]] = {}
+    key = None
+    for line in text[start:end if end >= 0 else len(text)].splitlines():
+        if line.startswith("### "):
+            key = line
+            blocks[key] = []
+        if key is not None:
+            blocks[key].append(line)
+    return blocks
+
+
 def reusable(seq_dir) -> bool:
     """Whether a sequence a benchmark generated earlier can stand for a fresh one: it is
     complete (its manifest verifies) and made by this generator version (an older one renders
