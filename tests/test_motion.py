@@ -42,6 +42,36 @@ def test_plan_refuses_a_grasp_the_object_does_not_take():
     assert set(GRASPS) == {"cup", "cylinder", "box", "matchbox"}
 
 
+@pytest.mark.parametrize("obj", ["cup", "cylinder"])
+@pytest.mark.parametrize("participant", [1, 2, 3, 4, 5])
+def test_the_spherical_pre_shape_opens_a_few_centimetres_beyond_the_object(obj, participant):
+    """The grasp from above arrives with the hand opened as a person opens it (the grasp
+    module's docstring): at the moment the palm reaches its grasp pose, every digit's tip
+    sphere clears the object (its centre farther from the object's axis than the radius plus
+    the tip's own) and no tip centre is more than 50 mm outside the object (the first
+    pre-shape, a straight thumb and nearly straight fingers, put the thumb 68 mm outside the
+    cup and 78 mm outside the cylinder). Measured from the planned palm pose and joint
+    targets by forward kinematics, in the world frame."""
+    from models.hand.kinematics import forward_kinematics
+    from sim.hand.ik import TIP_INDEX
+    from sim.hand.spec import participant_spec
+    from sim.motion.grasp import _OBJECT_SIZE
+    from models.transforms import matrix_from_quat
+
+    spec = participant_spec(participant)
+    base = np.array([0.0, 0.0, 0.75])
+    prog = plan("spherical", obj, obj, object_pos=base, object_yaw_rad=0.0, hand_spec=spec, rng=np.random.default_rng(3))
+    t = prog.close_start_s  # the palm at its grasp pose, the digits still in the pre-shape
+    pos, quat = prog.palm.at(t)
+    world_from_hand = np.eye(4)
+    world_from_hand[:3, :3], world_from_hand[:3, 3] = matrix_from_quat(quat), pos
+    pts = forward_kinematics(spec, prog.joints.at(t), world_from_hand)["points"]
+    radius = _OBJECT_SIZE[obj][0]
+    for d, i in TIP_INDEX.items():
+        outside = float(np.hypot(*(pts[i] - base)[:2])) - radius
+        assert spec.digit(d).radii_m[-1] < outside < 0.050, (d, outside)
+
+
 def test_trial_variability_comes_from_the_generator():
     spec = load_spec()
     a = plan("cylindrical", "cylinder", "c", object_pos=[0, 0, 0.75], object_yaw_rad=0.0, hand_spec=spec, rng=np.random.default_rng(1))
