@@ -73,10 +73,21 @@ def run(a) -> dict:
         timing = list(csv.DictReader(open(out / "timing.csv", newline="")))  # the machine's figures
         num = lambda rs, k: [float(x[k]) for x in rs if x.get(k) not in ("", "nan", None)]  # noqa: E731
         rows[label] = {"params": {k: v for k, v in params.items() if k != "synergies"}, "sequences": len(r),
+                       "per_case": per_case(r),
                        "fingertip_mean_mm": float(np.mean(num(r, "fingertip_error_mean_mm"))),
                        "lost_mean": float(np.mean(num(r, "lost_frames"))),
                        "step_s": float(np.mean(num(timing, "step_time_mean_s")))}
     return {"curve": curve, "tracking": rows}
+
+
+def per_case(study_rows) -> dict:
+    """A study's mean fingertip error (mm) per grasp case, from its study.csv rows."""
+    out = {}
+    for x in study_rows:
+        v = x.get("fingertip_error_mean_mm")
+        if v not in ("", "nan", None):
+            out[x["case"]] = float(v)
+    return out
 
 
 def render(doc, a) -> list[str]:
@@ -118,6 +129,17 @@ def render(doc, a) -> list[str]:
         lines.append("Goal (issue 17): NOT reached: no setting is both 2x faster and within 20 % of the full filter's "
                      "error" + (f"; the fastest within the error bound: {best[1]}, {best[0]:.2f}x." if best else "."))
     lines.append("")
+    cases = sorted({c for r in t.values() for c in r.get("per_case", {})})
+    if cases:
+        lines += ["Per case (fingertip error, mm; one run each, pf-hand's seed 0). The means above rest on few "
+                  "sequences whose outcome is all or nothing: where a filter loses the hand in a grasp from above its "
+                  "error is several times that of a run that follows it, so one sequence more or less lost moves a mean, "
+                  "and the verdict with it, by tens of percent.", "",
+                  "| setting | " + " | ".join(c.replace("_", " ") for c in cases) + " |", "|---|" + "---:|" * len(cases)]
+        for label, r in t.items():
+            pc = r.get("per_case", {})
+            lines.append(f"| {label} | " + " | ".join(f"{pc[c]:.0f}" if c in pc else "n/a" for c in cases) + " |")
+        lines.append("")
     return lines
 
 
