@@ -92,8 +92,9 @@ _SPHERICAL_SPLAY, _SPHERICAL_CLOSED = (14, 2, -10, -22), _shape((40, 45, 50, 60)
 #: hand goes: thumb abducted and flexed at all three joints, fingers curved. With the object's
 #: axis under the finger MCPs (:data:`PLACEMENTS`), the tips end 60-69 mm from it for the
 #: 40 mm cup (the thumb's 63 mm: 23 mm outside the rim, which the tip sphere's 9 mm and the
-#: trial's jitter need to clear it on the way down; 10 degrees more thumb flexion knocked the
-#: cup in 11 of 100 trials), the thumb 47 mm for the 30 mm cylinder. The first version held
+#: trial's jitter need to clear it on the way down; a thumb at (55, 5, 25, 30) with the old
+#: straight fingers knocked the cup over in 11 of 100 trials of check-grasps), the thumb 47 mm
+#: for the 30 mm cylinder (at (60, 15, 25, 35) it held 16 of 40). The first version held
 #: the thumb straight (abduction 55, nothing flexed) and the fingers nearly so: tips 83-108 mm
 #: from the axis, thumb and index tips 148 mm apart over the 80 mm cup, a pose no one makes;
 #: a pretrained hand-landmark detector drew that thumb at 0.62 of its length
