@@ -137,9 +137,11 @@ def _rounded_gaussian_table(sigma: float) -> np.ndarray:
 #: default, the realistic hand, faces, COCO visibility; 3: supersampled instead of multisampled
 #: RGB, the skin texture, the floor drawn in 0.5 m cells, colour PNGs written by fpng: the same
 #: pixels, other bytes; 4: the realistic hand's first web space; 5: the spherical grasps' pre-shape opened as a
-#: person's, sim/motion/grasp.py). generate-set reuses a finished sequence only if it was made by this
+#: person's, sim/motion/grasp.py; 6: the digits end at [B92]'s fingertip, their distal segments
+#: shortened by the tip radius, models/hand/hand_spec.yaml, and the opposition grasps (pinch, box)
+#: from a person's pinch posture, the hand leaning into them, sim/motion/grasp.py). generate-set reuses a finished sequence only if it was made by this
 #: version (sim/studyset.py).
-GENERATOR_VERSION = 5
+GENERATOR_VERSION = 6
 
 
 def apply_noise(rgb: np.ndarray, noise: dict, *, rng: np.random.Generator) -> np.ndarray:

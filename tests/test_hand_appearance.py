@@ -195,8 +195,9 @@ def test_thumb_postures_against_the_anthropometric_sources():
         ang, elev, reach = thumb(name)
         assert ang <= 35 and 0 < reach < spec.digit("index").lengths_m[0], (name, ang, reach)
     th, mid = spec.digit("thumb").lengths_m, spec.digit("middle").lengths_m
-    assert np.isclose(sum(th) / spec.hand_length_m, 0.605, atol=0.005)
-    assert np.isclose(sum(mid) / spec.hand_length_m, 0.544, atol=0.005)
+    # [B92]'s fractions run to the fingertip's end: the tip sphere's far side
+    assert np.isclose((sum(th) + spec.digit("thumb").radii_m[3]) / spec.hand_length_m, 0.605, atol=0.005)
+    assert np.isclose((sum(mid) + spec.digit("middle").radii_m[3]) / spec.hand_length_m, 0.544, atol=0.005)
 
 
 def test_the_skin_does_not_depend_on_where_the_spec_file_lies():

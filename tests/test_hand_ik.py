@@ -42,19 +42,31 @@ def test_unreachable_target_is_refused():
 @pytest.mark.parametrize("participant", [1, 2, 3, 4, 5])
 @pytest.mark.parametrize("key", sorted(OPPOSITIONS))
 def test_opposition_tips_bracket_the_object(participant, key):
-    """Checked by forward kinematics, independently of the solver: pre-shape tips open to
-    width + open_m along the hand's x axis, closed tips at width - squeeze_m about the same
-    midpoint, which lies depth_m below the hand frame (0.5 mm: the solver's 1 mm rms
-    acceptance is split over the residual's components)."""
+    """Checked by forward kinematics, independently of the solver. The pre-shape's tips open
+    to width + open_m in the hand's x-z plane at the same y, 1 mm root mean square over the three
+    components (the solver's acceptance), their line leaning by the returned pitch; closed, the
+    tips lie on that line (3 mm) about the same midpoint (8 mm) and at least 10 mm nearer each
+    other than the object's width. The pinch's closed tips are within 0.3 mm of both; the box's
+    target, 35 mm inside its faces, lies beyond reach (the thumb's base at its flexion limit):
+    the solver leaves the midpoint 3.0-5.4 mm and the line 1.4-2.4 mm off for participants
+    1-5, and the actuators press towards it. The pre-shape is a
+    person's: the thumb's MCP and IP flexed less than 35 degrees (the first version's IK, with the
+    tips' line held parallel to the palm, hooked them at 60 and 51-57 degrees)."""
     spec = participant_spec(participant)
     opp = OPPOSITIONS[key]
     width = 0.036 if key[1] == "matchbox" else 0.06
-    pre, closed, mid = opposition_shapes(spec, width, opp)
-    assert mid[2] == pytest.approx(-opp.depth_m, abs=5e-4)
-    for q, sep in ((pre, width + opp.open_m), (closed, width - opp.squeeze_m)):
-        pts = forward_kinematics(spec, q)["points"]
-        a, t = pts[TIP_INDEX[opp.partner]], pts[TIP_INDEX["thumb"]]
-        assert a - t == pytest.approx([sep, 0, 0], abs=5e-4)
-        assert (a + t) / 2 == pytest.approx(mid, abs=5e-4)
-        lim = spec.limits_rad
+    pre, closed, mid, pitch = opposition_shapes(spec, width, opp)
+    line = np.array([np.cos(pitch), 0, np.sin(pitch)])
+    pts = forward_kinematics(spec, pre)["points"]
+    a, t = pts[TIP_INDEX[opp.partner]], pts[TIP_INDEX["thumb"]]
+    miss = np.r_[np.hypot((a - t)[0], (a - t)[2]) - (width + opp.open_m), (a - t)[1], (a + t) / 2 - mid]
+    assert np.sqrt(np.mean(miss[:2] ** 2)) < 1e-3 and np.allclose(miss[2:], 0, atol=1e-9), 1000 * miss
+    assert np.isclose(np.arctan2((a - t)[2], (a - t)[0]), pitch) and 0.2 < pitch < 0.8  # fingers down 11-46 degrees
+    assert np.degrees(pre[2]) < 35 and np.degrees(pre[3]) < 35, np.degrees(pre[:4])
+    pts = forward_kinematics(spec, closed)["points"]
+    a, t = pts[TIP_INDEX[opp.partner]], pts[TIP_INDEX["thumb"]]
+    assert np.linalg.norm((a + t) / 2 - mid) < 8e-3
+    assert np.linalg.norm(np.cross(a - t, line)) < 3e-3 and (a - t) @ line < width - 0.010
+    lim = spec.limits_rad
+    for q in (pre, closed):
         assert (q >= lim[:, 0] - 1e-12).all() and (q <= lim[:, 1] + 1e-12).all()

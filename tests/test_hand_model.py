@@ -79,9 +79,12 @@ def test_vectorised_kinematics_equals_single(nominal):
 def test_open_hand_is_anatomical(nominal):
     fk = forward_kinematics(nominal, np.zeros(20))
     tips = {n.split("_")[0]: p for n, p in zip(POINT_NAMES, fk["points"]) if n.endswith("_tip")}
-    # the middle fingertip is farthest from the wrist, about one hand length (+ tip radius)
+    # the middle fingertip is farthest from the wrist, and the far side of its tip sphere lies one
+    # hand length from the wrist crease (the definition of hand length, [G89]); 2 mm: the middle
+    # MCP sits 1 mm beyond the palm's length, the spec's lengths are rounded to 0.1 mm
     assert max(tips, key=lambda k: tips[k][0]) == "middle"
-    assert abs(tips["middle"][0] - nominal.hand_length_m) < 0.01
+    end = tips["middle"][0] + nominal.digit("middle").radii_m[3]
+    assert abs(end - nominal.hand_length_m) < 0.002, end
     # fingers ordered from the thumb side (+y) to the little finger (-y)
     ys = [tips[d][1] for d in ("index", "middle", "ring", "little")]
     assert ys == sorted(ys, reverse=True)

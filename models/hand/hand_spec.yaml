@@ -41,14 +41,19 @@ digits:
   #   finger MCPs lie on an arc through the middle MCP at palm.length_m [est, from hand photos].
   # rest_deg: rest orientation of the digit frame, intrinsic z (yaw, splay) then x (roll).
   # lengths_m: the three segments (finger: proximal, middle, distal phalanx; thumb:
-  #   metacarpal, proximal, distal phalanx) from [B92] times hand_length_m.
+  #   metacarpal, proximal, distal phalanx) from [B92] times hand_length_m. [B92] measures the
+  #   distal segment from the last joint to the end of the fingertip; here it ends at the
+  #   centre of the tip sphere, so it is [B92]'s length less the tip radius and the digit ends
+  #   (the tip sphere's far side, the keypoint <digit>_tip_end) where [B92] puts the fingertip.
+  #   With the full [B92] length the middle finger ended 7.8 mm beyond hand_length_m (4 %)
+  #   and the thumb 9 mm beyond its [B92] length.
   # radii_m: sphere radii at the base, the two inter-segment joints and the tip
   #   (half the joint breadths of [G89], tip [est]).
   # limits_deg: abduction (about z, + radial), base flexion, joint 1 and joint 2 flexion [A65].
   thumb:
     base_m: [0.022, 0.028, -0.006]   # trapeziometacarpal joint [est: from palm geometry]
     rest_deg: [50.0, -70.0]          # points distal-radial, pronated towards the palm [est]
-    lengths_m: [0.0464, 0.0363, 0.0292]   # [B92] 0.251, 0.196, 0.158 HL
+    lengths_m: [0.0464, 0.0363, 0.0202]   # [B92] 0.251, 0.196, 0.158 HL (distal: 0.0292 less the tip radius)
     radii_m: [0.0125, 0.0110, 0.0100, 0.0090]
     limits_deg: {abduction: [-15, 80], flexion0: [-15, 50], flexion1: [-10, 60], flexion2: [-15, 80]}
     # abduction up to 80: [A65] gives 70 deg of CMC palmar abduction from the thumb beside the
@@ -57,25 +62,25 @@ digits:
   index:
     base_m: [0.083, 0.026, 0.0]
     rest_deg: [6.0, 0.0]
-    lengths_m: [0.0453, 0.0265, 0.0179]   # [B92] 0.245, 0.143, 0.097 HL
+    lengths_m: [0.0453, 0.0265, 0.0104]   # [B92] 0.245, 0.143, 0.097 HL (distal: 0.0179 less the tip radius)
     radii_m: [0.0105, 0.0095, 0.0085, 0.0075]
     limits_deg: {abduction: [-20, 20], flexion0: [-20, 90], flexion1: [0, 110], flexion2: [-5, 90]}
   middle:
     base_m: [0.086, 0.008, 0.0]
     rest_deg: [1.0, 0.0]
-    lengths_m: [0.0492, 0.0315, 0.0200]   # [B92] 0.266, 0.170, 0.108 HL
+    lengths_m: [0.0492, 0.0315, 0.0122]   # [B92] 0.266, 0.170, 0.108 HL (distal: 0.0200 less the tip radius)
     radii_m: [0.0108, 0.0098, 0.0088, 0.0078]
     limits_deg: {abduction: [-20, 20], flexion0: [-20, 90], flexion1: [0, 110], flexion2: [-5, 90]}
   ring:
     base_m: [0.082, -0.010, 0.0]
     rest_deg: [-4.0, 0.0]
-    lengths_m: [0.0451, 0.0305, 0.0198]   # [B92] 0.244, 0.165, 0.107 HL
+    lengths_m: [0.0451, 0.0305, 0.0125]   # [B92] 0.244, 0.165, 0.107 HL (distal: 0.0198 less the tip radius)
     radii_m: [0.0100, 0.0090, 0.0082, 0.0073]
     limits_deg: {abduction: [-20, 20], flexion0: [-20, 90], flexion1: [0, 110], flexion2: [-5, 90]}
   little:
     base_m: [0.074, -0.027, 0.0]
     rest_deg: [-10.0, 0.0]
-    lengths_m: [0.0377, 0.0216, 0.0172]   # [B92] 0.204, 0.117, 0.093 HL
+    lengths_m: [0.0377, 0.0216, 0.0107]   # [B92] 0.204, 0.117, 0.093 HL (distal: 0.0172 less the tip radius)
     radii_m: [0.0090, 0.0080, 0.0073, 0.0065]
     limits_deg: {abduction: [-20, 30], flexion0: [-20, 90], flexion1: [0, 110], flexion2: [-5, 90]}
 digit_mass_kg: 0.015          # per digit [est]

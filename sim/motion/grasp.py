@@ -109,62 +109,80 @@ SHAPES = {
 @dataclass(frozen=True)
 class Opposition:
     """A grasp whose joint targets come from the participant's own inverse kinematics
-    (:func:`opposition_shapes`): the tips of the thumb and of ``partner`` lie on a line along
-    the hand's x axis, ``depth_m`` below the hand frame, ``open_m`` wider than the object
-    in the pre-shape and ``squeeze_m`` narrower when closed (the actuators press with the
-    rest). The other fingers stay nearly straight, above the object, in the pre-shape; with
-    ``follow`` they close to put their tips where the partner's is along x and z (as near as
-    they reach: a whole-hand grasp), otherwise they stay straight."""
+    (:func:`opposition_shapes`): the tips of the thumb and of ``partner`` open ``open_m``
+    wider than the object in the pre-shape and close ``squeeze_m`` narrower (the actuators
+    press with the rest), from a person's pinch posture. With ``follow`` the other fingers close
+    to put their tips where the partner's is (as near as they reach: a whole-hand grasp),
+    otherwise they curl out of the way (:data:`_CURLED`)."""
 
     partner: str
-    depth_m: float
     follow: bool
     open_m: float = 0.030
     squeeze_m: float = 0.014
 
 
 OPPOSITIONS = {
-    ("pinch", "matchbox"): Opposition("index", 0.050, follow=False),  # the fingers well above its 16 mm
-    # the palm's underside 35 mm above the tips, i.e. 10 mm above the box's top (PLACEMENTS);
+    ("pinch", "matchbox"): Opposition("index", follow=False),
     # squeezing harder than the pinch keeps the 0.15 kg box from sagging in the fingers
-    ("spherical", "box"): Opposition("middle", 0.055, follow=True, squeeze_m=0.035),
+    ("spherical", "box"): Opposition("middle", follow=True, squeeze_m=0.035),
 }
-_OPPOSITION_START = _shape((60, 10, 10, 10), (10, 15, 10), (5, 0, -5, -10))
+#: Where the opposition's inverse kinematics starts, which with its weak pull towards the start
+#: (``solve_tips``'s regulariser) sets the posture: a person's pinch seen from the side, the
+#: thumb abducted and flexed at its base, its MCP and IP joints a little (not hooked), the partner
+#: flexed most at its PIP. The first version started nearly straight and held the tips' line
+#: parallel to the palm 50 mm below it: the thumb could only reach it hooked (MCP at its 60 degree
+#: limit, IP 51-57), and a pretrained hand-landmark detector missed that thumb by twice the
+#: other fingers' error (bench/bench_external_detector.py).
+_OPPOSITION_START = _shape((60, 25, 20, 20), (10, 15, 10), (5, 0, -5, -10))
+_PARTNER_START = (0, 35, 45, 18)
+#: The other fingers of a pinch, curled out of the way of the object and of the table.
+_CURLED = (0, 60, 80, 40)
 
 
-def opposition_shapes(hand_spec, width_m: float, opp: Opposition) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def opposition_shapes(hand_spec, width_m: float, opp: Opposition) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """Pre-shape and closed joint targets (radians) of an opposition grasp across
-    ``width_m`` (see :class:`Opposition`), and the point midway between the two tips (hand
-    frame), which the planner puts at the object's centre. The closed shape keeps the
-    pre-shape's midpoint, so the tips close on it from both sides; the midpoint is drawn
-    towards the partner's base line (weight 0.3) so that the partner does not cross under
-    its neighbour."""
+    ``width_m`` (see :class:`Opposition`), the point midway between the two tips (hand
+    frame), which the planner puts at the object's centre, and the hand's pitch (radians).
+
+    The pre-shape's tips are ``width_m + open_m`` apart in the hand's x-z plane (the partner
+    ahead of the thumb, both at the same y), their midpoint drawn towards the partner's base
+    line (weight 0.3) so that the partner does not cross under its neighbour; the rest of the
+    posture is the start's (:data:`_OPPOSITION_START`), kept by the solver's pull towards it.
+    The tips' line then leans out of the palm's plane by the pitch (the partner's tip nearer
+    the palm than the thumb's): the planner turns the hand by it about its y axis, fingers
+    down, so that the line lies level across the object, as a person's hand leans into a
+    pinch from above. The closed shape keeps the pre-shape's midpoint and line, so the tips
+    close on it from both sides; its target lies beyond the object's faces and may be out of
+    reach (the actuators press towards it)."""
     y_base = hand_spec.digit(opp.partner).base_m[1]
     k = DIGITS.index(opp.partner)
     start = _deg(_OPPOSITION_START)
-    start[4 * k:4 * k + 4] = np.radians([0, 40, 40, 20])
+    start[4 * k:4 * k + 4] = np.radians(_PARTNER_START)
+    if not opp.follow:
+        for j, d in enumerate(DIGITS):
+            if j and d != opp.partner:
+                start[4 * j + 1:4 * j + 4] = np.radians(_CURLED[1:])
 
-    def residual(sep, mid_at=None):
-        def r(t):
-            mid = (t[opp.partner] + t["thumb"]) / 2
-            pin = [mid[2] + opp.depth_m, 0.3 * (mid[1] - y_base)] if mid_at is None else mid - mid_at
-            return np.r_[t[opp.partner] - t["thumb"] - [sep, 0, 0], pin]
-        return r
-
-    def follow(q):  # the other fingers' tips as close as they reach to the partner's tip line
-        if opp.follow:
-            tip = forward_kinematics(hand_spec, q)["points"][TIP_INDEX[opp.partner]]
-            for d in DIGITS[1:]:
-                if d != opp.partner:
-                    q = solve_tips(hand_spec, lambda t, d=d: t[d][[0, 2]] - tip[[0, 2]], (d,), q0=q, tol_mm=None)
-        return q
+    def opened(t):
+        d, mid = t[opp.partner] - t["thumb"], (t[opp.partner] + t["thumb"]) / 2
+        return np.array([math.hypot(d[0], d[2]) - (width_m + opp.open_m), d[1], 0.3 * (mid[1] - y_base)])
 
     digits = ("thumb", opp.partner)
-    pre = solve_tips(hand_spec, residual(width_m + opp.open_m), digits, q0=start)
+    pre = solve_tips(hand_spec, opened, digits, q0=start)
     pts = forward_kinematics(hand_spec, pre)["points"]
-    mid = (pts[TIP_INDEX[opp.partner]] + pts[TIP_INDEX["thumb"]]) / 2
-    closed = solve_tips(hand_spec, residual(width_m - opp.squeeze_m, mid), digits, q0=pre)
-    return pre, follow(closed), mid
+    tip, thumb = pts[TIP_INDEX[opp.partner]], pts[TIP_INDEX["thumb"]]
+    mid, d = (tip + thumb) / 2, tip - thumb
+    pitch = math.atan2(d[2], d[0])
+    line = np.array([math.cos(pitch), 0.0, math.sin(pitch)])
+    closed = solve_tips(hand_spec, lambda t: np.r_[t[opp.partner] - t["thumb"] - (width_m - opp.squeeze_m) * line,
+                                                   (t[opp.partner] + t["thumb"]) / 2 - mid],
+                        digits, q0=pre, tol_mm=None)
+    if opp.follow:  # the other fingers' tips as close as they reach to the partner's
+        tip = forward_kinematics(hand_spec, closed)["points"][TIP_INDEX[opp.partner]]
+        for d in DIGITS[1:]:
+            if d != opp.partner:
+                closed = solve_tips(hand_spec, lambda t, d=d: t[d][[0, 2]] - tip[[0, 2]], (d,), q0=closed, tol_mm=None)
+    return pre, closed, mid, pitch
 
 
 @dataclass(frozen=True)
@@ -265,8 +283,10 @@ def plan(grasp: str, object_type: str, object_name: str, *, object_pos, object_y
         dz = jit(0.002)
         target = base + up * (height + pl.clearance_m + dz)
     if (grasp, object_type) in OPPOSITIONS:  # the tips' midpoint goes to the object's centre line
-        pre, closed, palm_point = opposition_shapes(hand_spec, 2 * radius, OPPOSITIONS[(grasp, object_type)])
+        pre, closed, palm_point, pitch = opposition_shapes(hand_spec, 2 * radius, OPPOSITIONS[(grasp, object_type)])
         target = base + up * (pl.height_frac * height + dz)
+        x_h = math.cos(pitch) * a - math.sin(pitch) * up  # the fingers lean down by the pitch
+        z_h = math.sin(pitch) * a + math.cos(pitch) * up
     else:
         pre, closed = (_deg(s) for s in shapes_for(grasp, object_type))
     Rg = np.column_stack([x_h, y_h, z_h])
