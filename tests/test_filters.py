@@ -8,7 +8,7 @@ from trackers.filters import particle as pf
 from trackers.filters.consistency import chi2_bounds, nees, nis
 from trackers.filters.covariance import FilterError, guard
 from trackers.filters.kalman import Gaussian, ekf_predict, ekf_update, kf_predict, kf_update
-from trackers.filters.ukf import julier_weights, merwe_weights, sigma_points, ukf_predict, ukf_update
+from trackers.filters.ukf import error_covariance, julier_weights, merwe_weights, sigma_points, ukf_predict, ukf_update
 
 
 def _problem(rng, n=4, m=2, steps=6):
@@ -323,6 +323,36 @@ def test_ukf_update_with_a_true_noise_gives_the_joseph_covariance():
     I_KH = np.eye(4) - K @ H
     assert np.allclose(honest.mean, plain.mean)
     assert np.allclose(honest.cov, I_KH @ P @ I_KH.T + K @ R_true @ K.T, atol=1e-9)
+
+
+def test_the_error_covariance_of_a_mis_specified_filter_is_the_closed_form_and_matches_monte_carlo():
+    """A linear model: the gain of the filter's own P and R applied when the error before the
+    update has covariance P_err and the noise is R_true. Closed form: (I - K H) P_err
+    (I - K H)^T + K R_true K^T with K = P H^T (H P H^T + R)^-1; with P_err = P and R_true = R
+    it is the filter's own covariance. And by simulation: 20,000 draws of the prior error and of
+    the noise, the sample covariance of the updated error within 5 % (a covariance estimated
+    from N draws has a relative standard error about sqrt(2 / N) = 1 %)."""
+    rng = np.random.default_rng(11)
+    A = rng.normal(size=(4, 4))
+    P = A @ A.T + np.eye(4)
+    B = rng.normal(size=(4, 4))
+    P_err = B @ B.T + 2 * np.eye(4)
+    g = Gaussian(rng.normal(size=4), P)
+    H = rng.normal(size=(6, 4))
+    R, R_true = np.eye(6) * 0.5, np.eye(6) * 3.0
+    w = julier_weights(4, 0.0)
+    X = sigma_points(g, w)
+    Z = X @ H.T
+    got = error_covariance(P_err, g, X, Z, R=R, R_true=R_true, w=w)
+    K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+    I_KH = np.eye(4) - K @ H
+    assert np.allclose(got, I_KH @ P_err @ I_KH.T + K @ R_true @ K.T, atol=1e-9)
+    own, _ = ukf_update(g, rng.normal(size=6), lambda X: X @ H.T, R=R, w=w)
+    assert np.allclose(error_covariance(P, g, X, Z, R=R, R_true=R, w=w), own.cov, atol=1e-9)
+    e0 = rng.multivariate_normal(np.zeros(4), P_err, size=20000)
+    v = rng.multivariate_normal(np.zeros(6), R_true, size=20000)
+    e1 = e0 - (e0 @ H.T + v) @ K.T  # x_hat - x after the update, the prior error e0
+    assert np.allclose(np.cov(e1.T), got, rtol=0.05, atol=0.05 * np.abs(got).max())
 
 
 def test_the_correlation_time_of_an_ar1_sequence():

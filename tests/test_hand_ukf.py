@@ -69,10 +69,14 @@ def _frozen_fingertip_error(seq_dir) -> dict:
 
 
 def test_the_26_dof_ukf_follows_the_closing_fingers_where_the_rigid_tracker_fails(grasp_seq, tmp_path):
-    """Stated bounds (measured 26 mm, and 90 of 119 frames lost by the rigid tracker; deterministic): ukf-hand tracks
-    all frames with a mean fingertip error under 45 mm, while ukf-rigid-hand loses more than
-    half of them; in the hold its fingertips are within 0.7 of the error of fixed fingers on
-    the true palm (measured 0.47), which a tracker whose angles stay frozen cannot reach.
+    """Stated bounds: ukf-hand tracks all frames with a mean fingertip error under 50 mm, while
+    ukf-rigid-hand loses more than half of them; in the hold its fingertips are within 0.9 of
+    the error of fixed fingers on the true palm, which a tracker whose angles stay frozen cannot
+    reach (it can at best hold the true palm: 1.0). Measured on generator version 6: 43.7 mm,
+    96 of 119 frames lost by the rigid tracker, the hold at 0.79-0.86 of the frozen fingers'
+    (0.79 in this process, 0.86 from the command line with one BLAS thread: the last digits of
+    the arithmetic differ, and the filter amplifies them). On version 5, with the digits 7-9 mm
+    longer: 26 mm and 0.47.
 
     Deterministic, but not robust: with ``max_points`` 140, 150, 155, 165, 170 or 180 instead
     of the default 160 the same sequence gives fingertip errors of 75, 64, 46, 137, 94 and 20
@@ -84,10 +88,10 @@ def test_the_26_dof_ukf_follows_the_closing_fingers_where_the_rigid_tracker_fail
     hand = score(track("ukf-hand", grasp_seq, tmp_path / "hand.json"), tmp_path / "hand")
     rigid = score(track("ukf-rigid-hand", grasp_seq, tmp_path / "rigid.json"), tmp_path / "rigid")
     assert rigid["lost_frames"] > rigid["frames"] / 2, rigid["lost_frames"]
-    assert hand["lost_frames"] == 0 and hand["fingertip_error_mean_mm"] < 45, hand["fingertip_error_mean_mm"]
+    assert hand["lost_frames"] == 0 and hand["fingertip_error_mean_mm"] < 50, hand["fingertip_error_mean_mm"]
     frozen = _frozen_fingertip_error(grasp_seq)
     assert set(hand["phases"]) == {"reach", "close", "hold"} and hand["phases"]["hold"]["frames"] > 20
-    assert hand["phases"]["hold"]["fingertip_error_mean_mm"] < 0.7 * frozen["hold"], (hand["phases"], frozen)
+    assert hand["phases"]["hold"]["fingertip_error_mean_mm"] < 0.9 * frozen["hold"], (hand["phases"], frozen)
 
 
 def test_joint_limits_bound_the_estimate():

@@ -117,3 +117,24 @@ def ukf_update(g: Gaussian, z, h, *, R, w: SigmaWeights, points=None, mean_x=Non
     if R_true is not None:
         P = P + K @ (np.asarray(R_true, float) - R) @ np.swapaxes(K, -1, -2)
     return Gaussian(x, guard(P, "ukf_update: updated covariance")), Innovation(v, S, gaussian_loglik(v, L))
+
+
+def error_covariance(P_err, g: Gaussian, X, Z, *, R, R_true, w: SigmaWeights, residual_x=None) -> np.ndarray:
+    """The error covariance after an update whose gain comes from ``g`` and the noise ``R``
+    (the filter's own update, :func:`ukf_update` with ``points=X`` and ``Z = h(X)``) when the
+    error before it has covariance ``P_err`` and the measurement's noise is ``R_true``: the
+    covariance analysis of a filter with a mis-specified model (Gelb 1974, "Applied Optimal
+    Estimation", section 7.2), ``(I - K H) P_err (I - K H)^T + K R_true K^T``, with the
+    unscented filter's statistical linearisation ``H = Pxz^T P^-1`` (exact for a linear
+    model). With ``P_err = g.cov`` and ``R_true = R`` it is :func:`ukf_update`'s covariance."""
+    check_finite("error_covariance", P_err, g.cov, Z)
+    _, S, dz = unscented_transform(Z, w, R)
+    S, L = guard_factor(S, "error_covariance: innovation covariance")
+    dx = residual_x(X, g.mean[..., None, :]) if residual_x else X - g.mean[..., None, :]
+    Pxz = np.einsum("k,...ki,...kj->...ij", w.wc, dx, dz)
+    K = np.swapaxes(cho_solve(L, np.swapaxes(Pxz, -1, -2)), -1, -2)
+    _, Lp = guard_factor(g.cov, "error_covariance: predicted covariance")
+    H = cho_solve(Lp, Pxz).T  # Pxz^T P^-1 (P symmetric)
+    A = np.eye(len(g.mean)) - K @ H
+    return guard(A @ P_err @ A.T + K @ np.asarray(R_true, float) @ K.T, "error_covariance: updated covariance")
+

@@ -28,11 +28,20 @@ expected on the report's white-background sequence). After the update with ``edg
 the post-fit residuals give the noise the measurement really has: their integrated
 autocorrelation along the outline ``tau`` and their mean square
 (:func:`trackers.hand.edge_measurement.inflated_noise`), ``R_true = tau * max(sigma^2,
-mean r^2) I``. The state is updated with the nominal gain (it tracks best; an update with
-the inflated noise itself lags the motion and loses 13 of 36 frames at 512x384), and the
-covariance is the one that gain really has under ``R_true`` (the Joseph form,
-:func:`trackers.filters.ukf.ukf_update` with ``R_true``). Measured: NEES 6.3 on that sequence
-(consistent), the same 2 mm error.
+mean r^2) I``. The filter itself runs on the nominal noise (it tracks best: an update with the
+inflated noise lags the motion and loses 13 of 36 frames at 512x384), and the covariance it
+reports is a second one, the error covariance of that filter under ``R_true``, carried beside
+its own through every prediction and update (the covariance analysis of a mis-specified
+filter: :func:`trackers.filters.ukf.error_covariance`); it changes no estimate. Measured on the
+report's white-background sequence (1024x768, 199 frames): keypoint error 2.8 mm, no frame
+lost, NEES 104 (721 from the filter's own covariance; 6 is consistent: the realistic hand
+differs from the quadric model, a bias no noise model of independent frames covers); with the
+model's appearance 1.6 mm, NEES 13.6; on nine 1 s sequences at 512x384 (seeds 0-8) 2.0-2.4 mm,
+NEES 18-68. The first version replaced the filter's
+own covariance by the inflated one: its wider sigma points and larger gain then followed edges
+of the wrong surface, and it lost 3 of 9 short white-background sequences (seeds 0-8) and 190
+of 199 frames of the 1024x768 one once the hand's digits were shortened by 7-9 mm (generator
+version 6), where the nominal filter lost none.
 
 Lost track: when fewer than ``lost_fraction`` of the kept samples find an edge, or when the
 normalised innovation (NIS per degree of freedom, of the nominal update) stays above
@@ -48,7 +57,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..filters.kalman import Gaussian
-from ..filters.ukf import julier_weights, sigma_points, ukf_predict, ukf_update
+from ..filters.ukf import error_covariance, julier_weights, sigma_points, ukf_predict, ukf_update
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
@@ -139,6 +148,7 @@ class RigidHandUKF(SelfInitialising):
         P = np.diag([p["init_sigma_m"] ** 2] * 3 + [p["init_sigma_rad"] ** 2] * 3 + [0.05 ** 2] * 3 + [0.5 ** 2] * 3
                     + [0.5 ** 2] * 3 + [5.0 ** 2] * 3)
         self.g = Gaussian(x, P)
+        self.P_err = P.copy()  # the estimate's error covariance under the inflated noise (module docstring)
         self.t = float(init["time_s"])
         self.bad = 0
 
@@ -157,9 +167,12 @@ class RigidHandUKF(SelfInitialising):
         dt = float(frame.time_s) - self.t
         self.t = float(frame.time_s)
         F, Q = ca_transition(dt), ca_noise(dt, p["q_translation"], p["q_rotation"])
-        self.R0, self.g = reanchor(self.R0, self.g, (3, 3 + N_POSE, 3 + 2 * N_POSE))
+        blocks = (3, 3 + N_POSE, 3 + 2 * N_POSE)
+        self.P_err = reanchor(self.R0, Gaussian(self.g.mean, self.P_err), blocks)[1].cov
+        self.R0, self.g = reanchor(self.R0, self.g, blocks)
         g, _ = ukf_predict(self.g, lambda X: X @ F.T, Q, w=self.weights)
         self.g = g
+        self.P_err = F @ self.P_err @ F.T + Q  # the motion model is linear: exact
         try:
             return self._update(frame, g, p)
         except GeometryError as e:  # the estimate ran into the camera: a divergence, reported as lost
@@ -177,15 +190,16 @@ class RigidHandUKF(SelfInitialising):
 
         z = m.z
         R = np.eye(len(z)) * p["edge_sigma_px"] ** 2
-        Z = h(sigma_points(g, self.weights, "ukf-rigid-hand: predicted covariance"))  # projected once for both updates
-        first, inn = ukf_update(g, z, lambda X: Z, R=R, w=self.weights)
+        X = sigma_points(g, self.weights, "ukf-rigid-hand: predicted covariance")
+        Z = h(X)
+        self.g, inn = ukf_update(g, z, lambda X: Z, R=R, w=self.weights)
         nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
-        residual = z - h(first.mean[None])[0]
+        residual = z - h(self.g.mean[None])[0]
         var, tau, spread = inflated_noise(m, residual, p["edge_sigma_px"], p["max_lag"])
-        if p["inflate"]:  # the same gain, its covariance under the residuals' correlation and size (module docstring)
-            self.g, _ = ukf_update(g, z, lambda X: Z, R=R, w=self.weights, R_true=np.eye(len(z)) * var)
+        if p["inflate"]:  # the error covariance of the same gain under the residuals' correlation and size
+            self.P_err = error_covariance(self.P_err, g, X, Z, R=R, R_true=np.eye(len(z)) * var, w=self.weights)
         else:
-            self.g = first
+            self.P_err = self.g.cov
         self.bad = self.bad + 1 if nis / len(z) > p["lost_nis"] or spread > p["lost_residual_px"] else 0
         if self.bad >= p["lost_frames"]:
             return Lost(f"the edges do not fit for {self.bad} frames (NIS/dof {nis / len(z):.1f}, "
@@ -194,7 +208,7 @@ class RigidHandUKF(SelfInitialising):
                         {"edges": int(kept), "samples": int(tried), "residual_spread_px": spread, "correlation_time": tau})
 
     def _pose_cov(self) -> np.ndarray:
-        return pose_covariance(self.g.mean[3:6], self.g.cov[:N_POSE, :N_POSE])
+        return pose_covariance(self.g.mean[3:6], self.P_err[:N_POSE, :N_POSE])
 
 
 def euler_jacobian(theta) -> np.ndarray:

@@ -34,11 +34,14 @@ the hand stood still). An edge offset beyond ``gate`` standard deviations of its
 distribution is left out. Lost track as in the rigid tracker (too few edges found, the
 normalised innovation or the residuals' spread too large for ``lost_frames`` frames).
 
-The rigid tracker's honest covariance (``inflate``) is off by default here: the Joseph
-covariance under correlated residuals is larger, the next frame's gain larger with it, and
-over 20 finger angles that the edges pin only loosely the filter then diverges within a few
-frames (measured on the report's white-background sequence: 193 of 199 frames lost). So the
-NEES of this filter is overconfident (BENCHMARKS.md gives it).
+The rigid tracker's honest covariance (``inflate``, :mod:`trackers.hand.rigid_ukf`): the
+covariance reported is the error covariance of this filter's gain under the residuals'
+correlation and size, carried beside the filter's own, which alone sets the gain. It changes
+no estimate. The first version replaced the filter's covariance by it, and was off by default:
+the larger covariance made the next gain larger, and over 20 finger angles that the edges pin
+only loosely the filter diverged within a few frames (193 of 199 frames lost on the report's
+white-background sequence). Measured on the baseline's cylinder grasp (2.4 s, the model's
+appearance, tests/baselines): NEES 37.7 with it, 281 without, the same 19.6 mm keypoint error.
 
 Measured (tests/test_hand_ukf.py, BENCHMARKS.md): on the study's cylinder grasp (the model's
 appearance) it tracks every frame with a fingertip error of about 26 mm (the rigid tracker
@@ -52,7 +55,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..filters.kalman import Gaussian
-from ..filters.ukf import julier_weights, sigma_points, ukf_predict, ukf_update
+from ..filters.ukf import error_covariance, julier_weights, sigma_points, ukf_predict, ukf_update
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
@@ -95,7 +98,7 @@ class HandUKF(SelfInitialising):
                  min_response: float = 6.0, max_points: int = 160, q_translation: float = 2.0, q_rotation: float = 40.0,
                  q_joint: float = 20.0, init_sigma_m: float = 0.002, init_sigma_rad: float = 0.02,
                  init_sigma_joint_rad: float = 0.03, gate: float = 3.0, lost_fraction: float = 0.2, lost_nis: float = 25.0,
-                 lost_frames: int = 3, inflate: bool = False, lost_residual_px: float = 4.0, max_lag: int = 25,
+                 lost_frames: int = 3, inflate: bool = True, lost_residual_px: float = 4.0, max_lag: int = 25,
                  init_size: bool = True):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
@@ -125,13 +128,14 @@ class HandUKF(SelfInitialising):
         var = np.r_[[p["init_sigma_m"] ** 2] * 3, [p["init_sigma_rad"] ** 2] * 3, [p["init_sigma_joint_rad"] ** 2] * 20,
                     [0.05 ** 2] * 3, [0.5 ** 2] * 3, [0.5 ** 2] * 20]
         self.g = Gaussian(x, np.diag(var))
+        self.P_err = self.g.cov.copy()  # the error covariance under the inflated noise (``inflate``)
         self.q = np.r_[[p["q_translation"]] * 3, [p["q_rotation"]] * 3, [p["q_joint"]] * 20]
         self.t = float(init["time_s"])
         self.bad = 0
 
     def _pose_cov(self) -> np.ndarray:
         """The palm's covariance in the protocol's coordinates (:func:`trackers.hand.rigid_ukf.pose_covariance`)."""
-        return pose_covariance(self.g.mean[3:6], self.g.cov[:6, :6])
+        return pose_covariance(self.g.mean[3:6], self.P_err[:6, :6])
 
     def clip(self, joints) -> np.ndarray:
         """Joint angles (..., 20) clipped to the participant's limits."""
@@ -150,8 +154,11 @@ class HandUKF(SelfInitialising):
         dt = float(frame.time_s) - self.t
         self.t = float(frame.time_s)
         F = cv_transition(dt)
+        self.P_err = reanchor(self.R0, Gaussian(self.g.mean, self.P_err), (3, 3 + N_DOF))[1].cov
         self.R0, self.g = reanchor(self.R0, self.g, (3, 3 + N_DOF))
-        g, _ = ukf_predict(self.g, lambda X: X @ F.T, cv_noise(dt, self.q), w=self.weights)
+        Q = cv_noise(dt, self.q)
+        g, _ = ukf_predict(self.g, lambda X: X @ F.T, Q, w=self.weights)
+        self.P_err = F @ self.P_err @ F.T + Q  # the motion model is linear: exact
         g = Gaussian(self._clip_points(g.mean), g.cov)
         try:
             return self._update(frame, g, p)
@@ -190,15 +197,17 @@ class HandUKF(SelfInitialising):
         residual = z - predict_offsets(self.model, gated, joints_rad=xm[None, 6:N_DOF],
                                        world_from_hand=pose_matrix(xm[None, :6], self.R0))[0]
         var, tau, spread = inflated_noise(gated, residual, p["edge_sigma_px"], p["max_lag"])
-        if p["inflate"]:  # the same gain, its covariance under the residuals' correlation and size
-            upd, _ = ukf_update(g, z, lambda X_: Zi, R=R, w=self.weights, R_true=np.eye(len(z)) * var)
+        if p["inflate"]:  # the error covariance of the same gain under the residuals' correlation and size
+            self.P_err = error_covariance(self.P_err, g, X, Zi, R=R, R_true=np.eye(len(z)) * var, w=self.weights)
+        else:
+            self.P_err = upd.cov
         x = self._clip_points(upd.mean)
         self.g = Gaussian(x, upd.cov)
         self.bad = self.bad + 1 if nis / len(z) > p["lost_nis"] or spread > p["lost_residual_px"] else 0
         if self.bad >= p["lost_frames"]:
             return Lost(f"the edges do not fit for {self.bad} frames (NIS/dof {nis / len(z):.1f}, "
                         f"residual spread {spread:.1f} px)")
-        return Estimate(pose_matrix(x[:6], self.R0), x[6:N_DOF].copy(), pose_covariance(x[3:6], self.g.cov[:6, :6]), nis,
+        return Estimate(pose_matrix(x[:6], self.R0), x[6:N_DOF].copy(), pose_covariance(x[3:6], self.P_err[:6, :6]), nis,
                         len(z), {"edges": int(m.found), "samples": int(m.searched), "gated": int((~inl).sum()),
                                  "residual_spread_px": spread, "correlation_time": tau})
 
