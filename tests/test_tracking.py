@@ -133,6 +133,71 @@ def test_a_tracker_started_far_from_the_hand_reports_lost(white_seq):
     seq.close()
 
 
+def test_lost_track_hysteresis_counts_its_frames():
+    """TrackHealth (trackers.hand.track_health): lost after ``lost_frames`` bad frames in a
+    row, claimed again only after as many good ones with edges along at least
+    ``reacquire_fraction`` of the samples; a single bad frame while tracking or a single good
+    one while lost changes nothing."""
+    from trackers.hand.track_health import TrackHealth
+
+    h = TrackHealth(3, reacquire_fraction=0.5)
+    seq = [True, False, True, False, False, False, True, True, False, True, True, True, True]
+    claims = [h.judge(g, 0.9) for g in seq]
+    assert claims == [True, True, True, True, True, False, False, False, False, False, False, True, True]
+    # frames that fit on edges along too few of the outline samples do not count towards it
+    h = TrackHealth(3, reacquire_fraction=0.5)
+    claims = [h.judge(g, share) for g, share in [(False, 0.9)] * 3 + [(True, 0.3)] * 5 + [(True, 0.6)] * 3]
+    assert claims == [True, True, False] + [False] * 5 + [False, False, True]
+    # while tracking, a frame that fits on few edges (the hand half occluded) is a good frame
+    h = TrackHealth(3, reacquire_fraction=0.5)
+    assert all(h.judge(True, 0.25) for _ in range(5))
+
+
+def _track_through_blank_frames(seq_dir, name, blank):
+    """(frame, output, true palm position) of ``name`` from the true first pose, the frames
+    in ``blank`` (a range) replaced by one grey level: the sensor's blank, no hand."""
+    from dataclasses import replace
+
+    from sim.dataset import Sequence
+    from trackers.catalog import get_tracker
+
+    seq = Sequence(seq_dir)
+    gt = seq.groundtruth
+    t = get_tracker(name)
+    t.reset(seq.rig, {"world_from_hand": palm_pose(gt, 0), "joints_rad": gt["hand_joints_rad"][0], "time_s": 0.0})
+    out = []
+    for i in range(1, len(gt["time_s"])):
+        f = seq.frame(i)
+        if i in blank:
+            f = replace(f, images={k: np.full_like(v, 128) for k, v in f.images.items()})
+        out.append((i, t.step(f), palm_pose(gt, i)[:3, 3]))
+    seq.close()
+    return out
+
+
+def _palm_error(o, p) -> float:
+    return float(np.linalg.norm(o.world_from_hand[:3, 3] - p))
+
+
+@pytest.mark.parametrize("name", ["ukf-rigid-hand", "ukf-hand"])
+def test_an_edge_tracker_coasts_through_blank_frames_and_re_acquires(white_seq, name):
+    """trackers.hand.track_health on the 36-frame white-background sequence.
+
+    Frames 22-27 blank (the hand moves 9 mm meanwhile): all Lost, so are frames 28 and 29 (the
+    hysteresis asks for three frames that fit), then every frame is claimed again within 10 mm
+    (measured 0.4-5.2 mm; a palm tracked throughout is 1-3 mm off). Frames 8-19 blank (the hand
+    moves 53 mm, beyond the edge search's reach): the tracker may stay lost, but no frame it
+    claims is more than 15 mm off. Without the hysteresis the rigid UKF claimed frame 20 at 42 mm
+    and kept claiming to 156 mm."""
+    short = _track_through_blank_frames(white_seq, name, range(22, 28))
+    assert all(isinstance(o, Lost) for i, o, _ in short if 22 <= i < 30), [(i, type(o).__name__) for i, o, _ in short]
+    back = [_palm_error(o, p) for i, o, p in short if i >= 30]
+    assert all(isinstance(o, Estimate) for i, o, _ in short if i >= 30) and max(back) < 0.010, back
+    long = _track_through_blank_frames(white_seq, name, range(8, 20))
+    claimed = [(i, _palm_error(o, p)) for i, o, p in long if i >= 8 and isinstance(o, Estimate)]
+    assert all(e < 0.015 for _, e in claimed), claimed
+
+
 def test_pose_vectors_and_matrices_round_trip():
     rng = np.random.default_rng(0)
     for _ in range(20):

@@ -48,7 +48,9 @@ normalised innovation (NIS per degree of freedom, of the nominal update) stays a
 ``lost_nis``, or the post-fit residuals' robust spread (1.4826 times their median absolute
 value) above ``lost_residual_px``, for ``lost_frames`` frames, the tracker returns :class:`trackers.protocol.Lost`; so it does when
 the estimate has run into the camera (a diverged filter: the camera inside the model, where
-no outline exists). It keeps predicting from its last state after a loss.
+no outline exists). Once lost it claims the hand again only after ``lost_frames`` frames in a
+row that fit, and frames without edges keep the last pose with no velocity
+(:mod:`trackers.hand.track_health`).
 """
 
 from __future__ import annotations
@@ -64,6 +66,7 @@ from ..registry import register
 from .edge_measurement import EdgeMeasurement, inflated_noise, measure_edges, predict_offsets
 from .autoinit import SelfInitialising
 from .model import QuadricHand
+from .track_health import TrackHealth, coast
 
 N_POSE = 6
 
@@ -121,12 +124,13 @@ class RigidHandUKF(SelfInitialising):
                  min_response: float = 6.0, max_points: int = 120, q_translation: float = 2.0, q_rotation: float = 40.0,
                  init_sigma_m: float = 0.002, init_sigma_rad: float = 0.02, lost_fraction: float = 0.2,
                  lost_nis: float = 25.0, lost_frames: int = 3, inflate: bool = True, lost_residual_px: float = 4.0,
-                 max_lag: int = 25, init_size: bool = True):
+                 reacquire_fraction: float = 0.5, max_lag: int = 25, init_size: bool = True):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, init_sigma_m=init_sigma_m, init_sigma_rad=init_sigma_rad,
                            lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames, inflate=bool(inflate),
-                           lost_residual_px=lost_residual_px, max_lag=int(max_lag), init_size=bool(init_size))
+                           lost_residual_px=lost_residual_px, reacquire_fraction=reacquire_fraction, max_lag=int(max_lag),
+                           init_size=bool(init_size))
         self.weights = julier_weights(3 * N_POSE, kappa)
         self.model = QuadricHand()
 
@@ -148,9 +152,10 @@ class RigidHandUKF(SelfInitialising):
         P = np.diag([p["init_sigma_m"] ** 2] * 3 + [p["init_sigma_rad"] ** 2] * 3 + [0.05 ** 2] * 3 + [0.5 ** 2] * 3
                     + [0.5 ** 2] * 3 + [5.0 ** 2] * 3)
         self.g = Gaussian(x, P)
+        self.coast_var = np.diag(P) * np.r_[[25.0] * N_POSE, [1.0] * 2 * N_POSE]  # trackers.hand.track_health
         self.P_err = P.copy()  # the estimate's error covariance under the inflated noise (module docstring)
         self.t = float(init["time_s"])
-        self.bad = 0
+        self.health = TrackHealth(p["lost_frames"], p["reacquire_fraction"])
 
     def _observe(self, frame) -> EdgeMeasurement:
         """The edge measurement at the predicted mean (:mod:`trackers.hand.edge_measurement`)."""
@@ -176,12 +181,16 @@ class RigidHandUKF(SelfInitialising):
         try:
             return self._update(frame, g, p)
         except GeometryError as e:  # the estimate ran into the camera: a divergence, reported as lost
+            self.health.judge(False)
             return Lost(f"diverged: {e}")
 
     def _update(self, frame, g, p):
         m = self._observe(frame)
         kept, tried = m.found, m.searched
         if tried == 0 or kept < p["lost_fraction"] * tried or kept < 6:
+            self.health.judge(False)
+            if self.health.lost:  # coast: the last pose, no velocity (trackers.hand.track_health)
+                self.g = coast(self.g, N_POSE, self.coast_var)
             return Lost(f"only {kept} of {tried} outline samples found an edge")
 
         def h(X):
@@ -200,10 +209,10 @@ class RigidHandUKF(SelfInitialising):
             self.P_err = error_covariance(self.P_err, g, X, Z, R=R, R_true=np.eye(len(z)) * var, w=self.weights)
         else:
             self.P_err = self.g.cov
-        self.bad = self.bad + 1 if nis / len(z) > p["lost_nis"] or spread > p["lost_residual_px"] else 0
-        if self.bad >= p["lost_frames"]:
-            return Lost(f"the edges do not fit for {self.bad} frames (NIS/dof {nis / len(z):.1f}, "
-                        f"residual spread {spread:.1f} px)")
+        fits = nis / len(z) <= p["lost_nis"] and spread <= p["lost_residual_px"]
+        if not self.health.judge(fits, kept / tried):
+            return Lost(self.health.why_lost(f"NIS/dof {nis / len(z):.1f}, residual spread {spread:.1f} px, "
+                                             f"edges along {kept} of {tried} samples"))
         return Estimate(pose_matrix(self.g.mean[:N_POSE], self.R0), self.joints.copy(), self._pose_cov(), nis, len(z),
                         {"edges": int(kept), "samples": int(tried), "residual_spread_px": spread, "correlation_time": tau})
 

@@ -32,7 +32,9 @@ edges next to the palm's pull the response's peak inwards), 0.7 px 0.2 px; with 
 angles free, such a bias is absorbed as flexion (the fingers drifted 1 degree per frame while
 the hand stood still). An edge offset beyond ``gate`` standard deviations of its predicted
 distribution is left out. Lost track as in the rigid tracker (too few edges found, the
-normalised innovation or the residuals' spread too large for ``lost_frames`` frames).
+normalised innovation or the residuals' spread too large for ``lost_frames`` frames; claimed
+again after ``lost_frames`` frames that fit, coasting at the last pose meanwhile:
+:mod:`trackers.hand.track_health`).
 
 The rigid tracker's honest covariance (``inflate``, :mod:`trackers.hand.rigid_ukf`): the
 covariance reported is the error covariance of this filter's gain under the residuals'
@@ -62,6 +64,7 @@ from ..registry import register
 from .edge_measurement import EdgeMeasurement, inflated_noise, measure_edges, predict_offsets
 from .autoinit import SelfInitialising
 from .model import QuadricHand
+from .track_health import TrackHealth, coast
 from .rigid_ukf import pose_covariance, pose_matrix, pose_vector, reanchor
 
 N_DOF = 26
@@ -98,14 +101,15 @@ class HandUKF(SelfInitialising):
                  min_response: float = 6.0, max_points: int = 160, q_translation: float = 2.0, q_rotation: float = 40.0,
                  q_joint: float = 20.0, init_sigma_m: float = 0.002, init_sigma_rad: float = 0.02,
                  init_sigma_joint_rad: float = 0.03, gate: float = 3.0, lost_fraction: float = 0.2, lost_nis: float = 25.0,
-                 lost_frames: int = 3, inflate: bool = True, lost_residual_px: float = 4.0, max_lag: int = 25,
-                 init_size: bool = True):
+                 lost_frames: int = 3, inflate: bool = True, lost_residual_px: float = 4.0,
+                 reacquire_fraction: float = 0.5, max_lag: int = 25, init_size: bool = True):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, q_joint=q_joint, init_sigma_m=init_sigma_m,
                            init_sigma_rad=init_sigma_rad, init_sigma_joint_rad=init_sigma_joint_rad, gate=gate,
                            lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames,
-                           inflate=bool(inflate), lost_residual_px=lost_residual_px, max_lag=int(max_lag),
+                           inflate=bool(inflate), lost_residual_px=lost_residual_px,
+                           reacquire_fraction=reacquire_fraction, max_lag=int(max_lag),
                            init_size=bool(init_size))
         self.weights = julier_weights(2 * N_DOF, kappa)
         self.model = QuadricHand()
@@ -128,10 +132,11 @@ class HandUKF(SelfInitialising):
         var = np.r_[[p["init_sigma_m"] ** 2] * 3, [p["init_sigma_rad"] ** 2] * 3, [p["init_sigma_joint_rad"] ** 2] * 20,
                     [0.05 ** 2] * 3, [0.5 ** 2] * 3, [0.5 ** 2] * 20]
         self.g = Gaussian(x, np.diag(var))
+        self.coast_var = var * np.r_[[25.0] * N_DOF, [1.0] * N_DOF]  # trackers.hand.track_health
         self.P_err = self.g.cov.copy()  # the error covariance under the inflated noise (``inflate``)
         self.q = np.r_[[p["q_translation"]] * 3, [p["q_rotation"]] * 3, [p["q_joint"]] * 20]
         self.t = float(init["time_s"])
-        self.bad = 0
+        self.health = TrackHealth(p["lost_frames"], p["reacquire_fraction"])
 
     def _pose_cov(self) -> np.ndarray:
         """The palm's covariance in the protocol's coordinates (:func:`trackers.hand.rigid_ukf.pose_covariance`)."""
@@ -164,7 +169,14 @@ class HandUKF(SelfInitialising):
             return self._update(frame, g, p)
         except GeometryError as e:  # the estimate ran into the camera: a divergence, reported as lost
             self.g = g
+            self.health.judge(False)
             return Lost(f"diverged: {e}")
+
+    def _no_update(self, g: Gaussian) -> Gaussian:
+        """The state after a frame without a measurement: counted bad, and while lost coasted
+        (the last pose, no velocity: :mod:`trackers.hand.track_health`)."""
+        self.health.judge(False)
+        return coast(g, N_DOF, self.coast_var) if self.health.lost else g
 
     def _update(self, frame, g, p):
         cams = frame.rig.cameras if frame.rig is not None else self.cams
@@ -173,7 +185,7 @@ class HandUKF(SelfInitialising):
                           world_from_hand=pose_matrix(mean[:6], self.R0), max_points=p["max_points"],
                           search_m=p["search_m"], dog_sigma_px=p["dog_sigma_px"], min_response=p["min_response"])
         if m.searched == 0 or m.found < p["lost_fraction"] * m.searched or m.found < 6:
-            self.g = g
+            self.g = self._no_update(g)
             return Lost(f"only {m.found} of {m.searched} outline samples found an edge")
 
         # the sigma points' predictions once, then the gate: an edge offset farther than
@@ -185,7 +197,7 @@ class HandUKF(SelfInitialising):
         var = self.weights.wc @ (Z - zp) ** 2 + p["edge_sigma_px"] ** 2
         inl = np.abs(m.z - zp) <= p["gate"] * np.sqrt(var)
         if inl.sum() < 6:
-            self.g = g
+            self.g = self._no_update(g)
             return Lost(f"only {int(inl.sum())} of {m.found} edges inside the gate")
         z, Zi = m.z[inl], Z[:, inl]
         R = np.eye(len(z)) * p["edge_sigma_px"] ** 2
@@ -203,10 +215,10 @@ class HandUKF(SelfInitialising):
             self.P_err = upd.cov
         x = self._clip_points(upd.mean)
         self.g = Gaussian(x, upd.cov)
-        self.bad = self.bad + 1 if nis / len(z) > p["lost_nis"] or spread > p["lost_residual_px"] else 0
-        if self.bad >= p["lost_frames"]:
-            return Lost(f"the edges do not fit for {self.bad} frames (NIS/dof {nis / len(z):.1f}, "
-                        f"residual spread {spread:.1f} px)")
+        fits = nis / len(z) <= p["lost_nis"] and spread <= p["lost_residual_px"]
+        if not self.health.judge(fits, m.found / m.searched):
+            return Lost(self.health.why_lost(f"NIS/dof {nis / len(z):.1f}, residual spread {spread:.1f} px, "
+                                             f"edges along {m.found} of {m.searched} samples"))
         return Estimate(pose_matrix(x[:6], self.R0), x[6:N_DOF].copy(), pose_covariance(x[3:6], self.P_err[:6, :6]), nis,
                         len(z), {"edges": int(m.found), "samples": int(m.searched), "gated": int((~inl).sum()),
                                  "residual_spread_px": spread, "correlation_time": tau})
