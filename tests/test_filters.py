@@ -370,3 +370,48 @@ def test_the_correlation_time_of_an_ar1_sequence():
         runs.append(r)
     assert correlation_time(np.concatenate(runs), [2000] * 10, max_lag=60) == pytest.approx(9.0, rel=0.1)
     assert correlation_time(rng.normal(size=5000), [5000]) == pytest.approx(1.0, abs=0.1)
+
+
+def test_the_memory_factor_of_an_averaging_filter_under_repeating_errors():
+    """An exponentially weighted average x_t = a x_{t-1} + (1 - a) e_t of AR(1) errors (lag-1
+    correlation rho): the variance of x over its variance under independent errors of the same
+    size is (1 + a rho) / (1 - a rho) (edge_measurement.memory_factor). Simulated with 400,000
+    steps per case: the ratio within 4 % (the variance estimates' sampling error over the
+    sequences' correlation time is under 1 %)."""
+    from scipy.signal import lfilter
+
+    from trackers.hand.edge_measurement import memory_factor
+
+    rng = np.random.default_rng(11)
+    n = 400_000
+    white = rng.normal(size=n)
+    for rho, a in [(0.0, 0.8), (0.7, 0.2), (0.7, 0.8), (0.9, 0.5), (0.95, 0.95)]:
+        e = lfilter([np.sqrt(1 - rho ** 2)], [1, -rho], rng.normal(size=n))  # unit-variance AR(1)
+        x_corr = lfilter([1 - a], [1, -a], e)[1000:]
+        x_white = lfilter([1 - a], [1, -a], white)[1000:]
+        assert np.var(x_corr) / np.var(x_white) == pytest.approx(memory_factor(rho, a), rel=0.04), (rho, a)
+    assert memory_factor(0.8, 0.0) == 1.0 and memory_factor(-0.3, 0.9) == 1.0
+    assert memory_factor(0.8, 1.0) == pytest.approx(9.0)
+
+
+def test_the_frame_to_frame_correlation_of_edge_residuals():
+    """Residuals of outline samples that repeat from frame to frame as AR(1) with rho = 0.6,
+    the kept samples changing (a random 70 % of 300 in each of two cameras): the estimate
+    within 0.05 of 0.6 after 200 frames; independent residuals give about 0."""
+    from trackers.hand.edge_measurement import EdgeMeasurement, FrameToFrameCorrelation
+
+    rng = np.random.default_rng(3)
+    for rho in (0.6, 0.0):
+        fc = FrameToFrameCorrelation()
+        state = rng.normal(size=(2, 300))
+        est = []
+        for _ in range(200):
+            state = rho * state + np.sqrt(1 - rho ** 2) * rng.normal(size=state.shape)
+            per, z = [], []
+            for c in range(2):
+                keep = np.sort(rng.choice(300, 210, replace=False))
+                per.append((None, keep, np.zeros((210, 2)), np.zeros((210, 2)), 300))
+                z.append(state[c, keep])
+            m = EdgeMeasurement(np.concatenate(z), per)
+            est.append(fc.update(m, m.z))
+        assert est[-1] == pytest.approx(rho, abs=0.05)

@@ -112,3 +112,51 @@ def inflated_noise(m: EdgeMeasurement, residuals, sigma_px: float, max_lag: int 
     tau = correlation_time(r, lengths, max_lag)
     ms = float(np.mean(r * r)) if len(r) else 0.0
     return tau * max(sigma_px ** 2, ms), tau, float(1.4826 * np.median(np.abs(r))) if len(r) else 0.0
+
+
+class FrameToFrameCorrelation:
+    """How much of one frame's edge residuals the next frame repeats: the lag-1 correlation
+    ``rho`` of the post-fit residuals of the same outline sample (camera and sample index) in
+    consecutive frames, the residuals' mean not removed (as :func:`correlation_time`), its
+    product sums averaged over the frames with weight ``memory`` on the past (about ten
+    frames: one frame's few hundred residuals give a noisy estimate).
+
+    A filter that weighs every frame's edges as new information, while a shading bias or the
+    model's mismatch with the rendered hand moves the same samples the same way frame after
+    frame, averages fewer independent errors than it counts: :func:`memory_factor` says by how
+    much."""
+
+    def __init__(self, memory: float = 0.9):
+        self.memory = float(memory)
+        self.keys = np.zeros(0, np.int64)
+        self.values = np.zeros(0)
+        self.num = self.den = 0.0
+
+    def update(self, m: EdgeMeasurement, residuals) -> float:
+        """Count this frame's residuals (in ``m``'s order); ``rho`` so far (0 before two frames)."""
+        r = np.asarray(residuals, float)
+        keys = (np.concatenate([ci * (1 << 32) + np.asarray(c[1], np.int64) for ci, c in enumerate(m.per_camera)])
+                if m.per_camera else np.zeros(0, np.int64))
+        _, a, b = np.intersect1d(keys, self.keys, assume_unique=True, return_indices=True)
+        if len(a):
+            x, y = r[a], self.values[b]
+            self.num = self.memory * self.num + float(x @ y)
+            self.den = self.memory * self.den + float(np.sqrt((x @ x) * (y @ y)))
+        self.keys, self.values = keys, r
+        return self.num / self.den if self.den > 0 else 0.0
+
+
+def memory_factor(rho: float, retained: float) -> float:
+    """The variance of a filter's estimate under measurement errors that repeat from frame to
+    frame (AR(1), lag-1 correlation ``rho``) over its variance under independent ones, for
+    a filter that keeps the share ``retained`` of its estimate at every update (an
+    exponentially weighted average, ``retained = 1 - K``): with weights ``K a^k`` (``a =
+    retained``) the sums are geometric, and the ratio is ``(1 + a rho) / (1 - a rho)``. A filter
+    with no memory (``a = 0``) is not affected (1); one with a long memory (``a -> 1``) by the
+    sequence's whole correlation time ``(1 + rho) / (1 - rho)``. 1 for ``rho <= 0``. A
+    multi-dimensional filter is not one weighted average; the trackers take ``a`` as the mean
+    over the pose coordinates of the update's variance ratio, posterior over prior."""
+    if rho <= 0:
+        return 1.0
+    ar = min(max(retained, 0.0), 1.0) * min(rho, 0.999)
+    return (1 + ar) / (1 - ar)

@@ -27,17 +27,26 @@ that counts every residual as independent information is overconfident (NEES 166
 expected on the report's white-background sequence). After the update with ``edge_sigma_px``
 the post-fit residuals give the noise the measurement really has: their integrated
 autocorrelation along the outline ``tau`` and their mean square
-(:func:`trackers.hand.edge_measurement.inflated_noise`), ``R_true = tau * max(sigma^2,
-mean r^2) I``. The filter itself runs on the nominal noise (it tracks best: an update with the
+(:func:`trackers.hand.edge_measurement.inflated_noise`), ``R_true = tau * f * max(sigma^2,
+mean r^2) I``, where ``f`` (``inflate_time``, on by default) counts the errors that repeat
+from frame to frame: the residuals' lag-1 correlation ``rho`` between consecutive frames at
+the same outline samples (:class:`trackers.hand.edge_measurement.FrameToFrameCorrelation`;
+0.6-0.8 on the report's sequence) and the filter's memory, the share ``a`` of the prior's
+variance an update keeps (the mean over the pose coordinates; about 0.23 there), give ``f =
+(1 + a rho) / (1 - a rho)`` (:func:`trackers.hand.edge_measurement.memory_factor`, exact for
+an exponentially weighted average). With it the NEES on the model's appearance is 9.9 instead
+of 13.6, on the realistic hand 81 instead of 104, on the nine short sequences 10-44 instead of
+18-68 (the estimates are the same). What remains is error the residuals cannot show: a bias
+that looks like a change of pose (the realistic hand's wider palm, an edge found half a pixel
+inside the outline all round) is fitted away as pose, and its post-fit residuals are zero. The filter itself runs on the nominal noise (it tracks best: an update with the
 inflated noise lags the motion and loses 13 of 36 frames at 512x384), and the covariance it
 reports is a second one, the error covariance of that filter under ``R_true``, carried beside
 its own through every prediction and update (the covariance analysis of a mis-specified
 filter: :func:`trackers.filters.ukf.error_covariance`); it changes no estimate. Measured on the
 report's white-background sequence (1024x768, 199 frames): keypoint error 2.8 mm, no frame
-lost, NEES 104 (721 from the filter's own covariance; 6 is consistent: the realistic hand
-differs from the quadric model, a bias no noise model of independent frames covers); with the
-model's appearance 1.6 mm, NEES 13.6; on nine 1 s sequences at 512x384 (seeds 0-8) 2.0-2.4 mm,
-NEES 18-68. The first version replaced the filter's
+lost, NEES 81 (721 from the filter's own covariance; 6 is consistent); with the
+model's appearance 1.6 mm, NEES 9.9; on nine 1 s sequences at 512x384 (seeds 0-8) 2.0-2.4 mm,
+NEES 10-44. The first version replaced the filter's
 own covariance by the inflated one: its wider sigma points and larger gain then followed edges
 of the wrong surface, and it lost 3 of 9 short white-background sequences (seeds 0-8) and 190
 of 199 frames of the 1024x768 one once the hand's digits were shortened by 7-9 mm (generator
@@ -63,7 +72,8 @@ from ..filters.ukf import error_covariance, julier_weights, sigma_points, ukf_pr
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
-from .edge_measurement import EdgeMeasurement, inflated_noise, measure_edges, predict_offsets
+from .edge_measurement import (EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, measure_edges, memory_factor,
+                               predict_offsets)
 from .autoinit import SelfInitialising
 from .model import QuadricHand
 from .track_health import TrackHealth, coast
@@ -124,13 +134,13 @@ class RigidHandUKF(SelfInitialising):
                  min_response: float = 6.0, max_points: int = 120, q_translation: float = 2.0, q_rotation: float = 40.0,
                  init_sigma_m: float = 0.002, init_sigma_rad: float = 0.02, lost_fraction: float = 0.2,
                  lost_nis: float = 25.0, lost_frames: int = 3, inflate: bool = True, lost_residual_px: float = 4.0,
-                 reacquire_fraction: float = 0.5, max_lag: int = 25, init_size: bool = True):
+                 reacquire_fraction: float = 0.5, max_lag: int = 25, init_size: bool = True, inflate_time: bool = True):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, init_sigma_m=init_sigma_m, init_sigma_rad=init_sigma_rad,
                            lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames, inflate=bool(inflate),
                            lost_residual_px=lost_residual_px, reacquire_fraction=reacquire_fraction, max_lag=int(max_lag),
-                           init_size=bool(init_size))
+                           init_size=bool(init_size), inflate_time=bool(inflate_time))
         self.weights = julier_weights(3 * N_POSE, kappa)
         self.model = QuadricHand()
 
@@ -156,6 +166,7 @@ class RigidHandUKF(SelfInitialising):
         self.P_err = P.copy()  # the estimate's error covariance under the inflated noise (module docstring)
         self.t = float(init["time_s"])
         self.health = TrackHealth(p["lost_frames"], p["reacquire_fraction"])
+        self.frame_corr = FrameToFrameCorrelation()
 
     def _observe(self, frame) -> EdgeMeasurement:
         """The edge measurement at the predicted mean (:mod:`trackers.hand.edge_measurement`)."""
@@ -205,6 +216,10 @@ class RigidHandUKF(SelfInitialising):
         nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
         residual = z - h(self.g.mean[None])[0]
         var, tau, spread = inflated_noise(m, residual, p["edge_sigma_px"], p["max_lag"])
+        rho = self.frame_corr.update(m, residual)
+        retained = float(np.mean(np.diag(self.g.cov)[:N_POSE] / np.diag(g.cov)[:N_POSE]))
+        mem = memory_factor(rho, retained) if p["inflate_time"] else 1.0
+        var = var * mem
         if p["inflate"]:  # the error covariance of the same gain under the residuals' correlation and size
             self.P_err = error_covariance(self.P_err, g, X, Z, R=R, R_true=np.eye(len(z)) * var, w=self.weights)
         else:
@@ -214,7 +229,8 @@ class RigidHandUKF(SelfInitialising):
             return Lost(self.health.why_lost(f"NIS/dof {nis / len(z):.1f}, residual spread {spread:.1f} px, "
                                              f"edges along {kept} of {tried} samples"))
         return Estimate(pose_matrix(self.g.mean[:N_POSE], self.R0), self.joints.copy(), self._pose_cov(), nis, len(z),
-                        {"edges": int(kept), "samples": int(tried), "residual_spread_px": spread, "correlation_time": tau})
+                        {"edges": int(kept), "samples": int(tried), "residual_spread_px": spread, "correlation_time": tau,
+                         "frame_correlation": rho, "memory_factor": mem})
 
     def _pose_cov(self) -> np.ndarray:
         return pose_covariance(self.g.mean[3:6], self.P_err[:N_POSE, :N_POSE])

@@ -36,14 +36,16 @@ normalised innovation or the residuals' spread too large for ``lost_frames`` fra
 again after ``lost_frames`` frames that fit, coasting at the last pose meanwhile:
 :mod:`trackers.hand.track_health`).
 
-The rigid tracker's honest covariance (``inflate``, :mod:`trackers.hand.rigid_ukf`): the
+The rigid tracker's honest covariance (``inflate``, ``inflate_time``: :mod:`trackers.hand.rigid_ukf`): the
 covariance reported is the error covariance of this filter's gain under the residuals'
-correlation and size, carried beside the filter's own, which alone sets the gain. It changes
+correlation (along the outline and from frame to frame) and size, carried beside the filter's
+own, which alone sets the gain. It changes
 no estimate. The first version replaced the filter's covariance by it, and was off by default:
 the larger covariance made the next gain larger, and over 20 finger angles that the edges pin
 only loosely the filter diverged within a few frames (193 of 199 frames lost on the report's
 white-background sequence). Measured on the baseline's cylinder grasp (2.4 s, the model's
-appearance, tests/baselines): NEES 37.7 with it, 281 without, the same 19.6 mm keypoint error.
+appearance, tests/baselines): NEES 34.7 with it (37.7 without the frame-to-frame term, 281 without
+either), the same 19.6 mm keypoint error.
 
 Measured (tests/test_hand_ukf.py, BENCHMARKS.md): on the study's cylinder grasp (the model's
 appearance) it tracks every frame with a fingertip error of about 26 mm (the rigid tracker
@@ -61,7 +63,8 @@ from ..filters.ukf import error_covariance, julier_weights, sigma_points, ukf_pr
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
-from .edge_measurement import EdgeMeasurement, inflated_noise, measure_edges, predict_offsets
+from .edge_measurement import (EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, measure_edges, memory_factor,
+                               predict_offsets)
 from .autoinit import SelfInitialising
 from .model import QuadricHand
 from .track_health import TrackHealth, coast
@@ -102,7 +105,7 @@ class HandUKF(SelfInitialising):
                  q_joint: float = 20.0, init_sigma_m: float = 0.002, init_sigma_rad: float = 0.02,
                  init_sigma_joint_rad: float = 0.03, gate: float = 3.0, lost_fraction: float = 0.2, lost_nis: float = 25.0,
                  lost_frames: int = 3, inflate: bool = True, lost_residual_px: float = 4.0,
-                 reacquire_fraction: float = 0.5, max_lag: int = 25, init_size: bool = True):
+                 reacquire_fraction: float = 0.5, max_lag: int = 25, init_size: bool = True, inflate_time: bool = True):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, q_joint=q_joint, init_sigma_m=init_sigma_m,
@@ -110,7 +113,7 @@ class HandUKF(SelfInitialising):
                            lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames,
                            inflate=bool(inflate), lost_residual_px=lost_residual_px,
                            reacquire_fraction=reacquire_fraction, max_lag=int(max_lag),
-                           init_size=bool(init_size))
+                           init_size=bool(init_size), inflate_time=bool(inflate_time))
         self.weights = julier_weights(2 * N_DOF, kappa)
         self.model = QuadricHand()
         self.limits = self.model.spec.limits_rad
@@ -137,6 +140,7 @@ class HandUKF(SelfInitialising):
         self.q = np.r_[[p["q_translation"]] * 3, [p["q_rotation"]] * 3, [p["q_joint"]] * 20]
         self.t = float(init["time_s"])
         self.health = TrackHealth(p["lost_frames"], p["reacquire_fraction"])
+        self.frame_corr = FrameToFrameCorrelation()
 
     def _pose_cov(self) -> np.ndarray:
         """The palm's covariance in the protocol's coordinates (:func:`trackers.hand.rigid_ukf.pose_covariance`)."""
@@ -209,6 +213,10 @@ class HandUKF(SelfInitialising):
         residual = z - predict_offsets(self.model, gated, joints_rad=xm[None, 6:N_DOF],
                                        world_from_hand=pose_matrix(xm[None, :6], self.R0))[0]
         var, tau, spread = inflated_noise(gated, residual, p["edge_sigma_px"], p["max_lag"])
+        rho = self.frame_corr.update(gated, residual)
+        retained = float(np.mean(np.diag(upd.cov)[:6] / np.diag(g.cov)[:6]))
+        mem = memory_factor(rho, retained) if p["inflate_time"] else 1.0
+        var = var * mem
         if p["inflate"]:  # the error covariance of the same gain under the residuals' correlation and size
             self.P_err = error_covariance(self.P_err, g, X, Zi, R=R, R_true=np.eye(len(z)) * var, w=self.weights)
         else:
@@ -221,7 +229,8 @@ class HandUKF(SelfInitialising):
                                              f"edges along {m.found} of {m.searched} samples"))
         return Estimate(pose_matrix(x[:6], self.R0), x[6:N_DOF].copy(), pose_covariance(x[3:6], self.P_err[:6, :6]), nis,
                         len(z), {"edges": int(m.found), "samples": int(m.searched), "gated": int((~inl).sum()),
-                                 "residual_spread_px": spread, "correlation_time": tau})
+                                 "residual_spread_px": spread, "correlation_time": tau, "frame_correlation": rho,
+                                 "memory_factor": mem})
 
 
 def _gated(m: EdgeMeasurement, inl) -> EdgeMeasurement:
