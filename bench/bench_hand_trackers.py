@@ -164,7 +164,8 @@ def _plot_curve(rows, path):
 #: a setting other than the default, run on the participant-1 slices beside it: pf-hand's
 #: lost-track threshold at 15 px^2, where its own evidence (the table below) separates the
 #: failures (it then searches its wider prior and recovers)
-VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.0})}
+VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.0}),
+            "pf-hand, motion_noise=1": ("pf-hand", {"motion_noise": 1.0})}
 
 
 def _study(tracker, set_file, out, seqs, only, trials, jobs, params=None):
@@ -345,7 +346,10 @@ def render(a) -> list[str]:
                   "little. The row `pf-hand, lost_chamfer_px2=15` (participant 1 only) is pf-hand with its lost-track "
                   "threshold at 15 px^2 instead of 40, where its own evidence separates the failures (the table below, "
                   "from the default's runs on the same sequences: a setting chosen on them, not tested apart); while "
-                  "lost it searches a wider prior and comes back.", "",
+                  "lost it searches a wider prior and comes back. The row `pf-hand, motion_noise=1` is pf-hand with "
+                  "the palm's noise grown by its estimated motion over the last frame (trackers/hand/pf_hand.py), "
+                  "tried first on one sequence of these slices (the cylinder from above, participant 1, the model's "
+                  "look).", "",
                   "| slice | trials per case | bound (mm) | tracker | meet the goal | fingertip mean / median (mm) | lost frames (mean) |",
                   "|---|---:|---:|---|---:|---|---:|"]
         for sl, d in parts["grasps"].items():

@@ -15,7 +15,14 @@ Per frame:
 1. **Dynamics**: every particle moves by the estimate's velocity over the last frame times
    ``velocity_gain``; its noise, Gaussian with ``sigma_m`` (palm position), ``sigma_rad``
    (palm rotation) and ``sigma_joint_rad`` (finger angles) per frame at 30 fps (scaled by
-   ``sqrt(dt * 30)``), is added partition by partition in step 2. The palm's rotation noise
+   ``sqrt(dt * 30)``), is added partition by partition in step 2. With ``motion_noise`` ``k >
+   0`` the palm's noise per coordinate grows with the estimate's motion over the last frame,
+   ``hypot(sigma, k |v| dt)``: a hand that moves 23 mm and turns 12 degrees a frame (the reach
+   of a grasp from above, turning palm down) is then searched over about its own motion, a hand
+   at rest as before. Off by default (0): measured so far on the grasp study's trials only
+   (BENCHMARKS.md, the row ``motion_noise=1``; on the cylinder grasped from above, participant
+   1, the model's look: fingertip error 66 -> 22 mm, frames claimed more than 40 mm off 101 ->
+   1), not on the failure families. The palm's rotation noise
    turns the hand about its middle (``pivot_m`` from the wrist along the palm), not about
    the wrist, so that a rotation does not also swing the fingertips by centimetres. Joint
    angles are clipped to the participant's limits after every move (a proposal truncated at
@@ -123,7 +130,7 @@ class HandPF:
                  lost_chamfer_px2: float = 40.0, lost_frames: int = 3, recover_scale: float = 3.0, final_beta_one: bool = True, roi_margin_m: float = 0.06, pivot_m: float = 0.045,
                  reanchor: bool = True, synergies: str | None = None, components: int = 4,
                  synergy_sigma: float = 0.1, residual_rad: float = 0.01, skin_forgetting: float = 1.0,
-                 calibrate_shape: bool = False, init_size: bool = True, seed: int = 0):
+                 calibrate_shape: bool = False, init_size: bool = True, motion_noise: float = 0.0, seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
         if int(particles) < 2 or int(layers) < 1:
@@ -136,7 +143,8 @@ class HandPF:
                            recover_scale=recover_scale, final_beta_one=bool(final_beta_one), roi_margin_m=roi_margin_m,
                            pivot_m=pivot_m, reanchor=bool(reanchor), synergies=synergies, components=int(components),
                            synergy_sigma=synergy_sigma, residual_rad=residual_rad, skin_forgetting=skin_forgetting,
-                           calibrate_shape=bool(calibrate_shape), init_size=bool(init_size), seed=int(seed))
+                           calibrate_shape=bool(calibrate_shape), init_size=bool(init_size),
+                           motion_noise=float(motion_noise), seed=int(seed))
         if not 0.0 <= skin_forgetting <= 1.0:
             raise ValueError(f"pf-hand: skin_forgetting must be in [0, 1] (1: the fixed model), got {skin_forgetting}")
         self.model = QuadricHand()
@@ -361,6 +369,9 @@ class HandPF:
         wide = p["recover_scale"] if self.lost else 1.0
         layers = p["layers"] + (1 if self.lost else 0)
         step_sigma = self.sigma * np.sqrt(max(dt, 1e-6) * 30.0) * wide
+        frame_scale = step_sigma[0] / self.sigma[0]  # the frame's time and recovery factor
+        if p["motion_noise"] > 0:  # the palm's noise grows with its estimated motion (module docstring)
+            step_sigma[:6] = np.hypot(step_sigma[:6], p["motion_noise"] * np.abs(self.velocity[:6]) * dt)
         X = self.X + p["velocity_gain"] * self.velocity * dt
         ess = []
         for m in range(layers):
@@ -370,7 +381,7 @@ class HandPF:
                 synergy = isinstance(dims, str)
                 moves_palm = part is None and (not synergy or dims == "all-synergies")
                 before = X[:, :6].copy() if moves_palm else None
-                scale = p["shrink"] ** m * (step_sigma[0] / self.sigma[0])  # the frame's time and recovery factor
+                scale = p["shrink"] ** m * frame_scale
                 if synergy:  # the fingers along the synergies, plus a small residual per joint
                     B, sig = self.synergy
                     X[:, 6:] += (rng.normal(size=(N, len(sig))) * sig * scale) @ B \
