@@ -19,10 +19,13 @@ Per frame:
    0`` the palm's noise per coordinate grows with the estimate's motion over the last frame,
    ``hypot(sigma, k |v| dt)``: a hand that moves 23 mm and turns 12 degrees a frame (the reach
    of a grasp from above, turning palm down) is then searched over about its own motion, a hand
-   at rest as before. Off by default (0): measured so far on the grasp study's trials only
-   (BENCHMARKS.md, the row ``motion_noise=1``; on the cylinder grasped from above, participant
-   1, the model's look: fingertip error 66 -> 22 mm, frames claimed more than 40 mm off 101 ->
-   1), not on the failure families. The palm's rotation noise
+   at rest as before. Off by default (0): measured so far on participant 1's grasp trials only
+   (BENCHMARKS.md, the rows ``motion_noise=1``), not on the failure families. There it helps the
+   grasps from above of the cylinder and the cup (fingertip error 33-66 -> 22-31 mm), splits
+   the box's (32 and 44 -> 83 and 19) and costs some side and pinch grasps (one cylinder trial
+   20 -> 32 mm, the matchbox 25-43 -> 43-52 mm): the
+   12 sequences' mean fingertip error 33.0 -> 32.4 mm with the model's look (median 32.5 ->
+   23.3) and 55.1 -> 39.5 with the realistic hand (median 61.6 -> 29.3). The palm's rotation noise
    turns the hand about its middle (``pivot_m`` from the wrist along the palm), not about
    the wrist, so that a rotation does not also swing the fingertips by centimetres. Joint
    angles are clipped to the participant's limits after every move (a proposal truncated at
