@@ -38,7 +38,8 @@ an exponentially weighted average). With it the NEES on the model's appearance i
 of 13.6, on the realistic hand 81 instead of 104, on the nine short sequences 10-44 instead of
 18-68 (the estimates are the same). What remains is error the residuals cannot show: a bias
 that looks like a change of pose (the realistic hand's wider palm, an edge found half a pixel
-inside the outline all round) is fitted away as pose, and its post-fit residuals are zero. The filter itself runs on the nominal noise (it tracks best: an update with the
+inside the outline all round) is fitted away as pose, and its post-fit residuals are zero.
+The filter itself runs on the nominal noise (it tracks best: an update with the
 inflated noise lags the motion and loses 13 of 36 frames at 512x384), and the covariance it
 reports is a second one, the error covariance of that filter under ``R_true``, carried beside
 its own through every prediction and update (the covariance analysis of a mis-specified
