@@ -48,6 +48,24 @@ def test_a_study_over_pixel_noise(noise_set, tmp_path, capsys):
     assert err.count("already scored") == 4 and "tracked and scored" not in err
 
 
+def test_a_study_runs_again_when_a_trackers_defaults_change(noise_set, tmp_path, capsys, monkeypatch):
+    """The reuse key holds the tracker's parameters with their defaults: after a change of a
+    default (the rigid UKF's lost_frames 3 -> 4) every sequence is tracked and scored again;
+    a third run with the same defaults reuses those scores."""
+    from trackers.hand.rigid_ukf import RigidHandUKF
+
+    out = tmp_path / "study"
+    args = ["study", "ukf-rigid-hand", str(noise_set), "-o", str(out), "--only", "seed=0"]
+    assert cli.main(args) == 0
+    monkeypatch.setitem(RigidHandUKF.__init__.__kwdefaults__, "lost_frames", 4)
+    capsys.readouterr()
+    assert cli.main(args) == 0
+    err = capsys.readouterr().err
+    assert err.count("tracked and scored") == 2 and "already scored" not in err
+    assert cli.main(args) == 0
+    assert capsys.readouterr().err.count("already scored") == 2
+
+
 def test_studies_of_two_trackers_share_one_set(noise_set, tmp_path, capsys):
     """study --sequences: the second tracker's study finds the set generated and keeps it
     (no sequence is generated again, none lands in its own folder), and both study.csv list

@@ -5,7 +5,8 @@ from a failure family (a set file) to a curve.
    resumable, a finished sequence is kept; ``only`` selects a subset by grid value).
 2. The tracker runs on every sequence (``DIR/results/NAME.json``) and each result is scored
    (``DIR/scores/NAME/scores.json``). A sequence already scored by the same tracker with the
-   same settings is not run again, so an interrupted study resumes.
+   same settings (its parameters' defaults included) is not run again, so an interrupted study
+   resumes; a tracker whose defaults changed runs again.
 3. Aggregation: ``DIR/study.csv`` has one row per sequence (its grid values and every summary
    metric but the timings, which go to ``DIR/timing.csv``); ``DIR/aggregate.csv`` has, for every swept variable and every value of it, each
    metric's mean over the other axes (seeds, trials, other variables) with a 95 % interval
@@ -66,12 +67,20 @@ def interval95(values) -> tuple[float, float | None]:
     return float(v.mean()), float(t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v)))
 
 
-def _settings_key(tracker, params, init, train, odometry: bool = True) -> str:
-    settings = {"tracker": tracker, "params": params or {}, "init": init,
+def _settings_key(tracker, params, init, train, odometry: bool = True, resolved=None) -> str:
+    """The key a scored sequence is reused under: the tracker, its parameters, the
+    initialisation, the training sequence. ``resolved``: the tracker's parameters with its
+    defaults filled in (its ``params`` attribute, where it has one), so that a tracker whose
+    defaults changed runs again; a change of its code that keeps every parameter does not
+    (delete ``DIR/scores`` then)."""
+    given = params or {}
+    if isinstance(resolved, dict):
+        given = {"given": given, "resolved": resolved}
+    settings = {"tracker": tracker, "params": given, "init": init,
                 "train": str(Path(train).resolve()) if train else None}
     if not odometry:  # only when off, so that the keys of studies run before the option stay valid
         settings["odometry"] = False
-    doc = json.dumps(settings, sort_keys=True)
+    doc = json.dumps(settings, sort_keys=True, default=str)
     return hashlib.sha256(doc.encode()).hexdigest()[:16]
 
 
@@ -130,7 +139,8 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
     from ..studyset import failed_tasks
 
     check_executor(executor, scheduler)
-    kind = get_tracker(tracker, **(params or {})).kind  # an unknown tracker or parameter fails first
+    instance = get_tracker(tracker, **(params or {}))  # an unknown tracker or parameter fails first
+    kind = instance.kind
     rule = parse_breakdown(breakdown)
     out = Path(out_dir)
     header, all_jobs = expand(set_file, trials)
@@ -138,7 +148,7 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
     seq_dir = Path(sequences) if sequences is not None else out / "sequences"
     generate_set(set_file, seq_dir, jobs, trials=trials, only=only, log=log, executor=executor, scheduler=scheduler)
     failed = {f["name"]: f["error"] for f in failed_tasks(seq_dir)}
-    key = _settings_key(tracker, params, init, train, odometry)
+    key = _settings_key(tracker, params, init, train, odometry, resolved=getattr(instance, "params", None))
     summaries, tasks = {}, []
     for job in chosen:
         name = job["name"]
