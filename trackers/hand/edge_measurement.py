@@ -145,6 +145,15 @@ class FrameToFrameCorrelation:
         self.keys, self.values = keys, r
         return self.num / self.den if self.den > 0 else 0.0
 
+    def noise_factor(self, m: EdgeMeasurement, residuals, prior_cov, posterior_cov, n_pose: int) -> tuple[float, float]:
+        """Count this frame's residuals (:meth:`update`) and return ``(rho, f)``: ``f`` the
+        :func:`memory_factor` of a filter whose update took the pose coordinates' variances
+        (the first ``n_pose`` of the state) from ``prior_cov`` to ``posterior_cov`` (the share
+        kept, averaged over them)."""
+        rho = self.update(m, residuals)
+        retained = float(np.mean(np.diag(posterior_cov)[:n_pose] / np.diag(prior_cov)[:n_pose]))
+        return rho, memory_factor(rho, retained)
+
 
 def memory_factor(rho: float, retained: float) -> float:
     """The variance of a filter's estimate under measurement errors that repeat from frame to

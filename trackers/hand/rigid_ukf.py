@@ -73,8 +73,7 @@ from ..filters.ukf import error_covariance, julier_weights, sigma_points, ukf_pr
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
-from .edge_measurement import (EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, measure_edges, memory_factor,
-                               predict_offsets)
+from .edge_measurement import EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, measure_edges, predict_offsets
 from .autoinit import SelfInitialising
 from .model import QuadricHand
 from .track_health import TrackHealth, coast
@@ -217,9 +216,8 @@ class RigidHandUKF(SelfInitialising):
         nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
         residual = z - h(self.g.mean[None])[0]
         var, tau, spread = inflated_noise(m, residual, p["edge_sigma_px"], p["max_lag"])
-        rho = self.frame_corr.update(m, residual)
-        retained = float(np.mean(np.diag(self.g.cov)[:N_POSE] / np.diag(g.cov)[:N_POSE]))
-        mem = memory_factor(rho, retained) if p["inflate_time"] else 1.0
+        rho, mem = self.frame_corr.noise_factor(m, residual, g.cov, self.g.cov, N_POSE)
+        mem = mem if p["inflate_time"] else 1.0
         var = var * mem
         if p["inflate"]:  # the error covariance of the same gain under the residuals' correlation and size
             self.P_err = error_covariance(self.P_err, g, X, Z, R=R, R_true=np.eye(len(z)) * var, w=self.weights)

@@ -63,8 +63,7 @@ from ..filters.ukf import error_covariance, julier_weights, sigma_points, ukf_pr
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
-from .edge_measurement import (EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, measure_edges, memory_factor,
-                               predict_offsets)
+from .edge_measurement import EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, measure_edges, predict_offsets
 from .autoinit import SelfInitialising
 from .model import QuadricHand
 from .track_health import TrackHealth, coast
@@ -213,9 +212,8 @@ class HandUKF(SelfInitialising):
         residual = z - predict_offsets(self.model, gated, joints_rad=xm[None, 6:N_DOF],
                                        world_from_hand=pose_matrix(xm[None, :6], self.R0))[0]
         var, tau, spread = inflated_noise(gated, residual, p["edge_sigma_px"], p["max_lag"])
-        rho = self.frame_corr.update(gated, residual)
-        retained = float(np.mean(np.diag(upd.cov)[:6] / np.diag(g.cov)[:6]))
-        mem = memory_factor(rho, retained) if p["inflate_time"] else 1.0
+        rho, mem = self.frame_corr.noise_factor(gated, residual, g.cov, upd.cov, 6)
+        mem = mem if p["inflate_time"] else 1.0
         var = var * mem
         if p["inflate"]:  # the error covariance of the same gain under the residuals' correlation and size
             self.P_err = error_covariance(self.P_err, g, X, Zi, R=R, R_true=np.eye(len(z)) * var, w=self.weights)
