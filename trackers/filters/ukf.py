@@ -95,22 +95,31 @@ def ukf_predict(g: Gaussian, f, Q, *, w: SigmaWeights, mean_x=None, residual_x=N
     return Gaussian(mean, guard(cov, "ukf_predict: predicted covariance")), X
 
 
+def _gain(g: Gaussian, X, Z, R, w: SigmaWeights, where: str, residual_x=None, mean_z=None, residual_z=None):
+    """The unscented update's predicted measurement, innovation covariance (and its factor),
+    cross-covariance (3.132) and gain (3.133) for sigma points ``X`` of ``g`` and their
+    predictions ``Z``: ``(zp, S, L, Pxz, K)``. ``where`` names the caller in errors."""
+    zp, S, dz = unscented_transform(Z, w, R, mean_fn=mean_z, residual=residual_z)
+    S, L = guard_factor(S, f"{where}: innovation covariance")
+    dx = residual_x(X, g.mean[..., None, :]) if residual_x else X - g.mean[..., None, :]
+    Pxz = np.einsum("k,...ki,...kj->...ij", w.wc, dx, dz)  # (3.132)
+    K = np.swapaxes(cho_solve(L, np.swapaxes(Pxz, -1, -2)), -1, -2)  # (3.133)
+    return zp, S, L, Pxz, K
+
+
 def ukf_update(g: Gaussian, z, h, *, R, w: SigmaWeights, points=None, mean_x=None, residual_x=None, mean_z=None,
                residual_z=None, R_true=None) -> tuple[Gaussian, Innovation]:
     """(3.129-3.135). ``points``: the propagated sigma points of :func:`ukf_predict` (the
     report's algorithm) or None (fresh points from ``g``). ``R_true``: where the gain is
     computed with a noise ``R`` other than the one the measurement has, the covariance of the
     estimate that gain makes (the Joseph form, in the unscented filter's terms ``P - K S K^T +
-    K (R_true - R) K^T``); the mean is the same."""
+    K (R_true - R) K^T``); the mean is the same. The same for an error covariance other than
+    ``g``'s: :func:`error_covariance`."""
     check_finite("ukf_update", g.mean, g.cov, z, R)
     X = sigma_points(g, w, "ukf_update: predicted covariance") if points is None else points
     Z = h(X)
     check_finite("ukf_update: observation model output", Z)
-    zp, S, dz = unscented_transform(Z, w, R, mean_fn=mean_z, residual=residual_z)
-    S, L = guard_factor(S, "ukf_update: innovation covariance")
-    dx = residual_x(X, g.mean[..., None, :]) if residual_x else X - g.mean[..., None, :]
-    Pxz = np.einsum("k,...ki,...kj->...ij", w.wc, dx, dz)  # (3.132)
-    K = np.swapaxes(cho_solve(L, np.swapaxes(Pxz, -1, -2)), -1, -2)  # (3.133)
+    zp, S, L, _, K = _gain(g, X, Z, R, w, "ukf_update", residual_x, mean_z, residual_z)
     v = residual_z(z, zp) if residual_z else z - zp
     x = g.mean + np.einsum("...ij,...j->...i", K, v)  # (3.134)
     P = g.cov - K @ S @ np.swapaxes(K, -1, -2)  # (3.135)
@@ -128,11 +137,7 @@ def error_covariance(P_err, g: Gaussian, X, Z, *, R, R_true, w: SigmaWeights, re
     unscented filter's statistical linearisation ``H = Pxz^T P^-1`` (exact for a linear
     model). With ``P_err = g.cov`` and ``R_true = R`` it is :func:`ukf_update`'s covariance."""
     check_finite("error_covariance", P_err, g.cov, Z)
-    _, S, dz = unscented_transform(Z, w, R)
-    S, L = guard_factor(S, "error_covariance: innovation covariance")
-    dx = residual_x(X, g.mean[..., None, :]) if residual_x else X - g.mean[..., None, :]
-    Pxz = np.einsum("k,...ki,...kj->...ij", w.wc, dx, dz)
-    K = np.swapaxes(cho_solve(L, np.swapaxes(Pxz, -1, -2)), -1, -2)
+    _, _, _, Pxz, K = _gain(g, X, Z, R, w, "error_covariance", residual_x)
     _, Lp = guard_factor(g.cov, "error_covariance: predicted covariance")
     H = cho_solve(Lp, Pxz).T  # Pxz^T P^-1 (P symmetric)
     A = np.eye(len(g.mean)) - K @ H

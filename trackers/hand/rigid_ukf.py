@@ -76,7 +76,7 @@ from ..registry import register
 from .edge_measurement import EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, measure_edges, predict_offsets
 from .autoinit import SelfInitialising
 from .model import QuadricHand
-from .track_health import TrackHealth, coast
+from .track_health import TrackHealth
 
 N_POSE = 6
 
@@ -199,9 +199,7 @@ class RigidHandUKF(SelfInitialising):
         m = self._observe(frame)
         kept, tried = m.found, m.searched
         if tried == 0 or kept < p["lost_fraction"] * tried or kept < 6:
-            self.health.judge(False)
-            if self.health.lost:  # coast: the last pose, no velocity (trackers.hand.track_health)
-                self.g = coast(self.g, N_POSE, self.coast_var)
+            self.g = self.health.without_measurement(self.g, N_POSE, self.coast_var)
             return Lost(f"only {kept} of {tried} outline samples found an edge")
 
         def h(X):

@@ -60,6 +60,12 @@ class TrackHealth:
             self.lost = False
         return not self.lost
 
+    def without_measurement(self, g: Gaussian, n_pose: int, max_var) -> Gaussian:
+        """Count a frame that got no update (too few edges) and return the state to keep:
+        ``g``, coasted (:func:`coast`) once the track is lost."""
+        self.judge(False)
+        return coast(g, n_pose, max_var) if self.lost else g
+
     def why_lost(self, detail: str) -> str:
         """The Lost reason for a frame :meth:`judge` did not claim."""
         if self.bad:

@@ -66,7 +66,7 @@ from ..registry import register
 from .edge_measurement import EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, measure_edges, predict_offsets
 from .autoinit import SelfInitialising
 from .model import QuadricHand
-from .track_health import TrackHealth, coast
+from .track_health import TrackHealth
 from .rigid_ukf import pose_covariance, pose_matrix, pose_vector, reanchor
 
 N_DOF = 26
@@ -175,12 +175,6 @@ class HandUKF(SelfInitialising):
             self.health.judge(False)
             return Lost(f"diverged: {e}")
 
-    def _no_update(self, g: Gaussian) -> Gaussian:
-        """The state after a frame without a measurement: counted bad, and while lost coasted
-        (the last pose, no velocity: :mod:`trackers.hand.track_health`)."""
-        self.health.judge(False)
-        return coast(g, N_DOF, self.coast_var) if self.health.lost else g
-
     def _update(self, frame, g, p):
         cams = frame.rig.cameras if frame.rig is not None else self.cams
         mean = g.mean
@@ -188,7 +182,7 @@ class HandUKF(SelfInitialising):
                           world_from_hand=pose_matrix(mean[:6], self.R0), max_points=p["max_points"],
                           search_m=p["search_m"], dog_sigma_px=p["dog_sigma_px"], min_response=p["min_response"])
         if m.searched == 0 or m.found < p["lost_fraction"] * m.searched or m.found < 6:
-            self.g = self._no_update(g)
+            self.g = self.health.without_measurement(g, N_DOF, self.coast_var)
             return Lost(f"only {m.found} of {m.searched} outline samples found an edge")
 
         # the sigma points' predictions once, then the gate: an edge offset farther than
@@ -200,7 +194,7 @@ class HandUKF(SelfInitialising):
         var = self.weights.wc @ (Z - zp) ** 2 + p["edge_sigma_px"] ** 2
         inl = np.abs(m.z - zp) <= p["gate"] * np.sqrt(var)
         if inl.sum() < 6:
-            self.g = self._no_update(g)
+            self.g = self.health.without_measurement(g, N_DOF, self.coast_var)
             return Lost(f"only {int(inl.sum())} of {m.found} edges inside the gate")
         z, Zi = m.z[inl], Z[:, inl]
         R = np.eye(len(z)) * p["edge_sigma_px"] ** 2
