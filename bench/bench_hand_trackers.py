@@ -47,8 +47,8 @@ REPO = Path(__file__).resolve().parent.parent
 MARK = "<!-- bench_hand_trackers -->"
 OUT = REPO / "output" / "hand_bench"
 TRACKERS = ("ukf-rigid-hand", "ukf-hand", "pf-hand")
-#: pf-hand settings of the curve: (particles, layers)
-PF_SETTINGS = ((16, 1), (16, 3), (32, 2), (32, 3), (64, 3), (128, 3))
+#: pf-hand settings of the curve: (particles, layers, refinement iterations)
+PF_SETTINGS = ((16, 1, 0), (32, 2, 0), (64, 3, 0), (128, 3, 0), (16, 1, 6), (32, 2, 6), (32, 3, 6), (64, 3, 6))
 #: family -> (set file, --only selections)
 FAMILIES = {
     "out-of-plane rotation": ("hand_out_of_plane.yaml", []),
@@ -89,7 +89,7 @@ def part_curve(a) -> dict:
                                overrides=["subject.hand_appearance=model"]), seq, log=lambda s: None)
     seeds = [int(x) for x in str(a.seeds).split(",")]
     runs = [("ukf-rigid-hand", {}, [None]), ("ukf-hand", {}, [None])] + [
-        ("pf-hand", {"particles": n, "layers": m}, seeds) for n, m in PF_SETTINGS]
+        ("pf-hand", {"particles": n, "layers": m, "refine": k}, seeds) for n, m, k in PF_SETTINGS]
     rows = []
     for tracker, params, run_seeds in runs:
         per = []
@@ -134,10 +134,11 @@ def _plot_curve(rows, path):
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     pf = [r for r in rows if r["tracker"] == "pf-hand"]
-    for layers in sorted({r["params"]["layers"] for r in pf}):
-        pts = sorted((r["step_s"], r["fingertip_mm"], r["params"]["particles"], r.get("fingertip_range_mm"))
-                     for r in pf if r["params"]["layers"] == layers)
-        line, = ax.plot([1000 * p[0] for p in pts], [p[1] for p in pts], "o-", label=f"pf-hand, {layers} layer(s)")
+    for refine in sorted({r["params"].get("refine", 0) for r in pf}):
+        pts = sorted((r["step_s"], r["fingertip_mm"], f"{r['params']['particles']}x{r['params']['layers']}",
+                      r.get("fingertip_range_mm")) for r in pf if r["params"].get("refine", 0) == refine)
+        label = f"pf-hand, refine={refine}" + (" (no refinement)" if not refine else "")
+        line, = ax.plot([1000 * p[0] for p in pts], [p[1] for p in pts], "o-" if refine else "o--", label=label)
         for t, e, _, rng in pts:  # the range over the seeds
             if rng is not None:
                 ax.plot([1000 * t] * 2, list(rng), "-", color=line.get_color(), lw=1, alpha=0.6)
@@ -153,7 +154,7 @@ def _plot_curve(rows, path):
     ax.set_yscale("log")
     ax.set_xlabel("time per stereo frame, ms (one core)")
     ax.set_ylabel("mean fingertip error, mm")
-    ax.set_title("Cylinder grasp, participant 1, model appearance, 640x480 (numbers: particles)", fontsize=9)
+    ax.set_title("Cylinder grasp, participant 1, model appearance, 640x480 (particles x layers)", fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -165,7 +166,7 @@ def _plot_curve(rows, path):
 #: lost-track threshold at 15 px^2, where its own evidence (the table below) separates the
 #: failures (it then searches its wider prior and recovers)
 VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.0}),
-            "pf-hand, motion_noise=1": ("pf-hand", {"motion_noise": 1.0})}
+            "pf-hand, refine=0, motion_noise=0": ("pf-hand", {"refine": 0, "motion_noise": 0.0})}
 
 
 def _study(tracker, set_file, out, seqs, only, trials, jobs, params=None):
@@ -290,14 +291,15 @@ def render(a) -> list[str]:
                   "the means over the seeds, the fingertip error's range beside it and the lost frames summed (one "
                   "seed's error can be far from another's: read differences between settings against that range; the "
                   "plot draws it as a bar).", "",
-                  "| tracker | particles | layers | time per frame (ms) | frames/s | fingertip (mm) | range over the seeds (mm) | palm (mm) | reach / close / hold fingertip (mm) | lost | NEES |",
-                  "|---|---:|---:|---:|---:|---:|---|---:|---|---:|---:|"]
+                  "| tracker | particles | layers | refine | time per frame (ms) | frames/s | fingertip (mm) | range over the seeds (mm) | palm (mm) | reach / close / hold fingertip (mm) | lost | NEES |",
+                  "|---|---:|---:|---:|---:|---:|---:|---|---:|---|---:|---:|"]
         for r in c["rows"]:
             ph = r["phases"]
             f = lambda v: "n/a" if v is None else f"{v:.1f}"  # noqa: E731
             rng = r.get("fingertip_range_mm")
             spread = f"{rng[0]:.1f}-{rng[1]:.1f}" if rng and len(r.get("seeds") or []) > 1 else ""
             lines.append(f"| {r['tracker']} | {r['params'].get('particles', '')} | {r['params'].get('layers', '')} | "
+                         f"{r['params'].get('refine', '')} | "
                          f"{1000 * r['step_s']:.0f} | {1 / r['step_s']:.1f} | {f(r['fingertip_mm'])} | {spread} | {f(r['palm_mm'])} | "
                          f"{f(ph.get('reach'))} / {f(ph.get('close'))} / {f(ph.get('hold'))} | {r['lost']} | "
                          f"{f(r['nees'])} |")
@@ -346,10 +348,9 @@ def render(a) -> list[str]:
                   "little. The row `pf-hand, lost_chamfer_px2=15` (participant 1 only) is pf-hand with its lost-track "
                   "threshold at 15 px^2 instead of 40, where its own evidence separates the failures (the table below, "
                   "from the default's runs on the same sequences: a setting chosen on them, not tested apart); while "
-                  "lost it searches a wider prior and comes back. The row `pf-hand, motion_noise=1` is pf-hand with "
-                  "the palm's noise grown by its estimated motion over the last frame (trackers/hand/pf_hand.py), "
-                  "tried first on one sequence of these slices (the cylinder from above, participant 1, the model's "
-                  "look).", "",
+                  "lost it searches a wider prior and comes back. The row `pf-hand, refine=0, motion_noise=0` is pf-hand "
+                  "without the local refinement of its estimate and without the palm's motion-grown noise "
+                  "(trackers/hand/pf_hand.py, steps 1 and 3): the filter as it was before both became its default.", "",
                   "| slice | trials per case | bound (mm) | tracker | meet the goal | fingertip mean / median (mm) | lost frames (mean) |",
                   "|---|---:|---:|---|---:|---|---:|"]
         for sl, d in parts["grasps"].items():

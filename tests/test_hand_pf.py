@@ -195,3 +195,73 @@ def test_the_silhouettes_row_intervals_test_the_same_blocks_as_a_full_scan(monke
         assert np.allclose(fast[0], full[0], rtol=0, atol=1e-9)
     distorted = block_rays(_camera(dist=(-0.2, 0.05, 0.001, -0.001, 0.0)), 4)
     assert ray_grid(distorted)[4] == 0.0
+
+
+def test_coordinate_ascent_reaches_the_peak_of_a_coupled_quadratic():
+    """Against the closed form: the maximum of -(x - a)' H (x - a) is a. H couples every pair
+    of coordinates (off-diagonal 0.4 of the diagonal, as the palm's rotation and position are
+    coupled), so a coordinate-wise step alone overshoots; the candidates' halved moves must
+    still climb to the peak. 40 iterations from 3 steps away: within 1e-3 of a step."""
+    from trackers.hand.refine import coordinate_ascent
+
+    rng = np.random.default_rng(3)
+    n = 8
+    H = 0.6 * np.eye(n) + 0.4 * np.ones((n, n))
+    a = rng.normal(size=n)
+    f = lambda X: -np.einsum("mi,ij,mj->m", X - a, H, X - a)  # noqa: E731
+    x0 = a + rng.choice([-3.0, 3.0], size=n)
+    out = coordinate_ascent(f, x0, 1.0, 40)
+    assert np.abs(out["x"] - a).max() < 1e-3, out["x"] - a
+    assert out["value"] >= out["start"] and out["evaluations"] == 1 + 40 * (2 * n + 4)
+    # a projection is applied to every pose evaluated: with every coordinate capped half a unit below
+    # the peak, the gradient at the cap points out of the box in every coordinate, so the cap is the
+    # constrained maximum (KKT), and the ascent ends on it
+    b = a - 0.5
+    out = coordinate_ascent(f, b - 2.0, 0.5, 40, project=lambda P, x: np.minimum(P, b))
+    assert np.all(out["x"] <= b) and np.abs(out["x"] - b).max() < 1e-3
+    with pytest.raises(ValueError, match="positive steps"):
+        coordinate_ascent(f, x0, 0.0, 3)
+
+
+def test_pf_hands_refinement_climbs_towards_the_true_pose(grasp_seq):
+    """On a rendered frame of the hold (frame 90), from the true pose moved 5 mm along y, 0.1 rad
+    about the palm's z and 0.3 rad of index flexion, pf-hand's refinement (its step, half the
+    dynamics' noise per frame) raises the likelihood and comes back towards the truth. Measured:
+    after 6 iterations (the default) the wrist is 4.2 mm off, the rotation 0.043 rad, the index
+    0.15 rad (each move is at most one step, so 6 iterations cannot cover 0.3 rad); after 30,
+    2.7 mm, 0.034 rad and 0.036 rad (the probe's tolerance for a finger angle is 12 degrees, 0.21
+    rad; the palm's rotation and position are coupled, which a coordinate-wise ascent climbs slowly).
+    Bounds: 6 iterations at most 0.9 of each offset; 30 iterations 3.5 mm, 0.05 rad, 0.06 rad."""
+    from sim.dataset import Sequence
+    from sim.groundtruth import palm_pose
+    from trackers.catalog import get_tracker
+    from trackers.hand.likelihood import fit_colour_models, frame_evidence
+    from trackers.hand.refine import coordinate_ascent
+    from trackers.hand.rigid_ukf import pose_vector
+
+    s = Sequence(grasp_seq)
+    gt, cams = s.groundtruth, list(s.rig.cameras)
+    pf = get_tracker("pf-hand")
+    skin, bg = fit_colour_models(pf.model, cams, [s.image(c, "rgb", 0) for c in s.camera_names],
+                                 joints_rad=gt["hand_joints_rad"][0], world_from_hand=palm_pose(gt, 0))
+    ev = frame_evidence([s.image(c, "rgb", 90) for c in s.camera_names], cams, skin=skin, background=bg)
+    W, q = palm_pose(gt, 90), np.array(gt["hand_joints_rad"][90])
+    s.close()
+    pf.R0 = W[:3, :3]
+    truth = np.r_[pose_vector(W, pf.R0), q]
+    x0 = truth.copy()
+    x0[1] += 0.005
+    x0[5] += 0.1
+    x0[11] += 0.3  # index_flexion0 (the MCP's flexion)
+
+    def errors(iterations):
+        out = coordinate_ascent(lambda P: pf._loglik(ev, P, None), x0, pf.sigma * pf.params["refine_step"], iterations,
+                                pf._moved)
+        assert out["value"] > out["start"]
+        e = np.abs(out["x"] - truth)
+        return 1e3 * np.linalg.norm(e[:3]), np.linalg.norm(e[3:6]), e[11]
+
+    wrist, rot, index = errors(6)
+    assert wrist < 0.9 * 5 and rot < 0.9 * 0.1 and index < 0.9 * 0.3, (wrist, rot, index)
+    wrist, rot, index = errors(30)
+    assert wrist < 3.5 and rot < 0.05 and index < 0.06, (wrist, rot, index)

@@ -19,13 +19,14 @@ Per frame:
    0`` the palm's noise per coordinate grows with the estimate's motion over the last frame,
    ``hypot(sigma, k |v| dt)``: a hand that moves 23 mm and turns 12 degrees a frame (the reach
    of a grasp from above, turning palm down) is then searched over about its own motion, a hand
-   at rest as before. Off by default (0): measured so far on participant 1's grasp trials only
-   (BENCHMARKS.md, the rows ``motion_noise=1``), not on the failure families. There it helps the
-   grasps from above of the cylinder and the cup (fingertip error 33-66 -> 22-31 mm), splits
-   the box's (32 and 44 -> 83 and 19) and costs some side and pinch grasps (one cylinder trial
-   20 -> 32 mm, the matchbox 25-43 -> 43-52 mm): the
-   12 sequences' mean fingertip error 33.0 -> 32.4 mm with the model's look (median 32.5 ->
-   23.3) and 55.1 -> 39.5 with the realistic hand (median 61.6 -> 29.3). The palm's rotation noise
+   at rest as before. On by default (1) together with the refinement (step 3): on participant
+   1's grasp trials (two per case, 12 sequences), the mean fingertip error without either was
+   33.0 mm with the model's look and 55.1 with the realistic hand; with the motion noise alone
+   32.4 and 39.5; with the refinement alone 23.3 and 38.5; with both 18.8 and 33.3 (medians
+   19.7 and 24.6; the motion noise on the rotation alone, with the refinement: 21.1 with the
+   model's look). With 32 particles instead of 64, both on: 28.7 and 50.0. On the reach of the
+   cylinder grasp from the side (tests/baselines/pf-hand.json) the motion noise costs: 9.5 mm
+   with the refinement alone, 13-23 with both (three seeds). The palm's rotation noise
    turns the hand about its middle (``pivot_m`` from the wrist along the palm), not about
    the wrist, so that a rotation does not also swing the fingertips by centimetres. Joint
    angles are clipped to the participant's limits after every move (a proposal truncated at
@@ -47,7 +48,17 @@ Per frame:
    grasp), and resampled (``resample``: one of :data:`trackers.filters.particle.RESAMPLERS`).
    ``partitioned=False`` is the plain annealed filter: one partition of all 26 coordinates,
    the whole hand's likelihood.
-3. **Evidence and lost track**: the likelihood's terms at the estimate. Track is lost, from
+3. **Refinement** (``refine`` iterations, default 6; 0: none): the particles' mean, with tens of
+   particles over 26 DOF, lies some millimetres and degrees from the likelihood's peak, which
+   the ``probe`` finds at the true pose on rendered frames. From the mean, a coordinate-wise
+   ascent of the whole hand's likelihood (:func:`trackers.hand.refine.coordinate_ascent`;
+   steps ``refine_step`` times the dynamics' noise per frame, the palm's rotation about the
+   pivot, the joints clipped) moves the estimate towards the peak, and every particle moves
+   with it (the particles keep their spread about the refined mode, so the next frame searches
+   from there; reporting the refined pose without moving the particles let the cloud drift off
+   it: a pinch grasp's palm 112 mm off). The likelihood's gain is ``info.refine_gain``. Each
+   iteration costs 57 evaluations of the whole hand's likelihood.
+4. **Evidence and lost track**: the likelihood's terms at the estimate. Track is lost, from
    the tracker's own evidence only, when the mean truncated squared chamfer distance of the
    estimate's visible outline (both cameras) stays above ``lost_chamfer_px2`` for
    ``lost_frames`` frames; the tracker then returns :class:`trackers.protocol.Lost` and
@@ -110,6 +121,7 @@ from models.hand.spec import DIGITS
 from .likelihood import HandLikelihood, fit_colour_models, frame_evidence
 from .model import QuadricHand
 from .outline import hand_outline
+from .refine import coordinate_ascent
 from .autoinit import AutoInitialiser, has_declared_pose, skin_table_of, try_initialise
 from .rigid_ukf import euler_jacobian, pose_covariance, pose_matrix, pose_vector
 
@@ -133,7 +145,8 @@ class HandPF:
                  lost_chamfer_px2: float = 40.0, lost_frames: int = 3, recover_scale: float = 3.0, final_beta_one: bool = True, roi_margin_m: float = 0.06, pivot_m: float = 0.045,
                  reanchor: bool = True, synergies: str | None = None, components: int = 4,
                  synergy_sigma: float = 0.1, residual_rad: float = 0.01, skin_forgetting: float = 1.0,
-                 calibrate_shape: bool = False, init_size: bool = True, motion_noise: float = 0.0, seed: int = 0):
+                 calibrate_shape: bool = False, init_size: bool = True, motion_noise: float = 1.0, refine: int = 6,
+                 refine_step: float = 0.5, seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
         if int(particles) < 2 or int(layers) < 1:
@@ -147,7 +160,10 @@ class HandPF:
                            pivot_m=pivot_m, reanchor=bool(reanchor), synergies=synergies, components=int(components),
                            synergy_sigma=synergy_sigma, residual_rad=residual_rad, skin_forgetting=skin_forgetting,
                            calibrate_shape=bool(calibrate_shape), init_size=bool(init_size),
-                           motion_noise=float(motion_noise), seed=int(seed))
+                           motion_noise=float(motion_noise), refine=int(refine),
+                           refine_step=float(refine_step), seed=int(seed))
+        if int(refine) < 0 or not refine_step > 0:
+            raise ValueError(f"pf-hand: refine must be >= 0 and refine_step > 0 (got {refine}, {refine_step})")
         if not 0.0 <= skin_forgetting <= 1.0:
             raise ValueError(f"pf-hand: skin_forgetting must be in [0, 1] (1: the fixed model), got {skin_forgetting}")
         self.model = QuadricHand()
@@ -367,6 +383,15 @@ class HandPF:
         self.mean[3:6] = 0.0
         self.R0 = R0
 
+    def _moved(self, P, x):
+        """Poses ``P`` (M, 26), each a move from ``x`` (26,), made valid: the palm's rotation
+        turned about the pivot (:meth:`_pivot_shift`), the joint angles clipped."""
+        P = P.copy()
+        if self.params["pivot_m"]:
+            P[:, :3] += self._pivot_shift(np.repeat(x[None, :6], len(P), 0), P[:, :6])
+        P[:, 6:] = self.clip(P[:, 6:])
+        return P
+
     def _filter(self, ev, dt, p):
         rng, N = self.rng, p["particles"]
         wide = p["recover_scale"] if self.lost else 1.0
@@ -407,6 +432,13 @@ class HandPF:
                 X = X[RESAMPLERS[p["resample"]](np.exp(logw), rng)]
         mean = X.mean(0)
         mean[6:] = self.clip(mean[6:])
+        refined = None
+        if p["refine"]:  # local ascent from the mean; the particles move with it (module docstring)
+            refined = coordinate_ascent(lambda P: self._loglik(ev, P, None), mean, self.sigma * p["refine_step"],
+                                        p["refine"], self._moved)
+            X = X + (refined["x"] - mean)
+            X[:, 6:] = self.clip(X[:, 6:])
+            mean = refined["x"]
         self.velocity = (mean - self.mean) / dt if dt > 0 else np.zeros(N_DOF)
         self.mean, self.X = mean, X
         W = pose_matrix(mean[:6], self.R0)
@@ -416,6 +448,8 @@ class HandPF:
         self.bad = self.bad + 1 if chamfer > p["lost_chamfer_px2"] else 0
         info = {"chamfer_px2": chamfer, "visible_samples": int(vis.sum()), "layers": layers,
                 "ess_min": min(ess), "ess_mean": float(np.mean(ess))}
+        if refined is not None:
+            info["refine_gain"] = refined["value"] - refined["start"]
         if self.bad >= p["lost_frames"] or (self.lost and self.bad):
             self.lost = True
             self.velocity = np.zeros(N_DOF)
