@@ -131,13 +131,14 @@ def _plot_curve(rows, path):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     pf = [r for r in rows if r["tracker"] == "pf-hand"]
     for refine in sorted({r["params"].get("refine", 0) for r in pf}):
         pts = sorted((r["step_s"], r["fingertip_mm"], f"{r['params']['particles']}x{r['params']['layers']}",
                       r.get("fingertip_range_mm")) for r in pf if r["params"].get("refine", 0) == refine)
-        label = f"pf-hand, refine={refine}" + (" (no refinement)" if not refine else "")
+        label = f"pf-hand, refine={refine}" if refine else "pf-hand, no refinement"
         line, = ax.plot([1000 * p[0] for p in pts], [p[1] for p in pts], "o-" if refine else "o--", label=label)
         for t, e, _, rng in pts:  # the range over the seeds
             if rng is not None:
@@ -152,6 +153,9 @@ def _plot_curve(rows, path):
     ax.axhline(10, color="r", ls=":", lw=1)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    for axis in (ax.xaxis, ax.yaxis):  # plain numbers on the log axes (not 6x10^1)
+        axis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        axis.set_minor_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}" if str(int(v))[0] in "235" else ""))
     ax.set_xlabel("time per stereo frame, ms (one core)")
     ax.set_ylabel("mean fingertip error, mm")
     ax.set_title("Cylinder grasp, participant 1, model appearance, 640x480 (particles x layers)", fontsize=9)

@@ -137,7 +137,8 @@ def test_the_likelihood_peaks_at_the_true_pose(grasp_seq, tmp_path):
 
 
 def test_pf_hand_follows_the_closing_fingers(grasp_seq, tmp_path):
-    """Stated bounds (the run is seeded; measured 13 mm): pf-hand tracks every frame of the
+    """Stated bounds (the run is seeded; measured 19.6 mm, the hold 18.8; other seeds 12-20 mm:
+    BENCHMARKS.md, the curve's 64 x 3 row with refinement): pf-hand tracks every frame of the
     grasp with a mean fingertip error under 25 mm, and in the hold its fingertips are within
     0.7 of the error of fixed fingers on the true palm, which frozen finger angles cannot
     reach (test_hand_ukf.py: the rigid tracker loses more than half of this sequence)."""
