@@ -57,7 +57,7 @@ Per frame:
    with it (the particles keep their spread about the refined mode, so the next frame searches
    from there; reporting the refined pose without moving the particles let the cloud drift off
    it: a pinch grasp's palm 112 mm off). The likelihood's gain is ``info.refine_gain``. Each
-   iteration costs 57 evaluations of the whole hand's likelihood.
+   iteration costs 56 evaluations of the whole hand's likelihood (52 probes, 4 candidates).
 4. **Evidence and lost track**: the likelihood's terms at the estimate. Track is lost, from
    the tracker's own evidence only, when the mean truncated squared chamfer distance of the
    estimate's visible outline (both cameras) stays above ``lost_chamfer_px2`` for

@@ -5,8 +5,8 @@ some millimetres and degrees from the likelihood's peak even where the peak sits
 pose (``grasp-testbed probe`` shows it does on rendered frames): the samples are too sparse to
 resolve it. A few steps of deterministic ascent from the mean close most of that gap, as the
 "smart particle filter" of Bray, Koller-Meier and Van Gool (2004) follows each particle with a
-local descent; here only the estimate is, which costs one batch of ``2 n + 1`` poses per
-iteration instead of one per particle.
+local descent; here only the estimate is, which costs ``2 n + 4`` poses (the probes and the
+candidates below) per iteration instead of a descent per particle.
 
 Each iteration (:func:`coordinate_ascent`):
 
