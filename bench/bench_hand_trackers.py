@@ -48,7 +48,8 @@ MARK = "<!-- bench_hand_trackers -->"
 OUT = REPO / "output" / "hand_bench"
 TRACKERS = ("ukf-rigid-hand", "ukf-hand", "pf-hand")
 #: pf-hand settings of the curve: (particles, layers, refinement iterations)
-PF_SETTINGS = ((16, 1, 0), (32, 2, 0), (64, 3, 0), (128, 3, 0), (16, 1, 6), (32, 2, 6), (32, 3, 6), (64, 3, 6))
+PF_SETTINGS = ((16, 1, 0), (32, 2, 0), (64, 3, 0), (128, 3, 0), (16, 1, 6), (32, 2, 6), (32, 3, 6), (64, 3, 6),
+               (256, 4, 6))
 #: family -> (set file, --only selections)
 FAMILIES = {
     "out-of-plane rotation": ("hand_out_of_plane.yaml", []),
@@ -166,11 +167,14 @@ def _plot_curve(rows, path):
     plt.close(fig)
 
 
-#: a setting other than the default, run on the participant-1 slices beside it: pf-hand's
+#: settings other than the default, run on the participant-1 slices beside it: pf-hand's
 #: lost-track threshold at 15 px^2, where its own evidence (the table below) separates the
-#: failures (it then searches its wider prior and recovers)
+#: failures (it then searches its wider prior and recovers); the defaults before the
+#: refinement and the motion noise; four times the particles and one more layer (the
+#: accuracy end of the curve, about 1 s a frame)
 VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.0}),
-            "pf-hand, refine=0, motion_noise=0": ("pf-hand", {"refine": 0, "motion_noise": 0.0})}
+            "pf-hand, refine=0, motion_noise=0": ("pf-hand", {"refine": 0, "motion_noise": 0.0}),
+            "pf-hand, particles=256, layers=4": ("pf-hand", {"particles": 256, "layers": 4})}
 
 
 def _study(tracker, set_file, out, seqs, only, trials, jobs, params=None):
@@ -354,7 +358,9 @@ def render(a) -> list[str]:
                   "from the default's runs on the same sequences: a setting chosen on them, not tested apart); while "
                   "lost it searches a wider prior and comes back. The row `pf-hand, refine=0, motion_noise=0` is pf-hand "
                   "without the local refinement of its estimate and without the palm's motion-grown noise "
-                  "(trackers/hand/pf_hand.py, steps 1 and 3): the filter as it was before both became its default.", "",
+                  "(trackers/hand/pf_hand.py, steps 1 and 3): the filter as it was before both became its default. "
+                  "The row `pf-hand, particles=256, layers=4` is the accuracy end of the curve above (about 1 s a "
+                  "frame on one core), to show how much of the error is the search's.", "",
                   "| slice | trials per case | bound (mm) | tracker | meet the goal | fingertip mean / median (mm) | lost frames (mean) |",
                   "|---|---:|---:|---|---:|---|---:|"]
         for sl, d in parts["grasps"].items():

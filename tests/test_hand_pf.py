@@ -86,6 +86,53 @@ def test_the_compiled_chamfer_is_the_oriented_chamfer_cost():
         assert shifted[n] == pytest.approx(ref, rel=1e-5)
 
 
+def test_a_sample_on_the_occluder_map_costs_the_stated_constant():
+    """With an occluder map, a visible sample whose pixel ``inset`` px inside the outline
+    (against its outward normal) is marked costs ``occ_cost``; every other sample costs as
+    without the map (the reference: the ungated kernel's per-sample costs)."""
+    rng = np.random.default_rng(3)
+    dts = (rng.random((6, 60, 80)) * 12).astype(np.float32)
+    uv = rng.uniform(5, 75, (2, 40, 2))
+    uv[..., 1] = np.clip(uv[..., 1], 5, 55)
+    nrm = rng.normal(size=(2, 40, 2))
+    nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
+    vis = rng.random((2, 40)) < 0.8
+    occ = np.zeros((60, 80), np.uint8)
+    occ[:, 40:] = 1  # the right half hides the hand
+    cost, count = _chamfer_kernel(dts, uv, nrm, vis, 49.0, (0.0, 0.0), occ, 3.0, 4.0)
+    for n in range(2):
+        inner = np.floor(uv[n] - 3.0 * nrm[n] + 0.5).astype(int)
+        gated = vis[n] & (inner[:, 0] >= 40)
+        free = vis[n] & ~gated
+        assert 0 < gated.sum() < vis[n].sum()
+        single = [_chamfer_kernel(dts, uv[n:n + 1, [p]], nrm[n:n + 1, [p]], np.ones((1, 1), bool), 49.0)[0][0]
+                  for p in np.flatnonzero(free)]
+        assert count[n] == vis[n].sum()
+        assert cost[n] == pytest.approx((sum(single) + 4.0 * gated.sum()) / vis[n].sum(), rel=1e-9)
+
+
+def test_the_occluder_map_marks_colours_neither_model_explains():
+    """A block of a third colour (blue) between skin and background regions is marked, the
+    skin and the background are not, and a lone pixel of the third colour is opened away."""
+    from trackers.hand.likelihood import occluder_mask
+    from trackers.observation.skin import ColourGaussian
+
+    img = np.zeros((40, 60, 3), np.uint8)
+    img[:, :20] = (220, 170, 140)  # skin
+    img[:, 20:40] = (120, 120, 120)  # grey background
+    img[10:30, 40:55] = (30, 60, 160)  # the object
+    img[:, 55:] = (120, 120, 120)
+    img[:10, 40:55] = img[30:, 40:55] = (120, 120, 120)
+    img[5, 5] = (30, 60, 160)  # one stray pixel inside the skin
+    noise = np.random.default_rng(0).normal(0, 2, img.shape)
+    img = np.clip(img + noise, 0, 255).astype(np.uint8)
+    one = np.ones((800, 1), bool)
+    skin = ColourGaussian.fit(img[:, :20].reshape(-1, 1, 3)[:800], one)
+    bg = ColourGaussian.fit(img[:, 20:40].reshape(-1, 1, 3)[:800], one)
+    m = occluder_mask(img, skin, bg)
+    assert m[10:30, 40:55].all() and m.sum() == 20 * 15
+
+
 def test_the_annealing_exponent_keeps_the_stated_survival():
     """Deutscher's rate: at the returned beta the effective sample size is survival * N
     (bisection to 1e-9 relative in beta); a likelihood too flat to reach it gives beta = 1."""
@@ -102,6 +149,33 @@ def grasp_seq(tmp_path_factory):
     """The study's cylinder grasp (grasp-lab rig, 640x480, 4 s) with the model's own hand."""
     scn = scenario.load(REPO / "scenarios/grasp/cylinder_cylindrical.yaml", overrides=["subject.hand_appearance=model"])
     return generate(scn, tmp_path_factory.mktemp("grasp") / "g", log=lambda s: None)
+
+
+def test_the_occluder_map_is_the_grasped_object_in_rendered_frames(grasp_seq):
+    """On the rendered cylinder grasp, with the colour models fitted at the first frame's true
+    pose as pf-hand fits them, the occluder map of frames 0 and 90 (the hold) covers the
+    cylinder's pixels of the renderer's part image and almost nothing else (measured: 98-99 %
+    of them, precision 99.8-100 %; the misses are its anti-aliased border, which the
+    map's opening drops), and next to none of the hand's."""
+    from sim.dataset import Sequence
+    from sim.groundtruth import palm_pose
+    from trackers.hand.likelihood import fit_colour_models, occluder_mask
+
+    s = Sequence(grasp_seq)
+    gt, cams = s.groundtruth, list(s.rig.cameras)
+    skin, bg = fit_colour_models(QuadricHand(), cams, [s.image(c, "rgb", 0) for c in s.camera_names],
+                                 joints_rad=gt["hand_joints_rad"][0], world_from_hand=palm_pose(gt, 0))
+    names = list(gt["part_names"])
+    hand_ids = [i for i, n in enumerate(names) if n.startswith("hand/")]
+    for i in (0, 90):
+        for c in s.camera_names:
+            occ = occluder_mask(s.image(c, "rgb", i), skin, bg) > 0
+            parts = s.image(c, "parts", i)
+            obj, hand = parts == names.index("cylinder"), np.isin(parts, hand_ids)
+            assert obj.sum() > 500
+            assert (occ & obj).sum() / obj.sum() > 0.95 and (occ & obj).sum() / occ.sum() > 0.97, (i, c)
+            assert (occ & hand).sum() / hand.sum() < 0.01, (i, c)
+    s.close()
 
 
 def test_the_likelihood_peaks_at_the_true_pose(grasp_seq, tmp_path):
@@ -166,6 +240,11 @@ def test_pf_hand_refuses_bad_settings():
     with pytest.raises(ValueError, match="parameter calibrate_shape: expected true or false, got 'false'"):
         get_tracker("pf-hand", calibrate_shape="false")
     assert get_tracker("pf-hand", particles=32.0, shrink=1).params["particles"] == 32  # whole floats, ints for floats
+    # an optional number (annotated "| None") takes null, a required one does not
+    assert get_tracker("pf-hand", occluded_px2=None).params["occluded_px2"] is None
+    assert get_tracker("pf-hand", occluded_px2=15).params["occluded_px2"] == 15.0
+    with pytest.raises(ValueError, match="parameter shrink: expected a number, got None"):
+        get_tracker("pf-hand", shrink=None)
 
 
 def test_the_silhouettes_row_intervals_test_the_same_blocks_as_a_full_scan(monkeypatch):

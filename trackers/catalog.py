@@ -60,18 +60,20 @@ def get_tracker(name: str, **params):
             raise ValueError(f"tracker {name}: unknown parameter{'s' if len(unknown) > 1 else ''} "
                              f"{', '.join(map(repr, unknown))} (it takes: {', '.join(known) or 'none'})")
         for k, v in params.items():
-            _check_type(name, k, v, sig.parameters[k].default)
+            _check_type(name, k, v, sig.parameters[k].default, optional="None" in str(sig.parameters[k].annotation))
     try:
         return cls(**params)
     except TypeError as e:
         raise ValueError(f"tracker {name}: {e}") from None
 
 
-def _check_type(tracker: str, key: str, value, default) -> None:
+def _check_type(tracker: str, key: str, value, default, optional: bool = False) -> None:
     """A value given for a parameter whose default is a number or a flag must be one too (an
     integer default takes a whole number): otherwise a ValueError naming the parameter, before
     the constructor's own conversion says something vaguer or, for a flag, turns any string
-    true."""
+    true. ``optional`` (the parameter's annotation admits None): None (``null``) is accepted too."""
+    if optional and value is None:
+        return
     if isinstance(default, bool):
         ok, what = isinstance(value, (bool, np.bool_)), "true or false"
     elif isinstance(default, int):

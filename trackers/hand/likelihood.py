@@ -30,6 +30,25 @@ rendered grasps at 640x480, the likelihood along each DOF through the true pose 
 the probe test's tolerance and a 1 mm palm step changes ``log L`` by order one
 (tests/test_hand_likelihood.py).
 
+**Unmodelled occluders** (``occluded_px2``, off by default): the tracker has no model of the
+grasped object, so at the true pose the outline of a digit the object hides is scored against
+the object's surface and pays ``tau`` per sample, and a wrong pose that lays the digit along
+the object's edges wins (in the hold of the grasps from above, the probe puts the thumb's and
+the index's peaks 20 degrees or more off). With ``occluded_px2`` set, a sample whose pixel
+``inset_px`` inside the outline has a colour neither the skin nor the background Gaussian
+explains (:func:`occluder_mask`, computed by :func:`frame_evidence` with ``occluder_m2``)
+costs ``occluded_px2`` instead (about a matched sample's cost: no evidence either way), and
+those pixels count zero in the silhouette. Measured on participant 1's model-look trials of the
+six grasp cases, 7 frames each (reach to hold): a local ascent of the likelihood started at the
+true pose stays 2.0-2.3 mm (fingertips) from it with ``occluded_px2`` 4-15, 3.9 mm without
+(12.5 in the cup's hold from above). It is not the default because the tracker does worse with
+it: the mean fingertip error over the 12 trials (two per case) went from 18.8 to 24.0 mm with
+``occluded_px2=4`` (64 particles x 3 layers: the estimate hid whole digits behind the cup,
+where each sample costs only 4), and from 14.5 to 15.4 with ``occluded_px2=15`` (256 x 4).
+(Replacing (3.62)'s mean over the visible samples by a sum of per-sample log-ratios, so that a
+pose gains nothing by hiding a poorly matched digit behind its own palm, was worse too: 20.1-21.7
+mm against 18.8 at 64 x 3; it is not kept.)
+
 The digits' partitions of the particle filter evaluate the likelihood of one digit alone
 (``parts``): its own outline samples (still occluded by the whole hand) and its own
 primitives' silhouette.
@@ -52,6 +71,10 @@ from ..observation.skin import ColourGaussian, log_ratio_image
 from .model import QuadricHand
 from .outline import distort_point, hand_outline, sample_owner, silhouette_mask
 
+#: squared Mahalanobis distance beyond which a colour is explained by neither the skin nor the
+#: background Gaussian (:func:`occluder_mask`): chi-square with 2 degrees of freedom at 99 %
+OCCLUDER_M2 = 9.21
+
 
 @dataclass(frozen=True)
 class CameraEvidence:
@@ -66,6 +89,7 @@ class CameraEvidence:
     block_rays: np.ndarray
     factor: int
     offset: tuple = (0, 0)  # the transforms' pixel (0, 0) in the image
+    occluder: np.ndarray | None = None  # (H, W) uint8 like dts[0]: 1 where the colour is neither skin nor background
 
     @cached_property
     def grid(self) -> np.ndarray:
@@ -112,7 +136,7 @@ def grey_image(rgb) -> np.ndarray:
 
 def frame_evidence(images, cameras, *, skin: ColourGaussian | None, background: ColourGaussian | None,
                    channels: int = 6, canny=(40, 100), factor: int = 4, ratio_clip: float = 5.0,
-                   rois=None, skin_table=None) -> list[CameraEvidence]:
+                   rois=None, skin_table=None, occluder_m2: float | None = None) -> list[CameraEvidence]:
     """The per-frame precomputation (module docstring) for RGB ``images`` in the cameras'
     order. Without a skin model the silhouette term is zero. ``skin_table``: instead of the
     two Gaussians, a learned skin histogram (:class:`trackers.blobs.layer1.SkinModel`, the
@@ -121,7 +145,13 @@ def frame_evidence(images, cameras, *, skin: ColourGaussian | None, background: 
     ``(u0, v0, u1, v1)`` (or None: the whole image) to which the evidence is restricted (the
     region the particles can reach): the transforms are computed inside it alone (a sample
     outside it costs ``tau``, as one outside the image) and the silhouette's blocks outside it
-    count zero. Block boundaries stay those of the whole image."""
+    count zero. Block boundaries stay those of the whole image.
+
+    ``occluder_m2``: with the two Gaussians (not with a skin table, which has no background
+    model), the pixels whose chromaticity lies farther than this squared Mahalanobis distance
+    from both the skin and the background Gaussian (:func:`occluder_mask`: an unmodelled
+    occluder, the grasped object) make the ``occluder`` map, and their log-ratio counts zero in
+    the silhouette (no evidence for either model); None: neither."""
     out = []
     for c, (cam, img) in enumerate(zip(cameras, images)):
         w, h = cam.size_px
@@ -137,16 +167,39 @@ def frame_evidence(images, cameras, *, skin: ColourGaussian | None, background: 
         gray = grey_image(crop)
         dts = oriented_transforms(gray, edge_map(gray, *canny), channels).astype(np.float32)
         bs = np.zeros((h // factor, w // factor))
-        lr = None
+        lr, occ = None, None
         if skin_table is not None:
             lr = np.clip(skin_log_odds(skin_table, crop), -ratio_clip, ratio_clip)
         elif skin is not None and background is not None:
             lr = np.clip(log_ratio_image(crop, skin, background), -ratio_clip, ratio_clip)
+            if occluder_m2 is not None:
+                occ = occluder_mask(crop, skin, background, occluder_m2)
+                lr[occ > 0] = 0.0
         if lr is not None:
             p = pooled(lr, factor)
             bs[v0 // factor:v0 // factor + p.shape[0], u0 // factor:u0 // factor + p.shape[1]] = p
-        out.append(CameraEvidence(cam, dts, bs, _cached_rays(cam, factor), factor, (u0, v0)))
+        out.append(CameraEvidence(cam, dts, bs, _cached_rays(cam, factor), factor, (u0, v0), occ))
     return out
+
+
+def occluder_mask(rgb, skin: ColourGaussian, background: ColourGaussian, m2: float = None) -> np.ndarray:
+    """(H, W) uint8: 1 where the chromaticity's squared Mahalanobis distance exceeds ``m2``
+    under both Gaussians (a colour neither model explains: the grasped object, in front of the
+    fingers it hides), opened by a 3 x 3 square so that isolated pixels of a textured
+    background do not count."""
+    import cv2
+
+    from ..observation.skin import rg_chromaticity
+
+    m2 = OCCLUDER_M2 if m2 is None else m2
+    c = rg_chromaticity(np.asarray(rgb))
+    far = np.ones(c.shape[:2], bool)
+    for g in (skin, background):
+        d = c - np.asarray(g.mean, float)
+        ci = np.linalg.inv(g.cov)
+        far &= (d[..., 0] * (ci[0, 0] * d[..., 0] + ci[0, 1] * d[..., 1])
+                + d[..., 1] * (ci[1, 0] * d[..., 0] + ci[1, 1] * d[..., 1])) > m2
+    return cv2.morphologyEx(far.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
 
 
 def skin_log_odds(skin_table, rgb, floor: float = 0.01) -> np.ndarray:
@@ -187,14 +240,42 @@ def fit_colour_models(model: QuadricHand, cameras, images, *, joints_rad, world_
     return ColourGaussian.fit(s[:, None, :], one), ColourGaussian.fit(b[:, None, :], np.ones((len(b), 1), bool))
 
 
+_NO_OCCLUDER = np.zeros((0, 0), np.uint8)
+
+
 @njit(cache=True)
-def _chamfer_kernel(dts, uv, nrm, visible, tau, offset=(0.0, 0.0)):
-    """Per pose: the mean of ``min(DT^2, tau)`` over its visible samples (each read in the
-    channel of its normal's orientation, bilinearly; outside the image: ``tau``) and how
-    many there were. ``offset``: the distance images' top-left pixel in the image (their
-    crop), subtracted from ``uv``."""
+def _sample_cost(dts, u, v, nx, ny, tau, has_occ, occ, inset, occ_cost):
+    """One sample's ``min(DT^2, tau)`` at pixel ``(u, v)`` of the distance images (already in
+    their crop's coordinates), read in the channel of its normal ``(nx, ny)``'s orientation,
+    bilinearly; outside the images ``tau``; on the occluder map (its pixel ``inset`` px inside
+    the outline, against the outward normal, rounded) ``occ_cost``."""
+    C, H, W = dts.shape
+    if not (u >= 0 and u <= W - 1 and v >= 0 and v <= H - 1):
+        return tau
+    if has_occ:
+        iu = int(np.floor(u - inset * nx + 0.5))
+        iv = int(np.floor(v - inset * ny + 0.5))
+        if iu >= 0 and iu < W and iv >= 0 and iv < H and occ[iv, iu]:
+            return occ_cost
+    a = np.arctan2(ny, nx) % np.pi
+    b = min(int(a / np.pi * C), C - 1)
+    u = min(u, W - 1.000001)
+    v = min(v, H - 1.000001)
+    u0, v0 = int(u), int(v)
+    du, dv = u - u0, v - v0
+    d = ((1 - du) * (1 - dv) * dts[b, v0, u0] + du * (1 - dv) * dts[b, v0, u0 + 1]
+         + (1 - du) * dv * dts[b, v0 + 1, u0] + du * dv * dts[b, v0 + 1, u0 + 1])
+    return min(d * d, tau)
+
+
+@njit(cache=True)
+def _chamfer_kernel(dts, uv, nrm, visible, tau, offset=(0.0, 0.0), occ=_NO_OCCLUDER, inset=0.0, occ_cost=0.0):
+    """Per pose: the mean of :func:`_sample_cost` over its visible samples and how many there
+    were. ``offset``: the distance images' top-left pixel in the image (their crop),
+    subtracted from ``uv``. ``occ`` (H, W): the occluder map, or empty (none)."""
     C, H, W = dts.shape
     N, P = visible.shape
+    has_occ = occ.shape[0] == H and occ.shape[1] == W
     cost = np.empty(N)
     count = np.zeros(N, np.int64)
     for n in range(N):
@@ -204,19 +285,8 @@ def _chamfer_kernel(dts, uv, nrm, visible, tau, offset=(0.0, 0.0)):
             if not visible[n, p]:
                 continue
             c += 1
-            u, v = uv[n, p, 0] - offset[0], uv[n, p, 1] - offset[1]
-            if not (u >= 0 and u <= W - 1 and v >= 0 and v <= H - 1):
-                s += tau
-                continue
-            a = np.arctan2(nrm[n, p, 1], nrm[n, p, 0]) % np.pi
-            b = min(int(a / np.pi * C), C - 1)
-            u = min(u, W - 1.000001)
-            v = min(v, H - 1.000001)
-            u0, v0 = int(u), int(v)
-            du, dv = u - u0, v - v0
-            d = ((1 - du) * (1 - dv) * dts[b, v0, u0] + du * (1 - dv) * dts[b, v0, u0 + 1]
-                 + (1 - du) * dv * dts[b, v0 + 1, u0] + du * dv * dts[b, v0 + 1, u0 + 1])
-            s += min(d * d, tau)
+            s += _sample_cost(dts, uv[n, p, 0] - offset[0], uv[n, p, 1] - offset[1], nrm[n, p, 0], nrm[n, p, 1], tau,
+                              has_occ, occ, inset, occ_cost)
         count[n] = c
         cost[n] = s / c if c else tau
     return cost, count
@@ -407,8 +477,9 @@ class HandLikelihood:
     are its named constants. ``model``: the tracker's quadric hand."""
 
     def __init__(self, model: QuadricHand, *, tau_px2: float = 100.0, sigma_px: float = 3.0, w_edge: float = 40.0,
-                 w_silhouette: float = 0.02, stride: int = 3):
+                 w_silhouette: float = 0.02, stride: int = 3, occluded_px2: float | None = None, inset_px: float = 3.0):
         self.model = model
+        self.occ_cost, self.inset = occluded_px2, inset_px
         self.tau, self.sigma, self.w_edge, self.w_sil, self.stride = tau_px2, sigma_px, w_edge, w_silhouette, stride
         owner = sample_owner(model)
         group = model.groups[owner]
@@ -445,9 +516,11 @@ class HandLikelihood:
             box = conservative_boxes(placed[2], self.model.bound_m)  # (N, M, 4) normalised: occlusion and silhouette
             o = hand_outline(self.model, cam, q, world_from_hand=W, subset=subset, placed=placed, cam_from_body=cam_from_body,
                              boxes=box)
+            occ = _NO_OCCLUDER if ev.occluder is None or self.occ_cost is None else ev.occluder
             cost, count = _chamfer_kernel(ev.dts, np.ascontiguousarray(o.uv_px), np.ascontiguousarray(o.normal_px),
                                           np.ascontiguousarray(o.visible), float(self.tau),
-                                          (float(ev.offset[0]), float(ev.offset[1])))
+                                          (float(ev.offset[0]), float(ev.offset[1])), occ, float(self.inset),
+                                          float(self.occ_cost or 0.0))
             out["chamfer"][:, c], out["visible"][:, c] = cost, count
             if self.w_sil:
                 tot, hits = self.silhouette(ev, placed, o, use, box=box)

@@ -65,6 +65,16 @@ Per frame:
    searches a wider prior (the dynamics' noise times ``recover_scale``, one more layer) every
    frame until the evidence is back under the threshold, when it reports estimates again.
 
+**Particles**: 64 x 3 layers is the default, 32 x 2 the setting that runs at 5 frames per
+second (BENCHMARKS.md). More particles are what brings the error down most: on participant 1's
+12 model-look grasp trials (two per case), 256 particles x 4 layers gave a mean fingertip error of
+14.5 mm (median 14.0; under 10 mm in the grasps from the side, 16-25 in those from above and
+the pinch) against 18.8 at 64 x 3, at about 1 s a frame on one core.
+
+**Occluder** (``occluded_px2``, off by default; ``occluder_m2`` its colour threshold): the
+likelihood's treatment of the grasped object's pixels (:mod:`trackers.hand.likelihood`,
+"Unmodelled occluders"), with what it was measured to do.
+
 **Shape** (``calibrate_shape=True``): on the first frame, at the declared (or found) initial
 pose, a global scale (from the found hand's size with ``--init none``: the initialisation's step
 8, else from 1) and the five digits' length factors of the quadric hand are fitted to the
@@ -118,7 +128,7 @@ from ..protocol import Estimate, Lost
 from ..registry import register
 from models.hand.spec import DIGITS
 
-from .likelihood import HandLikelihood, fit_colour_models, frame_evidence
+from .likelihood import OCCLUDER_M2, HandLikelihood, fit_colour_models, frame_evidence
 from .model import QuadricHand
 from .outline import hand_outline
 from .refine import coordinate_ascent
@@ -146,7 +156,8 @@ class HandPF:
                  reanchor: bool = True, synergies: str | None = None, components: int = 4,
                  synergy_sigma: float = 0.1, residual_rad: float = 0.01, skin_forgetting: float = 1.0,
                  calibrate_shape: bool = False, init_size: bool = True, motion_noise: float = 1.0, refine: int = 6,
-                 refine_step: float = 0.5, seed: int = 0):
+                 refine_step: float = 0.5, occluded_px2: float | None = None, occluder_m2: float = OCCLUDER_M2,
+                 seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
         if int(particles) < 2 or int(layers) < 1:
@@ -161,7 +172,9 @@ class HandPF:
                            synergy_sigma=synergy_sigma, residual_rad=residual_rad, skin_forgetting=skin_forgetting,
                            calibrate_shape=bool(calibrate_shape), init_size=bool(init_size),
                            motion_noise=float(motion_noise), refine=int(refine),
-                           refine_step=float(refine_step), seed=int(seed))
+                           refine_step=float(refine_step),
+                           occluded_px2=None if occluded_px2 is None else float(occluded_px2),
+                           occluder_m2=float(occluder_m2), seed=int(seed))
         if int(refine) < 0 or not refine_step > 0:
             raise ValueError(f"pf-hand: refine must be >= 0 and refine_step > 0 (got {refine}, {refine_step})")
         if not 0.0 <= skin_forgetting <= 1.0:
@@ -247,7 +260,7 @@ class HandPF:
                 self._reanchor()
             skin, bg = self.colours if self.colours is not None else (None, None)
             ev = frame_evidence(images, cams, skin=skin, background=bg, skin_table=self.skin_table, factor=p["factor"],
-                                rois=self._rois(cams, dt, p))
+                                rois=self._rois(cams, dt, p), occluder_m2=self._occluder_m2())
             out = self._filter(ev, dt, p)
             if isinstance(out, Estimate) and self.shape is not None and not self.shape_reported:
                 out.info["shape"] = self.shape
@@ -268,7 +281,8 @@ class HandPF:
         from .shape import calibrate_shape
 
         skin, bg = self.colours if self.colours is not None else (None, None)
-        ev = frame_evidence(images, cams, skin=skin, background=bg, skin_table=self.skin_table, factor=p["factor"])
+        ev = frame_evidence(images, cams, skin=skin, background=bg, skin_table=self.skin_table, factor=p["factor"],
+                            occluder_m2=self._occluder_m2())
         self.shape = calibrate_shape([ev], [(pose_matrix(self.mean[:6], self.R0), self.mean[6:])], self.model.spec,
                                      likelihood_kw=self._likelihood_kw(), start_scale=self.init_scale)
         self._resize(self.shape["scale"], self.shape["digit_length"])
@@ -284,7 +298,11 @@ class HandPF:
         """The likelihood's parameters (:class:`trackers.hand.likelihood.HandLikelihood`) of this tracker."""
         p = self.params
         return dict(tau_px2=p["tau_px2"], sigma_px=p["sigma_px"], w_edge=p["w_edge"], w_silhouette=p["w_silhouette"],
-                    stride=p["stride"])
+                    stride=p["stride"], occluded_px2=p["occluded_px2"])
+
+    def _occluder_m2(self):
+        """The evidence's occluder threshold: None (no occluder map) when the likelihood does not use one."""
+        return None if self.params["occluded_px2"] is None else self.params["occluder_m2"]
 
     def _adapt_colours(self, cams, images, est, lam):
         """The adaptive skin model (module docstring): this frame's skin and background
