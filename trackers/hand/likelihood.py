@@ -182,7 +182,7 @@ def frame_evidence(images, cameras, *, skin: ColourGaussian | None, background: 
     return out
 
 
-def occluder_mask(rgb, skin: ColourGaussian, background: ColourGaussian, m2: float = None) -> np.ndarray:
+def occluder_mask(rgb, skin: ColourGaussian, background: ColourGaussian, m2: float | None = None) -> np.ndarray:
     """(H, W) uint8: 1 where the chromaticity's squared Mahalanobis distance exceeds ``m2``
     under both Gaussians (a colour neither model explains: the grasped object, in front of the
     fingers it hides), opened by a 3 x 3 square so that isolated pixels of a textured
