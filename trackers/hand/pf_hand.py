@@ -68,7 +68,7 @@ Per frame:
 **Particles**: 64 x 3 layers is the default, 32 x 2 the setting that runs at 5 frames per
 second (BENCHMARKS.md). More particles are what brings the error down most: on participant 1's
 12 model-look grasp trials (two per case), 256 particles x 4 layers gave a mean fingertip error of
-14.5 mm (median 14.0; under 10 mm in the grasps from the side, 16-25 in those from above and
+14.5 mm (median 14.0; under 10 mm in the grasps from the side, 10-25 in those from above and
 the pinch) against 18.8 at 64 x 3, at about 1 s a frame on one core.
 
 **Occluder** (``occluded_px2``, off by default; ``occluder_m2`` its colour threshold): the
