@@ -10,7 +10,7 @@ from models.hand.spec import load_spec
 from sim import scenario
 from sim.dataset import Sequence
 from sim.groundtruth import palm_pose
-from sim.harness.metrics import grasp_phase, hand_frame_errors, phase_summary
+from sim.harness.metrics import DIGIT_NAMES, TIP_SEEN_SHARE, grasp_phase, hand_frame_errors, phase_summary, tips_seen
 from sim.harness.scoring import score
 from sim.harness.tracking import track
 from sim.simulate import generate
@@ -41,6 +41,30 @@ def test_fingertip_error_and_phases_in_closed_form():
     ph = phase_summary(rows)
     assert ph["reach"] == {"frames": 2, "lost_frames": 1, "keypoint_error_mean_mm": 2.0, "fingertip_error_mean_mm": 4.0}
     assert ph["close"]["frames"] == 0 and ph["close"]["fingertip_error_mean_mm"] is None
+
+
+def test_fingertip_error_split_by_the_tips_the_cameras_see():
+    """The index's distal joint bent alone, the index hidden: the seen tips' error is zero, the
+    hidden tips' error is the index tip's displacement (the only hidden tip); all seen: no
+    hidden error (NaN), and the phase summary leaves NaN out of its means."""
+    spec = load_spec()
+    q = np.radians(np.linspace(0, 30, 20))
+    W = np.eye(4)
+    seen = np.array([True, False, True, True, True])
+    truth = {"world_from_hand": W, "joints_rad": q, "points_m": forward_kinematics(spec, q, W)["points"], "tips_seen": seen}
+    bent = q.copy()
+    bent[4 + 3] += np.radians(40)
+    row = hand_frame_errors({"world_from_hand": W, "joints_rad": bent}, truth, [], spec=spec)
+    tip = POINT_NAMES.index("index_tip")
+    d = np.linalg.norm(forward_kinematics(spec, bent, W)["points"][tip] - truth["points_m"][tip])
+    assert row["tips_seen"] == 4 and row["fingertip_seen_error_mm"] == pytest.approx(0, abs=1e-9)
+    assert row["fingertip_hidden_error_mm"] == pytest.approx(1000 * d)
+    assert row["fingertip_error_mm"] == pytest.approx(1000 * d / 5)
+    all_seen = hand_frame_errors({"world_from_hand": W, "joints_rad": bent}, truth | {"tips_seen": np.ones(5, bool)}, [], spec=spec)
+    assert np.isnan(all_seen["fingertip_hidden_error_mm"]) and all_seen["tips_seen"] == 5
+    ph = phase_summary([row | {"phase": "hold", "lost": False}, all_seen | {"phase": "hold", "lost": False}])["hold"]
+    assert ph["fingertip_hidden_error_mean_mm"] == pytest.approx(1000 * d)
+    assert ph["fingertip_seen_error_mean_mm"] == pytest.approx(np.mean([0, 1000 * d / 5]))
 
 
 @pytest.fixture(scope="module")
@@ -92,6 +116,25 @@ def test_the_26_dof_ukf_follows_the_closing_fingers_where_the_rigid_tracker_fail
     frozen = _frozen_fingertip_error(grasp_seq)
     assert set(hand["phases"]) == {"reach", "close", "hold"} and hand["phases"]["hold"]["frames"] > 20
     assert hand["phases"]["hold"]["fingertip_error_mean_mm"] < 0.9 * frozen["hold"], (hand["phases"], frozen)
+    assert {"fingertip_seen_error_mean_mm", "fingertip_hidden_error_mean_mm", "tips_hidden_share"} <= set(hand)
+
+
+def test_seen_tips_follow_the_part_images(grasp_seq):
+    """tips_seen against a recount of the renderer's part images: a tip is seen in a frame when
+    its distal segment's pixels, in some camera, reach TIP_SEEN_SHARE of that segment's largest
+    count in the sequence. In this grasp from the side every digit is seen in most frames."""
+    s = Sequence(grasp_seq)
+    gt = s.groundtruth
+    names = [str(n) for n in gt["part_names"]]
+    ids = [names.index(f"hand/{d}_2") for d in DIGIT_NAMES]
+    counts = np.array([[[(s.image(c, "parts", i) == k).sum() for k in ids] for c in s.camera_names] for i in range(len(s))])
+    got = tips_seen(gt["part_pixel_count"], gt["part_names"])
+    pixel_count = np.asarray(gt["part_pixel_count"])
+    s.close()
+    expected = (counts >= TIP_SEEN_SHARE * counts.max(axis=(0, 1))).any(axis=1)
+    assert got.shape == (len(counts), 5) and np.array_equal(got, expected)
+    assert got.mean(axis=0).min() > 0.8, got.mean(axis=0)
+    assert tips_seen(pixel_count, [n for n in names if n != "hand/ring_2"]) is None
 
 
 def test_joint_limits_bound_the_estimate():

@@ -5,6 +5,12 @@ Per frame (:func:`hand_frame_errors`):
 - keypoint error: the 20 joint centres and tips of the estimated hand (its pose and angles
   through the nominal hand's kinematics) against the true keypoints, mean, mm;
 - fingertip error: the same for the 5 tips alone (the tip spheres' centres), mean, mm;
+- the same split by whether a camera sees the tip (:func:`tips_seen`): over the seen tips and
+  over the hidden ones, where the truth gives the part pixel counts (a tip that no camera
+  sees, behind the object or the hand's own palm, is one the images cannot place; the split
+  tells a tracker's error from what the views leave open). Per frame the mean over that
+  frame's tips of the kind; summaries the mean over the frames that have one, and the share
+  of (frame, tip) pairs hidden;
 - reprojection error: the same points projected by each camera, mean, px;
 - joint-angle error: RMS over the 20 angles, degrees;
 - NEES of the 6-D pose error (position, and the rotation vector of ``R_est^T R_true``)
@@ -30,6 +36,14 @@ LOST_MM = 40.0
 #: rows of the 5 tips among the 20 points of models.hand.kinematics.POINT_NAMES (base, joint1, joint2, tip per digit)
 TIP_INDEX = np.arange(3, 20, 4)
 SHARES_MM = (10.0, 20.0, 40.0)
+#: A tip counts as seen in a frame when its distal segment (part ``hand/<digit>_2``) covers at
+#: least this share of the most pixels that segment covers in any frame and camera of the
+#: sequence, in at least one camera. Relative, so that it holds at any image size and distance;
+#: a fifth keeps a segment seen end-on or cut by an edge (half its area or more is typical) and
+#: drops the sliver at a silhouette's rim that holds no position (at the grasp-lab rig a fully
+#: visible distal segment covers 100-300 px: a fifth is 20-60 px, a strip 2-3 px wide).
+TIP_SEEN_SHARE = 0.2
+DIGIT_NAMES = ("thumb", "index", "middle", "ring", "little")
 #: metric -> (direction: +1 lower is better / -1 higher is better, tolerance), hand trackers
 DEFAULT_TOLERANCES = {"palm_error_mean_mm": (1, 2.0), "keypoint_error_mean_mm": (1, 2.0),
                       "reprojection_error_mean_px": (1, 1.0), "share_under_10mm": (-1, 0.05),
@@ -91,6 +105,21 @@ def reprojection_error_px(points_est, points_true, cameras) -> float:
     return float(rep.mean()) if len(rep) else float("nan")
 
 
+def tips_seen(part_pixel_count, part_names, share: float = TIP_SEEN_SHARE) -> np.ndarray | None:
+    """(T, 5) bool: whether some camera sees each tip's distal segment in each frame
+    (:data:`TIP_SEEN_SHARE`), digits in :data:`DIGIT_NAMES` order; from the truth's
+    ``part_pixel_count`` (T, C, P) and ``part_names`` (P,). None when the parts lack a digit's
+    distal segment (not a hand sequence)."""
+    names = [str(n) for n in part_names]
+    try:
+        idx = [names.index(f"hand/{d}_2") for d in DIGIT_NAMES]
+    except ValueError:
+        return None
+    px = np.asarray(part_pixel_count, float)[:, :, idx]  # (T, C, 5)
+    most = px.max(axis=(0, 1))  # (5,) each segment's largest count over the sequence
+    return (px >= share * np.maximum(most, 1.0)).any(axis=1) & (most > 0)
+
+
 def hand_frame_errors(estimate: dict, truth: dict, cameras, *, spec) -> dict:
     """Errors of one frame's hand estimate.
 
@@ -98,7 +127,10 @@ def hand_frame_errors(estimate: dict, truth: dict, cameras, *, spec) -> dict:
         estimate: ``world_from_hand`` (4, 4), ``joints_rad`` (20,), optional ``pose_cov``
             (6, 6), ``nis`` and ``nis_dof`` (as a results file holds them).
         truth: ``world_from_hand`` (4, 4), ``joints_rad`` (20,), ``points_m`` (20, 3) the
-            true joint centres and tips in :data:`models.hand.kinematics.POINT_NAMES` order.
+            true joint centres and tips in :data:`models.hand.kinematics.POINT_NAMES` order;
+            optional ``tips_seen`` (5,) bool (:func:`tips_seen`), which adds
+            ``fingertip_seen_error_mm`` and ``fingertip_hidden_error_mm`` (NaN where no tip is of
+            the kind) and ``tips_seen`` (how many).
         cameras: the calibrated cameras the reprojection error is measured in.
         spec: the hand specification the estimate's angles are put through (the nominal hand).
     """
@@ -117,6 +149,12 @@ def hand_frame_errors(estimate: dict, truth: dict, cameras, *, spec) -> dict:
            "reprojection_error_px": reprojection_error_px(pts, true_pts, cameras),
            "joint_error_deg": float(np.degrees(np.sqrt(np.mean((q - np.asarray(truth["joints_rad"])) ** 2)))),
            "rotation_error_deg": float(np.degrees(np.linalg.norm(rotation_error(W, Wt))))}
+    if truth.get("tips_seen") is not None:
+        seen = np.asarray(truth["tips_seen"], bool)
+        tip = err[TIP_INDEX]
+        row["fingertip_seen_error_mm"] = 1000 * float(tip[seen].mean()) if seen.any() else float("nan")
+        row["fingertip_hidden_error_mm"] = 1000 * float(tip[~seen].mean()) if not seen.all() else float("nan")
+        row["tips_seen"] = int(seen.sum())
     if estimate.get("pose_cov") is not None:
         e = np.concatenate([Wt[:3, 3] - W[:3, 3], rotation_error(W, Wt)])
         row["nees"] = float(nees(e, np.asarray(estimate["pose_cov"], float)))
@@ -157,6 +195,10 @@ def summarise(rows: list[dict]) -> dict:
     return {"frames": n,
             "palm_error_mean_mm": mean("palm_error_mm"), "keypoint_error_mean_mm": mean("keypoint_error_mm"),
             "fingertip_error_mean_mm": mean("fingertip_error_mm"),
+            **({"fingertip_seen_error_mean_mm": mean("fingertip_seen_error_mm"),
+                "fingertip_hidden_error_mean_mm": mean("fingertip_hidden_error_mm"),
+                "tips_hidden_share": float(1 - np.mean([r["tips_seen"] for r in tracked]) / 5)}
+               if any("tips_seen" in r for r in tracked) else {}),
             "reprojection_error_mean_px": mean("reprojection_error_px"), "joint_error_mean_deg": mean("joint_error_deg"),
             **{f"share_under_{int(t)}mm": float((kp < t).mean()) if n else None for t in SHARES_MM},
             "lost_frames": int(sum(r["lost"] for r in rows)),
@@ -207,14 +249,19 @@ def grasp_phase(time_s: float, grasp: dict) -> str:
 
 def phase_summary(rows: list[dict]) -> dict:
     """Per phase (rows carry ``phase``): frames, lost frames, mean keypoint and fingertip
-    error (mm) over the tracked frames."""
+    error (mm) over the tracked frames, and where the rows have them the fingertip errors of
+    the seen and the hidden tips (:func:`hand_frame_errors`)."""
     out = {}
     for ph in PHASES:
         sel = [r for r in rows if r.get("phase") == ph]
         tracked = [r for r in sel if not r["lost"]]
-        out[ph] = {"frames": len(sel), "lost_frames": len(sel) - len(tracked),
-                   **{f"{k}_mean_mm": (float(np.mean([r[f"{k}_mm"] for r in tracked])) if tracked else None)
-                      for k in ("keypoint_error", "fingertip_error")}}
+        keys = ["keypoint_error", "fingertip_error"]
+        if any("tips_seen" in r for r in tracked):
+            keys += ["fingertip_seen_error", "fingertip_hidden_error"]
+        out[ph] = {"frames": len(sel), "lost_frames": len(sel) - len(tracked)}
+        for k in keys:
+            v = [r[f"{k}_mm"] for r in tracked if np.isfinite(r.get(f"{k}_mm", np.nan))]
+            out[ph][f"{k}_mean_mm"] = float(np.mean(v)) if v else None
     return out
 
 

@@ -202,6 +202,8 @@ def _score_hand(res: dict, out: Path, results_path) -> dict:
         if not (isinstance(grasp, dict) and {"close_start_s", "lift_start_s"} <= set(grasp)):
             grasp = None  # not a grasp trial: no phases
         rows, skin_ids = [], None
+        seen = (metrics.tips_seen(gt["part_pixel_count"], gt["part_names"])
+                if "part_pixel_count" in gt and "part_names" in gt else None)
         participant = int(gt["hand_participant"])
         for fr in res["frames"]:
             i = fr["frame"]
@@ -210,7 +212,8 @@ def _score_hand(res: dict, out: Path, results_path) -> dict:
                 row["phase"] = metrics.grasp_phase(row["time_s"], grasp)
             if not row["lost"]:
                 truth = {"world_from_hand": palm_pose(gt, i), "joints_rad": gt["hand_joints_rad"][i],
-                         "points_m": gt["keypoints_world_m"][i][kp_idx]}
+                         "points_m": gt["keypoints_world_m"][i][kp_idx],
+                         "tips_seen": None if seen is None else seen[i]}
                 row |= metrics.hand_frame_errors(fr, truth, seq.rig_at(i).cameras, spec=spec)
                 info = fr.get("info") or {}
                 if "skin_rg" in info and "background_rg" in info:  # the tracker's colour models: its skin segmentation
