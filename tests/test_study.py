@@ -66,6 +66,37 @@ def test_a_study_runs_again_when_a_trackers_defaults_change(noise_set, tmp_path,
     assert capsys.readouterr().err.count("already scored") == 2
 
 
+def test_scores_of_an_older_scoring_version_are_made_again_without_tracking(noise_set, tmp_path, capsys, monkeypatch):
+    """A kept score whose scoring_version is older is scored again from the kept results; the
+    tracker does not run (track is replaced by one that fails the test), and the new scores
+    carry the current version and equal a fresh score of the same results."""
+    from sim.harness import scoring, study, tracking
+
+    out = tmp_path / "study"
+    args = ["study", "ukf-rigid-hand", str(noise_set), "-o", str(out), "--only", "seed=0"]
+    assert cli.main(args) == 0
+    paths = sorted((out / "scores").glob("*/scores.json"))
+    assert len(paths) == 2
+    before = [json.loads(p.read_text()) for p in paths]
+    assert all(d["scoring_version"] == scoring.SCORING_VERSION for d in before)
+    old = dict(before[0])
+    old.pop("scoring_version")  # as written before the version existed
+    paths[0].write_text(json.dumps(old))
+
+    def no_tracking(*a, **k):
+        raise AssertionError("the kept results were tracked again")
+
+    monkeypatch.setattr(tracking, "track", no_tracking)
+    capsys.readouterr()
+    assert cli.main(args) == 0
+    err = capsys.readouterr().err
+    assert err.count("scored again") == 1 and err.count("already scored") == 1 and "tracked and scored" not in err
+    again = json.loads(paths[0].read_text())
+    assert again["scoring_version"] == scoring.SCORING_VERSION and again["study_settings"] == before[0]["study_settings"]
+    assert again["summary"] == before[0]["summary"]
+    assert study.SCORING_VERSION == scoring.SCORING_VERSION
+
+
 def test_studies_of_two_trackers_share_one_set(noise_set, tmp_path, capsys):
     """study --sequences: the second tracker's study finds the set generated and keeps it
     (no sequence is generated again, none lands in its own folder), and both study.csv list

@@ -76,8 +76,15 @@ def json_safe(x):
     return x
 
 
+#: The version of the scores' metrics, written into every scores.json (``scoring_version``) and
+#: raised whenever a metric is added or its definition changes, so that a study re-scores the
+#: results it keeps (without tracking again) instead of mixing old and new summaries. 2: the
+#: fingertip error split by the tips some camera sees.
+SCORING_VERSION = 2
+
+
 def _write_scores(path: Path, doc: dict):
-    path.write_text(json.dumps(json_safe(doc), indent=1, allow_nan=False))
+    path.write_text(json.dumps(json_safe(doc | {"scoring_version": SCORING_VERSION}), indent=1, allow_nan=False))
 
 
 def _check_frame_range(res, n_frames: int, path: str):

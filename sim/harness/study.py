@@ -6,7 +6,9 @@ from a failure family (a set file) to a curve.
 2. The tracker runs on every sequence (``DIR/results/NAME.json``) and each result is scored
    (``DIR/scores/NAME/scores.json``). A sequence already scored by the same tracker with the
    same settings (its parameters' defaults included) is not run again, so an interrupted study
-   resumes; a tracker whose defaults changed runs again.
+   resumes; a tracker whose defaults changed runs again; scores of an older scoring version
+   (:data:`sim.harness.scoring.SCORING_VERSION`) are made again from the kept results, without
+   tracking again.
 3. Aggregation: ``DIR/study.csv`` has one row per sequence (its grid values and every summary
    metric but the timings, which go to ``DIR/timing.csv``); ``DIR/aggregate.csv`` has, for every swept variable and every value of it, each
    metric's mean over the other axes (seeds, trials, other variables) with a 95 % interval
@@ -32,6 +34,7 @@ import numpy as np
 
 from ..studyset import expand, generate_set, select
 from .report import write_study_report
+from .scoring import SCORING_VERSION
 
 #: Metrics plotted per results kind (all are in study.csv and aggregate.csv).
 PLOTTED = {"hand": ("keypoint_error_mean_mm", "share_under_20mm", "lost_frames"),
@@ -97,8 +100,9 @@ def _track_and_score(task: dict) -> dict:
 
     with threadpool_limits(limits=task["threads"]):
         try:
-            track(task["tracker"], task["sequence"], task["results"], init=task["init"], params=task["params"],
-                  train=task["train"], odometry=task.get("odometry", True))
+            if not task.get("rescore"):  # rescore: the kept results of the same settings, only the scores are old
+                track(task["tracker"], task["sequence"], task["results"], init=task["init"], params=task["params"],
+                      train=task["train"], odometry=task.get("odometry", True))
         except Exception as e:  # noqa: BLE001 - any error of the tracker's code is that sequence's failure
             return TaskFailed(f"the tracker raised {_one_line(e)}")
         try:
@@ -156,13 +160,16 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
             continue
         res_path, score_dir = out / "results" / f"{name}.json", out / "scores" / name
         done = score_dir / "scores.json"
+        rescore = False
         if done.is_file():
             prev = json.loads(done.read_text())
             if prev.get("study_settings") == key:
-                summaries[name] = prev["summary"]
-                log(f"{name} already scored")
-                continue
-        tasks.append({"tracker": tracker, "sequence": str(seq_dir / name), "results": str(res_path),
+                if prev.get("scoring_version") == SCORING_VERSION or not res_path.is_file():
+                    summaries[name] = prev["summary"]
+                    log(f"{name} already scored")
+                    continue
+                rescore = True  # the same run, scored by an older version of the metrics
+        tasks.append({"rescore": rescore, "tracker": tracker, "sequence": str(seq_dir / name), "results": str(res_path),
                       "scores": str(score_dir), "init": init, "params": params or {},
                       "train": str(train) if train else None, "key": key, "threads": threads, "name": name,
                       "odometry": odometry})
@@ -177,7 +184,7 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
             log(f"[{n}/{len(tasks)}] {name} FAILED: {summary.message}")
         else:
             summaries[name] = summary
-            log(f"[{n}/{len(tasks)}] {name} tracked and scored")
+            log(f"[{n}/{len(tasks)}] {name} {'scored again' if tasks[i]['rescore'] else 'tracked and scored'}")
     rows = []
     for job in chosen:  # in the set's order, whichever worker finished first
         if job["name"] in summaries:
