@@ -171,10 +171,12 @@ def _plot_curve(rows, path):
 #: lost-track threshold at 15 px^2, where its own evidence (the table below) separates the
 #: failures (it then searches its wider prior and recovers); the defaults before the
 #: refinement and the motion noise; four times the particles and one more layer (the
-#: accuracy end of the curve, about 1 s a frame)
+#: accuracy end of the curve, about 1 s a frame); the silhouette weighted five times the
+#: default (trackers/hand/likelihood.py: it helps the model's look and hurts the realistic one)
 VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.0}),
             "pf-hand, refine=0, motion_noise=0": ("pf-hand", {"refine": 0, "motion_noise": 0.0}),
-            "pf-hand, particles=256, layers=4": ("pf-hand", {"particles": 256, "layers": 4})}
+            "pf-hand, particles=256, layers=4": ("pf-hand", {"particles": 256, "layers": 4}),
+            "pf-hand, w_silhouette=0.1": ("pf-hand", {"w_silhouette": 0.1})}
 
 
 def _study(tracker, set_file, out, seqs, only, trials, jobs, params=None):
@@ -230,17 +232,34 @@ def part_grasps(a) -> dict:
             folder = label.replace(", ", "__").replace("=", "")
             out = _study(tracker, set_file, OUT / "grasps" / tag / folder, seqs, only, trials, a.jobs, params)
             rows = list(csv.DictReader(open(out / "study.csv", newline="")))
-            tips = [float(r["fingertip_error_mean_mm"]) if r["fingertip_error_mean_mm"] not in ("", "nan") else np.inf
-                    for r in rows]
+            tips = [_num(r, "fingertip_error_mean_mm", np.inf) for r in rows]
+            seen = [_num(r, "fingertip_seen_error_mean_mm", np.inf) for r in rows]
             lost = [int(float(r["lost_frames"])) for r in rows]
             ok = [t < bound and n == 0 for t, n in zip(tips, lost)]
+            ok_seen = [t < bound and n == 0 for t, n in zip(seen, lost)]
             finite = [t for t in tips if np.isfinite(t)]
             result[sl]["trackers"][label] = {
-                "sequences": len(rows), "meet_goal": int(sum(ok)),
+                "sequences": len(rows), "meet_goal": int(sum(ok)), "meet_goal_seen": int(sum(ok_seen)),
                 "fingertip_mean_mm": float(np.mean(finite)) if finite else None,
                 "fingertip_median_mm": float(np.median(finite)) if finite else None,
+                "seen_mean_mm": _mean_of(rows, "fingertip_seen_error_mean_mm"),
+                "hidden_mean_mm": _mean_of(rows, "fingertip_hidden_error_mean_mm"),
+                "hidden_share": _mean_of(rows, "tips_hidden_share"),
                 "lost_mean": float(np.mean(lost)) if lost else None, "frames": int(float(rows[0]["frames"])) if rows else 0}
     return result
+
+
+def _num(row: dict, key: str, missing: float) -> float:
+    """A study.csv cell as a float; ``missing`` where it is empty or NaN (a tracker that tracked
+    no frame, or a metric the sequence has none of)."""
+    v = row.get(key, "")
+    return missing if v in ("", "nan") else float(v)
+
+
+def _mean_of(rows: list[dict], key: str):
+    """The mean of a study.csv column over the sequences that have it (None if none has)."""
+    v = [x for x in (_num(r, key, np.nan) for r in rows) if np.isfinite(x)]
+    return float(np.mean(v)) if v else None
 
 
 def evidence_table() -> list[str]:
@@ -360,17 +379,31 @@ def render(a) -> list[str]:
                   "without the local refinement of its estimate and without the palm's motion-grown noise "
                   "(trackers/hand/pf_hand.py, steps 1 and 3): the filter as it was before both became its default. "
                   "The row `pf-hand, particles=256, layers=4` is the accuracy end of the curve above (about 1 s a "
-                  "frame on one core), to show how much of the error is the search's.", "",
-                  "| slice | trials per case | bound (mm) | tracker | meet the goal | fingertip mean / median (mm) | lost frames (mean) |",
-                  "|---|---:|---:|---|---:|---|---:|"]
+                  "frame on one core), to show how much of the error is the search's. The row `pf-hand, "
+                  "w_silhouette=0.1` weights the skin silhouette five times the default: on the model's look it "
+                  "fills the outline with the hand's own pixels; on the realistic look the forearm is skin too, and "
+                  "the filter can lay the fingers back along it (trackers/hand/likelihood.py).", "",
+                  "The fingertip error is split by what the cameras show: a tip is *seen* in a frame when its distal "
+                  "segment covers at least a fifth of its largest pixel count over the sequence in some camera "
+                  "(`tips_seen` in sim/harness/metrics.py, from the rendered part images), *hidden* otherwise. "
+                  "`tips hidden` is the share of tip-frames hidden; `goal on seen tips` applies the goal's bound to "
+                  "the seen tips' mean alone. In the grasps from above the thumb's and the index's distal segments "
+                  "are behind the back of the hand in both views through the hold: no image evidence constrains "
+                  "them, and their error is what the prior and the joint limits leave.", "",
+                  "| slice | trials per case | bound (mm) | tracker | meet the goal | fingertip mean / median (mm) | "
+                  "seen / hidden tips (mm) | tips hidden | goal on seen tips | lost frames (mean) |",
+                  "|---|---:|---:|---|---:|---|---|---:|---:|---:|"]
         for sl, d in parts["grasps"].items():
             if not isinstance(d, dict):  # wall_s
                 continue
             for tr, t in d["trackers"].items():
                 f = lambda v: "n/a" if v is None else f"{v:.1f}"  # noqa: E731
+                pct = lambda v: "n/a" if v is None else f"{100 * v:.0f} %"  # noqa: E731
                 lines.append(f"| {sl} | {d['trials']} | {d['bound_mm']:g} | {tr} | {t['meet_goal']} of {t['sequences']} "
                              f"({100 * t['meet_goal'] / max(t['sequences'], 1):.0f} %) | {f(t['fingertip_mean_mm'])} / "
-                             f"{f(t['fingertip_median_mm'])} | {f(t['lost_mean'])} of {t['frames']} |")
+                             f"{f(t['fingertip_median_mm'])} | {f(t.get('seen_mean_mm'))} / {f(t.get('hidden_mean_mm'))} | "
+                             f"{pct(t.get('hidden_share'))} | {t.get('meet_goal_seen', 'n/a')} of {t['sequences']} | "
+                             f"{f(t['lost_mean'])} of {t['frames']} |")
         lines.append("")
         lines += evidence_table()
     return lines

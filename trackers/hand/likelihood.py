@@ -49,6 +49,24 @@ where each sample costs only 4), and from 14.5 to 15.4 with ``occluded_px2=15`` 
 pose gains nothing by hiding a poorly matched digit behind its own palm, was worse too: 20.1-21.7
 mm against 18.8 at 64 x 3; it is not kept.)
 
+**Why the silhouette weighs so little.** A heavier silhouette helps where the only skin in
+view is the hand and hurts where it is not. Measured with pf-hand at its defaults (64 x 3) on
+participant 1's 12 grasp trials (two per case), mean / median fingertip error in mm:
+
+==================  ===========  ===========  ===========
+look                0.02         0.1          0.3
+==================  ===========  ===========  ===========
+model               18.5 / 19.7  16.4 / 16.0  18.2 / 18.0
+realistic           33.8 / 24.6  39.7 / 23.7  81.8 / 72.9
+==================  ===========  ===========  ===========
+
+With the model's look, 0.1 is better on 8 of the 12 trials (the estimate fills the hand's own
+pixels, the visible tips' error falls from 15.8 to 12.6 mm). The realistic look renders the
+forearm in skin colour, and the tracker's hand has no forearm: the silhouette then pays for
+laying the fingers back along the forearm (the cylinder grasp from above, trial 1, ends 140 mm
+off with 0.1, 18 mm with 0.02), and at 0.3 most trials go that way. 0.02 stays the default;
+the bench's grasp table (bench/bench_hand_trackers.py) carries 0.1 as a row of its own.
+
 The digits' partitions of the particle filter evaluate the likelihood of one digit alone
 (``parts``): its own outline samples (still occluded by the whole hand) and its own
 primitives' silhouette.
