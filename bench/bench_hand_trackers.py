@@ -295,6 +295,17 @@ def evidence_table() -> list[str]:
     return lines + [""]
 
 
+def _seen_sentence(grasps: dict) -> str:
+    """What the seen tips alone reach on the model-look slice, at the default and at 256 x 4."""
+    tr = grasps.get("participant 1, model appearance", {}).get("trackers", {})
+    got = [(label, tr[label]) for label in ("pf-hand", "pf-hand, particles=256, layers=4")
+           if label in tr and "meet_goal_seen" in tr[label]]
+    if not got:
+        return ""
+    return " On the seen tips alone, the model-look trials within the goal: " + "; ".join(
+        f"{t['meet_goal_seen']} of {t['sequences']} with {label}" for label, t in got) + "."
+
+
 def render(a) -> list[str]:
     import platform
 
@@ -386,10 +397,12 @@ def render(a) -> list[str]:
                   "The fingertip error is split by what the cameras show: a tip is *seen* in a frame when its distal "
                   "segment covers at least a fifth of its largest pixel count over the sequence in some camera "
                   "(`tips_seen` in sim/harness/metrics.py, from the rendered part images), *hidden* otherwise. "
-                  "`tips hidden` is the share of tip-frames hidden; `goal on seen tips` applies the goal's bound to "
-                  "the seen tips' mean alone. In the grasps from above the thumb's and the index's distal segments "
-                  "are behind the back of the hand in both views through the hold: no image evidence constrains "
-                  "them, and their error is what the prior and the joint limits leave.", "",
+                  "`tips hidden` is the share of the tracked frames' tips that are hidden (a tracker that loses "
+                  "frames is scored on fewer); `goal on seen tips` applies the goal's bound to the seen tips' mean "
+                  "alone. Through the hold of the grasps from above no camera sees the thumb's and the index's "
+                  "distal segments (nor the middle finger's, around the cup and the cylinder), in the pinch the "
+                  "middle finger's: no image evidence constrains them, and their error is what the filter's prior "
+                  "and the joint limits leave." + _seen_sentence(parts["grasps"]), "",
                   "| slice | trials per case | bound (mm) | tracker | meet the goal | fingertip mean / median (mm) | "
                   "seen / hidden tips (mm) | tips hidden | goal on seen tips | lost frames (mean) |",
                   "|---|---:|---:|---|---:|---|---|---:|---:|---:|"]

@@ -41,6 +41,7 @@ SETTINGS = {
     "4 synergies, one partition": {"components": 4, "partitioned": False},
     "4 synergies, 48 particles": {"components": 4, "particles": 48},
     "4 synergies, 32 particles": {"components": 4, "particles": 32},
+    "4 synergies, refined in 26-D": {"components": 4, "refine_synergies": False},
 }
 
 
@@ -108,6 +109,8 @@ def render(doc, a) -> list[str]:
     lines += ["", "![synergies](docs/studies/synergies.png)", "",
               "`pf-hand` (64 particles, 3 layers) on participant 1's six grasps (model appearance, trial 0), the "
               "reduced filters with the PCA of participants 2-5; one core per job, BLAS/OpenMP on one thread. "
+              "The reduced filters refine their estimate over the palm and the synergies' coefficients "
+              "(`refine_synergies`, trackers/hand/pf_hand.py), the row `refined in 26-D` over all 26 coordinates. "
               "Goal: the reduced filter at least 2x faster than the 26-D one at no more than 20 % higher "
               "fingertip error.", "",
               "| setting | fingertip error, mean (mm) | vs full | lost frames (mean) | time per frame (s) | "

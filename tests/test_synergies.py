@@ -152,6 +152,42 @@ def test_pf_hand_in_the_synergies_space(short_grasp, tmp_path):
         get_tracker("pf-hand", synergies=str(tmp_path / "local.npz"))
 
 
+def test_the_refinement_in_the_synergies_space_stays_in_it_and_finds_a_peak_in_it(tmp_path):
+    """With synergies, pf-hand's refinement ascends over the palm and the k coefficients:
+    ``2 (6 + k) + 4`` poses an iteration, the fingers always ``mean + c @ basis`` (clipped), and
+    on a concave objective whose peak lies in that space (a quadratic in the 26 coordinates) it
+    gets to the peak."""
+    from trackers.catalog import get_tracker
+
+    rng = np.random.default_rng(3)
+    PCASynergies.fit(rng.normal(0.6, 0.2, size=(200, 20)) * rng.uniform(0.2, 1.0, 20)).save(tmp_path / "pca.npz")
+    pf = get_tracker("pf-hand", synergies=str(tmp_path / "pca.npz"), components=4, pivot_m=0.0, refine=25)
+    B, sig = pf.synergy
+    mean = np.r_[0.1, 0.2, 0.5, 0.05, -0.1, 0.2, np.asarray(pf.limits).mean(1)]  # mid-range fingers
+    c_true = 2.0 * sig * np.array([1.0, -0.5, 0.8, -1.0])  # two noise steps along each component
+    peak = mean.copy()
+    peak[:6] += np.r_[0.003, -0.002, 0.004, 0.02, -0.03, 0.01]
+    peak[6:] = mean[6:] + c_true @ B
+    assert np.allclose(pf.clip(peak[6:]), peak[6:])  # the peak is inside the joint limits
+    scale = np.r_[[1 / 0.004] * 3, [1 / 0.04] * 3, [1 / 0.08] * 20]
+    seen = []
+
+    def loglik(ev, P, part):
+        seen.append(P.copy())
+        return -(((P - peak) * scale) ** 2).sum(1)
+
+    pf._loglik = loglik
+    r = pf._refine_in_synergies(None, mean, pf.params)
+    k = len(sig)
+    assert r["evaluations"] == 1 + 25 * (2 * (6 + k) + 4)
+    fingers = np.vstack(seen)[:, 6:] - mean[6:]
+    coeff, *_ = np.linalg.lstsq(B.T, fingers.T, rcond=None)
+    np.testing.assert_allclose(coeff.T @ B, fingers, atol=1e-9)  # every pose tried is in the subspace
+    # the step halves to 1/2^25 of a noise step: the peak to a fraction of a noise step
+    np.testing.assert_allclose(r["x"], peak, atol=1e-3 * 0.08)
+    assert r["value"] >= r["start"]
+
+
 def test_synergies_cli_errors_name_what_is_wrong(tmp_path, capsys):
     assert cli_main(["synergies", "learn", str(tmp_path / "none"), "-o", str(tmp_path / "m.npz")]) != 0
     assert "no joint-angle files" in capsys.readouterr().err

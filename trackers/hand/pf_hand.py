@@ -21,10 +21,12 @@ Per frame:
    of a grasp from above, turning palm down) is then searched over about its own motion, a hand
    at rest as before. On by default (1) together with the refinement (step 3): on participant
    1's grasp trials (two per case, 12 sequences), the mean fingertip error without either was
-   33.0 mm with the model's look and 55.1 with the realistic hand; with the motion noise alone
-   32.4 and 39.5; with the refinement alone 23.3 and 38.5; with both 18.8 and 33.3 (medians
-   19.7 and 24.6; the motion noise on the rotation alone, with the refinement: 21.1 with the
-   model's look). With 32 particles instead of 64, both on: 28.7 and 50.0. On the reach of the
+   33.3 mm with the model's look and 55.5 with the realistic hand; with both 18.5 and 33.8
+   (medians 19.7 and 24.6; these two pairs as remeasured with this code, 0.3-0.5 mm from
+   their first measurement; the figures that follow as first measured); with the motion noise
+   alone 32.4 and 39.5; with the refinement alone 23.3 and 38.5; the motion noise on the
+   rotation alone, with the refinement: 21.1 with the model's look. With 32 particles instead
+   of 64, both on: 28.7 and 50.0. On the reach of the
    cylinder grasp from the side (tests/baselines/pf-hand.json) the motion noise costs: 9.5 mm
    with the refinement alone, 13-23 with both (three seeds). The palm's rotation noise
    turns the hand about its middle (``pivot_m`` from the wrist along the palm), not about
@@ -68,8 +70,8 @@ Per frame:
 **Particles**: 64 x 3 layers is the default, 32 x 2 the setting that runs at 5 frames per
 second (BENCHMARKS.md). More particles are what brings the error down most: on participant 1's
 12 model-look grasp trials (two per case), 256 particles x 4 layers gave a mean fingertip error of
-14.5 mm (median 14.0; under 10 mm in the grasps from the side, 10-25 in those from above and
-the pinch) against 18.8 at 64 x 3, at about 1 s a frame on one core.
+14.5 mm (median 14.1; under 10 mm in the grasps from the side and one box grasp, 12-25 in the
+other grasps from above and the pinch) against 18.5 at 64 x 3, at about 1 s a frame on one core.
 
 **Occluder** (``occluded_px2``, off by default; ``occluder_m2`` its colour threshold): the
 likelihood's treatment of the grasped object's pixels (:mod:`trackers.hand.likelihood`,
@@ -91,7 +93,11 @@ partitions become one, the fingers, weighted by the whole hand's likelihood; its
 ``synergy_sigma`` times each component's training spread per frame (at 30 fps, scaled like
 the rest), plus a residual of ``residual_rad`` per joint so that a posture off the subspace
 can still be reached. The particles keep all 20 angles. With ``partitioned=False`` the palm
-and the synergies move together, in one partition.
+and the synergies move together, in one partition. The refinement (step 3) then ascends over the
+palm and the ``components`` coefficients (``refine_synergies``, on by default: ``2 (6 + k) + 4``
+poses an iteration, 24 with four components, instead of 56); the residual off the subspace is
+left to the particles. ``refine_synergies=false`` refines all 26 coordinates as without
+synergies.
 
 Colour models: the skin and background Gaussians are fitted at the first step from that
 frame's images and the declared initial pose (its silhouette eroded, the pixels well outside
@@ -156,8 +162,8 @@ class HandPF:
                  reanchor: bool = True, synergies: str | None = None, components: int = 4,
                  synergy_sigma: float = 0.1, residual_rad: float = 0.01, skin_forgetting: float = 1.0,
                  calibrate_shape: bool = False, init_size: bool = True, motion_noise: float = 1.0, refine: int = 6,
-                 refine_step: float = 0.5, occluded_px2: float | None = None, occluder_m2: float = OCCLUDER_M2,
-                 seed: int = 0):
+                 refine_step: float = 0.5, refine_synergies: bool = True, occluded_px2: float | None = None,
+                 occluder_m2: float = OCCLUDER_M2, seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
         if int(particles) < 2 or int(layers) < 1:
@@ -172,7 +178,7 @@ class HandPF:
                            synergy_sigma=synergy_sigma, residual_rad=residual_rad, skin_forgetting=skin_forgetting,
                            calibrate_shape=bool(calibrate_shape), init_size=bool(init_size),
                            motion_noise=float(motion_noise), refine=int(refine),
-                           refine_step=float(refine_step),
+                           refine_step=float(refine_step), refine_synergies=bool(refine_synergies),
                            occluded_px2=None if occluded_px2 is None else float(occluded_px2),
                            occluder_m2=float(occluder_m2), seed=int(seed))
         if int(refine) < 0 or not refine_step > 0:
@@ -410,6 +416,32 @@ class HandPF:
         P[:, 6:] = self.clip(P[:, 6:])
         return P
 
+    def _refine_in_synergies(self, ev, mean, p) -> dict:
+        """The refinement (step 3) over the palm's 6 coordinates and the synergies' ``k``
+        coefficients about the mean's fingers, ``2 (6 + k) + 4`` poses an iteration instead of
+        56 (module docstring, "Synergies"). Steps: ``refine_step`` times the palm's and the
+        synergies' noise per frame; a move of the fingers is ``mean + c @ basis``, clipped to
+        the joint limits. Returns :func:`coordinate_ascent`'s dict with ``x`` the full pose."""
+        B, sig = self.synergy
+        k = len(sig)
+
+        def full(Y):
+            P = np.empty((len(Y), N_DOF))
+            P[:, :6] = Y[:, :6]
+            P[:, 6:] = self.clip(mean[6:] + Y[:, 6:] @ B)
+            return P
+
+        def moved(Y, y):  # the palm's rotation about the pivot, as _moved
+            Y = Y.copy()
+            if p["pivot_m"]:
+                Y[:, :3] += self._pivot_shift(np.repeat(y[None, :6], len(Y), 0), Y[:, :6])
+            return Y
+
+        y0 = np.r_[mean[:6], np.zeros(k)]
+        steps = np.r_[self.sigma[:6], sig] * p["refine_step"]
+        r = coordinate_ascent(lambda Y: self._loglik(ev, full(Y), None), y0, steps, p["refine"], moved)
+        return {**r, "x": full(r["x"][None])[0]}
+
     def _filter(self, ev, dt, p):
         rng, N = self.rng, p["particles"]
         wide = p["recover_scale"] if self.lost else 1.0
@@ -452,8 +484,11 @@ class HandPF:
         mean[6:] = self.clip(mean[6:])
         refined = None
         if p["refine"]:  # local ascent from the mean; the particles move with it (module docstring)
-            refined = coordinate_ascent(lambda P: self._loglik(ev, P, None), mean, self.sigma * p["refine_step"],
-                                        p["refine"], self._moved)
+            if self.synergy is not None and p["refine_synergies"]:
+                refined = self._refine_in_synergies(ev, mean, p)
+            else:
+                refined = coordinate_ascent(lambda P: self._loglik(ev, P, None), mean, self.sigma * p["refine_step"],
+                                            p["refine"], self._moved)
             X = X + (refined["x"] - mean)
             X[:, 6:] = self.clip(X[:, 6:])
             mean = refined["x"]
