@@ -10,8 +10,10 @@ dimensionality reduction).
    the full 26-D filter, through ``grasp-testbed study`` on participant 1's six grasps (the
    model's own appearance, trial 0, grasp-lab rig 640x480): mean fingertip error, lost frames
    and frames per second, one core per job (BLAS/OpenMP on one thread), ``-j`` jobs at once.
+4. The speed-ups from an interleaved timing (:func:`interleaved_timing`): every setting in turn
+   on one of the six sequences, in one process, ``--rounds`` rounds.
 
-Usage: python bench/bench_synergies.py [--append BENCHMARKS.md] [-j 2] [--sequences DIR]
+Usage: python bench/bench_synergies.py [--append BENCHMARKS.md] [-j 2] [--sequences DIR] [--rounds 3]
 """
 
 from __future__ import annotations
@@ -78,7 +80,36 @@ def run(a) -> dict:
                        "fingertip_mean_mm": float(np.mean(num(r, "fingertip_error_mean_mm"))),
                        "lost_mean": float(np.mean(num(r, "lost_frames"))),
                        "step_s": float(np.mean(num(timing, "step_time_mean_s")))}
-    return {"curve": curve, "tracking": rows}
+    timing = interleaved_timing(seqs / TIMING_SEQUENCE, model, a.rounds, OUT / "timing")
+    return {"curve": curve, "tracking": rows, "timing": timing}
+
+
+#: the sequence of the interleaved timing (one of the studies' six)
+TIMING_SEQUENCE = "cylinder_cylindrical__hand_appearancemodel__typetexture__p1__t0"
+
+
+def interleaved_timing(seq, model, rounds: int, out) -> dict:
+    """Time per frame of every setting, measured side by side: ``rounds`` rounds, each running
+    every setting once over ``seq`` in turn, in this one process on one core with nothing else
+    of the benchmark running. Per run the median of the frames' step times (the first frame's
+    numba compilation does not count), per setting the median over the rounds. The studies'
+    own timings run two jobs at once, each setting after the other: where the machine's speed
+    drifts over the quarter of an hour they take (it did, by half, on the shared machine this
+    was written on) their ratios carry the drift; these do not."""
+    import json
+
+    from sim.harness.tracking import track
+
+    per = {label: [] for label in SETTINGS}
+    for r in range(rounds):
+        for label, params in SETTINGS.items():
+            params = dict(params, **({"synergies": str(model)} if "components" in params else {}))
+            res = track("pf-hand", seq, Path(out) / f"{label.replace(' ', '_').replace(',', '')}.json", params=params)
+            steps = [f["step_s"] for f in json.loads(res.read_text())["frames"] if f.get("step_s") is not None]
+            per[label].append(float(np.median(steps)))
+            log(f"bench_synergies: timing round {r + 1}/{rounds}, {label}: {1000 * per[label][-1]:.0f} ms a frame")
+    return {"sequence": TIMING_SEQUENCE, "rounds": rounds,
+            "step_s": {k: float(np.median(v)) for k, v in per.items()}, "runs_s": per}
 
 
 def per_case(study_rows) -> dict:
@@ -112,22 +143,46 @@ def render(doc, a) -> list[str]:
               "The reduced filters refine their estimate over the palm and the synergies' coefficients "
               "(`refine_synergies`, trackers/hand/pf_hand.py), the row `refined in 26-D` over all 26 coordinates. "
               "Goal: the reduced filter at least 2x faster than the 26-D one at no more than 20 % higher "
-              "fingertip error.", "",
-              "| setting | fingertip error, mean (mm) | vs full | lost frames (mean) | time per frame (s) | "
-              "frames/s | speed-up |", "|---|---|---|---|---|---|---|"]
+              "fingertip error."]
     t = doc["tracking"]
     full = t["full 26-D"]
-    for label, r in t.items():
-        lines.append(f"| {label} | {r['fingertip_mean_mm']:.1f} | {r['fingertip_mean_mm'] / full['fingertip_mean_mm']:.2f}x | "
-                     f"{r['lost_mean']:.1f} | {r['step_s']:.3f} | {1 / r['step_s']:.2f} | {full['step_s'] / r['step_s']:.2f}x |")
-    lines.append("")
-    ok = [label for label, r in t.items() if label != "full 26-D" and full["step_s"] / r["step_s"] >= 2.0
-          and r["fingertip_mean_mm"] <= 1.2 * full["fingertip_mean_mm"]]
-    if ok:
-        lines.append(f"Goal (issue 17): reached by {', '.join(ok)}.")
+    timing = doc.get("timing")
+    if timing:  # the speed-ups from the interleaved timing (interleaved_timing)
+        speed = dict(timing["step_s"])
+        runs = timing["runs_s"]
+        # per round, the full filter's time over the setting's (the same minutes of the machine)
+        ratios = {k: [f / x for f, x in zip(runs["full 26-D"], v)] for k, v in runs.items()}
+        up = {k: float(np.median(v)) for k, v in ratios.items()}
+        full_runs = runs["full 26-D"]
+        lines += ["", f"Time per frame: the median frame of each setting on {timing['sequence']}, the settings run in "
+                  f"turn in one process on one core, {timing['rounds']} rounds; the time is the median over the rounds, "
+                  "the speed-up the median over the rounds of the full filter's time over the setting's in the same "
+                  f"round (its range beside it). The machine's speed varied between rounds (the full filter: "
+                  f"{1000 * min(full_runs):.0f}-{1000 * max(full_runs):.0f} ms a frame). The studies' own mean (two "
+                  "jobs at once, one setting after the other) is beside them for the record: the machine's speed "
+                  "drifted while they ran, so their ratios are not the speed-up."]
     else:
-        within = [(full["step_s"] / r["step_s"], label) for label, r in t.items()
-                  if label != "full 26-D" and r["fingertip_mean_mm"] <= 1.2 * full["fingertip_mean_mm"]]
+        speed = {k: r["step_s"] for k, r in t.items()}
+        ratios, up = {}, {k: speed["full 26-D"] / v for k, v in speed.items()}
+    lines += ["", "| setting | fingertip error, mean (mm) | vs full | lost frames (mean) | time per frame (s) | "
+              "frames/s | speed-up | over the rounds | studies' mean time per frame (s) |", "|---|---|---|---|---|---|---|---|---|"]
+    for label, r in t.items():
+        sp = speed.get(label)
+        rr = ratios.get(label)
+        cell = (f"{sp:.3f} | {1 / sp:.2f} | {up[label]:.2f}x | " + (f"{min(rr):.2f}-{max(rr):.2f}x" if rr and label != "full 26-D" else "")
+                if sp else "n/a | n/a | n/a | ")
+        lines.append(f"| {label} | {r['fingertip_mean_mm']:.1f} | {r['fingertip_mean_mm'] / full['fingertip_mean_mm']:.2f}x | "
+                     f"{r['lost_mean']:.1f} | {cell} | {r['step_s']:.3f} |")
+    lines.append("")
+    ok = [label for label, r in t.items() if label != "full 26-D" and label in up
+          and up[label] >= 2.0 and r["fingertip_mean_mm"] <= 1.2 * full["fingertip_mean_mm"]]
+    if ok:
+        low = [f"{label} ({min(ratios[label]):.3f}x)" for label in ok if ratios.get(label) and min(ratios[label]) < 2.0]
+        lines.append(f"Goal (issue 17): reached by {'; '.join(ok)} (the median speed-up over the rounds)"
+                     + (f"; in its slowest round under 2x: {'; '.join(low)}." if low else "."))
+    else:
+        within = [(up[label], label) for label, r in t.items()
+                  if label != "full 26-D" and label in up and r["fingertip_mean_mm"] <= 1.2 * full["fingertip_mean_mm"]]
         best = max(within) if within else None
         lines.append("Goal (issue 17): NOT reached: no setting is both 2x faster and within 20 % of the full filter's "
                      "error" + (f"; the fastest within the error bound: {best[1]}, {best[0]:.2f}x." if best else "."))
@@ -148,6 +203,7 @@ def render(doc, a) -> list[str]:
 
 def _arguments(ap):
     ap.add_argument("--sequences", help="the hand_grasps set's sequence folder to share (default: under output/)")
+    ap.add_argument("--rounds", type=int, default=3, help="rounds of the interleaved timing (default 3)")
 
 
 def main():
