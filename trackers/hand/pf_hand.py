@@ -99,8 +99,9 @@ poses an iteration, 24 with four components, instead of 56); the residual off th
 left to the particles. ``refine_synergies=false`` refines all 26 coordinates as without
 synergies. Measured (bench/bench_synergies.py, participant 1's six grasps, model look, four
 components of participants 2-5's PCA): 13.3 mm at the fingertips refined in the synergies,
-27.8 refined in 26-D, 20.2 for the full filter; the 26-D refinement moves the hidden fingers
-off every posture the synergies know, the reduced one keeps them coupled to the visible ones.
+27.8 refined in 26-D, 20.2 for the full filter; at the tips the cameras see 10.8, 26.2 and
+16.4 mm, at those none sees 20.0, 44.6 and 31.2 (a hidden finger refined in the subspace stays
+coupled to the visible ones).
 
 Colour models: the skin and background Gaussians are fitted at the first step from that
 frame's images and the declared initial pose (its silhouette eroded, the pixels well outside
