@@ -176,7 +176,11 @@ def _plot_curve(rows, path):
 VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.0}),
             "pf-hand, refine=0, motion_noise=0": ("pf-hand", {"refine": 0, "motion_noise": 0.0}),
             "pf-hand, particles=256, layers=4": ("pf-hand", {"particles": 256, "layers": 4}),
-            "pf-hand, w_silhouette=0.1": ("pf-hand", {"w_silhouette": 0.1})}
+            "pf-hand, w_silhouette=0.1": ("pf-hand", {"w_silhouette": 0.1}),
+            "pf-hand, synergies=4": ("pf-hand", {"components": 4})}
+#: variants whose ``components`` take the finger synergies learned by bench_synergies.py
+#: (participants 2-5's PCA, learned when missing): tested on participant 1 only, whom the
+#: synergies never saw
 
 
 def _study(tracker, set_file, out, seqs, only, trials, jobs, params=None):
@@ -227,6 +231,10 @@ def part_grasps(a) -> dict:
         if sl.startswith("participant 1,") and "clutter" not in sl:
             runs += [(label, t, params) for label, (t, params) in VARIANTS.items()]
         for label, tracker, params in runs:
+            if params and "components" in params:
+                import bench_synergies
+
+                params = dict(params, synergies=str(bench_synergies.pca_model(a.jobs)))
             print(f"bench_hand_trackers: grasps {sl} / {label} ...", file=sys.stderr, flush=True)
             tag = sl.replace(",", "").replace(" ", "_")
             folder = label.replace(", ", "__").replace("=", "")
@@ -393,7 +401,9 @@ def render(a) -> list[str]:
                   "frame on one core), to show how much of the error is the search's. The row `pf-hand, "
                   "w_silhouette=0.1` weights the skin silhouette five times the default: on the model's look it "
                   "fills the outline with the hand's own pixels; on the realistic look the forearm is skin too, and "
-                  "the filter can lay the fingers back along it (trackers/hand/likelihood.py).", "",
+                  "the filter can lay the fingers back along it (trackers/hand/likelihood.py). The row `pf-hand, "
+                  "synergies=4` searches and refines the fingers in four synergies, the PCA of participants 2-5's "
+                  "training grasps (bench/bench_synergies.py; participant 1 is not among them).", "",
                   "The fingertip error is split by what the cameras show: a tip is *seen* in a frame when its distal "
                   "segment covers at least a fifth of its largest pixel count over the sequence in some camera "
                   "(`tips_seen` in sim/harness/metrics.py, from the rendered part images), *hidden* otherwise. "

@@ -54,14 +54,13 @@ def log(s):
 def run(a) -> dict:
     from sim.harness import synergies
     from sim.harness.study import run_study
-    from sim.studyset import check_grasps
 
-    check_grasps(SETS / "synergy_training.yaml", OUT / "trials.csv", jobs=a.jobs, log=log, joints_dir=OUT / "joints")
+    training_postures(a.jobs)
     curve = synergies.evaluate(OUT / "joints", OUT / "evaluate", train=TRAIN, test=TEST)
     figs = REPO / "docs" / "studies"
     figs.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(OUT / "evaluate" / "synergies.png", figs / "synergies.png")
-    model = synergies.learn(OUT / "joints", OUT / "pca_p2345.npz", participants=set(TRAIN))
+    model = pca_model(a.jobs)
     seqs = Path(a.sequences) if a.sequences else OUT / "sequences"
     only = ["subject.hand_appearance=model", "scene.background.type=texture", "subject.participant=1"]
     rows = {}
@@ -110,6 +109,24 @@ def interleaved_timing(seq, model, rounds: int, out) -> dict:
             log(f"bench_synergies: timing round {r + 1}/{rounds}, {label}: {1000 * per[label][-1]:.0f} ms a frame")
     return {"sequence": TIMING_SEQUENCE, "rounds": rounds,
             "step_s": {k: float(np.median(v)) for k, v in per.items()}, "runs_s": per}
+
+
+def training_postures(jobs: int) -> Path:
+    """Step 1: the training grasps' postures (``check-grasps --joints``; resumes: the trials
+    already in trials.csv are skipped). Returns the joints folder."""
+    from sim.studyset import check_grasps
+
+    check_grasps(SETS / "synergy_training.yaml", OUT / "trials.csv", jobs=jobs, log=log, joints_dir=OUT / "joints")
+    return OUT / "joints"
+
+
+def pca_model(jobs: int = 2) -> Path:
+    """The PCA of the training participants' postures (``output/synergy_bench/pca_p2345.npz``),
+    learned from step 1's postures (made first where missing): the model the reduced filters
+    of this benchmark, and bench_hand_trackers.py's synergy row, search in."""
+    from sim.harness import synergies
+
+    return synergies.learn(training_postures(jobs), OUT / "pca_p2345.npz", participants=set(TRAIN))
 
 
 def per_case(study_rows) -> dict:
