@@ -172,15 +172,15 @@ def _plot_curve(rows, path):
 #: failures (it then searches its wider prior and recovers); the defaults before the
 #: refinement and the motion noise; four times the particles and one more layer (the
 #: accuracy end of the curve, about 1 s a frame); the silhouette weighted five times the
-#: default (trackers/hand/likelihood.py: it helps the model's look and hurts the realistic one)
+#: default (trackers/hand/likelihood.py: it helps the model's look and hurts the realistic one);
+#: the fingers in four synergies (a variant with ``components`` gets the synergies learned by
+#: bench_synergies.py, participants 2-5's PCA, learned when missing: tested on participant 1
+#: only, whom the synergies never saw)
 VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.0}),
             "pf-hand, refine=0, motion_noise=0": ("pf-hand", {"refine": 0, "motion_noise": 0.0}),
             "pf-hand, particles=256, layers=4": ("pf-hand", {"particles": 256, "layers": 4}),
             "pf-hand, w_silhouette=0.1": ("pf-hand", {"w_silhouette": 0.1}),
             "pf-hand, synergies=4": ("pf-hand", {"components": 4})}
-#: variants whose ``components`` take the finger synergies learned by bench_synergies.py
-#: (participants 2-5's PCA, learned when missing): tested on participant 1 only, whom the
-#: synergies never saw
 
 
 def _study(tracker, set_file, out, seqs, only, trials, jobs, params=None):
