@@ -180,7 +180,8 @@ VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.
             "pf-hand, refine=0, motion_noise=0": ("pf-hand", {"refine": 0, "motion_noise": 0.0}),
             "pf-hand, particles=256, layers=4": ("pf-hand", {"particles": 256, "layers": 4}),
             "pf-hand, w_silhouette=0.1": ("pf-hand", {"w_silhouette": 0.1}),
-            "pf-hand, synergies=4": ("pf-hand", {"components": 4})}
+            "pf-hand, synergies=4": ("pf-hand", {"components": 4}),
+            "pf-hand, synergies=4, particles=256, layers=4": ("pf-hand", {"components": 4, "particles": 256, "layers": 4})}
 
 
 def _study(tracker, set_file, out, seqs, only, trials, jobs, params=None):
@@ -304,9 +305,11 @@ def evidence_table() -> list[str]:
 
 
 def _seen_sentence(grasps: dict) -> str:
-    """What the seen tips alone reach on the model-look slice, at the default and at 256 x 4."""
+    """What the seen tips alone reach on the model-look slice: the default, 256 x 4, and 256 x 4
+    in the synergies."""
     tr = grasps.get("participant 1, model appearance", {}).get("trackers", {})
-    got = [(label, tr[label]) for label in ("pf-hand", "pf-hand, particles=256, layers=4")
+    got = [(label, tr[label]) for label in ("pf-hand", "pf-hand, particles=256, layers=4",
+                                            "pf-hand, synergies=4, particles=256, layers=4")
            if label in tr and "meet_goal_seen" in tr[label]]
     if not got:
         return ""
@@ -401,9 +404,10 @@ def render(a) -> list[str]:
                   "frame on one core), to show how much of the error is the search's. The row `pf-hand, "
                   "w_silhouette=0.1` weights the skin silhouette five times the default: on the model's look it "
                   "fills the outline with the hand's own pixels; on the realistic look the forearm is skin too, and "
-                  "the filter can lay the fingers back along it (trackers/hand/likelihood.py). The row `pf-hand, "
-                  "synergies=4` searches and refines the fingers in four synergies, the PCA of participants 2-5's "
-                  "training grasps (bench/bench_synergies.py; participant 1 is not among them).", "",
+                  "the filter can lay the fingers back along it (trackers/hand/likelihood.py). The rows `pf-hand, "
+                  "synergies=4` search and refine the fingers in four synergies, the PCA of participants 2-5's "
+                  "training grasps (bench/bench_synergies.py; participant 1 is not among them), at the default "
+                  "particles and at 256 x 4.", "",
                   "The fingertip error is split by what the cameras show: a tip is *seen* in a frame when its distal "
                   "segment covers at least a fifth of its largest pixel count over the sequence in some camera "
                   "(`tips_seen` in sim/harness/metrics.py, from the rendered part images), *hidden* otherwise. "
