@@ -411,12 +411,18 @@ class HandPF:
         self.mean[3:6] = 0.0
         self.R0 = R0
 
-    def _moved(self, P, x):
-        """Poses ``P`` (M, 26), each a move from ``x`` (26,), made valid: the palm's rotation
-        turned about the pivot (:meth:`_pivot_shift`), the joint angles clipped."""
+    def _pivoted(self, P, x):
+        """Poses ``P`` (M, n >= 6), each a move from ``x`` (n,), with the palm's rotation turned
+        about the pivot (:meth:`_pivot_shift`); the columns after the palm's 6 as given."""
         P = P.copy()
         if self.params["pivot_m"]:
             P[:, :3] += self._pivot_shift(np.repeat(x[None, :6], len(P), 0), P[:, :6])
+        return P
+
+    def _moved(self, P, x):
+        """Poses ``P`` (M, 26), each a move from ``x`` (26,), made valid: the palm's rotation
+        turned about the pivot (:meth:`_pivoted`), the joint angles clipped."""
+        P = self._pivoted(P, x)
         P[:, 6:] = self.clip(P[:, 6:])
         return P
 
@@ -435,15 +441,9 @@ class HandPF:
             P[:, 6:] = self.clip(mean[6:] + Y[:, 6:] @ B)
             return P
 
-        def moved(Y, y):  # the palm's rotation about the pivot, as _moved
-            Y = Y.copy()
-            if p["pivot_m"]:
-                Y[:, :3] += self._pivot_shift(np.repeat(y[None, :6], len(Y), 0), Y[:, :6])
-            return Y
-
         y0 = np.r_[mean[:6], np.zeros(k)]
         steps = np.r_[self.sigma[:6], sig] * p["refine_step"]
-        r = coordinate_ascent(lambda Y: self._loglik(ev, full(Y), None), y0, steps, p["refine"], moved)
+        r = coordinate_ascent(lambda Y: self._loglik(ev, full(Y), None), y0, steps, p["refine"], self._pivoted)
         return {**r, "x": full(r["x"][None])[0]}
 
     def _filter(self, ev, dt, p):
