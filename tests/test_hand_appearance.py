@@ -82,11 +82,18 @@ def _grasp(tmp_path, appearance, extra=()):
     return Sequence(generate(scn, tmp_path / appearance, log=lambda s: None))
 
 
-def test_same_physics_and_a_silhouette_that_follows_the_joints(tmp_path):
+@pytest.fixture(scope="module")
+def grasps(tmp_path_factory):
+    """The short cylinder grasp in both looks: {"realistic": Sequence, "model": Sequence}."""
+    tmp = tmp_path_factory.mktemp("looks")
+    return {look: _grasp(tmp, look) for look in ("realistic", "model")}
+
+
+def test_same_physics_and_a_silhouette_that_follows_the_joints(grasps):
     """Only the look changes: the state of every frame is identical; and the realistic hand's
     pixels cover the model hand's (IoU of the two hand masks, the forearm left out) as the
     grasp closes."""
-    real, model = _grasp(tmp_path, "realistic"), _grasp(tmp_path, "model")
+    real, model = grasps["realistic"], grasps["model"]
     assert np.array_equal(real.groundtruth["qpos"], model.groundtruth["qpos"])
     parts = [str(p) for p in real.groundtruth["part_names"]]
     hand_ids = [k for k, p in enumerate(parts) if p.startswith("hand/") and p not in ("hand/forearm", "hand/sleeve")]
@@ -97,6 +104,48 @@ def test_same_physics_and_a_silhouette_that_follows_the_joints(tmp_path):
         ious.append((a & b).sum() / max((a | b).sum(), 1))
     assert min(ious) > 0.7, np.round(ious, 2)
     assert "hand/forearm" in parts and (real.image("left", "parts", 0) == parts.index("hand/forearm")).any()
+
+
+def test_the_trackers_forearm_covers_the_rendered_one(grasps):
+    """The tracker's optional forearm (trackers.hand.model, ``forearm_m``) at the true pose
+    against the renderer's own pixels, both cameras, every fourth frame of the grasp where the
+    rendered forearm spans 1,500 pixels or more (end-on from the front, or cut by the image's
+    border, a few hundred pixels make a ratio of nothing), the cylinder's pixels left out (the
+    tracker has no object to hide the fingers behind). The whole quadric silhouette overlaps
+    the whole rendered hand with IoU above 0.85 in every view and better by 0.1 or more than
+    without the forearm; the pixels the forearm adds overlap the rendered ``hand/forearm`` part
+    with a median IoU above 0.85 (measured: 0.90-0.96 with, 0.34-0.79 without; the forearm's
+    own 0.70-0.95, its lowest where the border cuts it and where the render's palm part, which
+    reaches 17 mm behind the wrist, meets it)."""
+    from sim.groundtruth import palm_pose
+    from trackers.hand.model import QuadricHand
+    from trackers.hand.outline import silhouette_mask
+
+    def iou(x, y):
+        return (x & y).sum() / max((x | y).sum(), 1)
+
+    real = grasps["realistic"]
+    gt = real.groundtruth
+    parts = [str(p) for p in gt["part_names"]]
+    fore, cylinder = parts.index("hand/forearm"), parts.index("cylinder")
+    hand_ids = [k for k, p in enumerate(parts) if p.startswith("hand/") and p != "hand/sleeve"]
+    with_arm, bare = QuadricHand(forearm_m=0.15), QuadricHand()
+    got = []
+    for i in range(0, len(real), 4):
+        W, q = palm_pose(gt, i), gt["hand_joints_rad"][i]
+        for cam, name in zip(real.rig.cameras, real.camera_names):
+            seen = real.image(name, "parts", i)
+            if (seen == fore).sum() < 1500:
+                continue
+            keep = seen != cylinder
+            a = silhouette_mask(with_arm, cam, q, world_from_hand=W) & keep
+            b = silhouette_mask(bare, cam, q, world_from_hand=W) & keep
+            rendered = np.isin(seen, hand_ids)
+            got.append((iou(a & ~b, seen == fore), iou(a, rendered), iou(b, rendered)))
+    got = np.array(got)
+    assert len(got) >= 6, got
+    assert got[:, 1].min() > 0.85 and (got[:, 1] - got[:, 2]).min() > 0.1, np.round(got, 3)
+    assert np.median(got[:, 0]) > 0.85, np.round(got, 3)
 
 
 def test_appearance_errors_are_one_line(tmp_path):

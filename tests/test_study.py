@@ -66,6 +66,22 @@ def test_a_study_runs_again_when_a_trackers_defaults_change(noise_set, tmp_path,
     assert capsys.readouterr().err.count("already scored") == 2
 
 
+def test_a_parameter_added_at_its_as_before_value_keeps_the_key():
+    """A tracker's KEY_NEUTRAL parameter (added after studies were run) leaves the reuse key as
+    it was while it has its as-before value, and changes it at any other value; pf-hand
+    declares its forearm so."""
+    from sim.harness.study import _settings_key
+    from trackers.hand.pf_hand import HandPF
+
+    before = {"particles": 64, "layers": 3}
+    neutral = HandPF.KEY_NEUTRAL
+    assert neutral == {"forearm_m": 0.0} and HandPF().params["forearm_m"] == 0.0
+    old = _settings_key("pf-hand", {}, "truth", None, resolved=before)
+    assert _settings_key("pf-hand", {}, "truth", None, resolved=before | {"forearm_m": 0.0}, neutral=neutral) == old
+    assert _settings_key("pf-hand", {}, "truth", None, resolved=before | {"forearm_m": 0.15}, neutral=neutral) != old
+    assert _settings_key("pf-hand", {}, "truth", None, resolved=before | {"forearm_m": 0.0}) != old
+
+
 def test_scores_of_an_older_scoring_version_are_made_again_without_tracking(noise_set, tmp_path, capsys, monkeypatch):
     """A kept score whose scoring_version is older is scored again from the kept results; the
     tracker does not run (track is replaced by one that fails the test), and the new scores

@@ -70,14 +70,18 @@ def interval95(values) -> tuple[float, float | None]:
     return float(v.mean()), float(t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v)))
 
 
-def _settings_key(tracker, params, init, train, odometry: bool = True, resolved=None) -> str:
+def _settings_key(tracker, params, init, train, odometry: bool = True, resolved=None, neutral=None) -> str:
     """The key a scored sequence is reused under: the tracker, its parameters, the
     initialisation, the training sequence. ``resolved``: the tracker's parameters with its
     defaults filled in (its ``params`` attribute, where it has one), so that a tracker whose
     defaults changed runs again; a change of its code that keeps every parameter does not
-    (delete ``DIR/scores`` then)."""
+    (delete ``DIR/scores`` then). A parameter in ``neutral`` (a tracker's ``KEY_NEUTRAL``:
+    parameters added after studies were run, at the value that behaves as before they existed)
+    is left out of the key while it has that value, so those studies stay valid."""
     given = params or {}
     if isinstance(resolved, dict):
+        neutral = neutral or {}
+        resolved = {k: v for k, v in resolved.items() if not (k in neutral and neutral[k] == v)}
         given = {"given": given, "resolved": resolved}
     settings = {"tracker": tracker, "params": given, "init": init,
                 "train": str(Path(train).resolve()) if train else None}
@@ -152,7 +156,8 @@ def run_study(tracker: str, set_file, out_dir, *, trials: int | None = None, onl
     seq_dir = Path(sequences) if sequences is not None else out / "sequences"
     generate_set(set_file, seq_dir, jobs, trials=trials, only=only, log=log, executor=executor, scheduler=scheduler)
     failed = {f["name"]: f["error"] for f in failed_tasks(seq_dir)}
-    key = _settings_key(tracker, params, init, train, odometry, resolved=getattr(instance, "params", None))
+    key = _settings_key(tracker, params, init, train, odometry, resolved=getattr(instance, "params", None),
+                        neutral=getattr(instance, "KEY_NEUTRAL", None))
     summaries, tasks = {}, []
     for job in chosen:
         name = job["name"]

@@ -492,7 +492,7 @@ class AutoInitialiser:
         if scale not in self._sized:
             from .shape import shaped_model
 
-            model = shaped_model(self.model.spec, scale, {})
+            model = shaped_model(self.model, scale, {})
             self._sized[scale] = (_likelihood_like(self.likelihood, model), _likelihood_like(self.wide, model))
         return self._sized[scale]
 
@@ -647,7 +647,7 @@ class SelfInitialising:
         if self.params["init_size"] and res.scale != 1.0:  # the filter goes on with the hand of the size found
             from .shape import shaped_model
 
-            self.model = shaped_model(self.nominal_model.spec, res.scale, {})
+            self.model = shaped_model(self.nominal_model, res.scale, {})
             shape = {"scale": float(res.scale), "digit_length": {d: 1.0 for d in DIGITS}}
         joints = getattr(self, "joints", None)
         joints = res.joints_rad[0] if joints is None else joints

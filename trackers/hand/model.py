@@ -13,6 +13,15 @@ lists none), each fixed in one of the 16 bodies of :data:`models.hand.kinematics
   is tangent to the spheres at its ends (3.31-3.33, :func:`cone_between`) and truncated
   where it touches them.
 
+**Forearm** (``QuadricHand(forearm_m=...)``, off by default): not in the report's model, whose
+hand ends at the wrist. A tracker that sees a bare forearm (the realistic hand of the testbed
+renders one in skin colour, 15 cm of it) is otherwise pulled along it by the silhouette and its
+edges. With ``forearm_m > 0`` the palm's body gets two more primitives
+(:func:`forearm_primitives`): an elliptic cylinder from the wrist end of the palm ``forearm_m``
+back along -x, of section :data:`FOREARM_SECTION` times the palm's, and an ellipsoid closing
+its far end. They are rigid with the palm: the wrist's own joint is not modelled (the testbed's
+hands have none either), so they add no degree of freedom.
+
 Choices the report leaves open. Spheres and the palm's ellipsoids are kept whole, not
 truncated: the parts a truncation would remove lie inside the neighbouring cone or
 cylinder, so the solid (and its outline after the occlusion test, which hides them) is the
@@ -36,6 +45,9 @@ from models.hand.spec import HandSpec, load_spec
 
 SPACING_M = 0.002
 TIP_SPACING_M = 0.001
+#: the forearm's section, times the palm's (half width, half thickness): a wrist about three
+#: quarters of the hand's breadth and a little deeper than the palm is thick
+FOREARM_SECTION = (0.77, 1.1)
 
 # rotation taking the report's y-aligned cone/cylinder (3.5-3.8) onto the x axis
 _Y_TO_X = np.array([[0.0, 1, 0, 0], [-1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
@@ -87,20 +99,39 @@ def _cone(name, body, r_a, r_b, length, spacing):
                      np.array([[ra, ra], [rb, rb]]))
 
 
-def build_primitives(spec: HandSpec) -> tuple[Primitive, ...]:
-    """The 38 primitives of ``spec``'s hand (module docstring), palm first."""
+def _elliptic_cylinder(name, ry, rz, x0, x1):
+    """An elliptic cylinder along x (semi-axes ``ry`` in y, ``rz`` in z) truncated to ``x0 <= x <= x1``."""
+    return Primitive(name, 0, "cylinder", _along_x(qd.cylinder_y(ry, rz), 0.0), qd.slab(0, x0, x1),
+                     math.ceil((x1 - x0) / SPACING_M) + 1, np.array([(x0 + x1) / 2, 0, 0]), math.hypot((x1 - x0) / 2, ry),
+                     np.array([[x0, 0, 0], [x1, 0, 0]]), max(ry, rz) ** 2 / min(ry, rz), np.array([[ry, rz], [ry, rz]]))
+
+
+def _palm_ellipsoid(name, rx, ry, rz, x):
+    H = np.eye(4)
+    H[0, 3] = x
+    return Primitive(name, 0, "ellipsoid", qd.transform(qd.ellipsoid(rx, ry, rz), H), None,
+                     max(16, math.ceil(2 * math.pi * ry / SPACING_M)), np.array([x, 0, 0]), max(rx, ry, rz), None,
+                     max(rx, ry, rz) ** 2 / min(rx, ry, rz))
+
+
+def forearm_primitives(spec: HandSpec, length_m: float) -> tuple[Primitive, ...]:
+    """The optional forearm (:class:`QuadricHand` ``forearm_m``): an elliptic cylinder in the
+    palm's body from the wrist end of the palm (x = 0) back to ``x = -length_m``, semi-axes
+    :data:`FOREARM_SECTION` times the palm's (half width, half thickness), closed at its far
+    end by an ellipsoid of the same section (x semi-axis the section's width)."""
+    ry, rz = FOREARM_SECTION[0] * spec.palm.half_width_m, FOREARM_SECTION[1] * spec.palm.half_thickness_m
+    return (_elliptic_cylinder("forearm_cylinder", ry, rz, -length_m, 0.0),
+            _palm_ellipsoid("forearm_cap", ry, ry, rz, -length_m))
+
+
+def build_primitives(spec: HandSpec, forearm_m: float = 0.0) -> tuple[Primitive, ...]:
+    """The 38 primitives of ``spec``'s hand (module docstring), palm first; with ``forearm_m >
+    0`` the forearm's two after them (:func:`forearm_primitives`)."""
     p = spec.palm
     a, b, c, L = p.half_width_m, p.half_thickness_m, p.cap_length_m, p.length_m
-    cyl = _along_x(qd.cylinder_y(a, b), 0.0)
-    prims = [Primitive("palm_cylinder", 0, "cylinder", cyl, qd.slab(0, 0.0, L), math.ceil(L / SPACING_M) + 1,
-                       np.array([L / 2, 0, 0]), math.hypot(L / 2, a), np.array([[0.0, 0, 0], [L, 0, 0]]),
-                       max(a, b) ** 2 / min(a, b), np.array([[a, b], [a, b]]))]
+    prims = [_elliptic_cylinder("palm_cylinder", a, b, 0.0, L)]
     for name, x in (("palm_cap_wrist", 0.0), ("palm_cap_distal", L)):
-        H = np.eye(4)
-        H[0, 3] = x
-        prims.append(Primitive(name, 0, "ellipsoid", qd.transform(qd.ellipsoid(c, a, b), H), None,
-                               max(16, math.ceil(2 * math.pi * a / SPACING_M)), np.array([x, 0, 0]), max(a, b, c), None,
-                               max(a, b, c) ** 2 / min(a, b, c)))
+        prims.append(_palm_ellipsoid(name, c, a, b, x))
     for k, d in enumerate(spec.digits):
         R, Ls = d.radii_m, d.lengths_m
         for s in range(3):
@@ -111,6 +142,10 @@ def build_primitives(spec: HandSpec) -> tuple[Primitive, ...]:
             prims.append(_cone(f"{d.name}_cone{s}", body, R[s], R[s + 1], Ls[s], spacing))
         prims.append(_sphere(f"{d.name}_tip_sphere", 3 + 3 * k, R[3], (Ls[2], 0, 0), TIP_SPACING_M))
     assert len(prims) == spec.quadric_count
+    if forearm_m < 0:
+        raise ValueError(f"hand model: forearm_m must be >= 0 (0: no forearm), got {forearm_m}")
+    if forearm_m > 0:
+        prims.extend(forearm_primitives(spec, forearm_m))
     return tuple(prims)
 
 
@@ -121,9 +156,10 @@ class QuadricHand:
     sphere in the world for one pose or a stack of poses (26 DOF: the 20 joint angles of
     :data:`models.hand.spec.JOINT_NAMES` and the palm's 4x4 pose)."""
 
-    def __init__(self, spec: HandSpec | None = None):
+    def __init__(self, spec: HandSpec | None = None, forearm_m: float = 0.0):
         self.spec = spec or load_spec()
-        self.primitives = build_primitives(self.spec)
+        self.forearm_m = float(forearm_m)
+        self.primitives = build_primitives(self.spec, self.forearm_m)
         self.names = tuple(pr.name for pr in self.primitives)
         self.body_of = np.array([pr.body for pr in self.primitives])
         self._Q = np.stack([pr.Q for pr in self.primitives])
@@ -134,6 +170,10 @@ class QuadricHand:
         self.ellipsoidal = np.array([pr.kind in ("sphere", "ellipsoid") for pr in self.primitives])
         #: the occlusion test's groups: 0 the palm, 1 + k digit k (its bodies 1 + 3k .. 3 + 3k)
         self.groups = np.where(self.body_of == 0, 0, 1 + (self.body_of - 1) // 3)
+
+    def with_spec(self, spec: HandSpec) -> "QuadricHand":
+        """The same model (its forearm included) built on another spec (a calibrated shape)."""
+        return QuadricHand(spec, forearm_m=self.forearm_m)
 
     def body_poses(self, angles_rad, world_from_hand=None) -> np.ndarray:
         """(N, 16, 4, 4) world_from_body (eq. 3.14, :func:`forward_kinematics`)."""

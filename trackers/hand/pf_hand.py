@@ -157,6 +157,8 @@ class HandPF:
 
     kind = "hand"
     needs = "hand"
+    #: parameters added after studies were run, at their as-before values (:func:`sim.harness.study._settings_key`)
+    KEY_NEUTRAL = {"forearm_m": 0.0}
 
     def __init__(self, particles: int = 64, layers: int = 3, *, partitioned: bool = True, survival: float = 0.5,
                  sigma_m: float = 0.004, sigma_rad: float = 0.04, sigma_joint_rad: float = 0.08, velocity_gain: float = 0.5,
@@ -167,7 +169,7 @@ class HandPF:
                  synergy_sigma: float = 0.1, residual_rad: float = 0.01, skin_forgetting: float = 1.0,
                  calibrate_shape: bool = False, init_size: bool = True, motion_noise: float = 1.0, refine: int = 6,
                  refine_step: float = 0.5, refine_synergies: bool = True, occluded_px2: float | None = None,
-                 occluder_m2: float = OCCLUDER_M2, seed: int = 0):
+                 occluder_m2: float = OCCLUDER_M2, forearm_m: float = 0.0, seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
         if int(particles) < 2 or int(layers) < 1:
@@ -184,12 +186,14 @@ class HandPF:
                            motion_noise=float(motion_noise), refine=int(refine),
                            refine_step=float(refine_step), refine_synergies=bool(refine_synergies),
                            occluded_px2=None if occluded_px2 is None else float(occluded_px2),
-                           occluder_m2=float(occluder_m2), seed=int(seed))
+                           occluder_m2=float(occluder_m2), forearm_m=float(forearm_m), seed=int(seed))
         if int(refine) < 0 or not refine_step > 0:
             raise ValueError(f"pf-hand: refine must be >= 0 and refine_step > 0 (got {refine}, {refine_step})")
         if not 0.0 <= skin_forgetting <= 1.0:
             raise ValueError(f"pf-hand: skin_forgetting must be in [0, 1] (1: the fixed model), got {skin_forgetting}")
-        self.model = QuadricHand()
+        if not 0.0 <= forearm_m <= 0.5:
+            raise ValueError(f"pf-hand: forearm_m must be in [0, 0.5] m (0: no forearm), got {forearm_m}")
+        self.model = QuadricHand(forearm_m=forearm_m)
         self.limits = self.model.spec.limits_rad
         self.likelihood = HandLikelihood(self.model, **self._likelihood_kw())
         self.nominal = (self.model, self.likelihood)  # restored by reset: a shape found is the sequence's
@@ -293,7 +297,7 @@ class HandPF:
         skin, bg = self.colours if self.colours is not None else (None, None)
         ev = frame_evidence(images, cams, skin=skin, background=bg, skin_table=self.skin_table, factor=p["factor"],
                             occluder_m2=self._occluder_m2())
-        self.shape = calibrate_shape([ev], [(pose_matrix(self.mean[:6], self.R0), self.mean[6:])], self.model.spec,
+        self.shape = calibrate_shape([ev], [(pose_matrix(self.mean[:6], self.R0), self.mean[6:])], self.model,
                                      likelihood_kw=self._likelihood_kw(), start_scale=self.init_scale)
         self._resize(self.shape["scale"], self.shape["digit_length"])
 
@@ -301,7 +305,7 @@ class HandPF:
         """The model and the likelihood rebuilt with the nominal hand scaled (:func:`trackers.hand.shape.shaped_model`)."""
         from .shape import shaped_model
 
-        self.model = shaped_model(self.nominal[0].spec, scale, digit_length)
+        self.model = shaped_model(self.nominal[0], scale, digit_length)
         self.likelihood = HandLikelihood(self.model, **self._likelihood_kw())
 
     def _likelihood_kw(self) -> dict:

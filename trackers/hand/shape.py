@@ -27,7 +27,11 @@ from .model import QuadricHand
 
 
 def shaped_model(nominal, scale: float, digit_length: dict) -> QuadricHand:
-    """The quadric hand of the nominal spec scaled (module docstring)."""
+    """The quadric hand of the nominal spec scaled (module docstring). ``nominal``: a
+    :class:`models.hand.spec.HandSpec`, or a :class:`trackers.hand.model.QuadricHand` whose
+    spec is scaled and whose forearm is kept."""
+    if isinstance(nominal, QuadricHand):
+        return nominal.with_spec(scaled_spec(nominal.spec, scale, digit_length))
     return QuadricHand(scaled_spec(nominal, scale, digit_length))
 
 
@@ -35,7 +39,7 @@ def calibrate_shape(evidence: list, poses: list, nominal, *, likelihood_kw: dict
                     halvings: int = 3, rounds: int = 10, bounds=(0.8, 1.25), start_scale: float = 1.0) -> dict:
     """``evidence``: per frame the cameras' evidence (:func:`trackers.hand.likelihood.frame_evidence`);
     ``poses``: per frame ``(world_from_hand (4, 4), joints_rad (20,))``; ``nominal``: the hand
-    spec to scale; ``start_scale``: the global scale the search starts from (the automatic
+    spec to scale, or the quadric hand (:func:`shaped_model`); ``start_scale``: the global scale the search starts from (the automatic
     initialisation's size, :class:`trackers.hand.autoinit.Initialisation`). Returns ``scale``, ``digit_length`` {digit: factor}, ``loglik_nominal`` and
     ``loglik`` (summed over the frames), ``evaluations``."""
     kw = likelihood_kw or {}
