@@ -175,13 +175,21 @@ def _plot_curve(rows, path):
 #: default (trackers/hand/likelihood.py: it helps the model's look and hurts the realistic one);
 #: the fingers in four synergies (a variant with ``components`` gets the synergies learned by
 #: bench_synergies.py, participants 2-5's PCA, learned when missing: tested on participant 1
-#: only, whom the synergies never saw)
+#: only, whom the synergies never saw); the tracker's hand with a forearm (trackers/hand/model.py:
+#: the realistic hand's forearm is skin, in view), alone and with the synergies at 256 x 4
 VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.0}),
             "pf-hand, refine=0, motion_noise=0": ("pf-hand", {"refine": 0, "motion_noise": 0.0}),
             "pf-hand, particles=256, layers=4": ("pf-hand", {"particles": 256, "layers": 4}),
             "pf-hand, w_silhouette=0.1": ("pf-hand", {"w_silhouette": 0.1}),
             "pf-hand, synergies=4": ("pf-hand", {"components": 4}),
-            "pf-hand, synergies=4, particles=256, layers=4": ("pf-hand", {"components": 4, "particles": 256, "layers": 4})}
+            "pf-hand, synergies=4, particles=256, layers=4": ("pf-hand", {"components": 4, "particles": 256, "layers": 4}),
+            "pf-hand, forearm_m=0.15": ("pf-hand", {"forearm_m": 0.15}),
+            "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4":
+                ("pf-hand", {"forearm_m": 0.15, "components": 4, "particles": 256, "layers": 4})}
+#: variants that model what only one look shows (the forearm: the realistic hand's), run on
+#: the slices whose name has that look
+VARIANT_LOOKS = {"pf-hand, forearm_m=0.15": "realistic",
+                 "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4": "realistic"}
 
 
 def _study(tracker, set_file, out, seqs, only, trials, jobs, params=None):
@@ -230,7 +238,7 @@ def part_grasps(a) -> dict:
         result[sl] = {"only": only, "trials": trials, "bound_mm": bound, "trackers": {}}
         runs = [(t, t, None) for t in TRACKERS]
         if sl.startswith("participant 1,") and "clutter" not in sl:
-            runs += [(label, t, params) for label, (t, params) in VARIANTS.items()]
+            runs += [(label, t, params) for label, (t, params) in VARIANTS.items() if VARIANT_LOOKS.get(label, "") in sl]
         for label, tracker, params in runs:
             if params and "components" in params:
                 import bench_synergies

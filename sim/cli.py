@@ -625,7 +625,8 @@ def main(argv=None):
     pr.add_argument("sequence", help="sequence folder of a hand scene")
     pr.add_argument("--frame", type=_count(0), action="append", help="frame index (repeatable; default 0)")
     pr.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
-                    help="a likelihood parameter of pf-hand (tau_px2, sigma_px, w_edge, w_silhouette, stride, factor)")
+                    help="a likelihood parameter of pf-hand (tau_px2, sigma_px, w_edge, w_silhouette, stride, factor) "
+                    "or the model's forearm_m")
     pr.add_argument("--steps", type=_count(3), default=41, help="samples across each DOF's span (default 41)")
     pr.add_argument("-o", "--output", help="folder for probe.json and the plots (default: SEQUENCE_probe)")
     pr.set_defaults(fn=cmd_probe)

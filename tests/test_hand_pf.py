@@ -245,6 +245,35 @@ def test_pf_hand_refuses_bad_settings():
     assert get_tracker("pf-hand", occluded_px2=15).params["occluded_px2"] == 15.0
     with pytest.raises(ValueError, match="parameter shrink: expected a number, got None"):
         get_tracker("pf-hand", shrink=None)
+    for name in ("pf-hand", "ukf-hand", "ukf-rigid-hand"):
+        with pytest.raises(ValueError, match=f"{name}: forearm_m must be in"):
+            get_tracker(name, forearm_m=-0.1)
+
+
+def test_the_forearm_is_rigid_with_the_palm_and_survives_a_new_shape():
+    """The forearm's primitives (trackers/hand/model.py) lie in the palm's body: its cylinder's
+    surface passes through the points of its stated section (semi-axes FOREARM_SECTION times
+    the palm's) at any x along it, the slab keeps exactly ``-forearm_m <= x <= 0``, and the
+    cap's far pole is its semi-axis behind the cylinder's end; a scaled shape keeps the forearm."""
+    from trackers.hand.model import FOREARM_SECTION, QuadricHand
+    from trackers.hand.shape import shaped_model
+
+    m = QuadricHand(forearm_m=0.15)
+    cyl, cap = m.primitives[-2:]
+    assert (cyl.name, cap.name, cyl.body, cap.body) == ("forearm_cylinder", "forearm_cap", 0, 0)
+    ry, rz = FOREARM_SECTION[0] * m.spec.palm.half_width_m, FOREARM_SECTION[1] * m.spec.palm.half_thickness_m
+    t = np.linspace(0, 2 * np.pi, 13)
+    for x in (-0.149, -0.07, -0.001):
+        X = np.column_stack([np.full_like(t, x), ry * np.cos(t), rz * np.sin(t), np.ones_like(t)])
+        assert np.allclose(np.einsum("ni,ij,nj->n", X, cyl.Q, X), 0, atol=1e-9)
+        assert np.all(X @ cyl.planes.T >= 0)
+    for x, inside in ((0.001, False), (-0.151, False), (-0.01, True)):
+        assert np.all(np.array([x, 0, 0, 1]) @ cyl.planes.T >= 0) == inside
+    pole = np.array([-0.15 - ry, 0, 0, 1])
+    assert abs(pole @ cap.Q @ pole) < 1e-9
+    assert len(m.primitives) == len(QuadricHand().primitives) + 2
+    big = shaped_model(m, 1.1, {})
+    assert big.forearm_m == 0.15 and big.names[-2:] == m.names[-2:] and big.spec.palm.half_width_m > m.spec.palm.half_width_m
 
 
 def test_the_silhouettes_row_intervals_test_the_same_blocks_as_a_full_scan(monkeypatch):

@@ -68,8 +68,8 @@ def probe_sequence(sequence, frames, out_dir, *, params: dict | None = None, ste
                    log=None) -> dict:
     """Probe the likelihood at ``frames`` of a hand sequence (module docstring); writes
     ``out_dir/probe.json`` (and the plots) and returns its content. ``params``: the
-    likelihood's (``tau_px2``, ``sigma_px``, ``w_edge``, ``w_silhouette``, ``stride``) and
-    ``factor``."""
+    likelihood's (``tau_px2``, ``sigma_px``, ``w_edge``, ``w_silhouette``, ``stride``),
+    ``factor`` and the model's ``forearm_m`` (:class:`trackers.hand.model.QuadricHand`)."""
     from trackers.hand.likelihood import HandLikelihood, fit_colour_models, frame_evidence
     from trackers.hand.model import QuadricHand
     from trackers.hand.rigid_ukf import pose_vector
@@ -78,10 +78,11 @@ def probe_sequence(sequence, frames, out_dir, *, params: dict | None = None, ste
 
     params = dict(params or {})
     factor = int(params.pop("factor", 4))
+    forearm_m = float(params.pop("forearm_m", 0.0))
     known = ("tau_px2", "sigma_px", "w_edge", "w_silhouette", "stride")
     bad = sorted(set(params) - set(known))
     if bad:
-        raise ValueError(f"--param {bad[0]}: not a likelihood parameter (known: {', '.join(known)}, factor)")
+        raise ValueError(f"--param {bad[0]}: not a likelihood parameter (known: {', '.join(known)}, factor, forearm_m)")
     seq = Sequence(sequence)
     try:
         if "hand" not in sequence_contents(seq):
@@ -92,13 +93,13 @@ def probe_sequence(sequence, frames, out_dir, *, params: dict | None = None, ste
         if bad:
             raise ValueError(f"{sequence}: --frame {bad[0]} is outside the sequence's {n} frames")
         cams = list(seq.rig.cameras)
-        model = QuadricHand()
+        model = QuadricHand(forearm_m=forearm_m)
         lik = HandLikelihood(model, **params)
         colours = fit_colour_models(model, cams, [seq.image(c, "rgb", 0) for c in seq.camera_names],
                                     joints_rad=gt["hand_joints_rad"][0], world_from_hand=palm_pose(gt, 0))
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
-        doc = {"sequence": str(Path(sequence).resolve()), "params": {**params, "factor": factor}, "tolerance": {
+        doc = {"sequence": str(Path(sequence).resolve()), "params": {**params, "factor": factor, "forearm_m": forearm_m}, "tolerance": {
             k: float(v) for k, v in TOLERANCE.items()}, "frames": []}
         for i in frames:
             rig = seq.rig_at(i)

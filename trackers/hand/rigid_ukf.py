@@ -129,20 +129,25 @@ class RigidHandUKF(SelfInitialising):
 
     kind = "hand"
     needs = "hand"
+    #: parameters added after studies were run, at their as-before values (:func:`sim.harness.study._settings_key`)
+    KEY_NEUTRAL = {"forearm_m": 0.0}
 
     def __init__(self, kappa: float = 0.0, edge_sigma_px: float = 2.0, search_m: float = 0.006, *, dog_sigma_px: float = 1.5,
                  min_response: float = 6.0, max_points: int = 120, q_translation: float = 2.0, q_rotation: float = 40.0,
                  init_sigma_m: float = 0.002, init_sigma_rad: float = 0.02, lost_fraction: float = 0.2,
                  lost_nis: float = 25.0, lost_frames: int = 3, inflate: bool = True, lost_residual_px: float = 4.0,
-                 reacquire_fraction: float = 0.5, max_lag: int = 25, init_size: bool = True, inflate_time: bool = True):
+                 reacquire_fraction: float = 0.5, max_lag: int = 25, init_size: bool = True, inflate_time: bool = True,
+                 forearm_m: float = 0.0):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, init_sigma_m=init_sigma_m, init_sigma_rad=init_sigma_rad,
                            lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames, inflate=bool(inflate),
                            lost_residual_px=lost_residual_px, reacquire_fraction=reacquire_fraction, max_lag=int(max_lag),
-                           init_size=bool(init_size), inflate_time=bool(inflate_time))
+                           init_size=bool(init_size), inflate_time=bool(inflate_time), forearm_m=float(forearm_m))
         self.weights = julier_weights(3 * N_POSE, kappa)
-        self.model = QuadricHand()
+        if not 0.0 <= forearm_m <= 0.5:
+            raise ValueError(f"ukf-rigid-hand: forearm_m must be in [0, 0.5] m (0: no forearm), got {forearm_m}")
+        self.model = QuadricHand(forearm_m=forearm_m)  # the forearm: trackers/hand/model.py
 
     def reset(self, rig, init):
         """``rig``: the calibrated stereo rig (:class:`models.camera.StereoRig`); ``init``:
