@@ -186,10 +186,18 @@ VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.
             "pf-hand, forearm_m=0.15": ("pf-hand", {"forearm_m": 0.15}),
             "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4":
                 ("pf-hand", {"forearm_m": 0.15, "components": 4, "particles": 256, "layers": 4})}
-#: variants that model what only one look shows (the forearm: the realistic hand's), run on
-#: the slices whose name has that look
-VARIANT_LOOKS = {"pf-hand, forearm_m=0.15": "realistic",
-                 "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4": "realistic"}
+#: the slices a variant runs on (default: participant 1's without clutter). The forearm models
+#: what only the realistic look shows, so it runs on every realistic slice; with the synergies,
+#: learned from participants 2-5, only on participant 1's
+VARIANT_SLICES = {"pf-hand, forearm_m=0.15": lambda sl: "realistic" in sl,
+                  "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4":
+                      lambda sl: sl == "participant 1, realistic"}
+
+
+def _variant_runs(sl: str) -> list:
+    """(label, tracker, params) of the variants that run on slice ``sl`` (:data:`VARIANT_SLICES`)."""
+    default = lambda s: s.startswith("participant 1,") and "clutter" not in s  # noqa: E731
+    return [(label, t, params) for label, (t, params) in VARIANTS.items() if VARIANT_SLICES.get(label, default)(sl)]
 
 
 def _study(tracker, set_file, out, seqs, only, trials, jobs, params=None):
@@ -236,9 +244,7 @@ def part_grasps(a) -> dict:
     for sl, (only, trials, bound) in SLICES.items():
         trials = trials or a.trials
         result[sl] = {"only": only, "trials": trials, "bound_mm": bound, "trackers": {}}
-        runs = [(t, t, None) for t in TRACKERS]
-        if sl.startswith("participant 1,") and "clutter" not in sl:
-            runs += [(label, t, params) for label, (t, params) in VARIANTS.items() if VARIANT_LOOKS.get(label, "") in sl]
+        runs = [(t, t, None) for t in TRACKERS] + _variant_runs(sl)
         for label, tracker, params in runs:
             if params and "components" in params:
                 import bench_synergies

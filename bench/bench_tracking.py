@@ -7,7 +7,8 @@
    clutter, and a grasp trial of the study (``scenarios/demo/cup_grasp.yaml`` at 1024x768:
    the fingers move while the tracker holds them fixed); and the white-background sequence with the
    tracker's own quadric hand rendered (``subject.hand_appearance=model``). ``ukf-rigid-hand`` tracks each
-   from the true first pose; the scores go into the table.
+   from the true first pose, and the white-background one once more with its hand given a forearm
+   (``forearm_m=0.15``, :mod:`trackers.hand.model`); the scores go into the table.
 2. Step times on one core (BLAS threads = 1): the tracker's step (the 18-D UKF with the
    stereo edge observation, everything included but reading the images) and its frame
    rate; the filter alone on a stand-in of the same size (18-D constant-acceleration state,
@@ -46,6 +47,10 @@ EXPERIMENTS = {
     "model-appearance hand, white background, rigid 6 DOF": ("scenarios/tracking/white_rigid.yaml",
                                                              ["subject.hand_appearance=model"]),
 }
+#: tracker parameters per row (default: none); the rows above with a parameter of their own
+#: track the same sequence as the row whose label starts the same way
+TRACKER_PARAMS = {"white background, rigid 6 DOF, the tracker's hand with a forearm": {"forearm_m": 0.15}}
+EXPERIMENTS["white background, rigid 6 DOF, the tracker's hand with a forearm"] = EXPERIMENTS["white background, rigid 6 DOF"]
 
 
 def _sequence(label, path, overrides, log):
@@ -148,9 +153,11 @@ def main():
     rows = []
     for label, (path, over) in EXPERIMENTS.items():
         seq = _sequence(label, path, over, log)
-        res = REPO / "output" / "experiments" / f"{seq.name}_ukf.json"
-        log(f"bench_tracking: tracking {seq.name} ...")
-        track("ukf-rigid-hand", seq, res)
+        params = TRACKER_PARAMS.get(label, {})
+        tag = "".join(f"_{k}{v}" for k, v in params.items())
+        res = REPO / "output" / "experiments" / f"{seq.name}_ukf{tag}.json"
+        log(f"bench_tracking: tracking {seq.name} {params or ''}...")
+        track("ukf-rigid-hand", seq, res, params=params)
         rows.append((label, path, over, score(res)))
     t_ours, t_fp, agree, pf_rows = _filter_timings(log)
     lines = [MARK, "", "## The report's stereo UKF hand tracker (bench/bench_tracking.py)", "",
@@ -158,7 +165,9 @@ def main():
              "cameras, the digits held at their first-frame angles), initialised with the true first pose, on stereo "
              "sequences at 1024x768; one core (BLAS threads = 1). Keypoint error: the 20 joint centres and tips, mean. "
              "Goal on the white background: mean error under 10 mm and no lost track. The first three rows render the "
-             "default (realistic) hand, the last the tracker's own quadric hand. NEES: consistent when its mean over the "
+             "default (realistic) hand, the fourth the tracker's own quadric hand; the last tracks the first row's "
+             "sequence with the tracker's hand given a forearm (`--param forearm_m=0.15`: the realistic hand's forearm "
+             "is skin and in view). NEES: consistent when its mean over the "
              "frames lies inside the two-sided 95 % interval of a mean of chi-square variables with the frames' degrees "
              "of freedom (sim/harness/metrics.py), overconfident above it.", "",
              "| sequence | frames | palm error mean | keypoint error mean | frames under 10 / 20 / 40 mm | lost | "
