@@ -75,12 +75,20 @@ def _wmean(points, wm):
     return np.einsum("k,...kn->...n", wm, points)
 
 
+def _weighted_outer(wc, a, b):
+    """``sum_k wc_k a_k b_k^T`` over the points' axis (-2): (..., i, j). A weighted matrix product
+    (BLAS), not a three-operand einsum, which numpy evaluates as a plain loop: the UKF step of
+    bench/bench_tracking.py's stand-in (18-D state, 240-D observation) took 3.8 ms with the
+    einsum and takes 1.7 ms so, one core."""
+    return np.swapaxes(a * wc[:, None], -1, -2) @ b
+
+
 def unscented_transform(points, w: SigmaWeights, noise=None, *, mean_fn=None, residual=None):
     """Mean (..., m), covariance (..., m, m) and residuals (..., 2n+1, m) of transformed
     points, plus ``noise`` (additive covariance)."""
     mean = mean_fn(points, w.wm) if mean_fn else _wmean(points, w.wm)
     d = residual(points, mean[..., None, :]) if residual else points - mean[..., None, :]
-    cov = np.einsum("k,...ki,...kj->...ij", w.wc, d, d)
+    cov = _weighted_outer(w.wc, d, d)
     if noise is not None:
         cov = cov + noise
     return mean, cov, d
@@ -102,7 +110,7 @@ def _gain(g: Gaussian, X, Z, R, w: SigmaWeights, where: str, residual_x=None, me
     zp, S, dz = unscented_transform(Z, w, R, mean_fn=mean_z, residual=residual_z)
     S, L = guard_factor(S, f"{where}: innovation covariance")
     dx = residual_x(X, g.mean[..., None, :]) if residual_x else X - g.mean[..., None, :]
-    Pxz = np.einsum("k,...ki,...kj->...ij", w.wc, dx, dz)  # (3.132)
+    Pxz = _weighted_outer(w.wc, dx, dz)  # (3.132)
     K = np.swapaxes(cho_solve(L, np.swapaxes(Pxz, -1, -2)), -1, -2)  # (3.133)
     return zp, S, L, Pxz, K
 

@@ -65,7 +65,9 @@ pixels, the visible tips' error falls from 15.8 to 12.6 mm). The realistic look 
 forearm in skin colour, and the tracker's hand has no forearm: the silhouette then pays for
 laying the fingers back along the forearm (the cylinder grasp from above, trial 1, ends 140 mm
 off with 0.1, 18 mm with 0.02), and at 0.3 most trials go that way. 0.02 stays the default;
-the bench's grasp table (bench/bench_hand_trackers.py) carries 0.1 as a row of its own.
+the bench's grasp table (bench/bench_hand_trackers.py) carries 0.1 as a row of its own. Given a
+forearm (:class:`trackers.hand.model.QuadricHand` ``forearm_m``), the realistic trials improve
+(21.8 mm at 0.02), but 0.1 still does not help them (23.1).
 
 The digits' partitions of the particle filter evaluate the likelihood of one digit alone
 (``parts``): its own outline samples (still occluded by the whole hand) and its own

@@ -73,6 +73,19 @@ second (BENCHMARKS.md). More particles are what brings the error down most: on p
 14.5 mm (median 14.1; under 10 mm in the grasps from the side and one box grasp, 12-25 in the
 other grasps from above and the pinch) against 18.5 at 64 x 3, at about 1 s a frame on one core.
 
+**Forearm** (``forearm_m``, 0 by default: the report's hand, cut at the wrist): the quadric
+hand with a forearm of that length rigid with the palm (:mod:`trackers.hand.model`), for a
+subject whose bare forearm is in view, as the testbed's realistic hand's is. Without it the
+forearm's skin and edges pull the estimate back along it, or roll it over about the forearm's
+axis. Measured on participant 1's 12 realistic grasp trials (two per case) with ``forearm_m=0.15``:
+at 64 x 3, 21.8 mm mean fingertip error (median 19.4) against 33.8 (24.6); in four synergies at
+256 x 4, 12.6 mm (median 11.8, 9 of 12 trials within 15 mm and no frame lost) against 39.6
+(median 14.4, 6 of 12): the trials that ended 90-160 mm off follow the hand. A heavier
+silhouette does not add to it (``w_silhouette=0.1`` with the forearm: 23.1 mm at 64 x 3). The
+likelihood costs about 12 % more with the forearm (4,250 against 4,830 poses/s, 64 poses of a
+hold frame, one core, interleaved). The default stays 0: the model's look renders no forearm, and
+a forearm in the model would then find neither edges nor skin where it lies.
+
 **Occluder** (``occluded_px2``, off by default; ``occluder_m2`` its colour threshold): the
 likelihood's treatment of the grasped object's pixels (:mod:`trackers.hand.likelihood`,
 "Unmodelled occluders"), with what it was measured to do.
