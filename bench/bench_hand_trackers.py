@@ -421,7 +421,9 @@ def render(a) -> list[str]:
                   "the filter can lay the fingers back along it (trackers/hand/likelihood.py). The rows `pf-hand, "
                   "synergies=4` search and refine the fingers in four synergies, the PCA of participants 2-5's "
                   "training grasps (bench/bench_synergies.py; participant 1 is not among them), at the default "
-                  "particles and at 256 x 4.", "",
+                  "particles and at 256 x 4. The rows `pf-hand, forearm_m=0.15` give the tracker's hand a forearm "
+                  "rigid with the palm (trackers/hand/model.py; the realistic hand's forearm is skin and in view), on "
+                  "every realistic slice, and on participant 1's in the synergies at 256 x 4 too.", "",
                   "The fingertip error is split by what the cameras show: a tip is *seen* in a frame when its distal "
                   "segment covers at least a fifth of its largest pixel count over the sequence in some camera "
                   "(`tips_seen` in sim/harness/metrics.py, from the rendered part images), *hidden* otherwise. "
