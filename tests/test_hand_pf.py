@@ -374,3 +374,33 @@ def test_pf_hands_refinement_climbs_towards_the_true_pose(grasp_seq):
     assert wrist < 0.9 * 5 and rot < 0.9 * 0.1 and index < 0.9 * 0.3, (wrist, rot, index)
     wrist, rot, index = errors(30)
     assert wrist < 3.5 and rot < 0.05 and index < 0.06, (wrist, rot, index)
+
+
+def test_an_estimate_run_off_the_hand_onto_the_table_is_lost_by_its_skin(grasp_seq):
+    """pf-hand's ``lost_skin_ratio`` (its own evidence: the mean skin log-ratio under the
+    estimate's silhouette), with the chamfer's test out of the way (``lost_chamfer_px2`` at
+    ``tau``, which no mean of truncated distances exceeds). Tracked from the true first pose, the
+    first frames' ratio is above 0.5 (the hand's own pixels). Then every particle is moved 12 cm
+    along the world's y, off the hand over the table (a runaway estimate; measured ratio there
+    -3.0 to -3.3): with ``lost_skin_ratio=0`` the tracker reports Lost after ``lost_frames`` (3)
+    frames and names the skin; without it, it goes on reporting estimates there."""
+    from sim.dataset import Sequence
+    from sim.harness.tracking import hand_init
+    from trackers.catalog import get_tracker
+    from trackers.protocol import Estimate, Lost
+
+    s = Sequence(grasp_seq)
+    got = {}
+    for setting in (0.0, None):
+        pf = get_tracker("pf-hand", particles=16, layers=1, refine=0, lost_chamfer_px2=100.0, lost_skin_ratio=setting)
+        pf.reset(s.rig, hand_init(s.groundtruth, "first-frame-truth"))
+        first = [pf.step(s.frame(i)) for i in range(3)]
+        assert all(isinstance(r, Estimate) and r.info["skin_ratio"] > 0.5 for r in first), [r.info for r in first]
+        shift = np.r_[0.0, 0.12, 0.0, np.zeros(23)]  # the state's position is the palm's in the world
+        pf.X, pf.mean = pf.X + shift, pf.mean + shift
+        pf.velocity[:] = 0
+        got[setting] = [pf.step(s.frame(i)) for i in range(3, 6)]
+    s.close()
+    on, off = got[0.0], got[None]
+    assert all(isinstance(r, Estimate) for r in on[:2]) and isinstance(on[2], Lost) and "skin" in on[2].reason, on
+    assert all(isinstance(r, Estimate) and r.info["skin_ratio"] < 0 for r in off), off

@@ -66,6 +66,16 @@ Per frame:
    ``lost_frames`` frames; the tracker then returns :class:`trackers.protocol.Lost` and
    searches a wider prior (the dynamics' noise times ``recover_scale``, one more layer) every
    frame until the evidence is back under the threshold, when it reports estimates again.
+   ``info.skin_ratio`` is the mean skin log-ratio per pixel of the estimate's silhouette
+   (both cameras; positive where the pixels it covers look more like skin than background).
+   With ``lost_skin_ratio`` set, a frame whose ratio is below it counts as bad too (off by
+   default). Measured over 1,620 frames of pf-hand's studies (participant 1's realistic and
+   model-look trials, participants 2-4's realistic ones with the forearm): at frames within 30
+   mm of the true palm the ratio was never below 0.5 (1st percentile 0.6), and the chamfer
+   stayed under 20 px^2 (99th percentile); at frames more than 80 mm off, 14 % were below 0
+   (an estimate run off the hand onto the table's edges, where the chamfer, 30-35 px^2, stays
+   under ``lost_chamfer_px2``), while the rest lay along the skin of the forearm (ratio about
+   2.6, as on the hand).
 
 **Particles**: 64 x 3 layers is the default, 32 x 2 the setting that runs at 5 frames per
 second (BENCHMARKS.md). More particles are what brings the error down most: on participant 1's
@@ -171,7 +181,7 @@ class HandPF:
     kind = "hand"
     needs = "hand"
     #: parameters added after studies were run, at their as-before values (:func:`sim.harness.study._settings_key`)
-    KEY_NEUTRAL = {"forearm_m": 0.0}
+    KEY_NEUTRAL = {"forearm_m": 0.0, "lost_skin_ratio": None}
 
     def __init__(self, particles: int = 64, layers: int = 3, *, partitioned: bool = True, survival: float = 0.5,
                  sigma_m: float = 0.004, sigma_rad: float = 0.04, sigma_joint_rad: float = 0.08, velocity_gain: float = 0.5,
@@ -182,7 +192,8 @@ class HandPF:
                  synergy_sigma: float = 0.1, residual_rad: float = 0.01, skin_forgetting: float = 1.0,
                  calibrate_shape: bool = False, init_size: bool = True, motion_noise: float = 1.0, refine: int = 6,
                  refine_step: float = 0.5, refine_synergies: bool = True, occluded_px2: float | None = None,
-                 occluder_m2: float = OCCLUDER_M2, forearm_m: float = 0.0, seed: int = 0):
+                 occluder_m2: float = OCCLUDER_M2, forearm_m: float = 0.0, lost_skin_ratio: float | None = None,
+                 seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
         if int(particles) < 2 or int(layers) < 1:
@@ -199,13 +210,16 @@ class HandPF:
                            motion_noise=float(motion_noise), refine=int(refine),
                            refine_step=float(refine_step), refine_synergies=bool(refine_synergies),
                            occluded_px2=None if occluded_px2 is None else float(occluded_px2),
-                           occluder_m2=float(occluder_m2), forearm_m=float(forearm_m), seed=int(seed))
+                           occluder_m2=float(occluder_m2), forearm_m=float(forearm_m),
+                           lost_skin_ratio=None if lost_skin_ratio is None else float(lost_skin_ratio), seed=int(seed))
         if int(refine) < 0 or not refine_step > 0:
             raise ValueError(f"pf-hand: refine must be >= 0 and refine_step > 0 (got {refine}, {refine_step})")
         if not 0.0 <= skin_forgetting <= 1.0:
             raise ValueError(f"pf-hand: skin_forgetting must be in [0, 1] (1: the fixed model), got {skin_forgetting}")
         if not 0.0 <= forearm_m <= 0.5:
             raise ValueError(f"pf-hand: forearm_m must be in [0, 0.5] m (0: no forearm), got {forearm_m}")
+        if lost_skin_ratio is not None and not w_silhouette > 0:
+            raise ValueError("pf-hand: lost_skin_ratio needs the silhouette term (w_silhouette > 0)")
         self.model = QuadricHand(forearm_m=forearm_m)
         self.limits = self.model.spec.limits_rad
         self.likelihood = HandLikelihood(self.model, **self._likelihood_kw())
@@ -519,15 +533,20 @@ class HandPF:
         t = self.likelihood.terms(ev, mean[None, 6:], W[None])
         vis = t["visible"][0]
         chamfer = float((t["chamfer"][0] * vis).sum() / vis.sum()) if vis.sum() else float(p["tau_px2"])
-        self.bad = self.bad + 1 if chamfer > p["lost_chamfer_px2"] else 0
+        blocks = float(t["blocks"][0].sum())
+        skin = float(t["silhouette"][0].sum() / (blocks * p["factor"] ** 2)) if blocks else None
+        off_skin = p["lost_skin_ratio"] is not None and (skin is None or skin < p["lost_skin_ratio"])
+        self.bad = self.bad + 1 if chamfer > p["lost_chamfer_px2"] or off_skin else 0
         info = {"chamfer_px2": chamfer, "visible_samples": int(vis.sum()), "layers": layers,
-                "ess_min": min(ess), "ess_mean": float(np.mean(ess))}
+                "ess_min": min(ess), "ess_mean": float(np.mean(ess)), "skin_ratio": skin}
         if refined is not None:
             info["refine_gain"] = refined["value"] - refined["start"]
         if self.bad >= p["lost_frames"] or (self.lost and self.bad):
             self.lost = True
             self.velocity = np.zeros(N_DOF)
-            return Lost(f"the estimate's outline is {np.sqrt(chamfer):.1f} px from the edges (rms, truncated) "
-                        f"for {self.bad} frames")
+            why = f"the estimate's outline is {np.sqrt(chamfer):.1f} px from the edges (rms, truncated)"
+            if off_skin:
+                why = f"the estimate covers {'no skin' if skin is None else f'pixels of skin log-ratio {skin:.2f}'}; {why}"
+            return Lost(f"{why} for {self.bad} frames")
         self.lost = False
         return Estimate(W, mean[6:].copy(), pose_covariance(mean[3:6], cov), None, None, info)
