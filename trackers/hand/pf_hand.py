@@ -75,7 +75,12 @@ Per frame:
    stayed under 20 px^2 (99th percentile); at frames more than 80 mm off, 14 % were below 0
    (an estimate run off the hand onto the table's edges, where the chamfer, 30-35 px^2, stays
    under ``lost_chamfer_px2``), while the rest lay along the skin of the forearm (ratio about
-   2.6, as on the hand).
+   2.6, as on the hand). With ``lost_skin_ratio=0`` and the forearm, participant 2's pinch,
+   whose estimate runs onto the table's far edge during the reach (574 mm off), is reported
+   lost for 85 of its 119 frames instead of 2; participant 4's cup grasp from above (297 mm
+   off) is not: its estimate slid 37 cm deeper along the cameras' rays, 35 px off in disparity
+   but still half over the hand's skin (ratio 0.5-1.4, where a tracked hand's 5th percentile is
+   0.95).
 
 **Particles**: 64 x 3 layers is the default, 32 x 2 the setting that runs at 5 frames per
 second (BENCHMARKS.md). More particles are what brings the error down most: on participant 1's
