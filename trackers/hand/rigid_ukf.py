@@ -53,6 +53,17 @@ of the wrong surface, and it lost 3 of 9 short white-background sequences (seeds
 of 199 frames of the 1024x768 one once the hand's digits were shortened by 7-9 mm (generator
 version 6), where the nominal filter lost none.
 
+The innovations' own scale (``inflate_nis``, on by default): the reported covariance is that
+error covariance times the frame's NIS per degree of freedom when it is above 1 (``info.cov_scale``),
+the reduced chi-square scaling of a least-squares fit whose noise scale is unknown: the
+innovations, which carry the prediction's error as well as the edges', say how much larger
+the errors are than the filter assumed. It is the tracker's own evidence and changes no
+estimate. Measured on the report's white-background sequence (1024x768, 199 frames): NEES 6.1
+with the model's appearance (9.9 without; the two-sided 95 % interval of the mean is
+5.5-6.5: consistent), 30 on the realistic hand (81), 21 with the forearm (48,
+``forearm_m``: :mod:`trackers.hand.model`). What remains on the realistic hand is the
+bias the residuals cannot show (above).
+
 Lost track: when fewer than ``lost_fraction`` of the kept samples find an edge, or when the
 normalised innovation (NIS per degree of freedom, of the nominal update) stays above
 ``lost_nis``, or the post-fit residuals' robust spread (1.4826 times their median absolute
@@ -137,13 +148,14 @@ class RigidHandUKF(SelfInitialising):
                  init_sigma_m: float = 0.002, init_sigma_rad: float = 0.02, lost_fraction: float = 0.2,
                  lost_nis: float = 25.0, lost_frames: int = 3, inflate: bool = True, lost_residual_px: float = 4.0,
                  reacquire_fraction: float = 0.5, max_lag: int = 25, init_size: bool = True, inflate_time: bool = True,
-                 forearm_m: float = 0.0):
+                 forearm_m: float = 0.0, inflate_nis: bool = True):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, init_sigma_m=init_sigma_m, init_sigma_rad=init_sigma_rad,
                            lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames, inflate=bool(inflate),
                            lost_residual_px=lost_residual_px, reacquire_fraction=reacquire_fraction, max_lag=int(max_lag),
-                           init_size=bool(init_size), inflate_time=bool(inflate_time), forearm_m=float(forearm_m))
+                           init_size=bool(init_size), inflate_time=bool(inflate_time), forearm_m=float(forearm_m),
+                           inflate_nis=bool(inflate_nis))
         self.weights = julier_weights(3 * N_POSE, kappa)
         if not 0.0 <= forearm_m <= 0.5:
             raise ValueError(f"ukf-rigid-hand: forearm_m must be in [0, 0.5] m (0: no forearm), got {forearm_m}")
@@ -172,6 +184,7 @@ class RigidHandUKF(SelfInitialising):
         self.t = float(init["time_s"])
         self.health = TrackHealth(p["lost_frames"], p["reacquire_fraction"])
         self.frame_corr = FrameToFrameCorrelation()
+        self.cov_scale = 1.0  # the last update's NIS per degree of freedom, at least 1 (``inflate_nis``)
 
     def _observe(self, frame) -> EdgeMeasurement:
         """The edge measurement at the predicted mean (:mod:`trackers.hand.edge_measurement`)."""
@@ -217,6 +230,7 @@ class RigidHandUKF(SelfInitialising):
         Z = h(X)
         self.g, inn = ukf_update(g, z, lambda X: Z, R=R, w=self.weights)
         nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
+        self.cov_scale = max(1.0, nis / len(z)) if p["inflate_nis"] else 1.0
         residual = z - h(self.g.mean[None])[0]
         var, tau, spread = inflated_noise(m, residual, p["edge_sigma_px"], p["max_lag"])
         rho, mem = self.frame_corr.noise_factor(m, residual, g.cov, self.g.cov, N_POSE)
@@ -232,10 +246,10 @@ class RigidHandUKF(SelfInitialising):
                                              f"edges along {kept} of {tried} samples"))
         return Estimate(pose_matrix(self.g.mean[:N_POSE], self.R0), self.joints.copy(), self._pose_cov(), nis, len(z),
                         {"edges": int(kept), "samples": int(tried), "residual_spread_px": spread, "correlation_time": tau,
-                         "frame_correlation": rho, "memory_factor": mem})
+                         "frame_correlation": rho, "memory_factor": mem, "cov_scale": self.cov_scale})
 
     def _pose_cov(self) -> np.ndarray:
-        return pose_covariance(self.g.mean[3:6], self.P_err[:N_POSE, :N_POSE])
+        return pose_covariance(self.g.mean[3:6], self.P_err[:N_POSE, :N_POSE]) * self.cov_scale
 
 
 def euler_jacobian(theta) -> np.ndarray:

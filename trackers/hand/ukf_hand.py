@@ -36,10 +36,11 @@ normalised innovation or the residuals' spread too large for ``lost_frames`` fra
 again after ``lost_frames`` frames that fit, coasting at the last pose meanwhile:
 :mod:`trackers.hand.track_health`).
 
-The rigid tracker's honest covariance (``inflate``, ``inflate_time``: :mod:`trackers.hand.rigid_ukf`): the
-covariance reported is the error covariance of this filter's gain under the residuals'
-correlation (along the outline and from frame to frame) and size, carried beside the filter's
-own, which alone sets the gain. It changes
+The rigid tracker's honest covariance (``inflate``, ``inflate_time``, ``inflate_nis``:
+:mod:`trackers.hand.rigid_ukf`): the covariance reported is the error covariance of this
+filter's gain under the residuals' correlation (along the outline and from frame to frame) and
+size, carried beside the filter's own, which alone sets the gain, times the frame's NIS per
+degree of freedom where it is above 1. It changes
 no estimate. The first version replaced the filter's covariance by it, and was off by default:
 the larger covariance made the next gain larger, and over 20 finger angles that the edges pin
 only loosely the filter diverged within a few frames (193 of 199 frames lost on the report's
@@ -107,7 +108,7 @@ class HandUKF(SelfInitialising):
                  init_sigma_joint_rad: float = 0.03, gate: float = 3.0, lost_fraction: float = 0.2, lost_nis: float = 25.0,
                  lost_frames: int = 3, inflate: bool = True, lost_residual_px: float = 4.0,
                  reacquire_fraction: float = 0.5, max_lag: int = 25, init_size: bool = True, inflate_time: bool = True,
-                 forearm_m: float = 0.0):
+                 forearm_m: float = 0.0, inflate_nis: bool = True):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, q_joint=q_joint, init_sigma_m=init_sigma_m,
@@ -115,7 +116,8 @@ class HandUKF(SelfInitialising):
                            lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames,
                            inflate=bool(inflate), lost_residual_px=lost_residual_px,
                            reacquire_fraction=reacquire_fraction, max_lag=int(max_lag),
-                           init_size=bool(init_size), inflate_time=bool(inflate_time), forearm_m=float(forearm_m))
+                           init_size=bool(init_size), inflate_time=bool(inflate_time), forearm_m=float(forearm_m),
+                           inflate_nis=bool(inflate_nis))
         self.weights = julier_weights(2 * N_DOF, kappa)
         if not 0.0 <= forearm_m <= 0.5:
             raise ValueError(f"ukf-hand: forearm_m must be in [0, 0.5] m (0: no forearm), got {forearm_m}")
@@ -145,10 +147,11 @@ class HandUKF(SelfInitialising):
         self.t = float(init["time_s"])
         self.health = TrackHealth(p["lost_frames"], p["reacquire_fraction"])
         self.frame_corr = FrameToFrameCorrelation()
+        self.cov_scale = 1.0  # the last update's NIS per degree of freedom, at least 1 (``inflate_nis``)
 
     def _pose_cov(self) -> np.ndarray:
         """The palm's covariance in the protocol's coordinates (:func:`trackers.hand.rigid_ukf.pose_covariance`)."""
-        return pose_covariance(self.g.mean[3:6], self.P_err[:6, :6])
+        return pose_covariance(self.g.mean[3:6], self.P_err[:6, :6]) * self.cov_scale
 
     def clip(self, joints) -> np.ndarray:
         """Joint angles (..., 20) clipped to the participant's limits."""
@@ -205,6 +208,7 @@ class HandUKF(SelfInitialising):
         R = np.eye(len(z)) * p["edge_sigma_px"] ** 2
         upd, inn = ukf_update(g, z, lambda X_: Zi, R=R, w=self.weights)  # the same deterministic sigma points
         nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
+        self.cov_scale = max(1.0, nis / len(z)) if p["inflate_nis"] else 1.0
         # the honest noise from the first update's post-fit residuals (edge_measurement.inflated_noise)
         xm = self._clip_points(upd.mean)
         gated = _gated(m, inl)
@@ -224,10 +228,10 @@ class HandUKF(SelfInitialising):
         if not self.health.judge(fits, m.found / m.searched):
             return Lost(self.health.why_lost(f"NIS/dof {nis / len(z):.1f}, residual spread {spread:.1f} px, "
                                              f"edges along {m.found} of {m.searched} samples"))
-        return Estimate(pose_matrix(x[:6], self.R0), x[6:N_DOF].copy(), pose_covariance(x[3:6], self.P_err[:6, :6]), nis,
+        return Estimate(pose_matrix(x[:6], self.R0), x[6:N_DOF].copy(), self._pose_cov(), nis,
                         len(z), {"edges": int(m.found), "samples": int(m.searched), "gated": int((~inl).sum()),
                                  "residual_spread_px": spread, "correlation_time": tau, "frame_correlation": rho,
-                                 "memory_factor": mem})
+                                 "memory_factor": mem, "cov_scale": self.cov_scale})
 
 
 def _gated(m: EdgeMeasurement, inl) -> EdgeMeasurement:
