@@ -75,7 +75,13 @@ def test_a_parameter_added_at_its_as_before_value_keeps_the_key():
 
     before = {"particles": 64, "layers": 3}
     neutral = HandPF.KEY_NEUTRAL
-    assert neutral == {"forearm_m": 0.0} and HandPF().params["forearm_m"] == 0.0
+    assert neutral["forearm_m"] == 0.0
+    import trackers.catalog  # noqa: F401  (registers the shipped trackers)
+    from trackers.registry import TRACKERS
+
+    for name, cls in TRACKERS.items():  # every declared neutral value is the tracker's default
+        for k, v in getattr(cls, "KEY_NEUTRAL", {}).items():
+            assert cls().params[k] == v, (name, k)
     old = _settings_key("pf-hand", {}, "truth", None, resolved=before)
     assert _settings_key("pf-hand", {}, "truth", None, resolved=before | {"forearm_m": 0.0}, neutral=neutral) == old
     assert _settings_key("pf-hand", {}, "truth", None, resolved=before | {"forearm_m": 0.15}, neutral=neutral) != old
