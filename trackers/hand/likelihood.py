@@ -45,6 +45,9 @@ true pose stays 2.0-2.3 mm (fingertips) from it with ``occluded_px2`` 4-15, 3.9 
 it: the mean fingertip error over the 12 trials (two per case) went from 18.8 to 24.0 mm with
 ``occluded_px2=4`` (64 particles x 3 layers: the estimate hid whole digits behind the cup,
 where each sample costs only 4), and from 14.5 to 15.4 with ``occluded_px2=15`` (256 x 4).
+With the fingers in four synergies (256 x 4), where a digit cannot hide on its own, it helps:
+10.2 to 9.5 mm, the hidden tips of the spherical grasps from above 20-31 to 16-20 mm, 8 of the
+12 trials within 10 mm instead of 7; the pinch gets worse (6.1 and 7.8 to 8.4 and 11.4 mm).
 (Replacing (3.62)'s mean over the visible samples by a sum of per-sample log-ratios, so that a
 pose gains nothing by hiding a poorly matched digit behind its own palm, was worse too: 20.1-21.7
 mm against 18.8 at 64 x 3; it is not kept.)
