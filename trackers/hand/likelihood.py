@@ -48,6 +48,8 @@ where each sample costs only 4), and from 14.5 to 15.4 with ``occluded_px2=15`` 
 With the fingers in four synergies (256 x 4), where a digit cannot hide on its own, it helps:
 10.2 to 9.5 mm, the hidden tips of the spherical grasps from above 20-31 to 16-20 mm, 8 of the
 12 trials within 10 mm instead of 7; the pinch gets worse (6.1 and 7.8 to 8.4 and 11.4 mm).
+On the realistic look with the forearm (``forearm_m=0.15``), likewise: 10 of 12 within 15 mm
+instead of 9, but one cylinder grasp from above fails (112 mm; the mean 19.9 against 12.6).
 (Replacing (3.62)'s mean over the visible samples by a sum of per-sample log-ratios, so that a
 pose gains nothing by hiding a poorly matched digit behind its own palm, was worse too: 20.1-21.7
 mm against 18.8 at 64 x 3; it is not kept.)
