@@ -99,32 +99,33 @@ def _cone(name, body, r_a, r_b, length, spacing):
                      np.array([[ra, ra], [rb, rb]]))
 
 
-def _elliptic_cylinder(name, ry, rz, x0, x1):
+def _elliptic_cylinder(name, ry, rz, x0, x1, spacing=SPACING_M):
     """An elliptic cylinder along x (semi-axes ``ry`` in y, ``rz`` in z) truncated to ``x0 <= x <= x1``."""
     return Primitive(name, 0, "cylinder", _along_x(qd.cylinder_y(ry, rz), 0.0), qd.slab(0, x0, x1),
-                     math.ceil((x1 - x0) / SPACING_M) + 1, np.array([(x0 + x1) / 2, 0, 0]), math.hypot((x1 - x0) / 2, ry),
+                     math.ceil((x1 - x0) / spacing) + 1, np.array([(x0 + x1) / 2, 0, 0]), math.hypot((x1 - x0) / 2, ry),
                      np.array([[x0, 0, 0], [x1, 0, 0]]), max(ry, rz) ** 2 / min(ry, rz), np.array([[ry, rz], [ry, rz]]))
 
 
-def _palm_ellipsoid(name, rx, ry, rz, x):
+def _palm_ellipsoid(name, rx, ry, rz, x, spacing=SPACING_M):
     H = np.eye(4)
     H[0, 3] = x
     return Primitive(name, 0, "ellipsoid", qd.transform(qd.ellipsoid(rx, ry, rz), H), None,
-                     max(16, math.ceil(2 * math.pi * ry / SPACING_M)), np.array([x, 0, 0]), max(rx, ry, rz), None,
+                     max(16, math.ceil(2 * math.pi * ry / spacing)), np.array([x, 0, 0]), max(rx, ry, rz), None,
                      max(rx, ry, rz) ** 2 / min(rx, ry, rz))
 
 
-def forearm_primitives(spec: HandSpec, length_m: float) -> tuple[Primitive, ...]:
+def forearm_primitives(spec: HandSpec, length_m: float, spacing_m: float = SPACING_M) -> tuple[Primitive, ...]:
     """The optional forearm (:class:`QuadricHand` ``forearm_m``): an elliptic cylinder in the
     palm's body from the wrist end of the palm (x = 0) back to ``x = -length_m``, semi-axes
     :data:`FOREARM_SECTION` times the palm's (half width, half thickness), closed at its far
-    end by an ellipsoid of the same section (x semi-axis the section's width)."""
+    end by an ellipsoid of the same section (x semi-axis the section's width); outline samples
+    every ``spacing_m`` (:class:`QuadricHand` ``forearm_spacing_m``)."""
     ry, rz = FOREARM_SECTION[0] * spec.palm.half_width_m, FOREARM_SECTION[1] * spec.palm.half_thickness_m
-    return (_elliptic_cylinder("forearm_cylinder", ry, rz, -length_m, 0.0),
-            _palm_ellipsoid("forearm_cap", ry, ry, rz, -length_m))
+    return (_elliptic_cylinder("forearm_cylinder", ry, rz, -length_m, 0.0, spacing_m),
+            _palm_ellipsoid("forearm_cap", ry, ry, rz, -length_m, spacing_m))
 
 
-def build_primitives(spec: HandSpec, forearm_m: float = 0.0) -> tuple[Primitive, ...]:
+def build_primitives(spec: HandSpec, forearm_m: float = 0.0, forearm_spacing_m: float = SPACING_M) -> tuple[Primitive, ...]:
     """The 38 primitives of ``spec``'s hand (module docstring), palm first; with ``forearm_m >
     0`` the forearm's two after them (:func:`forearm_primitives`)."""
     p = spec.palm
@@ -145,7 +146,9 @@ def build_primitives(spec: HandSpec, forearm_m: float = 0.0) -> tuple[Primitive,
     if forearm_m < 0:
         raise ValueError(f"hand model: forearm_m must be >= 0 (0: no forearm), got {forearm_m}")
     if forearm_m > 0:
-        prims.extend(forearm_primitives(spec, forearm_m))
+        if not forearm_spacing_m > 0:
+            raise ValueError(f"hand model: forearm_spacing_m must be > 0, got {forearm_spacing_m}")
+        prims.extend(forearm_primitives(spec, forearm_m, forearm_spacing_m))
     return tuple(prims)
 
 
@@ -156,10 +159,10 @@ class QuadricHand:
     sphere in the world for one pose or a stack of poses (26 DOF: the 20 joint angles of
     :data:`models.hand.spec.JOINT_NAMES` and the palm's 4x4 pose)."""
 
-    def __init__(self, spec: HandSpec | None = None, forearm_m: float = 0.0):
+    def __init__(self, spec: HandSpec | None = None, forearm_m: float = 0.0, forearm_spacing_m: float = SPACING_M):
         self.spec = spec or load_spec()
-        self.forearm_m = float(forearm_m)
-        self.primitives = build_primitives(self.spec, self.forearm_m)
+        self.forearm_m, self.forearm_spacing_m = float(forearm_m), float(forearm_spacing_m)
+        self.primitives = build_primitives(self.spec, self.forearm_m, self.forearm_spacing_m)
         self.names = tuple(pr.name for pr in self.primitives)
         self.body_of = np.array([pr.body for pr in self.primitives])
         self._Q = np.stack([pr.Q for pr in self.primitives])
@@ -173,7 +176,7 @@ class QuadricHand:
 
     def with_spec(self, spec: HandSpec) -> "QuadricHand":
         """The same model (its forearm included) built on another spec (a calibrated shape)."""
-        return QuadricHand(spec, forearm_m=self.forearm_m)
+        return QuadricHand(spec, forearm_m=self.forearm_m, forearm_spacing_m=self.forearm_spacing_m)
 
     def body_poses(self, angles_rad, world_from_hand=None) -> np.ndarray:
         """(N, 16, 4, 4) world_from_body (eq. 3.14, :func:`forward_kinematics`)."""

@@ -186,7 +186,7 @@ class HandPF:
     kind = "hand"
     needs = "hand"
     #: parameters added after studies were run, at their as-before values (:func:`sim.harness.study._settings_key`)
-    KEY_NEUTRAL = {"forearm_m": 0.0, "lost_skin_ratio": None}
+    KEY_NEUTRAL = {"forearm_m": 0.0, "lost_skin_ratio": None, "forearm_spacing_m": 0.002}
 
     def __init__(self, particles: int = 64, layers: int = 3, *, partitioned: bool = True, survival: float = 0.5,
                  sigma_m: float = 0.004, sigma_rad: float = 0.04, sigma_joint_rad: float = 0.08, velocity_gain: float = 0.5,
@@ -198,7 +198,7 @@ class HandPF:
                  calibrate_shape: bool = False, init_size: bool = True, motion_noise: float = 1.0, refine: int = 6,
                  refine_step: float = 0.5, refine_synergies: bool = True, occluded_px2: float | None = None,
                  occluder_m2: float = OCCLUDER_M2, forearm_m: float = 0.0, lost_skin_ratio: float | None = None,
-                 seed: int = 0):
+                 forearm_spacing_m: float = 0.002, seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
         if int(particles) < 2 or int(layers) < 1:
@@ -216,7 +216,8 @@ class HandPF:
                            refine_step=float(refine_step), refine_synergies=bool(refine_synergies),
                            occluded_px2=None if occluded_px2 is None else float(occluded_px2),
                            occluder_m2=float(occluder_m2), forearm_m=float(forearm_m),
-                           lost_skin_ratio=None if lost_skin_ratio is None else float(lost_skin_ratio), seed=int(seed))
+                           lost_skin_ratio=None if lost_skin_ratio is None else float(lost_skin_ratio),
+                           forearm_spacing_m=float(forearm_spacing_m), seed=int(seed))
         if int(refine) < 0 or not refine_step > 0:
             raise ValueError(f"pf-hand: refine must be >= 0 and refine_step > 0 (got {refine}, {refine_step})")
         if not 0.0 <= skin_forgetting <= 1.0:
@@ -225,7 +226,9 @@ class HandPF:
             raise ValueError(f"pf-hand: forearm_m must be in [0, 0.5] m (0: no forearm), got {forearm_m}")
         if lost_skin_ratio is not None and not w_silhouette > 0:
             raise ValueError("pf-hand: lost_skin_ratio needs the silhouette term (w_silhouette > 0)")
-        self.model = QuadricHand(forearm_m=forearm_m)
+        if not forearm_spacing_m > 0:
+            raise ValueError(f"pf-hand: forearm_spacing_m must be > 0, got {forearm_spacing_m}")
+        self.model = QuadricHand(forearm_m=forearm_m, forearm_spacing_m=forearm_spacing_m)
         self.limits = self.model.spec.limits_rad
         self.likelihood = HandLikelihood(self.model, **self._likelihood_kw())
         self.nominal = (self.model, self.likelihood)  # restored by reset: a shape found is the sequence's
