@@ -2,6 +2,8 @@
 exact NumPy functions, the likelihood's peak at the true pose of rendered frames (the probe),
 and tracking a grasp whose fingers close."""
 
+import math
+
 import numpy as np
 import pytest
 from conftest import REPO
@@ -274,6 +276,9 @@ def test_the_forearm_is_rigid_with_the_palm_and_survives_a_new_shape():
     assert len(m.primitives) == len(QuadricHand().primitives) + 2
     big = shaped_model(m, 1.1, {})
     assert big.forearm_m == 0.15 and big.names[-2:] == m.names[-2:] and big.spec.palm.half_width_m > m.spec.palm.half_width_m
+    coarse = QuadricHand(forearm_m=0.15, forearm_spacing_m=0.006)  # 26 samples a generator line: 0.15 m / 6 mm + 1
+    assert coarse.primitives[-2].samples == 26 and shaped_model(coarse, 0.9, {}).primitives[-2].samples == 26
+    assert coarse.primitives[-1].samples == math.ceil(2 * math.pi * ry / 0.006)
 
 
 def test_the_silhouettes_row_intervals_test_the_same_blocks_as_a_full_scan(monkeypatch):
