@@ -176,7 +176,8 @@ def _plot_curve(rows, path):
 #: the fingers in four synergies (a variant with ``components`` gets the synergies learned by
 #: bench_synergies.py, participants 2-5's PCA, learned when missing: tested on participant 1
 #: only, whom the synergies never saw); the tracker's hand with a forearm (trackers/hand/model.py:
-#: the realistic hand's forearm is skin, in view), alone and with the synergies at 256 x 4; the
+#: the realistic hand's forearm is skin, in view), alone (its outline every 2 mm, and every 6 mm)
+#: and with the synergies at 256 x 4; the
 #: best of these with the grasped object's pixels scored as unexplained (``occluded_px2=15``,
 #: trackers/hand/likelihood.py), on the look each was best on (the integer 15, as the command
 #: line's ``--param occluded_px2=15`` gives it: the study's reuse key tells 15 from 15.0)
@@ -187,6 +188,7 @@ VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.
             "pf-hand, synergies=4": ("pf-hand", {"components": 4}),
             "pf-hand, synergies=4, particles=256, layers=4": ("pf-hand", {"components": 4, "particles": 256, "layers": 4}),
             "pf-hand, forearm_m=0.15": ("pf-hand", {"forearm_m": 0.15}),
+            "pf-hand, forearm_m=0.15, forearm_spacing_m=0.006": ("pf-hand", {"forearm_m": 0.15, "forearm_spacing_m": 0.006}),
             "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4":
                 ("pf-hand", {"forearm_m": 0.15, "components": 4, "particles": 256, "layers": 4}),
             "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15":
@@ -197,6 +199,7 @@ VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.
 #: what only the realistic look shows, so it runs on every realistic slice; with the synergies,
 #: learned from participants 2-5, only on participant 1's
 VARIANT_SLICES = {"pf-hand, forearm_m=0.15": lambda sl: "realistic" in sl,
+                  "pf-hand, forearm_m=0.15, forearm_spacing_m=0.006": lambda sl: "realistic" in sl,
                   "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4":
                       lambda sl: sl == "participant 1, realistic",
                   "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15":
@@ -434,7 +437,8 @@ def render(a) -> list[str]:
                   "training grasps (bench/bench_synergies.py; participant 1 is not among them), at the default "
                   "particles and at 256 x 4. The rows `pf-hand, forearm_m=0.15` give the tracker's hand a forearm "
                   "rigid with the palm (trackers/hand/model.py; the realistic hand's forearm is skin and in view), on "
-                  "every realistic slice, and on participant 1's in the synergies at 256 x 4 too. The rows ending "
+                  "every realistic slice (its outline sampled every 2 mm, and with `forearm_spacing_m=0.006` every "
+                  "6 mm), and on participant 1's in the synergies at 256 x 4 too. The rows ending "
                   "`occluded_px2=15` are the best setting of each look with the grasped object's pixels (colours "
                   "neither the skin nor the background model explains) scored at a constant instead of the chamfer's "
                   "truncation (trackers/hand/likelihood.py, \"Unmodelled occluders\").", "",

@@ -100,6 +100,13 @@ silhouette does not add to it (``w_silhouette=0.1`` with the forearm: 23.1 mm at
 likelihood costs about 12 % more with the forearm (4,250 against 4,830 poses/s, 64 poses of a
 hold frame, one core, interleaved). The default stays 0: the model's look renders no forearm, and
 a forearm in the model would then find neither edges nor skin where it lies.
+``forearm_spacing_m`` (default 2 mm, the palm's) spaces the forearm's outline samples. A long,
+nearly horizontal forearm's edges say little about its depth along the cameras' baseline, and
+at 2 mm they are a quarter of the visible samples; at 6 mm participant 4's runaway cup grasp
+(297 mm) is followed (27.1 mm over the six cases, 71.8 at 2 mm) and participant 2's runaway pinch
+too (66.7, 139.9), but participant 1's 12 trials get worse (52.6 against 21.8: trials that
+followed at 2 mm end 95-162 mm off). Single trials of a chaotic search; no spacing wins, so
+2 mm stays.
 
 **Occluder** (``occluded_px2``, off by default; ``occluder_m2`` its colour threshold): the
 likelihood's treatment of the grasped object's pixels (:mod:`trackers.hand.likelihood`,
