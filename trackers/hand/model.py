@@ -125,6 +125,14 @@ def forearm_primitives(spec: HandSpec, length_m: float, spacing_m: float = SPACI
             _palm_ellipsoid("forearm_cap", ry, ry, rz, -length_m, spacing_m))
 
 
+def checked_forearm(tracker: str, forearm_m: float) -> float:
+    """A hand tracker's ``forearm_m`` parameter as a float, or a ValueError naming the tracker:
+    0 (none) to 0.5 m."""
+    if not 0.0 <= forearm_m <= 0.5:
+        raise ValueError(f"{tracker}: forearm_m must be in [0, 0.5] m (0: no forearm), got {forearm_m}")
+    return float(forearm_m)
+
+
 def build_primitives(spec: HandSpec, forearm_m: float = 0.0, forearm_spacing_m: float = SPACING_M) -> tuple[Primitive, ...]:
     """The 38 primitives of ``spec``'s hand (module docstring), palm first; with ``forearm_m >
     0`` the forearm's two after them (:func:`forearm_primitives`)."""

@@ -174,7 +174,7 @@ from ..registry import register
 from models.hand.spec import DIGITS
 
 from .likelihood import OCCLUDER_M2, HandLikelihood, fit_colour_models, frame_evidence
-from .model import QuadricHand
+from .model import QuadricHand, checked_forearm
 from .outline import hand_outline
 from .refine import coordinate_ascent
 from .autoinit import AutoInitialiser, has_declared_pose, skin_table_of, try_initialise
@@ -229,13 +229,11 @@ class HandPF:
             raise ValueError(f"pf-hand: refine must be >= 0 and refine_step > 0 (got {refine}, {refine_step})")
         if not 0.0 <= skin_forgetting <= 1.0:
             raise ValueError(f"pf-hand: skin_forgetting must be in [0, 1] (1: the fixed model), got {skin_forgetting}")
-        if not 0.0 <= forearm_m <= 0.5:
-            raise ValueError(f"pf-hand: forearm_m must be in [0, 0.5] m (0: no forearm), got {forearm_m}")
         if lost_skin_ratio is not None and not w_silhouette > 0:
             raise ValueError("pf-hand: lost_skin_ratio needs the silhouette term (w_silhouette > 0)")
         if not forearm_spacing_m > 0:
             raise ValueError(f"pf-hand: forearm_spacing_m must be > 0, got {forearm_spacing_m}")
-        self.model = QuadricHand(forearm_m=forearm_m, forearm_spacing_m=forearm_spacing_m)
+        self.model = QuadricHand(forearm_m=checked_forearm("pf-hand", forearm_m), forearm_spacing_m=forearm_spacing_m)
         self.limits = self.model.spec.limits_rad
         self.likelihood = HandLikelihood(self.model, **self._likelihood_kw())
         self.nominal = (self.model, self.likelihood)  # restored by reset: a shape found is the sequence's

@@ -86,7 +86,7 @@ from ..protocol import Estimate, Lost
 from ..registry import register
 from .edge_measurement import EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, measure_edges, predict_offsets
 from .autoinit import SelfInitialising
-from .model import QuadricHand
+from .model import QuadricHand, checked_forearm
 from .track_health import TrackHealth
 
 N_POSE = 6
@@ -157,9 +157,7 @@ class RigidHandUKF(SelfInitialising):
                            init_size=bool(init_size), inflate_time=bool(inflate_time), forearm_m=float(forearm_m),
                            inflate_nis=bool(inflate_nis))
         self.weights = julier_weights(3 * N_POSE, kappa)
-        if not 0.0 <= forearm_m <= 0.5:
-            raise ValueError(f"ukf-rigid-hand: forearm_m must be in [0, 0.5] m (0: no forearm), got {forearm_m}")
-        self.model = QuadricHand(forearm_m=forearm_m)  # the forearm: trackers/hand/model.py
+        self.model = QuadricHand(forearm_m=checked_forearm("ukf-rigid-hand", forearm_m))
 
     def reset(self, rig, init):
         """``rig``: the calibrated stereo rig (:class:`models.camera.StereoRig`); ``init``:

@@ -70,7 +70,7 @@ from ..protocol import Estimate, Lost
 from ..registry import register
 from .edge_measurement import EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, measure_edges, predict_offsets
 from .autoinit import SelfInitialising
-from .model import QuadricHand
+from .model import QuadricHand, checked_forearm
 from .track_health import TrackHealth
 from .rigid_ukf import pose_covariance, pose_matrix, pose_vector, reanchor
 
@@ -123,9 +123,7 @@ class HandUKF(SelfInitialising):
                            init_size=bool(init_size), inflate_time=bool(inflate_time), forearm_m=float(forearm_m),
                            inflate_nis=bool(inflate_nis))
         self.weights = julier_weights(2 * N_DOF, kappa)
-        if not 0.0 <= forearm_m <= 0.5:
-            raise ValueError(f"ukf-hand: forearm_m must be in [0, 0.5] m (0: no forearm), got {forearm_m}")
-        self.model = QuadricHand(forearm_m=forearm_m)  # the forearm: trackers/hand/model.py
+        self.model = QuadricHand(forearm_m=checked_forearm("ukf-hand", forearm_m))
         self.limits = self.model.spec.limits_rad
 
     def reset(self, rig, init):
