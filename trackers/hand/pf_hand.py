@@ -174,7 +174,7 @@ from ..registry import register
 from models.hand.spec import DIGITS
 
 from .likelihood import OCCLUDER_M2, HandLikelihood, fit_colour_models, frame_evidence
-from .model import QuadricHand, checked_forearm
+from .model import SPACING_M, QuadricHand, checked_forearm
 from .outline import hand_outline
 from .refine import coordinate_ascent
 from .autoinit import AutoInitialiser, has_declared_pose, skin_table_of, try_initialise
@@ -193,7 +193,7 @@ class HandPF:
     kind = "hand"
     needs = "hand"
     #: parameters added after studies were run, at their as-before values (:func:`sim.harness.study._settings_key`)
-    KEY_NEUTRAL = {"forearm_m": 0.0, "lost_skin_ratio": None, "forearm_spacing_m": 0.002}
+    KEY_NEUTRAL = {"forearm_m": 0.0, "lost_skin_ratio": None, "forearm_spacing_m": SPACING_M}
 
     def __init__(self, particles: int = 64, layers: int = 3, *, partitioned: bool = True, survival: float = 0.5,
                  sigma_m: float = 0.004, sigma_rad: float = 0.04, sigma_joint_rad: float = 0.08, velocity_gain: float = 0.5,
@@ -205,7 +205,7 @@ class HandPF:
                  calibrate_shape: bool = False, init_size: bool = True, motion_noise: float = 1.0, refine: int = 6,
                  refine_step: float = 0.5, refine_synergies: bool = True, occluded_px2: float | None = None,
                  occluder_m2: float = OCCLUDER_M2, forearm_m: float = 0.0, lost_skin_ratio: float | None = None,
-                 forearm_spacing_m: float = 0.002, seed: int = 0):
+                 forearm_spacing_m: float = SPACING_M, seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
         if int(particles) < 2 or int(layers) < 1:
