@@ -66,6 +66,21 @@ def test_a_study_runs_again_when_a_trackers_defaults_change(noise_set, tmp_path,
     assert capsys.readouterr().err.count("already scored") == 2
 
 
+def test_the_plots_bars_stop_at_the_values_a_metric_can_take():
+    """Two trials give Student's t of 12.7: the 95 % bar of an error of 0 and 10 mm (mean 5, half
+    width 63.5) stops at 0 below, and that of a share of 0.5 and 1 stops at 1 above."""
+    import numpy as np
+
+    from sim.harness.study import _bar_ends
+
+    mean, half = interval95([0.0, 10.0])
+    ends = _bar_ends("keypoint_error_mean_mm", np.array([mean]), np.array([half]), [{"keypoint_error_mean_mm": 0.0}])
+    assert ends[:, 0] == pytest.approx([5.0, half]) and half > 60
+    mean, half = interval95([0.5, 1.0])
+    ends = _bar_ends("share_under_20mm", np.array([mean]), np.array([half]), [{"share_under_20mm": 0.5}])
+    assert ends[:, 0] == pytest.approx([0.75, 0.25])
+
+
 def test_a_parameter_added_at_its_as_before_value_keeps_the_key():
     """A tracker's KEY_NEUTRAL parameter (added after studies were run) leaves the reuse key as
     it was while it has its as-before value, and changes it at any other value; pf-hand

@@ -261,6 +261,21 @@ def _write_csv(path: Path, rows: list[dict], columns: list[str]):
     tmp.replace(path)
 
 
+def _bar_ends(metric: str, mean, half, rows) -> np.ndarray:
+    """(2, n) lower and upper lengths of the 95 % bars of ``mean +- half``, cut at the values the
+    metric can take: 0 for a metric no sequence has below 0 (errors, counts), 1 above for a
+    ``share_`` metric. With two trials Student's t is 12.7 and an uncut bar reaches below zero
+    error or above a share of one."""
+    vals = [r.get(metric) for r in rows if isinstance(r.get(metric), (int, float))]
+    lo = mean - half
+    hi = mean + half
+    if vals and min(vals) >= 0:
+        lo = np.maximum(lo, 0.0)
+    if metric.startswith("share_"):
+        hi = np.minimum(hi, 1.0)
+    return np.vstack([mean - lo, hi - mean])
+
+
 def _plot(path: Path, axis: str, order: list, rows: list[dict], metrics, tracker: str, breakdown):
     import matplotlib
 
@@ -277,7 +292,7 @@ def _plot(path: Path, axis: str, order: list, rows: list[dict], metrics, tracker
         stats = [interval95([r.get(m) for r in rows if r[axis] == v]) for v in order]
         mean = np.array([s[0] for s in stats])
         half = np.array([s[1] if s[1] is not None else 0.0 for s in stats])
-        ax.errorbar(x, mean, yerr=half, marker="o", capsize=3)
+        ax.errorbar(x, mean, yerr=_bar_ends(m, mean, half, rows), marker="o", capsize=3)
         for v, xv in zip(order, x):  # every sequence, faintly
             ys = [r.get(m) for r in rows if r[axis] == v and r.get(m) is not None]
             ax.plot([xv] * len(ys), ys, ".", color="0.6", ms=4)
@@ -285,8 +300,8 @@ def _plot(path: Path, axis: str, order: list, rows: list[dict], metrics, tracker
             ax.axhline(breakdown["threshold"], color="r", lw=0.8, ls="--")
         ax.set_ylabel(m, fontsize=8)
     axs[-1, 0].set_xlabel(axis)
-    if not numeric:
-        axs[-1, 0].set_xticks(x, [str(v) for v in order])
+    if not numeric:  # long category names (the grasp cases) turned so that they do not overlap
+        axs[-1, 0].set_xticks(x, [str(v) for v in order], rotation=20, ha="right", fontsize=8)
     title = f"{tracker} against {axis}"
     if breakdown:
         crossed = "not in the range swept" if breakdown["value"] is None else f"from {breakdown['value']}"
