@@ -191,3 +191,50 @@ def test_the_refinement_in_the_synergies_space_stays_in_it_and_finds_a_peak_in_i
 def test_synergies_cli_errors_name_what_is_wrong(tmp_path, capsys):
     assert cli_main(["synergies", "learn", str(tmp_path / "none"), "-o", str(tmp_path / "m.npz")]) != 0
     assert "no joint-angle files" in capsys.readouterr().err
+
+
+def test_the_residual_prior_is_the_gaussian_off_the_first_components(tmp_path):
+    """pf-hand's ``residual_prior`` (module docstring, "Synergies"): for postures drawn from a
+    Gaussian, the prior's log-density equals the full 20-D Gaussian's (the sample covariance's
+    inverse, NumPy) less its part along the first ``components`` directions (the covariance's
+    eigenvectors, ``eigh``), up to a constant (1e-6 relative: round-off over 20 dimensions);
+    it is 0 on the subspace; a direction whose training spread is under
+    :data:`trackers.hand.pf_hand.RESIDUAL_FLOOR_RAD` is scored with the floor; ``_loglik`` adds
+    it, weighted; and it needs synergies."""
+    from trackers.catalog import get_tracker
+    from trackers.hand.pf_hand import RESIDUAL_FLOOR_RAD
+
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(20, 20)) * np.linspace(0.4, 0.03, 20)  # spreads all above the floor
+    X = rng.normal(0.5, 1.0, size=(3000, 20)) @ A
+    PCASynergies.fit(X).save(tmp_path / "pca.npz")
+    k = 4
+    pf = get_tracker("pf-hand", synergies=str(tmp_path / "pca.npz"), components=k, residual_prior=2.0)
+    m = load_synergies(tmp_path / "pca.npz")
+    assert (m.std > RESIDUAL_FLOOR_RAD).all()
+    C = np.cov(X.T)
+    w, V = np.linalg.eigh(C)
+    top = V[:, np.argsort(-w)[:k]]
+    q = X[:5] + rng.normal(size=(5, 20)) * 0.05
+    d = q - X.mean(0)
+    full = -0.5 * np.einsum("ni,ij,nj->n", d, np.linalg.inv(C), d)
+    along = -0.5 * (((d @ top) ** 2) / np.sort(w)[::-1][:k]).sum(1)
+    np.testing.assert_allclose(pf.residual_logprior(q), full - along, rtol=1e-6)
+    on = m.mean + rng.normal(size=(3, k)) @ m.basis[:k]
+    np.testing.assert_allclose(pf.residual_logprior(on), 0.0, atol=1e-12)
+
+    class Flat:  # an image likelihood that says nothing: what is left is the weighted prior
+        def loglik(self, ev, joints, W, part=None):
+            return np.zeros(len(joints))
+
+    pf.likelihood, pf.R0 = Flat(), np.eye(3)
+    P = np.column_stack([np.zeros((5, 6)), q])
+    np.testing.assert_allclose(pf._loglik(None, P, None), 2.0 * pf.residual_logprior(q))
+
+    m.std[-1] = RESIDUAL_FLOOR_RAD / 10  # a direction the training hardly spread along
+    m.save(tmp_path / "thin.npz")
+    thin = get_tracker("pf-hand", synergies=str(tmp_path / "thin.npz"), components=k, residual_prior=1.0)
+    off = m.mean + 0.02 * m.basis[-1]
+    assert thin.residual_logprior(off[None])[0] == pytest.approx(-0.5 * (0.02 / RESIDUAL_FLOOR_RAD) ** 2)
+    with pytest.raises(ValueError, match="residual_prior needs synergies"):
+        get_tracker("pf-hand", residual_prior=1.0)

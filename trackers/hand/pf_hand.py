@@ -132,7 +132,18 @@ and the synergies move together, in one partition. The refinement (step 3) then 
 palm and the ``components`` coefficients (``refine_synergies``, on by default: ``2 (6 + k) + 4``
 poses an iteration, 24 with four components, instead of 56); the residual off the subspace is
 left to the particles. ``refine_synergies=false`` refines all 26 coordinates as without
-synergies. Measured (bench/bench_synergies.py, participant 1's six grasps, model look, four
+synergies. ``residual_prior`` (0, off, by default; 1: the training set's own
+Gaussian) adds to the log-likelihood the log-density of the posture's part off the subspace:
+``-residual_prior / 2 * sum_j (c_j / s_j)^2`` over the principal directions after the first
+``components``, ``c_j`` the posture's coefficient about the training mean and ``s_j`` the
+training spread along it (at least :data:`RESIDUAL_FLOOR_RAD`), in every weighting and in the
+refinement. Without it nothing holds the residual: with no evidence for a digit (one the object
+hides) its ``residual_rad`` steps add up, and in the cup's grasp from above (participant 1,
+realistic look, trial 1, with the forearm) the estimate's posture ended 680-1,900 in that sum of
+squares against the true posture's 10-45 (16 directions), the hidden tips 35.5 mm off; with the
+prior the sum stays 10-18 and the hidden tips are 23.0 mm off (11.8 with ``occluded_px2=15``,
+30.5 with that alone). The first ``components`` directions get no prior: the postures along them
+are several (the open hand, the pre-shapes, the closed grasps), not one Gaussian. Measured (bench/bench_synergies.py, participant 1's six grasps, model look, four
 components of participants 2-5's PCA): 13.3 mm at the fingertips refined in the synergies,
 27.8 refined in 26-D, 20.2 for the full filter; at the tips the cameras see 10.8, 26.2 and
 16.4 mm, at those none sees 20.0, 44.6 and 31.2 (a hidden finger refined in the subspace stays
@@ -181,6 +192,10 @@ from .autoinit import AutoInitialiser, has_declared_pose, skin_table_of, try_ini
 from .rigid_ukf import euler_jacobian, pose_covariance, pose_matrix, pose_vector
 
 N_DOF = 26
+#: the least spread (rad) the residual prior assumes along a principal direction: the training's
+#: last directions spread 0.007-0.009 rad, less than one participant's hand differs from another's
+#: (participant 1's true postures reach 4 of those spreads there, 3 of this floor)
+RESIDUAL_FLOOR_RAD = 0.01
 
 
 @register("pf-hand")
@@ -193,7 +208,7 @@ class HandPF:
     kind = "hand"
     needs = "hand"
     #: parameters added after studies were run, at their as-before values (:func:`sim.harness.study._settings_key`)
-    KEY_NEUTRAL = {"forearm_m": 0.0, "lost_skin_ratio": None, "forearm_spacing_m": SPACING_M}
+    KEY_NEUTRAL = {"forearm_m": 0.0, "lost_skin_ratio": None, "forearm_spacing_m": SPACING_M, "residual_prior": 0.0}
 
     def __init__(self, particles: int = 64, layers: int = 3, *, partitioned: bool = True, survival: float = 0.5,
                  sigma_m: float = 0.004, sigma_rad: float = 0.04, sigma_joint_rad: float = 0.08, velocity_gain: float = 0.5,
@@ -205,7 +220,7 @@ class HandPF:
                  calibrate_shape: bool = False, init_size: bool = True, motion_noise: float = 1.0, refine: int = 6,
                  refine_step: float = 0.5, refine_synergies: bool = True, occluded_px2: float | None = None,
                  occluder_m2: float = OCCLUDER_M2, forearm_m: float = 0.0, lost_skin_ratio: float | None = None,
-                 forearm_spacing_m: float = SPACING_M, seed: int = 0):
+                 forearm_spacing_m: float = SPACING_M, residual_prior: float = 0.0, seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
         if int(particles) < 2 or int(layers) < 1:
@@ -224,7 +239,8 @@ class HandPF:
                            occluded_px2=None if occluded_px2 is None else float(occluded_px2),
                            occluder_m2=float(occluder_m2), forearm_m=float(forearm_m),
                            lost_skin_ratio=None if lost_skin_ratio is None else float(lost_skin_ratio),
-                           forearm_spacing_m=float(forearm_spacing_m), seed=int(seed))
+                           forearm_spacing_m=float(forearm_spacing_m), residual_prior=float(residual_prior),
+                           seed=int(seed))
         if int(refine) < 0 or not refine_step > 0:
             raise ValueError(f"pf-hand: refine must be >= 0 and refine_step > 0 (got {refine}, {refine_step})")
         if not 0.0 <= skin_forgetting <= 1.0:
@@ -233,6 +249,10 @@ class HandPF:
             raise ValueError("pf-hand: lost_skin_ratio needs the silhouette term (w_silhouette > 0)")
         if not forearm_spacing_m > 0:
             raise ValueError(f"pf-hand: forearm_spacing_m must be > 0, got {forearm_spacing_m}")
+        if not residual_prior >= 0:
+            raise ValueError(f"pf-hand: residual_prior must be >= 0 (0: none), got {residual_prior}")
+        if residual_prior and synergies is None:
+            raise ValueError("pf-hand: residual_prior needs synergies=PATH (the prior is the synergies' training spread)")
         self.model = QuadricHand(forearm_m=checked_forearm("pf-hand", forearm_m), forearm_spacing_m=forearm_spacing_m)
         self.limits = self.model.spec.limits_rad
         self.likelihood = HandLikelihood(self.model, **self._likelihood_kw())
@@ -252,6 +272,8 @@ class HandPF:
                 raise ValueError(f"pf-hand: components must be 1..20, got {components}")
             k = int(components)
             self.synergy = (model.basis[:k], synergy_sigma * model.std[:k])
+            # the residual's prior: the training spread along the directions after the k-th
+            self.residual = (model.mean, model.basis[k:], np.maximum(model.std[k:], RESIDUAL_FLOOR_RAD))
             self.partitions = [palm, (None, "synergies")] if partitioned else [(None, "all-synergies")]
 
     def reset(self, rig, init):
@@ -293,7 +315,19 @@ class HandPF:
         return np.clip(joints, self.limits[:, 0], self.limits[:, 1])
 
     def _loglik(self, ev, X, part):
-        return self.likelihood.loglik(ev, X[:, 6:], pose_matrix(X[:, :6], self.R0), part=part)
+        ll = self.likelihood.loglik(ev, X[:, 6:], pose_matrix(X[:, :6], self.R0), part=part)
+        if self.params["residual_prior"]:
+            ll = ll + self.params["residual_prior"] * self.residual_logprior(X[:, 6:])
+        return ll
+
+    def residual_logprior(self, joints_rad) -> np.ndarray:
+        """(N,) the log-density, up to a constant, of the fingers' postures ``joints_rad`` (N, 20)
+        off the synergies' subspace: ``-1/2 sum_j (c_j / s_j)^2`` over the principal directions
+        ``j`` after the first ``components``, ``c_j`` the posture's coefficient about the training
+        mean, ``s_j`` the training spread along it (at least :data:`RESIDUAL_FLOOR_RAD`). Module
+        docstring, "Synergies"."""
+        mean, basis, std = self.residual
+        return -0.5 * ((((joints_rad - mean) @ basis.T) / std) ** 2).sum(-1)
 
     def step(self, frame):
         p = self.params
