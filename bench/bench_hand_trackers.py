@@ -70,7 +70,14 @@ SLICES = {
                                          "subject.hand_appearance=realistic"], 1, 15.0) for k in (2, 3, 4, 5)},
     "participant 1, realistic, clutter": (["subject.participant=1", "scene.background.type=clutter",
                                            "subject.hand_appearance=realistic"], 1, 15.0),
+    # the goal's own count, 6 cases x 5 trials, for the best settings alone (GOAL_SLICES)
+    "participant 1, model appearance, 5 trials": (["subject.participant=1", "scene.background.type=texture",
+                                                   "subject.hand_appearance=model"], 5, 10.0),
+    "participant 1, realistic, 5 trials": (["subject.participant=1", "scene.background.type=texture",
+                                            "subject.hand_appearance=realistic"], 5, 15.0),
 }
+#: slices on which only the variants run (:data:`VARIANT_SLICES`), not the three trackers' defaults
+GOAL_SLICES = {"participant 1, model appearance, 5 trials", "participant 1, realistic, 5 trials"}
 
 
 def log(s):
@@ -194,23 +201,36 @@ VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.
             "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15":
                 ("pf-hand", {"components": 4, "particles": 256, "layers": 4, "occluded_px2": 15}),
             "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, occluded_px2=15":
-                ("pf-hand", {"forearm_m": 0.15, "components": 4, "particles": 256, "layers": 4, "occluded_px2": 15})}
+                ("pf-hand", {"forearm_m": 0.15, "components": 4, "particles": 256, "layers": 4, "occluded_px2": 15}),
+            "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1":
+                ("pf-hand", {"components": 4, "particles": 256, "layers": 4, "occluded_px2": 15, "residual_prior": 1}),
+            "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, residual_prior=1":
+                ("pf-hand", {"forearm_m": 0.15, "components": 4, "particles": 256, "layers": 4, "residual_prior": 1}),
+            "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1":
+                ("pf-hand", {"forearm_m": 0.15, "components": 4, "particles": 256, "layers": 4, "occluded_px2": 15,
+                             "residual_prior": 1})}
 #: the slices a variant runs on (default: participant 1's without clutter). The forearm models
 #: what only the realistic look shows, so it runs on every realistic slice; with the synergies,
 #: learned from participants 2-5, only on participant 1's
-VARIANT_SLICES = {"pf-hand, forearm_m=0.15": lambda sl: "realistic" in sl,
-                  "pf-hand, forearm_m=0.15, forearm_spacing_m=0.006": lambda sl: "realistic" in sl,
+VARIANT_SLICES = {"pf-hand, forearm_m=0.15": lambda sl: "realistic" in sl and sl not in GOAL_SLICES,
+                  "pf-hand, forearm_m=0.15, forearm_spacing_m=0.006": lambda sl: "realistic" in sl and sl not in GOAL_SLICES,
                   "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4":
-                      lambda sl: sl == "participant 1, realistic",
+                      lambda sl: sl.startswith("participant 1, realistic") and "clutter" not in sl,
                   "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15":
-                      lambda sl: sl == "participant 1, model appearance",
+                      lambda sl: sl.startswith("participant 1, model appearance"),
                   "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, occluded_px2=15":
-                      lambda sl: sl == "participant 1, realistic"}
+                      lambda sl: sl == "participant 1, realistic",
+                  "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1":
+                      lambda sl: sl == "participant 1, model appearance, 5 trials",
+                  "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, residual_prior=1":
+                      lambda sl: sl == "participant 1, realistic, 5 trials",
+                  "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1":
+                      lambda sl: sl == "participant 1, realistic, 5 trials"}
 
 
 def _variant_runs(sl: str) -> list:
     """(label, tracker, params) of the variants that run on slice ``sl`` (:data:`VARIANT_SLICES`)."""
-    default = lambda s: s.startswith("participant 1,") and "clutter" not in s  # noqa: E731
+    default = lambda s: s.startswith("participant 1,") and "clutter" not in s and s not in GOAL_SLICES  # noqa: E731
     return [(label, t, params) for label, (t, params) in VARIANTS.items() if VARIANT_SLICES.get(label, default)(sl)]
 
 
@@ -258,7 +278,7 @@ def part_grasps(a) -> dict:
     for sl, (only, trials, bound) in SLICES.items():
         trials = trials or a.trials
         result[sl] = {"only": only, "trials": trials, "bound_mm": bound, "trackers": {}}
-        runs = [(t, t, None) for t in TRACKERS] + _variant_runs(sl)
+        runs = ([] if sl in GOAL_SLICES else [(t, t, None) for t in TRACKERS]) + _variant_runs(sl)
         for label, tracker, params in runs:
             if params and "components" in params:
                 import bench_synergies
