@@ -461,7 +461,11 @@ def render(a) -> list[str]:
                   "6 mm), and on participant 1's in the synergies at 256 x 4 too. The rows ending "
                   "`occluded_px2=15` are the best setting of each look with the grasped object's pixels (colours "
                   "neither the skin nor the background model explains) scored at a constant instead of the chamfer's "
-                  "truncation (trackers/hand/likelihood.py, \"Unmodelled occluders\").", "",
+                  "truncation (trackers/hand/likelihood.py, \"Unmodelled occluders\"). The rows ending "
+                  "`residual_prior=1` add the synergies' training Gaussian on the posture's part off the four "
+                  "components (trackers/hand/pf_hand.py, \"Synergies\"): without it nothing holds a hidden digit's "
+                  "residual. The slices `5 trials` are the goal's own count, six cases x five trials (trials 0 and 1 "
+                  "are the 2-trial slices' sequences), for the best settings only.", "",
                   "The fingertip error is split by what the cameras show: a tip is *seen* in a frame when its distal "
                   "segment covers at least a fifth of its largest pixel count over the sequence in some camera "
                   "(`tips_seen` in sim/harness/metrics.py, from the rendered part images), *hidden* otherwise. "

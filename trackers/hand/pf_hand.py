@@ -143,7 +143,11 @@ realistic look, trial 1, with the forearm) the estimate's posture ended 680-1,90
 squares against the true posture's 10-45 (16 directions), the hidden tips 35.5 mm off; with the
 prior the sum stays 10-18 and the hidden tips are 23.0 mm off (11.8 with ``occluded_px2=15``,
 30.5 with that alone). The first ``components`` directions get no prior: the postures along them
-are several (the open hand, the pre-shapes, the closed grasps), not one Gaussian. Measured (bench/bench_synergies.py, participant 1's six grasps, model look, four
+are several (the open hand, the pre-shapes, the closed grasps), not one Gaussian. On the goal's
+count (participant 1, realistic look, 6 cases x 5 trials, forearm, 256 x 4, ``occluded_px2=15``,
+``residual_prior=1``): 29 of 30 trials within 15 mm and no frame lost, mean fingertip error
+10.5 mm (median 10.0); without the prior and the occluder term 23 of 30 (15.6, median 10.9; a
+cup grasp from above ran away to 104 mm, the hand turned over during the reach). Measured (bench/bench_synergies.py, participant 1's six grasps, model look, four
 components of participants 2-5's PCA): 13.3 mm at the fingertips refined in the synergies,
 27.8 refined in 26-D, 20.2 for the full filter; at the tips the cameras see 10.8, 26.2 and
 16.4 mm, at those none sees 20.0, 44.6 and 31.2 (a hidden finger refined in the subspace stays
