@@ -210,8 +210,9 @@ VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.
                 ("pf-hand", {"forearm_m": 0.15, "components": 4, "particles": 256, "layers": 4, "occluded_px2": 15,
                              "residual_prior": 1})}
 #: the slices a variant runs on (default: participant 1's without clutter). The forearm models
-#: what only the realistic look shows, so it runs on every realistic slice; with the synergies,
-#: learned from participants 2-5, only on participant 1's
+#: what only the realistic look shows, so it runs on every realistic slice; the synergies a slice
+#: of participant k is tracked in are learned from the other four participants' training grasps
+#: (bench_synergies.pca_model); the best realistic setting runs on every realistic slice
 VARIANT_SLICES = {"pf-hand, forearm_m=0.15": lambda sl: "realistic" in sl and sl not in GOAL_SLICES,
                   "pf-hand, forearm_m=0.15, forearm_spacing_m=0.006": lambda sl: "realistic" in sl and sl not in GOAL_SLICES,
                   "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4":
@@ -225,7 +226,7 @@ VARIANT_SLICES = {"pf-hand, forearm_m=0.15": lambda sl: "realistic" in sl and sl
                   "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, residual_prior=1":
                       lambda sl: sl == "participant 1, realistic, 5 trials",
                   "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1":
-                      lambda sl: sl == "participant 1, realistic, 5 trials"}
+                      lambda sl: "realistic" in sl and sl != "participant 1, realistic"}
 
 
 def _variant_runs(sl: str) -> list:
@@ -283,7 +284,8 @@ def part_grasps(a) -> dict:
             if params and "components" in params:
                 import bench_synergies
 
-                params = dict(params, synergies=str(bench_synergies.pca_model(a.jobs)))
+                held_out = int(sl.split(",")[0].split()[-1])  # "participant k, ...": the others' synergies
+                params = dict(params, synergies=str(bench_synergies.pca_model(a.jobs, held_out)))
             print(f"bench_hand_trackers: grasps {sl} / {label} ...", file=sys.stderr, flush=True)
             tag = sl.replace(",", "").replace(" ", "_")
             folder = label.replace(", ", "__").replace("=", "")

@@ -120,13 +120,19 @@ def training_postures(jobs: int) -> Path:
     return OUT / "joints"
 
 
-def pca_model(jobs: int = 2) -> Path:
-    """The PCA of the training participants' postures (``output/synergy_bench/pca_p2345.npz``),
-    learned from step 1's postures (made first where missing): the model the reduced filters
-    of this benchmark, and bench_hand_trackers.py's synergy row, search in."""
+def pca_model(jobs: int = 2, held_out: int = 1) -> Path:
+    """The PCA of the training postures of every participant but ``held_out``
+    (``output/synergy_bench/pca_p2345.npz`` for participant 1, the TRAIN set), learned from step
+    1's postures (made first where missing; an existing file is kept): the model the reduced
+    filters of this benchmark, and bench_hand_trackers.py's synergy rows, search in; a slice of
+    participant ``k`` is tracked in the synergies of the other four."""
     from sim.harness import synergies
 
-    return synergies.learn(training_postures(jobs), OUT / "pca_p2345.npz", participants=set(TRAIN))
+    train = set(TRAIN) if held_out == 1 else ({1} | set(TRAIN)) - {held_out}
+    out = OUT / f"pca_p{''.join(map(str, sorted(train)))}.npz"
+    if out.is_file():
+        return out
+    return synergies.learn(training_postures(jobs), out, participants=train)
 
 
 def per_case(study_rows) -> dict:
