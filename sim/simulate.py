@@ -328,6 +328,9 @@ def generate(scn, out_dir, progress=None, *, log=print, stats: dict | None = Non
                 if progress:
                     progress(i + 1, n)
         writer.flush()
+    except BaseException:
+        writer.release()  # a later run resumes the frames written so far
+        raise
     finally:
         if ahead is not None:  # an error while the physics ran ahead: let it finish, keep the first error
             try:

@@ -178,13 +178,28 @@ def _same_scenario(path: Path, scn) -> bool:
 def _run_one(job: dict, out_dir: str) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
-    from .dataset import DatasetError, verify
+    from .dataset import DatasetError, SequenceBusy, verify
     from .simulate import GENERATOR_VERSION, generate
 
     dest = Path(out_dir) / job["name"]
     t0 = time.perf_counter()
     scn = scenario_mod.load(job["base"], overrides=job["overrides"])
-    if dest.is_dir() and not verify(dest):
+    # another process generating the same sequence (two studies sharing a --sequences folder):
+    # wait for it, then keep what it made
+    status = None
+    while status is None:
+        if dest.is_dir() and not verify(dest):
+            status = "kept"
+            break
+        try:
+            generate(scn, dest, log=lambda s: None)
+            status = "generated"
+        except SequenceBusy:
+            time.sleep(BUSY_POLL_S)
+        except DatasetError:
+            if not (dest.is_dir() and not verify(dest)):  # not one published meanwhile
+                raise
+    if status == "kept":
         made_by = json.loads((dest / "meta.json").read_text()).get("generator_version", 1)
         if made_by != GENERATOR_VERSION:
             raise DatasetError(f"{dest}: made by an older generator (version {made_by}; this one is "
@@ -193,10 +208,6 @@ def _run_one(job: dict, out_dir: str) -> dict:
         if not _same_scenario(dest / "scenario.yaml", scn):  # the set file changed since
             raise DatasetError(f"{dest}: made from another scenario than the set now gives for {job['name']} (was "
                                "the set file edited?); delete it, or generate into another folder")
-        status = "kept"
-    else:
-        generate(scn, dest, log=lambda s: None)
-        status = "generated"
     meta = json.loads((dest / "meta.json").read_text())
     digest = hashlib.sha256((dest / "manifest.json").read_bytes()).hexdigest()
     grasp = meta.get("scene_extras", {}).get("grasp")
@@ -204,6 +215,9 @@ def _run_one(job: dict, out_dir: str) -> dict:
             "frames": meta["frame_count"], "manifest_sha256": digest, "grasp": grasp, "values": job["values"],
             "case": job["case"]}
 
+
+#: seconds between looks at a sequence another process is generating (:func:`_run_one`)
+BUSY_POLL_S = 2.0
 
 #: Worker processes a set may ask for (each holds a MuJoCo model and a GL context).
 MAX_JOBS = 64
