@@ -204,8 +204,9 @@ VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.
                 ("pf-hand", {"forearm_m": 0.15, "components": 4, "particles": 256, "layers": 4, "occluded_px2": 15}),
             "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1":
                 ("pf-hand", {"components": 4, "particles": 256, "layers": 4, "occluded_px2": 15, "residual_prior": 1}),
-            "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, residual_prior=1":
-                ("pf-hand", {"forearm_m": 0.15, "components": 4, "particles": 256, "layers": 4, "residual_prior": 1}),
+            "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1, w_silhouette=0.1":
+                ("pf-hand", {"components": 4, "particles": 256, "layers": 4, "occluded_px2": 15, "residual_prior": 1,
+                             "w_silhouette": 0.1}),
             "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1":
                 ("pf-hand", {"forearm_m": 0.15, "components": 4, "particles": 256, "layers": 4, "occluded_px2": 15,
                              "residual_prior": 1})}
@@ -218,13 +219,13 @@ VARIANT_SLICES = {"pf-hand, forearm_m=0.15": lambda sl: "realistic" in sl and sl
                   "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4":
                       lambda sl: sl.startswith("participant 1, realistic") and "clutter" not in sl,
                   "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15":
-                      lambda sl: sl.startswith("participant 1, model appearance"),
+                      lambda sl: sl == "participant 1, model appearance",
                   "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, occluded_px2=15":
                       lambda sl: sl == "participant 1, realistic",
                   "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1":
                       lambda sl: sl == "participant 1, model appearance, 5 trials",
-                  "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, residual_prior=1":
-                      lambda sl: sl == "participant 1, realistic, 5 trials",
+                  "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1, w_silhouette=0.1":
+                      lambda sl: sl == "participant 1, model appearance, 5 trials",
                   "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1":
                       lambda sl: "realistic" in sl and sl != "participant 1, realistic"}
 
