@@ -72,7 +72,9 @@ laying the fingers back along the forearm (the cylinder grasp from above, trial 
 off with 0.1, 18 mm with 0.02), and at 0.3 most trials go that way. 0.02 stays the default;
 the bench's grasp table (bench/bench_hand_trackers.py) carries 0.1 as a row of its own. Given a
 forearm (:class:`trackers.hand.model.QuadricHand` ``forearm_m``), the realistic trials improve
-(21.8 mm at 0.02), but 0.1 still does not help them (23.1).
+(21.8 mm at 0.02), but 0.1 still does not help them (23.1). With the model's look in the
+synergies at 256 x 4 with the occluder term and the residual prior (:mod:`trackers.hand.pf_hand`,
+"Synergies"), 0.1 brings 25 of the goal's 30 trials within 10 mm against 23 at 0.02.
 
 The digits' partitions of the particle filter evaluate the likelihood of one digit alone
 (``parts``): its own outline samples (still occluded by the whole hand) and its own

@@ -150,7 +150,9 @@ count (participant 1, realistic look, 6 cases x 5 trials, forearm, 256 x 4, ``oc
 cup grasp from above ran away to 104 mm, the hand turned over during the reach). With the
 model's look (no forearm; 256 x 4, ``occluded_px2=15``, ``residual_prior=1``): 23 of 30 within
 10 mm (mean 9.1, median 8.7; the misses 10.0-11.1 mm but for one box grasp at 22.1); on the
-12 trials 0 and 1, 10 of 12 against 8 of 12 without the prior (means 8.4 and 9.5 mm). Measured (bench/bench_synergies.py, participant 1's six grasps, model look, four
+12 trials 0 and 1, 10 of 12 against 8 of 12 without the prior (means 8.4 and 9.5 mm); with
+``w_silhouette=0.1`` too, 25 of 30 (mean 8.7, median 8.5, the worst 12.4: the cup's and the
+cylinder's grasps better, the box's worse). Measured (bench/bench_synergies.py, participant 1's six grasps, model look, four
 components of participants 2-5's PCA): 13.3 mm at the fingertips refined in the synergies,
 27.8 refined in 26-D, 20.2 for the full filter; at the tips the cameras see 10.8, 26.2 and
 16.4 mm, at those none sees 20.0, 44.6 and 31.2 (a hidden finger refined in the subspace stays
