@@ -467,7 +467,8 @@ def render(a) -> list[str]:
                   "truncation (trackers/hand/likelihood.py, \"Unmodelled occluders\"). The rows ending "
                   "`residual_prior=1` add the synergies' training Gaussian on the posture's part off the four "
                   "components (trackers/hand/pf_hand.py, \"Synergies\"): without it nothing holds a hidden digit's "
-                  "residual; on the model's look also with the silhouette at 0.1. The slices `5 trials` are the goal's own count, six cases x five trials (trials 0 and 1 "
+                  "residual; on the model's look also with the silhouette at 0.1; on participant k's slices in the synergies "
+                  "of the other four participants' training grasps. The slices `5 trials` are the goal's own count, six cases x five trials (trials 0 and 1 "
                   "are the 2-trial slices' sequences), for the best settings only.", "",
                   "The fingertip error is split by what the cameras show: a tip is *seen* in a frame when its distal "
                   "segment covers at least a fifth of its largest pixel count over the sequence in some camera "
