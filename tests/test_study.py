@@ -66,6 +66,17 @@ def test_a_study_runs_again_when_a_trackers_defaults_change(noise_set, tmp_path,
     assert capsys.readouterr().err.count("already scored") == 2
 
 
+def test_a_panel_of_a_metric_that_cannot_go_below_zero_starts_at_zero():
+    """``_y_limits``: a count that is 0 in every sequence is drawn from 0 to 1, not about 0;
+    a range that does not reach below 0, or a metric with negative values, is left as it is."""
+    from sim.harness.study import _y_limits
+
+    assert _y_limits("lost_frames", [{"lost_frames": 0}, {"lost_frames": 0}], (-0.05, 0.05)) == (0.0, 1.0)
+    assert _y_limits("lost_frames", [{"lost_frames": 0}, {"lost_frames": 4}], (-0.2, 4.2)) == (0.0, 4.2)
+    assert _y_limits("keypoint_error_mean_mm", [{"keypoint_error_mean_mm": 7.0}], (6.0, 12.0)) == (6.0, 12.0)
+    assert _y_limits("bias_mm", [{"bias_mm": -3.0}, {"bias_mm": 2.0}], (-3.5, 2.5)) == (-3.5, 2.5)
+
+
 def test_the_plots_bars_stop_at_the_values_a_metric_can_take():
     """Two trials give Student's t of 12.7: the 95 % bar of an error of 0 and 10 mm (mean 5, half
     width 63.5) stops at 0 below, and that of a share of 0.5 and 1 stops at 1 above."""

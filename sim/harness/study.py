@@ -276,6 +276,18 @@ def _bar_ends(metric: str, mean, half, rows) -> np.ndarray:
     return np.vstack([mean - lo, hi - mean])
 
 
+def _y_limits(metric: str, rows, auto: tuple) -> tuple:
+    """The y range of a metric's panel: matplotlib's ``auto`` one, but from 0 for a metric no
+    sequence has below 0 when ``auto`` reaches below it (a count that is 0 everywhere, the
+    lost frames of a study that lost none, was drawn from -0.05 to 0.05), and to at least 1
+    then."""
+    vals = [r.get(metric) for r in rows if isinstance(r.get(metric), (int, float))]
+    lo, hi = auto
+    if vals and min(vals) >= 0 and lo < 0:
+        return 0.0, max(hi, 1.0)
+    return lo, hi
+
+
 def _plot(path: Path, axis: str, order: list, rows: list[dict], metrics, tracker: str, breakdown):
     import matplotlib
 
@@ -292,10 +304,11 @@ def _plot(path: Path, axis: str, order: list, rows: list[dict], metrics, tracker
         stats = [interval95([r.get(m) for r in rows if r[axis] == v]) for v in order]
         mean = np.array([s[0] for s in stats])
         half = np.array([s[1] if s[1] is not None else 0.0 for s in stats])
-        ax.errorbar(x, mean, yerr=_bar_ends(m, mean, half, rows), marker="o", capsize=3)
+        ax.errorbar(x, mean, yerr=_bar_ends(m, mean, half, rows), marker="o", capsize=3, clip_on=False)
         for v, xv in zip(order, x):  # every sequence, faintly
             ys = [r.get(m) for r in rows if r[axis] == v and r.get(m) is not None]
-            ax.plot([xv] * len(ys), ys, ".", color="0.6", ms=4)
+            ax.plot([xv] * len(ys), ys, ".", color="0.6", ms=4, clip_on=False)
+        ax.set_ylim(*_y_limits(m, rows, ax.get_ylim()))
         if breakdown and breakdown["metric"] == m:
             ax.axhline(breakdown["threshold"], color="r", lw=0.8, ls="--")
         ax.set_ylabel(m, fontsize=8)
