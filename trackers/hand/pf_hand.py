@@ -132,31 +132,33 @@ and the synergies move together, in one partition. The refinement (step 3) then 
 palm and the ``components`` coefficients (``refine_synergies``, on by default: ``2 (6 + k) + 4``
 poses an iteration, 24 with four components, instead of 56); the residual off the subspace is
 left to the particles. ``refine_synergies=false`` refines all 26 coordinates as without
-synergies. ``residual_prior`` (0, off, by default; 1: the training set's own
-Gaussian) adds to the log-likelihood the log-density of the posture's part off the subspace:
-``-residual_prior / 2 * sum_j (c_j / s_j)^2`` over the principal directions after the first
-``components``, ``c_j`` the posture's coefficient about the training mean and ``s_j`` the
-training spread along it (at least :data:`RESIDUAL_FLOOR_RAD`), in every weighting and in the
-refinement. Without it nothing holds the residual: with no evidence for a digit (one the object
-hides) its ``residual_rad`` steps add up, and in the cup's grasp from above (participant 1,
-realistic look, trial 1, with the forearm) the estimate's posture ended 680-1,900 in that sum of
-squares against the true posture's 10-45 (16 directions), the hidden tips 35.5 mm off; with the
-prior the sum stays 10-18 and the hidden tips are 23.0 mm off (11.8 with ``occluded_px2=15``,
-30.5 with that alone). The first ``components`` directions get no prior: the postures along them
-are several (the open hand, the pre-shapes, the closed grasps), not one Gaussian. On the goal's
-count (participant 1, realistic look, 6 cases x 5 trials, forearm, 256 x 4, ``occluded_px2=15``,
-``residual_prior=1``): 29 of 30 trials within 15 mm and no frame lost, mean fingertip error
-10.5 mm (median 10.0); without the prior and the occluder term 23 of 30 (15.6, median 10.9; a
-cup grasp from above ran away to 104 mm, the hand turned over during the reach). With the
-model's look (no forearm; 256 x 4, ``occluded_px2=15``, ``residual_prior=1``): 23 of 30 within
-10 mm (mean 9.1, median 8.7; the misses 10.0-11.1 mm but for one box grasp at 22.1); on the
-12 trials 0 and 1, 10 of 12 against 8 of 12 without the prior (means 8.4 and 9.5 mm); with
-``w_silhouette=0.1`` too, 25 of 30 (mean 8.7, median 8.5, the worst 12.4: the cup's and the
-cylinder's grasps better, the box's worse). Measured (bench/bench_synergies.py, participant 1's six grasps, model look, four
+synergies. Measured (bench/bench_synergies.py, participant 1's six grasps, model look, four
 components of participants 2-5's PCA): 13.3 mm at the fingertips refined in the synergies,
 27.8 refined in 26-D, 20.2 for the full filter; at the tips the cameras see 10.8, 26.2 and
 16.4 mm, at those none sees 20.0, 44.6 and 31.2 (a hidden finger refined in the subspace stays
 coupled to the visible ones).
+
+``residual_prior`` (0, off, by default; 1: the training set's own Gaussian) adds to the
+log-likelihood the log-density of the posture's part off the subspace: ``-residual_prior / 2 *
+sum_j (c_j / s_j)^2`` over the principal directions after the first ``components``, ``c_j`` the
+posture's coefficient about the training mean and ``s_j`` the training spread along it (at
+least :data:`RESIDUAL_FLOOR_RAD`), in every weighting and in the refinement. Without it nothing
+holds the residual: with no evidence for a digit (one the object hides) its ``residual_rad``
+steps add up, and in the cup's grasp from above (participant 1, realistic look, trial 1, with
+the forearm) the estimate's posture ended 680-1,900 in that sum of squares against the true
+posture's 10-45 (16 directions), the hidden tips 35.5 mm off; with the prior the sum stays
+10-18 and the hidden tips are 23.0 mm off (11.8 with ``occluded_px2=15``, 30.5 with that
+alone). The first ``components`` directions get no prior: the postures along them are several
+(the open hand, the pre-shapes, the closed grasps), not one Gaussian. On the goal's count
+(participant 1, realistic look, 6 cases x 5 trials, forearm, 256 x 4, ``occluded_px2=15``,
+``residual_prior=1``): 29 of 30 trials within 15 mm and no frame lost, mean fingertip error
+10.5 mm (median 10.0); without the prior and the occluder term 23 of 30 (15.6, median 10.9; a
+cup grasp from above ran away to 104 mm, the hand turned over during the reach). With the
+model's look (no forearm; 256 x 4, ``occluded_px2=15``, ``residual_prior=1``): 23 of 30 within
+10 mm (mean 9.1, median 8.7; the misses 10.0-11.1 mm but for one box grasp at 22.1); on the 12
+trials 0 and 1, 10 of 12 against 8 of 12 without the prior (means 8.4 and 9.5 mm); with
+``w_silhouette=0.1`` too, 25 of 30 (mean 8.7, median 8.5, the worst 12.4: the cup's and the
+cylinder's grasps better, the box's worse).
 
 Colour models: the skin and background Gaussians are fitted at the first step from that
 frame's images and the declared initial pose (its silhouette eroded, the pixels well outside
