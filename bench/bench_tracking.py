@@ -8,7 +8,9 @@
    the fingers move while the tracker holds them fixed); and the white-background sequence with the
    tracker's own quadric hand rendered (``subject.hand_appearance=model``). ``ukf-rigid-hand`` tracks each
    from the true first pose, and the white-background one once more with its hand given a forearm
-   (``forearm_m=0.15``, :mod:`trackers.hand.model`); the scores go into the table.
+   (``forearm_m=0.15``, :mod:`trackers.hand.model`); ``ukf-hand`` and ``pf-hand`` (the 26-DOF
+   trackers, at their defaults) track both white-background sequences too, for their NEES;
+   the scores go into the table.
 2. Step times on one core (BLAS threads = 1): the tracker's step (the 18-D UKF with the
    stereo edge observation, everything included but reading the images) and its frame
    rate; the filter alone on a stand-in of the same size (18-D constant-acceleration state,
@@ -51,6 +53,17 @@ EXPERIMENTS = {
 #: track the same sequence as the row whose label starts the same way
 TRACKER_PARAMS = {"white background, rigid 6 DOF, the tracker's hand with a forearm": {"forearm_m": 0.15}}
 EXPERIMENTS["white background, rigid 6 DOF, the tracker's hand with a forearm"] = EXPERIMENTS["white background, rigid 6 DOF"]
+#: the 26-DOF trackers on the two white-background sequences (issue 16's NEES goal is on the white
+#: background), at their defaults: a row per tracker, its label the sequence's and the tracker's
+HAND_TRACKERS = ("ukf-hand", "pf-hand")
+for _label in ("white background, rigid 6 DOF", "model-appearance hand, white background, rigid 6 DOF"):
+    for _t in HAND_TRACKERS:
+        EXPERIMENTS[f"{_label}, {_t}"] = EXPERIMENTS[_label]
+
+
+def tracker_of(label: str) -> str:
+    """The tracker a row runs: the one its label ends with, else the report's rigid UKF."""
+    return next((t for t in HAND_TRACKERS if label.endswith(f", {t}")), "ukf-rigid-hand")
 
 
 def _sequence(label, path, overrides, log):
@@ -154,10 +167,12 @@ def main():
     for label, (path, over) in EXPERIMENTS.items():
         seq = _sequence(label, path, over, log)
         params = TRACKER_PARAMS.get(label, {})
+        tracker = tracker_of(label)
         tag = "".join(f"_{k}{v}" for k, v in params.items())
-        res = REPO / "output" / "experiments" / f"{seq.name}_ukf{tag}.json"
-        log(f"bench_tracking: tracking {seq.name} {params or ''}...")
-        track("ukf-rigid-hand", seq, res, params=params)
+        name = "ukf" if tracker == "ukf-rigid-hand" else tracker
+        res = REPO / "output" / "experiments" / f"{seq.name}_{name}{tag}.json"
+        log(f"bench_tracking: tracking {seq.name} with {tracker} {params or ''}...")
+        track(tracker, seq, res, params=params)
         rows.append((label, path, over, score(res)))
     t_ours, t_fp, agree, pf_rows = _filter_timings(log)
     lines = [MARK, "", "## The report's stereo UKF hand tracker (bench/bench_tracking.py)", "",
@@ -167,7 +182,9 @@ def main():
              "Goal on the white background: mean error under 10 mm and no lost track. The first three rows render the "
              "default (realistic) hand, the fourth the tracker's own quadric hand; the last tracks the first row's "
              "sequence with the tracker's hand given a forearm (`--param forearm_m=0.15`: the realistic hand's forearm "
-             "is skin and in view). NEES: consistent when its mean over the "
+             "is skin and in view). The rows ending `ukf-hand` and `pf-hand` track the two white-background sequences with "
+             "the 26-DOF trackers at their defaults (pf-hand: 64 particles x 3 layers); their step includes the 20 "
+             "joint angles. NEES: consistent when its mean over the "
              "frames lies inside the two-sided 95 % interval of a mean of chi-square variables with the frames' degrees "
              "of freedom (sim/harness/metrics.py), overconfident above it.", "",
              "| sequence | frames | palm error mean | keypoint error mean | frames under 10 / 20 / 40 mm | lost | "

@@ -180,7 +180,13 @@ resampling) plus that layer's diffusion kernel (the finest step the search takes
 to the protocol's coordinates (:func:`trackers.hand.rigid_ukf.pose_covariance`). It measures
 the posterior's width around the mode the particles found, not the chance that the mode is
 wrong, which is what dominates the error of a filter with few particles; the NEES says how
-far apart the two are (BENCHMARKS.md).
+far apart the two are (BENCHMARKS.md): on the report's white-background sequence (1024x768,
+199 frames, 64 x 3) 336 with the realistic hand and 131 with the model's look, where 6 is
+consistent. Most of that error lies along the cameras' rays (the palm's depth; on the grasp
+trials 5-9 mm against 2 mm across) and changes more slowly than the estimate jitters. Tried
+offline on those two runs' results and not in the code: the covariance widened by the spread
+of the tracker's own last 16 estimates about a straight-line fit (covariance matching, no
+truth used) brings the NEES to 59 and 23, still overconfident.
 """
 
 from __future__ import annotations

@@ -41,7 +41,7 @@ The rigid tracker's honest covariance (``inflate``, ``inflate_time``, ``inflate_
 filter's gain under the residuals' correlation (along the outline and from frame to frame) and
 size, carried beside the filter's own, which alone sets the gain, times the frame's NIS per
 degree of freedom where it is above 1. On the report's white-background sequence (1024x768,
-199 frames): NEES 22.6 on the realistic hand (50.1 without the NIS scaling; overconfident), 1.7
+199 frames): NEES 22.6 on the realistic hand (50.1 without the NIS scaling; overconfident), 1.6
 with the model's appearance (2.6 without it; underconfident, below the interval 5.5-6.5: the
 palm's marginal carries the 20 finger angles that the edges pin only loosely, while the palm
 itself is within 1.5 mm). It changes
