@@ -209,7 +209,13 @@ VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.
                              "w_silhouette": 0.1}),
             "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1":
                 ("pf-hand", {"forearm_m": 0.15, "components": 4, "particles": 256, "layers": 4, "occluded_px2": 15,
-                             "residual_prior": 1})}
+                             "residual_prior": 1}),
+            "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1, w_silhouette=0.1, sigma_px=2":
+                ("pf-hand", {"components": 4, "particles": 256, "layers": 4, "occluded_px2": 15, "residual_prior": 1,
+                             "w_silhouette": 0.1, "sigma_px": 2}),
+            "pf-hand, synergies=4, particles=512, layers=4, occluded_px2=15, residual_prior=1, w_silhouette=0.1":
+                ("pf-hand", {"components": 4, "particles": 512, "layers": 4, "occluded_px2": 15, "residual_prior": 1,
+                             "w_silhouette": 0.1})}
 #: the slices a variant runs on (default: participant 1's without clutter). The forearm models
 #: what only the realistic look shows, so it runs on every realistic slice; the synergies a slice
 #: of participant k is tracked in are learned from the other four participants' training grasps
@@ -227,7 +233,11 @@ VARIANT_SLICES = {"pf-hand, forearm_m=0.15": lambda sl: "realistic" in sl and sl
                   "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1, w_silhouette=0.1":
                       lambda sl: sl == "participant 1, model appearance, 5 trials",
                   "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1":
-                      lambda sl: "realistic" in sl and sl != "participant 1, realistic"}
+                      lambda sl: "realistic" in sl and sl != "participant 1, realistic",
+                  "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1, w_silhouette=0.1, sigma_px=2":
+                      lambda sl: sl == "participant 1, model appearance, 5 trials",
+                  "pf-hand, synergies=4, particles=512, layers=4, occluded_px2=15, residual_prior=1, w_silhouette=0.1":
+                      lambda sl: sl == "participant 1, model appearance, 5 trials"}
 
 
 def _variant_runs(sl: str) -> list:
@@ -469,7 +479,10 @@ def render(a) -> list[str]:
                   "components (trackers/hand/pf_hand.py, \"Synergies\"): without it nothing holds a hidden digit's "
                   "residual; on the model's look also with the silhouette at 0.1; on participant k's slices in the synergies "
                   "of the other four participants' training grasps. The slices `5 trials` are the goal's own count, six cases x five trials (trials 0 and 1 "
-                  "are the 2-trial slices' sequences), for the best settings only.", "",
+                  "are the 2-trial slices' sequences), for the best settings only; on the model's look also with the "
+                  "edge term sharpened (`sigma_px=2`, 3 by default: on the six worst trials of the row above it gave "
+                  "5 of 6 within the bound, which the 30 did not repeat) and with twice the particles (512 x 4, about "
+                  "1 s a frame).", "",
                   "The fingertip error is split by what the cameras show: a tip is *seen* in a frame when its distal "
                   "segment covers at least a fifth of its largest pixel count over the sequence in some camera "
                   "(`tips_seen` in sim/harness/metrics.py, from the rendered part images), *hidden* otherwise. "

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 import time
 import zipfile
@@ -742,6 +743,7 @@ def main(argv=None):
     from .scenario import ScenarioError
     from .simulate import SimulationError
 
+    installed, previous = _terminate_as_interrupt()
     try:
         rc = a.fn(a)
     except BrokenPipeError:  # the reader went away (`grasp-testbed scenarios | head`): not an error
@@ -762,7 +764,28 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("grasp-testbed: interrupted; run the same command again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        if installed:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
     return rc or EXIT_OK
+
+
+def _sigterm(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _terminate_as_interrupt():
+    """SIGTERM (``kill PID``, a batch system's time limit) ends a command as Ctrl-C does: the
+    process pool's workers are stopped (:mod:`sim.executor`: they would otherwise run on, and
+    keep writing, after their parent died), partial work stays for a resume, and the exit status
+    is 130. Ctrl-C reaches the whole process group; a SIGTERM only the process it is sent to.
+    Installed for the command's run only, in the main thread (where Python allows handlers);
+    returns whether it was installed and the handler it replaced."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return False, None
+    return True, signal.signal(signal.SIGTERM, _sigterm)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,8 @@ only be its own. Either way, a task that keeps killing its worker comes back as 
 Because every task either resumes or skips finished work, a rerun is safe.
 
 An exception raised by the task itself (a bug, a bad input: the same on every worker) stops the
-run at once, as does Ctrl-C: the local pool's queued tasks are cancelled and its workers
+run at once, as does Ctrl-C, or a SIGTERM to the command (``grasp-testbed`` treats it as Ctrl-C:
+:mod:`sim.cli`): the local pool's queued tasks are cancelled and its workers
 terminated, and the Dask futures are cancelled.
 """
 

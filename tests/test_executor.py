@@ -40,6 +40,25 @@ class Killer:
 '''
 
 
+#: A tracker that sleeps in its second step, long enough to be killed while it does.
+SLEEPER = '''
+import time
+from trackers.protocol import Estimate
+
+class Sleeper:
+    kind, needs = "hand", "hand"
+    params = {}
+
+    def reset(self, rig, init):
+        self.init = init
+
+    def step(self, frame):
+        if frame.index == 1:
+            time.sleep(120)
+        return Estimate(self.init["world_from_hand"], self.init["joints_rad"])
+'''
+
+
 @pytest.fixture
 def noise_set(tmp_path):
     return small_hand_set(tmp_path, {"noise.pixel_sigma": [0, 60], "seed": [0, 1]}, duration_s=0.2,
@@ -51,6 +70,7 @@ def killer(tmp_path, monkeypatch):
     mod = tmp_path / "mods"
     mod.mkdir()
     (mod / "killer_tracker.py").write_text(KILLER)
+    (mod / "sleeper_tracker.py").write_text(SLEEPER)
     # spawned workers (the local pool's and Dask's) find the module through the environment
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(mod), str(REPO), os.environ.get("PYTHONPATH", "")]))
     monkeypatch.setenv("KILL_ONCE", str(tmp_path / "kill-once"))  # the file exists only while a kill is wanted
@@ -115,6 +135,43 @@ def test_a_killed_local_worker_costs_the_task_not_the_study(noise_set, tmp_path,
     assert sorted(f["name"] for f in study["failed"]) == ["n__pixel_sigma60__seed0", "n__pixel_sigma60__seed1"]
     rows = (bad / "study.csv").read_text().splitlines()
     assert len(rows) == 3  # the header and the two clean sequences, which shared a pool with the culprits
+
+
+def test_a_sigterm_stops_the_local_pool_s_workers_too(noise_set, tmp_path, killer):
+    """``kill PID`` on a study ends it as Ctrl-C does (sim/cli.py): exit 130, and none of its
+    spawned workers (asleep in a tracker's step) outlives it."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    psutil = pytest.importorskip("psutil")
+    seqs = tmp_path / "seqs"
+    assert cli.main(["generate-set", str(noise_set), "-o", str(seqs)]) == 0  # the study only tracks
+    proc = subprocess.Popen([sys.executable, "-m", "sim.cli", "study", "sleeper_tracker:Sleeper", str(noise_set), "-o",
+                             str(tmp_path / "study"), "--sequences", str(seqs), "-j", "2"], cwd=REPO,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    parent = psutil.Process(proc.pid)
+    deadline = time.monotonic() + 60  # spawning two workers and importing the testbed in them
+    workers = []
+    try:
+        while time.monotonic() < deadline and len(workers) < 2:
+            time.sleep(0.2)
+            # the pool's workers, not multiprocessing's resource tracker
+            workers = [c for c in parent.children() if "resource_tracker" not in " ".join(c.cmdline())]
+        assert len(workers) == 2, "the study's two workers never started"
+        time.sleep(3)  # past their imports: asleep in the Sleeper's step, or on their way there
+        proc.send_signal(signal.SIGTERM)
+        err = proc.communicate(timeout=60)[1]
+        assert proc.returncode == 130 and "interrupted; run the same command again to resume" in err
+        alive = psutil.wait_procs(workers, timeout=10)[1]
+        assert not alive, f"workers outlived the study: {[w.pid for w in alive]}"
+    finally:  # leave no process behind a failure
+        for p in [proc, *workers]:
+            try:
+                p.kill()
+            except (ProcessLookupError, psutil.NoSuchProcess):
+                pass
 
 
 def test_bad_executor_choices_are_one_line_errors(noise_set, tmp_path, capsys):
