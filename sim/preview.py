@@ -1,7 +1,10 @@
 """Preview image of a sequence frame: left and right side by side with the ground truth
 drawn on top (keypoints by COCO's visibility flag ``keypoints_visibility``: green visible, red
 occluded (:mod:`sim.visibility`; ``keypoints_unoccluded`` in sequences without the flag); object
-boxes from the projected 3D bounding boxes in yellow, with the object's name)."""
+boxes from the projected 3D bounding boxes in yellow, with the object's name). The keypoints are
+all of ``keypoint_names``: the hand's, the objects' (a cup's centre, rim and handle) and the
+furniture's (a table's four corners: of the grasp scenes' table the far corners are in view, one
+a lone dot at the table's edge)."""
 
 from __future__ import annotations
 
