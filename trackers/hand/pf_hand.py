@@ -158,7 +158,12 @@ model's look (no forearm; 256 x 4, ``occluded_px2=15``, ``residual_prior=1``): 2
 10 mm (mean 9.1, median 8.7; the misses 10.0-11.1 mm but for one box grasp at 22.1); on the 12
 trials 0 and 1, 10 of 12 against 8 of 12 without the prior (means 8.4 and 9.5 mm); with
 ``w_silhouette=0.1`` too, 25 of 30 (mean 8.7, median 8.5, the worst 12.4: the cup's and the
-cylinder's grasps better, the box's worse).
+cylinder's grasps better, the box's worse); the same at 512 x 4, 28 of 30 (median 8.1; a box
+grasp at 10.02 mm, and one that ran away to 99 mm in the reach's turn, its chamfer 16-30 px^2,
+under ``lost_chamfer_px2``). There the error of the seen tips is mostly the palm's depth along
+the cameras' rays: on three of the 256 x 4 trials 5-9 mm against 2 mm across, the estimate
+farther than the truth, and wandering by up to 15 mm from frame to frame while the hand is
+still. With ``sigma_px=2`` instead (the edge term 2.25 times sharper), 24 of 30.
 
 Colour models: the skin and background Gaussians are fitted at the first step from that
 frame's images and the declared initial pose (its silhouette eroded, the pixels well outside
