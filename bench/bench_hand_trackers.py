@@ -215,7 +215,11 @@ VARIANTS = {"pf-hand, lost_chamfer_px2=15": ("pf-hand", {"lost_chamfer_px2": 15.
                              "w_silhouette": 0.1, "sigma_px": 2}),
             "pf-hand, synergies=4, particles=512, layers=4, occluded_px2=15, residual_prior=1, w_silhouette=0.1":
                 ("pf-hand", {"components": 4, "particles": 512, "layers": 4, "occluded_px2": 15, "residual_prior": 1,
-                             "w_silhouette": 0.1})}
+                             "w_silhouette": 0.1}),
+            "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1, "
+            "calibrate_shape=true":
+                ("pf-hand", {"forearm_m": 0.15, "components": 4, "particles": 256, "layers": 4, "occluded_px2": 15,
+                             "residual_prior": 1, "calibrate_shape": True})}
 #: the slices a variant runs on (default: participant 1's without clutter). The forearm models
 #: what only the realistic look shows, so it runs on every realistic slice; the synergies a slice
 #: of participant k is tracked in are learned from the other four participants' training grasps
@@ -237,7 +241,10 @@ VARIANT_SLICES = {"pf-hand, forearm_m=0.15": lambda sl: "realistic" in sl and sl
                   "pf-hand, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1, w_silhouette=0.1, sigma_px=2":
                       lambda sl: sl == "participant 1, model appearance, 5 trials",
                   "pf-hand, synergies=4, particles=512, layers=4, occluded_px2=15, residual_prior=1, w_silhouette=0.1":
-                      lambda sl: sl == "participant 1, model appearance, 5 trials"}
+                      lambda sl: sl == "participant 1, model appearance, 5 trials",
+                  "pf-hand, forearm_m=0.15, synergies=4, particles=256, layers=4, occluded_px2=15, residual_prior=1, "
+                  "calibrate_shape=true": lambda sl: sl.startswith(("participant 2,", "participant 3,", "participant 4,",
+                                                                    "participant 5,"))}
 
 
 def _variant_runs(sl: str) -> list:
@@ -482,7 +489,9 @@ def render(a) -> list[str]:
                   "are the 2-trial slices' sequences), for the best settings only; on the model's look also with the "
                   "edge term sharpened (`sigma_px=2`, 3 by default: on the six worst trials of the row above it gave "
                   "5 of 6 within the bound, which the 30 did not repeat) and with twice the particles (512 x 4, about "
-                  "1 s a frame).", "",
+                  "1 s a frame). The rows ending `calibrate_shape=true` (participants 2-5) are the best realistic "
+                  "setting with the tracker's hand fitted to the participant's on the first frame (a global scale and "
+                  "the five digits' lengths: trackers/hand/shape.py), their keypoints scored through the fitted hand.", "",
                   "The fingertip error is split by what the cameras show: a tip is *seen* in a frame when its distal "
                   "segment covers at least a fifth of its largest pixel count over the sequence in some camera "
                   "(`tips_seen` in sim/harness/metrics.py, from the rendered part images), *hidden* otherwise. "

@@ -119,7 +119,12 @@ likelihood (:mod:`trackers.hand.shape`) and the model rebuilt with them; the fir
 ``info.shape`` records them (the scores set them beside the true participant's). Without it,
 ``--init none`` goes on with the hand of the size the initialisation found (``init_size``,
 default on; its scale in ``info.shape``, the digits' factors 1; ``init_size=false``: the
-nominal hand).
+nominal hand). Measured with the realistic look's best setting (forearm, four synergies of the
+other participants, 256 x 4, ``occluded_px2=15``, ``residual_prior=1``; one trial per case): 5,
+4, 4 and 5 of participants 2-5's six trials within 15 mm, against 0, 0, 4 and 5 with the
+nominal hand (scales found 0.92, 1.08, 1.005 and 1.04: the participants' 0.92, 1.085, 0.965
+and 1.04; on the realistic look participant 4's scale came out 4 % large, where the model's look
+gave 0.96: BENCHMARKS.md, "Shape calibration").
 
 **Synergies** (``synergies=PATH``, a PCA model of :mod:`trackers.hand.synergies` learned from
 other participants' grasps by ``grasp-testbed synergies learn``): the fingers are searched in
