@@ -186,18 +186,21 @@ def _run_one(job: dict, out_dir: str) -> dict:
     scn = scenario_mod.load(job["base"], overrides=job["overrides"])
     # another process generating the same sequence (two studies sharing a --sequences folder):
     # wait for it, then keep what it made
+    def published() -> bool:  # a complete, intact sequence is there
+        return dest.is_dir() and not verify(dest)
+
     status = None
     while status is None:
-        if dest.is_dir() and not verify(dest):
+        if published():
             status = "kept"
-            break
+            continue
         try:
             generate(scn, dest, log=lambda s: None)
             status = "generated"
         except SequenceBusy:
             time.sleep(BUSY_POLL_S)
         except DatasetError:
-            if not (dest.is_dir() and not verify(dest)):  # not one published meanwhile
+            if not published():  # not one published meanwhile
                 raise
     if status == "kept":
         made_by = json.loads((dest / "meta.json").read_text()).get("generator_version", 1)
