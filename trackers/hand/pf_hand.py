@@ -196,7 +196,13 @@ consistent. Most of that error lies along the cameras' rays (the palm's depth; o
 trials 5-9 mm against 2 mm across) and changes more slowly than the estimate jitters. Tried
 offline on those two runs' results and not in the code: the covariance widened by the spread
 of the tracker's own last 16 estimates about a straight-line fit (covariance matching, no
-truth used) brings the NEES to 59 and 23, still overconfident.
+truth used) brings the NEES to 59 and 23, still overconfident. The likelihood's own curvature
+is no better a covariance: a quadratic fitted by least squares to the fused log-likelihood over
+the palm's 6 coordinates at the estimate (85 poses, steps half the dynamics' noise), its
+inverse curvature as the covariance, gave NEES 973 and 2299 on the same two runs (tried,
+not kept): the weights ``w_edge`` and ``w_silhouette``, chosen for the probe's peaks and the
+search, make the likelihood about 160 times sharper (in variance) than the estimate's error
+with the model's look.
 """
 
 from __future__ import annotations
