@@ -415,3 +415,50 @@ def test_the_frame_to_frame_correlation_of_edge_residuals():
             m = EdgeMeasurement(np.concatenate(z), per)
             est.append(fc.update(m, m.z))
         assert est[-1] == pytest.approx(rho, abs=0.05)
+
+
+def test_the_inflated_noise_of_each_part_of_the_hand_is_its_own():
+    """Edge residuals of two parts, white with spread 1 px (the palm's samples) and AR(1) with
+    rho = 0.8 and spread 4 px (a digit the estimate misses), interleaved along the outline in two
+    cameras: each residual's variance is inflated_noise over its own part's residuals alone
+    (the closed form for the white part: tau 1, max(sigma^2, mean r^2)), a part with fewer than
+    MIN_PART_SAMPLES residuals takes the whole measurement's, and part_nis is the marginal NIS of
+    the part's components (against the explicit sub-block solve, and for a diagonal S the sum
+    of v^2 / s over the part)."""
+    from scipy.signal import lfilter
+
+    from trackers.hand.edge_measurement import (MIN_PART_SAMPLES, EdgeMeasurement, inflated_noise,
+                                                inflated_noise_by_part, part_nis)
+
+    rng = np.random.default_rng(5)
+    per, z, groups = [], [], []
+    for c in range(2):
+        g = np.r_[np.zeros(300, int), np.ones(300, int)]
+        r = np.where(g == 0, rng.normal(size=600),
+                     4 * lfilter([np.sqrt(1 - 0.64)], [1, -0.8], rng.normal(size=600)))
+        per.append((None, np.arange(600), np.zeros((600, 2)), np.zeros((600, 2)), 600))
+        z.append(r)
+        groups.append(g)
+    z, groups = np.concatenate(z), np.concatenate(groups)
+    m = EdgeMeasurement(z, per)
+    var = inflated_noise_by_part(m, z, 0.5, groups)
+    palm = groups == 0
+    sub = EdgeMeasurement(z[palm], [(None, np.arange(300), None, None, 600)] * 2)
+    digit = EdgeMeasurement(z[~palm], [(None, np.arange(300), None, None, 600)] * 2)
+    assert np.allclose(var[palm], inflated_noise(sub, z[palm], 0.5)[0])
+    assert np.allclose(var[~palm], inflated_noise(digit, z[~palm], 0.5)[0])
+    assert var[palm][0] == pytest.approx(1.0, rel=0.25)  # white, unit spread: tau about 1
+    assert var[~palm][0] > 16 * 5  # spread 4 px, correlated over about (1 + 0.8) / (1 - 0.8) = 9 samples
+    few = groups.copy()
+    few[:MIN_PART_SAMPLES - 1] = 2
+    v2 = inflated_noise_by_part(m, z, 0.5, few)
+    assert np.allclose(v2[few == 2], inflated_noise(m, z, 0.5)[0])
+
+    A = rng.normal(size=(1200, 1200)) / 40
+    S = A @ A.T + np.eye(1200)
+    v = rng.normal(size=1200)
+    expect = v[palm] @ np.linalg.solve(S[np.ix_(palm, palm)], v[palm]) / palm.sum()
+    assert part_nis(v, S, groups) == pytest.approx(expect)
+    d = rng.uniform(0.5, 2.0, 1200)
+    assert part_nis(v, np.diag(d), groups, part=1) == pytest.approx(np.sum(v[~palm] ** 2 / d[~palm]) / 600)
+    assert part_nis(v, S, few, part=2) is None

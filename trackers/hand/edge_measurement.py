@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..observation.edges import search_edges
-from .outline import hand_outline
+from .outline import hand_outline, sample_owner
 
 
 @dataclass(frozen=True)
@@ -112,6 +112,51 @@ def inflated_noise(m: EdgeMeasurement, residuals, sigma_px: float, max_lag: int 
     tau = correlation_time(r, lengths, max_lag)
     ms = float(np.mean(r * r)) if len(r) else 0.0
     return tau * max(sigma_px ** 2, ms), tau, float(1.4826 * np.median(np.abs(r))) if len(r) else 0.0
+
+
+#: a part of the hand with fewer edge residuals than this takes the whole measurement's statistics
+MIN_PART_SAMPLES = 8
+
+
+def residual_groups(model, m: EdgeMeasurement) -> np.ndarray:
+    """(M,) the part of the hand of every residual of ``m``, in its order: 0 the palm (with the
+    forearm), ``1 + k`` digit ``k`` (:attr:`trackers.hand.model.QuadricHand.groups`)."""
+    of_sample = model.groups[sample_owner(model)]
+    return np.concatenate([of_sample[c[1]] for c in m.per_camera]) if m.per_camera else np.zeros(0, int)
+
+
+def part_nis(v, S, groups, part: int = 0) -> float | None:
+    """The NIS per degree of freedom of the residuals of one part of the hand alone (``v``
+    (M,) the innovation, ``S`` (M, M) its covariance, ``groups`` (M,) from
+    :func:`residual_groups`): the marginal of those components. None with fewer than
+    :data:`MIN_PART_SAMPLES`."""
+    sel = np.asarray(groups) == part
+    n = int(sel.sum())
+    if n < MIN_PART_SAMPLES:
+        return None
+    vp = np.asarray(v)[sel]
+    return float(vp @ np.linalg.solve(np.asarray(S)[np.ix_(sel, sel)], vp)) / n
+
+
+def inflated_noise_by_part(m: EdgeMeasurement, residuals, sigma_px: float, groups, max_lag: int = 25) -> np.ndarray:
+    """(M,) per residual the variance of :func:`inflated_noise`, computed over the residuals of
+    its own part of the hand alone (``groups`` from :func:`residual_groups`): a digit whose
+    edges the estimate misses does not then widen the noise of the palm's edges. A part with
+    fewer than :data:`MIN_PART_SAMPLES` residuals takes the whole measurement's variance."""
+    r = np.asarray(residuals, float)
+    whole = inflated_noise(m, r, sigma_px, max_lag)[0]
+    out = np.full(len(r), whole)
+    groups = np.asarray(groups)
+    cams = np.concatenate([np.full(len(c[1]), i) for i, c in enumerate(m.per_camera)]) if m.per_camera else np.zeros(0, int)
+    for g in np.unique(groups):
+        sel = groups == g
+        if sel.sum() < MIN_PART_SAMPLES:
+            continue
+        rg = r[sel]
+        lengths = [int((cams[sel] == i).sum()) for i in range(len(m.per_camera))]
+        tau = correlation_time(rg, [n for n in lengths if n], max_lag)
+        out[sel] = tau * max(sigma_px ** 2, float(np.mean(rg * rg)))
+    return out
 
 
 class FrameToFrameCorrelation:

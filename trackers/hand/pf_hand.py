@@ -202,7 +202,14 @@ the palm's 6 coordinates at the estimate (85 poses, steps half the dynamics' noi
 inverse curvature as the covariance, gave NEES 973 and 2299 on the same two runs (tried,
 not kept): the weights ``w_edge`` and ``w_silhouette``, chosen for the probe's peaks and the
 search, make the likelihood about 160 times sharper (in variance) than the estimate's error
-with the model's look.
+with the model's look. Nor is ukf-hand's edge measurement at the estimate (tried, not kept):
+its edges' information (the offsets' Jacobian over the palm's coordinates, the part-wise
+inflated noise of :func:`trackers.hand.edge_measurement.inflated_noise_by_part`, the frame-to-frame
+factor, the last frame's covariance plus the dynamics' noise as the prior) plus the estimate's own
+Gauss-Newton offset from the edges' least-squares pose gave NEES 19,000 and 40,000: some 300
+edges pin a fitted pose to a fraction of a millimetre, but the particle filter's estimate is no
+edge fit, and the nearest edges it finds 5 mm off are often other edges (the offset it computes
+is a third of its error).
 """
 
 from __future__ import annotations

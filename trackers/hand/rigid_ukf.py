@@ -64,6 +64,15 @@ with the model's appearance (9.9 without; the two-sided 95 % interval of the mea
 ``forearm_m``: :mod:`trackers.hand.model`). What remains on the realistic hand is the
 bias the residuals cannot show (above).
 
+Part by part (``inflate_parts``, off here, on in :mod:`trackers.hand.ukf_hand`): the inflated
+noise computed over each part's residuals alone (the palm, each digit:
+:func:`trackers.hand.edge_measurement.inflated_noise_by_part`) and the NIS scaling taken from
+the palm's residuals alone (:func:`trackers.hand.edge_measurement.part_nis`). On the same
+sequence it moves the NEES the wrong way with the model's look, 6.1 to 13.3 (15.6 instead of
+30.3 on the realistic hand; with the palm's NIS alone 8.8 and 15.5): here the digits are held
+at their first angles and carry the pose, and their well-fitted residuals counted on their own
+claim more information than they hold. It is off.
+
 Lost track: when fewer than ``lost_fraction`` of the kept samples find an edge, or when the
 normalised innovation (NIS per degree of freedom, of the nominal update) stays above
 ``lost_nis``, or the post-fit residuals' robust spread (1.4826 times their median absolute
@@ -84,7 +93,8 @@ from ..filters.ukf import error_covariance, julier_weights, sigma_points, ukf_pr
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
-from .edge_measurement import EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, measure_edges, predict_offsets
+from .edge_measurement import (EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, inflated_noise_by_part,
+                               measure_edges, part_nis, predict_offsets, residual_groups)
 from .autoinit import SelfInitialising
 from .model import QuadricHand, checked_forearm
 from .track_health import TrackHealth
@@ -141,21 +151,21 @@ class RigidHandUKF(SelfInitialising):
     kind = "hand"
     needs = "hand"
     #: parameters added after studies were run, at their as-before values (:func:`sim.harness.study._settings_key`)
-    KEY_NEUTRAL = {"forearm_m": 0.0}
+    KEY_NEUTRAL = {"forearm_m": 0.0, "inflate_parts": False}
 
     def __init__(self, kappa: float = 0.0, edge_sigma_px: float = 2.0, search_m: float = 0.006, *, dog_sigma_px: float = 1.5,
                  min_response: float = 6.0, max_points: int = 120, q_translation: float = 2.0, q_rotation: float = 40.0,
                  init_sigma_m: float = 0.002, init_sigma_rad: float = 0.02, lost_fraction: float = 0.2,
                  lost_nis: float = 25.0, lost_frames: int = 3, inflate: bool = True, lost_residual_px: float = 4.0,
                  reacquire_fraction: float = 0.5, max_lag: int = 25, init_size: bool = True, inflate_time: bool = True,
-                 forearm_m: float = 0.0, inflate_nis: bool = True):
+                 forearm_m: float = 0.0, inflate_nis: bool = True, inflate_parts: bool = False):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, init_sigma_m=init_sigma_m, init_sigma_rad=init_sigma_rad,
                            lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames, inflate=bool(inflate),
                            lost_residual_px=lost_residual_px, reacquire_fraction=reacquire_fraction, max_lag=int(max_lag),
                            init_size=bool(init_size), inflate_time=bool(inflate_time), forearm_m=float(forearm_m),
-                           inflate_nis=bool(inflate_nis))
+                           inflate_nis=bool(inflate_nis), inflate_parts=bool(inflate_parts))
         self.weights = julier_weights(3 * N_POSE, kappa)
         self.model = QuadricHand(forearm_m=checked_forearm("ukf-rigid-hand", forearm_m))
 
@@ -228,14 +238,18 @@ class RigidHandUKF(SelfInitialising):
         Z = h(X)
         self.g, inn = ukf_update(g, z, lambda X: Z, R=R, w=self.weights)
         nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
-        self.cov_scale = max(1.0, nis / len(z)) if p["inflate_nis"] else 1.0
+        groups = residual_groups(self.model, m) if p["inflate_parts"] else None
+        palm_nis = part_nis(inn.v, inn.S, groups) if groups is not None else None
+        self.cov_scale = max(1.0, nis / len(z) if palm_nis is None else palm_nis) if p["inflate_nis"] else 1.0
         residual = z - h(self.g.mean[None])[0]
         var, tau, spread = inflated_noise(m, residual, p["edge_sigma_px"], p["max_lag"])
         rho, mem = self.frame_corr.noise_factor(m, residual, g.cov, self.g.cov, N_POSE)
         mem = mem if p["inflate_time"] else 1.0
         var = var * mem
+        R_true = (np.diag(inflated_noise_by_part(m, residual, p["edge_sigma_px"], groups, p["max_lag"]) * mem)
+                  if groups is not None else np.eye(len(z)) * var)
         if p["inflate"]:  # the error covariance of the same gain under the residuals' correlation and size
-            self.P_err = error_covariance(self.P_err, g, X, Z, R=R, R_true=np.eye(len(z)) * var, w=self.weights)
+            self.P_err = error_covariance(self.P_err, g, X, Z, R=R, R_true=R_true, w=self.weights)
         else:
             self.P_err = self.g.cov
         fits = nis / len(z) <= p["lost_nis"] and spread <= p["lost_residual_px"]

@@ -26,27 +26,28 @@ from .likelihood import HandLikelihood
 from .model import QuadricHand
 
 
-def shaped_model(nominal, scale: float, digit_length: dict) -> QuadricHand:
+def shaped_model(nominal, scale: float, digit_length: dict, girth: float = 1.0) -> QuadricHand:
     """The quadric hand of the nominal spec scaled (module docstring). ``nominal``: a
     :class:`models.hand.spec.HandSpec`, or a :class:`trackers.hand.model.QuadricHand` whose
     spec is scaled and whose forearm is kept."""
     if isinstance(nominal, QuadricHand):
-        return nominal.with_spec(scaled_spec(nominal.spec, scale, digit_length))
-    return QuadricHand(scaled_spec(nominal, scale, digit_length))
+        return nominal.with_spec(scaled_spec(nominal.spec, scale, digit_length, girth))
+    return QuadricHand(scaled_spec(nominal, scale, digit_length, girth))
 
 
 def calibrate_shape(evidence: list, poses: list, nominal, *, likelihood_kw: dict | None = None, step: float = 0.04,
-                    halvings: int = 3, rounds: int = 10, bounds=(0.8, 1.25), start_scale: float = 1.0) -> dict:
+                    halvings: int = 3, rounds: int = 10, bounds=(0.8, 1.25), start_scale: float = 1.0,
+                    girth: bool = False) -> dict:
     """``evidence``: per frame the cameras' evidence (:func:`trackers.hand.likelihood.frame_evidence`);
     ``poses``: per frame ``(world_from_hand (4, 4), joints_rad (20,))``; ``nominal``: the hand
     spec to scale, or the quadric hand (:func:`shaped_model`); ``start_scale``: the global scale the search starts from (the automatic
     initialisation's size, :class:`trackers.hand.autoinit.Initialisation`). Returns ``scale``, ``digit_length`` {digit: factor}, ``loglik_nominal`` and
     ``loglik`` (summed over the frames), ``evaluations``."""
     kw = likelihood_kw or {}
-    names = ["scale", *DIGITS]
+    names = ["scale", *DIGITS] + (["girth"] if girth else [])
 
     def total(factors: np.ndarray) -> float:
-        model = shaped_model(nominal, factors[0], dict(zip(DIGITS, factors[1:])))
+        model = shaped_model(nominal, factors[0], dict(zip(DIGITS, factors[1:6])), factors[6] if girth else 1.0)
         lik = HandLikelihood(model, **kw)
         return float(sum(lik.loglik(ev, q[None], W[None])[0] for ev, (W, q) in zip(evidence, poses)))
 
@@ -71,5 +72,6 @@ def calibrate_shape(evidence: list, poses: list, nominal, *, likelihood_kw: dict
                 break
             best, x = scores[k], trials[k]
         s /= 2
-    return {"scale": float(x[0]), "digit_length": {d: float(v) for d, v in zip(DIGITS, x[1:])},
+    return {"scale": float(x[0]), "digit_length": {d: float(v) for d, v in zip(DIGITS, x[1:6])},
+            "girth": float(x[6]) if girth else 1.0,
             "loglik_nominal": start, "loglik": best, "evaluations": evals}

@@ -40,17 +40,23 @@ The rigid tracker's honest covariance (``inflate``, ``inflate_time``, ``inflate_
 :mod:`trackers.hand.rigid_ukf`): the covariance reported is the error covariance of this
 filter's gain under the residuals' correlation (along the outline and from frame to frame) and
 size, carried beside the filter's own, which alone sets the gain, times the frame's NIS per
-degree of freedom where it is above 1. On the report's white-background sequence (1024x768,
-199 frames): NEES 22.6 on the realistic hand (50.1 without the NIS scaling; overconfident), 1.6
-with the model's appearance (2.6 without it; underconfident, below the interval 5.5-6.5: the
-palm's marginal carries the 20 finger angles that the edges pin only loosely, while the palm
-itself is within 1.5 mm). It changes
-no estimate. The first version replaced the filter's covariance by it, and was off by default:
+degree of freedom where it is above 1. Both part by part (``inflate_parts``, on by default):
+the inflated noise of every residual is computed over its own part's residuals (the palm, each
+digit: :func:`trackers.hand.edge_measurement.inflated_noise_by_part`), and the NIS scaling is
+that of the palm's residuals alone (:func:`trackers.hand.edge_measurement.part_nis`; the whole
+measurement's where the palm has fewer than 8), so that a digit the estimate misses, whose
+edges the 20 angles absorb, does not widen the palm's covariance. On the report's
+white-background sequence (1024x768, 199 frames): NEES 5.4 with the model's appearance (the
+interval 5.5-6.5; the palm within 1.5 mm), 9.9 on the realistic hand (overconfident: the bias
+the residuals cannot show, :mod:`trackers.hand.rigid_ukf`). With the whole measurement's noise
+and NIS instead (``inflate_parts=false``): 1.6 and 22.6, underconfident and overconfident; part
+by part without the NIS scaling: 5.6 and 43.8. It changes no estimate. The first version replaced the filter's covariance by it, and was off by default:
 the larger covariance made the next gain larger, and over 20 finger angles that the edges pin
 only loosely the filter diverged within a few frames (193 of 199 frames lost on the report's
 white-background sequence). Measured on the baseline's cylinder grasp (2.4 s, the model's
-appearance, tests/baselines): NEES 34.7 with it (37.7 without the frame-to-frame term, 281 without
-either), the same 19.6 mm keypoint error.
+appearance, tests/baselines): NEES 43.4 part by part, 33.3 with the whole measurement's noise
+(first measured 34.7; 37.7 without the frame-to-frame term, 281 without either), the same 19.6 mm
+keypoint error: where the fingers move and the palm is 13 mm off, the parts' split costs.
 
 Measured (tests/test_hand_ukf.py, BENCHMARKS.md): on the study's cylinder grasp (the model's
 appearance) it tracks every frame with a fingertip error of about 26 mm (the rigid tracker
@@ -68,7 +74,8 @@ from ..filters.ukf import error_covariance, julier_weights, sigma_points, ukf_pr
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
-from .edge_measurement import EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, measure_edges, predict_offsets
+from .edge_measurement import (EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, inflated_noise_by_part,
+                               measure_edges, part_nis, predict_offsets, residual_groups)
 from .autoinit import SelfInitialising
 from .model import QuadricHand, checked_forearm
 from .track_health import TrackHealth
@@ -104,7 +111,7 @@ class HandUKF(SelfInitialising):
     kind = "hand"
     needs = "hand"
     #: parameters added after studies were run, at their as-before values (:func:`sim.harness.study._settings_key`)
-    KEY_NEUTRAL = {"forearm_m": 0.0}
+    KEY_NEUTRAL = {"forearm_m": 0.0}  # inflate_parts (on) changes the NEES: studies from before it run again
 
     def __init__(self, kappa: float = 0.0, edge_sigma_px: float = 2.0, search_m: float = 0.006, *, dog_sigma_px: float = 0.7,
                  min_response: float = 6.0, max_points: int = 160, q_translation: float = 2.0, q_rotation: float = 40.0,
@@ -112,7 +119,7 @@ class HandUKF(SelfInitialising):
                  init_sigma_joint_rad: float = 0.03, gate: float = 3.0, lost_fraction: float = 0.2, lost_nis: float = 25.0,
                  lost_frames: int = 3, inflate: bool = True, lost_residual_px: float = 4.0,
                  reacquire_fraction: float = 0.5, max_lag: int = 25, init_size: bool = True, inflate_time: bool = True,
-                 forearm_m: float = 0.0, inflate_nis: bool = True):
+                 forearm_m: float = 0.0, inflate_nis: bool = True, inflate_parts: bool = True):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, q_joint=q_joint, init_sigma_m=init_sigma_m,
@@ -121,7 +128,7 @@ class HandUKF(SelfInitialising):
                            inflate=bool(inflate), lost_residual_px=lost_residual_px,
                            reacquire_fraction=reacquire_fraction, max_lag=int(max_lag),
                            init_size=bool(init_size), inflate_time=bool(inflate_time), forearm_m=float(forearm_m),
-                           inflate_nis=bool(inflate_nis))
+                           inflate_nis=bool(inflate_nis), inflate_parts=bool(inflate_parts))
         self.weights = julier_weights(2 * N_DOF, kappa)
         self.model = QuadricHand(forearm_m=checked_forearm("ukf-hand", forearm_m))
         self.limits = self.model.spec.limits_rad
@@ -210,18 +217,24 @@ class HandUKF(SelfInitialising):
         R = np.eye(len(z)) * p["edge_sigma_px"] ** 2
         upd, inn = ukf_update(g, z, lambda X_: Zi, R=R, w=self.weights)  # the same deterministic sigma points
         nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
-        self.cov_scale = max(1.0, nis / len(z)) if p["inflate_nis"] else 1.0
+        gated = _gated(m, inl)
+        groups = residual_groups(self.model, gated) if p["inflate_parts"] else None
+        palm_nis = part_nis(inn.v, inn.S, groups) if groups is not None else None
+        self.cov_scale = max(1.0, nis / len(z) if palm_nis is None else palm_nis) if p["inflate_nis"] else 1.0
         # the honest noise from the first update's post-fit residuals (edge_measurement.inflated_noise)
         xm = self._clip_points(upd.mean)
-        gated = _gated(m, inl)
         residual = z - predict_offsets(self.model, gated, joints_rad=xm[None, 6:N_DOF],
                                        world_from_hand=pose_matrix(xm[None, :6], self.R0))[0]
         var, tau, spread = inflated_noise(gated, residual, p["edge_sigma_px"], p["max_lag"])
         rho, mem = self.frame_corr.noise_factor(gated, residual, g.cov, upd.cov, 6)
         mem = mem if p["inflate_time"] else 1.0
         var = var * mem
+        if groups is not None:
+            R_true = np.diag(inflated_noise_by_part(gated, residual, p["edge_sigma_px"], groups, p["max_lag"]) * mem)
+        else:
+            R_true = np.eye(len(z)) * var
         if p["inflate"]:  # the error covariance of the same gain under the residuals' correlation and size
-            self.P_err = error_covariance(self.P_err, g, X, Zi, R=R, R_true=np.eye(len(z)) * var, w=self.weights)
+            self.P_err = error_covariance(self.P_err, g, X, Zi, R=R, R_true=R_true, w=self.weights)
         else:
             self.P_err = upd.cov
         x = self._clip_points(upd.mean)
