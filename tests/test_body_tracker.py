@@ -265,6 +265,59 @@ def test_stereo_depth_of_a_known_disparity():
     assert z == pytest.approx(pair.baseline_px / d, rel=0.02)  # sub-pixel: 0.2 px of 12
 
 
+def test_disparity_map_of_a_textured_plane_at_a_known_disparity():
+    """A random texture shifted by d px between the rectified views (a fronto-parallel plane at
+    depth baseline_px / d): the semi-global matcher's map, at half resolution, finds nearly every
+    pixel, exact at an integer disparity of the half-resolution images and within 0.75 px
+    (full-resolution pixels) on 90 % of them otherwise: its sub-pixel estimate is drawn toward
+    whole pixels at half resolution (pixel locking; 12.5 px reads 12.1, 12.75 reads 12.25),
+    which is why the cue's deviation STEREO_SIGMA_PX is 0.5 px."""
+    rig = _scene_rig()
+    pair = ms.RectifiedPair(rig)
+    rng = np.random.default_rng(2)
+    tex = cv2.GaussianBlur(rng.integers(0, 255, (240, 320)).astype(np.uint8), (0, 0), 1.0).astype(np.float32)
+    for d in (12.0, 12.5, 12.75, 15.0):
+        right = cv2.warpAffine(tex, np.float32([[1, 0, -d], [0, 1, 0]]), (320, 240), flags=cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_REFLECT)
+        D = ms.disparity_map(tex, right, pair)
+        assert D.shape == (120, 160)
+        inner = D[10:-10, 40:-10]  # the matcher cannot match the left border's first numDisparities columns
+        found = inner[inner > 0]
+        assert found.size > 0.8 * inner.size
+        if d % 2 == 0:
+            assert np.median(found) == d
+        assert np.mean(np.abs(found - d) <= 0.75) > 0.9, (d, np.percentile(np.abs(found - d), [50, 90]))
+
+
+def test_limb_stereo_loss_is_a_huber_loss_of_the_disparity(body):
+    """Against a disparity map that is a constant d0 everywhere, an arm whose cylinders' facing
+    surfaces lie at depths z gives the mean over its samples of the Huber loss of
+    (baseline_px / z - d0) / STEREO_SIGMA_PX, computed here from the sample points by hand; the
+    samples behind the occlusion grid do not count, and with none left the loss is 0."""
+    rig = _scene_rig()
+    pair = ms.RectifiedPair(rig)
+    T = pair.rect_from_world(rig)
+    X = _stance(body)
+    a, b, c = mdl.LIMBS["arm_left"]
+    pts = mdl.extended(body, "arm_left", X[[a, b, c]])[None]
+    radii = np.array([body.radii[k] for k in mdl.LIMB_CYLINDERS["arm_left"]])
+    pc = pts[0] @ T[:3, :3].T + T[:3, 3]
+    t = (np.arange(ms.STEREO_SAMPLES) + 0.5) / ms.STEREO_SAMPLES
+    zf = np.concatenate([pc[k, 2] + t * (pc[k + 1, 2] - pc[k, 2]) - radii[k] for k in range(2)])
+    Z = np.full((60, 80), np.inf, np.float32)
+    for d0 in (pair.baseline_px / np.mean(zf), pair.baseline_px / np.mean(zf) + 0.6, 3.0):
+        D = np.full((120, 160), d0, np.float32)
+        loss, n = ms.limb_stereo_loss(pair, T, pts, radii, D, Z, pair.size)[0]
+        r = np.abs(pair.baseline_px / zf - d0) / ms.STEREO_SIGMA_PX
+        h = np.where(r < ms.STEREO_HUBER, 0.5 * r * r, ms.STEREO_HUBER * r - 0.5 * ms.STEREO_HUBER ** 2)
+        assert n == 2 * ms.STEREO_SAMPLES and loss == pytest.approx(h.mean(), rel=1e-4)
+    assert r.min() > ms.STEREO_HUBER  # the last map is far off: the linear part
+    hidden = np.zeros((60, 80), np.float32)  # a surface at depth 0 in front of everything
+    assert tuple(ms.limb_stereo_loss(pair, T, pts, radii, D, hidden, pair.size)[0]) == (0.0, 0.0)
+    none = np.zeros((120, 160), np.float32)  # no correspondence found anywhere
+    assert tuple(ms.limb_stereo_loss(pair, T, pts, radii, none, Z, pair.size)[0]) == (0.0, 0.0)
+
+
 def test_hand_depth_finds_the_skin_patch_at_its_disparity_not_the_predicted_depth():
     """``hand_stereo``'s measurement: a textured skin disc at 2.0 m before a textured wall at
     4.0 m (each shifted by its own disparity in the right image); the hand predicted at the

@@ -119,6 +119,7 @@ class LimbFilter:
         self.edge_end = 1.0 if hand_edges else edge_end_at_wrist(body, name)
         self.particles = None
         self.depth_obs = None  # (depth m in the rectified left camera, sigma m) of the hand this frame, or None
+        self.disparity = None  # (disparity map, stereo weight, image size) with ``limb_stereo``, or None
         self.spread = np.zeros(3)
         self.mean = None
         self.inv_mass = np.zeros(16)
@@ -160,6 +161,9 @@ class LimbFilter:
         sc = ms.limb_scores(pair, rect_from_world, pts, self.radii, E, img, ref, Z, e_def, c_def,
                             ms.FORESHORTENING_FULL[self.name], self.hidden, self.edge_end)
         ll = self.kappa * (W_EDGE * sc[:, 0] + W_COLOUR * sc[:, 1])
+        if self.disparity is not None:
+            D, weight, size = self.disparity
+            ll = ll - weight * ms.limb_stereo_loss(pair, rect_from_world, pts, self.radii, D, Z, size)[:, 0]
         if self.depth_obs is not None:
             z, sigma = self.depth_obs
             _, zp = pair.project(rect_from_world, hand_centre(parts, pts))

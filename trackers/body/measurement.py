@@ -44,6 +44,12 @@ image"); reported 2D points go back through the real lens (:meth:`RectifiedPair.
   camera (square to the view) scored higher than the true one, and the filters put the ankles
   15-20 cm too near (measured on the wave scene, the mean 3D error of persons 1-5: 92 mm with
   1 for the legs, 79 mm with 0.8).
+- **Stereo** (``limb_stereo``, our addition; the paper's tracker uses its stereo for the head
+  alone): a disparity map of the rectified pair (:func:`disparity_map`, OpenCV's semi-global
+  matcher at half resolution) and, per limb hypothesis, the Huber loss of the disparities its
+  cylinders' facing surfaces predict at points along their axes against the map
+  (:func:`limb_stereo_loss`; samples behind the occlusion grid and pixels the matcher left
+  empty do not count). It measures what the single view cannot: how near the limb is.
 - **Defaults**: a visible sample's evidence is its score less the score a sample gets on the
   background (the mean of the edge image over the frame and, for colour, each part's mean
   similarity to the pixels of the background frame, :meth:`ColourModel.background_level`).
@@ -328,6 +334,89 @@ def limb_scores(pair: RectifiedPair, rect_from_world, pts, radii, E, img, ref, Z
                  np.asarray(ref, np.float32), Z, ZBUFFER_SCALE, OCCLUSION_MARGIN_M, float(e_def),
                  np.asarray(c_def, np.float64), np.asarray(ACROSS, np.float64), EDGE_SAMPLES, RINGS, COLOUR_TAU,
                  float(fs_full), float(hidden[0]), float(hidden[1]), float(edge_end), out)
+    return out
+
+
+#: The limbs' stereo cue (``limb_stereo``, our addition; :func:`disparity_map`, :func:`limb_stereo_loss`):
+#: the disparity map is computed at 1 / STEREO_SCALE of the image's resolution (12-14 ms at
+#: 320x240 on one core against 60-75 ms at full resolution, the same depths within 5 cm on the
+#: wave scene at 2.5 m), by OpenCV's semi-global matcher with blocks of STEREO_BLOCK pixels.
+STEREO_SCALE = 2
+STEREO_BLOCK = 5
+#: the nearest depth the matcher searches (m): sets its disparity range
+STEREO_NEAR_M = 1.2
+#: samples along each of a limb's two cylinders
+STEREO_SAMPLES = 6
+#: a disparity's standard deviation (px at full resolution; SGBM's sub-pixel 1/16 at half
+#: resolution, and the blocks' smoothing across a limb's outline) and the Huber loss's knee, in
+#: standard deviations: a sample whose block reads the wall behind a thin forearm costs only
+#: linearly
+STEREO_SIGMA_PX = 0.5
+STEREO_HUBER = 3.0
+
+
+def disparity_map(left_grey, right_grey, pair: RectifiedPair, scale: int = STEREO_SCALE) -> np.ndarray:
+    """(H / scale, W / scale) float32 disparity (pixels of the full-resolution rectified
+    images: ``pair.baseline_px / depth``) of the rectified grey pair, from
+    ``cv2.StereoSGBM`` on the images reduced by ``scale`` (area averaging); 0 where the matcher
+    finds no unique correspondence (its uniqueness, speckle and left-right checks)."""
+    def small(g):
+        g = np.clip(np.asarray(g, np.float32), 0, 255)
+        if scale > 1:
+            g = cv2.resize(g, (g.shape[1] // scale, g.shape[0] // scale), interpolation=cv2.INTER_AREA)
+        return g.astype(np.uint8)
+
+    nd = int(np.ceil(pair.baseline_px / STEREO_NEAR_M / scale / 16.0)) * 16
+    b = STEREO_BLOCK
+    sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=max(16, nd), blockSize=b, P1=8 * b * b,
+                                 P2=32 * b * b, uniquenessRatio=10, speckleWindowSize=50, speckleRange=2,
+                                 disp12MaxDiff=1)
+    D = sgbm.compute(small(left_grey), small(right_grey)).astype(np.float32) * (scale / 16.0)
+    D[D <= 0] = 0.0
+    return D
+
+
+@njit(cache=True)
+def _stereo_kernel(pc, radii, fx, fy, cx, cy, D, dscale, W, H, Z, scale, margin, baseline_px, sigma, huber, n_t, out):
+    Hd, Wd = D.shape
+    for n in range(pc.shape[0]):
+        total, count = 0.0, 0
+        for c in range(pc.shape[1] - 1):
+            a0, a1, a2 = pc[n, c, 0], pc[n, c, 1], pc[n, c, 2]
+            b0, b1, b2 = pc[n, c + 1, 0], pc[n, c + 1, 1], pc[n, c + 1, 2]
+            for k in range(n_t):
+                t = (k + 0.5) / n_t
+                x, y, z = a0 + t * (b0 - a0), a1 + t * (b1 - a1), a2 + t * (b2 - a2)
+                zf = z - radii[c]  # the surface facing the camera
+                if zf <= 0.05:
+                    continue
+                u, v = fx * x / z + cx, fy * y / z + cy
+                iv, iu = _visible(u, v, zf, W, H, Z, scale, margin)
+                if iv < 0:
+                    continue
+                d = D[min(iv // dscale, Hd - 1), min(iu // dscale, Wd - 1)]
+                if d <= 0.0:
+                    continue
+                r = abs(baseline_px / zf - d) / sigma
+                total += 0.5 * r * r if r < huber else huber * r - 0.5 * huber * huber
+                count += 1
+        out[n, 0] = total / count if count else 0.0
+        out[n, 1] = count
+
+
+def limb_stereo_loss(pair: RectifiedPair, rect_from_world, pts, radii, D, Z, size) -> np.ndarray:
+    """(N, 2) the mean Huber loss of the disparities (:data:`STEREO_SIGMA_PX`,
+    :data:`STEREO_HUBER`) of limb hypotheses ``pts`` (N, 3, 3) world, at :data:`STEREO_SAMPLES`
+    points along each cylinder's axis (the depth of its surface facing the camera, one radius
+    before the axis), against the disparity map ``D`` (:func:`disparity_map`), and the number of
+    samples that counted: in the image, not behind the occlusion grid ``Z`` of the other parts,
+    and where the matcher found a disparity. 0 where none did. ``size``: the image's (W, H)."""
+    pc = pts @ rect_from_world[:3, :3].T + rect_from_world[:3, 3]
+    out = np.empty((len(pts), 2))
+    W, H = size
+    _stereo_kernel(np.ascontiguousarray(pc), np.asarray(radii, np.float64), pair.fx, pair.fy, pair.cx, pair.cy,
+                   np.ascontiguousarray(D, np.float32), int(round(W / D.shape[1])), int(W), int(H), Z, ZBUFFER_SCALE,
+                   OCCLUSION_MARGIN_M, float(pair.baseline_px), STEREO_SIGMA_PX, STEREO_HUBER, STEREO_SAMPLES, out)
     return out
 
 

@@ -60,6 +60,10 @@ PHYSICS_STEPS = 3
 #: :data:`trackers.body.limbs.DEPTH_HUBER`), the hand's radius taken as HAND_RADIUS times
 #: the forearm's.
 HAND_RADIUS = 1.2
+#: ``limb_stereo`` (our addition, off by default): every limb filter's log-likelihood less
+#: ``stereo_weight`` times the mean Huber loss of its cylinders' disparities against the
+#: stereo disparity map (:func:`trackers.body.measurement.limb_stereo_loss`).
+STEREO_WEIGHT = 5.0
 #: The relaxed pose matches the image when every limb's edge score is at least MATCH_EDGE and
 #: MATCH_PEAK times its score moved sideways by MATCH_SHIFT of its radii (the edges are where
 #: the model hangs the limb, not merely somewhere), and the limbs' surface samples are on
@@ -88,7 +92,7 @@ class MassSpringBodyTracker:
                  occlusion: bool = True, learn_frames: int = 10, depth_ratio: float = 1.0,
                  kappa: float = 60.0, depth_noise: float = 1.0, layers: int = 3, trunk_gravity: float = 30.0,
                  velocity_gain: float = 1.0, hand_edges: bool = True, hand_stereo: bool = False,
-                 prefix: str = "person/"):
+                 limb_stereo: bool = False, stereo_weight: float = STEREO_WEIGHT, prefix: str = "person/"):
         for key, v, lo in (("limb_particles", limb_particles, 2), ("head_particles", head_particles, 2),
                            ("learn_frames", learn_frames, 1), ("layers", layers, 1)):
             if int(v) != v or v < lo:
@@ -100,13 +104,16 @@ class MassSpringBodyTracker:
                 raise ValueError(f"{key}: expected >= 0, got {v!r}")
         if not float(depth_noise) >= 0:
             raise ValueError(f"depth_noise: expected >= 0, got {depth_noise!r}")
+        if not float(stereo_weight) > 0:
+            raise ValueError(f"stereo_weight: expected > 0, got {stereo_weight!r}")
         if not float(kappa) > 0:
             raise ValueError(f"kappa: expected > 0, got {kappa!r}")
         self.params = {"seed": int(seed), "limb_particles": int(limb_particles), "head_particles": int(head_particles),
                        "occlusion": bool(occlusion), "learn_frames": int(learn_frames),
                        "depth_ratio": float(depth_ratio), "kappa": float(kappa), "depth_noise": float(depth_noise), "layers": int(layers), "trunk_gravity": float(trunk_gravity),
                        "velocity_gain": float(velocity_gain), "hand_edges": bool(hand_edges),
-                       "hand_stereo": bool(hand_stereo),
+                       "hand_stereo": bool(hand_stereo), "limb_stereo": bool(limb_stereo),
+                       "stereo_weight": float(stereo_weight),
                        "prefix": str(prefix)}
 
     # -- protocol ---------------------------------------------------------------------------
@@ -310,6 +317,10 @@ class MassSpringBodyTracker:
                                     HAND_RADIUS * self.body.radii[mdl.LIMB_CYLINDERS[name][1]],
                                     head=(self.X[mdl.HEAD], self.body.radii["head"]))
                 f.depth_obs = obs
+        if self.params["limb_stereo"]:
+            D = ms.disparity_map(ms.grey(left), ms.grey(right), self.pair)
+            for f in self.filters.values():
+                f.disparity = (D, self.params["stereo_weight"], self.pair.size)
         t1 = time.perf_counter()
         e_def = float(E.mean())
         img = left.astype(np.float32)
