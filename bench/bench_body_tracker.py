@@ -8,7 +8,7 @@ relaxed stance), through ``grasp-testbed study``.
 2. The occlusion model ablated (``--param occlusion=false``) on the same sequences, on the
    motions of ``body_motions.yaml`` and on the forearms crossing over with five seeds
    (``body_crossing.yaml``), side by side; the wave scene again with the tracker's seeds 1 and 2,
-   and all three seeds with ``--param hand_stereo=true``.
+   and all three seeds with ``--param hand_stereo=true`` and with ``--param limb_stereo=true``.
 3. Knee bends and a folded calf (``body_motions.yaml``): the knees' flexion against the truth.
 4. Turning away (``turn_sideways.yaml``, 0-135 degrees): the breakdown angle where the 2D error
    first exceeds 10 px; legs crossing (``legs_crossing.yaml``): the legs' errors by yaw; the
@@ -49,6 +49,10 @@ STUDIES = {
     "persons_stereo": ("body_persons.yaml", {"hand_stereo": True}, "persons"),
     "persons_stereo_seed1": ("body_persons.yaml", {"hand_stereo": True, "seed": 1}, "persons"),
     "persons_stereo_seed2": ("body_persons.yaml", {"hand_stereo": True, "seed": 2}, "persons"),
+    # the limbs' stereo cue (our addition), the same seeds
+    "persons_limbstereo": ("body_persons.yaml", {"limb_stereo": True}, "persons"),
+    "persons_limbstereo_seed1": ("body_persons.yaml", {"limb_stereo": True, "seed": 1}, "persons"),
+    "persons_limbstereo_seed2": ("body_persons.yaml", {"limb_stereo": True, "seed": 2}, "persons"),
     "motions": ("body_motions.yaml", {}, None),
     "motions_noocc": ("body_motions.yaml", {"occlusion": False}, "motions"),
     "crossing": ("body_crossing.yaml", {}, None),
@@ -85,14 +89,14 @@ def _num(v):
     return x if np.isfinite(x) else None
 
 
-def speed(seq_dir: Path) -> dict:
+def speed(seq_dir: Path, params: dict | None = None) -> dict:
     from sim.dataset import Sequence
     from trackers.catalog import get_tracker
 
     seq = Sequence(seq_dir)
     frames = [seq.frame(i, "rgb", odometry=True) for i in range(len(seq))]  # read first: not the tracker's time
     seq.close()
-    tr = get_tracker("mass-spring-body")
+    tr = get_tracker("mass-spring-body", **(params or {}))
     tr.reset(seq.rig, None)
     steps = []
     for f in frames:
@@ -133,6 +137,7 @@ def run(a) -> dict:
             shutil.copyfile(png, REPO / "docs" / "studies" / f"body_{name}_{png.name}")
     log("bench_body_tracker: speed on one core ...")
     doc["speed"] = speed(OUT / "persons" / "sequences" / "wave__person1")
+    doc["speed_limb_stereo"] = speed(OUT / "persons" / "sequences" / "wave__person1", {"limb_stereo": True})
     doc["turn_breakdown"] = json.loads((OUT / "turn" / "study.json").read_text()).get("breakdown")
     return doc
 
@@ -176,20 +181,22 @@ def render(doc, a) -> list[str]:
               f"{avg(P, 'body_depth_mean_mm') / avg(P, 'body_lateral_mean_mm'):.1f} times the lateral error on "
               f"average over the five persons; {100 * avg(P, 'body_depth_share'):.0f} % of the squared error is in "
               "depth."]
-    if all(k in st for k in ("persons_seed1", "persons_seed2", "persons_stereo", "persons_stereo_seed1",
-                             "persons_stereo_seed2")):
-        lines += ["", "### The wave scene over the tracker's seeds 0-2, with and without `hand_stereo`", "",
+    variants = [("", "persons"), ("hand_stereo: ", "persons_stereo"), ("limb_stereo: ", "persons_limbstereo")]
+    variants = [(label, key) for label, key in variants
+                if all(k in st for k in (key, key + "_seed1", key + "_seed2"))]
+    if len(variants) > 1:
+        lines += ["", "### The wave scene over the tracker's seeds 0-2, the default and the stereo options", "",
                   "The same five sequences tracked with the tracker's seeds 0, 1 and 2 (seed 0 is the table above), "
-                  "by the default tracker and with `--param hand_stereo=true` (each hand's depth against the stereo "
-                  "depth of the skin around it; our addition, `trackers/body/limbs.py`). Means over the three runs; "
-                  "limbs lost summed over them.", "",
-                  "| person | 2D px | 3D mm (seeds 0 / 1 / 2) | depth mm | limbs lost in 3 runs | hand_stereo: 2D px | "
-                  "3D mm (seeds 0 / 1 / 2) | depth mm | limbs lost in 3 runs |",
-                  "|---|---:|---|---:|---:|---:|---|---:|---:|"]
+                  "by the default tracker, with `--param hand_stereo=true` (each hand's depth against the stereo "
+                  "depth of the skin around it; our addition, `trackers/body/limbs.py`) and with `--param "
+                  "limb_stereo=true` (every limb's cylinders against a stereo disparity map; our addition, "
+                  "`trackers/body/measurement.py`). Means over the three runs; limbs lost summed over them.", "",
+                  "| person | " + " | ".join(f"{label}2D px | 3D mm (seeds 0 / 1 / 2) | depth mm | limbs lost in 3 runs"
+                                             for label, _ in variants) + " |",
+                  "|---|" + "---:|---|---:|---:|" * len(variants)]
         by = lambda k: {r["name"]: r for r in st[k]}  # noqa: E731
-        groups = [[by("persons"), by("persons_seed1"), by("persons_seed2")],
-                  [by("persons_stereo"), by("persons_stereo_seed1"), by("persons_stereo_seed2")]]
-        totals = [[], []]
+        groups = [[by(key), by(key + "_seed1"), by(key + "_seed2")] for _, key in variants]
+        totals = [[] for _ in variants]
         for r in st["persons"]:
             cells = []
             for g, runs in enumerate(groups):
@@ -282,6 +289,11 @@ def render(doc, a) -> list[str]:
               "| part | ms per tracked frame |", "|---|---:|"]
     for k, v in sp["split_ms"].items():
         lines.append(f"| {k.removesuffix('_s').replace('_', ' ')} | {v:.1f} |")
+    sl = doc.get("speed_limb_stereo")
+    if sl:
+        lines += ["", f"With `--param limb_stereo=true`: {sl['step_ms']:.1f} ms per frame ({sl['fps']:.1f} fps), of "
+                  f"which the disparity map {sl['split_ms'].get('stereo_s', float('nan')):.1f} ms and the measurement "
+                  f"{sl['split_ms']['measurement_s']:.1f} ms."]
     lines.append("")
     return lines
 

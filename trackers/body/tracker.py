@@ -131,6 +131,8 @@ class MassSpringBodyTracker:
         self.skin = hd.SkinChroma()
         self.body = None
         self.timing = {k: 0.0 for k in ("image_s", "head_s", "motion_s", "measurement_s", "physics_s")}
+        if self.params["limb_stereo"]:
+            self.timing["stereo_s"] = 0.0  # the disparity map (``limb_stereo``)
         self.tracked_frames = 0
 
     def step(self, frame):
@@ -317,11 +319,15 @@ class MassSpringBodyTracker:
                                     HAND_RADIUS * self.body.radii[mdl.LIMB_CYLINDERS[name][1]],
                                     head=(self.X[mdl.HEAD], self.body.radii["head"]))
                 f.depth_obs = obs
+        ts = time.perf_counter()
         if self.params["limb_stereo"]:
             D = ms.disparity_map(ms.grey(left), ms.grey(right), self.pair)
             for f in self.filters.values():
                 f.disparity = (D, self.params["stereo_weight"], self.pair.size)
         t1 = time.perf_counter()
+        if self.params["limb_stereo"]:
+            self.timing["stereo_s"] += t1 - ts
+            t0 += t1 - ts  # the motion model's time without the stereo map's
         e_def = float(E.mean())
         img = left.astype(np.float32)
         est = {}
