@@ -46,9 +46,24 @@ hand radius of the prediction, tried with the 0.05 m floor) lost accuracy (perso
 seed 0: 78 -> 86 and 84 -> 99 mm). The default stays the paper's tracker: it is what the paper's claims are measured on
 (most of the error in depth), and person 5 stays above 80 mm with the option too.
 
+Limb stereo (``limb_stereo``, default off; our addition): every filter's hypotheses also pay
+``stereo_weight`` (:data:`trackers.body.tracker.STEREO_WEIGHT`, 5) times the mean Huber loss of
+their cylinders' disparities against a disparity map of the rectified pair
+(:func:`trackers.body.measurement.limb_stereo_loss`, :func:`trackers.body.measurement.disparity_map`):
+the depth the single view leaves open (the paper's depth noise in the motion model is there
+because nothing measures it), for the legs and the upper arms as well as the hands. Measured on
+the wave scene (the five persons, ``--init none``, seed 0), the default against ``limb_stereo``:
+mean 3D error 78 -> 36 mm (person 3 92 -> 46, person 5 104 -> 40), 2D 5.4 -> 4.0 px, limbs lost 3
+-> 1; the knees, which the default bends by 25-30 degrees toward the camera while the person
+stands, straighten. Seeds 1 and 2: 42 and 42 mm, limbs lost 2 and 3 (person 3's raised right
+arm: 2D 11-12 px; person 2's left forearm in every run, which follows the other forearm when the
+arms fold across the chest). Weight 2: 41 mm, 2 lost; 10: 42 mm, 3 lost; with ``hand_stereo``
+as well: 35 mm, 1 lost. Off by default, like ``hand_stereo``: the paper's claims (most of the
+error in depth) are measured on the paper's tracker.
+
 Weights: ``kappa * (w_edge * edge evidence + w_colour * colour evidence)`` from
 :func:`trackers.body.measurement.limb_scores` (each the foreshortening-weighted mean of score
-less default over the samples), less the hand-depth loss with ``hand_stereo``; systematic resampling every frame. With ``layers`` > 1 the
+less default over the samples), less the hand-depth loss with ``hand_stereo`` and the disparities' with ``limb_stereo``; systematic resampling every frame. With ``layers`` > 1 the
 weighting is annealed (:meth:`LimbFilter.weigh`: Deutscher et al.'s annealed particle filter,
 our addition: the paper's single layer loses a wrist that moves 17 cm in a frame, the wave's
 raise at 30 fps; three layers keep it). The

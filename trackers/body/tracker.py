@@ -32,6 +32,11 @@ captured and the filters start; the colour model keeps learning from the tracked
 frames, then it is fixed and the background subtraction is no longer used. Until then, and
 whenever the head is lost (the search starts again), the step returns Lost with the reason.
 
+Stereo beyond the head (our additions, both off by default so that the tracker is the paper's):
+``hand_stereo`` weighs each hand's depth against the stereo depth of the skin around it,
+``limb_stereo`` every limb's cylinders against a disparity map of the rectified pair computed
+once per frame (:mod:`.limbs`, :mod:`.measurement`; its time is ``stereo`` in ``timing``).
+
 Output: a :class:`trackers.protocol.KeypointEstimate` with the 16 points of the model in 3D
 (named ``prefix`` + the point, the testbed's ``person/head``, ...) and their projections
 through each real camera of the frame (lens included). ``timing`` holds the time split the
