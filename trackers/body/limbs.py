@@ -50,8 +50,8 @@ Limb stereo (``limb_stereo``, default off; our addition): every filter's hypothe
 ``stereo_weight`` (:data:`trackers.body.tracker.STEREO_WEIGHT`, 5) times the mean Huber loss of
 their cylinders' disparities against a disparity map of the rectified pair
 (:func:`trackers.body.measurement.limb_stereo_loss`, :func:`trackers.body.measurement.disparity_map`):
-the depth the single view leaves open (the paper's depth noise in the motion model is there
-because nothing measures it), for the legs and the upper arms as well as the hands. Measured on
+the depth that the single view leaves open and the paper's motion model can only spread with its
+depth noise, measured for the legs and the upper arms as well as the hands. Measured on
 the wave scene (the five persons, ``--init none``, seed 0), the default against ``limb_stereo``:
 mean 3D error 78 -> 36 mm (person 3 92 -> 46, person 5 104 -> 40), 2D 5.4 -> 4.0 px, limbs lost 3
 -> 1; the knees, which the default bends by 25-30 degrees toward the camera while the person
