@@ -38,7 +38,8 @@ left camera) against the stereo depth of the skin around the hand's predicted pr
 the wave scene over seeds 0-2 (mean 3D error; limbs lost in the three runs), default against
 ``hand_stereo``: person 1 77 -> 62 mm (0 -> 0), person 2 66 -> 56 mm (0 -> 2), person 3 96 ->
 77 mm (3 -> 4), person 4 66 -> 51 mm (0 -> 1), person 5 109 -> 86 mm (5 -> 2); all five 83 ->
-66 mm, limbs lost 8 -> 9 in 15 runs. The depth's deviation has a floor of 0.1 m
+66 mm, limbs lost 8 -> 9 in 15 runs (rerun on regenerated sequences, BENCHMARKS.md: 83 -> 69 mm,
+limbs lost 8 -> 15). The depth's deviation has a floor of 0.1 m
 (:data:`trackers.body.head.HAND_MIN_SIGMA_M`): at 0.05 m the error was the same but the limbs
 lost doubled (16), a hand moving fast towards the camera being held back where its forearm's
 skin (short sleeves) gave the depth. Gating the measurement (the skin's centroid within a
