@@ -401,3 +401,11 @@ def test_body_scores_count_a_lost_limb():
     ests[12] = None  # one frame shorter run of the offset, but a lost frame keeps the run going
     s2 = body_scores(ests, truth, points, "left", lambda f, X: cam.project(X)[0])
     assert s2["body_limb_longest_off_arm_right"] == LIMB_LOST_FRAMES and s2["body_frames_lost"] == 1
+
+
+def test_the_stereo_options_reject_a_weight_that_is_not_positive():
+    from trackers.catalog import get_tracker
+
+    with pytest.raises(ValueError, match="stereo_weight"):
+        get_tracker("mass-spring-body", limb_stereo=True, stereo_weight=0.0)
+    assert get_tracker("mass-spring-body", limb_stereo=True).params["stereo_weight"] > 0
