@@ -338,9 +338,9 @@ def limb_scores(pair: RectifiedPair, rect_from_world, pts, radii, E, img, ref, Z
 
 
 #: The limbs' stereo cue (``limb_stereo``, our addition; :func:`disparity_map`, :func:`limb_stereo_loss`):
-#: the disparity map is computed at 1 / STEREO_SCALE of the image's resolution (12-14 ms at
-#: 320x240 on one core against 60-75 ms at full resolution, the same depths within 5 cm on the
-#: wave scene at 2.5 m), by OpenCV's semi-global matcher with blocks of STEREO_BLOCK pixels.
+#: the disparity map is computed at 1 / STEREO_SCALE of the image's resolution (7-14 ms at
+#: 320x240 on one core, against 60-75 ms at full resolution for the same depths within 5 cm on
+#: the wave scene at 2.5 m), by OpenCV's semi-global matcher with blocks of STEREO_BLOCK pixels.
 STEREO_SCALE = 2
 STEREO_BLOCK = 5
 #: the nearest depth the matcher searches (m): sets its disparity range

@@ -175,7 +175,7 @@ class MassSpringBodyTracker:
             self._follow_head(h)
             return self._match(T, left, E, dt, rig)
         self._follow_head(h)
-        est = self._track(T, left, right, E, motion, dt, rig)
+        est = self._track(T, left, right, E, motion, dt, rig, g)
         return est
 
     # -- initialisation ---------------------------------------------------------------------
@@ -300,7 +300,7 @@ class MassSpringBodyTracker:
         self.colours.background_level(self.background[0], self.rng)
 
     # -- tracking ---------------------------------------------------------------------------
-    def _track(self, T, left, right, E, motion, dt, rig):
+    def _track(self, T, left, right, E, motion, dt, rig, grey_left):
         t0 = time.perf_counter()
         Z = self._zbuffers(T)
         cam = np.linalg.inv(T)[:3, 3]
@@ -326,7 +326,7 @@ class MassSpringBodyTracker:
                 f.depth_obs = obs
         ts = time.perf_counter()
         if self.params["limb_stereo"]:
-            D = ms.disparity_map(ms.grey(left), ms.grey(right), self.pair)
+            D = ms.disparity_map(grey_left, ms.grey(right), self.pair)
             for f in self.filters.values():
                 f.disparity = (D, self.params["stereo_weight"], self.pair.size)
         t1 = time.perf_counter()
