@@ -324,15 +324,15 @@ class MassSpringBodyTracker:
                                     HAND_RADIUS * self.body.radii[mdl.LIMB_CYLINDERS[name][1]],
                                     head=(self.X[mdl.HEAD], self.body.radii["head"]))
                 f.depth_obs = obs
-        ts = time.perf_counter()
         if self.params["limb_stereo"]:
+            ts = time.perf_counter()
             D = ms.disparity_map(grey_left, ms.grey(right), self.pair)
             for f in self.filters.values():
                 f.disparity = (D, self.params["stereo_weight"], self.pair.size)
+            spent = time.perf_counter() - ts
+            self.timing["stereo_s"] += spent
+            t0 += spent  # the motion model's time without the stereo map's
         t1 = time.perf_counter()
-        if self.params["limb_stereo"]:
-            self.timing["stereo_s"] += t1 - ts
-            t0 += t1 - ts  # the motion model's time without the stereo map's
         e_def = float(E.mean())
         img = left.astype(np.float32)
         est = {}

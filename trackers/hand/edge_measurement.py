@@ -39,6 +39,18 @@ class EdgeMeasurement:
     def searched(self) -> int:
         return sum(c[4] for c in self.per_camera)
 
+    def subset(self, keep) -> "EdgeMeasurement":
+        """The measurement with only the offsets where ``keep`` (M,) bool is true, in the same
+        order (the camera entries keep their searched counts)."""
+        keep = np.asarray(keep, bool)
+        per, k = [], 0
+        for cam, idx, uv0, n0, searched in self.per_camera:
+            sel = keep[k:k + len(idx)]
+            per.append((cam, idx[sel], uv0[sel] if uv0 is not None else None, n0[sel] if n0 is not None else None,
+                        searched))
+            k += len(idx)
+        return EdgeMeasurement(self.z[keep], per)
+
 
 def measure_edges(model, cameras, images, *, joints_rad, world_from_hand, max_points: int, search_m: float,
                   dog_sigma_px: float, min_response: float) -> EdgeMeasurement:
@@ -144,18 +156,12 @@ def inflated_noise_by_part(m: EdgeMeasurement, residuals, sigma_px: float, group
     edges the estimate misses does not then widen the noise of the palm's edges. A part with
     fewer than :data:`MIN_PART_SAMPLES` residuals takes the whole measurement's variance."""
     r = np.asarray(residuals, float)
-    whole = inflated_noise(m, r, sigma_px, max_lag)[0]
-    out = np.full(len(r), whole)
+    out = np.full(len(r), inflated_noise(m, r, sigma_px, max_lag)[0])
     groups = np.asarray(groups)
-    cams = np.concatenate([np.full(len(c[1]), i) for i, c in enumerate(m.per_camera)]) if m.per_camera else np.zeros(0, int)
     for g in np.unique(groups):
         sel = groups == g
-        if sel.sum() < MIN_PART_SAMPLES:
-            continue
-        rg = r[sel]
-        lengths = [int((cams[sel] == i).sum()) for i in range(len(m.per_camera))]
-        tau = correlation_time(rg, [n for n in lengths if n], max_lag)
-        out[sel] = tau * max(sigma_px ** 2, float(np.mean(rg * rg)))
+        if sel.sum() >= MIN_PART_SAMPLES:
+            out[sel] = inflated_noise(m.subset(sel), r[sel], sigma_px, max_lag)[0]
     return out
 
 

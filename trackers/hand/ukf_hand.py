@@ -74,7 +74,7 @@ from ..filters.ukf import error_covariance, julier_weights, sigma_points, ukf_pr
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
-from .edge_measurement import (EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, inflated_noise_by_part,
+from .edge_measurement import (FrameToFrameCorrelation, inflated_noise, inflated_noise_by_part,
                                measure_edges, part_nis, predict_offsets, residual_groups)
 from .autoinit import SelfInitialising
 from .model import QuadricHand, checked_forearm
@@ -217,7 +217,7 @@ class HandUKF(SelfInitialising):
         R = np.eye(len(z)) * p["edge_sigma_px"] ** 2
         upd, inn = ukf_update(g, z, lambda X_: Zi, R=R, w=self.weights)  # the same deterministic sigma points
         nis = float(inn.v @ np.linalg.solve(inn.S, inn.v))
-        gated = _gated(m, inl)
+        gated = m.subset(inl)
         groups = residual_groups(self.model, gated) if p["inflate_parts"] else None
         palm_nis = part_nis(inn.v, inn.S, groups) if groups is not None else None
         self.cov_scale = max(1.0, nis / len(z) if palm_nis is None else palm_nis) if p["inflate_nis"] else 1.0
@@ -247,13 +247,3 @@ class HandUKF(SelfInitialising):
                         len(z), {"edges": int(m.found), "samples": int(m.searched), "gated": int((~inl).sum()),
                                  "residual_spread_px": spread, "correlation_time": tau, "frame_correlation": rho,
                                  "memory_factor": mem, "cov_scale": self.cov_scale})
-
-
-def _gated(m: EdgeMeasurement, inl) -> EdgeMeasurement:
-    """The measurement with only the offsets inside the gate ``inl`` (M,) bool."""
-    per, k = [], 0
-    for cam, keep, uv0, n0, searched in m.per_camera:
-        sel = inl[k:k + len(keep)]
-        per.append((cam, keep[sel], uv0[sel], n0[sel], searched))
-        k += len(keep)
-    return EdgeMeasurement(m.z[inl], per)
