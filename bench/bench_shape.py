@@ -67,7 +67,8 @@ def run(a) -> dict:
             seq.close()
             col = fit_colour_models(QuadricHand(), cams, imgs, joints_rad=q, world_from_hand=W)
             t0 = time.perf_counter()
-            r = calibrate_shape([frame_evidence(imgs, cams, skin=col[0], background=col[1])], [(W, q)], nominal)
+            ev = {f: [frame_evidence(imgs, cams, skin=col[0], background=col[1], factor=f)] for f in (4, 1)}
+            r = calibrate_shape(ev[4], [(W, q)], nominal, fine_evidence=ev[1])
             dt = time.perf_counter() - t0
             nom = json.loads(check_sequence(path, OUT / "projection" / f"{path.name}_nominal", every=20,
                                             log=lambda s: None).read_text())["summary"]
@@ -76,7 +77,8 @@ def run(a) -> dict:
                                             spec_note="calibrated on frame 0").read_text())["summary"]
             rows.append({"participant": k, "case": case, "time_s": dt, **shape_against_truth(r, k),
                          "contour_nominal_px": nom["contour_mean_px"], "contour_calibrated_px": cal["contour_mean_px"],
-                         "iou_nominal": nom["iou_mean"], "iou_calibrated": cal["iou_mean"]})
+                         "iou_nominal": nom["iou_mean"], "iou_calibrated": cal["iou_mean"],
+                         **{f"contour_{name}_px": _contour(path, spec, name) for name, spec in _references(r, k, nominal)}})
     tracking = {}
     for label, params in (("nominal", None), ("calibrated", {"calibrate_shape": True})):
         log(f"bench_shape: pf-hand, participant 3, {label} ...")
@@ -88,23 +90,55 @@ def run(a) -> dict:
     return {"calibration": rows, "tracking": tracking}
 
 
+def _references(r: dict, k: int, nominal):
+    """The hands the calibrated one is set beside: the coarse stage's, the participant's true
+    scale and lengths at the nominal girth (the best the six factors can do), and the
+    participant's whole hand (girth too: what the projection check leaves at zero mismatch)."""
+    from models.hand.spec import scaled_spec
+    from sim.hand.spec import PARTICIPANTS
+
+    p = PARTICIPANTS[k]
+    return (("coarse", scaled_spec(nominal, r["coarse"]["scale"], r["coarse"]["digit_length"])),
+            ("true_lengths", scaled_spec(nominal, p.scale, p.digit_length)),
+            ("true_hand", scaled_spec(nominal, p.scale, p.digit_length, p.girth)))
+
+
+def _contour(path: Path, spec, name: str) -> float:
+    from sim.harness.projection import check_sequence
+
+    out = check_sequence(path, OUT / "projection" / f"{path.name}_{name}", every=20, log=lambda s: None, spec=spec,
+                         spec_note=name)
+    return float(json.loads(out.read_text())["summary"]["contour_mean_px"])
+
+
 def render(doc, a) -> list[str]:
     lines = [MARK, "## Shape calibration of the quadric hand", "",
              f"{benchmd.machine_line()} "
              f"Run `python bench/bench_shape.py` ({doc['wall_s'] / 60:.0f} min with -j {doc.get('jobs', a.jobs)}).", "",
-             "Frame 0 of the cylinder and the box grasps (model appearance, 640x480), at the true initial pose; "
-             "the outline against the rendered hand over every 20th frame at the true poses (the model mismatch "
-             "alone). The girth (radii) is not calibrated, which is what remains.", "",
+             "Frame 0 of the cylinder and the box grasps (model appearance, 640x480), at the true initial pose, "
+             "coarse to fine (the skin silhouette in 4 x 4 blocks as the filter has it, then at full resolution "
+             "from the coarse result: trackers/hand/shape.py); the outline against the rendered hand over every "
+             "20th frame at the true poses (the model mismatch alone). Beside it the outline of the coarse stage's "
+             "hand, of the participant's true scale and digit lengths at the nominal girth (the best the six "
+             "factors can reach), and of the participant's whole hand (the girth too: what the check reads at no "
+             "mismatch). The girth (radii) is not calibrated (trackers/hand/shape.py says why).", "",
              "| participant | case | scale est / true | digit factors est (true) | calibration time (s) | "
-             "contour distance nominal -> calibrated (px) | cut | silhouette IoU nominal -> calibrated |",
-             "|---|---|---|---|---|---|---|---|"]
+             "contour distance nominal -> calibrated (px) | cut | coarse stage (px) | true lengths (px) | "
+             "true hand (px) | silhouette IoU nominal -> calibrated |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in doc["calibration"]:
         dl = ", ".join(f"{d} {r['shape_digit_length'][d]:.3f} ({r['shape_digit_length_true'][d]:.2f})"
                        for d in r["shape_digit_length"])
         cut = 1 - r["contour_calibrated_px"] / r["contour_nominal_px"]
         lines.append(f"| {r['participant']} | {r['case']} | {r['shape_scale']:.3f} / {r['shape_scale_true']:.3f} | {dl} | "
                      f"{r['time_s']:.1f} | {r['contour_nominal_px']:.2f} -> {r['contour_calibrated_px']:.2f} | "
-                     f"{100 * cut:.0f} % | {r['iou_nominal']:.3f} -> {r['iou_calibrated']:.3f} |")
+                     f"{100 * cut:.0f} % | {r['contour_coarse_px']:.2f} | {r['contour_true_lengths_px']:.2f} | "
+                     f"{r['contour_true_hand_px']:.2f} | {r['iou_nominal']:.3f} -> {r['iou_calibrated']:.3f} |")
+    mism = [r for r in doc["calibration"] if r["participant"] != 1]
+    cuts = [1 - r["contour_calibrated_px"] / r["contour_nominal_px"] for r in mism]
+    met = sum(c >= 0.5 for c in cuts)
+    lines += ["", f"Goal (issue 17: participants 2-5's mismatch cut by at least half): {met} of {len(mism)} grasps; "
+              f"the least cut {100 * min(cuts):.0f} %. {'Reached' if met == len(mism) else 'NOT reached'}."]
     t = doc["tracking"]
     lines += ["", "`pf-hand` on participant 3's six grasps (trial 0): fingertip error "
               f"{t['nominal']['fingertip_mean_mm']:.1f} mm with the nominal hand, "

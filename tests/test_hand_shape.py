@@ -34,9 +34,10 @@ def large_hand(tmp_path_factory):
 
 
 def test_calibration_finds_the_larger_hand(large_hand, tmp_path):
-    """At the true first pose the calibration finds the scale within 0.015 (measured 0.005) and
+    """At the true first pose the calibration finds the scale within 0.015 (measured: exact) and
     halves the outline's distance from the rendered hand (validate-projection's measure;
-    measured 2.3 -> 0.7 px); pf-hand with calibrate_shape reports the factors and the scores
+    measured 1.75 -> 0.52 px), the full-resolution stage (the digits alone, the scale kept) no
+    worse than the coarse one; pf-hand with calibrate_shape reports the factors and the scores
     put them beside participant 3's."""
     from sim.dataset import Sequence
     from sim.groundtruth import palm_pose
@@ -53,12 +54,21 @@ def test_calibration_finds_the_larger_hand(large_hand, tmp_path):
     W, q = palm_pose(gt, 0), gt["hand_joints_rad"][0]
     seq.close()
     col = fit_colour_models(QuadricHand(), cams, imgs, joints_rad=q, world_from_hand=W)
-    r = calibrate_shape([frame_evidence(imgs, cams, skin=col[0], background=col[1])], [(W, q)], load_spec())
+    ev = {f: [frame_evidence(imgs, cams, skin=col[0], background=col[1], factor=f)] for f in (4, 1)}
+    r = calibrate_shape(ev[4], [(W, q)], load_spec(), fine_evidence=ev[1])
     assert r["scale"] == pytest.approx(1.085, abs=0.015) and r["loglik"] > r["loglik_nominal"]
-    nom = json.loads(check_sequence(large_hand, tmp_path / "n", log=lambda s: None).read_text())["summary"]
-    cal = json.loads(check_sequence(large_hand, tmp_path / "c", log=lambda s: None,
-                                    spec=scaled_spec(load_spec(), r["scale"], r["digit_length"])).read_text())["summary"]
-    assert cal["contour_mean_px"] < 0.5 * nom["contour_mean_px"], (nom["contour_mean_px"], cal["contour_mean_px"])
+    assert r["scale"] == r["coarse"]["scale"]
+
+    def contour(name, spec=None):
+        return json.loads(check_sequence(large_hand, tmp_path / name, log=lambda s: None, spec=spec).read_text())["summary"]["contour_mean_px"]
+
+    nom = contour("n")
+    coarse = contour("coarse", scaled_spec(load_spec(), r["coarse"]["scale"], r["coarse"]["digit_length"]))
+    fine = contour("fine", scaled_spec(load_spec(), r["scale"], r["digit_length"]))
+    assert coarse < 0.5 * nom and fine < 0.5 * nom, (nom, coarse, fine)
+    # the full-resolution stage refines, it does not wander off: no farther than the coarse
+    # stage's outline plus 0.03 px (measured on this fifth of a second: 0.55 -> 0.52 px)
+    assert fine < coarse + 0.03, (coarse, fine)
 
     s = score(track("pf-hand", large_hand, tmp_path / "r.json", params={"calibrate_shape": True}), tmp_path / "s")
     assert s["shape_scale_true"] == 1.085 and s["shape_digit_length_true"]["little"] == 0.96

@@ -404,15 +404,17 @@ class HandPF:
 
     def _calibrate(self, cams, images, p):
         """Shape calibration on this (the first) frame at the current estimate
-        (:func:`trackers.hand.shape.calibrate_shape`); the model and the likelihood are rebuilt
+        (:func:`trackers.hand.shape.calibrate_shape`, coarse to fine: the silhouette in the
+        filter's blocks, then at full resolution); the model and the likelihood are rebuilt
         with the scaled hand."""
         from .shape import calibrate_shape
 
         skin, bg = self.colours if self.colours is not None else (None, None)
-        ev = frame_evidence(images, cams, skin=skin, background=bg, skin_table=self.skin_table, factor=p["factor"],
-                            occluder_m2=self._occluder_m2())
-        self.shape = calibrate_shape([ev], [(pose_matrix(self.mean[:6], self.R0), self.mean[6:])], self.model,
-                                     likelihood_kw=self._likelihood_kw(), start_scale=self.init_scale)
+        evidence = {f: [frame_evidence(images, cams, skin=skin, background=bg, skin_table=self.skin_table, factor=f,
+                                       occluder_m2=self._occluder_m2())] for f in {p["factor"], 1}}
+        self.shape = calibrate_shape(evidence[p["factor"]], [(pose_matrix(self.mean[:6], self.R0), self.mean[6:])],
+                                     self.model, likelihood_kw=self._likelihood_kw(), start_scale=self.init_scale,
+                                     fine_evidence=evidence[1] if p["factor"] != 1 else None)
         self._resize(self.shape["scale"], self.shape["digit_length"])
 
     def _resize(self, scale: float, digit_length: dict):
