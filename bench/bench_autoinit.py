@@ -18,7 +18,8 @@ realistic hand) and participant 1-5:
   pose, so the study's six sequences of a participant pose one initialisation problem six
   times): per appearance and participant over the search's seeds ``--seeds`` (0-3), the
   default against two ablations (:data:`VARIANTS`): the nominal hand's size alone (no size
-  step, ``sizes=(1.0,)``) and the forward likelihood alone (``symmetric=False``).
+  step, ``sizes=(1.0,)``) and the forward likelihood alone (``symmetric=False``), and with
+  the tracker's hand given a forearm (``forearm_m=0.15``).
 
 Each study is resumable (its folder under ``output/autoinit_bench``); one core per job
 (BLAS/OpenMP on one thread), ``-j`` jobs.
@@ -112,7 +113,10 @@ def run(a) -> dict:
 
 
 #: the start-pose table's initialiser settings: name -> AutoInitialiser keywords
-VARIANTS = {"default": {}, "nominal size": {"sizes": (1.0,)}, "forward ranking": {"symmetric": False}}
+VARIANTS = {"default": {}, "nominal size": {"sizes": (1.0,)}, "forward ranking": {"symmetric": False},
+            "forearm": {"forearm_m": 0.15}}
+#: what a variant gives the tracker's quadric hand rather than the initialiser
+MODEL_KEYS = ("forearm_m",)
 
 
 def _start_job(job) -> dict:
@@ -131,7 +135,9 @@ def _start_job(job) -> dict:
     skin = train_hand_skin_model(train)
     s = Sequence(seq_dir)
     images = [s.image(c, "rgb", 0) for c in s.camera_names]
-    auto = AutoInitialiser(HandLikelihood(QuadricHand()), skin, **VARIANTS[variant])
+    kw = dict(VARIANTS[variant])
+    model = QuadricHand(**{key: kw.pop(key) for key in MODEL_KEYS if key in kw})
+    auto = AutoInitialiser(HandLikelihood(model), skin, **kw)
     t0 = time.perf_counter()
     res = auto.init(s.rig, images, np.random.default_rng(seed))
     spent = time.perf_counter() - t0
@@ -223,13 +229,15 @@ def render(doc, a) -> list[str]:
         seeds = sorted({r["seed"] for r in rows})
         lines += [f"The initialiser alone on the trials' start pose (the six cases of a trial start from the same pose: the table "
                   f"above counts one initialisation six times), over the search's seeds {seeds[0]}-{seeds[-1]}: the default "
-                  "against the nominal hand's size alone (no size step, `sizes=(1.0,)`, trackers/hand/autoinit.py step 8) and "
-                  "the forward likelihood alone (`symmetric=False`, steps 6 and 8). Turned over: more than 150 degrees off; "
-                  "size: the found scale's median (the participants': 1.0, 0.92, 1.085, 0.965, 1.04).", "",
+                  "against the nominal hand's size alone (no size step, `sizes=(1.0,)`, trackers/hand/autoinit.py step 8), "
+                  "the forward likelihood alone (`symmetric=False`, steps 6 and 8) and the tracker's hand with a forearm "
+                  "(`forearm_m=0.15`, trackers/hand/model.py: the realistic hand's forearm is skin and in view). Turned over: "
+                  "more than 150 degrees off; size: the found scale's median (the participants': 1.0, 0.92, 1.085, 0.965, "
+                  "1.04).", "",
                   "| appearance | participant | within goal | turned over | palm error median (mm) | size found | "
-                  "within goal, nominal size | turned over | palm error median (mm) | "
-                  "within goal, forward ranking | turned over | palm error median (mm) | init time mean (s), default / nominal size |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  + "".join(f"within goal, {v} | turned over | palm error median (mm) | " for v in list(VARIANTS)[1:])
+                  + "init time mean (s), default / nominal size |",
+                  "|---|---|" + "---|" * (4 + 3 * (len(VARIANTS) - 1) + 1)]
         groups = sorted({(r["appearance"], r["participant"]) for r in rows})
         for look, k in groups + [("all", None)]:
             cells = []
