@@ -385,6 +385,19 @@ def _seen_sentence(grasps: dict) -> str:
         f"{t['meet_goal_seen']} of {t['sequences']} with {label}" for label, t in got) + "."
 
 
+def grasp_row(sl: str, d: dict, tr: str) -> str:
+    """The grasp table's row of tracker (or variant) ``tr`` on slice ``sl`` (``d``: the slice's
+    figures of :func:`part_grasps`)."""
+    t = d["trackers"][tr]
+    f = lambda v: "n/a" if v is None else f"{v:.1f}"  # noqa: E731
+    pct = lambda v: "n/a" if v is None else f"{100 * v:.0f} %"  # noqa: E731
+    return (f"| {sl} | {d['trials']} | {d['bound_mm']:g} | {tr} | {t['meet_goal']} of {t['sequences']} "
+            f"({100 * t['meet_goal'] / max(t['sequences'], 1):.0f} %) | {f(t['fingertip_mean_mm'])} / "
+            f"{f(t['fingertip_median_mm'])} | {f(t.get('seen_mean_mm'))} / {f(t.get('hidden_mean_mm'))} | "
+            f"{pct(t.get('hidden_share'))} | {t.get('meet_goal_seen', 'n/a')} of {t['sequences']} | "
+            f"{f(t['lost_mean'])} of {t['frames']} |")
+
+
 def render(a) -> list[str]:
     import platform
 
@@ -507,14 +520,7 @@ def render(a) -> list[str]:
         for sl, d in parts["grasps"].items():
             if not isinstance(d, dict):  # wall_s
                 continue
-            for tr, t in d["trackers"].items():
-                f = lambda v: "n/a" if v is None else f"{v:.1f}"  # noqa: E731
-                pct = lambda v: "n/a" if v is None else f"{100 * v:.0f} %"  # noqa: E731
-                lines.append(f"| {sl} | {d['trials']} | {d['bound_mm']:g} | {tr} | {t['meet_goal']} of {t['sequences']} "
-                             f"({100 * t['meet_goal'] / max(t['sequences'], 1):.0f} %) | {f(t['fingertip_mean_mm'])} / "
-                             f"{f(t['fingertip_median_mm'])} | {f(t.get('seen_mean_mm'))} / {f(t.get('hidden_mean_mm'))} | "
-                             f"{pct(t.get('hidden_share'))} | {t.get('meet_goal_seen', 'n/a')} of {t['sequences']} | "
-                             f"{f(t['lost_mean'])} of {t['frames']} |")
+            lines += [grasp_row(sl, d, tr) for tr in d["trackers"]]
         lines.append("")
         lines += evidence_table()
     return lines

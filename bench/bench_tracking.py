@@ -81,6 +81,16 @@ def _sequence(label, path, overrides, log):
     return out
 
 
+def steady_step_s(results_path) -> float:
+    """The mean step time (s) of a results file's frames after its first: the first step of
+    a fresh process compiles the numba kernels (5.7 s for ukf-rigid-hand on a fresh checkout,
+    which alone put 29 ms on the mean of 199 frames); the score's ``step_time_mean_s`` keeps it."""
+    import json
+
+    steps = [f["step_s"] for f in json.loads(Path(results_path).read_text())["frames"]]
+    return float(np.mean(steps[1:] if len(steps) > 1 else steps))
+
+
 def _filter_timings(log):
     from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
@@ -173,7 +183,7 @@ def main():
         res = REPO / "output" / "experiments" / f"{seq.name}_{name}{tag}.json"
         log(f"bench_tracking: tracking {seq.name} with {tracker} {params or ''}...")
         track(tracker, seq, res, params=params)
-        rows.append((label, path, over, score(res)))
+        rows.append((label, path, over, {**score(res), "step_time_mean_s": steady_step_s(res)}))
     t_ours, t_fp, agree, pf_rows = _filter_timings(log)
     lines = [MARK, "", "## The report's stereo UKF hand tracker (bench/bench_tracking.py)", "",
              "`ukf-rigid-hand` (18-D state of (3.136), edge observations along the model's contour normals in both "
@@ -186,7 +196,8 @@ def main():
              "the 26-DOF trackers at their defaults (pf-hand: 64 particles x 3 layers); their step includes the 20 "
              "joint angles. NEES: consistent when its mean over the "
              "frames lies inside the two-sided 95 % interval of a mean of chi-square variables with the frames' degrees "
-             "of freedom (sim/harness/metrics.py), overconfident above it.", "",
+             "of freedom (sim/harness/metrics.py), overconfident above it. Step: the mean over the frames after the "
+             "first (the first call of a process compiles the numba kernels).", "",
              "| sequence | frames | palm error mean | keypoint error mean | frames under 10 / 20 / 40 mm | lost | "
              "missed lost | NEES mean (6 dof) | NIS / dof | step | tracker fps |",
              "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|"]

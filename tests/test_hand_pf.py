@@ -409,3 +409,55 @@ def test_an_estimate_run_off_the_hand_onto_the_table_is_lost_by_its_skin(grasp_s
     on, off = got[0.0], got[None]
     assert all(isinstance(r, Estimate) for r in on[:2]) and isinstance(on[2], Lost) and "skin" in on[2].reason, on
     assert all(isinstance(r, Estimate) and r.info["skin_ratio"] < 0 for r in off), off
+
+
+def test_the_palm_localisation_covariance_is_the_spread_of_stereo_pose_fits():
+    """pf-hand's localisation term (module docstring, "Covariance"): the covariance of the palm's
+    6 coordinates, located from three points in two cameras to a pixel noise of variance s2,
+    against an independent estimate: the spread of nonlinear least-squares pose fits (scipy) to
+    the points' pixels projected by OpenCV and perturbed by that noise, over 400 draws. At
+    0.5 px the problem is linear to well under a percent, so the two differ by the sample
+    variance's own error (sqrt(2/400) = 7 % a diagonal element; tolerance 25 %). Depth along the
+    rays is the worst-known direction (the baseline is 0.12 m at 0.6 m), and the covariance
+    scales with s2."""
+    import cv2
+    from scipy.optimize import least_squares
+
+    from models.camera import look_at, make_stereo_rig
+    from trackers.hand.pf_hand import palm_localisation_covariance
+    from trackers.hand.rigid_ukf import pose_matrix
+
+    rig = make_stereo_rig(look_at([0, -0.6, 0.3], [0, 0, 0.3]), (640, 480), 600.0, baseline_m=0.12,
+                          distortion=(-0.1, 0.02, 0, 0, 0))
+    cams = [rig.left, rig.right]
+    spec = QuadricHand().spec
+    P = np.array([np.zeros(3), spec.digit("index").base_m, spec.digit("little").base_m])
+    R0 = np.array([[0, 0, 1], [1, 0, 0], [0, 1, 0]], float)  # the palm turned towards the cameras
+    x0 = np.array([0.01, 0.0, 0.31, 0.1, -0.2, 0.15])
+    s2 = 0.25
+
+    def pixels(x):
+        W = pose_matrix(x, R0)
+        Xw = P @ W[:3, :3].T + W[:3, 3]
+        out = []
+        for c in cams:
+            cam_from_world = np.linalg.inv(c.world_from_cam)
+            rvec = cv2.Rodrigues(cam_from_world[:3, :3])[0]
+            uv = cv2.projectPoints(Xw, rvec, cam_from_world[:3, 3], c.K, c.dist)[0][:, 0]
+            out.append(uv)
+        return np.concatenate(out).ravel()
+
+    cov = palm_localisation_covariance(cams, x0, R0, P, s2)
+    rng = np.random.default_rng(0)
+    u0 = pixels(x0)
+    fits = np.array([least_squares(lambda x: pixels(x) - u, x0, xtol=1e-12, ftol=1e-12).x
+                     for u in u0 + rng.normal(0, math.sqrt(s2), (400, u0.size))])
+    mc = np.cov(fits.T)
+    assert np.allclose(np.diag(cov), np.diag(mc), rtol=0.25), (np.diag(cov), np.diag(mc))
+    # the worst-known position direction is along the rays (the rig looks along +y)
+    w, v = np.linalg.eigh(cov[:3, :3])
+    assert abs(v[1, -1]) > 0.9, v[:, -1]
+    assert np.allclose(palm_localisation_covariance(cams, x0, R0, P, 4 * s2), 4 * cov)
+    # one point cannot fix six coordinates
+    with pytest.raises(ValueError, match="do not fix"):
+        palm_localisation_covariance(cams, x0, R0, P[:1], s2)

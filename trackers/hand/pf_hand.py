@@ -185,31 +185,43 @@ adapting; the studies show where it pays. Every estimate's ``info`` carries the 
 segmentation's IoU against the true hand mask. With ``--init none`` the learned skin table is
 used instead, and not adapted. Randomness: ``numpy.random.default_rng(seed)``, so a run is reproducible.
 
-Covariance: the palm's weighted spread in the last layer (the full likelihood, before its
-resampling) plus that layer's diffusion kernel (the finest step the search takes), carried
-to the protocol's coordinates (:func:`trackers.hand.rigid_ukf.pose_covariance`). It measures
-the posterior's width around the mode the particles found, not the chance that the mode is
-wrong, which is what dominates the error of a filter with few particles; the NEES says how
-far apart the two are (BENCHMARKS.md): on the report's white-background sequence (1024x768,
-199 frames, 64 x 3) 336 with the realistic hand and 131 with the model's look, where 6 is
-consistent. Most of that error lies along the cameras' rays (the palm's depth; on the grasp
-trials 5-9 mm against 2 mm across) and changes more slowly than the estimate jitters. Tried
-offline on those two runs' results and not in the code: the covariance widened by the spread
-of the tracker's own last 16 estimates about a straight-line fit (covariance matching, no
-truth used) brings the NEES to 59 and 23, still overconfident. The likelihood's own curvature
-is no better a covariance: a quadratic fitted by least squares to the fused log-likelihood over
-the palm's 6 coordinates at the estimate (85 poses, steps half the dynamics' noise), its
-inverse curvature as the covariance, gave NEES 973 and 2299 on the same two runs (tried,
-not kept): the weights ``w_edge`` and ``w_silhouette``, chosen for the probe's peaks and the
-search, make the likelihood about 160 times sharper (in variance) than the estimate's error
-with the model's look. Nor is ukf-hand's edge measurement at the estimate (tried, not kept):
-its edges' information (the offsets' Jacobian over the palm's coordinates, the part-wise
-inflated noise of :func:`trackers.hand.edge_measurement.inflated_noise_by_part`, the frame-to-frame
-factor, the last frame's covariance plus the dynamics' noise as the prior) plus the estimate's own
-Gauss-Newton offset from the edges' least-squares pose gave NEES 19,000 and 40,000: some 300
-edges pin a fitted pose to a fraction of a millimetre, but the particle filter's estimate is no
-edge fit, and the nearest edges it finds 5 mm off are often other edges (the offset it computes
-is a third of its error).
+Covariance: two independent parts, added. (a) The palm's weighted spread in the last layer
+(the full likelihood, before its resampling) plus that layer's diffusion kernel (the finest
+step the search takes): the posterior's width around the mode the particles found. (b) The
+palm's stereo localisation (:func:`palm_localisation_covariance`): three points rigid with the
+palm (the wrist, the index's and the little finger's bases) located in both cameras to the
+estimate's own fit, a pixel variance of ``info.chamfer_px2`` (the mean truncated squared
+chamfer distance of its visible outline; at least :data:`MIN_PX2`), carried through the
+cameras' projection to the palm's six coordinates. It holds what (a) misses: with tens of
+particles the mode itself is off by what the outline's residual allows, and most of it along
+the cameras' rays, where a pixel of disparity is millimetres of depth (on the grasp trials
+5-9 mm against 2 mm across). Both are carried to the protocol's coordinates
+(:func:`trackers.hand.rigid_ukf.pose_covariance`). NEES on the report's white-background
+sequence (1024x768, 199 frames, 64 x 3; BENCHMARKS.md), where 6 is consistent (95 % interval
+5.5-6.5): with (a) alone 336 with the realistic hand and 131 with the model's look; with both
+24.7 and 6.6. The realistic hand's remaining overconfidence is the model's mismatch with it
+(ukf-rigid-hand: 30 there, 6.1 on the model's look). Chosen on those two runs' results,
+offline, among other point sets for (b): adding the middle fingertip gave 53 and 21.8, the
+five fingertips 80 and 30.5, adding the thumb's base 29 and 8.0 (the digits' points move with
+their own angles, which the palm's coordinates do not hold); one point (the wrist) triangulated,
+with the rotation's variance from the lever arm to the palm's middle, 26.7 and 12.0. Tried
+before and not kept, on the same runs: the covariance widened by the spread of the tracker's
+own last 16 estimates about a straight-line fit (covariance matching, no truth used) brings
+the NEES to 59 and 23; the likelihood's own curvature (a quadratic fitted by least squares to
+the fused log-likelihood over the palm's 6 coordinates at the estimate, 85 poses, steps half
+the dynamics' noise; its inverse curvature as the covariance) 973 and 2299: the weights
+``w_edge`` and ``w_silhouette``, chosen for the probe's peaks and the search, make the
+likelihood about 160 times sharper (in variance) than the estimate's error with the model's
+look; ukf-hand's edge measurement at the estimate (its edges' information, the part-wise
+inflated noise of :func:`trackers.hand.edge_measurement.inflated_noise_by_part`, the
+frame-to-frame factor, the last frame's covariance plus the dynamics' noise as the prior, and
+the estimate's own Gauss-Newton offset from the edges' least-squares pose) 19,000 and 40,000:
+some 300 edges pin a fitted pose to a fraction of a millimetre, but the particle filter's
+estimate is no edge fit, and the nearest edges it finds 5 mm off are often other edges. The
+localisation treats the three points' errors as independent; they are not (one outline fit
+places them all), which is why it is an allowance for the fit's residual rather than a
+derivation of the mode's error. Where the points do not fix the six coordinates (out of both
+views), (b) is left out and ``info.localisation`` says ``unconstrained``.
 """
 
 from __future__ import annotations
@@ -236,6 +248,39 @@ N_DOF = 26
 #: last directions spread 0.007-0.009 rad, less than one participant's hand differs from another's
 #: (participant 1's true postures reach 4 of those spreads there, 3 of this floor)
 RESIDUAL_FLOOR_RAD = 0.01
+#: the least squared pixel error assumed of a localised point (px^2): a quarter pixel's
+#: quantisation, so that a chamfer of zero does not make the palm's position exact
+MIN_PX2 = 0.25
+
+
+def palm_localisation_covariance(cameras, pose6, R0, points_hand, sigma_px2: float, step: float = 1e-5) -> np.ndarray:
+    """(6, 6) the covariance, over the state's palm coordinates ``pose6`` (position, Euler
+    angles relative to ``R0``: :func:`trackers.hand.rigid_ukf.pose_matrix`), of locating the
+    points ``points_hand`` (K, 3; hand frame) in every camera to an isotropic pixel error of
+    variance ``sigma_px2``: the inverse of the information ``sum_k J_k^T J_k / sigma_px2``, with
+    ``J_k`` the (2, 6) Jacobian of point k's pixel (through the lens) in a camera over the six
+    coordinates (central differences of ``step``). A point behind a camera or beyond its lens
+    gives no rows there. Stereo triangulation's geometry is in it: the depth along the rays is
+    known to about ``Z / baseline`` times worse than across them. Module docstring,
+    "Covariance". Raises ValueError when the points seen do not fix all six coordinates."""
+    x0 = np.asarray(pose6, float)
+    P = np.asarray(points_hand, float)
+    D = np.zeros((2 * 6, 6))
+    D[np.arange(6) * 2, np.arange(6)] = step
+    D[np.arange(6) * 2 + 1, np.arange(6)] = -step
+    W = pose_matrix(x0 + D, R0)  # (12, 4, 4): +-step along each coordinate
+    X = W[:, None, :3, :3] @ P[None, :, :, None]
+    X = X[..., 0] + W[:, None, :3, 3]  # (12, K, 3)
+    info = np.zeros((6, 6))
+    for cam in cameras:
+        uv = cam.project(X)[0]  # (12, K, 2)
+        J = (uv[0::2] - uv[1::2]) / (2 * step)  # (6, K, 2): d pixel / d coordinate
+        J = J.transpose(1, 2, 0).reshape(-1, 6)  # (2K, 6)
+        J = J[np.isfinite(J).all(1)]
+        info += J.T @ J / float(sigma_px2)
+    if np.linalg.matrix_rank(info, tol=1e-9 * max(np.abs(info).max(), 1e-300)) < 6:
+        raise ValueError("palm_localisation_covariance: the points seen do not fix the palm's six coordinates")
+    return np.linalg.inv(info)
 
 
 @register("pf-hand")
@@ -638,4 +683,16 @@ class HandPF:
                 why = f"the estimate covers {'no skin' if skin is None else f'pixels of skin log-ratio {skin:.2f}'}; {why}"
             return Lost(f"{why} for {self.bad} frames")
         self.lost = False
+        try:  # the palm's stereo localisation to the outline's own chamfer (module docstring, "Covariance")
+            cov = cov + palm_localisation_covariance([e.camera for e in ev], mean[:6], self.R0, self._palm_points(),
+                                                     max(chamfer, MIN_PX2))
+        except ValueError:  # the points out of view: the particles' spread alone
+            info["localisation"] = "unconstrained"
         return Estimate(W, mean[6:].copy(), pose_covariance(mean[3:6], cov), None, None, info)
+
+    def _palm_points(self) -> np.ndarray:
+        """(3, 3) the points rigid with the palm whose stereo localisation bounds the palm's
+        covariance (module docstring, "Covariance"): the wrist (the hand frame's origin) and the
+        index's and the little finger's bases, in the hand frame of the model in use."""
+        spec = self.model.spec
+        return np.array([np.zeros(3), spec.digit("index").base_m, spec.digit("little").base_m], float)
