@@ -438,12 +438,14 @@ def check_grasps(set_file, out_csv=None, jobs: int = 1, *, trials: int | None = 
     rest = [j for j in todo if j["name"] not in done
             or (joints_dir is not None and not (Path(joints_dir) / f"{j['name']}.npz").is_file())
             or (sensors_dir is not None and not (Path(sensors_dir) / f"{j['name']}.npz").is_file())]
-    new_file = out_csv is not None and not Path(out_csv).is_file()
+    # an empty file is new too: a run stopped before its first row leaves one (its header unflushed)
+    new_file = out_csv is not None and (not Path(out_csv).is_file() or Path(out_csv).stat().st_size == 0)
     t0 = time.perf_counter()
     with open(out_csv, "a", newline="") if out_csv is not None else contextlib.nullcontext() as f:
         w = csv.DictWriter(f, CHECK_COLUMNS) if f is not None else None
         if new_file:
             w.writeheader()
+            f.flush()
         for n, (i, r) in enumerate(run_tasks(_check_one, rest, executor=executor, jobs=jobs, scheduler=scheduler), 1):
             if isinstance(r, TaskFailed):
                 failed.append({"name": rest[i]["name"], "error": r.message})

@@ -108,3 +108,10 @@ def test_check_grasps_by_physics_alone_and_resume(tmp_path):
     r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
     assert r.returncode == 0 and "2 of 2 trials already checked" in r.stderr and "all: 2/2" in r.stdout
     assert out.read_text().splitlines() == rows
+    # a run stopped before its first row leaves an empty file: the next run starts it afresh,
+    # header first (it used to append rows without one, which the run after refused)
+    out.write_text("")
+    for _ in range(2):
+        r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+        assert r.returncode == 0 and "all: 2/2" in r.stdout, r.stderr
+    assert out.read_text().splitlines() == rows
