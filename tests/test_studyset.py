@@ -114,4 +114,5 @@ def test_check_grasps_by_physics_alone_and_resume(tmp_path):
     for _ in range(2):
         r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
         assert r.returncode == 0 and "all: 2/2" in r.stdout, r.stderr
-    assert out.read_text().splitlines() == rows
+    again = out.read_text().splitlines()  # the rows in the order the two workers finished
+    assert again[0] == rows[0] and sorted(again[1:]) == sorted(rows[1:])
