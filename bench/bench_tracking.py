@@ -81,14 +81,16 @@ def _sequence(label, path, overrides, log):
     return out
 
 
-def steady_step_s(results_path) -> float:
-    """The mean step time (s) of a results file's frames after its first: the first step of
-    a fresh process compiles the numba kernels (5.7 s for ukf-rigid-hand on a fresh checkout,
-    which alone put 29 ms on the mean of 199 frames); the score's ``step_time_mean_s`` keeps it."""
+def steady_step_s(results_path) -> float | None:
+    """The mean step time (s) of a results file's frames after its first (None without
+    frames): the first step of a fresh process compiles the numba kernels (5.7 s for
+    ukf-rigid-hand on a fresh checkout, which alone put 29 ms on the mean of 199 frames); the
+    score's ``step_time_mean_s`` keeps it. (A tracker's per-sequence work on its first step,
+    such as pf-hand's shape calibration, which these rows do not use, would be left out too.)"""
     import json
 
     steps = [f["step_s"] for f in json.loads(Path(results_path).read_text())["frames"]]
-    return float(np.mean(steps[1:] if len(steps) > 1 else steps))
+    return float(np.mean(steps[1:] if len(steps) > 1 else steps)) if steps else None
 
 
 def _filter_timings(log):
@@ -183,7 +185,7 @@ def main():
         res = REPO / "output" / "experiments" / f"{seq.name}_{name}{tag}.json"
         log(f"bench_tracking: tracking {seq.name} with {tracker} {params or ''}...")
         track(tracker, seq, res, params=params)
-        rows.append((label, path, over, {**score(res), "step_time_mean_s": steady_step_s(res)}))
+        rows.append((label, path, over, {**score(res), "step_steady_s": steady_step_s(res)}))
     t_ours, t_fp, agree, pf_rows = _filter_timings(log)
     lines = [MARK, "", "## The report's stereo UKF hand tracker (bench/bench_tracking.py)", "",
              "`ukf-rigid-hand` (18-D state of (3.136), edge observations along the model's contour normals in both "
@@ -207,8 +209,8 @@ def main():
                      f"{f(s['palm_error_mean_mm'])} mm | {f(s['keypoint_error_mean_mm'])} mm | "
                      f"{100 * s['share_under_10mm']:.0f} / {100 * s['share_under_20mm']:.0f} / "
                      f"{100 * s['share_under_40mm']:.0f} % | {s['lost_frames']} | {s['missed_lost_frames']} | "
-                     f"{f(s['nees_mean'])}{' (' + s['nees_consistency'] + ')' if s.get('nees_consistency') else ''} | {f(s['nis_per_dof_mean'], 2)} | {1e3 * s['step_time_mean_s']:.0f} ms | "
-                     f"{1 / s['step_time_mean_s']:.1f} |")
+                     f"{f(s['nees_mean'])}{' (' + s['nees_consistency'] + ')' if s.get('nees_consistency') else ''} | {f(s['nis_per_dof_mean'], 2)} | {f(None if s['step_steady_s'] is None else 1e3 * s['step_steady_s'], 0)} ms | "
+                     f"{f(None if not s['step_steady_s'] else 1 / s['step_steady_s'])} |")
     lines += ["", "Filter steps alone (18-D state, 240-D observation stand-in, scaled sigma points alpha 0.5):", "",
               "| filter | step | |", "|---|---:|---|",
               f"| our UKF (vectorised over sigma points) | {1e3 * t_ours:.2f} ms | |",
@@ -217,8 +219,8 @@ def main():
     for n, t in pf_rows:
         lines.append(f"| SIR, {n} particles (propagate, weight, systematic resampling) | {1e3 * t:.2f} ms | |")
     white = rows[0][3]
-    lines += ["", f"Goal (issue 6): the full 6-DOF tracker at 30 fps on one core: {1 / white['step_time_mean_s']:.1f} fps "
-              + ("(reached)." if 1 / white["step_time_mean_s"] >= 30 else "(not reached)."),
+    lines += ["", f"Goal (issue 6): the full 6-DOF tracker at 30 fps on one core: {1 / white['step_steady_s']:.1f} fps "
+              + ("(reached)." if 1 / white["step_steady_s"] >= 30 else "(not reached)."),
               f"Filter step faster than FilterPy's: {'yes' if t_ours < t_fp else 'no'}.", ""]
     path = benchmd.replace_section(a.append, MARK, lines)
     print(f"appended to {path}")

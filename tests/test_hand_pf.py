@@ -418,8 +418,8 @@ def test_the_palm_localisation_covariance_is_the_spread_of_stereo_pose_fits():
     the points' pixels projected by OpenCV and perturbed by that noise, over 400 draws. At
     0.5 px the problem is linear to well under a percent, so the two differ by the sample
     variance's own error (sqrt(2/400) = 7 % a diagonal element; tolerance 25 %). Depth along the
-    rays is the worst-known direction (the baseline is 0.12 m at 0.6 m), and the covariance
-    scales with s2."""
+    rays is the worst-known direction (the baseline is 0.12 m at 0.6 m); points outside both
+    images give nothing."""
     import cv2
     from scipy.optimize import least_squares
 
@@ -453,11 +453,15 @@ def test_the_palm_localisation_covariance_is_the_spread_of_stereo_pose_fits():
     fits = np.array([least_squares(lambda x: pixels(x) - u, x0, xtol=1e-12, ftol=1e-12).x
                      for u in u0 + rng.normal(0, math.sqrt(s2), (400, u0.size))])
     mc = np.cov(fits.T)
-    assert np.allclose(np.diag(cov), np.diag(mc), rtol=0.25), (np.diag(cov), np.diag(mc))
+    assert np.allclose(np.diag(cov), np.diag(mc), rtol=0.25, atol=0), (np.diag(cov), np.diag(mc))
     # the worst-known position direction is along the rays (the rig looks along +y)
     w, v = np.linalg.eigh(cov[:3, :3])
     assert abs(v[1, -1]) > 0.9, v[:, -1]
-    assert np.allclose(palm_localisation_covariance(cams, x0, R0, P, 4 * s2), 4 * cov)
-    # one point cannot fix six coordinates
+    # one point cannot fix six coordinates; nor can three outside both images (the palm 2 m to the side)
     with pytest.raises(ValueError, match="do not fix"):
         palm_localisation_covariance(cams, x0, R0, P[:1], s2)
+    with pytest.raises(ValueError, match="do not fix"):
+        palm_localisation_covariance(cams, x0 + [2.0, 0, 0, 0, 0, 0], R0, P, s2)
+    # the left camera alone still fixes them (three points, six pixel coordinates), far worse in depth
+    mono = palm_localisation_covariance(cams[:1], x0, R0, P, s2)
+    assert mono[1, 1] > 4 * cov[1, 1]

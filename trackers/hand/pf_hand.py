@@ -220,8 +220,8 @@ some 300 edges pin a fitted pose to a fraction of a millimetre, but the particle
 estimate is no edge fit, and the nearest edges it finds 5 mm off are often other edges. The
 localisation treats the three points' errors as independent; they are not (one outline fit
 places them all), which is why it is an allowance for the fit's residual rather than a
-derivation of the mode's error. Where the points do not fix the six coordinates (out of both
-views), (b) is left out and ``info.localisation`` says ``unconstrained``.
+derivation of the mode's error. Where the points in view do not fix the six coordinates (the
+palm out of both images), (b) is left out and ``info.localisation`` says ``unconstrained``.
 """
 
 from __future__ import annotations
@@ -248,8 +248,8 @@ N_DOF = 26
 #: last directions spread 0.007-0.009 rad, less than one participant's hand differs from another's
 #: (participant 1's true postures reach 4 of those spreads there, 3 of this floor)
 RESIDUAL_FLOOR_RAD = 0.01
-#: the least squared pixel error assumed of a localised point (px^2): a quarter pixel's
-#: quantisation, so that a chamfer of zero does not make the palm's position exact
+#: the least squared pixel error assumed of a localised point (px^2): half a pixel squared, so
+#: that a chamfer of zero does not make the palm's position exact
 MIN_PX2 = 0.25
 
 
@@ -259,10 +259,11 @@ def palm_localisation_covariance(cameras, pose6, R0, points_hand, sigma_px2: flo
     points ``points_hand`` (K, 3; hand frame) in every camera to an isotropic pixel error of
     variance ``sigma_px2``: the inverse of the information ``sum_k J_k^T J_k / sigma_px2``, with
     ``J_k`` the (2, 6) Jacobian of point k's pixel (through the lens) in a camera over the six
-    coordinates (central differences of ``step``). A point behind a camera or beyond its lens
-    gives no rows there. Stereo triangulation's geometry is in it: the depth along the rays is
+    coordinates (central differences of ``step``). A point outside a camera's image (or behind
+    it, or beyond its lens) gives no rows there; a point hidden behind something in the image
+    still does (what hides it is not known here). Stereo triangulation's geometry is in it: the depth along the rays is
     known to about ``Z / baseline`` times worse than across them. Module docstring,
-    "Covariance". Raises ValueError when the points seen do not fix all six coordinates."""
+    "Covariance". Raises ValueError when the points in view do not fix all six coordinates."""
     x0 = np.asarray(pose6, float)
     P = np.asarray(points_hand, float)
     D = np.zeros((2 * 6, 6))
@@ -272,14 +273,16 @@ def palm_localisation_covariance(cameras, pose6, R0, points_hand, sigma_px2: flo
     X = W[:, None, :3, :3] @ P[None, :, :, None]
     X = X[..., 0] + W[:, None, :3, 3]  # (12, K, 3)
     info = np.zeros((6, 6))
+    at = pose_matrix(x0, R0)
     for cam in cameras:
-        uv = cam.project(X)[0]  # (12, K, 2)
-        J = (uv[0::2] - uv[1::2]) / (2 * step)  # (6, K, 2): d pixel / d coordinate
-        J = J.transpose(1, 2, 0).reshape(-1, 6)  # (2K, 6)
+        seen = cam.in_image(cam.project(P @ at[:3, :3].T + at[:3, 3])[0])  # (K,) NaN pixels are out
+        uv = cam.project(X[:, seen])[0]  # (12, k, 2)
+        J = (uv[0::2] - uv[1::2]) / (2 * step)  # (6, k, 2): d pixel / d coordinate
+        J = J.transpose(1, 2, 0).reshape(-1, 6)  # (2k, 6)
         J = J[np.isfinite(J).all(1)]
         info += J.T @ J / float(sigma_px2)
     if np.linalg.matrix_rank(info, tol=1e-9 * max(np.abs(info).max(), 1e-300)) < 6:
-        raise ValueError("palm_localisation_covariance: the points seen do not fix the palm's six coordinates")
+        raise ValueError("palm_localisation_covariance: the points in view do not fix the palm's six coordinates")
     return np.linalg.inv(info)
 
 
