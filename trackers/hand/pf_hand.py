@@ -261,9 +261,9 @@ def palm_localisation_covariance(cameras, pose6, R0, points_hand, sigma_px2: flo
     ``J_k`` the (2, 6) Jacobian of point k's pixel (through the lens) in a camera over the six
     coordinates (central differences of ``step``). A point outside a camera's image (or behind
     it, or beyond its lens) gives no rows there; a point hidden behind something in the image
-    still does (what hides it is not known here). Stereo triangulation's geometry is in it: the depth along the rays is
-    known to about ``Z / baseline`` times worse than across them. Module docstring,
-    "Covariance". Raises ValueError when the points in view do not fix all six coordinates."""
+    still does (what hides it is not known here). Stereo triangulation's geometry is in it:
+    the depth along the rays is known to about ``Z / baseline`` times worse than across them.
+    Module docstring, "Covariance". Raises ValueError when the points in view do not fix all six coordinates."""
     x0 = np.asarray(pose6, float)
     P = np.asarray(points_hand, float)
     D = np.zeros((2 * 6, 6))
