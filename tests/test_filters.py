@@ -372,6 +372,46 @@ def test_the_correlation_time_of_an_ar1_sequence():
     assert correlation_time(rng.normal(size=5000), [5000]) == pytest.approx(1.0, abs=0.1)
 
 
+def test_the_noise_history_pools_the_residual_statistics_over_frames():
+    """NoiseHistory: frames of 150 AR(1) edge residuals (rho 0.6, unit innovations: variance
+    1 / (1 - 0.36) = 1.5625 px^2, integrated autocorrelation (1 + 0.6) / (1 - 0.6) = 4, the
+    closed forms). One frame's estimate of the inflated variance tau * mean(r^2) = 6.25 px^2
+    scatters (its spread over 200 frames above 25 % of the value); pooled with memory 0.99 (about
+    100 frames) the last 100 frames' estimates lie within 15 % of it (the pooled count is about
+    100 frames' 150 residuals: tau's standard error there is a few per cent). Memory 0 gives
+    the frame's own statistics (inflated_noise without a history), each part of the hand is
+    pooled under its own key, and a memory outside [0, 1) is refused."""
+    from scipy.signal import lfilter
+
+    from trackers.hand.edge_measurement import EdgeMeasurement, NoiseHistory, inflated_noise, inflated_noise_by_part
+
+    rng = np.random.default_rng(11)
+    truth = 4.0 * 1.5625
+    pooled, single, zero = NoiseHistory(0.99), [], NoiseHistory(0.0)
+    est = []
+    for _ in range(200):
+        r = lfilter([1.0], [1, -0.6], rng.normal(size=160))[10:]  # started 10 samples early: stationary
+        m = EdgeMeasurement(r, [(None, np.arange(150), None, None, 150)])
+        one = inflated_noise(m, r, 0.5)[0]
+        single.append(one)
+        assert inflated_noise(m, r, 0.5, history=zero)[0] == pytest.approx(one, rel=1e-12)
+        est.append(inflated_noise(m, r, 0.5, history=pooled)[0])
+    assert np.std(single) > 0.25 * truth
+    assert np.allclose(est[100:], truth, rtol=0.15)
+
+    # parts: a white part (1 px) and the AR(1) part pooled apart, each to its own value
+    parts = NoiseHistory(0.99)
+    for _ in range(150):
+        a = rng.normal(size=150)
+        b = lfilter([1.0], [1, -0.6], rng.normal(size=160))[10:]
+        z = np.r_[a, b]
+        m = EdgeMeasurement(z, [(None, np.arange(300), None, None, 300)])
+        var = inflated_noise_by_part(m, z, 0.5, np.r_[np.zeros(150, int), np.ones(150, int)], history=parts)
+    assert var[0] == pytest.approx(1.0, rel=0.15) and var[-1] == pytest.approx(truth, rel=0.15)
+    with pytest.raises(ValueError, match="memory"):
+        NoiseHistory(1.0)
+
+
 def test_the_memory_factor_of_an_averaging_filter_under_repeating_errors():
     """An exponentially weighted average x_t = a x_{t-1} + (1 - a) e_t of AR(1) errors (lag-1
     correlation rho): the variance of x over its variance under independent errors of the same

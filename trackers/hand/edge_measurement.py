@@ -91,6 +91,28 @@ def predict_offsets(model, m: EdgeMeasurement, *, joints_rad, world_from_hand) -
     return np.concatenate(out, axis=1) if out else np.zeros((len(world_from_hand), 0))
 
 
+def lag_sums(residuals, lengths, max_lag: int = 25) -> np.ndarray:
+    """(max_lag + 1,) the lag-k product sums ``sum_i r_i r_(i+k)`` of edge residuals along the
+    outline, k = 0 .. ``max_lag``: ``residuals`` (M,) in the measurement's order, ``lengths``
+    the number of them per camera (runs that are not correlated with each other, summed
+    separately)."""
+    r = np.asarray(residuals, float)
+    runs = np.split(r, np.cumsum(lengths)[:-1]) if len(lengths) else []
+    return np.array([sum(float(x[:len(x) - k] @ x[k:]) for x in runs if len(x) > k) for k in range(max_lag + 1)])
+
+
+def tau_of_lag_sums(sums) -> float:
+    """The integrated autocorrelation ``1 + 2 sum_k rho_k`` of lag product sums
+    (:func:`lag_sums`), ``rho_k`` the lag-k sum over the lag-0 one; the sum stops at the first
+    ``rho_k <= 0`` (Geyer's initial positive sequence). 1 without residuals."""
+    sums = np.asarray(sums, float)
+    if len(sums) == 0 or sums[0] <= 0:
+        return 1.0
+    rho = sums[1:] / sums[0]
+    stop = np.flatnonzero(rho <= 0)
+    return 1.0 + 2.0 * float(rho[:stop[0] if len(stop) else len(rho)].sum())
+
+
 def correlation_time(residuals, lengths, max_lag: int = 25) -> float:
     """The integrated autocorrelation ``tau = 1 + 2 sum_k rho_k`` of edge residuals along the
     outline: ``residuals`` (M,) in the measurement's order, ``lengths`` the number of them per
@@ -99,30 +121,55 @@ def correlation_time(residuals, lengths, max_lag: int = 25) -> float:
     sample makes: fully correlated); the sum stops at the first ``rho_k <= 0`` or at
     ``max_lag`` (Geyer's initial positive sequence). 1 for independent residuals, about the
     number of samples one error spans otherwise."""
-    r = np.asarray(residuals, float)
-    runs = np.split(r, np.cumsum(lengths)[:-1]) if len(lengths) else []
-    r0 = sum(float(x @ x) for x in runs)
-    if r0 <= 0:
-        return 1.0
-    tau = 1.0
-    for k in range(1, max_lag + 1):
-        rk = sum(float(x[:-k] @ x[k:]) for x in runs if len(x) > k) / r0
-        if rk <= 0:
-            break
-        tau += 2 * rk
-    return tau
+    return tau_of_lag_sums(lag_sums(residuals, lengths, max_lag))
 
 
-def inflated_noise(m: EdgeMeasurement, residuals, sigma_px: float, max_lag: int = 25) -> tuple[float, float, float]:
+class NoiseHistory:
+    """The residuals' statistics of :func:`inflated_noise` pooled over frames: each frame's lag
+    product sums (:func:`lag_sums`) and residual count added to the past's, which is weighted by
+    ``memory`` (0: this frame alone, the statistics of one frame), separately per ``key`` (the
+    whole measurement, a part of the hand).
+
+    Why: one frame's few hundred residuals give a noisy correlation time and mean square (on
+    the report's white-background sequence the inflated variance of consecutive frames of
+    ``ukf-rigid-hand`` ranged over 16-437 px^2, once 28,000), and the error covariance it sets,
+    ``K R_true K^T``, follows it frame by frame: the frames where the estimate came out low
+    (the rotation's standard deviation 0.1 degree between frames of 0.7) made the NEES's
+    mean (30; its median 10). The noise a frame's edges really have changes with the pose
+    slowly, as the errors do (their lag-1 correlation over frames is 0.9 there)."""
+
+    def __init__(self, memory: float = 0.9):
+        if not 0.0 <= memory < 1.0:
+            raise ValueError(f"noise memory must lie in [0, 1), not {memory}")
+        self.memory = float(memory)
+        self.sums: dict = {}
+
+    def pool(self, key, sums, count) -> tuple[np.ndarray, float]:
+        """Add one frame's lag sums (K,) and residual count under ``key``; the pooled pair."""
+        sums = np.asarray(sums, float)
+        past = self.sums.get(key)
+        if past is not None and len(past[0]) == len(sums):
+            sums, count = self.memory * past[0] + sums, self.memory * past[1] + count
+        self.sums[key] = (sums, float(count))
+        return sums, float(count)
+
+
+def inflated_noise(m: EdgeMeasurement, residuals, sigma_px: float, max_lag: int = 25, *,
+                   history: NoiseHistory | None = None, key="all") -> tuple[float, float, float]:
     """The edge noise variance an honest update uses, from the post-fit residuals of a first
     update with ``sigma_px``: ``tau * max(sigma_px^2, mean(r^2))`` (:func:`correlation_time`:
     ``M`` residuals correlated over ``tau`` samples carry the information of ``M / tau``
-    independent ones). Returns (variance, tau, robust spread of the residuals: 1.4826 times
-    their median absolute value, which edges of other surfaces do not move)."""
+    independent ones); with a ``history`` both from this frame's statistics pooled with the
+    past frames' under ``key`` (:class:`NoiseHistory`). Returns (variance, tau, robust spread
+    of this frame's residuals: 1.4826 times their median absolute value, which edges of other
+    surfaces do not move)."""
     r = np.asarray(residuals, float)
-    lengths = [len(c[1]) for c in m.per_camera]
-    tau = correlation_time(r, lengths, max_lag)
-    ms = float(np.mean(r * r)) if len(r) else 0.0
+    sums = lag_sums(r, [len(c[1]) for c in m.per_camera], max_lag)
+    count = float(len(r))
+    if history is not None:
+        sums, count = history.pool(key, sums, count)
+    tau = tau_of_lag_sums(sums)
+    ms = float(sums[0] / count) if count > 0 else 0.0
     return tau * max(sigma_px ** 2, ms), tau, float(1.4826 * np.median(np.abs(r))) if len(r) else 0.0
 
 
@@ -150,18 +197,21 @@ def part_nis(v, S, groups, part: int = 0) -> float | None:
     return float(vp @ np.linalg.solve(np.asarray(S)[np.ix_(sel, sel)], vp)) / n
 
 
-def inflated_noise_by_part(m: EdgeMeasurement, residuals, sigma_px: float, groups, max_lag: int = 25) -> np.ndarray:
+def inflated_noise_by_part(m: EdgeMeasurement, residuals, sigma_px: float, groups, max_lag: int = 25, *,
+                           history: NoiseHistory | None = None) -> np.ndarray:
     """(M,) per residual the variance of :func:`inflated_noise`, computed over the residuals of
     its own part of the hand alone (``groups`` from :func:`residual_groups`): a digit whose
     edges the estimate misses does not then widen the noise of the palm's edges. A part with
-    fewer than :data:`MIN_PART_SAMPLES` residuals takes the whole measurement's variance."""
+    fewer than :data:`MIN_PART_SAMPLES` residuals takes the whole measurement's variance. With
+    a ``history`` each part's statistics are pooled over frames under its own key (a part
+    with too few residuals in a frame adds none)."""
     r = np.asarray(residuals, float)
-    out = np.full(len(r), inflated_noise(m, r, sigma_px, max_lag)[0])
+    out = np.full(len(r), inflated_noise(m, r, sigma_px, max_lag, history=history)[0])
     groups = np.asarray(groups)
     for g in np.unique(groups):
         sel = groups == g
         if sel.sum() >= MIN_PART_SAMPLES:
-            out[sel] = inflated_noise(m.subset(sel), r[sel], sigma_px, max_lag)[0]
+            out[sel] = inflated_noise(m.subset(sel), r[sel], sigma_px, max_lag, history=history, key=int(g))[0]
     return out
 
 

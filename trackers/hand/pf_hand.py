@@ -200,7 +200,8 @@ the cameras' rays, where a pixel of disparity is millimetres of depth (on the gr
 sequence (1024x768, 199 frames, 64 x 3; BENCHMARKS.md), where 6 is consistent (95 % interval
 5.5-6.5): with (a) alone 336 with the realistic hand and 131 with the model's look; with both
 24.7 and 6.6. The realistic hand's remaining overconfidence is the model's mismatch with it
-(ukf-rigid-hand: 30 there, 6.1 on the model's look). Chosen on those two runs' results,
+(ukf-rigid-hand had 30 there and 6.1 on the model's look with one frame's edge statistics;
+pooled over frames, 6.25 and 6.04: :mod:`trackers.hand.rigid_ukf`). Chosen on those two runs' results,
 offline, among other point sets for (b): adding the middle fingertip gave 53 and 21.8, the
 five fingertips 80 and 30.5, adding the thumb's base 29 and 8.0 (the digits' points move with
 their own angles, which the palm's coordinates do not hold); one point (the wrist) triangulated,

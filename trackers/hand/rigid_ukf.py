@@ -34,7 +34,7 @@ the same outline samples (:class:`trackers.hand.edge_measurement.FrameToFrameCor
 0.6-0.8 on the report's sequence) and the filter's memory, the share ``a`` of the prior's
 variance an update keeps (the mean over the pose coordinates; about 0.23 there), give ``f =
 (1 + a rho) / (1 - a rho)`` (:func:`trackers.hand.edge_measurement.memory_factor`, exact for
-an exponentially weighted average). With it the NEES on the model's appearance is 9.9 instead
+an exponentially weighted average). With it (one frame's statistics, before the pooling below) the NEES on the model's appearance is 9.9 instead
 of 13.6, on the realistic hand 81 instead of 104, on the nine short sequences 10-44 instead of
 18-68 (the estimates are the same). What remains is error the residuals cannot show: a bias
 that looks like a change of pose (the realistic hand's wider palm, an edge found half a pixel
@@ -44,7 +44,7 @@ inflated noise lags the motion and loses 13 of 36 frames at 512x384), and the co
 reports is a second one, the error covariance of that filter under ``R_true``, carried beside
 its own through every prediction and update (the covariance analysis of a mis-specified
 filter: :func:`trackers.filters.ukf.error_covariance`); it changes no estimate. Measured on the
-report's white-background sequence (1024x768, 199 frames): keypoint error 2.8 mm, no frame
+report's white-background sequence (1024x768, 199 frames; one frame's statistics): keypoint error 2.8 mm, no frame
 lost, NEES 81 (721 from the filter's own covariance; 6 is consistent); with the
 model's appearance 1.6 mm, NEES 9.9; on nine 1 s sequences at 512x384 (seeds 0-8) 2.0-2.4 mm,
 NEES 10-44. The first version replaced the filter's
@@ -53,16 +53,30 @@ of the wrong surface, and it lost 3 of 9 short white-background sequences (seeds
 of 199 frames of the 1024x768 one once the hand's digits were shortened by 7-9 mm (generator
 version 6), where the nominal filter lost none.
 
-The innovations' own scale (``inflate_nis``, on by default): the reported covariance is that
-error covariance times the frame's NIS per degree of freedom when it is above 1 (``info.cov_scale``),
-the reduced chi-square scaling of a least-squares fit whose noise scale is unknown: the
-innovations, which carry the prediction's error as well as the edges', say how much larger
-the errors are than the filter assumed. It is the tracker's own evidence and changes no
-estimate. Measured on the report's white-background sequence (1024x768, 199 frames): NEES 6.1
-with the model's appearance (9.9 without; the two-sided 95 % interval of the mean is
-5.5-6.5: consistent), 30 on the realistic hand (81), 21 with the forearm (48,
-``forearm_m``: :mod:`trackers.hand.model`). What remains on the realistic hand is the
-bias the residuals cannot show (above).
+Pooled over frames (``noise_memory``, 0.99 by default): the residuals' lag product sums and
+mean square that set ``R_true`` are pooled over the past frames, each weighted by
+``noise_memory`` per frame (:class:`trackers.hand.edge_measurement.NoiseHistory`; 0.99: about
+100 frames), not taken from one frame alone. One frame's estimate scatters (16-437 px^2 over
+consecutive frames of the report's sequence, once 28,000), the error covariance
+``K R_true K^T`` follows it, and the frames where it came out low (the rotation's standard
+deviation 0.1 degree between frames of 0.7) made the NEES's mean: 30 on the realistic hand
+where its median was 10. The NEES of the report's white-background sequence (1024x768, 199
+frames; the interval of the mean 5.5-6.5) against the memory, realistic hand / model's look,
+without the NIS scaling: 0 (one frame) 21.7 / 6.3 at 0.9, 11.4 / 6.1 at 0.95, 7.1 / 6.0 at 0.98,
+6.25 / 6.04 at 0.99 (consistent, both); with the NIS scaling 7.5 / 3.2 at 0.9, 3.9 / 3.0 at 0.95,
+2.5 / 3.0 at 0.98 (underconfident). The memory was chosen on those two runs (the model's look is
+6.0-6.3 at every memory from 0.9 on; the realistic hand's pooled estimate needs the longer
+window). On the study's other two sequences at 1024x768 it moves the NEES of the frames tracked
+from 26.0 to 19.6 (clutter, 52 frames tracked) and from 26.6 to 73 (the cup grasp, 17 frames
+before the closing fingers lose the rigid hand: the per-frame NIS scaling had widened those).
+
+The innovations' own scale (``inflate_nis``, off by default): the reported covariance times
+the frame's NIS per degree of freedom when it is above 1 (``info.cov_scale``), the reduced
+chi-square scaling of a least-squares fit whose noise scale is unknown. With the pooled noise
+it counts the residuals' size twice (the inflated noise's mean square is it already) and makes
+both looks underconfident (above); before the pooling it was on, and gave 6.1 with the
+model's look and 30 on the realistic hand. Tried and not kept: the frame's NIS over its pooled
+value (the surprise alone): 5.4 / 4.3, and the cup grasp's 60.
 
 Part by part (``inflate_parts``, off here, on in :mod:`trackers.hand.ukf_hand`): the inflated
 noise computed over each part's residuals alone (the palm, each digit:
@@ -93,7 +107,7 @@ from ..filters.ukf import error_covariance, julier_weights, sigma_points, ukf_pr
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
-from .edge_measurement import (EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, inflated_noise_by_part,
+from .edge_measurement import (NoiseHistory, EdgeMeasurement, FrameToFrameCorrelation, inflated_noise, inflated_noise_by_part,
                                measure_edges, part_nis, predict_offsets, residual_groups)
 from .autoinit import SelfInitialising
 from .model import QuadricHand, checked_forearm
@@ -158,14 +172,16 @@ class RigidHandUKF(SelfInitialising):
                  init_sigma_m: float = 0.002, init_sigma_rad: float = 0.02, lost_fraction: float = 0.2,
                  lost_nis: float = 25.0, lost_frames: int = 3, inflate: bool = True, lost_residual_px: float = 4.0,
                  reacquire_fraction: float = 0.5, max_lag: int = 25, init_size: bool = True, inflate_time: bool = True,
-                 forearm_m: float = 0.0, inflate_nis: bool = True, inflate_parts: bool = False):
+                 forearm_m: float = 0.0, inflate_nis: bool = False, inflate_parts: bool = False,
+                 noise_memory: float = 0.99):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, init_sigma_m=init_sigma_m, init_sigma_rad=init_sigma_rad,
                            lost_fraction=lost_fraction, lost_nis=lost_nis, lost_frames=lost_frames, inflate=bool(inflate),
                            lost_residual_px=lost_residual_px, reacquire_fraction=reacquire_fraction, max_lag=int(max_lag),
                            init_size=bool(init_size), inflate_time=bool(inflate_time), forearm_m=float(forearm_m),
-                           inflate_nis=bool(inflate_nis), inflate_parts=bool(inflate_parts))
+                           inflate_nis=bool(inflate_nis), inflate_parts=bool(inflate_parts),
+                           noise_memory=float(noise_memory))
         self.weights = julier_weights(3 * N_POSE, kappa)
         self.model = QuadricHand(forearm_m=checked_forearm("ukf-rigid-hand", forearm_m))
 
@@ -192,6 +208,7 @@ class RigidHandUKF(SelfInitialising):
         self.t = float(init["time_s"])
         self.health = TrackHealth(p["lost_frames"], p["reacquire_fraction"])
         self.frame_corr = FrameToFrameCorrelation()
+        self.noise = NoiseHistory(p["noise_memory"])  # the residuals' statistics over frames
         self.cov_scale = 1.0  # the last update's NIS per degree of freedom, at least 1 (``inflate_nis``)
 
     def _observe(self, frame) -> EdgeMeasurement:
@@ -242,11 +259,13 @@ class RigidHandUKF(SelfInitialising):
         palm_nis = part_nis(inn.v, inn.S, groups) if groups is not None else None
         self.cov_scale = max(1.0, nis / len(z) if palm_nis is None else palm_nis) if p["inflate_nis"] else 1.0
         residual = z - h(self.g.mean[None])[0]
-        var, tau, spread = inflated_noise(m, residual, p["edge_sigma_px"], p["max_lag"])
+        var, tau, spread = inflated_noise(m, residual, p["edge_sigma_px"], p["max_lag"],
+                                          history=None if groups is not None else self.noise)
         rho, mem = self.frame_corr.noise_factor(m, residual, g.cov, self.g.cov, N_POSE)
         mem = mem if p["inflate_time"] else 1.0
         var = var * mem
-        R_true = (np.diag(inflated_noise_by_part(m, residual, p["edge_sigma_px"], groups, p["max_lag"]) * mem)
+        R_true = (np.diag(inflated_noise_by_part(m, residual, p["edge_sigma_px"], groups, p["max_lag"],
+                                                  history=self.noise) * mem)
                   if groups is not None else np.eye(len(z)) * var)
         if p["inflate"]:  # the error covariance of the same gain under the residuals' correlation and size
             self.P_err = error_covariance(self.P_err, g, X, Z, R=R, R_true=R_true, w=self.weights)

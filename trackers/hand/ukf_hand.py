@@ -36,25 +36,31 @@ normalised innovation or the residuals' spread too large for ``lost_frames`` fra
 again after ``lost_frames`` frames that fit, coasting at the last pose meanwhile:
 :mod:`trackers.hand.track_health`).
 
-The rigid tracker's honest covariance (``inflate``, ``inflate_time``, ``inflate_nis``:
+The rigid tracker's honest covariance (``inflate``, ``inflate_time``, ``noise_memory``:
 :mod:`trackers.hand.rigid_ukf`): the covariance reported is the error covariance of this
 filter's gain under the residuals' correlation (along the outline and from frame to frame) and
-size, carried beside the filter's own, which alone sets the gain, times the frame's NIS per
-degree of freedom where it is above 1. Both part by part (``inflate_parts``, on by default):
-the inflated noise of every residual is computed over its own part's residuals (the palm, each
-digit: :func:`trackers.hand.edge_measurement.inflated_noise_by_part`), and the NIS scaling is
-that of the palm's residuals alone (:func:`trackers.hand.edge_measurement.part_nis`; the whole
-measurement's where the palm has fewer than 8), so that a digit the estimate misses, whose
-edges the 20 angles absorb, does not widen the palm's covariance. On the report's
-white-background sequence (1024x768, 199 frames): NEES 5.4 with the model's appearance (the
-interval 5.5-6.5; the palm within 1.5 mm), 9.9 on the realistic hand (overconfident: the bias
-the residuals cannot show, :mod:`trackers.hand.rigid_ukf`). With the whole measurement's noise
-and NIS instead (``inflate_parts=false``): 1.6 and 22.6, underconfident and overconfident; part
-by part without the NIS scaling: 5.6 and 43.8. It changes no estimate. The first version replaced the filter's covariance by it, and was off by default:
+size, their statistics pooled over the past frames (``noise_memory`` 0.98, about 50 frames:
+:class:`trackers.hand.edge_measurement.NoiseHistory`), carried beside the filter's own, which
+alone sets the gain. On the report's white-background sequence (1024x768, 199 frames; the
+interval of the mean 5.5-6.5) the NEES, realistic hand / model's look: 6.07 / 0.28 (the
+realistic hand consistent; the model's look underconfident: there the palm is within 1.5 mm
+while the digits drift, 14 mm, and their residuals widen the palm's covariance through the
+gain); at memory 0.99 5.17 / 0.25, at 0.95 12.7 / 0.41 (part by part). The memory and the two
+switches below were chosen on those runs. On the study's cup grasp at 1024x768 (12 frames
+tracked) 8.2 where one frame's statistics gave 22.8. Part by part (``inflate_parts``, off by
+default) the inflated noise of every residual is computed over its own part's residuals (the
+palm, each digit: :func:`trackers.hand.edge_measurement.inflated_noise_by_part`) and the NIS
+scaling is the palm's residuals' alone (:func:`trackers.hand.edge_measurement.part_nis`); the
+NIS scaling (``inflate_nis``, off by default) multiplies the covariance by the frame's NIS per
+degree of freedom where it is above 1. With one frame's statistics both were on (NEES 9.9 on
+the realistic hand, 4.35 with the model's look; whole measurement 22.6 and 1.6, part by part
+without the NIS scaling 43.8 and 5.6); with the pooled noise the NIS scaling counts the
+residuals' size twice (4.3 and 0.9 at memory 0.9) and the parts' split moves the realistic hand
+to 3.9 at 0.99. It changes no estimate. The first version replaced the filter's covariance by it, and was off by default:
 the larger covariance made the next gain larger, and over 20 finger angles that the edges pin
 only loosely the filter diverged within a few frames (193 of 199 frames lost on the report's
 white-background sequence). Measured on the baseline's cylinder grasp (2.4 s, the model's
-appearance, tests/baselines): NEES 43.4 part by part, 33.3 with the whole measurement's noise
+appearance, tests/baselines; one frame's statistics): NEES 43.4 part by part, 33.3 with the whole measurement's noise
 (first measured 34.7; 37.7 without the frame-to-frame term, 281 without either), the same 19.6 mm
 keypoint error: where the fingers move and the palm is 13 mm off, the parts' split costs.
 
@@ -74,7 +80,7 @@ from ..filters.ukf import error_covariance, julier_weights, sigma_points, ukf_pr
 from ..geometry.quadric import GeometryError
 from ..protocol import Estimate, Lost
 from ..registry import register
-from .edge_measurement import (FrameToFrameCorrelation, inflated_noise, inflated_noise_by_part,
+from .edge_measurement import (NoiseHistory, FrameToFrameCorrelation, inflated_noise, inflated_noise_by_part,
                                measure_edges, part_nis, predict_offsets, residual_groups)
 from .autoinit import SelfInitialising
 from .model import QuadricHand, checked_forearm
@@ -119,7 +125,8 @@ class HandUKF(SelfInitialising):
                  init_sigma_joint_rad: float = 0.03, gate: float = 3.0, lost_fraction: float = 0.2, lost_nis: float = 25.0,
                  lost_frames: int = 3, inflate: bool = True, lost_residual_px: float = 4.0,
                  reacquire_fraction: float = 0.5, max_lag: int = 25, init_size: bool = True, inflate_time: bool = True,
-                 forearm_m: float = 0.0, inflate_nis: bool = True, inflate_parts: bool = True):
+                 forearm_m: float = 0.0, inflate_nis: bool = False, inflate_parts: bool = False,
+                 noise_memory: float = 0.98):
         self.params = dict(kappa=kappa, edge_sigma_px=edge_sigma_px, search_m=search_m, dog_sigma_px=dog_sigma_px,
                            min_response=min_response, max_points=max_points, q_translation=q_translation,
                            q_rotation=q_rotation, q_joint=q_joint, init_sigma_m=init_sigma_m,
@@ -128,7 +135,8 @@ class HandUKF(SelfInitialising):
                            inflate=bool(inflate), lost_residual_px=lost_residual_px,
                            reacquire_fraction=reacquire_fraction, max_lag=int(max_lag),
                            init_size=bool(init_size), inflate_time=bool(inflate_time), forearm_m=float(forearm_m),
-                           inflate_nis=bool(inflate_nis), inflate_parts=bool(inflate_parts))
+                           inflate_nis=bool(inflate_nis), inflate_parts=bool(inflate_parts),
+                           noise_memory=float(noise_memory))
         self.weights = julier_weights(2 * N_DOF, kappa)
         self.model = QuadricHand(forearm_m=checked_forearm("ukf-hand", forearm_m))
         self.limits = self.model.spec.limits_rad
@@ -156,6 +164,7 @@ class HandUKF(SelfInitialising):
         self.t = float(init["time_s"])
         self.health = TrackHealth(p["lost_frames"], p["reacquire_fraction"])
         self.frame_corr = FrameToFrameCorrelation()
+        self.noise = NoiseHistory(p["noise_memory"])  # the residuals' statistics over frames
         self.cov_scale = 1.0  # the last update's NIS per degree of freedom, at least 1 (``inflate_nis``)
 
     def _pose_cov(self) -> np.ndarray:
@@ -225,12 +234,14 @@ class HandUKF(SelfInitialising):
         xm = self._clip_points(upd.mean)
         residual = z - predict_offsets(self.model, gated, joints_rad=xm[None, 6:N_DOF],
                                        world_from_hand=pose_matrix(xm[None, :6], self.R0))[0]
-        var, tau, spread = inflated_noise(gated, residual, p["edge_sigma_px"], p["max_lag"])
+        var, tau, spread = inflated_noise(gated, residual, p["edge_sigma_px"], p["max_lag"],
+                                          history=None if groups is not None else self.noise)
         rho, mem = self.frame_corr.noise_factor(gated, residual, g.cov, upd.cov, 6)
         mem = mem if p["inflate_time"] else 1.0
         var = var * mem
         if groups is not None:
-            R_true = np.diag(inflated_noise_by_part(gated, residual, p["edge_sigma_px"], groups, p["max_lag"]) * mem)
+            R_true = np.diag(inflated_noise_by_part(gated, residual, p["edge_sigma_px"], groups, p["max_lag"],
+                                                  history=self.noise) * mem)
         else:
             R_true = np.eye(len(z)) * var
         if p["inflate"]:  # the error covariance of the same gain under the residuals' correlation and size
