@@ -68,7 +68,8 @@ without the NIS scaling: 0 (one frame) 21.7 / 6.3 at 0.9, 11.4 / 6.1 at 0.95, 7.
 6.0-6.3 at every memory from 0.9 on; the realistic hand's pooled estimate needs the longer
 window). On the study's other two sequences at 1024x768 it moves the NEES of the frames tracked
 from 26.0 to 19.6 (clutter, 52 frames tracked) and from 26.6 to 73 (the cup grasp, 17 frames
-before the closing fingers lose the rigid hand: the per-frame NIS scaling had widened those).
+before the closing fingers lose the rigid hand: the per-frame NIS scaling had widened those); on bench_hand_trackers' curve sequence (the cylinder
+grasp, model's look, 22 frames tracked) from 63 to 46.
 
 The innovations' own scale (``inflate_nis``, off by default): the reported covariance times
 the frame's NIS per degree of freedom when it is above 1 (``info.cov_scale``), the reduced

@@ -47,7 +47,10 @@ realistic hand consistent; the model's look underconfident: there the palm is wi
 while the digits drift, 14 mm, and their residuals widen the palm's covariance through the
 gain); at memory 0.99 5.17 / 0.25, at 0.95 12.7 / 0.41 (part by part). The memory and the two
 switches below were chosen on those runs. On the study's cup grasp at 1024x768 (12 frames
-tracked) 8.2 where one frame's statistics gave 22.8. Part by part (``inflate_parts``, off by
+tracked) 8.2 where one frame's statistics gave 22.8; on bench_hand_trackers' curve sequence (the
+cylinder grasp with the model's look, 119 frames, the palm 27 mm off as the fingers close) 170
+where one frame's statistics with the parts' split and the NIS scaling give 810 (overconfident
+both: the error there is the tracker's, not the edges' noise). Part by part (``inflate_parts``, off by
 default) the inflated noise of every residual is computed over its own part's residuals (the
 palm, each digit: :func:`trackers.hand.edge_measurement.inflated_noise_by_part`) and the NIS
 scaling is the palm's residuals' alone (:func:`trackers.hand.edge_measurement.part_nis`); the
