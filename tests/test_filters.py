@@ -376,9 +376,12 @@ def test_the_noise_history_pools_the_residual_statistics_over_frames():
     """NoiseHistory: frames of 150 AR(1) edge residuals (rho 0.6, unit innovations: variance
     1 / (1 - 0.36) = 1.5625 px^2, integrated autocorrelation (1 + 0.6) / (1 - 0.6) = 4, the
     closed forms). One frame's estimate of the inflated variance tau * mean(r^2) = 6.25 px^2
-    scatters (its spread over 200 frames above 25 % of the value); pooled with memory 0.99 (about
-    100 frames) the last 100 frames' estimates lie within 15 % of it (the pooled count is about
-    100 frames' 150 residuals: tau's standard error there is a few per cent). Memory 0 gives
+    scatters (its spread over 200 frames above 25 % of the value); pooled with memory 0.99 the last 100
+    frames' estimates lie within 15 % of it (from frame 100 on the pooled weight is 63 frames or
+    more of 150 residuals: the estimate's standard error about 6 %, and it runs about 2.5 % low,
+    the lags' truncation and the runs' ends: 15 % is over two standard errors). After the noise
+    doubles (the residuals times 2) the pool forgets the past: 300 frames later within 15 % of
+    four times the value (a pool that never forgot would give 2.8 times). Memory 0 gives
     the frame's own statistics (inflated_noise without a history), each part of the hand is
     pooled under its own key, and a memory outside [0, 1) is refused."""
     from scipy.signal import lfilter
@@ -398,6 +401,10 @@ def test_the_noise_history_pools_the_residual_statistics_over_frames():
         est.append(inflated_noise(m, r, 0.5, history=pooled)[0])
     assert np.std(single) > 0.25 * truth
     assert np.allclose(est[100:], truth, rtol=0.15)
+    for _ in range(300):
+        r = 2 * lfilter([1.0], [1, -0.6], rng.normal(size=160))[10:]
+        last = inflated_noise(EdgeMeasurement(r, [(None, np.arange(150), None, None, 150)]), r, 0.5, history=pooled)[0]
+    assert last == pytest.approx(4 * truth, rel=0.15)
 
     # parts: a white part (1 px) and the AR(1) part pooled apart, each to its own value
     parts = NoiseHistory(0.99)

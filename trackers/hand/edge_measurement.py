@@ -140,7 +140,7 @@ class NoiseHistory:
 
     def __init__(self, memory: float = 0.9):
         if not 0.0 <= memory < 1.0:
-            raise ValueError(f"noise memory must lie in [0, 1), not {memory}")
+            raise ValueError(f"noise_memory must lie in [0, 1), not {memory}")
         self.memory = float(memory)
         self.sums: dict = {}
 

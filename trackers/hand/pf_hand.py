@@ -199,9 +199,11 @@ the cameras' rays, where a pixel of disparity is millimetres of depth (on the gr
 (:func:`trackers.hand.rigid_ukf.pose_covariance`). NEES on the report's white-background
 sequence (1024x768, 199 frames, 64 x 3; BENCHMARKS.md), where 6 is consistent (95 % interval
 5.5-6.5): with (a) alone 336 with the realistic hand and 131 with the model's look; with both
-24.7 and 6.6. The realistic hand's remaining overconfidence is the model's mismatch with it
-(ukf-rigid-hand had 30 there and 6.1 on the model's look with one frame's edge statistics;
-pooled over frames, 6.25 and 6.04: :mod:`trackers.hand.rigid_ukf`). Chosen on those two runs' results,
+24.7 and 6.6. The realistic hand's remaining overconfidence is not explained: it was put down
+to the model's mismatch with that hand while ukf-rigid-hand was overconfident there too (30
+with one frame's edge statistics), but with them pooled over frames that tracker is consistent
+on it (6.25; :mod:`trackers.hand.rigid_ukf`); pooling this estimate's pixel variance would not
+help, it is steady (``chamfer_px2`` 19.9 px^2 mean, 3.4 standard deviation over the frames). Chosen on those two runs' results,
 offline, among other point sets for (b): adding the middle fingertip gave 53 and 21.8, the
 five fingertips 80 and 30.5, adding the thumb's base 29 and 8.0 (the digits' points move with
 their own angles, which the palm's coordinates do not hold); one point (the wrist) triangulated,

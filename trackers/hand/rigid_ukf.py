@@ -62,9 +62,9 @@ consecutive frames of the report's sequence, once 28,000), the error covariance
 deviation 0.1 degree between frames of 0.7) made the NEES's mean: 30 on the realistic hand
 where its median was 10. The NEES of the report's white-background sequence (1024x768, 199
 frames; the interval of the mean 5.5-6.5) against the memory, realistic hand / model's look,
-without the NIS scaling: 0 (one frame) 21.7 / 6.3 at 0.9, 11.4 / 6.1 at 0.95, 7.1 / 6.0 at 0.98,
+without the NIS scaling: 21.7 / 6.3 at 0.9, 11.4 / 6.1 at 0.95, 7.1 / 6.0 at 0.98,
 6.25 / 6.04 at 0.99 (consistent, both); with the NIS scaling 7.5 / 3.2 at 0.9, 3.9 / 3.0 at 0.95,
-2.5 / 3.0 at 0.98 (underconfident). The memory was chosen on those two runs (the model's look is
+2.5 / 3.0 at 0.98 (the model's look underconfident at every memory). The memory was chosen on those two runs (the model's look is
 6.0-6.3 at every memory from 0.9 on; the realistic hand's pooled estimate needs the longer
 window). On the study's other two sequences at 1024x768 it moves the NEES of the frames tracked
 from 26.0 to 19.6 (clutter, 52 frames tracked) and from 26.6 to 73 (the cup grasp, 17 frames
@@ -79,11 +79,11 @@ both looks underconfident (above); before the pooling it was on, and gave 6.1 wi
 model's look and 30 on the realistic hand. Tried and not kept: the frame's NIS over its pooled
 value (the surprise alone): 5.4 / 4.3, and the cup grasp's 60.
 
-Part by part (``inflate_parts``, off here, on in :mod:`trackers.hand.ukf_hand`): the inflated
+Part by part (``inflate_parts``, off here and in :mod:`trackers.hand.ukf_hand`): the inflated
 noise computed over each part's residuals alone (the palm, each digit:
 :func:`trackers.hand.edge_measurement.inflated_noise_by_part`) and the NIS scaling taken from
 the palm's residuals alone (:func:`trackers.hand.edge_measurement.part_nis`). On the same
-sequence it moves the NEES the wrong way with the model's look, 6.1 to 13.3 (15.6 instead of
+sequence (one frame's statistics, with the NIS scaling) it moved the NEES the wrong way with the model's look, 6.1 to 13.3 (15.6 instead of
 30.3 on the realistic hand; with the palm's NIS alone 8.8 and 15.5): here the digits are held
 at their first angles and carry the pose, and their well-fitted residuals counted on their own
 claim more information than they hold. It is off.
@@ -183,6 +183,7 @@ class RigidHandUKF(SelfInitialising):
                            init_size=bool(init_size), inflate_time=bool(inflate_time), forearm_m=float(forearm_m),
                            inflate_nis=bool(inflate_nis), inflate_parts=bool(inflate_parts),
                            noise_memory=float(noise_memory))
+        NoiseHistory(self.params["noise_memory"])  # a memory outside [0, 1) is refused here, not at the first frame
         self.weights = julier_weights(3 * N_POSE, kappa)
         self.model = QuadricHand(forearm_m=checked_forearm("ukf-rigid-hand", forearm_m))
 

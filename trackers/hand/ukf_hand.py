@@ -45,7 +45,7 @@ alone sets the gain. On the report's white-background sequence (1024x768, 199 fr
 interval of the mean 5.5-6.5) the NEES, realistic hand / model's look: 6.07 / 0.28 (the
 realistic hand consistent; the model's look underconfident: there the palm is within 1.5 mm
 while the digits drift, 14 mm, and their residuals widen the palm's covariance through the
-gain); at memory 0.99 5.17 / 0.25, at 0.95 12.7 / 0.41 (part by part). The memory and the two
+gain); at memory 0.99 5.17 / 0.25; part by part 3.9 at 0.99 and 12.7 / 0.41 at 0.95. The memory and the two
 switches below were chosen on those runs. On the study's cup grasp at 1024x768 (12 frames
 tracked) 8.2 where one frame's statistics gave 22.8; on bench_hand_trackers' curve sequence (the
 cylinder grasp with the model's look, 119 frames, the palm 27 mm off as the fingers close) 170
@@ -56,10 +56,11 @@ palm, each digit: :func:`trackers.hand.edge_measurement.inflated_noise_by_part`)
 scaling is the palm's residuals' alone (:func:`trackers.hand.edge_measurement.part_nis`); the
 NIS scaling (``inflate_nis``, off by default) multiplies the covariance by the frame's NIS per
 degree of freedom where it is above 1. With one frame's statistics both were on (NEES 9.9 on
-the realistic hand, 4.35 with the model's look; whole measurement 22.6 and 1.6, part by part
+the realistic hand, 4.35 with the model's look, rerun on the same code before this change: BENCHMARKS.md's
+earlier 5.4 was from an older run; whole measurement 22.6 and 1.6, part by part
 without the NIS scaling 43.8 and 5.6); with the pooled noise the NIS scaling counts the
 residuals' size twice (4.3 and 0.9 at memory 0.9) and the parts' split moves the realistic hand
-to 3.9 at 0.99. It changes no estimate. The first version replaced the filter's covariance by it, and was off by default:
+under the interval (above). It changes no estimate. The first version replaced the filter's covariance by it, and was off by default:
 the larger covariance made the next gain larger, and over 20 finger angles that the edges pin
 only loosely the filter diverged within a few frames (193 of 199 frames lost on the report's
 white-background sequence). Measured on the baseline's cylinder grasp (2.4 s, the model's
@@ -120,7 +121,7 @@ class HandUKF(SelfInitialising):
     kind = "hand"
     needs = "hand"
     #: parameters added after studies were run, at their as-before values (:func:`sim.harness.study._settings_key`)
-    KEY_NEUTRAL = {"forearm_m": 0.0}  # inflate_parts (on) changes the NEES: studies from before it run again
+    KEY_NEUTRAL = {"forearm_m": 0.0}  # the covariance's switches change the NEES: studies from before them run again
 
     def __init__(self, kappa: float = 0.0, edge_sigma_px: float = 2.0, search_m: float = 0.006, *, dog_sigma_px: float = 0.7,
                  min_response: float = 6.0, max_points: int = 160, q_translation: float = 2.0, q_rotation: float = 40.0,
@@ -140,6 +141,7 @@ class HandUKF(SelfInitialising):
                            init_size=bool(init_size), inflate_time=bool(inflate_time), forearm_m=float(forearm_m),
                            inflate_nis=bool(inflate_nis), inflate_parts=bool(inflate_parts),
                            noise_memory=float(noise_memory))
+        NoiseHistory(self.params["noise_memory"])  # a memory outside [0, 1) is refused here, not at the first frame
         self.weights = julier_weights(2 * N_DOF, kappa)
         self.model = QuadricHand(forearm_m=checked_forearm("ukf-hand", forearm_m))
         self.limits = self.model.spec.limits_rad
