@@ -198,18 +198,21 @@ def main():
              "the 26-DOF trackers at their defaults (pf-hand: 64 particles x 3 layers); their step includes the 20 "
              "joint angles. NEES: consistent when its mean over the "
              "frames lies inside the two-sided 95 % interval of a mean of chi-square variables with the frames' degrees "
-             "of freedom (sim/harness/metrics.py), overconfident above it. Step: the mean over the frames after the "
+             "of freedom (sim/harness/metrics.py), overconfident above it; its two marginals, the position's and the "
+             "rotation's errors against their own blocks of the covariance (3 dof each; over 199 frames the interval is 2.67-3.35), show "
+             "whether a total inside the interval is one block over and the other under. Step: the mean over the frames after the "
              "first (the first call of a process compiles the numba kernels).", "",
              "| sequence | frames | palm error mean | keypoint error mean | frames under 10 / 20 / 40 mm | lost | "
-             "missed lost | NEES mean (6 dof) | NIS / dof | step | tracker fps |",
-             "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|"]
+             "missed lost | NEES mean (6 dof) | NEES position / rotation (3 dof each) | NIS / dof | step | tracker fps |",
+             "|---|---:|---:|---:|---|---:|---:|---:|---|---:|---:|---:|"]
     for label, path, over, s in rows:
         f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
         lines.append(f"| {label} (`{path}`{', ' + ' '.join(over) if over else ''}) | {s['frames']} | "
                      f"{f(s['palm_error_mean_mm'])} mm | {f(s['keypoint_error_mean_mm'])} mm | "
                      f"{100 * s['share_under_10mm']:.0f} / {100 * s['share_under_20mm']:.0f} / "
                      f"{100 * s['share_under_40mm']:.0f} % | {s['lost_frames']} | {s['missed_lost_frames']} | "
-                     f"{f(s['nees_mean'])}{' (' + s['nees_consistency'] + ')' if s.get('nees_consistency') else ''} | {f(s['nis_per_dof_mean'], 2)} | {f(None if s['step_steady_s'] is None else 1e3 * s['step_steady_s'], 0)} ms | "
+                     f"{f(s['nees_mean'])}{' (' + s['nees_consistency'] + ')' if s.get('nees_consistency') else ''} | "
+                     f"{f(s.get('nees_position_mean'))} / {f(s.get('nees_rotation_mean'))} | {f(s['nis_per_dof_mean'], 2)} | {f(None if s['step_steady_s'] is None else 1e3 * s['step_steady_s'], 0)} ms | "
                      f"{f(None if not s['step_steady_s'] else 1 / s['step_steady_s'])} |")
     lines += ["", "Filter steps alone (18-D state, 240-D observation stand-in, scaled sigma points alpha 0.5):", "",
               "| filter | step | |", "|---|---:|---|",

@@ -238,12 +238,17 @@ def test_score_computes_the_nees_of_what_the_tracker_claims(white_seq, tmp_path)
         Wt = palm_pose(gt, r["frame"])
         e = np.concatenate([Wt[:3, 3] - W0[:3, 3], Rotation.from_matrix(W0[:3, :3].T @ Wt[:3, :3]).as_rotvec()])
         assert r["nees"] == pytest.approx(float(e @ np.linalg.solve(P, e)), rel=1e-9)
+        # the marginals: P is diagonal, so each block's NEES is its share of the sum
+        assert r["nees_position"] == pytest.approx(float(e[:3] @ e[:3]) / 0.005 ** 2, rel=1e-9)
+        assert r["nees_rotation"] == pytest.approx(float(e[3:] @ e[3:]) / 0.05 ** 2, rel=1e-9)
         assert r["nis_per_dof"] == 3.0
     assert rows[-1]["nees"] > rows[1]["nees"]  # the hand moves away from where the tracker stays
     seq.close()
     summary = json.loads((tmp_path / "s" / "scores.json").read_text())["summary"]
     # NIS 12 on 4 dof every frame is far above chi-square(4)'s mean; the NEES grows with the motion
     assert summary["nis_consistency"] == "overconfident" and summary["nees_consistency"] == "overconfident"
+    assert summary["nees_position_mean"] == pytest.approx(np.mean([r["nees_position"] for r in rows]))
+    assert summary["nees_position_consistency"] in ("overconfident", "underconfident", "consistent")
     assert summary["kind"] == "hand" and summary["tracker"] == "still-for-test" and len(summary["scenario_sha256"]) == 64
 
 
@@ -275,3 +280,32 @@ def test_a_users_tracker_by_import_path(white_seq, tmp_path, monkeypatch):
     assert cli.main(["track", "my_trackers:Still", str(white_seq), "-o", str(tmp_path / "b.json"),
                      "--param", "speed=2"]) == 2
     assert not (tmp_path / "b.json").exists()
+
+
+def test_the_nees_marginals_use_their_own_blocks_of_a_correlated_covariance():
+    """hand_frame_errors with a covariance whose position and rotation are correlated: the
+    marginal NEES is each block's error against that block alone (e_p^T P_pp^-1 e_p), not the
+    conditional (Schur complement) form, and the two marginals differ from the total."""
+    from scipy.spatial.transform import Rotation
+
+    from models.hand.kinematics import forward_kinematics
+    from models.hand.spec import load_spec
+    from sim.harness.metrics import hand_frame_errors
+
+    spec = load_spec()
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(6, 6)) * np.r_[[0.004] * 3, [0.04] * 3][:, None]
+    P = A @ A.T + np.diag([1e-6] * 3 + [1e-4] * 3)
+    Wt = np.eye(4)
+    Wt[:3, 3] = [0.1, 0.2, 0.5]
+    W = Wt.copy()
+    W[:3, 3] += [0.003, -0.002, 0.004]
+    W[:3, :3] = Wt[:3, :3] @ Rotation.from_rotvec([0.02, -0.03, 0.01]).as_matrix()
+    q = np.zeros(20)
+    truth = {"world_from_hand": Wt, "joints_rad": q, "points_m": forward_kinematics(spec, q, Wt)["points"]}
+    row = hand_frame_errors({"world_from_hand": W, "joints_rad": q, "pose_cov": P}, truth, [], spec=spec)
+    e = np.concatenate([Wt[:3, 3] - W[:3, 3], Rotation.from_matrix(W[:3, :3].T @ Wt[:3, :3]).as_rotvec()])
+    assert row["nees"] == pytest.approx(e @ np.linalg.solve(P, e), rel=1e-9)
+    assert row["nees_position"] == pytest.approx(e[:3] @ np.linalg.solve(P[:3, :3], e[:3]), rel=1e-9)
+    assert row["nees_rotation"] == pytest.approx(e[3:] @ np.linalg.solve(P[3:, 3:], e[3:]), rel=1e-9)
+    assert abs(row["nees_position"] + row["nees_rotation"] - row["nees"]) > 1e-3 * row["nees"]

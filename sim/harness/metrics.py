@@ -157,7 +157,11 @@ def hand_frame_errors(estimate: dict, truth: dict, cameras, *, spec) -> dict:
         row["tips_seen"] = int(seen.sum())
     if estimate.get("pose_cov") is not None:
         e = np.concatenate([Wt[:3, 3] - W[:3, 3], rotation_error(W, Wt)])
-        row["nees"] = float(nees(e, np.asarray(estimate["pose_cov"], float)))
+        P = np.asarray(estimate["pose_cov"], float)
+        row["nees"] = float(nees(e, P))
+        # the marginals: a total inside its interval can hide one block over and one under
+        row["nees_position"] = float(nees(e[:3], P[:3, :3]))
+        row["nees_rotation"] = float(nees(e[3:], P[3:, 3:]))
     if estimate.get("nis") is not None and estimate.get("nis_dof"):
         row["nis_per_dof"] = float(estimate["nis"]) / float(estimate["nis_dof"])
         row["nis"], row["nis_dof"] = float(estimate["nis"]), int(estimate["nis_dof"])
@@ -205,6 +209,9 @@ def summarise(rows: list[dict]) -> dict:
             "missed_lost_frames": int(sum(1 for r in tracked if r["keypoint_error_mm"] > LOST_MM)),
             "nees_mean": mean("nees"), "nis_per_dof_mean": mean("nis_per_dof"),
             "nees_consistency": consistency([r.get("nees") for r in tracked], [6] * len(tracked))[1],
+            **{f"nees_{b}_mean": mean(f"nees_{b}") for b in ("position", "rotation")},
+            **{f"nees_{b}_consistency": consistency([r.get(f"nees_{b}") for r in tracked], [3] * len(tracked))[1]
+               for b in ("position", "rotation")},
             "nis_consistency": consistency([r.get("nis") for r in tracked], [r.get("nis_dof") for r in tracked])[1],
             "step_time_mean_s": float(np.mean([r["step_s"] for r in rows])) if rows else None} \
         | ({"skin_iou_mean": mean("skin_iou")} if any("skin_iou" in r for r in tracked) else {})

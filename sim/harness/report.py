@@ -403,7 +403,7 @@ def write_score_report(results_path, out_dir, *, regressions: list[str] | None =
     headline = [[_esc(k), _esc(_fmt(v))] for k, v in s.items() if isinstance(v, (int, float, str)) and not isinstance(v, bool)
                 and k not in ("tracker", "kind", "sequence", "scenario_sha256")]
     verdicts = []
-    for key in ("nees_consistency", "nis_consistency"):
+    for key in ("nees_consistency", "nees_position_consistency", "nees_rotation_consistency", "nis_consistency"):
         if s.get(key):
             cls = "ok" if s[key] == "consistent" else "bad"
             verdicts.append(f"<p>{_esc(key)}: <span class='{cls}'>{_esc(s[key])}</span></p>")
