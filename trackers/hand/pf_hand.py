@@ -203,7 +203,13 @@ sequence (1024x768, 199 frames, 64 x 3; BENCHMARKS.md), where 6 is consistent (9
 to the model's mismatch with that hand while ukf-rigid-hand was overconfident there too (30
 with one frame's edge statistics), but with them pooled over frames that tracker is consistent
 on it (6.25; :mod:`trackers.hand.rigid_ukf`); pooling this estimate's pixel variance would not
-help, it is steady (``chamfer_px2`` 19.9 px^2 mean, 3.4 standard deviation over the frames). Chosen on those two runs' results,
+help, it is steady (``chamfer_px2`` 19.9 px^2 mean, 3.4 standard deviation over the frames).
+Tried offline on the same two runs (realistic / model's look) and not kept: adding the edges'
+least-squares covariance at the estimate under the UKFs' pooled inflated noise
+(:class:`trackers.hand.edge_measurement.NoiseHistory`, memory 0.99), 22.8 / 5.65; and with it
+the pooled outer product of the estimate's Gauss-Newton offset from that fit (memory 0.9),
+19.5 / 4.85: the offset does not follow the palm's error (at frame 120 the palm is 24 mm off
+along x and the offset says 2 mm the other way), the digits' angles absorbing it. Chosen on those two runs' results,
 offline, among other point sets for (b): adding the middle fingertip gave 53 and 21.8, the
 five fingertips 80 and 30.5, adding the thumb's base 29 and 8.0 (the digits' points move with
 their own angles, which the palm's coordinates do not hold); one point (the wrist) triangulated,
