@@ -59,11 +59,17 @@ HAND_TRACKERS = ("ukf-hand", "pf-hand")
 for _label in ("white background, rigid 6 DOF", "model-appearance hand, white background, rigid 6 DOF"):
     for _t in HAND_TRACKERS:
         EXPERIMENTS[f"{_label}, {_t}"] = EXPERIMENTS[_label]
+#: and on the realistic hand with their hand given a forearm, as the rigid tracker's row above: the
+#: realistic hand's forearm is skin and in view, the quadric hand is cut at the wrist
+for _t in HAND_TRACKERS:
+    _label = f"white background, rigid 6 DOF, {_t}, the tracker's hand with a forearm"
+    EXPERIMENTS[_label] = EXPERIMENTS["white background, rigid 6 DOF"]
+    TRACKER_PARAMS[_label] = {"forearm_m": 0.15}
 
 
 def tracker_of(label: str) -> str:
-    """The tracker a row runs: the one its label ends with, else the report's rigid UKF."""
-    return next((t for t in HAND_TRACKERS if label.endswith(f", {t}")), "ukf-rigid-hand")
+    """The tracker a row runs: the one its label names after a comma, else the report's rigid UKF."""
+    return next((t for t in HAND_TRACKERS if label.endswith(f", {t}") or f", {t}," in label), "ukf-rigid-hand")
 
 
 def _sequence(label, path, overrides, log):
@@ -195,8 +201,8 @@ def main():
              "default (realistic) hand, the fourth the tracker's own quadric hand; the last tracks the first row's "
              "sequence with the tracker's hand given a forearm (`--param forearm_m=0.15`: the realistic hand's forearm "
              "is skin and in view). The rows ending `ukf-hand` and `pf-hand` track the two white-background sequences with "
-             "the 26-DOF trackers at their defaults (pf-hand: 64 particles x 3 layers); their step includes the 20 "
-             "joint angles. NEES: consistent when its mean over the "
+             "the 26-DOF trackers at their defaults (pf-hand: 64 particles x 3 layers), and the realistic one once more "
+             "with their hand given the forearm too; their step includes the 20 joint angles. NEES: consistent when its mean over the "
              "frames lies inside the two-sided 95 % interval of a mean of chi-square variables with the frames' degrees "
              "of freedom (sim/harness/metrics.py), overconfident above it; its two marginals, the position's and the "
              "rotation's errors against their own blocks of the covariance (3 dof each; over 199 frames the interval is 2.67-3.35), show "

@@ -199,11 +199,17 @@ the cameras' rays, where a pixel of disparity is millimetres of depth (on the gr
 (:func:`trackers.hand.rigid_ukf.pose_covariance`). NEES on the report's white-background
 sequence (1024x768, 199 frames, 64 x 3; BENCHMARKS.md), where 6 is consistent (95 % interval
 5.5-6.5): with (a) alone 336 with the realistic hand and 131 with the model's look; with both
-24.7 and 6.6. The realistic hand's remaining overconfidence is not explained: it was put down
-to the model's mismatch with that hand while ukf-rigid-hand was overconfident there too (30
-with one frame's edge statistics), but with them pooled over frames that tracker is consistent
-on it (6.25; :mod:`trackers.hand.rigid_ukf`); pooling this estimate's pixel variance would not
-help, it is steady (``chamfer_px2`` 19.9 px^2 mean, 3.4 standard deviation over the frames).
+24.7 and 6.6. The realistic hand's overconfidence is its forearm's: that hand's forearm is skin
+and in view, the quadric hand is cut at the wrist, and the palm's three points come out 8.6 px
+off per coordinate (74 px^2 against the truth) where the outline's ``chamfer_px2`` says 4.5
+(19.9; with the model's look 9.8 against 12.1: the allowance is right there). With the
+tracker's hand given a forearm (``forearm_m=0.15``) the same sequence gives NEES 5.0 (palm
+3.1 mm, keypoints 4.7 mm, was 10.7 and 6.0), but on the model's look, which has no forearm,
+it loses 163 of 199 frames: the forearm stays off by default, and what the allowance would
+need, evidence in the images of the palm's points' error, was not found (the skin ratio, the
+particles' effective size and the refinement's gain are the same on both looks; pooling the
+pixel variance over frames does not help, it is steady: 19.9 px^2 mean, 3.4 standard
+deviation).
 Tried offline on the same two runs (realistic / model's look) and not kept: adding the edges'
 least-squares covariance at the estimate under the UKFs' pooled inflated noise
 (:class:`trackers.hand.edge_measurement.NoiseHistory`, memory 0.99), 22.8 / 5.65; and with it
