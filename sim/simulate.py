@@ -139,9 +139,10 @@ def _rounded_gaussian_table(sigma: float) -> np.ndarray:
 #: pixels, other bytes; 4: the realistic hand's first web space; 5: the spherical grasps' pre-shape opened as a
 #: person's, sim/motion/grasp.py; 6: the digits end at [B92]'s fingertip, their distal segments
 #: shortened by the tip radius, models/hand/hand_spec.yaml, and the opposition grasps (pinch, box)
-#: from a person's pinch posture, the hand leaning into them, sim/motion/grasp.py). generate-set reuses a finished sequence only if it was made by this
+#: from a person's pinch posture, the hand leaning into them, sim/motion/grasp.py; 7: the
+#: realistic hand's sleeve wound outwards, sim/hand/appearance.py: it had shown only its inside). generate-set reuses a finished sequence only if it was made by this
 #: version (sim/studyset.py).
-GENERATOR_VERSION = 6
+GENERATOR_VERSION = 7
 
 
 def apply_noise(rgb: np.ndarray, noise: dict, *, rng: np.random.Generator) -> np.ndarray:

@@ -1,6 +1,8 @@
 """The realistic rendered hand (sim/hand/appearance.py): close to the model hand, its joints
 inside it, the same physics, a silhouette that follows the joints, and clear errors."""
 
+import json
+
 import mujoco
 import numpy as np
 import pytest
@@ -262,3 +264,64 @@ def test_the_skin_does_not_depend_on_where_the_spec_file_lies():
     assert _seed(spec) == _seed(moved) and _cache_key(spec, False) == _cache_key(moved, False)
     other = dataclasses.replace(spec, participant=spec.participant + 1)
     assert _seed(other) != _seed(spec)
+
+
+def test_pf_hand_decides_its_forearm_from_the_first_frame(grasps, tmp_path):
+    """``forearm_in_view`` (pf-hand's ``forearm_auto_m``) on the renderer's own images at the
+    true pose of the first frame where the rendered forearm spans 1,500 px or more in both
+    cameras: the realistic hand's bare forearm is found (skin on nearly all of the pixels the
+    tracker's forearm adds), the model's look, which renders none, is not (the background there),
+    and neither is a forearm in a sleeve from 5 cm behind the wrist (most of the forearm's
+    pixels are the sleeve's colour; the sleeve's own pixels outnumber the bare forearm's). The threshold is three quarters of the pixels
+    (FOREARM_SKIN_SHARE); asked here: the bare forearm above 0.9, the model's look below 0.1, the
+    sleeve under the threshold (measured 0.99, 0.001 and 0.58)."""
+    from sim.groundtruth import palm_pose
+    from trackers.hand.likelihood import forearm_in_view
+    from trackers.hand.model import QuadricHand
+
+    looks = dict(grasps, sleeve=_grasp(tmp_path, "realistic", ["subject.sleeve_rgb=[0.2, 0.3, 0.6]"]))
+    real = grasps["realistic"]
+    parts = [str(p) for p in real.groundtruth["part_names"]]
+    fore = parts.index("hand/forearm")
+    first = next(i for i in range(len(real))
+                 if all((real.image(n, "parts", i) == fore).sum() >= 1500 for n in real.camera_names))
+    got = {}
+    for look, seq in looks.items():
+        gt = seq.groundtruth
+        got[look] = forearm_in_view(QuadricHand(), QuadricHand(forearm_m=0.15), seq.rig.cameras,
+                                    [seq.image(n, "rgb", first) for n in seq.camera_names],
+                                    joints_rad=gt["hand_joints_rad"][first], world_from_hand=palm_pose(gt, first))
+    assert got["realistic"][0] and got["realistic"][1] > 0.9, got
+    assert not got["model"][0] and got["model"][1] < 0.1, got
+    assert not got["sleeve"][0], got
+    # the sleeve is seen from outside: it covers more of the arm than the bare 5 cm before it (its
+    # faces wound inwards, the renderer showed only the far wall's inside, behind the forearm:
+    # 477 sleeve pixels against 3,508 of forearm in the first frame)
+    sl = looks["sleeve"]
+    sp = [str(p) for p in sl.groundtruth["part_names"]]
+    img = sl.image(sl.camera_names[0], "parts", first)
+    assert (img == sp.index("hand/sleeve")).sum() > (img == sp.index("hand/forearm")).sum()
+
+
+def test_pf_hand_with_forearm_auto_tracks_with_the_forearm_it_found(grasps, tmp_path):
+    """pf-hand with ``forearm_auto_m=0.15`` through the harness (started from the true first
+    pose, a few particles): the first estimate's ``info.forearm`` says what it decided, a forearm
+    on the realistic hand and none on the model's look; its estimates are those of
+    ``forearm_m=0.15`` and of the default there (the decision is all it adds); giving both
+    parameters is refused."""
+    from sim.harness.tracking import track
+    from trackers.catalog import get_tracker
+
+    small = {"particles": 8, "layers": 1, "refine": 0, "seed": 1}
+    for look, fixed in (("realistic", {"forearm_m": 0.15}), ("model", {})):
+        seq = grasps[look].path
+        auto = json.loads(track("pf-hand", seq, tmp_path / f"{look}_auto.json",
+                                params=small | {"forearm_auto_m": 0.15}).read_text())["frames"]
+        same = json.loads(track("pf-hand", seq, tmp_path / f"{look}_fixed.json", params=small | fixed).read_text())["frames"]
+        assert auto[0]["info"]["forearm"]["found"] is (look == "realistic")
+        assert all("forearm" not in (f.get("info") or {}) for f in auto[1:])
+        assert [("lost" in f) for f in auto] == [("lost" in f) for f in same]
+        pose = lambda fs: [f["world_from_hand"] for f in fs if "world_from_hand" in f]  # noqa: E731
+        assert len(pose(auto)) > 0 and np.allclose(pose(auto), pose(same))
+    with pytest.raises(ValueError, match="forearm_auto_m"):
+        get_tracker("pf-hand", forearm_m=0.1, forearm_auto_m=0.15)

@@ -327,7 +327,9 @@ def _sleeve(spec: HandSpec) -> dict:
         for j in range(n_ring):
             a0, a1 = i * n_ring + j, i * n_ring + (j + 1) % n_ring
             b0, b1 = a0 + n_ring, a1 + n_ring
-            faces += [(a0, a1, b1), (a0, b1, b0)]
+            # wound counter-clockwise seen from outside (the rings run towards -x): the renderer culls
+            # back faces, and the other winding showed only the tube's inside, behind the forearm
+            faces += [(a0, b1, a1), (a0, b0, b1)]
     return {"vertices": verts, "faces": np.array(faces)}
 
 
@@ -385,7 +387,7 @@ _CACHE: dict = {}
 
 
 #: Part of the disk cache's key: raise it whenever the shape, the meshing or the skinning changes.
-CACHE_VERSION = 2
+CACHE_VERSION = 3  # 3: the sleeve's faces wound outwards
 
 
 def cache_dir() -> Path:

@@ -267,6 +267,47 @@ def fit_colour_models(model: QuadricHand, cameras, images, *, joints_rad, world_
     return ColourGaussian.fit(s[:, None, :], one), ColourGaussian.fit(b[:, None, :], np.ones((len(b), 1), bool))
 
 
+#: a forearm is in view when at least this share of its pixels away from the hand look like skin:
+#: on the renderer's first frame of a grasp (tests/test_hand_appearance.py) 0.99 for the bare
+#: forearm, 0.001 for the model's look (none), 0.58 for one in a sleeve from 5 cm behind the
+#: wrist (the bare 5 cm and the arm's end are skin), which is better tracked without
+FOREARM_SKIN_SHARE = 0.75
+#: and it covers at least this many such pixels over the cameras (fewer: out of the images, not judged)
+FOREARM_MIN_PX = 200
+
+
+def forearm_in_view(hand: QuadricHand, with_forearm: QuadricHand, cameras, images, *, joints_rad, world_from_hand,
+                    erode_px: int = 3, margin_px: int = 12) -> tuple[bool, float, int]:
+    """Whether the first frame shows a bare forearm where ``with_forearm`` (the same hand with a
+    forearm rigid with the palm) puts one, at the declared pose: the skin and background colour
+    Gaussians are fitted as :func:`fit_colour_models` does (the hand's eroded silhouette, the
+    pixels farther than ``margin_px`` from the forearm model's silhouette, so that a forearm in
+    view does not teach the background skin), and the forearm's own pixels (its silhouette,
+    eroded, farther than ``margin_px`` from the hand's) are the test: a forearm when at least
+    :data:`FOREARM_SKIN_SHARE` of them have a skin log-ratio above 0, over at least
+    :data:`FOREARM_MIN_PX` of them in all cameras. Returns (found, that share, the pixels
+    tested). The testbed's realistic hand has its forearm in view, the model's look none:
+    a forearm in the model then finds neither edges nor skin where it lies."""
+    import cv2
+
+    disk = lambda r: cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1,) * 2)  # noqa: E731
+    skin_px, bg_px, arm = [], [], []
+    for cam, img in zip(cameras, images):
+        m_hand = silhouette_mask(hand, cam, joints_rad, world_from_hand=world_from_hand).astype(np.uint8)
+        m_arm = silhouette_mask(with_forearm, cam, joints_rad, world_from_hand=world_from_hand).astype(np.uint8)
+        img = np.asarray(img)
+        skin_px.append(img[cv2.erode(m_hand, disk(erode_px)) > 0])
+        bg_px.append(img[cv2.dilate(m_arm, disk(margin_px)) == 0][::7])
+        arm.append(img[(cv2.erode(m_arm, disk(erode_px)) > 0) & (cv2.dilate(m_hand, disk(margin_px)) == 0)])
+    s, b, a = np.concatenate(skin_px), np.concatenate(bg_px), np.concatenate(arm)
+    if len(a) < FOREARM_MIN_PX or len(s) < 2 or len(b) < 2:
+        return False, float("nan"), int(len(a))
+    skin = ColourGaussian.fit(s[:, None, :], np.ones((len(s), 1), bool))
+    background = ColourGaussian.fit(b[:, None, :], np.ones((len(b), 1), bool))
+    share = float((log_ratio_image(a[:, None, :], skin, background) > 0).mean())
+    return share >= FOREARM_SKIN_SHARE, share, int(len(a))
+
+
 _NO_OCCLUDER = np.zeros((0, 0), np.uint8)
 
 

@@ -100,6 +100,16 @@ silhouette does not add to it (``w_silhouette=0.1`` with the forearm: 23.1 mm at
 likelihood costs about 12 % more with the forearm (4,250 against 4,830 poses/s, 64 poses of a
 hold frame, one core, interleaved). The default stays 0: the model's look renders no forearm, and
 a forearm in the model would then find neither edges nor skin where it lies.
+``forearm_auto_m`` (0 by default: off) decides instead, from the first frame at a declared
+pose: the hand with a forearm of that length where the image shows skin on at least three
+quarters of the pixels such a forearm adds (:func:`trackers.hand.likelihood.forearm_in_view`),
+the hand alone otherwise; the first estimate's ``info.forearm`` holds the decision (``found``,
+``skin_share``, ``pixels``, ``forearm_m``). With ``--init none`` (no declared pose) it does not
+decide and the hand stays without. On the report's white-background sequence (1024x768) with
+``forearm_auto_m=0.15``: found on the realistic hand (share 1.0), whose estimates are then
+``forearm_m=0.15``'s (palm 3.1 mm, NEES 5.0), and not on the model's look (share 0.0), whose
+are the default's (palm 4.7 mm, NEES 6.6). Not yet measured on the grasp studies, so off by
+default.
 ``forearm_spacing_m`` (default 2 mm, the palm's) spaces the forearm's outline samples. A long,
 nearly horizontal forearm's edges say little about its depth along the cameras' baseline, and
 at 2 mm they are a quarter of the visible samples; at 6 mm participant 4's runaway cup grasp
@@ -251,7 +261,7 @@ from ..protocol import Estimate, Lost
 from ..registry import register
 from models.hand.spec import DIGITS
 
-from .likelihood import OCCLUDER_M2, HandLikelihood, fit_colour_models, frame_evidence
+from .likelihood import OCCLUDER_M2, HandLikelihood, fit_colour_models, forearm_in_view, frame_evidence
 from .model import SPACING_M, QuadricHand, checked_forearm
 from .outline import hand_outline
 from .refine import coordinate_ascent
@@ -311,7 +321,8 @@ class HandPF:
     kind = "hand"
     needs = "hand"
     #: parameters added after studies were run, at their as-before values (:func:`sim.harness.study._settings_key`)
-    KEY_NEUTRAL = {"forearm_m": 0.0, "lost_skin_ratio": None, "forearm_spacing_m": SPACING_M, "residual_prior": 0.0}
+    KEY_NEUTRAL = {"forearm_m": 0.0, "lost_skin_ratio": None, "forearm_spacing_m": SPACING_M, "residual_prior": 0.0,
+                   "forearm_auto_m": 0.0}
 
     def __init__(self, particles: int = 64, layers: int = 3, *, partitioned: bool = True, survival: float = 0.5,
                  sigma_m: float = 0.004, sigma_rad: float = 0.04, sigma_joint_rad: float = 0.08, velocity_gain: float = 0.5,
@@ -323,7 +334,8 @@ class HandPF:
                  calibrate_shape: bool = False, init_size: bool = True, motion_noise: float = 1.0, refine: int = 6,
                  refine_step: float = 0.5, refine_synergies: bool = True, occluded_px2: float | None = None,
                  occluder_m2: float = OCCLUDER_M2, forearm_m: float = 0.0, lost_skin_ratio: float | None = None,
-                 forearm_spacing_m: float = SPACING_M, residual_prior: float = 0.0, seed: int = 0):
+                 forearm_spacing_m: float = SPACING_M, residual_prior: float = 0.0, forearm_auto_m: float = 0.0,
+                 seed: int = 0):
         if resample not in RESAMPLERS:
             raise ValueError(f"pf-hand: unknown resampling scheme {resample!r} (one of: {', '.join(RESAMPLERS)})")
         if int(particles) < 2 or int(layers) < 1:
@@ -343,7 +355,7 @@ class HandPF:
                            occluder_m2=float(occluder_m2), forearm_m=float(forearm_m),
                            lost_skin_ratio=None if lost_skin_ratio is None else float(lost_skin_ratio),
                            forearm_spacing_m=float(forearm_spacing_m), residual_prior=float(residual_prior),
-                           seed=int(seed))
+                           forearm_auto_m=float(forearm_auto_m), seed=int(seed))
         if int(refine) < 0 or not refine_step > 0:
             raise ValueError(f"pf-hand: refine must be >= 0 and refine_step > 0 (got {refine}, {refine_step})")
         if not 0.0 <= skin_forgetting <= 1.0:
@@ -360,6 +372,12 @@ class HandPF:
         self.limits = self.model.spec.limits_rad
         self.likelihood = HandLikelihood(self.model, **self._likelihood_kw())
         self.nominal = (self.model, self.likelihood)  # restored by reset: a shape found is the sequence's
+        self.with_forearm = None  # forearm_auto_m: the hand with a forearm, used where the first frame shows one
+        if forearm_auto_m:
+            if forearm_m:
+                raise ValueError("pf-hand: forearm_auto_m decides the forearm itself; give it or forearm_m, not both")
+            arm = QuadricHand(forearm_m=checked_forearm("pf-hand", forearm_auto_m), forearm_spacing_m=forearm_spacing_m)
+            self.with_forearm = (arm, HandLikelihood(arm, **self._likelihood_kw()))
         self.sigma = np.r_[[sigma_m] * 3, [sigma_rad] * 3, [sigma_joint_rad] * 20]
         palm = (None, np.arange(6))
         digits = [(1 + k, 6 + 4 * k + np.arange(4)) for k in range(5)]
@@ -396,6 +414,8 @@ class HandPF:
         self.auto = None
         self.shape, self.shape_reported = None, False
         self.model, self.likelihood = self.nominal
+        self.base_model = self.nominal[0]  # the unscaled hand in use (with the forearm where one was found)
+        self.forearm_found = None  # forearm_auto_m's decision and its evidence, reported with the first estimate
         self.init_scale = 1.0  # the automatic initialisation's size, where the shape calibration starts
         if declared:
             self._start(np.asarray(init["world_from_hand"], float)[None], np.asarray(init["joints_rad"], float)[None],
@@ -442,6 +462,8 @@ class HandPF:
         self.t = float(frame.time_s)
         try:
             first = self.colours is None and self.skin_table is None
+            if first and self.with_forearm is not None:
+                self._decide_forearm(cams, images)
             if first:
                 self.colours = fit_colour_models(self.model, cams, images, joints_rad=self.mean[6:],
                                                  world_from_hand=pose_matrix(self.mean[:6], self.R0))
@@ -453,6 +475,8 @@ class HandPF:
             ev = frame_evidence(images, cams, skin=skin, background=bg, skin_table=self.skin_table, factor=p["factor"],
                                 rois=self._rois(cams, dt, p), occluder_m2=self._occluder_m2())
             out = self._filter(ev, dt, p)
+            if isinstance(out, Estimate) and self.forearm_found is not None and "forearm" not in (out.info or {}):
+                out.info["forearm"], self.forearm_found = self.forearm_found, None
             if isinstance(out, Estimate) and self.shape is not None and not self.shape_reported:
                 out.info["shape"] = self.shape
                 self.shape_reported = True
@@ -464,6 +488,19 @@ class HandPF:
         except GeometryError as e:  # a particle set that ran into the camera: a divergence, reported as lost
             self.lost = True
             return Lost(f"diverged: {e}")
+
+    def _decide_forearm(self, cams, images):
+        """``forearm_auto_m``: on the first frame at the declared pose, the hand with the forearm
+        when the image shows skin where the forearm would lie
+        (:func:`trackers.hand.likelihood.forearm_in_view`), else the hand alone; the decision and
+        its evidence go into the first estimate's ``info.forearm``."""
+        found, share, n = forearm_in_view(self.model, self.with_forearm[0], cams, images, joints_rad=self.mean[6:],
+                                          world_from_hand=pose_matrix(self.mean[:6], self.R0))
+        if found:
+            self.model, self.likelihood = self.with_forearm
+            self.base_model = self.with_forearm[0]
+        self.forearm_found = {"found": bool(found), "skin_share": None if not np.isfinite(share) else share,
+                              "pixels": n, "forearm_m": self.params["forearm_auto_m"] if found else 0.0}
 
     def _calibrate(self, cams, images, p):
         """Shape calibration on this (the first) frame at the current estimate
@@ -484,7 +521,7 @@ class HandPF:
         """The model and the likelihood rebuilt with the nominal hand scaled (:func:`trackers.hand.shape.shaped_model`)."""
         from .shape import shaped_model
 
-        self.model = shaped_model(self.nominal[0], scale, digit_length)
+        self.model = shaped_model(self.base_model, scale, digit_length)
         self.likelihood = HandLikelihood(self.model, **self._likelihood_kw())
 
     def _likelihood_kw(self) -> dict:
