@@ -285,7 +285,8 @@ def forearm_in_view(hand: QuadricHand, with_forearm: QuadricHand, cameras, image
     view does not teach the background skin), and the forearm's own pixels (its silhouette,
     eroded, farther than ``margin_px`` from the hand's) are the test: a forearm when at least
     :data:`FOREARM_SKIN_SHARE` of them have a skin log-ratio above 0, over at least
-    :data:`FOREARM_MIN_PX` of them in all cameras. Returns (found, that share, the pixels
+    :data:`FOREARM_MIN_PX` of them summed over the cameras (fewer, or too few hand or
+    background pixels to fit the colours: not found, the share NaN). Returns (found, that share, the pixels
     tested). The testbed's realistic hand has its forearm in view, the model's look none:
     a forearm in the model then finds neither edges nor skin where it lies."""
     import cv2
@@ -300,7 +301,7 @@ def forearm_in_view(hand: QuadricHand, with_forearm: QuadricHand, cameras, image
         bg_px.append(img[cv2.dilate(m_arm, disk(margin_px)) == 0][::7])
         arm.append(img[(cv2.erode(m_arm, disk(erode_px)) > 0) & (cv2.dilate(m_hand, disk(margin_px)) == 0)])
     s, b, a = np.concatenate(skin_px), np.concatenate(bg_px), np.concatenate(arm)
-    if len(a) < FOREARM_MIN_PX or len(s) < 2 or len(b) < 2:
+    if len(a) < FOREARM_MIN_PX or len(s) < 3 or len(b) < 3:  # a Gaussian's fit needs 3 pixels
         return False, float("nan"), int(len(a))
     skin = ColourGaussian.fit(s[:, None, :], np.ones((len(s), 1), bool))
     background = ColourGaussian.fit(b[:, None, :], np.ones((len(b), 1), bool))

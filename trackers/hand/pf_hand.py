@@ -475,7 +475,7 @@ class HandPF:
             ev = frame_evidence(images, cams, skin=skin, background=bg, skin_table=self.skin_table, factor=p["factor"],
                                 rois=self._rois(cams, dt, p), occluder_m2=self._occluder_m2())
             out = self._filter(ev, dt, p)
-            if isinstance(out, Estimate) and self.forearm_found is not None and "forearm" not in (out.info or {}):
+            if isinstance(out, Estimate) and self.forearm_found is not None:
                 out.info["forearm"], self.forearm_found = self.forearm_found, None
             if isinstance(out, Estimate) and self.shape is not None and not self.shape_reported:
                 out.info["shape"] = self.shape
@@ -494,11 +494,10 @@ class HandPF:
         when the image shows skin where the forearm would lie
         (:func:`trackers.hand.likelihood.forearm_in_view`), else the hand alone; the decision and
         its evidence go into the first estimate's ``info.forearm``."""
-        found, share, n = forearm_in_view(self.model, self.with_forearm[0], cams, images, joints_rad=self.mean[6:],
+        found, share, n = forearm_in_view(self.nominal[0], self.with_forearm[0], cams, images, joints_rad=self.mean[6:],
                                           world_from_hand=pose_matrix(self.mean[:6], self.R0))
-        if found:
-            self.model, self.likelihood = self.with_forearm
-            self.base_model = self.with_forearm[0]
+        self.model, self.likelihood = self.with_forearm if found else self.nominal
+        self.base_model = self.model
         self.forearm_found = {"found": bool(found), "skin_share": None if not np.isfinite(share) else share,
                               "pixels": n, "forearm_m": self.params["forearm_auto_m"] if found else 0.0}
 
