@@ -239,7 +239,8 @@ def skin_log_odds(skin_table, rgb, floor: float = 0.01) -> np.ndarray:
 
 
 def fit_colour_models(model: QuadricHand, cameras, images, *, joints_rad, world_from_hand, erode_px: int = 3,
-                      margin_px: int = 12, gate: tuple | None = None) -> tuple[ColourGaussian, ColourGaussian]:
+                      margin_px: int = 12, gate: tuple | None = None,
+                      background_model: QuadricHand | None = None) -> tuple[ColourGaussian, ColourGaussian]:
     """Skin and background colour Gaussians from the first frame, given the declared initial
     pose: the model's silhouette there, eroded by ``erode_px``, is the skin sample (the report
     segments it by hand); the pixels farther than ``margin_px`` from it are the background
@@ -247,15 +248,19 @@ def fit_colour_models(model: QuadricHand, cameras, images, *, joints_rad, world_
     them at an *estimated* pose: then the skin sample keeps only the pixels they call skin
     (log-ratio above 0) and the background sample only those they call background, so that a
     misplaced silhouette's table pixels, or the forearm outside the model's palm, do not teach
-    the wrong colour."""
+    the wrong colour. ``background_model``: the background sample keeps ``margin_px`` from
+    this hand's silhouette instead (a hand with a forearm, whose skin is then left out of it:
+    :func:`forearm_in_view`)."""
     import cv2
 
     skin_px, bg_px = [], []
     for cam, img in zip(cameras, images):
         m = silhouette_mask(model, cam, joints_rad, world_from_hand=world_from_hand).astype(np.uint8)
+        mb = m if background_model is None else silhouette_mask(background_model, cam, joints_rad,
+                                                                world_from_hand=world_from_hand).astype(np.uint8)
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * erode_px + 1,) * 2)
         inner = cv2.erode(m, k) > 0
-        outer = cv2.dilate(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * margin_px + 1,) * 2)) == 0
+        outer = cv2.dilate(mb, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * margin_px + 1,) * 2)) == 0
         img = np.asarray(img)
         if gate is not None:
             is_skin = log_ratio_image(img, *gate) > 0
@@ -280,9 +285,9 @@ def forearm_in_view(hand: QuadricHand, with_forearm: QuadricHand, cameras, image
                     erode_px: int = 3, margin_px: int = 12) -> tuple[bool, float, int]:
     """Whether the first frame shows a bare forearm where ``with_forearm`` (the same hand with a
     forearm rigid with the palm) puts one, at the declared pose: the skin and background colour
-    Gaussians are fitted as :func:`fit_colour_models` does (the hand's eroded silhouette, the
-    pixels farther than ``margin_px`` from the forearm model's silhouette, so that a forearm in
-    view does not teach the background skin), and the forearm's own pixels (its silhouette,
+    Gaussians are :func:`fit_colour_models`' (the hand's eroded silhouette, the pixels farther
+    than ``margin_px`` from the forearm model's silhouette, so that a forearm in view does not
+    teach the background skin), and the forearm's own pixels (its silhouette,
     eroded, farther than ``margin_px`` from the hand's) are the test: a forearm when at least
     :data:`FOREARM_SKIN_SHARE` of them have a skin log-ratio above 0, over at least
     :data:`FOREARM_MIN_PX` of them summed over the cameras (fewer, or too few hand or
@@ -292,19 +297,20 @@ def forearm_in_view(hand: QuadricHand, with_forearm: QuadricHand, cameras, image
     import cv2
 
     disk = lambda r: cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1,) * 2)  # noqa: E731
-    skin_px, bg_px, arm = [], [], []
+    arm = []
     for cam, img in zip(cameras, images):
         m_hand = silhouette_mask(hand, cam, joints_rad, world_from_hand=world_from_hand).astype(np.uint8)
         m_arm = silhouette_mask(with_forearm, cam, joints_rad, world_from_hand=world_from_hand).astype(np.uint8)
-        img = np.asarray(img)
-        skin_px.append(img[cv2.erode(m_hand, disk(erode_px)) > 0])
-        bg_px.append(img[cv2.dilate(m_arm, disk(margin_px)) == 0][::7])
-        arm.append(img[(cv2.erode(m_arm, disk(erode_px)) > 0) & (cv2.dilate(m_hand, disk(margin_px)) == 0)])
-    s, b, a = np.concatenate(skin_px), np.concatenate(bg_px), np.concatenate(arm)
-    if len(a) < FOREARM_MIN_PX or len(s) < 3 or len(b) < 3:  # a Gaussian's fit needs 3 pixels
+        arm.append(np.asarray(img)[(cv2.erode(m_arm, disk(erode_px)) > 0) & (cv2.dilate(m_hand, disk(margin_px)) == 0)])
+    a = np.concatenate(arm)
+    if len(a) < FOREARM_MIN_PX:
         return False, float("nan"), int(len(a))
-    skin = ColourGaussian.fit(s[:, None, :], np.ones((len(s), 1), bool))
-    background = ColourGaussian.fit(b[:, None, :], np.ones((len(b), 1), bool))
+    try:
+        skin, background = fit_colour_models(hand, cameras, images, joints_rad=joints_rad,
+                                             world_from_hand=world_from_hand, erode_px=erode_px, margin_px=margin_px,
+                                             background_model=with_forearm)
+    except ValueError:  # too few skin or background pixels for a Gaussian (ColourGaussian.fit)
+        return False, float("nan"), int(len(a))
     share = float((log_ratio_image(a[:, None, :], skin, background) > 0).mean())
     return share >= FOREARM_SKIN_SHARE, share, int(len(a))
 
