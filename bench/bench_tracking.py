@@ -65,6 +65,17 @@ for _t in HAND_TRACKERS:
     _label = f"white background, rigid 6 DOF, {_t}, the tracker's hand with a forearm"
     EXPERIMENTS[_label] = EXPERIMENTS["white background, rigid 6 DOF"]
     TRACKER_PARAMS[_label] = {"forearm_m": 0.15}
+#: pf-hand is random: its white-background rows again with two more seeds, and the realistic hand with
+#: the forearm decided from the first frame (``forearm_auto_m``), so that one run's NEES is seen
+#: beside the scatter of others
+for _label in ("white background, rigid 6 DOF", "model-appearance hand, white background, rigid 6 DOF"):
+    for _seed in (1, 2):
+        EXPERIMENTS[f"{_label}, pf-hand, seed {_seed}"] = EXPERIMENTS[_label]
+        TRACKER_PARAMS[f"{_label}, pf-hand, seed {_seed}"] = {"seed": _seed}
+for _seed in (0, 1, 2):
+    _label = f"white background, rigid 6 DOF, pf-hand, the forearm decided from the first frame, seed {_seed}"
+    EXPERIMENTS[_label] = EXPERIMENTS["white background, rigid 6 DOF"]
+    TRACKER_PARAMS[_label] = {"forearm_auto_m": 0.15, "seed": _seed}
 
 
 def tracker_of(label: str) -> str:
@@ -202,15 +213,20 @@ def main():
              "sequence with the tracker's hand given a forearm (`--param forearm_m=0.15`: the realistic hand's forearm "
              "is skin and in view). The rows ending `ukf-hand` and `pf-hand` track the two white-background sequences with "
              "the 26-DOF trackers at their defaults (pf-hand: 64 particles x 3 layers), and the realistic one once more "
-             "with their hand given the forearm too; their step includes the 20 joint angles. NEES: consistent when its mean over the "
-             "frames lies inside the two-sided 95 % interval of a mean of chi-square variables with the frames' degrees "
-             "of freedom (sim/harness/metrics.py), overconfident above it; its two marginals, the position's and the "
-             "rotation's errors against their own blocks of the covariance (3 dof each; over 199 frames the interval is 2.67-3.35), show "
+             "with their hand given the forearm too; their step includes the 20 joint angles. pf-hand is random: its rows "
+             "with a seed run it again with that seed, and those with the forearm decided from the first frame "
+             "(`--param forearm_auto_m=0.15`) track the realistic hand with a forearm where its first frame shows one. NEES: consistent when its mean over the "
+             "frames lies inside the two-sided 95 % interval of that mean (sim/harness/metrics.py), overconfident above it. A "
+             "filter's errors are correlated from frame to frame even when it is consistent, so the interval is that of "
+             "chi-square variables with the frames' degrees of freedom widened by the NEES series' own integrated "
+             "autocorrelation (trackers/filters/consistency.py; counted as independent frames, 199 frames' interval would be "
+             "5.53-6.49 for every row). Its two marginals, the position's and the "
+             "rotation's errors against their own blocks of the covariance (3 dof each), show "
              "whether a total inside the interval is one block over and the other under. Step: the mean over the frames after the "
              "first (the first call of a process compiles the numba kernels).", "",
              "| sequence | frames | palm error mean | keypoint error mean | frames under 10 / 20 / 40 mm | lost | "
-             "missed lost | NEES mean (6 dof) | NEES position / rotation (3 dof each) | NIS / dof | step | tracker fps |",
-             "|---|---:|---:|---:|---|---:|---:|---:|---|---:|---:|---:|"]
+             "missed lost | NEES mean (6 dof) | its 95 % interval | NEES position / rotation (3 dof each) | NIS / dof | step | tracker fps |",
+             "|---|---:|---:|---:|---|---:|---:|---:|---|---|---:|---:|---:|"]
     for label, path, over, s in rows:
         f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
         lines.append(f"| {label} (`{path}`{', ' + ' '.join(over) if over else ''}) | {s['frames']} | "
@@ -218,6 +234,7 @@ def main():
                      f"{100 * s['share_under_10mm']:.0f} / {100 * s['share_under_20mm']:.0f} / "
                      f"{100 * s['share_under_40mm']:.0f} % | {s['lost_frames']} | {s['missed_lost_frames']} | "
                      f"{f(s['nees_mean'])}{' (' + s['nees_consistency'] + ')' if s.get('nees_consistency') else ''} | "
+                     f"{'-' if not s.get('nees_interval') else f(s['nees_interval'][0], 2) + '-' + f(s['nees_interval'][1], 2)} | "
                      f"{f(s.get('nees_position_mean'))} / {f(s.get('nees_rotation_mean'))} | {f(s['nis_per_dof_mean'], 2)} | {f(None if s['step_steady_s'] is None else 1e3 * s['step_steady_s'], 0)} ms | "
                      f"{f(None if not s['step_steady_s'] else 1 / s['step_steady_s'])} |")
     lines += ["", "Filter steps alone (18-D state, 240-D observation stand-in, scaled sigma points alpha 0.5):", "",

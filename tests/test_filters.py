@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from trackers.filters import particle as pf
-from trackers.filters.consistency import chi2_bounds, nees, nis
+from sim.harness.metrics import consistency
+from trackers.filters.consistency import chi2_bounds, integrated_autocorrelation, nees, nis, time_average_bounds
 from trackers.filters.covariance import FilterError, guard
 from trackers.filters.kalman import Gaussian, ekf_predict, ekf_update, kf_predict, kf_update
 from trackers.filters.ukf import error_covariance, julier_weights, merwe_weights, sigma_points, ukf_predict, ukf_update
@@ -141,6 +142,45 @@ def test_nees_and_nis_stay_inside_the_chi_square_bounds_and_a_mistuned_filter_fa
     assert ((v > lo1) & (v < hi1)).mean() >= 0.93
     e, v = _track_runs(0.01)
     assert ((e > lo2) & (e < hi2)).mean() < 0.5
+
+
+def _ar1_nees_runs(phi: float, runs: int, steps: int, rng) -> np.ndarray:
+    """(runs, steps) the NEES of 6-D errors that are an AR(1) process of coefficient ``phi``
+    with unit stationary covariance: a consistent filter's errors, correlated in time."""
+    x = rng.normal(size=(runs, 6))
+    out = np.empty((runs, steps))
+    for k in range(steps):
+        x = phi * x + np.sqrt(1 - phi ** 2) * rng.normal(size=(runs, 6))
+        out[:, k] = (x ** 2).sum(1)
+    return out
+
+
+def test_one_runs_time_averaged_nees_gets_an_interval_widened_by_its_correlation():
+    """Consistent errors correlated over frames (AR(1), phi 0.9: the NEES's autocorrelation
+    phi^(2k), tau = (1 + phi^2) / (1 - phi^2) = 9.5): counted as independent frames, 200 frames'
+    mean NEES falls outside its 95 % interval in about half of the runs; with the interval
+    widened by the series' own tau, in about a tenth (the estimated tau comes out low, 7.9, over
+    200 frames: the tolerance of 0.2 allows for that and for 300 runs' binomial scatter, 1.7 %).
+    Independent frames keep the plain interval's 5 %; a covariance half the errors' (mean NEES
+    12) is found overconfident in every run."""
+    rng = np.random.default_rng(7)
+    assert integrated_autocorrelation(np.ones(50)) == 1.0 and integrated_autocorrelation([1.0, 2.0]) == 1.0
+    for phi, plain_at_least, widened_at_most in ((0.9, 0.4, 0.2), (0.0, 0.0, 0.09)):
+        E = _ar1_nees_runs(phi, 300, 200, rng)
+        outside = {True: 0, False: 0}
+        for v in E:
+            for corr in outside:
+                lo, hi, tau = time_average_bounds(v, [6] * len(v), correlated=corr)
+                outside[corr] += not lo <= v.mean() / 6 <= hi
+        assert outside[False] / len(E) >= plain_at_least
+        assert outside[True] / len(E) <= widened_at_most
+    lo, hi, tau = time_average_bounds(E[0], [6] * 200, correlated=False)
+    assert tau == 1.0 and (6 * lo, 6 * hi) == pytest.approx(chi2_bounds(6, 200))  # that one is per run, not per dof
+    E = _ar1_nees_runs(0.9, 100, 200, rng) * 2.0
+    assert all(v.mean() / 6 > time_average_bounds(v, [6] * 200)[1] for v in E)
+    # the scorer's verdict: frames without a value are left out of the series
+    mean, verdict, _ = consistency([*E[0], None, float("nan")], [6] * 202, correlated=True)
+    assert mean == pytest.approx(E[0].sum() / 1200) and verdict == "overconfident"
 
 
 def test_degenerate_covariances_and_extreme_likelihoods_give_finite_results_or_clear_errors():

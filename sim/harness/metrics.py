@@ -67,21 +67,37 @@ TOLERANCES = {"hand": DEFAULT_TOLERANCES, "blobs": BLOB_TOLERANCES, "keypoints":
 PROVENANCE = ("kind", "tracker", "scenario_sha256")
 
 
-def consistency(values, dofs) -> tuple[float | None, str | None]:
-    """(mean per degree of freedom, verdict) of chi-square statistics (NEES or NIS) with their
+def consistency(values, dofs, *, correlated: bool = False) -> tuple[float | None, str | None, list | None]:
+    """(mean per degree of freedom, verdict, [low, high] the interval) of chi-square statistics (NEES or NIS) with their
     degrees of freedom: ``consistent`` when the mean lies inside the two-sided 95 % interval of
     the mean of chi-square variables of those degrees of freedom, ``overconfident`` above it
     (the filter's covariance is too small for its errors), ``underconfident`` below it; (None,
-    None) without any."""
-    from scipy.stats import chi2
+    None, None) without any.
+
+    ``correlated`` (the NEES): the values are one run's consecutive frames, whose estimation
+    errors are correlated in time even under a consistent filter, and the interval is widened
+    by the series' integrated autocorrelation
+    (:func:`trackers.filters.consistency.time_average_bounds`). Without it (the NIS: a
+    consistent filter's innovations are white) the frames count as independent. Frames without
+    a value (lost, no covariance) are left out of the series, which joins its pieces."""
+    from trackers.filters.consistency import time_average_bounds
 
     v = [(x, d) for x, d in zip(values, dofs) if x is not None and d and np.isfinite(x)]
     if not v:
-        return None, None
-    total, dof = sum(x for x, _ in v), sum(d for _, d in v)
-    lo, hi = chi2.ppf(0.025, dof), chi2.ppf(0.975, dof)
-    verdict = "overconfident" if total > hi else "underconfident" if total < lo else "consistent"
-    return total / dof, verdict
+        return None, None, None
+    x, d = np.array([a for a, _ in v], float), np.array([b for _, b in v], float)
+    lo, hi, _ = time_average_bounds(x, d, correlated=correlated)
+    mean = float(x.sum() / d.sum())
+    verdict = "overconfident" if mean > hi else "underconfident" if mean < lo else "consistent"
+    return mean, verdict, [float(lo), float(hi)]
+
+
+def _consistency_fields(name: str, values, dof: int) -> dict:
+    """A NEES's verdict and interval for the summary (:func:`consistency`, one run's frames:
+    correlated): ``NAME_consistency`` and ``NAME_interval`` ([low, high] of the mean per degree
+    of freedom times ``dof``, on the scale of ``NAME_mean``; null without values)."""
+    _, verdict, iv = consistency(values, [dof] * len(values), correlated=True)
+    return {f"{name}_consistency": verdict, f"{name}_interval": None if iv is None else [dof * iv[0], dof * iv[1]]}
 
 
 def rotation_error(world_from_est, world_from_true) -> np.ndarray:
@@ -208,10 +224,10 @@ def summarise(rows: list[dict]) -> dict:
             "lost_frames": int(sum(r["lost"] for r in rows)),
             "missed_lost_frames": int(sum(1 for r in tracked if r["keypoint_error_mm"] > LOST_MM)),
             "nees_mean": mean("nees"), "nis_per_dof_mean": mean("nis_per_dof"),
-            "nees_consistency": consistency([r.get("nees") for r in tracked], [6] * len(tracked))[1],
+            **_consistency_fields("nees", [r.get("nees") for r in tracked], 6),
+            **{k: v for b in ("position", "rotation")
+               for k, v in _consistency_fields(f"nees_{b}", [r.get(f"nees_{b}") for r in tracked], 3).items()},
             **{f"nees_{b}_mean": mean(f"nees_{b}") for b in ("position", "rotation")},
-            **{f"nees_{b}_consistency": consistency([r.get(f"nees_{b}") for r in tracked], [3] * len(tracked))[1]
-               for b in ("position", "rotation")},
             "nis_consistency": consistency([r.get("nis") for r in tracked], [r.get("nis_dof") for r in tracked])[1],
             "step_time_mean_s": float(np.mean([r["step_s"] for r in rows])) if rows else None} \
         | ({"skin_iou_mean": mean("skin_iou")} if any("skin_iou" in r for r in tracked) else {})

@@ -406,7 +406,9 @@ def write_score_report(results_path, out_dir, *, regressions: list[str] | None =
     for key in ("nees_consistency", "nees_position_consistency", "nees_rotation_consistency", "nis_consistency"):
         if s.get(key):
             cls = "ok" if s[key] == "consistent" else "bad"
-            verdicts.append(f"<p>{_esc(key)}: <span class='{cls}'>{_esc(s[key])}</span></p>")
+            iv = s.get(key.replace("_consistency", "_interval"))
+            within = f" (mean {_fmt(s.get(key.replace('_consistency', '_mean')))}; 95 % interval {_fmt(iv[0])}-{_fmt(iv[1])})" if iv else ""
+            verdicts.append(f"<p>{_esc(key)}: <span class='{cls}'>{_esc(s[key])}</span>{_esc(within)}</p>")
     sections.append("<h2>Summary</h2>" + _table(headline, ["metric", "value"]) + "".join(verdicts))
     if baseline is not None:
         if regressions:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..filters.consistency import tau_of_lag_sums
 from ..observation.edges import search_edges
 from .outline import hand_outline, sample_owner
 
@@ -99,18 +100,6 @@ def lag_sums(residuals, lengths, max_lag: int = 25) -> np.ndarray:
     r = np.asarray(residuals, float)
     runs = np.split(r, np.cumsum(lengths)[:-1]) if len(lengths) else []
     return np.array([sum(float(x[:len(x) - k] @ x[k:]) for x in runs if len(x) > k) for k in range(max_lag + 1)])
-
-
-def tau_of_lag_sums(sums) -> float:
-    """The integrated autocorrelation ``1 + 2 sum_k rho_k`` of lag product sums
-    (:func:`lag_sums`), ``rho_k`` the lag-k sum over the lag-0 one; the sum stops at the first
-    ``rho_k <= 0`` (Geyer's initial positive sequence). 1 without residuals."""
-    sums = np.asarray(sums, float)
-    if len(sums) == 0 or sums[0] <= 0:
-        return 1.0
-    rho = sums[1:] / sums[0]
-    stop = np.flatnonzero(rho <= 0)
-    return 1.0 + 2.0 * float(rho[:stop[0] if len(stop) else len(rho)].sum())
 
 
 def correlation_time(residuals, lengths, max_lag: int = 25) -> float:
