@@ -42,7 +42,8 @@ filter's gain under the residuals' correlation (along the outline and from frame
 size, their statistics pooled over the past frames (``noise_memory`` 0.98, about 50 frames:
 :class:`trackers.hand.edge_measurement.NoiseHistory`), carried beside the filter's own, which
 alone sets the gain. On the report's white-background sequence (1024x768, 199 frames; the
-interval of the mean 5.5-6.5) the NEES, realistic hand / model's look: 6.07 / 0.28 (the
+interval of the mean 5.5-6.5 counting the frames as independent, about 4.7-7.5 as the scorer now
+widens it by their correlation) the NEES, realistic hand / model's look: 6.07 / 0.28 (the
 realistic hand consistent; the model's look underconfident: there the palm is within 1.5 mm
 while the digits drift, 14 mm, and their residuals widen the palm's covariance through the
 gain); at memory 0.99 5.17 / 0.25; part by part 3.9 at 0.99 and 12.7 / 0.41 at 0.95. The memory and the two
