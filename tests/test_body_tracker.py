@@ -84,6 +84,42 @@ def test_self_collision_pushes_the_wrist_out_of_the_torso(body):
     assert radial >= body.torso_radius + body.limb_radius[0] - 1e-6
 
 
+def _segment_distance(p1, q1, p2, q2, n=401):
+    """The two segments' distance, by dense sampling (independent of the solver's closed form)."""
+    t = np.linspace(0, 1, n)[:, None]
+    A, B = p1 + t * (q1 - p1), p2 + t * (q2 - p2)
+    return float(np.linalg.norm(A[:, None] - B[None], axis=-1).min())
+
+
+def test_forearms_keep_their_radii_apart(body):
+    """Arms folded so that the two forearms pass through each other in front of the chest: after
+    the solve they are at least their two radii apart (2 mm: what the competing constraints'
+    iterations leave), the bones keep their lengths (3 %, as above), and the forearms of the
+    relaxed stance, far apart, are not moved by it."""
+    X = _stance(body)
+    s = mdl.P
+    fore = body.limb_lengths[0, 1]
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        e = X[s[f"shoulder_{side}"]] + [0.0, 0.0, -body.limb_lengths[0, 0]]
+        X[s[f"elbow_{side}"]] = e + [0.12, 0.0, 0.0]
+        d = np.array([0.5, -sign * 1.0, 0.0])
+        X[s[f"wrist_{side}"]] = X[s[f"elbow_{side}"]] + fore * d / np.linalg.norm(d)
+    pts = [X[s[k]] for k in ("elbow_left", "wrist_left", "elbow_right", "wrist_right")]
+    assert _segment_distance(*pts) < 0.01  # they cross
+    Y = mdl.solve(body, X.copy(), body.inv_mass)
+    gap = body.limb_radius[0] + body.limb_radius[1]
+    assert _segment_distance(*[Y[s[k]] for k in ("elbow_left", "wrist_left", "elbow_right", "wrist_right")]) > gap - 0.002
+    assert _bone_errors(body, Y).max() < 0.03
+    # only the left arm free (a particle's projection): the right forearm stays, the left one moves off it
+    inv = np.zeros(16)
+    inv[[s["elbow_left"], s["wrist_left"]]] = 1.0
+    Y = mdl.solve(body, X.copy(), inv)
+    assert np.allclose(Y[[s["elbow_right"], s["wrist_right"]]], X[[s["elbow_right"], s["wrist_right"]]])
+    assert _segment_distance(*[Y[s[k]] for k in ("elbow_left", "wrist_left", "elbow_right", "wrist_right")]) > gap - 0.002
+    X0 = _stance(body)
+    assert _segment_distance(*[X0[s[k]] for k in ("elbow_left", "wrist_left", "elbow_right", "wrist_right")]) > 2 * gap
+
+
 def test_batched_solve_equals_one_by_one(body):
     rng = np.random.default_rng(0)
     X = _stance(body)[None] + rng.normal(0, 0.05, (5, 16, 3))
@@ -292,7 +328,8 @@ def test_disparity_map_of_a_textured_plane_at_a_known_disparity():
 def test_limb_stereo_loss_is_a_huber_loss_of_the_disparity(body):
     """Against a disparity map that is a constant d0 everywhere, an arm whose cylinders' facing
     surfaces lie at depths z gives the mean over its samples of the Huber loss of
-    (baseline_px / z - d0) / STEREO_SIGMA_PX, computed here from the sample points by hand; the
+    (baseline_px / z - d0) / STEREO_SIGMA_PX, computed here from the sample points by hand,
+    capped at STEREO_BEHIND_CAP where d0 puts the surface STEREO_BEHIND_M or more behind; the
     samples behind the occlusion grid do not count, and with none left the loss is 0."""
     rig = _scene_rig()
     pair = ms.RectifiedPair(rig)
@@ -305,13 +342,20 @@ def test_limb_stereo_loss_is_a_huber_loss_of_the_disparity(body):
     t = (np.arange(ms.STEREO_SAMPLES) + 0.5) / ms.STEREO_SAMPLES
     zf = np.concatenate([pc[k, 2] + t * (pc[k + 1, 2] - pc[k, 2]) - radii[k] for k in range(2)])
     Z = np.full((60, 80), np.inf, np.float32)
-    for d0 in (pair.baseline_px / np.mean(zf), pair.baseline_px / np.mean(zf) + 0.6, 3.0):
+    pred = pair.baseline_px / zf
+    for d0 in (np.mean(pred), np.mean(pred) + 0.6, np.mean(pred) - 0.6, 3.0, pred.max() + 10.0):
         D = np.full((120, 160), d0, np.float32)
         loss, n = ms.limb_stereo_loss(pair, T, pts, radii, D, Z, pair.size)[0]
-        r = np.abs(pair.baseline_px / zf - d0) / ms.STEREO_SIGMA_PX
+        r = np.abs(pred - d0) / ms.STEREO_SIGMA_PX
         h = np.where(r < ms.STEREO_HUBER, 0.5 * r * r, ms.STEREO_HUBER * r - 0.5 * ms.STEREO_HUBER ** 2)
+        # a map reading a surface far behind the limb (the background seen past it): capped
+        h = np.where(pair.baseline_px / d0 - zf > ms.STEREO_BEHIND_M, np.minimum(h, ms.STEREO_BEHIND_CAP), h)
         assert n == 2 * ms.STEREO_SAMPLES and loss == pytest.approx(h.mean(), rel=1e-4)
-    assert r.min() > ms.STEREO_HUBER  # the last map is far off: the linear part
+        if d0 == 3.0:  # far behind every sample (the wall seen past a thin limb): the cap alone
+            assert loss == pytest.approx(ms.STEREO_BEHIND_CAP)
+        if d0 == np.mean(pred) - 0.6:  # a little behind (the limb itself): the full loss, not capped
+            assert loss > 0 and not (pair.baseline_px / d0 - zf > ms.STEREO_BEHIND_M).any()
+    assert r.min() > ms.STEREO_HUBER and loss > 5 * ms.STEREO_BEHIND_CAP  # far in front: the linear part, uncapped
     hidden = np.zeros((60, 80), np.float32)  # a surface at depth 0 in front of everything
     assert tuple(ms.limb_stereo_loss(pair, T, pts, radii, D, hidden, pair.size)[0]) == (0.0, 0.0)
     none = np.zeros((120, 160), np.float32)  # no correspondence found anywhere

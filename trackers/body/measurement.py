@@ -353,6 +353,20 @@ STEREO_SAMPLES = 6
 #: linearly
 STEREO_SIGMA_PX = 0.5
 STEREO_HUBER = 3.0
+#: A sample whose measured disparity puts the surface well behind its hypothesis's (the matcher
+#: sees past the limb: :data:`STEREO_BEHIND_M`) costs at most this: the quadratic's value at the Huber knee, so past
+#: the knee it is a truncated quadratic. A thin limb before a distant background is often matched
+#: to the background at half resolution: on the wave scene, person 2's upper arm at the start of
+#: folding the arms read the wall's 12 px where it lay at 19, the true pose cost 17 per sample and
+#: the left arm was lost for 39 frames to a forearm lying along the other one. A sample that reads
+#: something *in front* of its hypothesis (the hypothesis behind a surface the camera sees) pays
+#: the full Huber loss: that error is evidence, a background seen past a limb is not.
+STEREO_BEHIND_CAP = 0.5 * STEREO_HUBER ** 2
+#: ... where the surface the matcher found lies this far (m) or more behind the sample's: further
+#: than a person is thick, so not the limb, nor the body it lies on. Nearer, a hypothesis in front
+#: of its limb reads the limb behind it and pays in full (at 0.3 m persons 1 and 4 lost the
+#: reaching left arm, which the capped loss no longer pulled back from in front of it)
+STEREO_BEHIND_M = 0.5
 
 
 def disparity_map(left_grey, right_grey, pair: RectifiedPair, scale: int = STEREO_SCALE) -> np.ndarray:
@@ -377,7 +391,8 @@ def disparity_map(left_grey, right_grey, pair: RectifiedPair, scale: int = STERE
 
 
 @njit(cache=True)
-def _stereo_kernel(pc, radii, fx, fy, cx, cy, D, dscale, W, H, Z, scale, margin, baseline_px, sigma, huber, n_t, out):
+def _stereo_kernel(pc, radii, fx, fy, cx, cy, D, dscale, W, H, Z, scale, margin, baseline_px, sigma, huber, n_t, behind_cap,
+                   behind_m, out):
     Hd, Wd = D.shape
     for n in range(pc.shape[0]):
         total, count = 0.0, 0
@@ -398,7 +413,10 @@ def _stereo_kernel(pc, radii, fx, fy, cx, cy, D, dscale, W, H, Z, scale, margin,
                 if d <= 0.0:
                     continue
                 r = abs(baseline_px / zf - d) / sigma
-                total += 0.5 * r * r if r < huber else huber * r - 0.5 * huber * huber
+                cost = 0.5 * r * r if r < huber else huber * r - 0.5 * huber * huber
+                if behind_cap > 0.0 and baseline_px / d - zf > behind_m:
+                    cost = min(cost, behind_cap)
+                total += cost
                 count += 1
         out[n, 0] = total / count if count else 0.0
         out[n, 1] = count
@@ -406,7 +424,8 @@ def _stereo_kernel(pc, radii, fx, fy, cx, cy, D, dscale, W, H, Z, scale, margin,
 
 def limb_stereo_loss(pair: RectifiedPair, rect_from_world, pts, radii, D, Z, size) -> np.ndarray:
     """(N, 2) the mean Huber loss of the disparities (:data:`STEREO_SIGMA_PX`,
-    :data:`STEREO_HUBER`) of limb hypotheses ``pts`` (N, 3, 3) world, at :data:`STEREO_SAMPLES`
+    :data:`STEREO_HUBER`; capped at :data:`STEREO_BEHIND_CAP` where the map reads a surface
+    :data:`STEREO_BEHIND_M` or more behind the hypothesis) of limb hypotheses ``pts`` (N, 3, 3) world, at :data:`STEREO_SAMPLES`
     points along each cylinder's axis (the depth of its surface facing the camera, one radius
     before the axis), against the disparity map ``D`` (:func:`disparity_map`), and the number of
     samples that counted: in the image, not behind the occlusion grid ``Z`` of the other parts,
@@ -416,7 +435,8 @@ def limb_stereo_loss(pair: RectifiedPair, rect_from_world, pts, radii, D, Z, siz
     W, H = size
     _stereo_kernel(np.ascontiguousarray(pc), np.asarray(radii, np.float64), pair.fx, pair.fy, pair.cx, pair.cy,
                    np.ascontiguousarray(D, np.float32), int(round(W / D.shape[1])), int(W), int(H), Z, ZBUFFER_SCALE,
-                   OCCLUSION_MARGIN_M, float(pair.baseline_px), STEREO_SIGMA_PX, STEREO_HUBER, STEREO_SAMPLES, out)
+                   OCCLUSION_MARGIN_M, float(pair.baseline_px), STEREO_SIGMA_PX, STEREO_HUBER, STEREO_SAMPLES,
+                   STEREO_BEHIND_CAP, STEREO_BEHIND_M, out)
     return out
 
 

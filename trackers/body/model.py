@@ -26,7 +26,11 @@ a projection applied after the springs in every iteration:
   (half-spaces in the pelvis and upper-torso frames, [A65] extension limits);
 - self-collision: elbows and wrists stay out of the torso, an elliptic cylinder around the
   neck-pelvis axis (the paper's "anisotropically scaled cylinder"), its half axes the torso
-  radius (lateral) and ``depth_ratio`` times it (front-back) plus the limb's radius;
+  radius (lateral) and ``depth_ratio`` times it (front-back) plus the limb's radius; and the
+  two forearms (elbow to wrist) stay their two radii apart (our addition: the paper names the
+  torso alone; a particle of one arm's filter that lays its forearm along the other arm's is
+  moved off it, as folded arms are; the true forearms of the wave scene's fold stay 0.16 m
+  apart, twice the radii);
 - leg separation: each knee and ankle stays on its own side of the pelvis's mid-plane by at
   least ``leg_margin`` (which, as the paper says, makes real leg cross-overs impossible);
 - the floor (z = 0 of the world, which the robot knows): no point below it.
@@ -308,6 +312,54 @@ def _halfspace(X, w, n, a, b, nx, ny, nz, lo):
 
 
 @njit(cache=True)
+def _segments_apart(X, w, n, a0, a1, b0, b1, gap, ux, uy, uz):
+    """Keep segments (a0, a1) and (b0, b1) of state n at least ``gap`` apart: their closest
+    points (clamped to the segments) are moved apart along the line joining them, each end by
+    its inverse mass times its share of the closest point (position-based dynamics); where the
+    segments meet, along ``u`` (a moves to +u)."""
+    dax, day, daz = X[n, a1, 0] - X[n, a0, 0], X[n, a1, 1] - X[n, a0, 1], X[n, a1, 2] - X[n, a0, 2]
+    dbx, dby, dbz = X[n, b1, 0] - X[n, b0, 0], X[n, b1, 1] - X[n, b0, 1], X[n, b1, 2] - X[n, b0, 2]
+    rx, ry, rz = X[n, a0, 0] - X[n, b0, 0], X[n, a0, 1] - X[n, b0, 1], X[n, a0, 2] - X[n, b0, 2]
+    A = dax * dax + day * day + daz * daz
+    E = dbx * dbx + dby * dby + dbz * dbz
+    F = dbx * rx + dby * ry + dbz * rz
+    C = dax * rx + day * ry + daz * rz
+    B = dax * dbx + day * dby + daz * dbz
+    if A < 1e-12 or E < 1e-12:
+        return
+    den = A * E - B * B
+    s = min(max((B * F - C * E) / den, 0.0), 1.0) if den > 1e-12 else 0.0
+    t = (B * s + F) / E
+    if t < 0.0:
+        t = 0.0
+        s = min(max(-C / A, 0.0), 1.0)
+    elif t > 1.0:
+        t = 1.0
+        s = min(max((B - C) / A, 0.0), 1.0)
+    px = X[n, a0, 0] + s * dax - X[n, b0, 0] - t * dbx
+    py = X[n, a0, 1] + s * day - X[n, b0, 1] - t * dby
+    pz = X[n, a0, 2] + s * daz - X[n, b0, 2] - t * dbz
+    d = np.sqrt(px * px + py * py + pz * pz)
+    if d >= gap:
+        return
+    if d < 1e-9:
+        px, py, pz, d = ux, uy, uz, 1.0
+        lam_d = gap
+    else:
+        lam_d = gap - d
+    nx, ny, nz = px / d, py / d, pz / d
+    ca0, ca1, cb0, cb1 = w[n, a0] * (1 - s), w[n, a1] * s, w[n, b0] * (1 - t), w[n, b1] * t
+    den = ca0 * (1 - s) + ca1 * s + cb0 * (1 - t) + cb1 * t
+    if den <= 0.0:
+        return
+    lam = lam_d / den
+    for q, c in ((a0, ca0), (a1, ca1), (b0, -cb0), (b1, -cb1)):
+        X[n, q, 0] += c * lam * nx
+        X[n, q, 1] += c * lam * ny
+        X[n, q, 2] += c * lam * nz
+
+
+@njit(cache=True)
 def _solve_kernel(X, w, springs, rest, stiff, min_bend, limb_radius, torso_r, depth_ratio, leg_margin, back_limit,
                   iterations):
     N = X.shape[0]
@@ -373,6 +425,9 @@ def _solve_kernel(X, w, springs, rest, stiff, min_bend, limb_radius, torso_r, de
                 X[n, q, 0] += scale * (el * tlx + ef * tfx)
                 X[n, q, 1] += scale * (el * tly + ef * tfy)
                 X[n, q, 2] += scale * (el * tlz + ef * tfz)
+            # the two forearms (elbow-wrist segments) keep their radii apart; a pair on top of each
+            # other is pushed apart sideways, the left forearm to the left
+            _segments_apart(X, w, n, 6, 8, 7, 9, limb_radius[0] + limb_radius[1], tlx, tly, tlz)
             for q in range(16):  # the floor
                 if w[n, q] > 0.0 and X[n, q, 2] < 0.0:
                     X[n, q, 2] = 0.0
