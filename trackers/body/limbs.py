@@ -59,8 +59,17 @@ mean 3D error 78 -> 36 mm (person 3 92 -> 46, person 5 104 -> 40), 2D 5.4 -> 4.0
 stands, straighten. Seeds 1 and 2: 42 and 42 mm, limbs lost 2 and 3 (person 3's raised right
 arm: 2D 11-12 px; person 2's left forearm in every run, which follows the other forearm when the
 arms fold across the chest). Weight 2: 41 mm, 2 lost; 10: 42 mm, 3 lost; with ``hand_stereo``
-as well: 35 mm, 1 lost. Off by default, like ``hand_stereo``: the paper's claims (most of the
-error in depth) are measured on the paper's tracker.
+as well: 35 mm, 1 lost. Person 2's lost forearm had two causes, both fixed since: the two
+forearms passed through each other (the model now keeps them their radii apart,
+:mod:`trackers.body.model`), and at the start of the fold the true pose paid 17 per sample for an
+upper arm whose disparity read the wall behind it (now capped where the map reads a surface half
+a metre or more behind the sample: :data:`trackers.body.measurement.STEREO_BEHIND_CAP`). Over
+seeds 0-2 with both: 37 mm, 2D 4.1 px, 1 limb lost in 15 runs (person 3's waving arm at seed 1,
+which the particles do not follow up in the raise although the true pose scores higher than
+theirs from its third frame on: a search failure), against 40 mm, 4.6 px and 6; the cap alone,
+without its half-metre condition, lost the reaching left arm of persons 1 and 4, whose
+hypotheses in front of the arm then paid too little. Off by default, like ``hand_stereo``: the
+paper's claims (most of the error in depth) are measured on the paper's tracker.
 
 Weights: ``kappa * (w_edge * edge evidence + w_colour * colour evidence)`` from
 :func:`trackers.body.measurement.limb_scores` (each the foreshortening-weighted mean of score
