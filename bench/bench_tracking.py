@@ -219,7 +219,7 @@ def main():
              "frames lies inside the two-sided 95 % interval of that mean (sim/harness/metrics.py), overconfident above it. A "
              "filter's errors are correlated from frame to frame even when it is consistent, so the interval is that of "
              "chi-square variables with the frames' degrees of freedom widened by the NEES series' own integrated "
-             "autocorrelation (trackers/filters/consistency.py; counted as independent frames, 199 frames' interval would be "
+             "autocorrelation (trackers/filters/consistency.py; counted as independent frames, the interval of the rows that track all 199 frames would be "
              "5.53-6.49 for every row). Its two marginals, the position's and the "
              "rotation's errors against their own blocks of the covariance (3 dof each), show "
              "whether a total inside the interval is one block over and the other under. Step: the mean over the frames after the "

@@ -160,20 +160,26 @@ def test_one_runs_time_averaged_nees_gets_an_interval_widened_by_its_correlation
     phi^(2k), tau = (1 + phi^2) / (1 - phi^2) = 9.5): counted as independent frames, 200 frames'
     mean NEES falls outside its 95 % interval in about half of the runs; with the interval
     widened by the series' own tau, in about a tenth (the estimated tau comes out low, 7.9, over
-    200 frames: the tolerance of 0.2 allows for that and for 300 runs' binomial scatter, 1.7 %).
+    200 frames: the tolerance of 0.2 allows for that and for 300 runs' binomial scatter, 1.7 %),
+    and not much wider than it should be (at least 2 % outside, the median tau within 6-11).
     Independent frames keep the plain interval's 5 %; a covariance half the errors' (mean NEES
     12) is found overconfident in every run."""
     rng = np.random.default_rng(7)
     assert integrated_autocorrelation(np.ones(50)) == 1.0 and integrated_autocorrelation([1.0, 2.0]) == 1.0
     for phi, plain_at_least, widened_at_most in ((0.9, 0.4, 0.2), (0.0, 0.0, 0.09)):
         E = _ar1_nees_runs(phi, 300, 200, rng)
-        outside = {True: 0, False: 0}
+        outside, taus = {True: 0, False: 0}, []
         for v in E:
             for corr in outside:
                 lo, hi, tau = time_average_bounds(v, [6] * len(v), correlated=corr)
                 outside[corr] += not lo <= v.mean() / 6 <= hi
+                taus += [tau] if corr else []
         assert outside[False] / len(E) >= plain_at_least
         assert outside[True] / len(E) <= widened_at_most
+        if phi:  # not wider than it should be: some runs still fall outside, and tau is near 9.5
+            assert outside[True] / len(E) >= 0.02 and 6.0 <= np.median(taus) <= 11.0
+        else:
+            assert np.median(taus) < 1.5
     lo, hi, tau = time_average_bounds(E[0], [6] * 200, correlated=False)
     assert tau == 1.0 and (6 * lo, 6 * hi) == pytest.approx(chi2_bounds(6, 200))  # that one is per run, not per dof
     E = _ar1_nees_runs(0.9, 100, 200, rng) * 2.0

@@ -209,8 +209,9 @@ the cameras' rays, where a pixel of disparity is millimetres of depth (on the gr
 (:func:`trackers.hand.rigid_ukf.pose_covariance`). NEES on the report's white-background
 sequence (1024x768, 199 frames, 64 x 3; BENCHMARKS.md), where 6 is consistent (95 % interval
 5.5-6.5 counting the frames as independent; the scorer now widens it by their correlation, to
-about 4.8-7.4, and finds 6.6 consistent; seeds 1 and 2 gave 19.2 / 22.2 and 5.3 / 7.8): with (a) alone 336 with the realistic hand and 131 with the model's look; with both
-24.7 and 6.6. The realistic hand's overconfidence is its forearm's: that hand's forearm is skin
+about 4.8-7.4): with (a) alone 336 with the realistic hand and 131 with the model's look; with both
+24.7 and 6.6 (6.6 consistent in the widened interval; seeds 1 and 2 gave 19.2 / 22.2 and
+5.3 / 7.8). The realistic hand's overconfidence is its forearm's: that hand's forearm is skin
 and in view, the quadric hand is cut at the wrist, and the palm's three points come out 8.6 px
 off per coordinate (74 px^2 against the truth) where the outline's ``chamfer_px2`` says 4.5
 (19.9; with the model's look 9.8 against 12.1: the allowance is right there). With the

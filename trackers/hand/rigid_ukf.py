@@ -61,8 +61,9 @@ consecutive frames of the report's sequence, once 28,000), the error covariance
 ``K R_true K^T`` follows it, and the frames where it came out low (the rotation's standard
 deviation 0.1 degree between frames of 0.7) made the NEES's mean: 30 on the realistic hand
 where its median was 10. The NEES of the report's white-background sequence (1024x768, 199
-frames; the interval of the mean 5.5-6.5 counting the frames as independent, about 4.8-7.4 as the
-scorer now widens it by their correlation: :func:`trackers.filters.consistency.time_average_bounds`) against the memory, realistic hand / model's look,
+frames; the interval of the mean 5.5-6.5 counting the frames as independent, which the verdicts
+below are against; the scorer now widens it by their correlation, to 4.97-7.13 and 4.90-7.21 for
+the two runs at 0.99: :func:`trackers.filters.consistency.time_average_bounds`) against the memory, realistic hand / model's look,
 without the NIS scaling: 21.7 / 6.3 at 0.9, 11.4 / 6.1 at 0.95, 7.1 / 6.0 at 0.98,
 6.25 / 6.04 at 0.99 (consistent, both); with the NIS scaling 7.5 / 3.2 at 0.9, 3.9 / 3.0 at 0.95,
 2.5 / 3.0 at 0.98 (the model's look underconfident at every memory). The memory was chosen on those two runs (the model's look is

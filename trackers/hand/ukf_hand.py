@@ -62,6 +62,14 @@ earlier 5.4 was from an older run; whole measurement 22.6 and 1.6, part by part
 without the NIS scaling 43.8 and 5.6); with the pooled noise the NIS scaling counts the
 residuals' size twice (4.3 and 0.9 at memory 0.9) and the parts' split moves the realistic hand
 under the interval (above). It changes no estimate.
+The first version replaced the filter's covariance by it, and was off by default:
+the larger covariance made the next gain larger, and over 20 finger angles that the edges pin
+only loosely the filter diverged within a few frames (193 of 199 frames lost on the report's
+white-background sequence). Measured on the baseline's cylinder grasp (2.4 s, the model's
+appearance, tests/baselines; one frame's statistics): NEES 43.4 part by part, 33.3 with the whole measurement's noise
+(first measured 34.7; 37.7 without the frame-to-frame term, 281 without either), the same 19.6 mm
+keypoint error: where the fingers move and the palm is 13 mm off, the parts' split costs.
+
 Why the model's look comes out underconfident, measured there: the pooled mean square that
 sets ``R_true`` is made by a few large residuals of the digits, which drift on that look (per
 frame the palm's residuals have a median mean square of 3.1 px^2, the digits' 5-32; pooled,
@@ -73,13 +81,7 @@ outline instead of the scalar ``tau`` (a heteroscedasticity-and-autocorrelation-
 sandwich, Bartlett weights), 21.4 / 1.6 (27.9 / 22.8); the robust spread (1.4826 times the
 median absolute residual, squared) instead of the mean square, 4.0 on the model's look (16.5:
 for a least-squares update the heavy tail is error); every residual's variance from the mean
-square of its neighbours along the outline, 5.7 / 0.64 (7.5 / 4.7). The first version replaced the filter's covariance by it, and was off by default:
-the larger covariance made the next gain larger, and over 20 finger angles that the edges pin
-only loosely the filter diverged within a few frames (193 of 199 frames lost on the report's
-white-background sequence). Measured on the baseline's cylinder grasp (2.4 s, the model's
-appearance, tests/baselines; one frame's statistics): NEES 43.4 part by part, 33.3 with the whole measurement's noise
-(first measured 34.7; 37.7 without the frame-to-frame term, 281 without either), the same 19.6 mm
-keypoint error: where the fingers move and the palm is 13 mm off, the parts' split costs.
+square of its neighbours along the outline, 5.7 / 0.64 (7.5 / 4.7).
 
 Measured (tests/test_hand_ukf.py, BENCHMARKS.md): on the study's cylinder grasp (the model's
 appearance) it tracks every frame with a fingertip error of about 26 mm (the rigid tracker
