@@ -79,8 +79,9 @@ def json_safe(x):
 #: The version of the scores' metrics, written into every scores.json (``scoring_version``) and
 #: raised whenever a metric is added or its definition changes, so that a study re-scores the
 #: results it keeps (without tracking again) instead of mixing old and new summaries. 2: the
-#: fingertip error split by the tips some camera sees.
-SCORING_VERSION = 2
+#: fingertip error split by the tips some camera sees. 3: the NEES's verdicts against an interval
+#: widened by the frames' correlation, and the ``nees*_interval`` fields.
+SCORING_VERSION = 3
 
 
 def _write_scores(path: Path, doc: dict):
