@@ -118,6 +118,19 @@ def test_forearms_keep_their_radii_apart(body):
     assert _segment_distance(*[Y[s[k]] for k in ("elbow_left", "wrist_left", "elbow_right", "wrist_right")]) > gap - 0.002
     X0 = _stance(body)
     assert _segment_distance(*[X0[s[k]] for k in ("elbow_left", "wrist_left", "elbow_right", "wrist_right")]) > 2 * gap
+    # forearms that meet exactly (their closest points coincide) are pushed apart too, along
+    # the normal of both; the kernel alone, one pass, both arms' other points fixed
+    c = X0[mdl.NECK] + [0.25, 0.0, -0.35]
+    Xm = X0.copy()[None]
+    Xm[0, [s["elbow_left"], s["wrist_left"]]] = c + [0, 0.12, -0.05], c + [0, -0.12, 0.05]
+    Xm[0, [s["elbow_right"], s["wrist_right"]]] = c + [0, -0.12, -0.05], c + [0, 0.12, 0.05]
+    pts = [Xm[0, s[k]] for k in ("elbow_left", "wrist_left", "elbow_right", "wrist_right")]
+    assert _segment_distance(*pts) < 1e-9
+    w = np.zeros((1, 16))
+    w[0, [s["elbow_left"], s["wrist_left"]]] = 1.0
+    mdl._segments_apart(Xm, w, 0, s["elbow_left"], s["wrist_left"], s["elbow_right"], s["wrist_right"], gap, 0.0, 1.0, 0.0)
+    assert _segment_distance(*[Xm[0, s[k]] for k in ("elbow_left", "wrist_left", "elbow_right", "wrist_right")]) \
+        == pytest.approx(gap, abs=1e-4)
 
 
 def test_batched_solve_equals_one_by_one(body):
@@ -329,7 +342,7 @@ def test_limb_stereo_loss_is_a_huber_loss_of_the_disparity(body):
     """Against a disparity map that is a constant d0 everywhere, an arm whose cylinders' facing
     surfaces lie at depths z gives the mean over its samples of the Huber loss of
     (baseline_px / z - d0) / STEREO_SIGMA_PX, computed here from the sample points by hand,
-    capped at STEREO_BEHIND_CAP where d0 puts the surface STEREO_BEHIND_M or more behind; the
+    capped at STEREO_BEHIND_CAP where d0 puts the surface more than STEREO_BEHIND_M behind; the
     samples behind the occlusion grid do not count, and with none left the loss is 0."""
     rig = _scene_rig()
     pair = ms.RectifiedPair(rig)

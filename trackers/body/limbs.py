@@ -62,8 +62,8 @@ arms fold across the chest). Weight 2: 41 mm, 2 lost; 10: 42 mm, 3 lost; with ``
 as well: 35 mm, 1 lost. Person 2's lost forearm had two causes, both fixed since: the two
 forearms passed through each other (the model now keeps them their radii apart,
 :mod:`trackers.body.model`), and at the start of the fold the true pose paid 17 per sample for an
-upper arm whose disparity read the wall behind it (now capped where the map reads a surface half
-a metre or more behind the sample: :data:`trackers.body.measurement.STEREO_BEHIND_CAP`). Over
+upper arm whose disparity read the wall behind it (now capped where the map reads a surface more
+than half a metre behind the sample: :data:`trackers.body.measurement.STEREO_BEHIND_CAP`). Over
 seeds 0-2 with both: 37 mm, 2D 4.1 px, 1 limb lost in 15 runs (person 3's waving arm at seed 1,
 which the particles do not follow up in the raise although the true pose scores higher than
 theirs from its third frame on: a search failure), against 40 mm, 4.6 px and 6; the cap alone,

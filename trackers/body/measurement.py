@@ -362,10 +362,11 @@ STEREO_HUBER = 3.0
 #: something *in front* of its hypothesis (the hypothesis behind a surface the camera sees) pays
 #: the full Huber loss: that error is evidence, a background seen past a limb is not.
 STEREO_BEHIND_CAP = 0.5 * STEREO_HUBER ** 2
-#: ... where the surface the matcher found lies this far (m) or more behind the sample's: further
+#: ... where the surface the matcher found lies more than this (m) behind the sample's: further
 #: than a person is thick, so not the limb, nor the body it lies on. Nearer, a hypothesis in front
-#: of its limb reads the limb behind it and pays in full (at 0.3 m persons 1 and 4 lost the
-#: reaching left arm, which the capped loss no longer pulled back from in front of it)
+#: of its limb reads the limb behind it and pays in full (with the cap wherever the map read
+#: anything behind, persons 1 and 4 lost the reaching left arm at seed 0, which the capped loss no
+#: longer pulled back from in front of it; at 0.3 m person 4 still did)
 STEREO_BEHIND_M = 0.5
 
 
@@ -425,7 +426,7 @@ def _stereo_kernel(pc, radii, fx, fy, cx, cy, D, dscale, W, H, Z, scale, margin,
 def limb_stereo_loss(pair: RectifiedPair, rect_from_world, pts, radii, D, Z, size) -> np.ndarray:
     """(N, 2) the mean Huber loss of the disparities (:data:`STEREO_SIGMA_PX`,
     :data:`STEREO_HUBER`; capped at :data:`STEREO_BEHIND_CAP` where the map reads a surface
-    :data:`STEREO_BEHIND_M` or more behind the hypothesis) of limb hypotheses ``pts`` (N, 3, 3) world, at :data:`STEREO_SAMPLES`
+    more than :data:`STEREO_BEHIND_M` behind the hypothesis) of limb hypotheses ``pts`` (N, 3, 3) world, at :data:`STEREO_SAMPLES`
     points along each cylinder's axis (the depth of its surface facing the camera, one radius
     before the axis), against the disparity map ``D`` (:func:`disparity_map`), and the number of
     samples that counted: in the image, not behind the occlusion grid ``Z`` of the other parts,

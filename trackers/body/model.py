@@ -30,7 +30,7 @@ a projection applied after the springs in every iteration:
   two forearms (elbow to wrist) stay their two radii apart (our addition: the paper names the
   torso alone; a particle of one arm's filter that lays its forearm along the other arm's is
   moved off it, as folded arms are; the true forearms of the wave scene's fold stay 0.16 m
-  apart, twice the radii);
+  apart, about twice the two radii, 0.074 m);
 - leg separation: each knee and ankle stays on its own side of the pelvis's mid-plane by at
   least ``leg_margin`` (which, as the paper says, makes real leg cross-overs impossible);
 - the floor (z = 0 of the world, which the robot knows): no point below it.
@@ -316,7 +316,10 @@ def _segments_apart(X, w, n, a0, a1, b0, b1, gap, ux, uy, uz):
     """Keep segments (a0, a1) and (b0, b1) of state n at least ``gap`` apart: their closest
     points (clamped to the segments) are moved apart along the line joining them, each end by
     its inverse mass times its share of the closest point (position-based dynamics); where the
-    segments meet, along ``u`` (a moves to +u)."""
+    segments meet, along the normal of both turned to the side of ``u`` (a moves that way), and
+    along ``u`` itself where they are also parallel. The callers move both ends of a segment or
+    neither (a limb filter's particle, the model's simulation): with one end fixed near the
+    closest point the other would take the whole correction over a short lever."""
     dax, day, daz = X[n, a1, 0] - X[n, a0, 0], X[n, a1, 1] - X[n, a0, 1], X[n, a1, 2] - X[n, a0, 2]
     dbx, dby, dbz = X[n, b1, 0] - X[n, b0, 0], X[n, b1, 1] - X[n, b0, 1], X[n, b1, 2] - X[n, b0, 2]
     rx, ry, rz = X[n, a0, 0] - X[n, b0, 0], X[n, a0, 1] - X[n, b0, 1], X[n, a0, 2] - X[n, b0, 2]
@@ -342,8 +345,13 @@ def _segments_apart(X, w, n, a0, a1, b0, b1, gap, ux, uy, uz):
     d = np.sqrt(px * px + py * py + pz * pz)
     if d >= gap:
         return
-    if d < 1e-9:
-        px, py, pz, d = ux, uy, uz, 1.0
+    if d < 1e-9:  # they meet: apart along the normal of both, the side of ``u``
+        px, py, pz = day * dbz - daz * dby, daz * dbx - dax * dbz, dax * dby - day * dbx
+        d = np.sqrt(px * px + py * py + pz * pz)
+        if d < 1e-9 * np.sqrt(A * E):  # parallel as well: along u
+            px, py, pz, d = ux, uy, uz, 1.0
+        elif px * ux + py * uy + pz * uz < 0.0:
+            px, py, pz = -px, -py, -pz
         lam_d = gap
     else:
         lam_d = gap - d
