@@ -13,7 +13,11 @@ autocorrelation ``tau`` (:func:`integrated_autocorrelation`): the total of the `
 divided by ``tau``, is taken as chi-square with ``D / tau`` degrees of freedom (``D`` the
 steps' degrees of freedom summed): the same mean ``D``, the variance ``2 D tau`` of a
 correlated sum (Satterthwaite's approximation). With ``tau = 1`` it is the independent
-interval.
+interval. Its limits: ``tau`` is estimated from the same run and comes out low over a few
+hundred steps (7.9 against 9.5 for 200 steps of errors decaying by 0.9 a step, whose runs then
+fall outside 8-10 % of the time rather than 5 %), and a filter whose error drifts slowly gets a
+large ``tau`` and so a wide interval: a verdict of one run is weaker evidence than Monte Carlo
+runs' (:func:`chi2_bounds`).
 """
 
 from __future__ import annotations
