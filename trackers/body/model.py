@@ -433,8 +433,8 @@ def _solve_kernel(X, w, springs, rest, stiff, min_bend, limb_radius, torso_r, de
                 X[n, q, 0] += scale * (el * tlx + ef * tfx)
                 X[n, q, 1] += scale * (el * tly + ef * tfy)
                 X[n, q, 2] += scale * (el * tlz + ef * tfz)
-            # the two forearms (elbow-wrist segments) keep their radii apart; a pair on top of each
-            # other is pushed apart sideways, the left forearm to the left
+            # the two forearms (elbow-wrist segments) keep their radii apart; a pair that meets is
+            # pushed apart along the normal of both, the left forearm to the torso's left side
             _segments_apart(X, w, n, 6, 8, 7, 9, limb_radius[0] + limb_radius[1], tlx, tly, tlz)
             for q in range(16):  # the floor
                 if w[n, q] > 0.0 and X[n, q, 2] < 0.0:
