@@ -30,13 +30,21 @@ def _bone_errors(body, X):
 
 
 def test_relaxed_stance_hangs_still(body):
-    # the stance is the model's rest state: hung from the head under gravity it sags by millimetres
+    # the stance is the model's rest state: hung from the head under gravity the trunk and the
+    # legs sag by millimetres; the arms, hanging STANCE_ABDUCTION_DEG out, are pendulums about
+    # the shoulders (no spring of the paper's 24 holds an angle), so gravity swings them in,
+    # never outward and never into the torso
     X = _stance(body)
     Y, Yp = X.copy(), X.copy()
     for _ in range(60):
         Y, Yp = mdl.simulate(body, Y, Yp, body.inv_mass, 1 / 30, steps=2)
-    assert np.abs(Y - X).max() < 0.01  # 1 cm: the springs' stretch under the body's own weight
+    arms = [mdl.P[f"{j}_{s}"] for j in ("elbow", "wrist") for s in ("left", "right")]
+    rest = [k for k in range(16) if k not in arms]
+    assert np.abs(Y[rest] - X[rest]).max() < 0.01  # 1 cm: the springs' stretch under the body's own weight
     assert np.allclose(Y[mdl.HEAD], X[mdl.HEAD])  # the head's mass is infinite
+    assert np.all(np.abs(Y[arms, 1]) <= np.abs(X[arms, 1]) + 1e-3)
+    w = [mdl.P["wrist_left"], mdl.P["wrist_right"]]
+    assert np.all(np.abs(Y[w, 1]) >= body.torso_radius)
 
 
 def test_springs_and_constraints_after_random_kicks(body):
@@ -272,9 +280,12 @@ def test_arm_edge_samples_end_at_the_wrist_without_hand_edges(body):
     T = pair.rect_from_world(rig)
     X = _stance(body)
     idx = list(mdl.LIMBS["arm_left"])
-    pts = mdl.extended(body, "arm_left", X[idx])[None]
-    (_, v_wrist), = pair.project(T, X[idx][2:])[0]
-    v_elbow = pair.project(T, X[idx][1:2])[0][0, 1]
+    L1, L2 = body.limb_lengths[0]
+    arm = X[idx].copy()  # straight down from the shoulder (the stance's arm hangs a little out)
+    arm[1], arm[2] = arm[0] - [0, 0, L1], arm[0] - [0, 0, L1 + L2]
+    pts = mdl.extended(body, "arm_left", arm)[None]
+    (_, v_wrist), = pair.project(T, arm[2:])[0]
+    v_elbow = pair.project(T, arm[1:2])[0][0, 1]
     E = np.zeros((240, 320), np.float32)
     E[: int(np.floor(v_wrist)) - 1] = 1.0  # edges down to just above the wrist
     ones = np.ones_like(E)
@@ -466,3 +477,129 @@ def test_the_stereo_options_reject_a_weight_that_is_not_positive():
     with pytest.raises(ValueError, match="stereo_weight"):
         get_tracker("mass-spring-body", limb_stereo=True, stereo_weight=0.0)
     assert get_tracker("mass-spring-body", limb_stereo=True).params["stereo_weight"] > 0
+
+
+SKIN_RGB = (224, 172, 140)  # chromaticity (0.417, 0.320): the skin prior's mean
+
+
+def _hand_scene(body, hand_uv, z_surface, r_px, face=True):
+    """A grey rectified left image with a skin disc (the hand) at ``hand_uv`` and, with ``face``,
+    a skin disc on the stance's head; the disparity map reads the hand's surface everywhere."""
+    rig = _scene_rig()
+    pair = ms.RectifiedPair(rig)
+    T = pair.rect_from_world(rig)
+    w, h = pair.size
+    img = np.full((h, w, 3), 120, np.uint8)
+    X = _stance(body)
+    if face:
+        huv, hz = pair.project(T, X[mdl.HEAD])
+        cv2.circle(img, (int(huv[0]), int(huv[1])), int(pair.fx * body.radii["head"] / hz), SKIN_RGB, -1)
+    cv2.circle(img, (int(round(hand_uv[0])), int(round(hand_uv[1]))), r_px, SKIN_RGB, -1)
+    D = np.full((h // 2, w // 2), pair.baseline_px / z_surface, np.float32)
+    return pair, T, img, X, D
+
+
+def test_hand_candidates_find_the_skin_hand_at_its_disparity_not_the_face(body):
+    """``hand_proposal``'s detector: a skin disc near the right arm's hanging hand, a skin face on
+    the head. The right arm's candidate is the disc's centre (within half a pixel: the
+    half-resolution pixels' centroid of a disc) at the disparity's depth plus the hand's half
+    thickness (exact: the median of a constant map); the face gives no candidate, nor does a
+    disc beyond both arms' reach."""
+    from trackers.body import hands
+
+    X = _stance(body)
+    rig = _scene_rig()
+    pair = ms.RectifiedPair(rig)
+    T = pair.rect_from_world(rig)
+    hand = X[mdl.LIMBS["arm_right"][2]] + np.array([0.0, -0.08, -0.03])
+    uv, z = pair.project(T, hand)
+    pair, T, img, X, D = _hand_scene(body, uv, z, 5)  # 10 px across: within a hand's length (12 px here)
+    cands = hands.hand_candidates(pair, T, img, hd.SkinChroma(), X, body, D)
+    assert len(cands["arm_right"]) == 1
+    cuv, cz = pair.project(T, cands["arm_right"][0])
+    assert np.abs(cuv - np.round(uv)).max() <= 0.5 + 1e-9  # a half-resolution pixel's quantisation, per axis
+    assert cz == pytest.approx(z + hd.HAND_HALF_THICKNESS_M, abs=1e-6)
+    # the face alone: no candidate for either arm
+    pair, T, img, X, D = _hand_scene(body, (-50.0, -50.0), z, 6)
+    assert hands.hand_candidates(pair, T, img, hd.SkinChroma(), X, body, D) == {"arm_left": [], "arm_right": []}
+    # a hand 1.2 m to the person's right of the right shoulder: out of reach
+    far = X[mdl.LIMBS["arm_right"][0]] + np.array([0.0, -1.2, 0.0])
+    fuv, fz = pair.project(T, far)
+    pair, T, img, X, D = _hand_scene(body, fuv, fz, 6, face=False)
+    assert hands.hand_candidates(pair, T, img, hd.SkinChroma(), X, body, D) == {"arm_left": [], "arm_right": []}
+
+
+def test_proposal_puts_the_hand_centre_on_a_candidate_and_keeps_the_elbow(body, monkeypatch):
+    """With the proposal's noise off, a proposed particle's hand centre (half-way along the
+    forearm's extension past the wrist) is exactly one of the candidates, its shoulder and elbow
+    are the particle's own, and about ``share`` of the particles are proposed."""
+    from trackers.body import hands
+    from trackers.body.limbs import hand_centre
+
+    monkeypatch.setattr(hands, "PROPOSAL_SIGMA_M", 0.0)
+    rng = np.random.default_rng(4)
+    X = _stance(body)
+    idx = list(mdl.LIMBS["arm_left"])
+    parts = X[idx][None] + rng.normal(0, 0.02, (4000, 3, 3))
+    C = [X[idx[2]] + np.array([0.2, 0.1, 0.3]), X[idx[2]] + np.array([0.3, 0.0, 0.1])]
+    ext = body.end_extension[0]
+    out = hands.propose(parts, C, 0.3, ext, np.random.default_rng(5))
+    moved = np.any(out != parts, axis=(1, 2))
+    # the share: 3 binomial standard deviations of 4000 draws at 0.3
+    assert abs(moved.mean() - 0.3) < 3 * np.sqrt(0.3 * 0.7 / 4000)
+    assert np.array_equal(out[:, :2], parts[:, :2])
+    hc = hand_centre(out[moved], mdl.extended(body, "arm_left", out[moved]))
+    dist = np.min([np.linalg.norm(hc - c, axis=1) for c in C], axis=0)
+    assert dist.max() < 1e-9
+    assert 0.3 < np.mean(np.linalg.norm(hc - C[0], axis=1) < 1e-9) < 0.7  # both candidates drawn
+    assert np.array_equal(hands.propose(parts, [], 0.3, ext, rng), parts)
+
+
+def test_limb_filter_with_the_hand_proposal_catches_a_fast_raise(body):
+    """The arm of :func:`test_limb_filter_recovers_a_raised_arm` raised in one frame (the wrist
+    0.6 m away), with a skin hand drawn over the forearm's extension and a disparity map at the
+    hand's depth: with the proposal the filter is within 5 px of every point after 3 frames
+    (the arm 9 px wide); without it the wrist is still more than 20 px away."""
+    from trackers.body import hands
+
+    rig = _scene_rig()
+    pair = ms.RectifiedPair(rig)
+    T = pair.rect_from_world(rig)
+    X = _stance(body)
+    truth = X.copy()
+    a, b, c = mdl.LIMBS["arm_left"]
+    L1, L2 = body.limb_lengths[0]
+    up_side = np.array([0.0, np.sin(np.radians(60)), -np.cos(np.radians(60))])
+    truth[b] = truth[a] + L1 * up_side
+    truth[c] = truth[b] + L2 * np.array([0.0, 0.3, 0.954])
+    blue = (60, 80, 200)
+    img = np.full((240, 320, 3), 200, np.uint8)
+    ext_pts = mdl.extended(body, "arm_left", truth[[a, b, c]])
+    _draw(img, rig, truth[a], truth[b], body.radii["upper_arm_left"], blue)
+    _draw(img, rig, truth[b], ext_pts[2], body.radii["forearm_left"], blue)
+    _draw(img, rig, truth[c], ext_pts[2], body.radii["forearm_left"], SKIN_RGB)  # the hand
+    left, _ = pair.rectify({"left": img, "right": img}, ["left", "right"])
+    E = ms.edge_image(ms.grey(left), None)
+    colours = ms.ColourModel(["upper_arm_left", "forearm_left"])
+    for cyl in colours.cylinders:
+        colours.ref[cyl][:] = blue
+    colours.background_level(np.full((240, 320, 3), 200, np.uint8), np.random.default_rng(0))
+    Z = np.full((60, 80), np.inf, np.float32)
+    _, zh = pair.project(T, 0.5 * (truth[c] + ext_pts[2]))
+    D = np.full((120, 160), pair.baseline_px / (zh - body.radii["forearm_left"]), np.float32)
+    errs = {}
+    for share in (0.0, 0.1):
+        f = LimbFilter("arm_left", body, np.random.default_rng(1))
+        f.start(X)
+        for _ in range(3):
+            if share:
+                cands = hands.hand_candidates(pair, T, left, hd.SkinChroma(), X, body, D)
+                f.proposal = (cands["arm_left"], share)
+            f.predict(X, X, rig.left.center_m, lambda p: np.ones(p.shape[:2]))
+            mean, _ = f.weigh(X, lambda p: f.loglik(pair, T, E, left.astype(np.float32), colours, Z, float(E.mean()), p),
+                              layers=3)
+        uv_est, _ = pair.project(T, mean)
+        uv_true, _ = pair.project(T, truth[[a, b, c]])
+        errs[share] = np.linalg.norm(uv_est - uv_true, axis=1)
+    assert errs[0.1].max() < 5.0, errs
+    assert errs[0.0][2] > 20.0, errs

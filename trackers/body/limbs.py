@@ -87,6 +87,7 @@ import numpy as np
 
 from trackers.filters.particle import normalise_log_weights, resample_systematic
 
+from . import hands
 from . import measurement as ms
 from . import model as mdl
 
@@ -145,6 +146,7 @@ class LimbFilter:
         self.particles = None
         self.depth_obs = None  # (depth m in the rectified left camera, sigma m) of the hand this frame, or None
         self.disparity = None  # (disparity map, stereo weight, image size) with ``limb_stereo``, or None
+        self.proposal = None  # (candidate hand centres, share) with ``hand_proposal``, or None
         self.spread = np.zeros(3)
         self.mean = None
         self.inv_mass = np.zeros(16)
@@ -170,6 +172,9 @@ class LimbFilter:
             ray = pbar[depth] - cam_centre
             ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
             p[depth] += ray * (self.rng.normal(0, 1, (int(depth.sum()), 3)) * self.depth_sigma)[..., None]
+        if self.proposal is not None:
+            cands, share = self.proposal
+            p = hands.propose(p, cands, share, self.body.end_extension[list(mdl.LIMBS).index(self.name)], self.rng)
         full = np.repeat(X[None], self.n, 0)
         full[:, self.idx] = p
         mdl.solve(self.body, full, self.inv_mass)

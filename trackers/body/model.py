@@ -95,6 +95,16 @@ GRAVITY = np.array([0.0, 0.0, -9.81])
 HEAD_FOLLOW = 0.8
 #: Point masses (kg, relative): torso points heavier than the limbs' (module docstring).
 TORSO_MASS, LIMB_MASS = 4.0, 1.0
+#: The relaxed stance's arms hang this far (degrees) out from the body, in the body's plane (the
+#: paper's start pose: arms hanging relaxed, slightly away from the body; the testbed's ``stance``
+#: motion holds them 6 degrees out too). With the arms straight down the model laid its arms
+#: inside a broad person's: person 3's (build 1.12) forearm filters then bent in over the torso
+#: while the colour model learned, and the right wrist stayed 25-30 px off through the first
+#: second in every seed, its arm lost in the raise at seed 1; at 6 degrees it is 1-3 px off there
+#: (wave scene, ``limb_stereo``, seeds 0-2: person 3 55 -> 45 mm, no limb lost in 15 runs
+#: against 1). The arms are pendulums about the shoulders (no spring holds an angle), so the
+#: angle is where the model starts, not a rest state the physics keeps.
+STANCE_ABDUCTION_DEG = 6.0
 #: m_i = m_base + m_var exp(s sigma_i) of a filtered point, sigma in metres.
 M_BASE, M_VAR, M_SLOPE = 1.0, 20.0, -1.0 / 0.04
 
@@ -148,8 +158,10 @@ def body_model(height_m: float, *, build: float = 1.0, depth_ratio: float = 1.0,
     for s, sign in (("left", 1), ("right", -1)):
         y, yh = sign * w["shoulder_half"], sign * w["hip_half"]
         st[P[f"shoulder_{s}"]] = (0, y, h["neck"])
-        st[P[f"elbow_{s}"]] = (0, y, h["neck"] - L["upper_arm"])
-        st[P[f"wrist_{s}"]] = (0, y, h["neck"] - L["upper_arm"] - L["forearm"])
+        sa, ca = np.sin(np.radians(STANCE_ABDUCTION_DEG)), np.cos(np.radians(STANCE_ABDUCTION_DEG))
+        st[P[f"elbow_{s}"]] = (0, y + sign * sa * L["upper_arm"], h["neck"] - ca * L["upper_arm"])
+        st[P[f"wrist_{s}"]] = (0, y + sign * sa * (L["upper_arm"] + L["forearm"]),
+                               h["neck"] - ca * (L["upper_arm"] + L["forearm"]))
         st[P[f"hip_{s}"]] = (0, yh, h["pelvis"])
         st[P[f"knee_{s}"]] = (0, yh, h["knee"])
         st[P[f"ankle_{s}"]] = (0, yh, h["ankle"])

@@ -32,10 +32,15 @@ captured and the filters start; the colour model keeps learning from the tracked
 frames, then it is fixed and the background subtraction is no longer used. Until then, and
 whenever the head is lost (the search starts again), the step returns Lost with the reason.
 
-Stereo beyond the head (our additions, both off by default so that the tracker is the paper's):
-``hand_stereo`` weighs each hand's depth against the stereo depth of the skin around it,
-``limb_stereo`` every limb's cylinders against a disparity map of the rectified pair computed
-once per frame (:mod:`.limbs`, :mod:`.measurement`; its time is ``stereo`` in ``timing``).
+Beyond the paper (our additions): ``limb_stereo`` (on by default) weighs every limb's cylinders
+against a disparity map of the rectified pair computed once per frame (:mod:`.limbs`,
+:mod:`.measurement`; its time is ``stereo`` in ``timing``); ``hand_proposal`` (a share of the
+arms' particles, 0.1 by default) draws arm hypotheses from the skin blobs that could be a hand
+(:mod:`.hands`); ``hand_stereo`` (off) weighs each hand's depth against the stereo depth of the
+skin around it. The paper's tracker, whose claims BENCHMARKS.md measures, is
+``limb_stereo=false, hand_proposal=0``: the paper's single view leaves the limbs' depth to the
+motion model, and on the wave scene that tracker loses limbs and errs by 80-110 mm in depth for
+two of the five persons, where ours stays at 28-46 mm (the docstring of :mod:`.limbs`).
 
 Output: a :class:`trackers.protocol.KeypointEstimate` with the 16 points of the model in 3D
 (named ``prefix`` + the point, the testbed's ``person/head``, ...) and their projections
@@ -53,6 +58,7 @@ import numpy as np
 from trackers.protocol import KeypointEstimate, Lost
 from trackers.registry import register
 
+from . import hands
 from . import head as hd
 from . import measurement as ms
 from . import model as mdl
@@ -64,8 +70,11 @@ PHYSICS_STEPS = 3
 #: skin around its predicted projection (:func:`trackers.body.head.hand_depth`,
 #: :data:`trackers.body.limbs.DEPTH_HUBER`), the hand's radius taken as HAND_RADIUS times
 #: the forearm's.
-HAND_RADIUS = 1.2
-#: ``limb_stereo`` (our addition, off by default): every limb filter's log-likelihood less
+HAND_RADIUS = hands.HAND_RADIUS
+#: ``hand_proposal`` (our addition): the share of each arm filter's particles drawn from the skin
+#: blobs that could be its hand (:mod:`trackers.body.hands`); 0 turns it off.
+HAND_PROPOSAL = 0.1
+#: ``limb_stereo`` (our addition, on by default): every limb filter's log-likelihood less
 #: ``stereo_weight`` times the mean Huber loss of its cylinders' disparities against the
 #: stereo disparity map (:func:`trackers.body.measurement.limb_stereo_loss`).
 STEREO_WEIGHT = 5.0
@@ -97,7 +106,8 @@ class MassSpringBodyTracker:
                  occlusion: bool = True, learn_frames: int = 10, depth_ratio: float = 1.0,
                  kappa: float = 60.0, depth_noise: float = 1.0, layers: int = 3, trunk_gravity: float = 30.0,
                  velocity_gain: float = 1.0, hand_edges: bool = True, hand_stereo: bool = False,
-                 limb_stereo: bool = False, stereo_weight: float = STEREO_WEIGHT, prefix: str = "person/"):
+                 limb_stereo: bool = True, stereo_weight: float = STEREO_WEIGHT, hand_proposal: float = HAND_PROPOSAL,
+                 prefix: str = "person/"):
         for key, v, lo in (("limb_particles", limb_particles, 2), ("head_particles", head_particles, 2),
                            ("learn_frames", learn_frames, 1), ("layers", layers, 1)):
             if int(v) != v or v < lo:
@@ -111,6 +121,8 @@ class MassSpringBodyTracker:
             raise ValueError(f"depth_noise: expected >= 0, got {depth_noise!r}")
         if not float(stereo_weight) > 0:
             raise ValueError(f"stereo_weight: expected > 0, got {stereo_weight!r}")
+        if not 0.0 <= float(hand_proposal) <= 0.5:
+            raise ValueError(f"hand_proposal: expected a share of the arms' particles in 0..0.5, got {hand_proposal!r}")
         if not float(kappa) > 0:
             raise ValueError(f"kappa: expected > 0, got {kappa!r}")
         self.params = {"seed": int(seed), "limb_particles": int(limb_particles), "head_particles": int(head_particles),
@@ -118,7 +130,7 @@ class MassSpringBodyTracker:
                        "depth_ratio": float(depth_ratio), "kappa": float(kappa), "depth_noise": float(depth_noise), "layers": int(layers), "trunk_gravity": float(trunk_gravity),
                        "velocity_gain": float(velocity_gain), "hand_edges": bool(hand_edges),
                        "hand_stereo": bool(hand_stereo), "limb_stereo": bool(limb_stereo),
-                       "stereo_weight": float(stereo_weight),
+                       "stereo_weight": float(stereo_weight), "hand_proposal": float(hand_proposal),
                        "prefix": str(prefix)}
 
     # -- protocol ---------------------------------------------------------------------------
@@ -313,6 +325,19 @@ class MassSpringBodyTracker:
             iv = np.clip((uv[..., 1] / scale).astype(int), 0, mh - 1)
             return motion[iv, iu]
 
+        D = None
+        if self.params["limb_stereo"]:
+            ts = time.perf_counter()
+            D = ms.disparity_map(grey_left, ms.grey(right), self.pair)
+            for f in self.filters.values():
+                f.disparity = (D, self.params["stereo_weight"], self.pair.size)
+            spent = time.perf_counter() - ts
+            self.timing["stereo_s"] += spent
+            t0 += spent  # the motion model's time without the stereo map's
+        if self.params["hand_proposal"] > 0:
+            cands = hands.hand_candidates(self.pair, T, left, self.skin, self.X, self.body, D, right)
+            for name in ("arm_left", "arm_right"):
+                self.filters[name].proposal = (cands[name], self.params["hand_proposal"])
         for f in self.filters.values():
             f.predict(self.X, self.X_prev, cam, motion_at)
         if self.params["hand_stereo"]:
@@ -324,14 +349,6 @@ class MassSpringBodyTracker:
                                     HAND_RADIUS * self.body.radii[mdl.LIMB_CYLINDERS[name][1]],
                                     head=(self.X[mdl.HEAD], self.body.radii["head"]))
                 f.depth_obs = obs
-        if self.params["limb_stereo"]:
-            ts = time.perf_counter()
-            D = ms.disparity_map(grey_left, ms.grey(right), self.pair)
-            for f in self.filters.values():
-                f.disparity = (D, self.params["stereo_weight"], self.pair.size)
-            spent = time.perf_counter() - ts
-            self.timing["stereo_s"] += spent
-            t0 += spent  # the motion model's time without the stereo map's
         t1 = time.perf_counter()
         e_def = float(E.mean())
         img = left.astype(np.float32)
