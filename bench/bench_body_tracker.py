@@ -177,13 +177,19 @@ def render(doc, a) -> list[str]:
              "### The wave scene, five persons (goal: 2D < 10 px, 3D < 80 mm, no limb lost)", "",
              "The tracker at its defaults (ours: `limb_stereo` and `hand_proposal` on), seed 0; the occlusion "
              "model's ablation beside it.", "",
-             "| sequence | init frame | 2D px | 3D mm | lateral mm | depth mm | depth share of squared error | "
-             "limbs lost | 3D without occlusion model mm | 2D without px |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "| sequence | person (height, build, top's pattern, sleeves) | init frame | 2D px | 3D mm | lateral mm | "
+             "depth mm | depth share of squared error | limbs lost | 3D without occlusion model mm | 2D without px |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     noocc = {r["name"]: r for r in st.get("persons_noocc", [])}
+    from models.humanoid.spec import load_spec
+
+    people = load_spec().persons
     for r in st["persons"]:
         o = noocc.get(r["name"], {})
-        lines.append(f"| {r['name']} | {_f(r.get('body_init_frame'), '{:.0f}')} | {_f(r.get('body_error2d_mean_px'))} | "
+        k = int(_num(r.get("subject.person")) or 0)
+        who = (f"{people[k - 1].height_m:.2f} m, {people[k - 1].build:.2f}, {people[k - 1].pattern}, "
+               f"{people[k - 1].sleeves}") if 1 <= k <= len(people) else "-"
+        lines.append(f"| {r['name']} | {who} | {_f(r.get('body_init_frame'), '{:.0f}')} | {_f(r.get('body_error2d_mean_px'))} | "
                      f"{_f(r.get('body_error3d_mean_mm'), '{:.0f}')} | {_f(r.get('body_lateral_mean_mm'), '{:.0f}')} | "
                      f"{_f(r.get('body_depth_mean_mm'), '{:.0f}')} | {_f(r.get('body_depth_share'), '{:.2f}')} | "
                      f"{_f(r.get('body_limbs_lost'), '{:.0f}')} | {_f(o.get('body_error3d_mean_mm'), '{:.0f}')} | "
@@ -193,7 +199,7 @@ def render(doc, a) -> list[str]:
         return float(np.mean(v)) if v else float("nan")
 
     P, PN = st["persons"], list(noocc.values())
-    lines.append(f"| mean | | {avg(P, 'body_error2d_mean_px'):.1f} | {avg(P, 'body_error3d_mean_mm'):.0f} | "
+    lines.append(f"| mean | | | {avg(P, 'body_error2d_mean_px'):.1f} | {avg(P, 'body_error3d_mean_mm'):.0f} | "
                  f"{avg(P, 'body_lateral_mean_mm'):.0f} | {avg(P, 'body_depth_mean_mm'):.0f} | "
                  f"{avg(P, 'body_depth_share'):.2f} | {avg(P, 'body_limbs_lost'):.1f} | "
                  f"{avg(PN, 'body_error3d_mean_mm'):.0f} | {avg(PN, 'body_error2d_mean_px'):.1f} |")

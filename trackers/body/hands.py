@@ -72,8 +72,9 @@ def hand_candidates(pair, rect_from_world, left, skin, X, body: mdl.BodyModel, d
     for i in range(1, n):
         if stats[i, cv2.CC_STAT_AREA] < MIN_AREA * np.pi * r_hand ** 2:
             continue
-        ys, xs = np.nonzero(lab == i)
-        px = np.column_stack([xs, ys]).astype(float) + 0.5
+        x0, y0, bw, bh = stats[i, :4]
+        ys, xs = np.nonzero(lab[y0:y0 + bh, x0:x0 + bw] == i)
+        px = np.column_stack([xs + x0, ys + y0]).astype(float) + 0.5
         keep = _segment_distance(px, (hu + 0.5) / s, (nu + 0.5) / s) > HEAD_MARGIN * r_head
         if keep.sum() >= MIN_AREA * np.pi * r_hand ** 2:
             comps.append(px[keep])

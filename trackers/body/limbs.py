@@ -44,10 +44,13 @@ limbs lost 8 -> 15). The depth's deviation has a floor of 0.1 m
 lost doubled (16), a hand moving fast towards the camera being held back where its forearm's
 skin (short sleeves) gave the depth. Gating the measurement (the skin's centroid within a
 hand radius of the prediction, tried with the 0.05 m floor) lost accuracy (persons 3 and 5,
-seed 0: 78 -> 86 and 84 -> 99 mm). The default stays the paper's tracker: it is what the paper's claims are measured on
-(most of the error in depth), and person 5 stays above 80 mm with the option too.
+seed 0: 78 -> 86 and 84 -> 99 mm). (Those figures are the paper's tracker against it with
+``hand_stereo``, from before the arms' stance was changed, :data:`trackers.body.model.STANCE_ABDUCTION_DEG`;
+the current ones are BENCHMARKS.md's: over seeds 0-2 the paper's tracker 77 mm and 4 limbs lost in
+15 runs, with ``hand_stereo`` 66 mm and 7 lost.) Off by default: ``limb_stereo`` measures the
+hands' depth too, and better.
 
-Limb stereo (``limb_stereo``, default off; our addition): every filter's hypotheses also pay
+Limb stereo (``limb_stereo``, default on; our addition): every filter's hypotheses also pay
 ``stereo_weight`` (:data:`trackers.body.tracker.STEREO_WEIGHT`, 5) times the mean Huber loss of
 their cylinders' disparities against a disparity map of the rectified pair
 (:func:`trackers.body.measurement.limb_stereo_loss`, :func:`trackers.body.measurement.disparity_map`):
@@ -68,12 +71,24 @@ seeds 0-2 with both: 37 mm, 2D 4.1 px, 1 limb lost in 15 runs (person 3's waving
 which the particles do not follow up in the raise although the true pose scores higher than
 theirs from its third frame on: a search failure), against 40 mm, 4.6 px and 6; the cap alone,
 without its half-metre condition, lost the reaching left arm of persons 1 and 4, whose
-hypotheses in front of the arm then paid too little. Off by default, like ``hand_stereo``: the
-paper's claims (most of the error in depth) are measured on the paper's tracker.
+hypotheses in front of the arm then paid too little. (The figures so far are from before the
+arms' stance changed; that change removed the seed-1 failure.) On by default since, with the hand
+proposal below: over seeds 0-2 the five persons average 33 mm and 3.2 px with no limb lost in 15
+runs, against the paper's tracker's (``limb_stereo=false, hand_proposal=0``) 77 mm, 4.7 px and 4
+lost (BENCHMARKS.md). The paper's claims (most of the error in depth, the occlusion model on
+crossing arms, the breakdown when the person turns) are measured on the paper's tracker.
+
+Hand proposal (``hand_proposal``, the share of an arm filter's particles, 0.1 by default; our
+addition, :mod:`trackers.body.hands`): after the motion model, that share of an arm's particles
+is moved to put its hand on a skin blob within the arm's reach. Over seeds 0-2 on the wave scene
+(with ``limb_stereo``) 34.3 -> 33.2 mm, 3.4 -> 3.2 px, person 3 45 -> 43 mm, no limb lost either
+way; on a synthetic arm raised in one frame (tests/test_body_tracker.py) the filter is within
+1 px after three frames, where without it the wrist is still 32 px off.
 
 Weights: ``kappa * (w_edge * edge evidence + w_colour * colour evidence)`` from
 :func:`trackers.body.measurement.limb_scores` (each the foreshortening-weighted mean of score
-less default over the samples), less the hand-depth loss with ``hand_stereo`` and the disparities' with ``limb_stereo``; systematic resampling every frame. With ``layers`` > 1 the
+less default over the samples), less the hand-depth loss with ``hand_stereo`` and the
+disparities' with ``limb_stereo``; systematic resampling every frame. With ``layers`` > 1 the
 weighting is annealed (:meth:`LimbFilter.weigh`: Deutscher et al.'s annealed particle filter,
 our addition: the paper's single layer loses a wrist that moves 17 cm in a frame, the wave's
 raise at 30 fps; three layers keep it). The
