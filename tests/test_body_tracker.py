@@ -477,6 +477,10 @@ def test_the_stereo_options_reject_a_weight_that_is_not_positive():
     with pytest.raises(ValueError, match="stereo_weight"):
         get_tracker("mass-spring-body", limb_stereo=True, stereo_weight=0.0)
     assert get_tracker("mass-spring-body", limb_stereo=True).params["stereo_weight"] > 0
+    for bad in (-0.1, 0.7):  # a share of the arms' particles, at most half of them
+        with pytest.raises(ValueError, match="hand_proposal"):
+            get_tracker("mass-spring-body", hand_proposal=bad)
+    assert get_tracker("mass-spring-body").params["hand_proposal"] == pytest.approx(0.1)
 
 
 SKIN_RGB = (224, 172, 140)  # chromaticity (0.417, 0.320): the skin prior's mean
