@@ -341,7 +341,9 @@ def render(doc, a) -> list[str]:
     if sl:
         lines += ["", f"The paper's tracker (`--param limb_stereo=false --param hand_proposal=0`): {sl['step_ms']:.1f} ms "
                   f"per frame ({sl['fps']:.1f} fps). Ours spends {sp['split_ms'].get('stereo_s', float('nan')):.1f} ms "
-                  "of its frame on the disparity map."]
+                  f"of its frame on the disparity map and {sp['split_ms'].get('hands_s', float('nan')):.1f} ms on the "
+                  "hand candidates. The parts are summed over every frame from the first, the initialisation's "
+                  "included, and divided by the tracked frames."]
     lines.append("")
     return lines
 

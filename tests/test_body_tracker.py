@@ -486,29 +486,52 @@ def test_the_stereo_options_reject_a_weight_that_is_not_positive():
 SKIN_RGB = (224, 172, 140)  # chromaticity (0.417, 0.320): the skin prior's mean
 
 
-def _hand_scene(body, hand_uv, z_surface, r_px, face=True):
-    """A grey rectified left image with a skin disc (the hand) at ``hand_uv`` and, with ``face``,
-    a skin disc on the stance's head; the disparity map reads the hand's surface everywhere."""
+def _disc(shape, centre, r):
+    """Boolean mask of the pixels (centres at integers) within ``r`` of ``centre``."""
+    yy, xx = np.mgrid[:shape[0], :shape[1]]
+    return (xx - centre[0]) ** 2 + (yy - centre[1]) ** 2 <= r * r
+
+
+def _hand_scene(body, hands_at, face=True):
+    """A grey rectified left and right image pair with skin discs ``hands_at`` ((uv, depth of
+    the surface, radius px), ...) and, with ``face``, a skin disc on the stance's head; the
+    disparity map reads each disc's disparity on the disc and a wall 1 m away elsewhere; the
+    right image has each disc shifted by its disparity over a random texture."""
     rig = _scene_rig()
     pair = ms.RectifiedPair(rig)
     T = pair.rect_from_world(rig)
     w, h = pair.size
-    img = np.full((h, w, 3), 120, np.uint8)
+    rng = np.random.default_rng(7)
+    tex = cv2.GaussianBlur(rng.integers(60, 200, (h, w, 3)).astype(np.uint8), (0, 0), 1.5)
+    skin = np.clip(np.array(SKIN_RGB, np.float32) * (0.9 + 0.2 * cv2.GaussianBlur(rng.random((h, w)), (0, 0), 1.2))[..., None],
+                   0, 255).astype(np.uint8)
+    grey_wall = np.full((h, w, 3), 120, np.uint8)
+    left, right = grey_wall.copy(), grey_wall.copy()
     X = _stance(body)
+    D = np.full((h // 2, w // 2), pair.baseline_px / 1.0, np.float32)
+    discs = list(hands_at)
     if face:
         huv, hz = pair.project(T, X[mdl.HEAD])
-        cv2.circle(img, (int(huv[0]), int(huv[1])), int(pair.fx * body.radii["head"] / hz), SKIN_RGB, -1)
-    cv2.circle(img, (int(round(hand_uv[0])), int(round(hand_uv[1]))), r_px, SKIN_RGB, -1)
-    D = np.full((h // 2, w // 2), pair.baseline_px / z_surface, np.float32)
-    return pair, T, img, X, D
+        discs.append((huv, hz, pair.fx * body.radii["head"] / hz))
+    for uv, z, r in discs:
+        m = _disc((h, w), uv, r)
+        left[m] = skin[m]
+        d = pair.baseline_px / z
+        shifted = cv2.warpAffine(skin, np.float32([[1, 0, -d], [0, 1, 0]]), (w, h), borderMode=cv2.BORDER_REFLECT)
+        mr = cv2.warpAffine(m.astype(np.uint8), np.float32([[1, 0, -d], [0, 1, 0]]), (w, h), flags=cv2.INTER_NEAREST) > 0
+        right[mr] = shifted[mr]
+        D[cv2.resize(m.astype(np.uint8), (w // 2, h // 2), interpolation=cv2.INTER_NEAREST) > 0] = d
+    return pair, T, left, right, X, D
 
 
 def test_hand_candidates_find_the_skin_hand_at_its_disparity_not_the_face(body):
-    """``hand_proposal``'s detector: a skin disc near the right arm's hanging hand, a skin face on
-    the head. The right arm's candidate is the disc's centre (within half a pixel: the
-    half-resolution pixels' centroid of a disc) at the disparity's depth plus the hand's half
-    thickness (exact: the median of a constant map); the face gives no candidate, nor does a
-    disc beyond both arms' reach."""
+    """``hand_proposal``'s detector: a skin disc near the right arm's hanging hand (centred on a
+    half-resolution pixel, so its half-resolution pixels' centroid is its centre), a skin face on
+    the head. The right arm's candidate is the disc's centre (1e-9 px) at the disparity's depth
+    plus the hand's half thickness (1e-6 m: the median of the disc's disparities); the face gives
+    no candidate; a hand 1.6 head radii beside the face is found; a disc beyond both arms' reach
+    is not; without a disparity map the depth comes from the correlation with the right image
+    (within what half a pixel of disparity makes)."""
     from trackers.body import hands
 
     X = _stance(body)
@@ -517,26 +540,78 @@ def test_hand_candidates_find_the_skin_hand_at_its_disparity_not_the_face(body):
     T = pair.rect_from_world(rig)
     hand = X[mdl.LIMBS["arm_right"][2]] + np.array([0.0, -0.08, -0.03])
     uv, z = pair.project(T, hand)
-    pair, T, img, X, D = _hand_scene(body, uv, z, 5)  # 10 px across: within a hand's length (12 px here)
-    cands = hands.hand_candidates(pair, T, img, hd.SkinChroma(), X, body, D)
+    uv = 2 * np.floor(uv / 2) + 0.5  # the centre of a 2 x 2 block: a half-resolution pixel's centre
+    pair, T, left, right, X, D = _hand_scene(body, [(uv, z, 5)])  # 10 px across: within a hand's length (21 px)
+    cands = hands.hand_candidates(pair, T, left, hd.SkinChroma(), X, body, D)
     assert len(cands["arm_right"]) == 1
     cuv, cz = pair.project(T, cands["arm_right"][0])
-    assert np.abs(cuv - np.round(uv)).max() <= 0.5 + 1e-9  # a half-resolution pixel's quantisation, per axis
+    assert np.abs(cuv - uv).max() < 1e-9
     assert cz == pytest.approx(z + hd.HAND_HALF_THICKNESS_M, abs=1e-6)
+    # the correlation instead of the map
+    got = hands.hand_candidates(pair, T, left, hd.SkinChroma(), X, body, None, right)["arm_right"]
+    assert len(got) == 1
+    gz = pair.project(T, got[0])[1]
+    assert abs(gz - (z + hd.HAND_HALF_THICKNESS_M)) < z * z * hd.HAND_DISPARITY_SIGMA_PX / pair.baseline_px
     # the face alone: no candidate for either arm
-    pair, T, img, X, D = _hand_scene(body, (-50.0, -50.0), z, 6)
-    assert hands.hand_candidates(pair, T, img, hd.SkinChroma(), X, body, D) == {"arm_left": [], "arm_right": []}
+    pair, T, left, right, X, D = _hand_scene(body, [])
+    assert hands.hand_candidates(pair, T, left, hd.SkinChroma(), X, body, D) == {"arm_left": [], "arm_right": []}
+    # a hand raised beside the face, 1.6 head radii from its centre (the exclusion is 1.3)
+    huv, hz = pair.project(T, X[mdl.HEAD])
+    r_head = pair.fx * body.radii["head"] / hz
+    beside = (huv[0] - 1.6 * r_head - 3, huv[1])  # its disc (3 px) wholly outside the face's
+    pair, T, left, right, X, D = _hand_scene(body, [(beside, hz, 3)])
+    found = hands.hand_candidates(pair, T, left, hd.SkinChroma(), X, body, D)
+    assert any(np.abs(pair.project(T, c)[0] - beside).max() < 1.0 for c in found["arm_left"] + found["arm_right"])
     # a hand 1.2 m to the person's right of the right shoulder: out of reach
     far = X[mdl.LIMBS["arm_right"][0]] + np.array([0.0, -1.2, 0.0])
     fuv, fz = pair.project(T, far)
-    pair, T, img, X, D = _hand_scene(body, fuv, fz, 6, face=False)
-    assert hands.hand_candidates(pair, T, img, hd.SkinChroma(), X, body, D) == {"arm_left": [], "arm_right": []}
+    pair, T, left, right, X, D = _hand_scene(body, [(fuv, fz, 6)], face=False)
+    assert hands.hand_candidates(pair, T, left, hd.SkinChroma(), X, body, D) == {"arm_left": [], "arm_right": []}
 
 
-def test_proposal_puts_the_hand_centre_on_a_candidate_and_keeps_the_elbow(body, monkeypatch):
+def test_reach_arm_puts_the_hand_centre_on_the_target_with_the_bones_kept(body):
+    """Two-bone inverse kinematics: for targets within reach, the bones keep their lengths
+    (1e-9 m), the hand centre is the target, and the elbow is the nearest to the old one of the
+    circle of elbows that do it (checked against 720 points of that circle); a target beyond
+    reach gets the arm straight toward it."""
+    from trackers.body import hands
+
+    rng = np.random.default_rng(11)
+    L1, L2 = body.limb_lengths[0]
+    ext = body.end_extension[0]
+    R = L2 + ext / 2
+    S = rng.normal(0, 0.05, (200, 3)) + [0, 0.2, 1.4]
+    En = S + rng.normal(0, 0.2, (200, 3))
+    dirs = rng.normal(size=(200, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    dist = rng.uniform(abs(L1 - R) + 0.02, L1 + R - 0.02, (200, 1))
+    C = S + dist * dirs
+    E, W = hands.reach_arm(S, En, C, L1, L2, ext)
+    assert np.allclose(np.linalg.norm(E - S, axis=1), L1, atol=1e-9)
+    assert np.allclose(np.linalg.norm(W - E, axis=1), L2, atol=1e-9)
+    from trackers.body.limbs import hand_centre
+    hc = hand_centre(np.stack([S, E, W], 1), mdl.extended(body, "arm_left", np.stack([S, E, W], 1)))
+    assert np.abs(hc - C).max() < 1e-9
+    for k in range(0, 200, 20):  # the nearest elbow of the circle
+        u = dirs[k]
+        a = (L1 * L1 - R * R + dist[k, 0] ** 2) / (2 * dist[k, 0])
+        h = np.sqrt(L1 * L1 - a * a)
+        p = np.cross(u, [0, 0, 1.0])
+        p /= np.linalg.norm(p)
+        q = np.cross(u, p)
+        t = np.linspace(0, 2 * np.pi, 720, endpoint=False)[:, None]
+        circle = S[k] + a * u + h * (np.cos(t) * p + np.sin(t) * q)
+        assert np.linalg.norm(E[k] - En[k]) <= np.linalg.norm(circle - En[k], axis=1).min() + 1e-12
+    far = S + (L1 + R + 0.3) * dirs
+    E, W = hands.reach_arm(S, En, far, L1, L2, ext)
+    assert np.allclose(E, S + L1 * dirs) and np.allclose(W, S + (L1 + L2) * dirs)
+
+
+def test_proposal_puts_the_hand_centre_on_a_candidate_and_keeps_the_shoulder(body, monkeypatch):
     """With the proposal's noise off, a proposed particle's hand centre (half-way along the
-    forearm's extension past the wrist) is exactly one of the candidates, its shoulder and elbow
-    are the particle's own, and about ``share`` of the particles are proposed."""
+    forearm's extension past the wrist) is exactly one of the candidates, its shoulder is the
+    particle's own and its bones their lengths, and about ``share`` of the particles are
+    proposed."""
     from trackers.body import hands
     from trackers.body.limbs import hand_centre
 
@@ -546,17 +621,19 @@ def test_proposal_puts_the_hand_centre_on_a_candidate_and_keeps_the_elbow(body, 
     idx = list(mdl.LIMBS["arm_left"])
     parts = X[idx][None] + rng.normal(0, 0.02, (4000, 3, 3))
     C = [X[idx[2]] + np.array([0.2, 0.1, 0.3]), X[idx[2]] + np.array([0.3, 0.0, 0.1])]
-    ext = body.end_extension[0]
-    out = hands.propose(parts, C, 0.3, ext, np.random.default_rng(5))
+    L, ext = body.limb_lengths[0], body.end_extension[0]
+    out = hands.propose(parts, C, 0.3, L, ext, np.random.default_rng(5))
     moved = np.any(out != parts, axis=(1, 2))
     # the share: 3 binomial standard deviations of 4000 draws at 0.3
     assert abs(moved.mean() - 0.3) < 3 * np.sqrt(0.3 * 0.7 / 4000)
-    assert np.array_equal(out[:, :2], parts[:, :2])
+    assert np.array_equal(out[:, 0], parts[:, 0])
+    assert np.allclose(np.linalg.norm(out[moved, 1] - out[moved, 0], axis=1), L[0], atol=1e-9)
+    assert np.allclose(np.linalg.norm(out[moved, 2] - out[moved, 1], axis=1), L[1], atol=1e-9)
     hc = hand_centre(out[moved], mdl.extended(body, "arm_left", out[moved]))
     dist = np.min([np.linalg.norm(hc - c, axis=1) for c in C], axis=0)
     assert dist.max() < 1e-9
     assert 0.3 < np.mean(np.linalg.norm(hc - C[0], axis=1) < 1e-9) < 0.7  # both candidates drawn
-    assert np.array_equal(hands.propose(parts, [], 0.3, ext, rng), parts)
+    assert np.array_equal(hands.propose(parts, [], 0.3, L, ext, rng), parts)
 
 
 def test_limb_filter_with_the_hand_proposal_catches_a_fast_raise(body):

@@ -13,15 +13,19 @@ whole: per arm, its pixel farthest from the arm's shoulder (in the image) is the
 (the finger tips of an arm held away from the body) and the hand is the component's pixels
 within a hand's length (the model's extension of the forearm over the hand) of it; their centroid, at the
 depth of the stereo correspondence there (the limbs' disparity map with ``limb_stereo``, the
-median of its valid pixels over the hand; otherwise the head tracker's correlation search),
+median of its valid pixels over the hand; without the map, or where it has fewer than three
+there, the head tracker's correlation search),
 plus half a hand's thickness, is a candidate hand centre in the world. A component without a
 depth gives no candidate.
 
 Proposal (:func:`propose`): each particle of an arm's filter is, with probability ``share``,
 replaced after the motion model by one whose hand centre (:func:`trackers.body.limbs.hand_centre`)
 lies on a candidate within the arm's reach of its shoulder (chosen at random among those),
-plus Gaussian noise of :data:`PROPOSAL_SIGMA_M`; its elbow stays where the particle had it, and
-the model's constraints then settle the bones (:func:`trackers.body.model.solve`). The
+plus Gaussian noise of :data:`PROPOSAL_SIGMA_M`: its shoulder stays, and the elbow goes to the
+point nearest the particle's own from which the bones reach the candidate (:func:`reach_arm`,
+two-bone inverse kinematics; moving the wrist alone left the bones to the model's constraints,
+which split the stretched forearm and put the hand 0.16 m off the candidate on a fast raise).
+The model's constraints (:func:`trackers.body.model.solve`) then apply as to every particle. The
 particles keep the likelihood as their weight: the jump to a seen hand is a component of the
 motion model's mixture (as the paper's depth-noise component is), not an importance density
 whose ratio to the prior would be corrected for (ICONDENSATION, Isard and Blake 1998, corrects
@@ -100,7 +104,7 @@ def hand_candidates(pair, rect_from_world, left, skin, X, body: mdl.BodyModel, d
                 d = d[d > 0]
                 if len(d) >= 3:
                     z = pair.baseline_px / float(np.median(d))
-            elif right is not None:
+            if z is None and right is not None:  # no map, or the matcher found nothing on the hand
                 z = stereo_depth(pair, left, right, uv, s * r_hand)
             if z is None:
                 continue
@@ -111,11 +115,49 @@ def hand_candidates(pair, rect_from_world, left, skin, X, body: mdl.BodyModel, d
     return out
 
 
-def propose(particles, candidates, share: float, extension: float, rng) -> np.ndarray:
+def _unit(v):
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+
+
+def reach_arm(shoulder, elbow_near, target, upper: float, forearm: float, extension: float):
+    """Two-bone inverse kinematics for hand centres: (elbow, wrist) arrays (M, 3) with the
+    bones ``upper`` and ``forearm`` long and the hand centre (``extension / 2`` past the wrist
+    along the forearm) on ``target``; of the circle of such elbows (where the sphere of radius
+    ``upper`` about the shoulder meets the sphere of radius ``forearm + extension / 2`` about
+    the target) the point nearest ``elbow_near``. A target beyond the arm's reach gets the arm
+    straight toward it; one nearer the shoulder than the bones allow gets the elbow in the
+    direction of ``elbow_near`` and the forearm pointing at the target."""
+    S, En, C = (np.asarray(x, float) for x in (shoulder, elbow_near, target))
+    R = forearm + 0.5 * extension
+    v = C - S
+    d = np.linalg.norm(v, axis=-1, keepdims=True)
+    u = _unit(v)
+    a = (upper * upper - R * R + d * d) / (2.0 * np.maximum(d, 1e-12))  # along u, to the circle's centre
+    h = np.sqrt(np.maximum(upper * upper - a * a, 0.0))
+    w = En - S
+    w = w - (w * u).sum(-1, keepdims=True) * u  # the old elbow's direction off the shoulder-target axis
+    small = np.linalg.norm(w, axis=-1) < 1e-9
+    if small.any():  # on the axis: any perpendicular will do
+        alt = np.cross(u[small], np.array([0.0, 0.0, 1.0]))
+        bad = np.linalg.norm(alt, axis=-1) < 1e-9
+        alt[bad] = np.cross(u[small][bad], np.array([1.0, 0.0, 0.0]))
+        w[small] = alt
+    E = S + a * u + h * _unit(w)
+    far = (d[:, 0] >= upper + R)
+    E[far] = S[far] + upper * u[far]
+    near = (d[:, 0] <= abs(upper - R))
+    E[near] = S[near] + upper * _unit(En[near] - S[near])
+    W = E + forearm * _unit(C - E)
+    return E, W
+
+
+def propose(particles, candidates, share: float, lengths, extension: float, rng) -> np.ndarray:
     """Particles (N, 3, 3) of an arm (shoulder, elbow, wrist) with, for each one with probability
-    ``share``, the wrist moved so that the hand centre lies on one of ``candidates`` (chosen at
-    random) plus noise (module docstring); the elbow unchanged, the bones left to the model's
-    constraints. ``extension``: the arm's :attr:`trackers.body.model.BodyModel.end_extension`."""
+    ``share``, the arm bent by :func:`reach_arm` so that its hand centre lies on one of
+    ``candidates`` (chosen at random) plus noise (module docstring), its shoulder the particle's
+    own and its elbow the nearest to the particle's that does it. ``lengths``: the arm's two
+    bones (:attr:`trackers.body.model.BodyModel.limb_lengths`); ``extension``: its
+    :attr:`trackers.body.model.BodyModel.end_extension`."""
     p = np.array(particles, float)
     if not len(candidates) or share <= 0:
         return p
@@ -124,8 +166,5 @@ def propose(particles, candidates, share: float, extension: float, rng) -> np.nd
         return p
     C = np.asarray(candidates, float)[rng.integers(0, len(candidates), len(pick))]
     C = C + rng.normal(0, PROPOSAL_SIGMA_M, C.shape)
-    elbow = p[pick, 1]
-    d = C - elbow
-    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
-    p[pick, 2] = C - 0.5 * extension * d  # the hand centre is half the extension beyond the wrist
+    p[pick, 1], p[pick, 2] = reach_arm(p[pick, 0], p[pick, 1], C, lengths[0], lengths[1], extension)
     return p

@@ -189,7 +189,8 @@ class LimbFilter:
             p[depth] += ray * (self.rng.normal(0, 1, (int(depth.sum()), 3)) * self.depth_sigma)[..., None]
         if self.proposal is not None:
             cands, share = self.proposal
-            p = hands.propose(p, cands, share, self.body.end_extension[list(mdl.LIMBS).index(self.name)], self.rng)
+            k = list(mdl.LIMBS).index(self.name)
+            p = hands.propose(p, cands, share, self.body.limb_lengths[k], self.body.end_extension[k], self.rng)
         full = np.repeat(X[None], self.n, 0)
         full[:, self.idx] = p
         mdl.solve(self.body, full, self.inv_mass)

@@ -151,6 +151,8 @@ class MassSpringBodyTracker:
         self.timing = {k: 0.0 for k in ("image_s", "head_s", "motion_s", "measurement_s", "physics_s")}
         if self.params["limb_stereo"]:
             self.timing["stereo_s"] = 0.0  # the disparity map (``limb_stereo``)
+        if self.params["hand_proposal"] > 0:
+            self.timing["hands_s"] = 0.0  # the hand candidates from the skin (``hand_proposal``)
         self.tracked_frames = 0
 
     def step(self, frame):
@@ -336,9 +338,13 @@ class MassSpringBodyTracker:
             self.timing["stereo_s"] += spent
             t0 += spent  # the motion model's time without the stereo map's
         if self.params["hand_proposal"] > 0:
+            ts = time.perf_counter()
             cands = hands.hand_candidates(self.pair, T, left, self.skin, self.X, self.body, D, right)
             for name in ("arm_left", "arm_right"):
                 self.filters[name].proposal = (cands[name], self.params["hand_proposal"])
+            spent = time.perf_counter() - ts
+            self.timing["hands_s"] += spent
+            t0 += spent  # the motion model's time without the hands' detection
         for f in self.filters.values():
             f.predict(self.X, self.X_prev, cam, motion_at)
         if self.params["hand_stereo"]:
