@@ -80,8 +80,8 @@ crossing arms, the breakdown when the person turns) are measured on the paper's 
 
 Hand proposal (``hand_proposal``, the share of an arm filter's particles, 0.1 by default; our
 addition, :mod:`trackers.body.hands`): after the motion model, that share of an arm's particles
-is moved to put its hand on a skin blob within the arm's reach. Over seeds 0-2 on the wave scene
-(with ``limb_stereo``) 34.3 -> 33.2 mm, 3.4 -> 3.2 px, person 3 45 -> 43 mm, no limb lost either
+is bent to put its hand on a skin blob within the arm's reach. Over seeds 0-2 on the wave scene
+(with ``limb_stereo``) 34.3 -> 33.1 mm, 3.4 -> 3.2 px, person 3 45 -> 43 mm, no limb lost either
 way; on a synthetic arm raised in one frame (tests/test_body_tracker.py) the filter is within
 1 px after three frames, where without it the wrist is still 32 px off.
 

@@ -40,7 +40,7 @@ arms' particles, 0.1 by default) draws arm hypotheses from the skin blobs that c
 skin around it. The paper's tracker, whose claims BENCHMARKS.md measures, is
 ``limb_stereo=false, hand_proposal=0``: the paper's single view leaves the limbs' depth to the
 motion model, and on the wave scene over seeds 0-2 that tracker averages 77 mm over the five
-persons (persons 3 and 5: 87 and 99 mm) with 4 limbs lost in 15 runs, ours 33 mm (28-44) with
+persons (persons 3 and 5: 87 and 99 mm) with 4 limbs lost in 15 runs, ours 33 mm (27-45) with
 none (BENCHMARKS.md; the docstring of :mod:`.limbs`).
 
 Output: a :class:`trackers.protocol.KeypointEstimate` with the 16 points of the model in 3D
