@@ -177,7 +177,12 @@ def _draw(img, rig, a, b, r, colour):
 N_FRAMES = 30  # from the hanging arm: the wrist travels 0.6 m, a few cm per frame
 
 
-def test_limb_filter_recovers_a_raised_arm(body):
+def _raised_arm_scene(body, hand_rgb=None):
+    """The left arm raised sideways by 60 degrees, the elbow bent so the forearm points up, drawn
+    blue as the cylinder model has it (the forearm's cylinder runs on past the wrist over the
+    hand; with ``hand_rgb`` that part is painted the hand's colour) on a grey wall; the colour
+    model knows the arm's blue and the wall. Returns (rig, pair, T, X the stance, truth (3, 3) of
+    the arm, rectified left image, edge image, colours, an empty occlusion grid)."""
     rig = _scene_rig()
     pair = ms.RectifiedPair(rig)
     T = pair.rect_from_world(rig)
@@ -185,16 +190,16 @@ def test_limb_filter_recovers_a_raised_arm(body):
     truth = X.copy()
     a, b, c = mdl.LIMBS["arm_left"]
     L1, L2 = body.limb_lengths[0]
-    # the left arm raised sideways by 60 degrees, the elbow bent so the forearm points up
     up_side = np.array([0.0, np.sin(np.radians(60)), -np.cos(np.radians(60))])
     truth[b] = truth[a] + L1 * up_side
     truth[c] = truth[b] + L2 * np.array([0.0, 0.3, 0.954])
     blue = (60, 80, 200)
     img = np.full((240, 320, 3), 200, np.uint8)
-    # the arm as the cylinder model has it: the forearm's cylinder runs on past the wrist over the hand
     far = mdl.extended(body, "arm_left", truth[[a, b, c]])[2]
     _draw(img, rig, truth[a], truth[b], body.radii["upper_arm_left"], blue)
     _draw(img, rig, truth[b], far, body.radii["forearm_left"], blue)
+    if hand_rgb is not None:
+        _draw(img, rig, truth[c], far, body.radii["forearm_left"], hand_rgb)
     left, _ = pair.rectify({"left": img, "right": img}, ["left", "right"])
     E = ms.edge_image(ms.grey(left), None)
     colours = ms.ColourModel(["upper_arm_left", "forearm_left"])
@@ -202,6 +207,11 @@ def test_limb_filter_recovers_a_raised_arm(body):
         colours.ref[cyl][:] = blue
     colours.background_level(np.full((240, 320, 3), 200, np.uint8), np.random.default_rng(0))
     Z = np.full((60, 80), np.inf, np.float32)  # nothing in front
+    return rig, pair, T, X, truth[[a, b, c]], left, E, colours, Z
+
+
+def test_limb_filter_recovers_a_raised_arm(body):
+    rig, pair, T, X, truth, left, E, colours, Z = _raised_arm_scene(body)
     f = LimbFilter("arm_left", body, np.random.default_rng(1))
     f.start(X)  # from the hanging arm
     state = X.copy()
@@ -210,7 +220,7 @@ def test_limb_filter_recovers_a_raised_arm(body):
         mean, _ = f.weigh(state, lambda p: f.loglik(pair, T, E, left.astype(np.float32), colours, Z, float(E.mean()), p),
                           layers=3)
     uv_est, _ = pair.project(T, mean)
-    uv_true, _ = pair.project(T, truth[[a, b, c]])
+    uv_true, _ = pair.project(T, truth)
     err = np.linalg.norm(uv_est - uv_true, axis=1)
     # within 4 px (the arm is 9 px wide here; the 200 particles' spread is about 2 px)
     assert err.max() < 4.0, err
@@ -643,30 +653,8 @@ def test_limb_filter_with_the_hand_proposal_catches_a_fast_raise(body):
     (the arm 9 px wide); without it the wrist is still more than 20 px away."""
     from trackers.body import hands
 
-    rig = _scene_rig()
-    pair = ms.RectifiedPair(rig)
-    T = pair.rect_from_world(rig)
-    X = _stance(body)
-    truth = X.copy()
-    a, b, c = mdl.LIMBS["arm_left"]
-    L1, L2 = body.limb_lengths[0]
-    up_side = np.array([0.0, np.sin(np.radians(60)), -np.cos(np.radians(60))])
-    truth[b] = truth[a] + L1 * up_side
-    truth[c] = truth[b] + L2 * np.array([0.0, 0.3, 0.954])
-    blue = (60, 80, 200)
-    img = np.full((240, 320, 3), 200, np.uint8)
-    ext_pts = mdl.extended(body, "arm_left", truth[[a, b, c]])
-    _draw(img, rig, truth[a], truth[b], body.radii["upper_arm_left"], blue)
-    _draw(img, rig, truth[b], ext_pts[2], body.radii["forearm_left"], blue)
-    _draw(img, rig, truth[c], ext_pts[2], body.radii["forearm_left"], SKIN_RGB)  # the hand
-    left, _ = pair.rectify({"left": img, "right": img}, ["left", "right"])
-    E = ms.edge_image(ms.grey(left), None)
-    colours = ms.ColourModel(["upper_arm_left", "forearm_left"])
-    for cyl in colours.cylinders:
-        colours.ref[cyl][:] = blue
-    colours.background_level(np.full((240, 320, 3), 200, np.uint8), np.random.default_rng(0))
-    Z = np.full((60, 80), np.inf, np.float32)
-    _, zh = pair.project(T, 0.5 * (truth[c] + ext_pts[2]))
+    rig, pair, T, X, truth, left, E, colours, Z = _raised_arm_scene(body, SKIN_RGB)
+    _, zh = pair.project(T, 0.5 * (truth[2] + mdl.extended(body, "arm_left", truth)[2]))
     D = np.full((120, 160), pair.baseline_px / (zh - body.radii["forearm_left"]), np.float32)
     errs = {}
     for share in (0.0, 0.1):
@@ -680,7 +668,7 @@ def test_limb_filter_with_the_hand_proposal_catches_a_fast_raise(body):
             mean, _ = f.weigh(X, lambda p: f.loglik(pair, T, E, left.astype(np.float32), colours, Z, float(E.mean()), p),
                               layers=3)
         uv_est, _ = pair.project(T, mean)
-        uv_true, _ = pair.project(T, truth[[a, b, c]])
+        uv_true, _ = pair.project(T, truth)
         errs[share] = np.linalg.norm(uv_est - uv_true, axis=1)
     assert errs[0.1].max() < 5.0, errs
     assert errs[0.0][2] > 20.0, errs
