@@ -6,7 +6,7 @@ by a fast raise) is found again where the image shows its hand.
 Detection (:func:`hand_candidates`), once a frame in the rectified left image at half
 resolution: pixels whose skin probability (the head tracker's :class:`trackers.body.head.SkinChroma`,
 fitted to the face) exceeds :data:`SKIN_P`, less the head's disc and the neck below it
-(:data:`HEAD_MARGIN` head radii around the segment from the head point to the neck point),
+(:data:`trackers.body.head.HEAD_MARGIN` head radii around the segment from the head point to the neck point),
 in connected components of at least :data:`MIN_AREA` of a hand's disc at the person's depth.
 A short sleeve leaves the forearm's skin joined to the hand's, so a component is not taken
 whole: per arm, its pixel farthest from the arm's shoulder (in the image) is the hand's far end
@@ -40,10 +40,9 @@ import cv2
 import numpy as np
 
 from . import model as mdl
-from .head import HAND_HALF_THICKNESS_M, stereo_depth
+from .head import HAND_HALF_THICKNESS_M, HEAD_MARGIN, stereo_depth
 
 SKIN_P = 0.3
-HEAD_MARGIN = 1.3
 MIN_AREA = 0.25
 HAND_RADIUS = 1.2  # the hand's radius over the forearm's (``hand_stereo`` takes the same)
 PROPOSAL_SIGMA_M = 0.02
