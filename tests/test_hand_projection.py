@@ -421,3 +421,75 @@ def test_grouped_occlusion_pretests_give_the_same_visibility():
     assert 0.1 < a[valid].mean() < 0.9  # both visible and hidden samples are being decided
     assert np.array_equal(a, visibility(Q, planes, centre, **kw))
     assert np.array_equal(a, visibility(Q, planes, centre, **kw, groups=np.arange(len(model.primitives))))
+
+
+def _turning_hand_outlines(anchored: bool, steps: int = 360):
+    """The open hand 0.4 m in front of a camera, turned about the optical axis through a whole
+    turn in ``steps`` steps (one degree each) with the fingers flexed a little: its outlines."""
+    from trackers.hand.outline import hand_outline
+
+    model = QuadricHand()
+    cam = Camera("c", np.array([[800.0, 0, 319.5], [0, 800, 239.5], [0, 0, 1]]), np.zeros(5), np.eye(4), (640, 480))
+    a = np.radians(np.arange(steps) * 360.0 / steps)
+    W = np.tile(np.eye(4), (steps, 1, 1))
+    W[:, :3, :3] = Rotation.from_euler("z", a[:, None]).as_matrix() @ Rotation.from_euler("x", 20, degrees=True).as_matrix()
+    W[:, :3, 3] = [0.0, 0.0, 0.4]
+    q = np.tile(np.clip(np.full(20, 0.2), model.spec.limits_rad[:, 0], model.spec.limits_rad[:, 1]), (steps, 1))
+    return model, hand_outline(model, cam, q, world_from_hand=W, occlusion=False, anchored=anchored)
+
+
+def test_anchored_samples_move_continuously_where_the_principal_axis_jumps():
+    """A sample index names the same part of the outline between nearby poses when the samples
+    are anchored (trackers/hand/outline.py, "Anchored samples"). Turning the hand about the
+    optical axis turns its image rigidly about the principal point, so every anchored sample of
+    the next pose is this pose's sample turned by the step (1 degree), to rounding (1e-6 px).
+    Unanchored, the palm's ellipse's principal-axis angle wraps by pi twice a turn and its
+    samples jump across the palm (more than 100 px here; every primitive's jumps somewhere in
+    the turn): the discontinuity that the UKFs' edge measurement read as 160 px residuals."""
+    model, o = _turning_hand_outlines(anchored=True)
+    _, o0 = _turning_hand_outlines(anchored=False)
+    c, s = np.cos(np.radians(1.0)), np.sin(np.radians(1.0))
+    pp = np.array([319.5, 239.5])
+
+    def turned_error(out):
+        rel = out.uv_px[:-1] - pp
+        want = np.stack([c * rel[..., 0] - s * rel[..., 1], s * rel[..., 0] + c * rel[..., 1]], -1) + pp
+        both = out.valid[1:] & out.valid[:-1]
+        return np.linalg.norm(out.uv_px[1:] - want, axis=-1), both
+
+    err, both = turned_error(o)
+    assert both.mean() > 0.7  # most samples inside the image at both poses
+    assert err[both].max() < 1e-6
+    err0, both0 = turned_error(o0)
+    palm = np.isin(o0.primitive, [m for m, pr in enumerate(model.primitives) if pr.kind == "ellipsoid"])
+    assert err0[both0 & palm[None]].max() > 100.0
+
+
+def test_anchored_samples_lie_on_the_same_outline():
+    """Anchoring moves where the samples start, not the outline: every line pair's samples are
+    the unanchored ones (as a set, to 1e-9 px), and every anchored ellipse sample lies on the
+    unanchored samples' ellipse: within the largest gap between a chord of the polygon through
+    them and the ellipse of it (the sagitta: for n samples at equal parameter steps the affine
+    image of a circle's, at most a (1 - cos(pi / n)) with a the semi-major axis)."""
+    model, o = _turning_hand_outlines(anchored=True, steps=37)
+    _, o0 = _turning_hand_outlines(anchored=False, steps=37)
+    compared = 0
+    for m, pr in enumerate(model.primitives):
+        sel = o.primitive == m
+        for n in range(o.uv_px.shape[0]):
+            if not (o.valid[n, sel].all() and o0.valid[n, sel].all()):  # wholly in the image at both
+                continue
+            a, b = o.uv_px[n, sel], o0.uv_px[n, sel]
+            compared += 1
+            if pr.kind in ("cone", "cylinder"):
+                key = lambda p: p[np.lexsort((p[:, 1], p[:, 0]))]
+                assert np.abs(key(a) - key(b)).max() < 1e-9
+                continue
+            # distance of each anchored sample to the closed polygon through the unanchored ones
+            p, q = b, np.roll(b, -1, axis=0)
+            d = q - p
+            t = np.clip(np.einsum("kpi,pi->kp", a[:, None] - p[None], d) / np.einsum("pi,pi->p", d, d), 0, 1)
+            gap = np.linalg.norm(a[:, None] - (p[None] + t[..., None] * d[None]), axis=-1).min(1)
+            r = np.linalg.norm(b - b.mean(0), axis=1).max()  # the semi-major axis (the samples' centroid is the centre)
+            assert gap.max() <= r * (1 - np.cos(np.pi / len(b))) + 1e-6
+    assert compared > 0.5 * len(model.primitives) * o.uv_px.shape[0]  # 62 % when written

@@ -59,7 +59,7 @@ def measure_edges(model, cameras, images, *, joints_rad, world_from_hand, max_po
     docstring). ``images``: RGB arrays in the cameras' order."""
     z, per = [], []
     for cam, img in zip(cameras, images):
-        o = hand_outline(model, cam, joints_rad, world_from_hand=world_from_hand)
+        o = hand_outline(model, cam, joints_rad, world_from_hand=world_from_hand, anchored=True)
         idx = np.flatnonzero(o.visible[0])
         if len(idx) > max_points:
             idx = idx[np.linspace(0, len(idx) - 1, max_points).round().astype(int)]
@@ -86,7 +86,8 @@ def predict_offsets(model, m: EdgeMeasurement, *, joints_rad, world_from_hand) -
     normal. A sample a pose cannot show predicts no change (0)."""
     out = []
     for cam, keep, uv0, n0, _ in m.per_camera:
-        o = hand_outline(model, cam, joints_rad, world_from_hand=world_from_hand, occlusion=False, subset=keep)
+        o = hand_outline(model, cam, joints_rad, world_from_hand=world_from_hand, occlusion=False, subset=keep,
+                         anchored=True)
         d = np.einsum("spi,pi->sp", o.uv_px - uv0, n0)
         out.append(np.where(o.valid, d, 0.0))
     return np.concatenate(out, axis=1) if out else np.zeros((len(world_from_hand), 0))

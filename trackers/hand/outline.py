@@ -16,6 +16,23 @@ every primitive of :class:`trackers.hand.model.QuadricHand`:
    against primitives whose conservative 2D box (from their bounding spheres) contains the
    sample, the pre-test of section 3.1.1.5 (:mod:`trackers.geometry.occlusion`).
 
+**Anchored samples** (``anchored=True``): where a sample's index must name the same part of
+the outline at nearby poses (the edge measurement of the UKFs,
+:mod:`trackers.hand.edge_measurement`, predicts each sample's displacement between the
+reference pose and the sigma points), the parameter origin of every ellipse is the image
+direction, at the primitive's centre, of its body's x axis (the digit's or the palm's long
+axis), instead of the ellipse's principal axis; every line pair lists first the line on the
+left of the image of its axis (end 0 to end 1) and runs from the end nearer axis end 0. The
+principal axis's angle ``0.5 atan2(2b, a - c)`` jumps by pi where ``b`` changes sign with
+``a < c``, which sends every sample of the ellipse to the opposite side: on the report's
+white-background sequence at 1024x768, the palm's samples at a sigma point 150-160 px from
+where the reference pose put them, read by the UKF as a residual of 160 px. The anchor
+degenerates where the body's x axis points along the viewing ray (a digit pointing at the
+camera), where its samples may turn about a small circle. The chamfer likelihood reads
+positions alone and keeps the unanchored samples (which cost a little less and on which
+pf-hand's figures were measured). Same points as a set: every anchored sample lies on the
+same conic, at the parameter steps shifted by one angle.
+
 Samples behind the camera, truncated away, or of a cone seen from inside its infinite
 extent (imaginary line pair) are marked invalid. A camera inside any primitive's solid is
 an error (:class:`trackers.geometry.quadric.GeometryError`), not NaN.
@@ -82,12 +99,15 @@ def _strictly_increasing(a):
     return True
 
 
-def contour_samples(model: QuadricHand, Q, planes, *, centre, axis_cam, subset=None):
+def contour_samples(model: QuadricHand, Q, planes, *, centre, axis_cam, subset=None, anchor=None):
     """Samples (N, P, 3) in the camera frame, their normalised normals (N, P, 2) and
     validity (N, P) for quadrics already in the camera frame (module docstring, steps 1-3).
     ``axis_cam`` (N, M, 2, 3): the axis ends of cones and cylinders in the camera frame, whose
     images pick the two points on each contour line that (3.58) starts from. ``subset``:
     sorted sample indices (of :func:`sample_owner`'s order) to compute alone (P = its length).
+    ``anchor`` (N, M, 3): per pose and primitive a body-fixed direction in the camera frame at
+    which every ellipse's samples start (module docstring, "Anchored samples"); None: at the
+    ellipse's principal axis.
 
     Compiled (numba, :func:`_contour_kernel`): the formulas of :mod:`trackers.geometry.conic`
     written out per pose, primitive and sample; tests/test_hand_projection.py checks the
@@ -102,7 +122,9 @@ def contour_samples(model: QuadricHand, Q, planes, *, centre, axis_cam, subset=N
         P = len(subset)
     return _contour_kernel(np.ascontiguousarray(Q, float), np.ascontiguousarray(planes, float),
                            np.ascontiguousarray(centre, float), np.ascontiguousarray(axis_cam, float),
-                           kinds, counts, starts, want, P, _ellipse_angles(model))
+                           kinds, counts, starts, want, P, _ellipse_angles(model),
+                           np.zeros((1, 1, 3)) if anchor is None else np.ascontiguousarray(anchor, float),
+                           anchor is not None)
 
 
 def _ellipse_angles(model: QuadricHand) -> np.ndarray:
@@ -135,7 +157,7 @@ def _sample_table(model: QuadricHand):
 
 
 @njit(cache=True)
-def _contour_kernel(Q, planes, centre, axis_cam, kinds, counts, starts, want, P, trig):
+def _contour_kernel(Q, planes, centre, axis_cam, kinds, counts, starts, want, P, trig, anchor, anchored):
     N, M = Q.shape[0], Q.shape[1]
     X = np.full((N, P, 3), np.nan)
     nrm = np.zeros((N, P, 2))
@@ -176,12 +198,21 @@ def _contour_kernel(Q, planes, centre, axis_cam, kinds, counts, starts, want, P,
                     continue
                 ra, rb = np.sqrt(-g2 / a1), np.sqrt(-g2 / c1)
                 ox, oy = d1 / a1, f1 / c1
+                c0, s0p = 1.0, 0.0  # the parameter's origin: the principal axis (unanchored)
+                if anchored:  # at the image direction of the body-fixed axis through the centre
+                    ax, ay, az = anchor[n, m, 0], anchor[n, m, 1], anchor[n, m, 2]
+                    dx, dy = ax * cz - centre[n, m, 0] * az, ay * cz - centre[n, m, 1] * az
+                    ex, ey = (ct * dx + st * dy) / ra, (-st * dx + ct * dy) / rb
+                    en_ = np.sqrt(ex * ex + ey * ey)
+                    if en_ > 0:
+                        c0, s0p = ex / en_, ey / en_
                 for k in range(ns):
                     out = want[s0 + k]
                     if out < 0:
                         continue
-                    px = ra * trig[s0 + k, 0] - ox
-                    py = rb * trig[s0 + k, 1] - oy
+                    ck, sk = trig[s0 + k, 0], trig[s0 + k, 1]
+                    px = ra * (c0 * ck - s0p * sk) - ox
+                    py = rb * (s0p * ck + c0 * sk) - oy
                     x0 = ct * px - st * py
                     x1 = st * px + ct * py
                     lam = -q44 / (q0 * x0 + q1 * x1 + q2)  # (3.29)
@@ -212,8 +243,17 @@ def _contour_kernel(Q, planes, centre, axis_cam, kinds, counts, starts, want, P,
                 az0, az1 = axis_cam[n, m, 0, 2], axis_cam[n, m, 1, 2]
                 ax0, ay0 = axis_cam[n, m, 0, 0] / az0, axis_cam[n, m, 0, 1] / az0
                 ax1, ay1 = axis_cam[n, m, 1, 0] / az1, axis_cam[n, m, 1, 1] / az1
+                first = 1.0  # the sign of the line written as the first of the pair
+                if anchored:  # the line on the left of the axis (end 0 to end 1) first
+                    L0, L1, L2 = sp * ep[0] + sn * en[0], sp * ep[1] + sn * en[1], sp * ep[2] + sn * en[2]
+                    nn = L0 * L0 + L1 * L1
+                    if nn > 0.0:
+                        s_a = (L0 * ax0 + L1 * ay0 + L2) / nn
+                        # the foot of axis end 0 on the line, relative to that end, across the axis
+                        if (ax1 - ax0) * (-s_a * L1) - (ay1 - ay0) * (-s_a * L0) < 0:
+                            first = -1.0
                 for j in range(2):
-                    sg = 1.0 if j == 0 else -1.0
+                    sg = first if j == 0 else -first
                     L0, L1, L2 = sp * ep[0] + sg * sn * en[0], sp * ep[1] + sg * sn * en[1], sp * ep[2] + sg * sn * en[2]
                     nn = L0 * L0 + L1 * L1
                     if nn == 0.0:
@@ -245,6 +285,10 @@ def _contour_kernel(Q, planes, centre, axis_cam, kinds, counts, starts, want, P,
                     wa, wb = 1.0 + mu_a, 1.0 + mu_b
                     ea0, ea1, ea2 = (a10 + mu_a * a20) / wa, (a11 + mu_a * a21) / wa, (a12 + mu_a * a22) / wa
                     eb0, eb1, eb2 = (a10 + mu_b * a20) / wb, (a11 + mu_b * a21) / wb, (a12 + mu_b * a22) / wb
+                    if anchored and ((ea0 - a10) ** 2 + (ea1 - a11) ** 2 + (ea2 - a12) ** 2
+                                     > (eb0 - a10) ** 2 + (eb1 - a11) ** 2 + (eb2 - a12) ** 2):
+                        # the samples run from the end nearer axis end 0's foot
+                        ea0, ea1, ea2, eb0, eb1, eb2 = eb0, eb1, eb2, ea0, ea1, ea2
                     nx, ny = L0 / np.sqrt(nn), L1 / np.sqrt(nn)
                     for k in range(ns):
                         out = want[s0 + j * ns + k]
@@ -304,7 +348,7 @@ def sample_owner(model: QuadricHand) -> np.ndarray:
 
 def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_hand,
                  occlusion: bool = True, subset=None, bodies=None, placed=None, cam_from_body=None,
-                 boxes=None) -> Outline:
+                 boxes=None, anchored: bool = False) -> Outline:
     """Contour samples with normals, depths and visibility for N poses (module docstring).
     ``angles_rad`` (N, 20) or (20,), ``world_from_hand`` (N, 4, 4) or (4, 4).
     ``occlusion=False`` skips the occlusion test (``visible`` is then ``valid``): for
@@ -314,7 +358,9 @@ def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_h
     (N, 16, 4, 4) where the caller has them (several cameras, one kinematics), ``placed``
     :meth:`QuadricHand.placed` of them in this camera likewise, and ``cam_from_body``
     (``camera.cam_from_world @ bodies``) too, and ``boxes`` the placed primitives'
-    :func:`trackers.geometry.occlusion.conservative_boxes`."""
+    :func:`trackers.geometry.occlusion.conservative_boxes`. ``anchored``: the samples anchored
+    to the primitives' bodies (module docstring, "Anchored samples"), for measurements that
+    compare a sample's position between poses."""
     if cam_from_body is None:
         if bodies is None:
             bodies = model.body_poses(angles_rad, world_from_hand)  # (N, 16, 4, 4)
@@ -327,7 +373,8 @@ def hand_outline(model: QuadricHand, camera: Camera, angles_rad, *, world_from_h
         subset = np.asarray(subset, np.int64)
         if not _strictly_increasing(subset):
             raise ValueError("subset: sample indices must be strictly increasing")
-    X, n2, valid = contour_samples(model, Q, planes, centre=centre, axis_cam=axis_cam, subset=subset)
+    anchor = np.asarray(cam_from_body)[..., :3, 0][:, model.body_of] if anchored else None
+    X, n2, valid = contour_samples(model, Q, planes, centre=centre, axis_cam=axis_cam, subset=subset, anchor=anchor)
     owner = sample_owner(model) if subset is None else sample_owner(model)[subset]
     vis = (visibility(Q, planes, centre, bound=model.bound_m, X=X, valid=valid, owner=owner, ellipsoidal=model.ellipsoidal,
                       groups=model.groups, boxes=boxes) if occlusion else valid)
