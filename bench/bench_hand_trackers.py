@@ -23,7 +23,11 @@ saved figures keeps its text from the file, as it was last measured):
   and no lost frame), the mean fingertip error and the lost frames.
 
 Usage: python bench/bench_hand_trackers.py [--append BENCHMARKS.md] [--parts curve families grasps]
-       [--trials 2] [-j 2]
+       [--trials 2] [-j 2] [--rows LABEL ...]
+
+``--rows`` runs those rows alone (by label: ``ukf-hand`` the tracker's defaults, ``"pf-hand,
+particles=256, layers=4"`` a variant) and keeps every other row of the parts run as it was last
+saved (after a change that moves only some trackers' results).
 """
 
 from __future__ import annotations
@@ -98,8 +102,12 @@ def part_curve(a) -> dict:
     seeds = [int(x) for x in str(a.seeds).split(",")]
     runs = [("ukf-rigid-hand", {}, [None]), ("ukf-hand", {}, [None])] + [
         ("pf-hand", {"particles": n, "layers": m, "refine": k}, seeds) for n, m, k in PF_SETTINGS]
+    saved = _saved(a, "curve")
     rows = []
     for tracker, params, run_seeds in runs:
+        if not _runs_now(a, tracker):  # kept as last measured (--rows)
+            rows += [r for r in saved.get("rows", []) if r["tracker"] == tracker and r["params"] == params]
+            continue
         per = []
         for seed in run_seeds:  # the UKFs are deterministic; pf-hand once per seed
             ps = params if seed is None else params | {"seed": seed}
@@ -268,6 +276,11 @@ def part_families(a) -> dict:
         base = OUT / "families" / Path(set_name).stem
         per = {}
         for tracker in TRACKERS:
+            if not _runs_now(a, tracker):  # kept as last measured (--rows)
+                kept = _saved(a, "families").get(fam, {}).get("trackers", {}).get(tracker)
+                if kept is not None:
+                    per[tracker] = kept
+                continue
             print(f"bench_hand_trackers: {fam} / {tracker} ...", file=sys.stderr, flush=True)
             out = _study(tracker, set_file, base / tracker, base / "sequences", only, None, a.jobs)
             study = json.loads((out / "study.json").read_text())
@@ -299,6 +312,11 @@ def part_grasps(a) -> dict:
         result[sl] = {"only": only, "trials": trials, "bound_mm": bound, "trackers": {}}
         runs = ([] if sl in GOAL_SLICES else [(t, t, None) for t in TRACKERS]) + _variant_runs(sl)
         for label, tracker, params in runs:
+            if not _runs_now(a, label):  # kept as last measured (--rows)
+                kept = _saved(a, "grasps").get(sl, {}).get("trackers", {}).get(label)
+                if kept is not None:
+                    result[sl]["trackers"][label] = kept
+                continue
             if params and "components" in params:
                 import bench_synergies
 
@@ -324,6 +342,21 @@ def part_grasps(a) -> dict:
                 "hidden_share": _mean_of(rows, "tips_hidden_share"),
                 "lost_mean": float(np.mean(lost)) if lost else None, "frames": int(float(rows[0]["frames"])) if rows else 0}
     return result
+
+
+def _runs_now(a, label: str) -> bool:
+    """Whether the row ``label`` (a tracker's name for its defaults' rows, a variant's label) runs
+    now: every row without ``--rows``."""
+    return a.rows is None or label in a.rows
+
+
+def _saved(a, part: str) -> dict:
+    """The part's figures as last saved (``output/hand_bench/PART.json``; empty if none), where
+    the rows that ``--rows`` leaves out are kept from."""
+    if a.rows is None:
+        return {}
+    path = OUT / f"{part}.json"
+    return json.loads(path.read_text()) if path.is_file() else {}
 
 
 def _num(row: dict, key: str, missing: float) -> float:
@@ -533,6 +566,9 @@ def main():
                     help="parts to run now (none: rebuild the section from the saved parts)")
     ap.add_argument("--trials", type=int, default=2, help="trials per case of the participant-1 grasp slices")
     ap.add_argument("-j", "--jobs", type=int, default=2)
+    ap.add_argument("--rows", nargs="+", default=None,
+                    help="rows to run now, by label (a tracker's name: its defaults' rows; a variant's label); the "
+                         "others are kept from the saved parts, as last measured")
     ap.add_argument("--seeds", default="0,1,2", help="pf-hand's seeds in the error-against-time curve (comma-separated)")
     a = ap.parse_args()
     sys.path.insert(0, str(REPO))

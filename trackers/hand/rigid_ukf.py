@@ -73,6 +73,22 @@ from 26.0 to 19.6 (clutter, 52 frames tracked) and from 26.6 to 73 (the cup gras
 before the closing fingers lose the rigid hand: the per-frame NIS scaling had widened those); on bench_hand_trackers' curve sequence (the cylinder
 grasp, model's look, 22 frames tracked) from 63 to 46.
 
+**Since the edge samples are anchored** (:mod:`trackers.hand.outline`, "Anchored samples"):
+every figure above was measured while an ellipse's outline samples could jump across it
+between the reference pose and a sigma point (the palm's by 150-160 px at 1024x768), which the
+post-fit residuals carried as a few huge offsets. Those offsets made most of the pooled mean
+square, and the consistency above was partly theirs. Without them, on the same two runs
+(memory 0.99, not chosen again): palm error 2.5 mm (5.0 before) and 1.5 mm (1.7), keypoints
+1.6 and 1.4 mm (2.8 and 1.6); NEES 19.5, overconfident (position 6.0, rotation 12.0), and 3.0,
+underconfident (0.8 / 2.0). On the model's look the rotation's reported spread matches its error
+(0.86, 1.19, 0.48 degrees about the left camera's axes against 0.81, 1.10, 0.47 rms), and the
+position's is twice its error across the view and 1.5 times along it; on the realistic hand the
+errors are 1.4-2.3 times the reported spread, and much of the depth error is its mean (1.6 mm
+of 2.5 rms): the bias the post-fit residuals cannot show (above). With the tracker's hand given
+a forearm: 16.0 (palm 0.8 mm). Before clutter it now loses 8 frames of 199 instead of 147
+(NEES 9.2). Setting the mean square's floor (``sigma^2``) to 0 changes neither run: the pooled
+mean square is above it.
+
 The innovations' own scale (``inflate_nis``, off by default): the reported covariance times
 the frame's NIS per degree of freedom when it is above 1 (``info.cov_scale``), the reduced
 chi-square scaling of a least-squares fit whose noise scale is unknown. With the pooled noise

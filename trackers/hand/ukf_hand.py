@@ -83,9 +83,21 @@ median absolute residual, squared) instead of the mean square, 4.0 on the model'
 for a least-squares update the heavy tail is error); every residual's variance from the mean
 square of its neighbours along the outline, 5.7 / 0.64 (7.5 / 4.7).
 
+**Since the edge samples are anchored** (:mod:`trackers.hand.outline`, "Anchored samples"),
+the figures above having been measured before: the 150-160 px post-fit residuals of the model's
+look were the palm's outline samples jumping across the palm at some sigma points (their
+predicted offsets' spread over the sigma points 19-47 px where the prior mean predicted 0), not
+the digits' edges. Without them, on the two white-background runs (memory 0.98, not chosen
+again): palm error 4.1 mm (5.2 before) and 1.1 mm (1.5), keypoints 4.0 and 9.3 mm (5.1 and
+14.2); NEES 33.4, overconfident (position 28.8), and 2.2, underconfident (0.4 / 1.5); with
+the tracker's hand given a forearm 8.5 (palm 1.6 mm). The realistic run loses 7 frames (the
+residuals' robust spread 4.0-4.6 px, above ``lost_residual_px``, at frames 92-95 and 103-105,
+while the palm is 4-6 mm off). The noise from the palm's residuals alone, for every residual,
+was tried before the anchoring on the same runs: 6.26 / 0.28, no better.
+
 Measured (tests/test_hand_ukf.py, BENCHMARKS.md): on the study's cylinder grasp (the model's
-appearance) it tracks every frame with a fingertip error of about 26 mm (the rigid tracker
-loses most of them). The process noise is the rigid tracker's (``q_translation`` 2,
+appearance) it tracks every frame with a fingertip error of about 24 mm (42 before the anchored
+samples; the palm 5.8 mm, 27.3 before; the rigid tracker loses most of them). The process noise is the rigid tracker's (``q_translation`` 2,
 ``q_rotation`` 40): with a quarter of it the filter lags the reach (palm 18 mm per frame)
 and loses the hand as the fingers close.
 """
