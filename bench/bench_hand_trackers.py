@@ -340,8 +340,20 @@ def part_grasps(a) -> dict:
                 "seen_mean_mm": _mean_of(rows, "fingertip_seen_error_mean_mm"),
                 "hidden_mean_mm": _mean_of(rows, "fingertip_hidden_error_mean_mm"),
                 "hidden_share": _mean_of(rows, "tips_hidden_share"),
-                "lost_mean": float(np.mean(lost)) if lost else None, "frames": int(float(rows[0]["frames"])) if rows else 0}
+                "lost_mean": float(np.mean(lost)) if lost else None, "frames": int(float(rows[0]["frames"])) if rows else 0,
+                "generator": _generator_version()}
     return result
+
+
+def _generator_version() -> int:
+    """The generator version whose sequences a study run now tracks (a study refuses any other)."""
+    from sim.simulate import GENERATOR_VERSION
+
+    return int(GENERATOR_VERSION)
+
+
+#: the generator version of the grasp rows saved before rows recorded it (the sequences of 2026-12-24)
+UNRECORDED_GENERATOR = 6
 
 
 def _runs_now(a, label: str) -> bool:
@@ -418,13 +430,26 @@ def _seen_sentence(grasps: dict) -> str:
         f"{t['meet_goal_seen']} of {t['sequences']} with {label}" for label, t in got) + "."
 
 
+def _generator_sentence(grasps: dict) -> str:
+    """What the ``(a)`` mark of the grasp table says, where some rows carry it."""
+    now = _generator_version()
+    older = sorted({t.get("generator", UNRECORDED_GENERATOR) for d in grasps.values() if isinstance(d, dict)
+                    for t in d["trackers"].values()} - {now})
+    if not older:
+        return ""
+    return (f" Rows marked (a) were measured on the sequences of generator version {', '.join(map(str, older))} "
+            f"and kept (`--rows`); the others on version {now}'s. Version 7 changed how the realistic hand's sleeve "
+            "is drawn (sim/simulate.py `GENERATOR_VERSION`); the model's look renders the same in both.")
+
+
 def grasp_row(sl: str, d: dict, tr: str) -> str:
     """The grasp table's row of tracker (or variant) ``tr`` on slice ``sl`` (``d``: the slice's
     figures of :func:`part_grasps`)."""
     t = d["trackers"][tr]
     f = lambda v: "n/a" if v is None else f"{v:.1f}"  # noqa: E731
     pct = lambda v: "n/a" if v is None else f"{100 * v:.0f} %"  # noqa: E731
-    return (f"| {sl} | {d['trials']} | {d['bound_mm']:g} | {tr} | {t['meet_goal']} of {t['sequences']} "
+    old = t.get("generator", UNRECORDED_GENERATOR) < _generator_version()
+    return (f"| {sl} | {d['trials']} | {d['bound_mm']:g} | {tr}{' (a)' if old else ''} | {t['meet_goal']} of {t['sequences']} "
             f"({100 * t['meet_goal'] / max(t['sequences'], 1):.0f} %) | {f(t['fingertip_mean_mm'])} / "
             f"{f(t['fingertip_median_mm'])} | {f(t.get('seen_mean_mm'))} / {f(t.get('hidden_mean_mm'))} | "
             f"{pct(t.get('hidden_share'))} | {t.get('meet_goal_seen', 'n/a')} of {t['sequences']} | "
@@ -546,7 +571,7 @@ def render(a) -> list[str]:
                   "alone. Through the hold of the grasps from above no camera sees the thumb's and the index's "
                   "distal segments (nor the middle finger's, around the cup and the cylinder), in the pinch the "
                   "middle finger's: no image evidence constrains them, and their error is what the filter's prior "
-                  "and the joint limits leave." + _seen_sentence(parts["grasps"]), "",
+                  "and the joint limits leave." + _seen_sentence(parts["grasps"]) + _generator_sentence(parts["grasps"]), "",
                   "| slice | trials per case | bound (mm) | tracker | meet the goal | fingertip mean / median (mm) | "
                   "seen / hidden tips (mm) | tips hidden | goal on seen tips | lost frames (mean) |",
                   "|---|---:|---:|---|---:|---|---|---:|---:|---:|"]

@@ -493,3 +493,34 @@ def test_anchored_samples_lie_on_the_same_outline():
             r = np.linalg.norm(b - b.mean(0), axis=1).max()  # the semi-major axis (the samples' centroid is the centre)
             assert gap.max() <= r * (1 - np.cos(np.pi / len(b))) + 1e-6
     assert compared > 0.5 * len(model.primitives) * o.uv_px.shape[0]  # 62 % when written
+
+
+def test_anchored_samples_rarely_jump_under_small_pose_changes():
+    """300 random poses, each moved by 0.3 degrees (rotation and every joint) and 0.5 mm: the
+    share of samples whose pixel moves more than 10 px (a sample 0.1 m from the palm moves about
+    1.5 px) is a tenth of what the unanchored samples show (measured: 0.07 % against 0.8 %;
+    unanchored, a cone's two lines swap wherever an eigenvector's sign flips). What is left is
+    where an anchor degenerates (trackers/hand/outline.py, "Anchored samples")."""
+    from trackers.hand.outline import hand_outline
+
+    model = QuadricHand()
+    lim = model.spec.limits_rad
+    rng = np.random.default_rng(0)
+    cam = Camera("c", np.array([[800.0, 0, 319.5], [0, 800, 239.5], [0, 0, 1]]), np.zeros(5), np.eye(4), (640, 480))
+    n = 300
+    q = rng.uniform(lim[:, 0], lim[:, 1], (n, 20))
+    W = np.tile(np.eye(4), (n, 1, 1))
+    W[:, :3, :3] = Rotation.random(n, random_state=1).as_matrix()
+    W[:, :3, 3] = np.array([0, 0, 0.4]) + rng.uniform(-0.03, 0.03, (n, 3))
+    dW = np.tile(np.eye(4), (n, 1, 1))
+    dW[:, :3, :3] = Rotation.from_rotvec(rng.normal(0, np.radians(0.3), (n, 3))).as_matrix()
+    W2 = W @ dW
+    W2[:, :3, 3] += rng.normal(0, 0.0005, (n, 3))
+    q2 = q + rng.normal(0, np.radians(0.3), (n, 20))
+    share = {}
+    for anchored in (False, True):
+        a = hand_outline(model, cam, q, world_from_hand=W, occlusion=False, anchored=anchored)
+        b = hand_outline(model, cam, q2, world_from_hand=W2, occlusion=False, anchored=anchored)
+        ok = a.valid & b.valid
+        share[anchored] = float((np.linalg.norm(a.uv_px - b.uv_px, axis=-1)[ok] > 10).mean())
+    assert share[True] < 0.002 and share[True] < 0.1 * share[False]
