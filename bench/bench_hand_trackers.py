@@ -368,7 +368,10 @@ def _saved(a, part: str) -> dict:
     if a.rows is None:
         return {}
     path = OUT / f"{part}.json"
-    return json.loads(path.read_text()) if path.is_file() else {}
+    if not path.is_file():  # nothing to keep the other rows from: they would be dropped
+        raise SystemExit(f"bench_hand_trackers: --rows keeps the other rows from {path}, which does not exist; "
+                         f"run the part {part!r} whole (without --rows)")
+    return json.loads(path.read_text())
 
 
 def _num(row: dict, key: str, missing: float) -> float:
@@ -439,7 +442,9 @@ def _generator_sentence(grasps: dict) -> str:
         return ""
     return (f" Rows marked (a) were measured on the sequences of generator version {', '.join(map(str, older))} "
             f"and kept (`--rows`); the others on version {now}'s. Version 7 changed how the realistic hand's sleeve "
-            "is drawn (sim/simulate.py `GENERATOR_VERSION`); the model's look renders the same in both.")
+            "is drawn (sim/simulate.py `GENERATOR_VERSION`); the model's look renders the same in both (checked pixel "
+            "for pixel on a training sequence), and pf-hand's default rows, rerun on version 7's sequences after the "
+            "UKFs' anchored samples (2026-12-25), came out as they had on version 6's, to the digit.")
 
 
 def grasp_row(sl: str, d: dict, tr: str) -> str:
@@ -598,6 +603,8 @@ def main():
     a = ap.parse_args()
     sys.path.insert(0, str(REPO))
     OUT.mkdir(parents=True, exist_ok=True)
+    for p in a.parts if a.rows is not None else ():  # before anything runs: the rows to keep must exist
+        _saved(a, p)
     for p in a.parts:
         t0 = time.perf_counter()
         doc = {"part_curve": part_curve, "part_families": part_families, "part_grasps": part_grasps}[f"part_{p}"](a)
