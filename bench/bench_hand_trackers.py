@@ -363,8 +363,8 @@ def _runs_now(a, label: str) -> bool:
 
 
 def _saved(a, part: str) -> dict:
-    """The part's figures as last saved (``output/hand_bench/PART.json``; empty if none), where
-    the rows that ``--rows`` leaves out are kept from."""
+    """The part's figures as last saved (``output/hand_bench/PART.json``), where the rows that
+    ``--rows`` leaves out are kept from (without ``--rows``: empty). Missing, a one-line exit."""
     if a.rows is None:
         return {}
     path = OUT / f"{part}.json"
