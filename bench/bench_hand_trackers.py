@@ -270,6 +270,7 @@ def _study(tracker, set_file, out, seqs, only, trials, jobs, params=None):
 
 def part_families(a) -> dict:
     result = {}
+    saved = _saved(a, "families")
     figs = REPO / "docs" / "studies"
     for fam, (set_name, only) in FAMILIES.items():
         set_file = REPO / "scenarios" / "studies" / set_name
@@ -277,7 +278,7 @@ def part_families(a) -> dict:
         per = {}
         for tracker in TRACKERS:
             if not _runs_now(a, tracker):  # kept as last measured (--rows)
-                kept = _saved(a, "families").get(fam, {}).get("trackers", {}).get(tracker)
+                kept = saved.get(fam, {}).get("trackers", {}).get(tracker)
                 if kept is not None:
                     per[tracker] = kept
                 continue
@@ -306,6 +307,7 @@ def part_families(a) -> dict:
 def part_grasps(a) -> dict:
     set_file = REPO / "scenarios" / "studies" / "hand_grasps.yaml"
     seqs = OUT / "grasps" / "sequences"
+    saved = _saved(a, "grasps")
     result = {}
     for sl, (only, trials, bound) in SLICES.items():
         trials = trials or a.trials
@@ -313,7 +315,7 @@ def part_grasps(a) -> dict:
         runs = ([] if sl in GOAL_SLICES else [(t, t, None) for t in TRACKERS]) + _variant_runs(sl)
         for label, tracker, params in runs:
             if not _runs_now(a, label):  # kept as last measured (--rows)
-                kept = _saved(a, "grasps").get(sl, {}).get("trackers", {}).get(label)
+                kept = saved.get(sl, {}).get("trackers", {}).get(label)
                 if kept is not None:
                     result[sl]["trackers"][label] = kept
                 continue
